@@ -9,13 +9,17 @@
 //! - [`profile`]: the paper's stage arithmetic, the braking model at other
 //!   decelerations, the profile choice for short moves, ramp segments.
 //! - [`online`]: [`Planner`], the online state machine (stop logic in `online::stop`).
-//! - [`slip`]: the measured speed ratio; [`sway`]: the model sway estimate.
+//! - [`slip`]: the measured speed ratio and the stage-1 delay fit; [`sway`]: the
+//!   model sway estimate.
+//! - [`learn`]: what the axis learns about its crane (delay, slip, braking distance),
+//!   persisted by the shell.
 //! - [`baseline`]: the offline three-stage planner and a tuned PID.
 //!
 //! API CONTRACT (used by control/, runner, sim): keep these signatures.
 
 pub mod baseline;
 pub mod braking;
+pub mod learn;
 pub mod online;
 pub mod profile;
 pub mod slip;
@@ -23,6 +27,7 @@ pub mod sway;
 
 pub use baseline::{OfflinePlanner, PidController, PidGains};
 pub use braking::{BrakingTable, BrakingTableError};
+pub use learn::{BrakingFit, LearnError, LearnedState, Lesson};
 pub use online::Planner;
 pub use profile::{sway_period_s, Plan, ProfileKind};
 

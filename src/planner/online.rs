@@ -5,7 +5,8 @@
 //! from the laser, back-dated to the interpolated crossing instant (at most to the
 //! previous cycle) so the 10 ms cycle does not quantise the switch point.
 
-use super::profile::{plan_move, BrakingModel, Plan, ProfileKind, Segment};
+use super::learn::Learner;
+use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
 use super::{PlanError, PlannerParams, SpeedController, Stage, StepOutput};
 
@@ -37,10 +38,10 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   estimate (the plan keeps its t1). The output is never NaN and |v| ≤ v_max.
 #[derive(Debug, Clone)]
 pub struct Planner {
-    params: PlannerParams,
-    brake_model: BrakingModel,
-    stage: Stage,
-    plan: Option<Plan>,
+    pub(super) params: PlannerParams,
+    pub(super) brake_model: BrakingModel,
+    pub(super) stage: Stage,
+    pub(super) plan: Option<Plan>,
     /// The current piece of the speed magnitude (along `plan.direction`).
     seg: Segment,
     /// The ramp to zero queued behind `seg` while stopping from stage 1.
@@ -50,11 +51,13 @@ pub struct Planner {
     last_remaining_m: f64,
     position_lost_since_s: Option<f64>,
     sway: SwayModel,
-    sway_rope_m: f64,
+    pub(super) sway_rope_m: f64,
     /// Speed ratio measured/commanded (slip) used for the 2→3 switch.
-    speed_ratio: super::slip::SpeedRatio,
+    pub(super) speed_ratio: super::slip::SpeedRatio,
     /// Smoothed control cycle, s (0 until measured).
-    cycle_s: f64,
+    pub(super) cycle_s: f64,
+    /// What the axis learned about its crane ([`super::learn`]).
+    pub(super) learn: Learner,
 }
 
 impl Planner {
@@ -80,6 +83,7 @@ impl Planner {
             },
             speed_ratio: Default::default(),
             cycle_s: 0.0,
+            learn: Learner::default(),
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -177,12 +181,14 @@ impl Planner {
                                 );
                             self.stage = Stage::Brake;
                             self.seg = Segment::ramp(t, plan.cruise_mps, -a, plan.cruise_mps / a);
+                            self.learn_brake_started(now_s, t, remaining, plan.cruise_mps, a);
                         }
                         ProfileKind::CreepOnly => {
                             self.stage = Stage::Creep;
                             self.seg = Segment::constant(t, plan.v_min_mps);
                         }
                         ProfileKind::Full => {
+                            self.learn_stage1_done();
                             let threshold = self.switch_threshold(&plan);
                             if remaining.is_some_and(|r| r <= threshold) {
                                 self.enter_decelerate(&plan, t);
@@ -212,12 +218,14 @@ impl Planner {
                         let a = plan.accel_mps2;
                         self.stage = Stage::Brake;
                         self.seg = Segment::ramp(t, plan.v_min_mps, -a, plan.v_min_mps / a);
+                        self.learn_brake_started(now_s, t, remaining, plan.v_min_mps, a);
                     }
                     _ => return,
                 },
                 Stage::Brake if seg.is_done(now_s) => {
                     self.stage = Stage::Arrived;
                     self.seg = Segment::constant(seg.t_end_s, 0.0);
+                    self.learn_arrived(seg.t_end_s);
                     return;
                 }
                 Stage::Stopping if seg.is_done(now_s) => match self.queued.take() {
@@ -236,12 +244,28 @@ impl Planner {
     /// 2→3 threshold with the measured speed ratio k applied to the travelled parts:
     /// k·(s3 + s4 + (v_c − v_min)·τ) + s5 (the table s5 already holds the real drive).
     ///
-    /// The reference is held for a cycle, which delays every ramp by half a cycle on
-    /// average: that is added to the dead time.
+    /// τ is the effective delay in use ([`Self::effective_delay_s`]). The reference is
+    /// held for a cycle, which delays every ramp by half a cycle on average: that is
+    /// added to it.
     fn switch_threshold(&self, plan: &Plan) -> f64 {
         let k = self.speed_ratio.ratio();
-        let hold = (plan.cruise_mps - plan.v_min_mps).max(0.0) * 0.5 * self.cycle_s;
-        k * (plan.switch_distance_m - plan.brake_distance_m + hold) + self.brake_threshold(plan)
+        let tau = self.effective_delay_s() + 0.5 * self.cycle_s;
+        let comp = (plan.cruise_mps - plan.v_min_mps).max(0.0) * tau;
+        k * (plan.decel_and_creep_m() + comp) + self.brake_threshold(plan)
+    }
+
+    /// The drive delay the planner compensates (2→3 switch, short-move profile), s:
+    /// the config's `dead_time_s`, or with learning on what was learned — this move's
+    /// stage-1 fit from the 1→2 transition on, else the value learned before.
+    /// Excludes the half-cycle reference hold, which is added where it applies.
+    pub(super) fn effective_delay_s(&self) -> f64 {
+        if !self.learn.enabled {
+            return self.params.dead_time_s;
+        }
+        self.learn
+            .move_delay_s()
+            .or(self.learn.delay_s)
+            .unwrap_or(self.params.dead_time_s)
     }
 
     /// 4→5 threshold: s5 = d_b(v_min, a) at the measured speed ratio.
@@ -269,9 +293,11 @@ impl SpeedController for Planner {
             return Err(PlanError::NotAllowed);
         }
         super::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
-        let plan = plan_move(
+        self.learn_before_move();
+        let plan = plan_move_with_delay(
             &self.params,
             &self.brake_model,
+            self.effective_delay_s(),
             position_m,
             target_m,
             rope_length_m,
@@ -282,6 +308,10 @@ impl SpeedController for Planner {
         self.position_lost_since_s = None;
         self.queued = None;
         self.speed_ratio.reset();
+        if self.learn.enabled {
+            self.speed_ratio.set_prior(self.learn.speed_ratio);
+        }
+        self.learn_move_started();
         if self.last_now_s.is_none_or(|t| t > now_s) {
             self.last_now_s = Some(now_s);
         }
@@ -332,6 +362,8 @@ impl SpeedController for Planner {
                 }
             }
             self.advance(now_s, remaining);
+        } else if self.stage == Stage::Arrived {
+            self.learn_observe_arrived(now_s, position_m);
         }
         let v_max = self.params.v_max_mps;
         let speed = if self.stage.is_moving() {

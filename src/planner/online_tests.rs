@@ -31,14 +31,19 @@ fn paper_move_ends_sway_free_on_the_ideal_plant() {
 
 #[test]
 fn dead_time_compensation_keeps_the_creep_one_period() {
-    for (configured, expect_small) in [(0.15, true), (0.0, false)] {
+    // Learning off: only the configured delay is compensated. Learning on: the
+    // stage-1 fit finds the real one on the same move.
+    for (configured, learning, expect_small) in
+        [(0.15, false, true), (0.0, false, false), (0.0, true, true)]
+    {
         let mut params = commissioned_params(1.0, 0.1, 0.15, 1.0);
         params.dead_time_s = configured;
         let mut p = Planner::new(params);
+        p.set_learning_enabled(learning);
         let mut plant = IdealPlant::new(4.0, 0.15, 1.0, 2.0);
         let r = run(&mut p, &mut plant, 10.0, &fixed(0.01), None);
         eprintln!(
-            "τ 0.15, configured {configured}: err {:.5} residual {:.3}°",
+            "τ 0.15, configured {configured}, learning {learning}: err {:.5} residual {:.3}°",
             r.error_m, r.residual_deg
         );
         assert!(r.error_m.abs() < 2e-3);

@@ -4,6 +4,7 @@
 //! Kept separate from the online state machine so the paper's numbers can be
 //! checked directly and the baselines can share the ramp segments.
 
+use super::learn::BrakingFit;
 use super::{BrakingTable, PlannerParams, G_MPS2};
 
 /// One sway period `t1 = 2π·sqrt(l/g)`, s.
@@ -36,11 +37,16 @@ pub fn stage_numbers(v_c_mps: f64, v_min_mps: f64, a_mps2: f64) -> StageNumbers 
 /// a lower cruise speed): the table's coasting part (delay, lag, brake slide) is kept
 /// and only the ramp part `v²/2a` is exchanged:
 /// `d_b(v, a) = table(v) − v²/(2·a_table) + v²/(2·a)`, clamped at ≥ 0.
+///
+/// Once the crane has taught a braking measurement, the learned model
+/// ([`BrakingFit`], `k·v²/(2a) + τ_b·v + s_b`) replaces the table everywhere.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BrakingModel {
     pub table: BrakingTable,
     /// Deceleration at which the table was measured, `v_max / t1(l_table)`.
     pub a_table_mps2: f64,
+    /// The learned model, when learning is on and the crane has taught one.
+    pub learned: Option<BrakingFit>,
 }
 
 impl BrakingModel {
@@ -48,13 +54,17 @@ impl BrakingModel {
         Self {
             table: p.braking_table.clone(),
             a_table_mps2: p.v_max_mps / sway_period_s(p.braking_table_rope_length_m),
+            learned: None,
         }
     }
 
     /// Predicted distance from the brake command at `v_mps` with ramp `a_mps2`.
     pub fn distance_m(&self, v_mps: f64, a_mps2: f64) -> f64 {
+        if let Some(fit) = &self.learned {
+            return fit.distance_m(v_mps, a_mps2, 1.0);
+        }
         let v2 = v_mps * v_mps;
-        let d = self.coast_m(v_mps) + v2 / (2.0 * a_mps2);
+        let d = self.table_coast_m(v_mps) + v2 / (2.0 * a_mps2);
         if d.is_finite() {
             d.max(0.0)
         } else {
@@ -66,6 +76,14 @@ impl BrakingModel {
     /// v²/(2·a_table)`. Below the first table point it scales with v (a delay
     /// travels v·τ), which extrapolates better than the table's end segment.
     pub fn coast_m(&self, v_mps: f64) -> f64 {
+        match &self.learned {
+            Some(fit) => fit.coast_m(v_mps),
+            None => self.table_coast_m(v_mps),
+        }
+    }
+
+    /// [`Self::coast_m`] of the configured table (ignoring what was learned).
+    fn table_coast_m(&self, v_mps: f64) -> f64 {
         let v = v_mps.abs();
         let part = |v: f64| self.table.distance_m(v) - v * v / (2.0 * self.a_table_mps2);
         match self.table.points().first() {
@@ -77,8 +95,16 @@ impl BrakingModel {
     /// [`Self::distance_m`] on a drive running at `ratio` × its reference (slip): the
     /// table already holds the ratio for its own ramp, the exchanged ramp part scales.
     pub fn distance_with_ratio_m(&self, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
+        match &self.learned {
+            Some(fit) => fit.distance_m(v_mps, a_mps2, ratio),
+            None => self.table_distance_with_ratio_m(v_mps, a_mps2, ratio),
+        }
+    }
+
+    /// [`Self::distance_with_ratio_m`] of the configured table (ignoring what was learned).
+    pub fn table_distance_with_ratio_m(&self, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
         let v2 = v_mps * v_mps;
-        let d = self.coast_m(v_mps)
+        let d = self.table_coast_m(v_mps)
             + v2 / (2.0 * self.a_table_mps2)
             + ratio * (v2 / (2.0 * a_mps2) - v2 / (2.0 * self.a_table_mps2));
         if d.is_finite() {
@@ -93,8 +119,13 @@ impl BrakingModel {
     /// positive one exists.
     pub fn decel_for_distance(&self, v_mps: f64, distance_m: f64, ratio: f64) -> Option<f64> {
         let v2 = v_mps * v_mps;
+        if let Some(fit) = &self.learned {
+            let ramp_m = (distance_m - fit.coast_m(v_mps)) / ratio;
+            let a = v2 / (2.0 * ramp_m);
+            return (ramp_m > 0.0 && a.is_finite() && a > 0.0).then_some(a);
+        }
         let table_ramp = v2 / (2.0 * self.a_table_mps2);
-        let ramp_m = (distance_m - self.coast_m(v_mps) - table_ramp) / ratio + table_ramp;
+        let ramp_m = (distance_m - self.table_coast_m(v_mps) - table_ramp) / ratio + table_ramp;
         let a = v2 / (2.0 * ramp_m);
         (ramp_m > 0.0 && a.is_finite() && a > 0.0).then_some(a)
     }
@@ -138,6 +169,15 @@ pub struct Plan {
     pub brake_distance_m: f64,
 }
 
+impl Plan {
+    /// Stage 3 + stage 4 distances `s3 + v_min·t1` of a full profile, m (the part of
+    /// the 2→3 threshold before the delay compensation and the brake distance).
+    pub fn decel_and_creep_m(&self) -> f64 {
+        stage_numbers(self.cruise_mps, self.v_min_mps, self.accel_mps2).s3_m
+            + self.v_min_mps * self.t1_s
+    }
+}
+
 /// Distance of the profile with cruise `v` and no cruise time (dead time ignored,
 /// which only leaves a little cruise on a delayed drive).
 fn full_distance_m(p: &PlannerParams, brake: &BrakingModel, t1_s: f64, v: f64) -> f64 {
@@ -148,9 +188,9 @@ fn full_distance_m(p: &PlannerParams, brake: &BrakingModel, t1_s: f64, v: f64) -
 
 /// Distance of the short profile with peak `v`: stage 1 (measured lagging by `v·τ`)
 /// plus the predicted brake distance.
-fn short_distance_m(p: &PlannerParams, brake: &BrakingModel, t1_s: f64, v: f64) -> f64 {
+fn short_distance_m(delay_s: f64, brake: &BrakingModel, t1_s: f64, v: f64) -> f64 {
     let a = v / t1_s;
-    let tau = p.dead_time_s.min(t1_s);
+    let tau = delay_s.min(t1_s);
     0.5 * v * t1_s - v * tau + 0.5 * a * tau * tau + brake.distance_m(v, a)
 }
 
@@ -168,10 +208,31 @@ fn bisect(lo: f64, hi: f64, target: f64, f: impl Fn(f64) -> f64) -> f64 {
     lo
 }
 
-/// Choose the profile for a move (inputs already validated: finite, rope > 0).
+/// Choose the profile for a move (inputs already validated: finite, rope > 0), with
+/// the configured dead time.
 pub fn plan_move(
     p: &PlannerParams,
     brake: &BrakingModel,
+    start_position_m: f64,
+    target_m: f64,
+    rope_length_m: f64,
+) -> Plan {
+    plan_move_with_delay(
+        p,
+        brake,
+        p.dead_time_s,
+        start_position_m,
+        target_m,
+        rope_length_m,
+    )
+}
+
+/// [`plan_move`] with the drive delay `delay_s` in use instead of the configured one
+/// (the learned delay, see [`super::learn`]).
+pub fn plan_move_with_delay(
+    p: &PlannerParams,
+    brake: &BrakingModel,
+    delay_s: f64,
     start_position_m: f64,
     target_m: f64,
     rope_length_m: f64,
@@ -191,7 +252,7 @@ pub fn plan_move(
         (ProfileKind::CreepOnly, v_min)
     } else {
         let v = bisect(0.0, v_min, distance_m, |v| {
-            short_distance_m(p, brake, t1_s, v)
+            short_distance_m(delay_s, brake, t1_s, v)
         });
         (ProfileKind::Short, v.max(1e-6))
     };
@@ -210,7 +271,7 @@ pub fn plan_move(
         }
         _ => {
             let s5 = brake.distance_m(v_min, a);
-            let comp = (v_c - v_min).max(0.0) * p.dead_time_s;
+            let comp = (v_c - v_min).max(0.0) * delay_s;
             (s5, n.s3_m + v_min * t1_s + s5 + comp)
         }
     };

@@ -24,18 +24,45 @@ const ACCEL_FROM_FRACTION: f64 = 0.35;
 /// Accepted ratio range; outside it the estimate is distrusted.
 const RATIO_RANGE: (f64, f64) = (0.85, 1.15);
 
-/// Least-squares sums of x against powers of (t − t_ref).
+/// Least-squares sums of x against powers of (t − t_ref), with `t_ref` near the middle
+/// of the fitted span (time-centred, for conditioning).
 #[derive(Debug, Clone, Copy, Default)]
 struct Fit {
     t_ref: Option<f64>,
     n: f64,
     st: [f64; 5],
     sx: [f64; 3],
+    sxx: f64,
     t_min: f64,
     t_max: f64,
 }
 
+/// A solved parabola x = c0 + c1·u + c2·u², u = t − t_ref, with its covariance.
+#[derive(Debug, Clone, Copy)]
+struct Parabola {
+    t_ref: f64,
+    c: [f64; 3],
+    /// σ̂²·(XᵀX)⁻¹.
+    cov: [[f64; 3]; 3],
+    /// Residual standard deviation, m.
+    sigma_m: f64,
+}
+
+fn det3(a: [[f64; 3]; 3]) -> f64 {
+    a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+}
+
 impl Fit {
+    /// Start the sums at `t_ref` (the middle of the expected span); without it the
+    /// first sample's time is used.
+    fn centred(t_ref: f64) -> Self {
+        Self {
+            t_ref: Some(t_ref),
+            ..Self::default()
+        }
+    }
     fn add(&mut self, t: f64, x: f64) {
         let t_ref = *self.t_ref.get_or_insert(t);
         let u = t - t_ref;
@@ -44,6 +71,7 @@ impl Fit {
         }
         self.t_max = t;
         self.n += 1.0;
+        self.sxx += x * x;
         let mut p = 1.0;
         for k in 0..5 {
             self.st[k] += p;
@@ -66,30 +94,151 @@ impl Fit {
         let det = n * s2 - s1 * s1;
         (det.abs() > 1e-12).then(|| (n * self.sx[1] - s1 * self.sx[0]) / det)
     }
-    /// Quadratic coefficient of the parabola fit (Cramer's rule).
-    fn curvature(&self) -> Option<f64> {
+    /// The least-squares parabola (Cramer's rule and the adjugate), `None` when the
+    /// samples cannot determine one.
+    fn parabola(&self) -> Option<Parabola> {
         let s = self.st;
         let m = [[s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]];
-        let det3 = |a: [[f64; 3]; 3]| {
-            a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-                - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-                + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-        };
         let d = det3(m);
-        let mut m2 = m;
-        for (row, x) in m2.iter_mut().zip(self.sx) {
-            row[2] = x;
+        if !(d.is_finite() && d.abs() > 1e-12) || self.n < 4.0 {
+            return None;
         }
-        (d.abs() > 1e-12).then(|| det3(m2) / d)
+        let mut inv = [[0.0; 3]; 3];
+        for (i, row) in inv.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                // Cofactor of m[j][i] (m is symmetric, so of m[i][j]).
+                let (r0, r1) = match i {
+                    0 => (1, 2),
+                    1 => (0, 2),
+                    _ => (0, 1),
+                };
+                let (c0, c1) = match j {
+                    0 => (1, 2),
+                    1 => (0, 2),
+                    _ => (0, 1),
+                };
+                let minor = m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+                let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                *v = sign * minor / d;
+            }
+        }
+        let mut c = [0.0; 3];
+        for (ci, row) in c.iter_mut().zip(inv) {
+            *ci = row.iter().zip(self.sx).map(|(a, b)| a * b).sum();
+        }
+        let explained: f64 = c.iter().zip(self.sx).map(|(a, b)| a * b).sum();
+        let rss = (self.sxx - explained).max(0.0);
+        let var = rss / (self.n - 3.0);
+        let cov = inv.map(|row| row.map(|v| v * var));
+        Some(Parabola {
+            t_ref: self.t_ref.unwrap_or(0.0),
+            c,
+            cov,
+            sigma_m: var.sqrt(),
+        })
+    }
+}
+
+/// Laser readings that jump by more than this from the straight extrapolation of the
+/// two previous accepted readings are outliers (not fitted), m. A ramp at ≤ 1 m/s²
+/// curves the path by < 0.2 mm per 10 ms cycle, the laser noise is ~0.5 mm.
+const OUTLIER_GATE_M: f64 = 0.01;
+/// More consecutive outliers than this: the stage-1 fit is broken for this move.
+const MAX_CONSECUTIVE_OUTLIERS: u32 = 3;
+/// Largest residual standard deviation of a usable stage-1 fit, m.
+const MAX_RESIDUAL_M: f64 = 0.003;
+/// Largest standard error of a usable delay estimate, s.
+const MAX_DELAY_SE_S: f64 = 0.01;
+/// Least travel inside the fitted window, m.
+const MIN_RAMP_TRAVEL_M: f64 = 0.05;
+
+/// The stage-1 ramp fit: position against time while the reference ramps at a known
+/// rate, gated against outliers.
+#[derive(Debug, Clone, Copy, Default)]
+struct RampFit {
+    fit: Fit,
+    accel_mps2: f64,
+    t0_s: f64,
+    t1_s: f64,
+    /// The two last accepted (t, x).
+    last: [Option<(f64, f64)>; 2],
+    outliers: u32,
+    consecutive_outliers: u32,
+    broken: bool,
+    x_min: f64,
+    x_max: f64,
+}
+
+impl RampFit {
+    fn add(&mut self, seg: Segment, now_s: f64, x: f64) {
+        if self.broken {
+            return;
+        }
+        if self.fit.n == 0.0 {
+            let t1 = seg.t_end_s - seg.t0_s;
+            self.fit = Fit::centred(seg.t0_s + 0.5 * (1.0 + ACCEL_FROM_FRACTION) * t1);
+            self.accel_mps2 = seg.accel_mps2;
+            self.t0_s = seg.t0_s;
+            self.t1_s = t1;
+            self.x_min = x;
+            self.x_max = x;
+        }
+        if let [Some((ta, xa)), Some((tb, xb))] = self.last {
+            let predicted = if tb > ta {
+                xb + (xb - xa) * (now_s - tb) / (tb - ta)
+            } else {
+                xb
+            };
+            if (x - predicted).abs() > OUTLIER_GATE_M {
+                self.outliers += 1;
+                self.consecutive_outliers += 1;
+                if self.consecutive_outliers > MAX_CONSECUTIVE_OUTLIERS {
+                    self.broken = true;
+                }
+                return;
+            }
+        }
+        self.consecutive_outliers = 0;
+        self.last = [self.last[1], Some((now_s, x))];
+        self.x_min = self.x_min.min(x);
+        self.x_max = self.x_max.max(x);
+        self.fit.add(now_s, x);
+    }
+
+    /// The parabola, when the fit is good enough to trust.
+    fn usable(&self) -> Option<Parabola> {
+        let enough = self.accel_mps2 > 0.0
+            && !self.broken
+            && self.fit.n >= 20.0
+            && f64::from(self.outliers) <= 0.1 * self.fit.n
+            && self.fit.span_s() >= 0.5 * (1.0 - ACCEL_FROM_FRACTION) * self.t1_s
+            && self.x_max - self.x_min >= MIN_RAMP_TRAVEL_M;
+        let p = enough.then(|| self.fit.parabola()).flatten()?;
+        (p.sigma_m <= MAX_RESIDUAL_M && p.c[2] > 0.0).then_some(p)
+    }
+
+    /// Measured / commanded speed from the curvature: x'' = k·a.
+    fn ratio(&self) -> Option<f64> {
+        self.usable().map(|p| 2.0 * p.c[2] / self.accel_mps2)
+    }
+
+    /// Effective delay: the vertex of the parabola relative to the ramp start, s.
+    fn delay_s(&self) -> Option<f64> {
+        let p = self.usable()?;
+        let [_, b, a] = p.c;
+        let u_v = -b / (2.0 * a);
+        // Gradient of u_v with respect to (c1, c2), then its standard error.
+        let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
+        let var = g1 * g1 * p.cov[1][1] + g2 * g2 * p.cov[2][2] + 2.0 * g1 * g2 * p.cov[1][2];
+        let delay = p.t_ref + u_v - self.t0_s;
+        (var.is_finite() && var.sqrt() <= MAX_DELAY_SE_S && delay.is_finite()).then_some(delay)
     }
 }
 
 /// The estimator; reset at every move start.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SpeedRatio {
-    accel: Fit,
-    accel_mps2: f64,
-    accel_t1_s: f64,
+    accel: RampFit,
     cruise: Fit,
     cruise_mps: f64,
     creep: Fit,
@@ -105,6 +254,16 @@ impl SpeedRatio {
         let prior = self.ratio();
         *self = Self::default();
         self.prior = Some(prior);
+    }
+
+    /// Replace the prior (a restored or forgotten learned state); `None` = 1.
+    pub fn set_prior(&mut self, prior: Option<f64>) {
+        self.prior = prior.filter(|k| Self::plausible(*k));
+    }
+
+    /// True for a ratio inside the accepted range [`RATIO_RANGE`].
+    pub fn plausible(k: f64) -> bool {
+        k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
     }
 
     /// Feed one laser reading: `travelled_m` along the move direction at `now_s`.
@@ -127,9 +286,7 @@ impl SpeedRatio {
                     && now_s <= seg.t_end_s
                     && seg.speed_at(now_s) >= v_min_mps
                 {
-                    self.accel.add(now_s, travelled_m);
-                    self.accel_mps2 = seg.accel_mps2;
-                    self.accel_t1_s = t1;
+                    self.accel.add(seg, now_s, travelled_m);
                 }
             }
             Stage::Cruise if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
@@ -144,9 +301,9 @@ impl SpeedRatio {
         }
     }
 
-    /// Measured / commanded speed; the previous move's when this one has no fit yet,
-    /// 1 when never measured.
-    pub fn ratio(&self) -> f64 {
+    /// This move's fitted ratio (cruise slope, else creep slope, else stage-1
+    /// curvature), `None` without a usable fit.
+    pub fn fitted(&self) -> Option<f64> {
         let slope = |fit: &Fit, v: f64| {
             (fit.span_s() >= CRUISE_MIN_SPAN_S && v > 0.0)
                 .then(|| fit.slope().map(|s| s / v))
@@ -154,15 +311,25 @@ impl SpeedRatio {
         };
         let cruise = slope(&self.cruise, self.cruise_mps);
         let creep = slope(&self.creep, self.creep_mps);
-        let accel = (self.accel_mps2 > 0.0
-            && self.accel.n >= 20.0
-            && self.accel.span_s() >= 0.5 * (1.0 - ACCEL_FROM_FRACTION) * self.accel_t1_s)
-            .then(|| self.accel.curvature().map(|c| 2.0 * c / self.accel_mps2))
-            .flatten();
-        match cruise.or(creep).or(accel) {
-            Some(k) if k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k) => k,
-            _ => self.prior.unwrap_or(1.0),
-        }
+        cruise
+            .or(creep)
+            .or_else(|| self.accel.ratio())
+            .filter(|k| Self::plausible(*k))
+    }
+
+    /// The effective delay of this move's stage-1 ramp: the vertex of the laser's
+    /// parabola `x = k·a/2·(t − t0 − D)² + K` relative to the ramp start `t0`, s (it
+    /// holds the dead time, the lag's time constant, the reference hold and the
+    /// laser's latency). `None` without a trustworthy fit (too few samples, too short
+    /// a span or travel, outliers, residual or standard error too large).
+    pub fn stage1_delay_s(&self) -> Option<f64> {
+        self.accel.delay_s()
+    }
+
+    /// Measured / commanded speed; the previous move's when this one has no fit yet,
+    /// 1 when never measured.
+    pub fn ratio(&self) -> f64 {
+        self.fitted().or(self.prior).unwrap_or(1.0)
     }
 }
 

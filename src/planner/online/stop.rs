@@ -17,6 +17,7 @@ use super::{Planner, ProfileKind, Segment, Stage};
 
 impl Planner {
     pub(super) fn begin_stop(&mut self, now_s: f64) {
+        self.learn_disturbed();
         let Some(plan) = self.plan else { return };
         let t1 = plan.t1_s;
         match self.stage {

@@ -1,0 +1,203 @@
+//! Learning the crane: what one axis measures about its own drive from the laser it
+//! already reads, used from the first move on and kept across restarts by the shell.
+//!
+//! - **Effective delay** (dead time + motor lag + reference hold + laser/PLC latency,
+//!   as the laser shows them): fitted during stage 1 of every move, where the
+//!   reference ramps at a known rate for one period ([`super::slip`]'s stage-1 fit:
+//!   the vertex of the laser's parabola). It is taken at the 1→2 transition and used
+//!   for the same move's 2→3 switch, which is placed during stage 2. Without a
+//!   trustworthy fit (short moves, outliers, noise) the last learned value is used,
+//!   else the config's `dead_time_s`.
+//! - **Speed ratio** (slip): [`super::slip::SpeedRatio`], as before; what a
+//!   completed move fitted becomes the learned value (the prior of later moves).
+//! - **Braking distance**: measured after every completed move from the brake-stage
+//!   start to standstill (watched for a bounded time after the reference reached 0,
+//!   [`settle`]), fitted to a physically shaped model ([`braking`]).
+//!
+//! A learned value changes the plan only where the stage logic takes a decision
+//! (move start, the 1→2 transition for the delay, the next move for braking): it
+//! moves a switch point, never the reference, so the reference stays a ramp.
+//!
+//! Disturbed moves teach nothing: a stop (command, fault, lost laser, shutdown — all
+//! go through `stop()`), or what the shell reports with `mark_disturbed` (target
+//! change, stuck laser). Bounds (all checked per move and on restore):
+//! - delay within [`delay_bounds_s`] of the configured `dead_time_s`:
+//!   `[max(0, 0.5·cfg − 0.05), 2·cfg + 0.25]` s;
+//! - speed ratio within [`super::slip::RATIO_RANGE`];
+//! - braking: the fit's parameters within [`braking::DELAY_RANGE_S`] and
+//!   [`braking::SLIDE_RANGE_M`], and one measured distance within
+//!   [`braking_bounds_m`] of the configured table's prediction (¼× to 4× + 5 cm).
+
+pub mod braking;
+mod planner_api;
+pub mod settle;
+
+pub use braking::BrakingFit;
+
+use serde::{Deserialize, Serialize};
+
+use settle::{Settle, StandstillDetector};
+
+/// At most this many moves are averaged into the learned delay (a running mean that
+/// then becomes an exponential one, so it follows a slowly changing drive).
+pub const DELAY_MEMORY_MOVES: u16 = 5;
+
+/// What one axis has learned about its crane; persisted by the shell (serde).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnedState {
+    /// Effective drive delay (dead time + lag as seen in the laser), s; None = not learned.
+    pub delay_s: Option<f64>,
+    /// Measured / commanded speed; None = not learned.
+    pub speed_ratio: Option<f64>,
+    /// The fitted braking-distance model's parameters.
+    pub braking: Option<BrakingFit>,
+    /// Completed moves learned from since the last reset.
+    pub moves: u16,
+}
+
+/// One completed move's lesson (for the shell's log line and for persisting).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lesson {
+    /// (old in use, new in use), s.
+    pub delay_s: (f64, f64),
+    pub speed_ratio: (f64, f64),
+    /// Predicted d_b at v_min and the braking rope (a = v_max/t1): old, new, m.
+    pub braking_distance_m: (f64, f64),
+    /// What this move measured (None: it did not teach braking), m.
+    pub measured_braking_m: Option<f64>,
+    pub moves: u16,
+}
+
+/// Why a persisted state was refused (nothing is changed then).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LearnError {
+    #[error("learned delay {0} s is outside [{1}, {2}] s for the configured dead time")]
+    Delay(f64, f64, f64),
+    #[error("learned speed ratio {0} is outside the plausible range")]
+    SpeedRatio(f64),
+    #[error("learned braking model is implausible or inconsistent: {0}")]
+    Braking(&'static str),
+    #[error("state can only be restored at standstill")]
+    Moving,
+}
+
+/// The accepted range of a learned delay for a configured `dead_time_s`, s.
+pub fn delay_bounds_s(config_delay_s: f64) -> (f64, f64) {
+    let c = config_delay_s.max(0.0);
+    ((0.5 * c - 0.05).max(0.0), 2.0 * c + 0.25)
+}
+
+/// The accepted range of one measured braking distance, given what the configured
+/// table predicts for the same braking, m.
+pub fn braking_bounds_m(table_prediction_m: f64) -> (f64, f64) {
+    let p = table_prediction_m.max(0.0);
+    (0.25 * p, 4.0 * p + 0.05)
+}
+
+/// Where the brake stage of the current move started.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct BrakeStart {
+    /// Remaining distance along the move at the brake command, m.
+    pub remaining_m: f64,
+    pub v_b_mps: f64,
+    pub a_mps2: f64,
+    /// Speed ratio in use then.
+    pub ratio: f64,
+    pub rope_m: f64,
+    pub target_m: f64,
+    pub direction: f64,
+}
+
+/// The values in use when a move started (the "old" side of its lesson).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct InUse {
+    pub delay_s: f64,
+    pub speed_ratio: f64,
+}
+
+/// What the current (or last) move gathers for its lesson.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct MoveRecord {
+    pub before: InUse,
+    /// The stage-1 delay accepted at the 1→2 transition (in use from then on).
+    pub stage1_delay_s: Option<f64>,
+    pub disturbed: bool,
+    pub brake: Option<BrakeStart>,
+    pub settle: Option<StandstillDetector>,
+}
+
+/// The per-axis learning state the planner carries (no allocation).
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Learner {
+    /// Learning in effect (changes only at standstill or at a move start).
+    pub enabled: bool,
+    /// What `set_learning_enabled` asked for.
+    pub requested: bool,
+    pub delay_s: Option<f64>,
+    /// Moves averaged into `delay_s` (capped at [`DELAY_MEMORY_MOVES`]).
+    pub delay_count: u16,
+    pub speed_ratio: Option<f64>,
+    pub braking: Option<BrakingFit>,
+    pub moves: u16,
+    pub current: Option<MoveRecord>,
+    pub lesson: Option<Lesson>,
+}
+
+impl Default for Learner {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            requested: true,
+            delay_s: None,
+            delay_count: 0,
+            speed_ratio: None,
+            braking: None,
+            moves: 0,
+            current: None,
+            lesson: None,
+        }
+    }
+}
+
+impl Learner {
+    /// The stage-1 delay of the move in progress, when accepted.
+    pub fn move_delay_s(&self) -> Option<f64> {
+        self.current.and_then(|m| m.stage1_delay_s)
+    }
+
+    /// Forget everything learned (the move record too: it cannot teach any more).
+    pub fn forget(&mut self) {
+        *self = Self {
+            enabled: self.enabled,
+            requested: self.requested,
+            ..Self::default()
+        };
+    }
+
+    /// Fold one move's stage-1 delay into the learned delay.
+    pub fn teach_delay(&mut self, delay_s: f64) {
+        let n = self.delay_count.saturating_add(1).min(DELAY_MEMORY_MOVES);
+        self.delay_s = Some(match self.delay_s {
+            Some(old) => old + (delay_s - old) / f64::from(n),
+            None => delay_s,
+        });
+        self.delay_count = n;
+    }
+
+    /// Feed a reading while arrived; `Some` once the standstill watch has ended.
+    pub fn watch_standstill(&mut self, now_s: f64, position_m: f64) -> Option<Settle> {
+        let rec = self.current.as_mut()?;
+        let settle = rec.settle.as_mut()?;
+        if settle.state() != Settle::Watching {
+            return None;
+        }
+        match settle.observe(now_s, position_m) {
+            Settle::Watching => None,
+            done => Some(done),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

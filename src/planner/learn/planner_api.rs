@@ -1,0 +1,305 @@
+//! The learning API of [`Planner`] and the hooks the online state machine calls at
+//! its decision points (move start, 1→2, 4→5 / 1→5, 5→6, while arrived, stops).
+
+use super::settle::{Settle, StandstillDetector};
+use super::{
+    braking_bounds_m, delay_bounds_s, BrakeStart, BrakingFit, InUse, LearnError, LearnedState,
+    Lesson, MoveRecord, DELAY_MEMORY_MOVES,
+};
+use crate::planner::profile::sway_period_s;
+use crate::planner::slip::SpeedRatio;
+use crate::planner::{PlanError, Planner, Stage};
+
+impl Planner {
+    /// Turn learning on/off (config `learning.enabled`); off = configured values only
+    /// (dead time, braking table; the within-move slip estimate that predates learning
+    /// stays). Takes effect at once at standstill, else at the next move start.
+    pub fn set_learning_enabled(&mut self, on: bool) {
+        self.learn.requested = on;
+        if !self.stage.is_moving() {
+            self.apply_learning_switch();
+        }
+    }
+
+    /// True when learning is in effect.
+    pub fn learning_enabled(&self) -> bool {
+        self.learn.enabled
+    }
+
+    /// The effective drive delay in use right now, s (the config's until learned).
+    pub fn delay_in_use_s(&self) -> f64 {
+        self.effective_delay_s()
+    }
+
+    /// The speed ratio in use right now (1 until measured).
+    pub fn speed_ratio_in_use(&self) -> f64 {
+        self.speed_ratio.ratio()
+    }
+
+    /// Completed moves learned from since the last reset.
+    pub fn learned_moves(&self) -> u16 {
+        self.learn.moves
+    }
+
+    /// Snapshot to persist.
+    pub fn learned_state(&self) -> LearnedState {
+        LearnedState {
+            delay_s: self.learn.delay_s,
+            speed_ratio: self.learn.speed_ratio,
+            braking: self.learn.braking,
+            moves: self.learn.moves,
+        }
+    }
+
+    /// Load persisted state (at standstill, at start-up). Implausible values (outside
+    /// the documented bounds relative to the config, see [`super`]) are refused whole.
+    pub fn restore_learned(&mut self, s: LearnedState) -> Result<(), LearnError> {
+        if self.stage.is_moving() {
+            return Err(LearnError::Moving);
+        }
+        let (lo, hi) = delay_bounds_s(self.params.dead_time_s);
+        if let Some(d) = s.delay_s {
+            if !(d.is_finite() && (lo..=hi).contains(&d)) {
+                return Err(LearnError::Delay(d, lo, hi));
+            }
+        }
+        if let Some(k) = s.speed_ratio {
+            if !SpeedRatio::plausible(k) {
+                return Err(LearnError::SpeedRatio(k));
+            }
+        }
+        if let Some(fit) = &s.braking {
+            if !fit.consistent() {
+                return Err(LearnError::Braking(
+                    "parameters do not follow from the sums",
+                ));
+            }
+            let (v, a) = (self.params.v_min_mps, self.brake_model.a_table_mps2);
+            let table = self.table_prediction_m(v, a, 1.0);
+            let (lo, hi) = braking_bounds_m(table);
+            if !(lo..=hi).contains(&fit.distance_m(v, a, 1.0)) {
+                return Err(LearnError::Braking(
+                    "predicted distance at v_min is too far from the configured table",
+                ));
+            }
+        }
+        self.learn.forget();
+        self.learn.delay_s = s.delay_s;
+        self.learn.delay_count = if s.delay_s.is_some() {
+            s.moves.clamp(1, DELAY_MEMORY_MOVES)
+        } else {
+            0
+        };
+        self.learn.speed_ratio = s.speed_ratio;
+        self.learn.braking = s.braking;
+        self.learn.moves = s.moves;
+        self.apply_learning_switch();
+        Ok(())
+    }
+
+    /// Command 4: forget everything learned (`PlanError::NotAllowed` while moving).
+    pub fn forget_learned(&mut self) -> Result<(), PlanError> {
+        if self.stage.is_moving() {
+            return Err(PlanError::NotAllowed);
+        }
+        self.learn.forget();
+        self.apply_learning_switch();
+        Ok(())
+    }
+
+    /// `Some(lesson)` once, after a move that taught something (poll every cycle; cheap).
+    pub fn take_lesson(&mut self) -> Option<Lesson> {
+        self.learn.lesson.take()
+    }
+
+    /// The shell tells the planner a move was disturbed (target change, stuck laser,
+    /// fault): it will not teach. (Stops and faults through `stop()` already count.)
+    pub fn mark_disturbed(&mut self) {
+        if let Some(rec) = self.learn.current.as_mut() {
+            rec.disturbed = true;
+        }
+    }
+
+    /// Make the requested on/off state the one in effect (only at standstill or at a
+    /// move start) and hand the learned values to the estimators.
+    fn apply_learning_switch(&mut self) {
+        self.learn.enabled = self.learn.requested;
+        let on = self.learn.enabled;
+        self.brake_model.learned = if on { self.learn.braking } else { None };
+        if on {
+            self.speed_ratio.set_prior(self.learn.speed_ratio);
+        }
+    }
+
+    /// What the configured table alone predicts (learning off), m.
+    fn table_prediction_m(&self, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
+        self.brake_model
+            .table_distance_with_ratio_m(v_mps, a_mps2, ratio)
+    }
+
+    /// Predicted d_b at v_min at the rope's nominal ramp a0 = v_max/t1, m.
+    fn predicted_braking_m(&self, rope_m: f64) -> f64 {
+        let a0 = self.params.v_max_mps / sway_period_s(rope_m);
+        self.brake_model
+            .distance_with_ratio_m(self.params.v_min_mps, a0, self.speed_ratio.ratio())
+    }
+
+    // ---- hooks called by the online state machine ----
+
+    /// At `start_move`, before the plan: close the previous move's record (it can no
+    /// longer watch its standstill), apply a pending on/off, set the slip prior.
+    pub(in crate::planner) fn learn_before_move(&mut self) {
+        self.finish_move(Settle::GaveUp);
+        self.apply_learning_switch();
+    }
+
+    /// At `start_move`, after the plan: open this move's record.
+    pub(in crate::planner) fn learn_move_started(&mut self) {
+        self.learn.current = Some(MoveRecord {
+            before: InUse {
+                delay_s: self.effective_delay_s(),
+                speed_ratio: self.speed_ratio.ratio(),
+            },
+            stage1_delay_s: None,
+            disturbed: false,
+            brake: None,
+            settle: None,
+        });
+    }
+
+    /// At the end of stage 1 of a full profile (1→2 or 1→3): take this move's stage-1
+    /// delay when it is trustworthy and plausible; it is in use from now on.
+    pub(in crate::planner) fn learn_stage1_done(&mut self) {
+        if !self.learn.enabled {
+            return;
+        }
+        let hold_s = 0.5 * self.cycle_s;
+        let (lo, hi) = delay_bounds_s(self.params.dead_time_s);
+        let delay = self
+            .speed_ratio
+            .stage1_delay_s()
+            .map(|d| d - hold_s)
+            .filter(|d| (lo..=hi).contains(d));
+        if let Some(rec) = self.learn.current.as_mut() {
+            rec.stage1_delay_s = delay;
+        }
+    }
+
+    /// The brake stage started at `t_s` (≤ `now_s`) from `v_b` with ramp `a`;
+    /// `remaining` is the laser's remaining distance at `now_s`.
+    pub(in crate::planner) fn learn_brake_started(
+        &mut self,
+        now_s: f64,
+        t_s: f64,
+        remaining: Option<f64>,
+        v_b_mps: f64,
+        a_mps2: f64,
+    ) {
+        let (Some(plan), Some(r)) = (self.plan, remaining) else {
+            return;
+        };
+        let ratio = self.speed_ratio.ratio();
+        if let Some(rec) = self.learn.current.as_mut() {
+            rec.brake = Some(BrakeStart {
+                remaining_m: r + ratio * v_b_mps * (now_s - t_s).max(0.0),
+                v_b_mps,
+                a_mps2,
+                ratio,
+                rope_m: plan.rope_length_m,
+                target_m: plan.target_m,
+                direction: plan.direction,
+            });
+        }
+    }
+
+    /// The reference reached 0 at `t_s` (5→6): watch for standstill from then on.
+    pub(in crate::planner) fn learn_arrived(&mut self, t_s: f64) {
+        if let Some(rec) = self.learn.current.as_mut() {
+            if rec.brake.is_some() && !rec.disturbed {
+                rec.settle = Some(StandstillDetector::new(t_s));
+            }
+        }
+    }
+
+    /// Every cycle while arrived: feed the standstill watch; the lesson when it ends.
+    pub(in crate::planner) fn learn_observe_arrived(&mut self, now_s: f64, position_m: f64) {
+        if let Some(settle) = self.learn.watch_standstill(now_s, position_m) {
+            self.finish_move(settle);
+        }
+    }
+
+    /// A stop (command, fault, lost laser, shutdown): this move teaches nothing.
+    pub(in crate::planner) fn learn_disturbed(&mut self) {
+        self.mark_disturbed();
+    }
+
+    /// Teach what the finished move measured and leave the lesson to be taken.
+    fn finish_move(&mut self, settle: Settle) {
+        let Some(rec) = self.learn.current.take() else {
+            return;
+        };
+        if rec.disturbed || !self.learn.enabled {
+            return;
+        }
+        let rope_m = rec.brake.map_or(self.sway_rope_m, |b| b.rope_m);
+        let braking_before = self.predicted_braking_m(rope_m);
+        let mut taught = false;
+        if let Some(d) = rec.stage1_delay_s {
+            self.learn.teach_delay(d);
+            taught = true;
+        }
+        if let Some(k) = self.speed_ratio.fitted() {
+            self.learn.speed_ratio = Some(k);
+            taught = true;
+        }
+        let measured = match (settle, rec.brake) {
+            (Settle::Still(x), Some(b)) => self.teach_braking(&b, x),
+            _ => None,
+        };
+        taught |= measured.is_some();
+        if !taught {
+            return;
+        }
+        self.learn.moves = self.learn.moves.saturating_add(1);
+        self.brake_model.learned = self.learn.braking;
+        self.learn.lesson = Some(Lesson {
+            delay_s: (rec.before.delay_s, self.effective_delay_s()),
+            speed_ratio: (rec.before.speed_ratio, self.speed_ratio.ratio()),
+            braking_distance_m: (braking_before, self.predicted_braking_m(rope_m)),
+            measured_braking_m: measured,
+            moves: self.learn.moves,
+        });
+    }
+
+    /// One braking measurement, from the brake start to the standstill at `rest_m`;
+    /// returns the measured distance when it was taught.
+    fn teach_braking(&mut self, b: &BrakeStart, rest_m: f64) -> Option<f64> {
+        let remaining_end = b.direction * (b.target_m - rest_m);
+        let measured = b.remaining_m - remaining_end;
+        let (lo, hi) = braking_bounds_m(self.table_prediction_m(b.v_b_mps, b.a_mps2, b.ratio));
+        if !(measured.is_finite() && (lo..=hi).contains(&measured)) {
+            return None;
+        }
+        let prior_delay_s = self.effective_delay_s() + 0.5 * self.cycle_s;
+        let fit = BrakingFit::learn(
+            self.learn.braking.as_ref(),
+            b.v_b_mps,
+            b.a_mps2,
+            b.ratio,
+            measured,
+            prior_delay_s,
+        )?;
+        self.learn.braking = Some(fit);
+        Some(measured)
+    }
+
+    /// Stage while the learner may still watch (for tests and diagnostics).
+    pub fn learning_watch_pending(&self) -> bool {
+        self.stage == Stage::Arrived
+            && self
+                .learn
+                .current
+                .and_then(|r| r.settle)
+                .is_some_and(|s| s.state() == Settle::Watching)
+    }
+}
