@@ -226,3 +226,357 @@ fn paper_move_on_the_ideal_plant() {
     assert!(r.residual_sway_deg < 0.05, "{}", r.residual_sway_deg);
     assert!(r.final_error_m.abs() < 0.002);
 }
+
+// ---- Learning the crane (issue 9) ----
+
+/// A planner on `pp`'s crane configured with the table measured on it at 4 m but
+/// `dead_time_s = configured_delay_s` (learning on or off).
+fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool) -> Planner {
+    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
+    let mut p = Planner::new(PlannerParams {
+        v_max_mps: 1.0,
+        v_min_mps: 0.1,
+        dead_time_s: configured_delay_s,
+        braking_table: BrakingTable::new(table).unwrap(),
+        braking_table_rope_length_m: TABLE_ROPE_M,
+    });
+    p.set_learning_enabled(learning);
+    p
+}
+
+/// The embedded default's axis (the paper's Table 1, dead time 0.15 s).
+fn paper_default_planner(learning: bool) -> Planner {
+    let mut p = Planner::new(PlannerParams {
+        v_max_mps: 1.0,
+        v_min_mps: 0.1,
+        dead_time_s: 0.15,
+        braking_table: BrakingTable::new(vec![
+            (0.08, 0.017),
+            (0.10, 0.020),
+            (0.12, 0.024),
+            (0.15, 0.030),
+        ])
+        .unwrap(),
+        braking_table_rope_length_m: 4.0,
+    });
+    p.set_learning_enabled(learning);
+    p
+}
+
+/// 0.15 s dead time + 0.05 s lag + 1.5 % slip: 0.20 s effective delay.
+fn lagging_crane(seed: u64) -> PlantParams {
+    PlantParams {
+        dead_time_s: 0.15,
+        lag_time_constant_s: 0.05,
+        load_slip_fraction: 0.015,
+        seed,
+        ..PlantParams::default()
+    }
+}
+
+#[test]
+fn learning_gets_the_first_move_right_on_a_drive_with_unlisted_lag() {
+    let pp = lagging_crane(91);
+    for learning in [false, true] {
+        let mut planner = planner_with_table(&pp, 0.15, learning);
+        let r = one_move(&mut planner, &pp, 0.0, 8.0, 4.0, 5);
+        let lesson = planner.take_lesson();
+        eprintln!(
+            "learning {learning}: delay in use {:.4} s, lesson {lesson:?}",
+            planner.delay_in_use_s()
+        );
+        assert!(r.arrived);
+        if learning {
+            assert!(r.residual_sway_deg <= 0.3, "{}°", r.residual_sway_deg);
+            assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
+            let d = planner.delay_in_use_s();
+            assert!((0.17..=0.25).contains(&d), "learned {d}");
+            let lesson = lesson.expect("the move taught");
+            assert_eq!(lesson.moves, 1);
+            assert!(lesson.measured_braking_m.is_some());
+        } else {
+            // Today's: the creep is short by the unlisted lag.
+            assert!(r.residual_sway_deg > 0.5, "{}°", r.residual_sway_deg);
+        }
+    }
+}
+
+#[test]
+fn learning_converges_from_the_paper_table_on_a_crane_braking_twice_as_far() {
+    let pp = lagging_crane(92);
+    let real = measure_braking_table(&pp, &[0.1], 4.0, 1.0).unwrap()[0].1;
+    eprintln!("real d_b(0.1) = {real:.4} m vs the table's 0.020 m");
+    assert!((1.7..=2.5).contains(&(real / 0.020)), "{real}");
+    let mut planner = paper_default_planner(true);
+    let mut from = 0.5;
+    for m in 0..6 {
+        let to = if from == 0.5 { 8.5 } else { 0.5 };
+        let r = one_move(&mut planner, &pp, from, to, 4.0, 200 + m);
+        let lesson = planner.take_lesson();
+        eprintln!("move {}: lesson {lesson:?}", m + 1);
+        assert!(r.arrived);
+        if m >= 2 {
+            assert!(
+                r.final_error_m.abs() <= 0.005,
+                "move {}: {}",
+                m + 1,
+                r.final_error_m
+            );
+            assert!(
+                r.residual_sway_deg <= 0.3,
+                "move {}: {}°",
+                m + 1,
+                r.residual_sway_deg
+            );
+        }
+        from = to;
+    }
+}
+
+/// One crane of the envelope: real dead time, lag, slip, and how wrong the configured
+/// dead time is (the braking table is commissioned on the crane at 4 m).
+#[derive(Debug, Clone, Copy)]
+struct EnvelopeCrane {
+    dead_s: f64,
+    lag_s: f64,
+    slip: f64,
+    config_offset_s: f64,
+}
+
+/// Per move: (rope, distance, learning-on result, learning-off result).
+type EnvelopeRow = (f64, f64, RunResult, RunResult);
+
+/// The same move sequence with learning on and off, on the same plants (seeds).
+fn envelope_runs(c: EnvelopeCrane, ropes: &[f64], moves: &[f64], seed: u64) -> Vec<EnvelopeRow> {
+    let pp = PlantParams {
+        dead_time_s: c.dead_s,
+        lag_time_constant_s: c.lag_s,
+        load_slip_fraction: c.slip,
+        seed,
+        ..PlantParams::default()
+    };
+    let configured = (c.dead_s + c.config_offset_s).max(0.0);
+    let mut on = planner_with_table(&pp, configured, true);
+    let mut off = planner_with_table(&pp, configured, false);
+    let mut rows = Vec::new();
+    let mut k = 0;
+    for &rope in ropes {
+        for &d in moves {
+            let (from, to) = if k % 2 == 0 {
+                (1.0, 1.0 + d)
+            } else {
+                (1.0 + d, 1.0)
+            };
+            let s = seed * 1000 + k;
+            let r_on = run_quiet(&mut on, &pp, from, to, rope, s);
+            let r_off = run_quiet(&mut off, &pp, from, to, rope, s);
+            rows.push((rope, d, r_on, r_off));
+            k += 1;
+        }
+    }
+    rows
+}
+
+fn run_quiet(
+    planner: &mut Planner,
+    pp: &PlantParams,
+    from: f64,
+    to: f64,
+    rope: f64,
+    seed: u64,
+) -> RunResult {
+    let mut plant = plant_at(pp, from, rope, seed);
+    let opts = RunOptions {
+        cycle_jitter_s: 0.001,
+        jitter_seed: seed,
+        ..RunOptions::default()
+    };
+    let r = run_move(planner, &mut plant, to, rope, &opts).unwrap();
+    let _ = planner.take_lesson();
+    r
+}
+
+/// The envelope grid (dead time 0.10–0.25 s configured ±0.05 s wrong, lag 0–0.1 s,
+/// slip 0–3 %), every crane over every rope and move; `sample` keeps every n-th crane.
+fn envelope(sample: usize, ropes: &[f64], moves: &[f64]) -> Vec<(EnvelopeCrane, Vec<EnvelopeRow>)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    for dead_s in [0.10, 0.175, 0.25] {
+        for config_offset_s in [-0.05, 0.05] {
+            for lag_s in [0.0, 0.05, 0.1] {
+                for slip in [0.0, 0.015, 0.03] {
+                    i += 1;
+                    if (i - 1) % sample != 0 {
+                        continue;
+                    }
+                    let c = EnvelopeCrane {
+                        dead_s,
+                        lag_s,
+                        slip,
+                        config_offset_s,
+                    };
+                    out.push((c, envelope_runs(c, ropes, moves, i as u64)));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// "Worse than today's": beyond today's error by more than 1 mm and beyond the 5 mm
+/// bar, or beyond today's residual sway by more than 0.05° and beyond the 0.3° bar.
+fn worse(on: &RunResult, off: &RunResult) -> bool {
+    let e = on.final_error_m.abs();
+    let s = on.residual_sway_deg;
+    (e > off.final_error_m.abs() + 0.001 && e > 0.005)
+        || (s > off.residual_sway_deg + 0.05 && s > 0.3)
+        || (!on.arrived && off.arrived)
+}
+
+fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> usize {
+    eprintln!("| dead s | config s | lag s | slip % | worst err on / off mm | worst sway on / off ° | mean err on / off mm | moves | worse |");
+    eprintln!("|---|---|---|---|---|---|---|---|---|");
+    let mut total_worse = 0;
+    for (c, rows) in cases {
+        let max = |f: &dyn Fn(&EnvelopeRow) -> f64| rows.iter().map(f).fold(0.0f64, f64::max);
+        let mean =
+            |f: &dyn Fn(&EnvelopeRow) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;
+        let n_worse = rows.iter().filter(|r| worse(&r.2, &r.3)).count();
+        for r in rows.iter().filter(|r| worse(&r.2, &r.3)) {
+            eprintln!(
+                "  worse: {c:?} rope {} d {}: on {:+.4} m {:.3}° arrived {}, off {:+.4} m {:.3}° arrived {}",
+                r.0, r.1, r.2.final_error_m, r.2.residual_sway_deg, r.2.arrived, r.3.final_error_m, r.3.residual_sway_deg, r.3.arrived
+            );
+        }
+        total_worse += n_worse;
+        eprintln!(
+            "| {:.3} | {:.3} | {:.2} | {:.1} | {:.1} / {:.1} | {:.2} / {:.2} | {:.1} / {:.1} | {} | {} |",
+            c.dead_s,
+            (c.dead_s + c.config_offset_s).max(0.0),
+            c.lag_s,
+            100.0 * c.slip,
+            1e3 * max(&|r| r.2.final_error_m.abs()),
+            1e3 * max(&|r| r.3.final_error_m.abs()),
+            max(&|r| r.2.residual_sway_deg),
+            max(&|r| r.3.residual_sway_deg),
+            1e3 * mean(&|r| r.2.final_error_m.abs()),
+            1e3 * mean(&|r| r.3.final_error_m.abs()),
+            rows.len(),
+            n_worse
+        );
+    }
+    total_worse
+}
+
+/// A sample of the envelope (every 7th crane, three ropes, four moves): learning on
+/// is nowhere worse than learning off (today's planner) on the same plants.
+#[test]
+fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
+    let cases = envelope(7, &[1.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
+    assert_eq!(print_envelope(&cases), 0);
+}
+
+/// The whole envelope grid for docs/RESULTS.md (run once:
+/// `cargo test --test closed_loop learning_envelope_table -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn learning_envelope_table() {
+    let cases = envelope(1, &[1.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
+    let n = print_envelope(&cases);
+    eprintln!("moves worse than today's: {n}");
+}
+
+#[test]
+#[ignore]
+fn scratch_debug() {
+    let c = EnvelopeCrane {
+        dead_s: 0.1,
+        lag_s: 0.0,
+        slip: 0.0,
+        config_offset_s: -0.05,
+    };
+    for r in envelope_runs(c, &[1.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0], 1) {
+        eprintln!(
+            "rope {} d {}: on arrived {} stage {:?} t {:.1} err {:+.4}; off arrived {} t {:.1}",
+            r.0,
+            r.1,
+            r.2.arrived,
+            r.2.final_stage,
+            r.2.move_time_s,
+            r.2.final_error_m,
+            r.3.arrived,
+            r.3.move_time_s
+        );
+    }
+}
+
+#[test]
+#[ignore]
+fn scratch_stage1() {
+    use crane_planner::planner::{SpeedController, Stage};
+    for (dead, lag, slip) in [
+        (0.1, 0.05, 0.03),
+        (0.1, 0.05, 0.0),
+        (0.1, 0.0, 0.0),
+        (0.15, 0.05, 0.015),
+    ] {
+        for rope in [1.0, 2.0, 4.0, 12.0] {
+            for d in [2.0, 8.0] {
+                let pp = PlantParams {
+                    dead_time_s: dead,
+                    lag_time_constant_s: lag,
+                    load_slip_fraction: slip,
+                    seed: 3,
+                    ..PlantParams::default()
+                };
+                let mut p = paper_default_planner(true);
+                let mut plant = plant_at(&pp, 0.0, rope, 3);
+                p.start_move(0.0, 0.0, d, rope).unwrap();
+                while p.stage() == Stage::Accelerate {
+                    let out = p.step(plant.time_s(), plant.laser_position_m(), rope);
+                    plant.step(0.01, out.speed_ref_mps);
+                }
+                eprintln!(
+                    "dead {dead} lag {lag} slip {slip} rope {rope} d {d}: delay {:.4} k {:.4}",
+                    p.delay_in_use_s(),
+                    p.speed_ratio_in_use()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn scratch_standstill() {
+    let pp = PlantParams {
+        dead_time_s: 0.1,
+        lag_time_constant_s: 0.0,
+        load_slip_fraction: 0.0,
+        seed: 1,
+        ..PlantParams::default()
+    };
+    let mut p = planner_with_table(&pp, 0.05, false);
+    let mut plant = plant_at(&pp, 1.0, 1.0, 1000);
+    let opts = RunOptions {
+        cycle_jitter_s: 0.001,
+        jitter_seed: 1000,
+        record_trace: true,
+        timeout_s: 20.0,
+        ..RunOptions::default()
+    };
+    let r = run_move(&mut p, &mut plant, 1.3, 1.0, &opts).unwrap();
+    for row in r
+        .trace
+        .unwrap()
+        .iter()
+        .filter(|r| r.stage == 6)
+        .take(400)
+        .step_by(10)
+    {
+        eprintln!(
+            "{:.2} ref {:.5} v {:.6} x {:.5}",
+            row.t_s, row.speed_ref_mps, row.speed_mps, row.position_m
+        );
+    }
+}

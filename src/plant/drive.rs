@@ -12,6 +12,9 @@ use rand_chacha::ChaCha8Rng;
 
 use super::PlantParams;
 
+/// Longest slide after the brake engages, s.
+const MAX_SLIDE_S: f64 = 0.5;
+
 /// What the wheels are doing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum DriveMode {
@@ -126,8 +129,12 @@ impl Drive {
                 } else {
                     0.0
                 };
+                // A brake that engages at a crawl stops it within MAX_SLIDE_S (it does
+                // not creep the whole drawn slide at micrometres per second).
                 let decel = if slide_m > 0.0 {
-                    (v * v / (2.0 * slide_m)).min(p.brake_decel_max_mps2)
+                    (v * v / (2.0 * slide_m))
+                        .max(v / MAX_SLIDE_S)
+                        .min(p.brake_decel_max_mps2)
                 } else {
                     p.brake_decel_max_mps2
                 };

@@ -74,6 +74,12 @@ impl Planner {
                     "parameters do not follow from the sums",
                 ));
             }
+            let (tv, tc) = self.table_coast();
+            if (fit.table_coast.0 - tv).abs() > 1e-9 || (fit.table_coast.1 - tc).abs() > 1e-9 {
+                return Err(LearnError::Braking(
+                    "learned against another braking table or v_min",
+                ));
+            }
             let (v, a) = (self.params.v_min_mps, self.brake_model.a_table_mps2);
             let table = self.table_prediction_m(v, a, 1.0);
             let (lo, hi) = braking_bounds_m(table);
@@ -135,6 +141,13 @@ impl Planner {
     fn table_prediction_m(&self, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
         self.brake_model
             .table_distance_with_ratio_m(v_mps, a_mps2, ratio)
+    }
+
+    /// The configured table's (v_min, coast at v_min): the braking fit's prior point.
+    fn table_coast(&self) -> (f64, f64) {
+        let v = self.params.v_min_mps;
+        let a = self.brake_model.a_table_mps2;
+        (v, self.table_prediction_m(v, a, 1.0) - v * v / (2.0 * a))
     }
 
     /// Predicted d_b at v_min at the rope's nominal ramp a0 = v_max/t1, m.
@@ -283,11 +296,9 @@ impl Planner {
         let prior_delay_s = self.effective_delay_s() + 0.5 * self.cycle_s;
         let fit = BrakingFit::learn(
             self.learn.braking.as_ref(),
-            b.v_b_mps,
-            b.a_mps2,
-            b.ratio,
-            measured,
+            (b.v_b_mps, b.a_mps2, b.ratio, measured),
             prior_delay_s,
+            self.table_coast(),
         )?;
         self.learn.braking = Some(fit);
         Some(measured)
