@@ -133,3 +133,125 @@ proptest! {
         prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
     }
 }
+
+/// What a learning sequence does between moves.
+#[derive(Debug, Clone)]
+enum Between {
+    Nothing,
+    Forget,
+    Learning(bool),
+    Restore {
+        delay_s: Option<f64>,
+        ratio: Option<f64>,
+    },
+    /// Carry the learned state of this planner over (a restart).
+    RoundTrip,
+}
+
+fn between() -> impl Strategy<Value = Between> {
+    prop_oneof![
+        Just(Between::Nothing),
+        Just(Between::Forget),
+        prop::bool::ANY.prop_map(Between::Learning),
+        (
+            prop::option::of(-0.2f64..1.0),
+            prop::option::of(0.7f64..1.3)
+        )
+            .prop_map(|(delay_s, ratio)| Between::Restore { delay_s, ratio }),
+        Just(Between::RoundTrip),
+    ]
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 24, ..config() })]
+
+    /// Whatever is learned, restored, forgotten or switched off between moves (and
+    /// whatever the drive's real delay and slip), the reference stays a ramp: every
+    /// cycle |Δv| ≤ a0·dt, and |v| ≤ v_max.
+    #[test]
+    fn learned_values_never_step_the_reference(
+        real_delay_s in 0.0f64..0.35,
+        real_ratio in 0.95f64..1.0,
+        configured_delay_s in 0.0f64..0.3,
+        rope in 1.0f64..12.0,
+        plan in prop::collection::vec((0.2f64..20.0, between(), prop::option::of(0.1f64..1.0)), 4),
+        jitter in prop::collection::vec(0.005f64..0.015, 16),
+    ) {
+        let mut p = Planner::new(params(1.0, 0.1, configured_delay_s));
+        let (mut t, mut x) = (0.0f64, 1.0f64);
+        // The drive applies each reference after `real_delay_s`, at `real_ratio`.
+        let mut applied: std::collections::VecDeque<(f64, f64)> = Default::default();
+        let mut k = 0usize;
+        let mut last = 0.0f64;
+        for (d, op, stop_fraction) in plan {
+            match op {
+                Between::Nothing => {}
+                Between::Forget => prop_assert!(p.forget_learned().is_ok()),
+                Between::Learning(on) => p.set_learning_enabled(on),
+                Between::Restore { delay_s, ratio } => {
+                    let mut s = p.learned_state();
+                    s.delay_s = delay_s;
+                    s.speed_ratio = ratio;
+                    let before = p.learned_state();
+                    if p.restore_learned(s).is_err() {
+                        prop_assert_eq!(p.learned_state(), before);
+                    }
+                }
+                Between::RoundTrip => {
+                    let s = p.learned_state();
+                    let mut fresh = Planner::new(params(1.0, 0.1, configured_delay_s));
+                    prop_assert!(fresh.restore_learned(s.clone()).is_ok(), "{:?}", s);
+                    prop_assert_eq!(fresh.learned_state(), s);
+                }
+            }
+            let target = if k % 2 == 0 { x + d } else { x - d };
+            p.start_move(t, x, target, rope).unwrap();
+            let a_max = p.max_accel_mps2();
+            let t_start = t;
+            let limit = t + d / 0.1 + 6.0 * sway_period_s(rope) + 8.0;
+            let mut stopped = false;
+            while t < limit {
+                if let Some(f) = stop_fraction {
+                    if !stopped && t - t_start >= f * 20.0 && p.stage().is_moving() {
+                        p.stop(t);
+                        stopped = true;
+                    }
+                }
+                let out = p.step(t, x, rope);
+                let v = out.speed_ref_mps;
+                prop_assert!(v.is_finite() && v.abs() <= 1.0 + 1e-12);
+                let dt = jitter[k % jitter.len()];
+                if k > 0 {
+                    let dt_prev = jitter[(k - 1) % jitter.len()];
+                    prop_assert!(
+                        (v - last).abs() <= a_max * dt_prev + 1e-9,
+                        "step {} at {} ({:?})", v - last, t, out.stage
+                    );
+                }
+                last = v;
+                applied.push_back((t + real_delay_s, real_ratio * v));
+                // Integrate the delayed drive over [t, t + dt].
+                let mut now = t;
+                let mut speed = applied.front().map_or(0.0, |e| e.1);
+                while applied.len() > 1 && applied[1].0 <= t + dt {
+                    let (ta, va) = applied[1];
+                    x += speed * (ta - now).max(0.0);
+                    now = ta.max(now);
+                    speed = va;
+                    applied.pop_front();
+                }
+                if applied.front().is_some_and(|e| e.0 <= t + dt) {
+                    speed = applied.front().map_or(0.0, |e| e.1);
+                }
+                x += speed * (t + dt - now);
+                t += dt;
+                k += 1;
+                // Let the standstill watch finish after arrival.
+                if !out.stage.is_moving() && !p.learning_watch_pending() && v == 0.0 && speed == 0.0 {
+                    break;
+                }
+            }
+            let _ = p.take_lesson();
+        }
+    }
+}

@@ -149,6 +149,9 @@ const MAX_CONSECUTIVE_OUTLIERS: u32 = 3;
 const MAX_RESIDUAL_M: f64 = 0.003;
 /// Largest standard error of a usable delay estimate, s.
 const MAX_DELAY_SE_S: f64 = 0.01;
+/// Largest difference between the delays of the window's two halves, s (beyond
+/// twice their combined standard error).
+const MAX_DELAY_DRIFT_S: f64 = 0.01;
 /// Least travel inside the fitted window, m.
 const MIN_RAMP_TRAVEL_M: f64 = 0.05;
 
@@ -157,6 +160,9 @@ const MIN_RAMP_TRAVEL_M: f64 = 0.05;
 #[derive(Debug, Clone, Copy, Default)]
 struct RampFit {
     fit: Fit,
+    /// The same samples split at the window's middle: a delay that drifts between the
+    /// halves is no constant dead time (a drive at its ramp limit falling behind).
+    halves: [Fit; 2],
     accel_mps2: f64,
     t0_s: f64,
     t1_s: f64,
@@ -176,7 +182,13 @@ impl RampFit {
         }
         if self.fit.n == 0.0 {
             let t1 = seg.t_end_s - seg.t0_s;
-            self.fit = Fit::centred(seg.t0_s + 0.5 * (1.0 + ACCEL_FROM_FRACTION) * t1);
+            let from = seg.t0_s + ACCEL_FROM_FRACTION * t1;
+            let mid = 0.5 * (from + seg.t_end_s);
+            self.fit = Fit::centred(mid);
+            self.halves = [
+                Fit::centred(0.5 * (from + mid)),
+                Fit::centred(0.5 * (mid + seg.t_end_s)),
+            ];
             self.accel_mps2 = seg.accel_mps2;
             self.t0_s = seg.t0_s;
             self.t1_s = t1;
@@ -203,6 +215,8 @@ impl RampFit {
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
         self.fit.add(now_s, x);
+        let half = usize::from(now_s >= self.fit.t_ref.unwrap_or(now_s));
+        self.halves[half].add(now_s, x);
     }
 
     /// The parabola, when the fit is good enough to trust.
@@ -222,17 +236,38 @@ impl RampFit {
         self.usable().map(|p| 2.0 * p.c[2] / self.accel_mps2)
     }
 
-    /// Effective delay: the vertex of the parabola relative to the ramp start, s.
+    /// Effective delay: the vertex of the parabola relative to the ramp start, s;
+    /// `None` when untrustworthy or when the two halves of the window disagree.
     fn delay_s(&self) -> Option<f64> {
         let p = self.usable()?;
-        let [_, b, a] = p.c;
-        let u_v = -b / (2.0 * a);
-        // Gradient of u_v with respect to (c1, c2), then its standard error.
-        let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
-        let var = g1 * g1 * p.cov[1][1] + g2 * g2 * p.cov[2][2] + 2.0 * g1 * g2 * p.cov[1][2];
-        let delay = p.t_ref + u_v - self.t0_s;
-        (var.is_finite() && var.sqrt() <= MAX_DELAY_SE_S && delay.is_finite()).then_some(delay)
+        let (delay, se) = vertex(&p, self.t0_s)?;
+        if se > MAX_DELAY_SE_S {
+            return None;
+        }
+        let halves = self
+            .halves
+            .map(|h| h.parabola().and_then(|p| vertex(&p, self.t0_s)));
+        if let [Some((d1, se1)), Some((d2, se2))] = halves {
+            if (d2 - d1).abs() > MAX_DELAY_DRIFT_S + 2.0 * se1.hypot(se2) {
+                return None;
+            }
+        }
+        Some(delay)
     }
+}
+
+/// The vertex of `p` relative to `t0_s` and its standard error, s.
+fn vertex(p: &Parabola, t0_s: f64) -> Option<(f64, f64)> {
+    let [_, b, a] = p.c;
+    if a <= 0.0 {
+        return None;
+    }
+    let u_v = -b / (2.0 * a);
+    // Gradient of u_v with respect to (c1, c2), then its standard error.
+    let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
+    let var = g1 * g1 * p.cov[1][1] + g2 * g2 * p.cov[2][2] + 2.0 * g1 * g2 * p.cov[1][2];
+    let delay = p.t_ref + u_v - t0_s;
+    (var.is_finite() && var >= 0.0 && delay.is_finite()).then(|| (delay, var.sqrt()))
 }
 
 /// The estimator; reset at every move start.
