@@ -1,4 +1,5 @@
-//! Benchmarks: ns per planner step (cruise, creep), ns per 10 ms plant step, and the
+//! Benchmarks: ns per planner step (stage 1 with the delay fit, cruise, creep, arrived
+//! with the standstill watch of the braking measurement), ns per 10 ms plant step, and the
 //! closed-loop 8 m move of the paper (simulated seconds per wall second = simulated
 //! move time / time per iteration; the simulated time is printed once).
 
@@ -15,16 +16,24 @@ const CYCLE_S: f64 = 0.01;
 
 /// Drive planner + plant in closed loop from standstill towards 8 m until the planner
 /// reaches `stage`; returns both and the time.
+/// `Accelerate` is taken 3 s into stage 1 (inside the delay fit's window), `Arrived`
+/// right after the reference reached 0 (the standstill watch of the braking
+/// measurement running).
 fn until_stage(planner: &mut Planner, plant: &mut Plant, stage: Stage) -> f64 {
     let rope = 4.0;
     planner
         .start_move(plant.time_s(), plant.laser_position_m(), 8.0, rope)
         .expect("start");
-    while planner.stage() != stage && plant.time_s() < 60.0 {
+    let reached =
+        |p: &Planner, t: f64| p.stage() == stage && (stage != Stage::Accelerate || t >= 3.0);
+    while !reached(planner, plant.time_s()) && plant.time_s() < 60.0 {
         let out = planner.step(plant.time_s(), plant.laser_position_m(), rope);
         plant.step(CYCLE_S, out.speed_ref_mps);
     }
     assert_eq!(planner.stage(), stage);
+    if stage == Stage::Arrived {
+        assert!(planner.learning_watch_pending());
+    }
     plant.time_s()
 }
 
@@ -33,8 +42,10 @@ fn benches(c: &mut Criterion) {
     let (params, _) = commissioned_planner_params(&nominal, 4.0, 1.0, 0.1).expect("commission");
 
     for (name, stage) in [
+        ("planner_step_accelerate_fitting", Stage::Accelerate),
         ("planner_step_cruise", Stage::Cruise),
         ("planner_step_creep", Stage::Creep),
+        ("planner_step_arrived_watching", Stage::Arrived),
     ] {
         let mut planner = Planner::new(params.clone());
         let mut plant = Plant::new(nominal.clone()).expect("plant");
