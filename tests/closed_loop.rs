@@ -437,12 +437,24 @@ fn worse(on: &RunResult, off: &RunResult) -> bool {
 /// Prints the table (markdown) and every worse move; returns (moves worse than
 /// today's at ropes ≥ 2 m, at 1 m, mean residual sway at 1 m on, off).
 fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize, f64, f64) {
-    eprintln!("| dead s | config s | lag s | slip % | worst err on / off mm | worst sway on / off ° | mean err on / off mm | moves | worse |");
-    eprintln!("|---|---|---|---|---|---|---|---|---|");
+    eprintln!("| dead s | config s | lag s | slip % | worst err on / off mm | worst sway ≥ 2 m on / off ° | worst sway 1 m on / off ° | mean err on / off mm | moves | worse |");
+    eprintln!("|---|---|---|---|---|---|---|---|---|---|");
     let (mut worse_long, mut worse_short) = (0, 0);
     let (mut sway1_on, mut sway1_off, mut n1) = (0.0f64, 0.0f64, 0.0f64);
     for (c, rows) in cases {
         let max = |f: &dyn Fn(&EnvelopeRow) -> f64| rows.iter().map(f).fold(0.0f64, f64::max);
+        let max_sway = |long: bool, on: bool| {
+            rows.iter()
+                .filter(|r| (r.0 >= 2.0) == long)
+                .map(|r| {
+                    if on {
+                        r.2.residual_sway_deg
+                    } else {
+                        r.3.residual_sway_deg
+                    }
+                })
+                .fold(0.0f64, f64::max)
+        };
         let mean =
             |f: &dyn Fn(&EnvelopeRow) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;
         let n_worse = rows.iter().filter(|r| worse(&r.2, &r.3)).count();
@@ -466,15 +478,17 @@ fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize,
             );
         }
         eprintln!(
-            "| {:.3} | {:.3} | {:.2} | {:.1} | {:.1} / {:.1} | {:.2} / {:.2} | {:.1} / {:.1} | {} | {} |",
+            "| {:.3} | {:.3} | {:.2} | {:.1} | {:.1} / {:.1} | {:.2} / {:.2} | {:.2} / {:.2} | {:.1} / {:.1} | {} | {} |",
             c.dead_s,
             (c.dead_s + c.config_offset_s).max(0.0),
             c.lag_s,
             100.0 * c.slip,
             1e3 * max(&|r| r.2.final_error_m.abs()),
             1e3 * max(&|r| r.3.final_error_m.abs()),
-            max(&|r| r.2.residual_sway_deg),
-            max(&|r| r.3.residual_sway_deg),
+            max_sway(true, true),
+            max_sway(true, false),
+            max_sway(false, true),
+            max_sway(false, false),
             1e3 * mean(&|r| r.2.final_error_m.abs()),
             1e3 * mean(&|r| r.3.final_error_m.abs()),
             rows.len(),

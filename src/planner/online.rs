@@ -28,6 +28,9 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 /// - Switches: 2→3 at remaining ≤ k·(s3 + s4 + (v_c − v_min)·(τ + cycle/2)) + s5,
 ///   4→5 at remaining ≤ s5 = d_b(v_min, a) (table, ramp part exchanged for `a`,
 ///   scaled by the measured speed ratio k, see [`super::slip`]).
+/// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) this move's
+///   stage-1 delay from the 1→2 transition on, else the learned or configured one; the
+///   braking model is the learned one once a move has taught it.
 /// - Moves are accepted only from `Idle` or `Arrived`: a `start_move` while moving
 ///   returns [`PlanError::NotAllowed`] and changes nothing (the product refuses
 ///   retargeting mid-move; stop first). Invalid parameters also give `NotAllowed`.

@@ -304,7 +304,8 @@ impl Planner {
         Some(measured)
     }
 
-    /// Stage while the learner may still watch (for tests and diagnostics).
+    /// True while arrived and still watching for the standstill that ends the braking
+    /// measurement (for tests and diagnostics).
     pub fn learning_watch_pending(&self) -> bool {
         self.stage == Stage::Arrived
             && self
