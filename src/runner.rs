@@ -26,6 +26,23 @@ pub struct RunOptions {
     pub settle_s: f64,
     /// Keep one [`TraceRow`] per cycle.
     pub record_trace: bool,
+    /// Deliver the laser through a PLC link (sampled at the PLC's own cycle and phase,
+    /// delivered late) instead of reading it directly; `None` = direct.
+    pub plc_link: Option<PlcLink>,
+}
+
+/// A PLC between the laser and the controller, as over Modbus: the PLC samples the
+/// laser every `period_s` at its own phase and the value reaches the controller
+/// `latency_s + U(0, jitter_s)` later, in order (a late value holds back the ones
+/// behind it), so the controller sometimes sees a value twice or skips one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlcLink {
+    pub period_s: f64,
+    /// PLC sampling phase after the move command, s.
+    pub phase_s: f64,
+    pub latency_s: f64,
+    pub jitter_s: f64,
+    pub seed: u64,
 }
 
 impl Default for RunOptions {
@@ -37,6 +54,7 @@ impl Default for RunOptions {
             timeout_s: 120.0,
             settle_s: 2.0,
             record_trace: false,
+            plc_link: None,
         }
     }
 }
@@ -104,6 +122,15 @@ fn validate(opts: &RunOptions) -> Result<(), RunError> {
     if !(opts.settle_s.is_finite() && opts.settle_s >= 0.0) {
         return Err(RunError::BadOption("settle_s"));
     }
+    if let Some(l) = opts.plc_link {
+        let ok = |x: f64| x.is_finite() && x >= 0.0;
+        if !(l.period_s.is_finite() && l.period_s > 1e-4) {
+            return Err(RunError::BadOption("plc_link.period_s"));
+        }
+        if !(ok(l.phase_s) && ok(l.latency_s) && ok(l.jitter_s)) {
+            return Err(RunError::BadOption("plc_link"));
+        }
+    }
     Ok(())
 }
 
@@ -136,13 +163,19 @@ pub fn run_move(
             opts.cycle_s
         }
     };
-    let cycle = |plant: &mut Plant,
-                 controller: &mut dyn SpeedController,
-                 rng: &mut ChaCha8Rng,
-                 trace: &mut Option<Vec<TraceRow>>|
+    let mut link = opts
+        .plc_link
+        .map(|l| LinkState::new(l, t_start, plant.laser_position_m()));
+    let mut cycle = |plant: &mut Plant,
+                     controller: &mut dyn SpeedController,
+                     rng: &mut ChaCha8Rng,
+                     trace: &mut Option<Vec<TraceRow>>|
      -> Stage {
         let now_s = plant.time_s();
-        let laser_m = plant.laser_position_m();
+        let laser_m = match link.as_mut() {
+            Some(l) => l.seen_at(now_s),
+            None => plant.laser_position_m(),
+        };
         let out = controller.step(now_s, laser_m, rope_length_m);
         if let Some(rows) = trace.as_mut() {
             rows.push(TraceRow {
@@ -162,7 +195,11 @@ pub fn run_move(
         } else {
             0.0
         };
-        plant.step(next_cycle(rng), ref_mps);
+        let dt = next_cycle(rng);
+        match link.as_mut() {
+            Some(l) => l.step(plant, dt, ref_mps),
+            None => plant.step(dt, ref_mps),
+        }
         out.stage
     };
 
@@ -192,6 +229,58 @@ pub fn run_move(
         final_stage: stage,
         trace,
     })
+}
+
+/// The PLC link's samples in flight.
+struct LinkState {
+    link: PlcLink,
+    rng: ChaCha8Rng,
+    next_sample_s: f64,
+    in_flight: std::collections::VecDeque<(f64, f64)>,
+    seen_m: f64,
+}
+
+impl LinkState {
+    fn new(link: PlcLink, t_start: f64, laser_m: f64) -> Self {
+        Self {
+            link,
+            rng: ChaCha8Rng::seed_from_u64(link.seed),
+            next_sample_s: t_start + link.phase_s,
+            in_flight: Default::default(),
+            seen_m: laser_m,
+        }
+    }
+    /// Advance the plant by `dt_s`, sampling the laser at the PLC's instants.
+    fn step(&mut self, plant: &mut Plant, dt_s: f64, ref_mps: f64) {
+        let end_s = plant.time_s() + dt_s;
+        while end_s - plant.time_s() > 1e-12 {
+            let h = (end_s - plant.time_s()).min((self.next_sample_s - plant.time_s()).max(0.0));
+            if h > 1e-12 {
+                plant.step(h, ref_mps);
+            }
+            if self.next_sample_s - plant.time_s() <= 1e-12 {
+                let jitter = if self.link.jitter_s > 0.0 {
+                    self.rng.random_range(0.0..self.link.jitter_s)
+                } else {
+                    0.0
+                };
+                let at = plant.time_s() + self.link.latency_s + jitter;
+                self.in_flight.push_back((at, plant.laser_position_m()));
+                self.next_sample_s += self.link.period_s;
+            }
+        }
+    }
+    /// The newest value delivered by `now_s`.
+    fn seen_at(&mut self, now_s: f64) -> f64 {
+        while let Some(&(at, x)) = self.in_flight.front() {
+            if at > now_s {
+                break;
+            }
+            self.seen_m = x;
+            self.in_flight.pop_front();
+        }
+        self.seen_m
+    }
 }
 
 /// CSV of a trace, one header line then one line per row.

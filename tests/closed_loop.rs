@@ -522,3 +522,44 @@ fn learning_envelope_table() {
     let cases = envelope(1, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
     print_envelope(&cases);
 }
+
+/// The first-move figure with the laser delivered as over Modbus: a PLC sampling every
+/// 10 ms at its own phase, each value arriving 5–25 ms later (so the planner now and
+/// then sees one twice or skips one).
+#[test]
+fn learning_gets_the_first_move_right_through_a_jittery_plc_link() {
+    use crane_planner::runner::PlcLink;
+    let pp = lagging_crane(93);
+    let table = planner_with_table(&pp, 0.15, true);
+    let (mut learned, mut worst_err, mut worst_sway) = (0, 0.0f64, 0.0f64);
+    for seed in 0..10u64 {
+        let mut planner = table.clone();
+        let mut plant = plant_at(&pp, 0.0, 4.0, 300 + seed);
+        let opts = RunOptions {
+            cycle_jitter_s: 0.001,
+            jitter_seed: seed,
+            plc_link: Some(PlcLink {
+                period_s: 0.01,
+                phase_s: 0.0037 * seed as f64 % 0.01,
+                latency_s: 0.005,
+                jitter_s: 0.02,
+                seed,
+            }),
+            ..RunOptions::default()
+        };
+        let r = run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).unwrap();
+        let d = planner.delay_in_use_s();
+        eprintln!(
+            "seed {seed}: err {:+.4} m residual {:.3}° delay {d:.4} s",
+            r.final_error_m, r.residual_sway_deg
+        );
+        if (0.17..=0.25).contains(&d) {
+            learned += 1;
+        }
+        worst_err = worst_err.max(r.final_error_m.abs());
+        worst_sway = worst_sway.max(r.residual_sway_deg);
+    }
+    eprintln!("learned {learned}/10, worst {worst_err:.4} m {worst_sway:.3}°");
+    assert!(learned >= 9, "learned the delay in {learned}/10");
+    assert!(worst_err <= 0.005 && worst_sway <= 0.3);
+}

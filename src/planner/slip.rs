@@ -139,16 +139,19 @@ impl Fit {
     }
 }
 
-/// Laser readings that jump by more than this from the straight extrapolation of the
-/// two previous accepted readings are outliers (not fitted), m. A ramp at ≤ 1 m/s²
-/// curves the path by < 0.2 mm per 10 ms cycle, the laser noise is ~0.5 mm.
+/// Laser readings more than this (plus [`OUTLIER_AGE_S`] of travel) away from the last
+/// accepted reading moved on at the reference speed are outliers (not fitted), m.
 const OUTLIER_GATE_M: f64 = 0.01;
+/// Age jitter of a laser value tolerated by the outlier gate (a PLC link), s.
+const OUTLIER_AGE_S: f64 = 0.03;
 /// More consecutive outliers than this: the stage-1 fit is broken for this move.
 const MAX_CONSECUTIVE_OUTLIERS: u32 = 3;
-/// Largest residual standard deviation of a usable stage-1 fit, m.
-const MAX_RESIDUAL_M: f64 = 0.003;
-/// Largest standard error of a usable delay estimate, s.
-const MAX_DELAY_SE_S: f64 = 0.01;
+/// Largest residual standard deviation of a usable stage-1 fit, m. The laser's noise
+/// is ~0.5 mm; a PLC link whose value age jitters by ±10 ms adds up to ±10 mm at 1 m/s.
+const MAX_RESIDUAL_M: f64 = 0.01;
+/// Largest standard error of a usable delay estimate, s (≈ 2 ms on a laser read
+/// directly, ≈ 10 ms through a PLC link with ±10 ms age jitter).
+const MAX_DELAY_SE_S: f64 = 0.02;
 /// Largest difference between the delays of the window's two halves, s (beyond
 /// twice their combined standard error).
 const MAX_DELAY_DRIFT_S: f64 = 0.01;
@@ -166,8 +169,8 @@ struct RampFit {
     accel_mps2: f64,
     t0_s: f64,
     t1_s: f64,
-    /// The two last accepted (t, x).
-    last: [Option<(f64, f64)>; 2],
+    /// The last accepted (t, x).
+    last: Option<(f64, f64)>,
     outliers: u32,
     consecutive_outliers: u32,
     broken: bool,
@@ -195,13 +198,18 @@ impl RampFit {
             self.x_min = x;
             self.x_max = x;
         }
-        if let [Some((ta, xa)), Some((tb, xb))] = self.last {
-            let predicted = if tb > ta {
-                xb + (xb - xa) * (now_s - tb) / (tb - ta)
-            } else {
-                xb
-            };
-            if (x - predicted).abs() > OUTLIER_GATE_M {
+        if let Some((tb, xb)) = self.last {
+            // The same value again while moving is the same PLC sample seen twice
+            // (its age jittered across a cycle): no new information.
+            if x == xb {
+                return;
+            }
+            // Predicted from the reference speed (the drive's delay and slip change
+            // it by < 1 mm per cycle). A value whose age jitters by up to
+            // OUTLIER_AGE_S is off by that much travel: tolerated, a glitch is not.
+            let v = seg.speed_at(now_s);
+            let predicted = xb + v * (now_s - tb);
+            if (x - predicted).abs() > OUTLIER_GATE_M + v * OUTLIER_AGE_S {
                 self.outliers += 1;
                 self.consecutive_outliers += 1;
                 if self.consecutive_outliers > MAX_CONSECUTIVE_OUTLIERS {
@@ -211,7 +219,7 @@ impl RampFit {
             }
         }
         self.consecutive_outliers = 0;
-        self.last = [self.last[1], Some((now_s, x))];
+        self.last = Some((now_s, x));
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
         self.fit.add(now_s, x);
@@ -391,5 +399,84 @@ mod tests {
         r.reset();
         assert!((r.ratio() - 0.98).abs() < 1e-6, "the prior stays");
         assert_eq!(SpeedRatio::default().ratio(), 1.0);
+    }
+
+    /// Stage 1 of the paper's move seen by a laser: ramp at 0.25 m/s² over 4 s, a drive
+    /// of delay `d` and ratio `k`; `laser(i, t, x)` turns the true position into the
+    /// reading (noise, glitches, staleness) or `None` (missing).
+    fn stage1(d: f64, k: f64, mut laser: impl FnMut(usize, f64, f64) -> Option<f64>) -> SpeedRatio {
+        let mut r = SpeedRatio::default();
+        let acc = Segment::ramp(0.0, 0.0, 0.25, 4.0);
+        for i in 0..=400 {
+            let t = i as f64 * 0.01;
+            let te = (t - d).max(0.0);
+            if let Some(x) = laser(i, t, k * 0.125 * te * te) {
+                r.observe(Stage::Accelerate, t, acc, 0.1, x);
+            }
+        }
+        r
+    }
+
+    /// Deterministic noise in [−1, 1].
+    fn noise(i: usize) -> f64 {
+        ((i as u64).wrapping_mul(2654435761) % 2001) as f64 / 1000.0 - 1.0
+    }
+
+    #[test]
+    fn stage1_delay_is_the_parabola_vertex_under_noise() {
+        let r = stage1(0.2, 0.985, |_, _, x| Some(x));
+        assert!((r.stage1_delay_s().unwrap() - 0.2).abs() < 1e-6);
+        assert!((r.ratio() - 0.985).abs() < 1e-6);
+        // ±0.9 mm uniform noise (σ ≈ 0.5 mm), quantised to 0.1 mm.
+        let r = stage1(0.2, 0.985, |i, _, x| {
+            Some(((x + 9e-4 * noise(i)) / 1e-4).round() * 1e-4)
+        });
+        let d = r.stage1_delay_s().unwrap();
+        assert!((d - 0.2).abs() < 0.005, "{d}");
+    }
+
+    #[test]
+    fn stage1_survives_stale_values_and_rejects_glitches() {
+        // Every 7th value is the previous one again (a PLC link's age jitter).
+        let mut prev = 0.0;
+        let r = stage1(0.25, 1.0, |i, _, x| {
+            let out = if i % 7 == 0 { prev } else { x };
+            prev = out;
+            Some(out)
+        });
+        assert!((r.stage1_delay_s().unwrap() - 0.25).abs() < 0.005);
+        // A few 0.2 m glitches are skipped as outliers.
+        let r = stage1(0.25, 1.0, |i, _, x| {
+            Some(if i % 50 == 0 { x + 0.2 } else { x })
+        });
+        assert!((r.stage1_delay_s().unwrap() - 0.25).abs() < 1e-3);
+        // A laser that jumps for good breaks the fit: no delay from this move.
+        let r = stage1(0.25, 1.0, |i, _, x| Some(if i > 250 { x + 0.5 } else { x }));
+        assert_eq!(r.stage1_delay_s(), None);
+        // Noise far beyond a laser's: refused, not guessed.
+        let r = stage1(0.25, 1.0, |i, _, x| Some(x + 0.03 * noise(i)));
+        assert_eq!(r.stage1_delay_s(), None);
+    }
+
+    #[test]
+    fn stage1_without_enough_signal_gives_nothing() {
+        // No laser at all.
+        assert_eq!(stage1(0.2, 1.0, |_, _, _| None).stage1_delay_s(), None);
+        assert_eq!(
+            stage1(0.2, 1.0, |_, _, _| Some(f64::NAN)).stage1_delay_s(),
+            None
+        );
+        // A short move: the ramp stays below v_min, nothing is fitted.
+        let mut r = SpeedRatio::default();
+        let acc = Segment::ramp(0.0, 0.0, 0.02, 4.0);
+        for i in 0..=400 {
+            let t = i as f64 * 0.01;
+            r.observe(Stage::Accelerate, t, acc, 0.1, 0.01 * t * t);
+        }
+        assert_eq!(r.stage1_delay_s(), None);
+        assert_eq!(r.fitted(), None);
+        // Only the first quarter of the window seen (the laser lost after 1.9 s).
+        let r = stage1(0.2, 1.0, |_, t, x| (t < 1.9).then_some(x));
+        assert_eq!(r.stage1_delay_s(), None);
     }
 }

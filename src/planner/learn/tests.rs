@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::planner::testsim::{commissioned_params, run, IdealPlant};
-use crate::planner::{PlanError, Planner, SpeedController};
+use crate::planner::{PlanError, Planner, SpeedController, Stage};
 
 fn fixed(dt: f64) -> impl Fn(usize) -> f64 {
     move |_| dt
@@ -48,4 +48,114 @@ fn forget_and_restore() {
     p.start_move(0.0, 0.0, 5.0, 4.0).unwrap();
     p.step(0.01, 0.0, 4.0);
     assert_eq!(p.forget_learned(), Err(PlanError::NotAllowed));
+}
+
+/// After `run`, hold the axis still at its final position for `s` seconds.
+fn stand_still(p: &mut Planner, plant: &IdealPlant, from_s: f64, s: f64) {
+    let mut t = from_s;
+    while t < from_s + s {
+        p.step(t, plant.x_m, plant.rope_m);
+        t += 0.01;
+    }
+}
+
+fn taught_planner() -> (Planner, IdealPlant) {
+    let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
+    params.dead_time_s = 0.1;
+    let mut p = Planner::new(params);
+    let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+    let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
+    stand_still(&mut p, &plant, r.move_time_s + 1.0, 2.0);
+    (p, plant)
+}
+
+#[test]
+fn one_lesson_per_move_with_the_braking_measured_at_standstill() {
+    let (mut p, _) = taught_planner();
+    let lesson = p.take_lesson().expect("a lesson");
+    assert_eq!(p.take_lesson(), None, "only once");
+    assert_eq!(lesson.moves, 1);
+    assert_eq!(lesson.delay_s.0, 0.1);
+    assert!((lesson.delay_s.1 - 0.2).abs() < 0.01, "{lesson:?}");
+    let measured = lesson.measured_braking_m.expect("braking taught");
+    // The ideal plant brakes exactly as the table says (it was commissioned on it).
+    assert!(
+        (measured - lesson.braking_distance_m.0).abs() < 0.002,
+        "{lesson:?}"
+    );
+    assert!(p.learned_state().braking.is_some());
+}
+
+#[test]
+fn stopped_and_disturbed_moves_teach_nothing() {
+    for disturb in [false, true] {
+        let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
+        params.dead_time_s = 0.1;
+        let mut p = Planner::new(params);
+        let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+        let stop_at = (!disturb).then_some(6.0);
+        if disturb {
+            // Disturbed during the move (the shell saw a target change).
+            p.start_move(0.0, 0.0, 8.0, 4.0).unwrap();
+            p.mark_disturbed();
+            let mut x = 0.0;
+            let mut t = 0.0;
+            while p.stage() != Stage::Arrived && t < 60.0 {
+                x += p.step(t, x, 4.0).speed_ref_mps * 0.01;
+                t += 0.01;
+            }
+            stand_still(&mut p, &IdealPlant::new(4.0, 0.0, 1.0, x), t, 2.0);
+        } else {
+            run(&mut p, &mut plant, 8.0, &fixed(0.01), stop_at);
+            stand_still(&mut p, &plant, 30.0, 2.0);
+        }
+        assert_eq!(p.take_lesson(), None, "disturbed {disturb}");
+        assert_eq!(p.learned_moves(), 0);
+        assert_eq!(p.learned_state().delay_s, None);
+    }
+}
+
+#[test]
+fn learning_off_uses_the_configured_values_only() {
+    let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
+    params.dead_time_s = 0.1;
+    let mut p = Planner::new(params);
+    p.set_learning_enabled(false);
+    let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+    let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
+    stand_still(&mut p, &plant, r.move_time_s + 1.0, 2.0);
+    assert_eq!(p.delay_in_use_s(), 0.1);
+    assert_eq!(p.take_lesson(), None);
+    assert_eq!(p.learned_moves(), 0);
+    assert!(
+        r.residual_deg > 0.3,
+        "the wrong config shows: {}",
+        r.residual_deg
+    );
+}
+
+#[test]
+fn restore_refuses_tampered_or_foreign_braking_fits_whole() {
+    let (p, _) = taught_planner();
+    let good = p.learned_state();
+    let mut fresh = Planner::new(p.params().clone());
+    fresh.restore_learned(good.clone()).unwrap();
+    assert_eq!(fresh.learned_state(), good);
+
+    let mut tampered = good.clone();
+    if let Some(b) = tampered.braking.as_mut() {
+        b.slide_m += 0.005;
+    }
+    let mut q = Planner::new(p.params().clone());
+    assert!(matches!(
+        q.restore_learned(tampered),
+        Err(LearnError::Braking(_))
+    ));
+    assert_eq!(q.learned_moves(), 0, "refused whole");
+
+    // Learned against another table (the config changed): refused.
+    let mut other = p.params().clone();
+    other.braking_table = crate::planner::BrakingTable::new(vec![(0.1, 0.05)]).unwrap();
+    let mut r = Planner::new(other);
+    assert!(r.restore_learned(good).is_err());
 }
