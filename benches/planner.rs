@@ -31,7 +31,7 @@ fn until_stage(planner: &mut Planner, plant: &mut Plant, stage: Stage) -> f64 {
         plant.step(CYCLE_S, out.speed_ref_mps);
     }
     assert_eq!(planner.stage(), stage);
-    if stage == Stage::Arrived {
+    if stage == Stage::Arrived && planner.learning_enabled() {
         assert!(planner.learning_watch_pending());
     }
     plant.time_s()
@@ -41,13 +41,20 @@ fn benches(c: &mut Criterion) {
     let nominal = PlantParams::default();
     let (params, _) = commissioned_planner_params(&nominal, 4.0, 1.0, 0.1).expect("commission");
 
-    for (name, stage) in [
-        ("planner_step_accelerate_fitting", Stage::Accelerate),
-        ("planner_step_cruise", Stage::Cruise),
-        ("planner_step_creep", Stage::Creep),
-        ("planner_step_arrived_watching", Stage::Arrived),
+    for (name, stage, learning) in [
+        ("planner_step_accelerate_fitting", Stage::Accelerate, true),
+        (
+            "planner_step_accelerate_learning_off",
+            Stage::Accelerate,
+            false,
+        ),
+        ("planner_step_cruise", Stage::Cruise, true),
+        ("planner_step_cruise_learning_off", Stage::Cruise, false),
+        ("planner_step_creep", Stage::Creep, true),
+        ("planner_step_arrived_watching", Stage::Arrived, true),
     ] {
         let mut planner = Planner::new(params.clone());
+        planner.set_learning_enabled(learning);
         let mut plant = Plant::new(nominal.clone()).expect("plant");
         let t = until_stage(&mut planner, &mut plant, stage);
         let x = plant.laser_position_m();
