@@ -11,6 +11,10 @@ use rand_chacha::ChaCha8Rng;
 use crate::planner::{PlanError, SpeedController, Stage};
 use crate::plant::{Plant, PlantError};
 
+mod link;
+use link::LinkState;
+pub use link::PlcLink;
+
 /// How a closed-loop run is driven and measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOptions {
@@ -29,20 +33,6 @@ pub struct RunOptions {
     /// Deliver the laser through a PLC link (sampled at the PLC's own cycle and phase,
     /// delivered late) instead of reading it directly; `None` = direct.
     pub plc_link: Option<PlcLink>,
-}
-
-/// A PLC between the laser and the controller, as over Modbus: the PLC samples the
-/// laser every `period_s` at its own phase and the value reaches the controller
-/// `latency_s + U(0, jitter_s)` later, in order (a late value holds back the ones
-/// behind it), so the controller sometimes sees a value twice or skips one.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlcLink {
-    pub period_s: f64,
-    /// PLC sampling phase after the move command, s.
-    pub phase_s: f64,
-    pub latency_s: f64,
-    pub jitter_s: f64,
-    pub seed: u64,
 }
 
 impl Default for RunOptions {
@@ -229,58 +219,6 @@ pub fn run_move(
         final_stage: stage,
         trace,
     })
-}
-
-/// The PLC link's samples in flight.
-struct LinkState {
-    link: PlcLink,
-    rng: ChaCha8Rng,
-    next_sample_s: f64,
-    in_flight: std::collections::VecDeque<(f64, f64)>,
-    seen_m: f64,
-}
-
-impl LinkState {
-    fn new(link: PlcLink, t_start: f64, laser_m: f64) -> Self {
-        Self {
-            link,
-            rng: ChaCha8Rng::seed_from_u64(link.seed),
-            next_sample_s: t_start + link.phase_s,
-            in_flight: Default::default(),
-            seen_m: laser_m,
-        }
-    }
-    /// Advance the plant by `dt_s`, sampling the laser at the PLC's instants.
-    fn step(&mut self, plant: &mut Plant, dt_s: f64, ref_mps: f64) {
-        let end_s = plant.time_s() + dt_s;
-        while end_s - plant.time_s() > 1e-12 {
-            let h = (end_s - plant.time_s()).min((self.next_sample_s - plant.time_s()).max(0.0));
-            if h > 1e-12 {
-                plant.step(h, ref_mps);
-            }
-            if self.next_sample_s - plant.time_s() <= 1e-12 {
-                let jitter = if self.link.jitter_s > 0.0 {
-                    self.rng.random_range(0.0..self.link.jitter_s)
-                } else {
-                    0.0
-                };
-                let at = plant.time_s() + self.link.latency_s + jitter;
-                self.in_flight.push_back((at, plant.laser_position_m()));
-                self.next_sample_s += self.link.period_s;
-            }
-        }
-    }
-    /// The newest value delivered by `now_s`.
-    fn seen_at(&mut self, now_s: f64) -> f64 {
-        while let Some(&(at, x)) = self.in_flight.front() {
-            if at > now_s {
-                break;
-            }
-            self.seen_m = x;
-            self.in_flight.pop_front();
-        }
-        self.seen_m
-    }
 }
 
 /// CSV of a trace, one header line then one line per row.

@@ -1,0 +1,72 @@
+//! The optional PLC link of a closed-loop run: the laser as a PLC delivers it.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::plant::Plant;
+
+/// A PLC between the laser and the controller, as over Modbus: the PLC samples the
+/// laser every `period_s` at its own phase and the value reaches the controller
+/// `latency_s + U(0, jitter_s)` later, in order (a late value holds back the ones
+/// behind it), so the controller sometimes sees a value twice or skips one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlcLink {
+    pub period_s: f64,
+    /// PLC sampling phase after the move command, s.
+    pub phase_s: f64,
+    pub latency_s: f64,
+    pub jitter_s: f64,
+    pub seed: u64,
+}
+
+/// The PLC link's samples in flight.
+pub(super) struct LinkState {
+    link: PlcLink,
+    rng: ChaCha8Rng,
+    next_sample_s: f64,
+    in_flight: std::collections::VecDeque<(f64, f64)>,
+    seen_m: f64,
+}
+
+impl LinkState {
+    pub(super) fn new(link: PlcLink, t_start: f64, laser_m: f64) -> Self {
+        Self {
+            link,
+            rng: ChaCha8Rng::seed_from_u64(link.seed),
+            next_sample_s: t_start + link.phase_s,
+            in_flight: Default::default(),
+            seen_m: laser_m,
+        }
+    }
+    /// Advance the plant by `dt_s`, sampling the laser at the PLC's instants.
+    pub(super) fn step(&mut self, plant: &mut Plant, dt_s: f64, ref_mps: f64) {
+        let end_s = plant.time_s() + dt_s;
+        while end_s - plant.time_s() > 1e-12 {
+            let h = (end_s - plant.time_s()).min((self.next_sample_s - plant.time_s()).max(0.0));
+            if h > 1e-12 {
+                plant.step(h, ref_mps);
+            }
+            if self.next_sample_s - plant.time_s() <= 1e-12 {
+                let jitter = if self.link.jitter_s > 0.0 {
+                    self.rng.random_range(0.0..self.link.jitter_s)
+                } else {
+                    0.0
+                };
+                let at = plant.time_s() + self.link.latency_s + jitter;
+                self.in_flight.push_back((at, plant.laser_position_m()));
+                self.next_sample_s += self.link.period_s;
+            }
+        }
+    }
+    /// The newest value delivered by `now_s`.
+    pub(super) fn seen_at(&mut self, now_s: f64) -> f64 {
+        while let Some(&(at, x)) = self.in_flight.front() {
+            if at > now_s {
+                break;
+            }
+            self.seen_m = x;
+            self.in_flight.pop_front();
+        }
+        self.seen_m
+    }
+}
