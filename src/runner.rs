@@ -447,4 +447,38 @@ mod tests {
         assert!(lines[0].starts_with("t_s,speed_ref_mps"));
         assert_eq!(lines[1].split(',').count(), 9);
     }
+
+    #[test]
+    fn a_plc_link_delivers_late_and_bad_link_options_are_refused() {
+        let link = PlcLink {
+            period_s: 0.01,
+            phase_s: 0.003,
+            latency_s: 0.05,
+            jitter_s: 0.0,
+            seed: 1,
+        };
+        let mut plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
+        let mut c = ConstThenZero::new(0.2, 0.04);
+        let opts = RunOptions {
+            plc_link: Some(link),
+            ..opts_trace()
+        };
+        let r = run_move(&mut c, &mut plant, 2.0, 4.0, &opts).expect("run");
+        let trace = r.trace.expect("trace");
+        // Cruising at 0.2 m/s: the value seen is 50–60 ms of travel old.
+        let row = trace.iter().find(|r| r.t_s > 3.0).expect("row");
+        let lag_m = row.position_m - row.laser_m;
+        assert!(lag_m > 0.2 * 0.049 && lag_m < 0.2 * 0.061, "{lag_m}");
+        let bad = RunOptions {
+            plc_link: Some(PlcLink {
+                period_s: 0.0,
+                ..link
+            }),
+            ..RunOptions::default()
+        };
+        assert_eq!(
+            run_move(&mut c, &mut plant, 1.0, 4.0, &bad),
+            Err(RunError::BadOption("plc_link.period_s"))
+        );
+    }
 }
