@@ -60,8 +60,13 @@ fn main() -> ExitCode {
     }
 }
 
+/// Every problem of the configuration, one line each after a count.
 fn load(path: Option<&std::path::Path>) -> anyhow::Result<Config> {
-    config::load(path).map_err(|e| anyhow::anyhow!("{e}"))
+    config::load(path).map_err(|e| {
+        let n = e.problems.len();
+        let s = if n == 1 { "" } else { "s" };
+        anyhow::anyhow!("configuration refused, {n} problem{s}:\n{e}")
+    })
 }
 
 fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {

@@ -1,9 +1,10 @@
 //! Layering with the `config` crate: embedded default ← file ← environment,
 //! then deserialisation into [`RawConfig`] and validation.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::path::Path;
 
+use super::collect::{about_stand_in, deserialize_all};
 use super::error::{ConfigError, Problem};
 use super::raw::RawConfig;
 use super::validate::validate;
@@ -110,90 +111,33 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
         .add_source(env_source)
         .build()
         .map_err(|e| ConfigError::single("config", e.to_string()))?;
-    let raw = match deserialize(built) {
-        Ok(raw) => raw,
-        Err(mut e) => {
-            problems.append(&mut e);
-            return Err(ConfigError { problems });
-        }
-    };
-    match validate(raw) {
-        Ok(cfg) if problems.is_empty() => Ok(cfg),
-        Ok(_) => Err(ConfigError { problems }),
-        Err(e) => {
-            problems.extend(e.problems);
-            Err(ConfigError { problems })
-        }
-    }
-}
-
-/// Deserialise section by section (and axis by axis) so that a typo in one
-/// place does not hide the problems elsewhere; serde stops at the first error
-/// within one struct.
-fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
-    use super::raw::*;
-    let mut root: BTreeMap<String, config::Value> = built
-        .try_deserialize()
-        .map_err(|e| vec![serde_problem(e, "")])?;
-    let mut problems = Vec::new();
-    for key in root.keys() {
-        if !["server", "control", "hoist", "registers", "log", "axes"].contains(&key.as_str()) {
-            problems.push(Problem::new(
-                key.clone(),
-                "unknown section (expected server, control, hoist, registers, log or axes)",
-            ));
+    let template = config::Config::builder()
+        .add_source(config::File::from_str(
+            DEFAULT_TOML,
+            config::FileFormat::Toml,
+        ))
+        .build()
+        .map_err(|e| ConfigError::single("default.toml", e.to_string()))?
+        .cache;
+    let collected = deserialize_all::<RawConfig>(built.cache, &template);
+    problems.extend(collected.problems);
+    if let Some(raw) = collected.raw {
+        match validate(raw) {
+            Ok(cfg) if problems.is_empty() => return Ok(cfg),
+            Ok(_) => {}
+            Err(e) => problems.extend(
+                e.problems
+                    .into_iter()
+                    .filter(|p| !about_stand_in(p, &collected.stand_ins)),
+            ),
         }
     }
-    fn section<T: serde::de::DeserializeOwned>(
-        root: &mut BTreeMap<String, config::Value>,
-        name: &str,
-        problems: &mut Vec<Problem>,
-    ) -> Option<T> {
-        let Some(v) = root.remove(name) else {
-            problems.push(Problem::new(name, "required section missing"));
-            return None;
-        };
-        v.try_deserialize()
-            .map_err(|e| problems.push(serde_problem(e, name)))
-            .ok()
-    }
-    let server: Option<RawServer> = section(&mut root, "server", &mut problems);
-    let control: Option<RawControl> = section(&mut root, "control", &mut problems);
-    let hoist: Option<RawHoist> = section(&mut root, "hoist", &mut problems);
-    let registers: Option<RawRegisters> = section(&mut root, "registers", &mut problems);
-    let log: Option<RawLog> = section(&mut root, "log", &mut problems);
-    let mut axes = BTreeMap::new();
-    if let Some(v) = root.remove("axes") {
-        match v.try_deserialize::<BTreeMap<String, config::Value>>() {
-            Ok(m) => {
-                for (name, v) in m {
-                    let key = format!("axes.{name}");
-                    match v.try_deserialize::<RawAxis>() {
-                        Ok(a) => {
-                            axes.insert(name, a);
-                        }
-                        Err(e) => problems.push(serde_problem(e, &key)),
-                    }
-                }
-            }
-            Err(e) => problems.push(serde_problem(e, "axes")),
-        }
-    }
-    match (server, control, hoist, registers, log) {
-        (Some(server), Some(control), Some(hoist), Some(registers), Some(log))
-            if problems.is_empty() =>
-        {
-            Ok(RawConfig {
-                server,
-                control,
-                hoist,
-                registers,
-                log,
-                axes,
-            })
-        }
-        _ => Err(problems),
-    }
+    // One table's problems together, in a stable order.
+    problems.sort_by(|a, b| a.key.cmp(&b.key));
+    // Non-empty: `raw` is `None` only after a problem, validation passes
+    // here only with one, and a dropped validation problem needs a stand-in,
+    // which needs a problem.
+    Err(ConfigError { problems })
 }
 
 /// The embedded default, without its axes when the file brings its own.
@@ -219,41 +163,6 @@ fn toml_error(text: &str, e: &toml::de::Error) -> String {
             )
         }
         None => format!("TOML syntax error: {}", e.message().trim()),
-    }
-}
-
-/// Turn the `config` crate's deserialisation error (inside section `prefix`)
-/// into `key: problem`.
-fn serde_problem(e: config::ConfigError, prefix: &str) -> Problem {
-    let full = |key: Option<String>| match (key, prefix) {
-        (None, "") => "config".to_string(),
-        (None, p) => p.to_string(),
-        (Some(k), "") => k,
-        (Some(k), p) if k.starts_with('[') => format!("{p}{k}"),
-        (Some(k), p) => format!("{p}.{k}"),
-    };
-    match e {
-        config::ConfigError::At { error, key, origin } => {
-            let mut msg = error.to_string();
-            if let Some(o) = origin {
-                msg.push_str(&format!(" (from {o})"));
-            }
-            Problem::new(full(key), msg)
-        }
-        config::ConfigError::Type {
-            origin,
-            unexpected,
-            expected,
-            key,
-        } => {
-            let mut msg = format!("invalid type: {unexpected}, expected {expected}");
-            if let Some(o) = origin {
-                msg.push_str(&format!(" (from {o})"));
-            }
-            Problem::new(full(key), msg)
-        }
-        config::ConfigError::NotFound(key) => Problem::new(full(Some(key)), "required key missing"),
-        other => Problem::new(full(None), other.to_string()),
     }
 }
 

@@ -15,6 +15,7 @@
 //! Every problem is collected, not just the first: [`ConfigError`] prints one
 //! `key: problem` line each.
 
+mod collect;
 mod error;
 mod load;
 pub mod raw;
@@ -62,6 +63,9 @@ pub struct ServerConfig {
     pub idle_timeout: Duration,
     /// Modbus unit ids served (default 0, 1, 255).
     pub unit_ids: Vec<u8>,
+    /// Slots of `max_connections` that readers (peers not in `writers`) may
+    /// not take; always below `max_connections`.
+    pub reserved_for_writers: usize,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -70,6 +74,11 @@ pub struct ControlConfig {
     pub heartbeat_timeout: Duration,
     /// Longest time SIGTERM waits for moving axes to ramp to standstill.
     pub shutdown_timeout: Duration,
+    /// SCHED_FIFO priority (1..=99) for the control thread; `None` = the
+    /// normal scheduler.
+    pub realtime_priority: Option<u8>,
+    /// Core id the control thread is pinned to; `None` = not pinned.
+    pub cpu: Option<usize>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -38,6 +38,9 @@ pub struct RawServer {
     pub idle_timeout_s: i64,
     #[serde(default = "default_unit_ids", deserialize_with = "one_or_many")]
     pub unit_ids: Vec<i64>,
+    /// Slots readers may not take; absent = 1 (0 when max_connections = 1).
+    #[serde(default)]
+    pub reserved_for_writers: Option<i64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -49,6 +52,12 @@ pub struct RawControl {
     pub heartbeat_timeout_ms: i64,
     #[serde(default = "default_shutdown_timeout_ms")]
     pub shutdown_timeout_ms: i64,
+    /// SCHED_FIFO priority of the control thread, 1..=99; 0 = off (default).
+    #[serde(default)]
+    pub realtime_priority: i64,
+    /// CPU (core id) to pin the control thread to; absent = not pinned.
+    #[serde(default)]
+    pub cpu: Option<i64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -385,3 +385,111 @@ fn all_problems_are_reported_one_line_each() {
         assert!(line.contains(": "), "{line}");
     }
 }
+
+/// Issue 13's case: a PLC engineer writes only the speeds of a new axis. One
+/// run names the relation between the two present keys and every missing one.
+#[test]
+fn a_partial_axis_reports_its_relation_and_every_missing_key_at_once() {
+    let e = err("[axes.trolley]\nv_max = 0.5\nv_min = 0.8\n");
+    let lines: Vec<String> = e.to_string().lines().map(String::from).collect();
+    assert!(
+        e.mentions("axes.trolley.v_min", "must be below v_max (0.5), got 0.8"),
+        "{e}"
+    );
+    for key in [
+        "dead_time_s",
+        "braking_table",
+        "braking_table_rope_length",
+        "position_limits",
+    ] {
+        assert!(
+            e.mentions(&format!("axes.trolley.{key}"), "required key missing"),
+            "{key}:\n{e}"
+        );
+    }
+    assert_eq!(lines.len(), 5, "{e}");
+}
+
+/// Five problems of five kinds (unknown key, type, range, missing key,
+/// overlapping addresses): five lines, one each, in a stable order.
+#[test]
+fn five_different_problems_give_five_lines() {
+    let toml = format!(
+        "[server]\nlisten = \"127.0.0.1:502\"\nmax_conections = 4\n\
+         [control]\ncycle_ms = \"fast\"\n\
+         [hoist]\nrope_length_limits = [30.0, 0.5]\n\
+         [registers.addresses]\n\"trolley.position\" = 100\n\"trolley.target\" = 101\n\
+         [axes.bridge]\n{AXIS}\n[axes.trolley]\n{}",
+        AXIS.replace("dead_time_s = 0.15\n", "")
+    );
+    let e = err(&toml);
+    assert!(
+        e.mentions("server", "unknown field `max_conections`"),
+        "{e}"
+    );
+    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("hoist.rope_length_limits", "below max"), "{e}");
+    assert!(
+        e.mentions("axes.trolley.dead_time_s", "required key missing"),
+        "{e}"
+    );
+    assert!(
+        e.mentions("registers.addresses.\"trolley.target\"", "overlaps"),
+        "{e}"
+    );
+    assert_eq!(e.to_string().lines().count(), 5, "{e}");
+    assert_eq!(err(&toml), e, "same order every run");
+}
+
+/// A stand-in (the default's value put in for a missing or mistyped key so the
+/// rest can be checked) never produces a problem of its own.
+#[test]
+fn stand_ins_raise_no_problems_of_their_own() {
+    // cycle_ms mistyped: its stand-in (10) must not make the frozen timeout
+    // of 5 ms look wrong; v_max missing: its stand-in (1.0) must not be
+    // compared with v_min.
+    let e = err(&format!(
+        "[control]\ncycle_ms = \"x\"\nheartbeat_timeout_ms = 5\n{}",
+        axis_with("trolley", "v_min", "2.0").replace("v_max = 1.0\n", "")
+    ));
+    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(
+        e.mentions("axes.trolley.v_max", "required key missing"),
+        "{e}"
+    );
+    assert_eq!(e.problems.len(), 2, "{e}");
+}
+
+#[test]
+fn reserved_for_writers_and_realtime_rules() {
+    let c = Config::default();
+    assert_eq!(c.server.reserved_for_writers, 1);
+    assert_eq!((c.control.realtime_priority, c.control.cpu), (None, None));
+    let c = from_toml_str("[server]\nlisten = \"1.2.3.4:5\"\nmax_connections = 1").unwrap();
+    assert_eq!(c.server.reserved_for_writers, 0, "default capped below max");
+    let c = from_toml_str(
+        "[server]\nlisten = \"1.2.3.4:5\"\nreserved_for_writers = 3\n[control]\nrealtime_priority = 40\ncpu = 1",
+    )
+    .unwrap();
+    assert_eq!(c.server.reserved_for_writers, 3);
+    assert_eq!(
+        (c.control.realtime_priority, c.control.cpu),
+        (Some(40), Some(1))
+    );
+    refuses(
+        "[server]\nlisten = \"1.2.3.4:5\"\nmax_connections = 4\nreserved_for_writers = 4",
+        "server.reserved_for_writers",
+        "below server.max_connections (4)",
+    );
+    refuses(
+        "[server]\nlisten = \"1.2.3.4:5\"\nreserved_for_writers = -1",
+        "server.reserved_for_writers",
+        "0..=",
+    );
+    refuses(
+        "[control]\nrealtime_priority = 100",
+        "control.realtime_priority",
+        "0..=99",
+    );
+    refuses("[control]\ncpu = -1", "control.cpu", "0..=1023");
+}

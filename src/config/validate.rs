@@ -129,6 +129,20 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         }
     };
     let max_connections = p.int("server.max_connections", s.max_connections, 1..=1024);
+    let reserved_for_writers = match (s.reserved_for_writers, max_connections) {
+        (None, m) => Some(m.map_or(1, |m: usize| m.saturating_sub(1).min(1))),
+        (Some(r), Some(m)) if r >= m as i64 => {
+            p.push(
+                "server.reserved_for_writers",
+                format!(
+                    "must be below server.max_connections ({m}) so readers can connect \
+                     (to keep readers out, narrow server.clients), got {r}"
+                ),
+            );
+            None
+        }
+        (Some(r), _) => p.int::<usize>("server.reserved_for_writers", r, 0..=1023),
+    };
     let idle_s: Option<u64> = p.int("server.idle_timeout_s", s.idle_timeout_s, 1..=86_400);
     let mut unit_ids = Vec::new();
     if s.unit_ids.is_empty() {
@@ -165,6 +179,12 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         c.shutdown_timeout_ms,
         1..=3_600_000,
     );
+    let realtime_priority: Option<u8> =
+        p.int("control.realtime_priority", c.realtime_priority, 0..=99);
+    let cpu: Option<Option<usize>> = match c.cpu {
+        None => Some(None),
+        Some(n) => p.int::<usize>("control.cpu", n, 0..=1023).map(Some),
+    };
 
     // [hoist]
     let rope = p.limits(
@@ -239,6 +259,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         rope,
         word_order,
         base_address,
+        (reserved_for_writers, realtime_priority, cpu),
     ) {
         (
             Some(listen),
@@ -250,6 +271,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             Some((rmin, rmax)),
             Some(word_order),
             Some(base_address),
+            (Some(reserved_for_writers), Some(realtime_priority), Some(cpu)),
         ) if p.0.is_empty() => Ok(Config {
             server: ServerConfig {
                 listen,
@@ -258,11 +280,14 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
                 max_connections,
                 idle_timeout: Duration::from_secs(idle),
                 unit_ids,
+                reserved_for_writers,
             },
             control: ControlConfig {
                 cycle: Duration::from_millis(cy),
                 heartbeat_timeout: Duration::from_millis(hb),
                 shutdown_timeout: Duration::from_millis(sd),
+                realtime_priority: (realtime_priority > 0).then_some(realtime_priority),
+                cpu,
             },
             hoist: HoistConfig {
                 rope_length_min_m: rmin,

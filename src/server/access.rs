@@ -1,5 +1,6 @@
 //! Access decisions, pure: who may connect, who may write, and which
-//! connection gives way when the server is full.
+//! connection gives way when the server is full (readers never displace
+//! the PLC).
 
 use std::net::IpAddr;
 
@@ -46,20 +47,70 @@ impl AccessPolicy {
     }
 }
 
-/// The connection to close so a new one fits, if the server is full:
-/// the least recently active (smallest `last_active`, ties → oldest id).
-/// `active` holds `(id, last_active)`; `max` below 1 is treated as 1 so a new
-/// connection always gets in — a rebooted PLC must never be locked out by its
-/// own half-open predecessor.
+/// One open connection as the admission rule sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot {
+    pub id: u64,
+    /// Time of the last answered request (or of accept), any monotonic unit.
+    pub last_active: u64,
+    /// The peer is in `writers` (the PLC).
+    pub writer: bool,
+}
+
+/// What happens to a new connection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Admission {
+    /// There is room.
+    Admit,
+    /// Admit it and close this open connection.
+    Displace(u64),
+    /// Close the newcomer: a reader, and every slot is a writer's.
+    Refuse,
+}
+
+/// Who gets in when the server is full (`open` = the connections open now).
+///
+/// - A **reader** (a peer that may only read) gets in while fewer than `max`
+///   are open and readers hold fewer than `max - reserved_for_writers`
+///   slots; otherwise it displaces the least recently active *reader*, and
+///   if every slot is a writer's it is refused. So readers, however many and
+///   however often they reconnect, only ever displace each other.
+/// - A **writer** gets in while fewer than `max` are open (the reserve is
+///   there for it); otherwise it displaces the least recently active reader,
+///   or, if only writers are open, the least recently active writer: a
+///   rebooted PLC always gets back in past its own half-open predecessor.
+///   Several writers can therefore displace each other; list only the PLC(s)
+///   in `writers`.
+///
+/// Ties go to the oldest id. `max` below 1 is treated as 1, and the reserve
+/// is capped at `max - 1` so readers always have a slot.
 #[must_use]
-pub fn displacement_victim(active: &[(u64, u64)], max: usize) -> Option<u64> {
-    if active.len() < max.max(1) {
-        return None;
+pub fn admission(
+    open: &[Slot],
+    writer: bool,
+    max: usize,
+    reserved_for_writers: usize,
+) -> Admission {
+    let max = max.max(1);
+    let reader_slots = max - reserved_for_writers.min(max - 1);
+    let lru = |writers: bool| {
+        open.iter()
+            .filter(|s| s.writer == writers)
+            .min_by_key(|s| (s.last_active, s.id))
+            .map(|s| Admission::Displace(s.id))
+    };
+    let readers = open.iter().filter(|s| !s.writer).count();
+    if writer {
+        if open.len() < max {
+            Admission::Admit
+        } else {
+            lru(false).or_else(|| lru(true)).unwrap_or(Admission::Admit)
+        }
+    } else if open.len() < max && readers < reader_slots {
+        Admission::Admit
+    } else {
+        lru(false).unwrap_or(Admission::Refuse)
     }
-    active
-        .iter()
-        .min_by_key(|&&(id, last_active)| (last_active, id))
-        .map(|&(id, _)| id)
 }
 
 #[cfg(test)]
@@ -105,15 +156,71 @@ mod tests {
         assert_eq!(p.access("fe80::1".parse().unwrap()), Access::ReadWrite);
     }
 
+    fn slots(list: &[(u64, u64, bool)]) -> Vec<Slot> {
+        list.iter()
+            .map(|&(id, last_active, writer)| Slot {
+                id,
+                last_active,
+                writer,
+            })
+            .collect()
+    }
+
     #[test]
-    fn victim_only_when_full_and_least_recently_active() {
-        assert_eq!(displacement_victim(&[], 8), None);
-        assert_eq!(displacement_victim(&[(1, 5), (2, 3)], 3), None);
-        assert_eq!(displacement_victim(&[(1, 5), (2, 3), (3, 9)], 3), Some(2));
+    fn with_only_writers_the_least_recently_active_gives_way_when_full() {
+        let w = |l: &[(u64, u64)]| slots(&l.iter().map(|&(i, t)| (i, t, true)).collect::<Vec<_>>());
+        assert_eq!(admission(&[], true, 8, 1), Admission::Admit);
+        assert_eq!(
+            admission(&w(&[(1, 5), (2, 3)]), true, 3, 1),
+            Admission::Admit
+        );
+        assert_eq!(
+            admission(&w(&[(1, 5), (2, 3), (3, 9)]), true, 3, 1),
+            Admission::Displace(2)
+        );
         // ties go to the oldest connection
-        assert_eq!(displacement_victim(&[(4, 3), (2, 3)], 2), Some(2));
+        assert_eq!(
+            admission(&w(&[(4, 3), (2, 3)]), true, 2, 0),
+            Admission::Displace(2)
+        );
         // max 0 behaves as 1: the newcomer replaces the single connection
-        assert_eq!(displacement_victim(&[], 0), None);
-        assert_eq!(displacement_victim(&[(7, 1)], 0), Some(7));
+        assert_eq!(admission(&[], true, 0, 1), Admission::Admit);
+        assert_eq!(admission(&w(&[(7, 1)]), true, 0, 1), Admission::Displace(7));
+    }
+
+    #[test]
+    fn readers_never_displace_a_writer() {
+        // PLC (1) idle for long; three readers fill the reader slots (4 - 1).
+        let open = slots(&[(1, 0, true), (2, 50, false), (3, 40, false), (4, 60, false)]);
+        assert_eq!(admission(&open, false, 4, 1), Admission::Displace(3));
+        // Without a reserve, the same.
+        assert_eq!(admission(&open, false, 4, 0), Admission::Displace(3));
+        // Every slot a writer's: the reader is refused.
+        let writers = slots(&[(1, 0, true), (2, 1, true)]);
+        assert_eq!(admission(&writers, false, 2, 1), Admission::Refuse);
+    }
+
+    #[test]
+    fn the_reserve_keeps_a_slot_free_for_a_writer() {
+        // PLC away (rebooting); readers may take 3 of 4 slots.
+        let readers = slots(&[(2, 50, false), (3, 40, false), (4, 60, false)]);
+        assert_eq!(admission(&readers, false, 4, 1), Admission::Displace(3));
+        assert_eq!(admission(&readers, false, 4, 0), Admission::Admit);
+        // The PLC comes back: the free slot is its, nobody is closed.
+        assert_eq!(admission(&readers, true, 4, 1), Admission::Admit);
+        // Full of readers (reserve 0): the writer displaces the idlest reader.
+        let full = slots(&[
+            (2, 50, false),
+            (3, 40, false),
+            (4, 60, false),
+            (5, 70, false),
+        ]);
+        assert_eq!(admission(&full, true, 4, 0), Admission::Displace(3));
+        // A reserve of max or more still leaves readers one slot.
+        assert_eq!(admission(&[], false, 2, 5), Admission::Admit);
+        assert_eq!(
+            admission(&slots(&[(1, 0, false)]), false, 2, 5),
+            Admission::Displace(1)
+        );
     }
 }

@@ -54,9 +54,16 @@
 //!   atomic read-modify-write, and a torn one could mix two clients' writes.
 //! - **Writers**: a write (FC6/16/23) from a peer outside `writers` answers
 //!   exception 01 from [`BankService`] and never reaches the bank.
-//! - **Full server**: a new connection displaces the least recently active
-//!   one, so a rebooted PLC always gets back in past its own half-open
-//!   predecessor; TCP keepalive also reaps such half-open sockets.
+//! - **Full server** ([`access::admission`]): a connection that may only
+//!   read never displaces a writer (the PLC): readers hold at most
+//!   `max_connections - reserved_for_writers` slots and, when those are
+//!   full, a new reader displaces the least recently active *reader*; with
+//!   every slot a writer's it is closed at once (counted as refused). A new
+//!   writer takes a free slot, else displaces the least recently active
+//!   reader, else (only writers open) the least recently active writer, so a
+//!   rebooted PLC always gets back in past its own half-open predecessor;
+//!   TCP keepalive also reaps such half-open sockets. A reader flood
+//!   therefore costs the PLC neither its link nor a heartbeat.
 //! - **No panic is reachable** from network input: the parser is pure and
 //!   fuzzed; the release profile keeps unwinding, but nothing relies on it.
 
@@ -99,7 +106,7 @@ const KEEPALIVE_TIME: Duration = Duration::from_secs(10);
 /// State shared by the accept hook and every connection task.
 pub(crate) struct Shared {
     policy: AccessPolicy,
-    max_connections: usize,
+    limits: registry::Limits,
     pub(crate) idle_timeout: Duration,
     pub(crate) unit_ids: Vec<u8>,
     bank: Arc<dyn RegisterBank>,
@@ -126,14 +133,20 @@ impl Shared {
             }
             return None;
         }
+        let writer = access == Access::ReadWrite;
+        let Some((conn, displaced)) = self.registry.admit(peer, writer, self.limits) else {
+            bump(&self.stats.connections_refused);
+            if let Some(suppressed) = self.refuse_log.allow() {
+                tracing::warn!(%peer, suppressed, "connection refused: server full of writers (server.max_connections)");
+            }
+            return None;
+        };
         configure_socket(&stream, peer);
-        let (conn, displaced) = self.registry.admit(peer, self.max_connections);
         if let Some(old) = displaced {
             bump(&self.stats.connections_displaced);
-            tracing::info!(peer = %old, by = %peer, "server full: closing the least recently active connection");
+            tracing::info!(peer = %old, by = %peer, writer, "server full: closing the least recently active reader (or writer, if only writers are open)");
         }
         bump(&self.stats.connections_accepted);
-        let writer = access == Access::ReadWrite;
         tracing::info!(%peer, writer, "connection accepted");
         let (guard_end, modbus_end) = tokio::io::duplex(DUPLEX_BUF);
         let guard = guard::Guard {
@@ -205,7 +218,10 @@ pub async fn serve(
     let local = listener.local_addr()?;
     let shared = Arc::new(Shared {
         policy: AccessPolicy::new(cfg.clients, cfg.writers),
-        max_connections: cfg.max_connections,
+        limits: registry::Limits {
+            max: cfg.max_connections,
+            reserved_for_writers: cfg.reserved_for_writers,
+        },
         idle_timeout: cfg.idle_timeout,
         unit_ids: cfg.unit_ids,
         bank,

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use tokio::sync::Notify;
 
-use super::access::displacement_victim;
+use super::access::{admission, Admission, Slot};
 use super::stats::ServerStats;
 
 #[derive(Debug)]
@@ -16,6 +16,7 @@ struct Entry {
     id: u64,
     peer: SocketAddr,
     last_active_ms: u64,
+    writer: bool,
     kill: Arc<Notify>,
 }
 
@@ -23,6 +24,13 @@ struct Entry {
 struct Inner {
     next_id: u64,
     conns: Vec<Entry>,
+}
+
+/// `server.max_connections` and `server.reserved_for_writers`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Limits {
+    pub max: usize,
+    pub reserved_for_writers: usize,
 }
 
 #[derive(Debug)]
@@ -58,33 +66,46 @@ impl Registry {
         u64::try_from(self.epoch.elapsed().as_millis()).unwrap_or(u64::MAX)
     }
 
-    /// Register a new connection; if `max` are open, unregister and signal
-    /// the least recently active one and return its peer.
+    /// Register a new connection by the rule of [`admission`]: returns it and
+    /// the peer of the connection it displaced (unregistered and signalled),
+    /// or `None` if the newcomer must be closed (a reader, every slot a
+    /// writer's).
     pub(crate) fn admit(
         self: &Arc<Self>,
         peer: SocketAddr,
-        max: usize,
-    ) -> (Connection, Option<SocketAddr>) {
+        writer: bool,
+        limits: Limits,
+    ) -> Option<(Connection, Option<SocketAddr>)> {
         let now = self.now_ms();
         let kill = Arc::new(Notify::new());
         let mut inner = self.lock();
-        let active: Vec<(u64, u64)> = inner
+        let open: Vec<Slot> = inner
             .conns
             .iter()
-            .map(|e| (e.id, e.last_active_ms))
+            .map(|e| Slot {
+                id: e.id,
+                last_active: e.last_active_ms,
+                writer: e.writer,
+            })
             .collect();
-        let displaced = displacement_victim(&active, max).and_then(|victim| {
-            let pos = inner.conns.iter().position(|e| e.id == victim)?;
-            let entry = inner.conns.swap_remove(pos);
-            entry.kill.notify_one();
-            Some(entry.peer)
-        });
+        let displaced = match admission(&open, writer, limits.max, limits.reserved_for_writers) {
+            Admission::Refuse => return None,
+            Admission::Admit => None,
+            Admission::Displace(victim) => {
+                inner.conns.iter().position(|e| e.id == victim).map(|pos| {
+                    let entry = inner.conns.swap_remove(pos);
+                    entry.kill.notify_one();
+                    entry.peer
+                })
+            }
+        };
         let id = inner.next_id;
         inner.next_id = inner.next_id.wrapping_add(1);
         inner.conns.push(Entry {
             id,
             peer,
             last_active_ms: now,
+            writer,
             kill: Arc::clone(&kill),
         });
         drop(inner);
@@ -94,7 +115,7 @@ impl Registry {
             kill,
             registry: Arc::clone(self),
         };
-        (conn, displaced)
+        Some((conn, displaced))
     }
 
     /// Signal every connection to close.
@@ -157,17 +178,22 @@ mod tests {
         SocketAddr::from(([127, 0, 0, 1], port))
     }
 
+    const TWO: Limits = Limits {
+        max: 2,
+        reserved_for_writers: 1,
+    };
+
     #[tokio::test]
     async fn displaces_least_recently_active_and_counts_open_connections() {
         let stats = Arc::new(ServerStats::default());
         let reg = Arc::new(Registry::new(Arc::clone(&stats)));
-        let (a, d) = reg.admit(addr(1), 2);
+        let (a, d) = reg.admit(addr(1), true, TWO).unwrap();
         assert_eq!(d, None);
-        let (b, d) = reg.admit(addr(2), 2);
+        let (b, d) = reg.admit(addr(2), true, TWO).unwrap();
         assert_eq!(d, None);
         tokio::time::sleep(Duration::from_millis(5)).await;
         a.touch(); // b is now the least recently active
-        let (_c, d) = reg.admit(addr(3), 2);
+        let (_c, d) = reg.admit(addr(3), true, TWO).unwrap();
         assert_eq!(d, Some(addr(2)));
         // b was signalled: its notified() completes at once
         tokio::time::timeout(Duration::from_secs(1), b.kill.notified())
@@ -178,5 +204,24 @@ mod tests {
         assert_eq!(stats.snapshot().connections, 2);
         drop(a);
         reg.close_all();
+    }
+
+    #[tokio::test]
+    async fn a_reader_displaces_only_readers_and_is_refused_among_writers() {
+        let stats = Arc::new(ServerStats::default());
+        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (_plc, _) = reg.admit(addr(1), true, TWO).unwrap();
+        let (r1, d) = reg.admit(addr(2), false, TWO).unwrap();
+        assert_eq!(d, None);
+        let (r2, d) = reg.admit(addr(3), false, TWO).unwrap();
+        assert_eq!(d, Some(addr(2)), "the reader gives way, not the PLC");
+        let (_w2, d) = reg.admit(addr(4), true, TWO).unwrap();
+        assert_eq!(d, Some(addr(3)), "a writer displaces the reader");
+        assert!(
+            reg.admit(addr(5), false, TWO).is_none(),
+            "only writers open"
+        );
+        drop((r1, r2)); // their tasks end once displaced
+        assert_eq!(stats.snapshot().connections, 2);
     }
 }

@@ -22,7 +22,8 @@ pub struct ServerStats {
     pub frames_rejected: AtomicU64,
     /// Connections closed to make room for a new one.
     pub connections_displaced: AtomicU64,
-    /// Connections refused at accept (peer not in `clients`).
+    /// Connections refused at accept (peer not in `clients`, or a reader
+    /// while every slot is a writer's).
     pub connections_refused: AtomicU64,
     /// `accept()` errors that restarted the listener.
     pub accept_errors: AtomicU64,

@@ -69,6 +69,7 @@ pub fn config() -> ServerConfig {
         max_connections: 8,
         idle_timeout: Duration::from_secs(60),
         unit_ids: vec![0, 1, 255],
+        reserved_for_writers: 1,
     }
 }
 
