@@ -114,6 +114,8 @@ pub(crate) struct Shared {
     registry: Arc<registry::Registry>,
     pub(crate) reject_log: RateLimit,
     refuse_log: RateLimit,
+    displace_log: RateLimit,
+    reader_log: RateLimit,
     accept_log: RateLimit,
 }
 
@@ -144,10 +146,18 @@ impl Shared {
         configure_socket(&stream, peer);
         if let Some(old) = displaced {
             bump(&self.stats.connections_displaced);
-            tracing::info!(peer = %old, by = %peer, writer, "server full: closing the least recently active reader (or writer, if only writers are open)");
+            if let Some(suppressed) = self.displace_log.allow() {
+                tracing::info!(peer = %old, by = %peer, writer, suppressed, "server full: closing the least recently active reader (or writer, if only writers are open)");
+            }
         }
         bump(&self.stats.connections_accepted);
-        tracing::info!(%peer, writer, "connection accepted");
+        // Every writer's connection is logged; readers' at most once per 10 s
+        // (a reader flood must not become a log flood).
+        if writer {
+            tracing::info!(%peer, writer, "connection accepted");
+        } else if let Some(suppressed) = self.reader_log.allow() {
+            tracing::info!(%peer, writer, suppressed, "connection accepted");
+        }
         let (guard_end, modbus_end) = tokio::io::duplex(DUPLEX_BUF);
         let guard = guard::Guard {
             stream,
@@ -229,6 +239,8 @@ pub async fn serve(
         stats,
         reject_log: RateLimit::new(LOG_INTERVAL),
         refuse_log: RateLimit::new(LOG_INTERVAL),
+        displace_log: RateLimit::new(LOG_INTERVAL),
+        reader_log: RateLimit::new(LOG_INTERVAL),
         accept_log: RateLimit::new(LOG_INTERVAL),
     });
     tracing::info!(%local, ?nofile, "Modbus/TCP server listening");

@@ -229,3 +229,4 @@ impl Plc {
             .unwrap();
     }
 }
+pub mod rig;

@@ -1,0 +1,226 @@
+//! A PLC with an ideal crane (positions integrate the speed references), as
+//! the fault-injection and connection tests drive it: it can connect from a
+//! chosen loopback source address, reconnect, and lie about any input.
+#![allow(dead_code)]
+
+use std::net::{IpAddr, SocketAddr};
+use std::time::{Duration, Instant};
+
+use tokio_modbus::client::Context;
+use tokio_modbus::prelude::*;
+
+use super::{f32_words, words_f32, Map};
+
+pub const AXES: [&str; 2] = ["bridge", "trolley"];
+pub const TROLLEY: usize = 1;
+/// A ramp at a0 = v_max/t1 ≈ 0.25 m/s² changes by ≈ 0.0025 m/s per 10 ms
+/// cycle; with the PLC's own jitter a step above this is a jump, not a ramp.
+pub const MAX_RAMP_STEP_MPS: f32 = 0.03;
+/// `controller.status` bit 1.
+pub const STATUS_PLC_ALIVE: u16 = 1 << 1;
+
+/// A TCP connection to `addr` from `local` (any port); Linux routes all of
+/// 127/8 to loopback, so 127.0.0.2 is a second "host".
+pub async fn connect_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<tokio::net::TcpStream> {
+    let sock = tokio::net::TcpSocket::new_v4()?;
+    sock.bind(SocketAddr::new(local, 0))?;
+    sock.connect(addr).await
+}
+
+pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Context> {
+    let s = connect_from(local, addr).await?;
+    Ok(tokio_modbus::client::tcp::attach_slave(s, Slave(255)))
+}
+
+pub struct Rig {
+    pub ctx: Context,
+    pub addr: SocketAddr,
+    pub local: IpAddr,
+    pub map: Map,
+    pub lo: u16,
+    pub regs: Vec<u16>,
+    pub heartbeat: u16,
+    /// True positions of the ideal crane, per axis.
+    pub pos: [f32; 2],
+    /// Written as `trolley.position` instead of the true position.
+    pub trolley_position: Option<f32>,
+    pub rope_m: f32,
+    pub seq: [u16; 2],
+    pub last: Instant,
+    pub refs: [f32; 2],
+    /// Largest |Δ speed_ref| between two PLC cycles on the trolley.
+    pub max_step: f32,
+    /// Largest |speed_ref| seen on any axis.
+    pub max_abs_ref: f32,
+}
+
+impl Rig {
+    /// Connect from 127.0.0.1 and run 10 cycles.
+    pub async fn new(addr: SocketAddr) -> Rig {
+        Self::from(IpAddr::from([127, 0, 0, 1]), addr).await
+    }
+
+    pub async fn from(local: IpAddr, addr: SocketAddr) -> Rig {
+        let map = Map::from_binary(None);
+        let (lo, _) = map.span();
+        let mut r = Rig {
+            ctx: modbus_from(local, addr).await.expect("PLC connect"),
+            addr,
+            local,
+            map,
+            lo,
+            regs: Vec::new(),
+            heartbeat: 0,
+            pos: [3.0, 5.0],
+            trolley_position: None,
+            rope_m: 4.0,
+            seq: [0; 2],
+            last: Instant::now(),
+            refs: [0.0; 2],
+            max_step: 0.0,
+            max_abs_ref: 0.0,
+        };
+        for _ in 0..10 {
+            r.tick().await;
+        }
+        r.seq = [r.u16("bridge.command_ack"), r.u16("trolley.command_ack")];
+        r
+    }
+
+    /// Close the connection and open a new one from the same address.
+    pub async fn reconnect(&mut self) {
+        let _ = self.ctx.disconnect().await;
+        self.ctx = modbus_from(self.local, self.addr)
+            .await
+            .expect("PLC reconnect");
+    }
+
+    pub fn at(&self, name: &str) -> usize {
+        usize::from(self.map.addr(name) - self.lo)
+    }
+
+    /// From the last read of the whole map.
+    pub fn u16(&self, name: &str) -> u16 {
+        self.regs[self.at(name)]
+    }
+
+    pub fn f32(&self, name: &str) -> f32 {
+        let i = self.at(name);
+        words_f32(&self.regs[i..i + 2])
+    }
+
+    pub fn fault(&self, axis: usize) -> u16 {
+        self.u16(&format!("{}.fault", AXES[axis]))
+    }
+
+    pub fn stage(&self, axis: usize) -> u16 {
+        self.u16(&format!("{}.stage", AXES[axis]))
+    }
+
+    pub async fn read_all(&mut self) {
+        let (lo, hi) = self.map.span();
+        self.regs = self
+            .ctx
+            .read_holding_registers(lo, hi - lo)
+            .await
+            .expect("PLC link lost (read)")
+            .unwrap();
+    }
+
+    pub async fn write_f32(&mut self, name: &str, v: f32) {
+        let a = self.map.addr(name);
+        self.ctx
+            .write_multiple_registers(a, &f32_words(v))
+            .await
+            .expect("PLC link lost (write)")
+            .unwrap();
+    }
+
+    /// One PLC cycle: read everything, integrate, write heartbeat, rope and
+    /// positions, sleep 10 ms.
+    pub async fn tick(&mut self) {
+        let dt = self.last.elapsed().as_secs_f32();
+        self.last = Instant::now();
+        self.read_all().await;
+        for (i, axis) in AXES.iter().enumerate() {
+            let v = self.f32(&format!("{axis}.speed_ref"));
+            assert!(v.is_finite(), "{axis}.speed_ref = {v}");
+            self.pos[i] += v * dt;
+            if i == TROLLEY {
+                self.max_step = self.max_step.max((v - self.refs[i]).abs());
+            }
+            self.max_abs_ref = self.max_abs_ref.max(v.abs());
+            self.refs[i] = v;
+        }
+        self.heartbeat = self.heartbeat.wrapping_add(1);
+        let hb = self.map.addr("plc.heartbeat");
+        self.ctx
+            .write_single_register(hb, self.heartbeat)
+            .await
+            .expect("PLC link lost (heartbeat)")
+            .unwrap();
+        let rope = self.rope_m;
+        self.write_f32("hoist.rope_length", rope).await;
+        let bridge = self.pos[0];
+        self.write_f32("bridge.position", bridge).await;
+        let trolley = self.trolley_position.unwrap_or(self.pos[TROLLEY]);
+        self.write_f32("trolley.position", trolley).await;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+
+    pub async fn ticks(&mut self, n: usize) {
+        for _ in 0..n {
+            self.tick().await;
+        }
+    }
+
+    /// Write target, command and the next command_seq (command and seq in
+    /// one FC16: they are adjacent).
+    pub async fn send(&mut self, axis: usize, command: u16, target_m: f32) -> u16 {
+        let name = AXES[axis];
+        self.write_f32(&format!("{name}.target"), target_m).await;
+        self.seq[axis] = self.seq[axis].wrapping_add(1);
+        let a = self.map.addr(&format!("{name}.command"));
+        assert_eq!(self.map.addr(&format!("{name}.command_seq")), a + 1);
+        self.ctx
+            .write_multiple_registers(a, &[command, self.seq[axis]])
+            .await
+            .expect("PLC link lost (command)")
+            .unwrap();
+        self.seq[axis]
+    }
+
+    /// Send a command and wait for its acknowledgement: (result, stage, fault).
+    pub async fn command(&mut self, axis: usize, command: u16, target_m: f32) -> (u16, u16, u16) {
+        let seq = self.send(axis, command, target_m).await;
+        let name = AXES[axis];
+        for _ in 0..100 {
+            self.tick().await;
+            if self.u16(&format!("{name}.command_ack")) == seq {
+                return (
+                    self.u16(&format!("{name}.command_result")),
+                    self.u16(&format!("{name}.stage")),
+                    self.u16(&format!("{name}.fault")),
+                );
+            }
+        }
+        panic!("command {command} (seq {seq}) on {name} never acknowledged");
+    }
+
+    /// `n` cycles during which neither axis may have a speed reference.
+    pub async fn assert_still(&mut self, n: usize, what: &str) {
+        for _ in 0..n {
+            self.tick().await;
+            assert_eq!(self.refs, [0.0, 0.0], "{what}: the crane moved");
+        }
+    }
+
+    /// Tick until the trolley reports `stage` (or `limit` passes).
+    pub async fn until_stage(&mut self, stage: u16, limit: Duration) -> bool {
+        let end = Instant::now() + limit;
+        while self.stage(TROLLEY) != stage && Instant::now() < end {
+            self.tick().await;
+        }
+        self.stage(TROLLEY) == stage
+    }
+}
