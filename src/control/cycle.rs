@@ -53,7 +53,8 @@ impl ControlCycle {
             heartbeat: 0,
             shutting_down: false,
             link: PlcLink::NotYetSeen,
-            scratch: Vec::new(),
+            // Room for every event one axis can raise in a cycle: never grows.
+            scratch: Vec::with_capacity(8),
         }
     }
 
@@ -89,6 +90,21 @@ impl ControlCycle {
         diag: Diagnostics,
         events: &mut Vec<(usize, Event)>,
     ) -> ControllerOutputs {
+        let mut out = ControllerOutputs::default();
+        self.run_into(now_s, inputs, diag, events, &mut out);
+        out
+    }
+
+    /// As [`run`](Self::run), into `out`, reusing its axis vector (the
+    /// control thread's way: no allocation once it has grown).
+    pub fn run_into(
+        &mut self,
+        now_s: f64,
+        inputs: &PlcInputs,
+        diag: Diagnostics,
+        events: &mut Vec<(usize, Event)>,
+        out: &mut ControllerOutputs,
+    ) {
         let before = self.link;
         self.link = self.watchdog.observe(now_s, inputs.heartbeat);
         let rope_length_m = f64::from(inputs.rope_length_m);
@@ -105,7 +121,8 @@ impl ControlCycle {
             accept_moves: !self.shutting_down,
         };
         self.heartbeat = self.heartbeat.wrapping_add(1);
-        let mut axes_out = Vec::with_capacity(self.axes.len());
+        let mut axes_out = std::mem::take(&mut out.axes);
+        axes_out.clear();
         for (i, axis) in self.axes.iter_mut().enumerate() {
             let input = inputs.axes.get(i).map_or(
                 AxisIn {
@@ -135,7 +152,7 @@ impl ControlCycle {
         if self.shutting_down {
             status_bits |= status::SHUTTING_DOWN;
         }
-        ControllerOutputs {
+        *out = ControllerOutputs {
             heartbeat: self.heartbeat,
             status: status_bits,
             overruns: diag.overruns,
@@ -143,7 +160,7 @@ impl ControlCycle {
             connections: diag.connections,
             uptime_s: diag.uptime_s,
             axes: axes_out,
-        }
+        };
     }
 }
 

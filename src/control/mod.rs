@@ -9,6 +9,7 @@ pub mod axis;
 pub mod cycle;
 pub mod fault;
 pub mod jitter;
+pub mod realtime;
 pub mod supervision;
 pub mod task;
 pub mod watchdog;

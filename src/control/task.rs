@@ -10,6 +10,13 @@
 //! periods were missed they are skipped (never run back to back to catch up)
 //! and each counts as an overrun. `controller.overruns` shows the total; the
 //! log says so at most once every 10 s.
+//!
+//! Per cycle nothing allocates (every buffer lives in [`ControlLoop`] and is
+//! reused; tests/control_alloc.rs counts with a counting allocator) and
+//! nothing blocks but the two short register-image locks; logging happens
+//! only on events (a command, a fault, an arrival), never every cycle.
+//! `control.realtime_priority` / `control.cpu` ([`realtime`]) are applied to
+//! the thread before the first cycle.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -18,8 +25,9 @@ use std::time::{Duration, Instant};
 use super::axis::Event;
 use super::cycle::{ControlCycle, Diagnostics};
 use super::jitter::JitterHistogram;
+use super::realtime::{self, Granted};
 use crate::config::Config;
-use crate::registers::SharedImage;
+use crate::registers::{ControllerOutputs, PlcInputs, SharedImage};
 use crate::systemd::Notifier;
 
 /// What the loop reports when it ends.
@@ -34,6 +42,8 @@ pub struct LoopSummary {
     pub late_max_us: u64,
     /// All axes were at standstill when the loop ended.
     pub standstill: bool,
+    /// The real-time scheduling the control thread got.
+    pub granted: Granted,
 }
 
 /// Inputs of the loop that come from the rest of the daemon.
@@ -49,98 +59,192 @@ pub struct LoopContext {
 }
 
 /// Run the control loop until shutdown and standstill (or the shutdown timeout).
-pub fn run(cfg: &Config, mut ctx: LoopContext) -> LoopSummary {
-    let period = cfg.control.cycle;
-    let mut cycle = ControlCycle::new(cfg);
-    let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
-    let start = Instant::now();
-    let mut next = start;
-    let mut diag = Diagnostics::default();
-    let mut events = Vec::new();
-    let mut cycles: u64 = 0;
-    let mut first = Some(ctx.on_first_cycle);
-    let mut shutdown_deadline: Option<Instant> = None;
-    let mut last_overrun_log: Option<Instant> = None;
-    let mut logged_overruns = 0u32;
-    let mut jitter = JitterHistogram::default();
-
+/// Applies `control.cpu` / `control.realtime_priority` to this thread first.
+pub fn run(cfg: &Config, ctx: LoopContext) -> LoopSummary {
+    let granted = realtime::apply(&cfg.control);
+    let mut l = ControlLoop::new(cfg, ctx);
+    l.granted = granted;
     loop {
-        let now = Instant::now();
-        if now < next {
-            std::thread::sleep(next - now);
+        l.sleep_until_due();
+        if let Some(summary) = l.cycle(Instant::now()) {
+            return summary;
         }
-        let woke = Instant::now();
-        let late = woke.saturating_duration_since(next);
-        jitter.record(late.as_micros() as u64);
+    }
+}
+
+/// The loop's state between cycles. Every buffer a cycle needs is here and
+/// reused, so a cycle allocates nothing once they have grown
+/// (tests/control_alloc.rs counts).
+pub struct ControlLoop {
+    ctx: LoopContext,
+    period: Duration,
+    shutdown_timeout: Duration,
+    cycle: ControlCycle,
+    names: Vec<String>,
+    start: Instant,
+    next: Instant,
+    diag: Diagnostics,
+    events: Vec<(usize, Event)>,
+    inputs: PlcInputs,
+    outputs: ControllerOutputs,
+    packed_in: Vec<u16>,
+    packed_out: Vec<u16>,
+    cycles: u64,
+    first: Option<Box<dyn FnOnce() + Send>>,
+    shutdown_deadline: Option<Instant>,
+    last_overrun_log: Option<Instant>,
+    logged_overruns: u32,
+    jitter: JitterHistogram,
+    /// What [`realtime::apply`] granted (reported in the summary).
+    pub granted: Granted,
+}
+
+impl ControlLoop {
+    pub fn new(cfg: &Config, mut ctx: LoopContext) -> Self {
+        let start = Instant::now();
+        let axes = cfg.axes.len();
+        let first = Some(std::mem::replace(&mut ctx.on_first_cycle, Box::new(|| {})));
+        Self {
+            period: cfg.control.cycle,
+            shutdown_timeout: cfg.control.shutdown_timeout,
+            cycle: ControlCycle::new(cfg),
+            names: cfg.axes.iter().map(|a| a.name.clone()).collect(),
+            start,
+            next: start,
+            diag: Diagnostics::default(),
+            // Room for a few events per axis per cycle: no growth in steady state.
+            events: Vec::with_capacity(8 * axes.max(1)),
+            inputs: PlcInputs {
+                axes: Vec::with_capacity(axes),
+                ..PlcInputs::default()
+            },
+            outputs: ControllerOutputs::zeroed(axes),
+            packed_in: Vec::with_capacity(PlcInputs::packed_len(axes)),
+            packed_out: Vec::with_capacity(ControllerOutputs::packed_len(axes)),
+            cycles: 0,
+            first,
+            shutdown_deadline: None,
+            last_overrun_log: None,
+            logged_overruns: 0,
+            jitter: JitterHistogram::default(),
+            granted: Granted::default(),
+            ctx,
+        }
+    }
+
+    /// Sleep until the next instant of the grid (at once if it has passed).
+    pub fn sleep_until_due(&self) {
+        let now = Instant::now();
+        if now < self.next {
+            std::thread::sleep(self.next - now);
+        }
+    }
+
+    /// One cycle, woken at `woke`: snapshot, the pure cycle, publish, logs
+    /// of events, watchdog ping, shutdown handling. `Some` when the loop ends.
+    pub fn cycle(&mut self, woke: Instant) -> Option<LoopSummary> {
+        let period = self.period;
+        let late = woke.saturating_duration_since(self.next);
+        self.jitter.record(late.as_micros() as u64);
         let mut on_time = true;
         if late > period / 2 {
             on_time = false;
             let missed = (late.as_nanos() / period.as_nanos().max(1)) as u32;
-            diag.overruns = diag.overruns.saturating_add(missed.max(1));
-            next += period * missed;
+            self.diag.overruns = self.diag.overruns.saturating_add(missed.max(1));
+            self.next += period * missed;
         }
-        next += period;
+        self.next += period;
 
-        let now_s = woke.duration_since(start).as_secs_f64();
-        diag.connections = (ctx.connections)();
-        diag.uptime_s = woke.duration_since(start).as_secs() as u32;
-        let inputs = ctx.image.snapshot_inputs();
-        let outputs = cycle.run(now_s, &inputs, diag, &mut events);
-        ctx.image.publish(&outputs);
-        cycles += 1;
+        let now_s = woke.duration_since(self.start).as_secs_f64();
+        self.diag.connections = (self.ctx.connections)();
+        self.diag.uptime_s = woke.duration_since(self.start).as_secs() as u32;
+        self.ctx
+            .image
+            .snapshot_inputs_into(&mut self.packed_in, &mut self.inputs);
+        self.cycle.run_into(
+            now_s,
+            &self.inputs,
+            self.diag,
+            &mut self.events,
+            &mut self.outputs,
+        );
+        self.ctx
+            .image
+            .publish_with(&self.outputs, &mut self.packed_out);
+        self.cycles += 1;
 
         let exec = woke.elapsed();
-        diag.cycle_max_us = diag.cycle_max_us.max(exec.as_micros() as u32);
+        self.diag.cycle_max_us = self.diag.cycle_max_us.max(exec.as_micros() as u32);
         if exec > period {
             on_time = false;
-            diag.overruns = diag.overruns.saturating_add(1);
+            self.diag.overruns = self.diag.overruns.saturating_add(1);
         }
-        for (i, e) in events.drain(..) {
-            log_event(names.get(i).map_or("?", String::as_str), &e);
+        for (i, e) in self.events.drain(..) {
+            log_event(self.names.get(i).map_or("?", String::as_str), &e);
         }
-        if diag.overruns > logged_overruns
-            && last_overrun_log.is_none_or(|t| woke.duration_since(t) >= Duration::from_secs(10))
+        if self.diag.overruns > self.logged_overruns
+            && self
+                .last_overrun_log
+                .is_none_or(|t| woke.duration_since(t) >= Duration::from_secs(10))
         {
             tracing::warn!(
-                overruns = diag.overruns,
-                cycle_max_us = diag.cycle_max_us,
+                overruns = self.diag.overruns,
+                cycle_max_us = self.diag.cycle_max_us,
                 "control cycle overruns"
             );
-            logged_overruns = diag.overruns;
-            last_overrun_log = Some(woke);
+            self.logged_overruns = self.diag.overruns;
+            self.last_overrun_log = Some(woke);
         }
-        if let Some(f) = first.take() {
+        if let Some(f) = self.first.take() {
             f();
         }
         if on_time {
-            ctx.notifier.cycle_on_time(woke);
+            self.ctx.notifier.cycle_on_time(woke);
         }
 
-        if ctx.shutdown.load(Ordering::Acquire) {
-            let deadline = *shutdown_deadline.get_or_insert_with(|| {
-                cycle.begin_shutdown(now_s);
+        if !self.ctx.shutdown.load(Ordering::Acquire) {
+            return None;
+        }
+        let deadline = match self.shutdown_deadline {
+            Some(d) => d,
+            None => {
+                self.cycle.begin_shutdown(now_s);
                 tracing::info!(
-                    moving = !cycle.at_standstill(),
+                    moving = !self.cycle.at_standstill(),
                     "shutdown: ramping axes to standstill"
                 );
-                woke + cfg.control.shutdown_timeout
-            });
-            if cycle.at_standstill() || woke >= deadline {
-                let standstill = cycle.at_standstill();
-                if !standstill {
-                    tracing::error!("shutdown timeout: axes still moving");
-                }
-                return LoopSummary {
-                    cycles,
-                    overruns: diag.overruns,
-                    cycle_max_us: diag.cycle_max_us,
-                    late_p50_us: jitter.quantile_us(0.5),
-                    late_p99_us: jitter.quantile_us(0.99),
-                    late_max_us: jitter.max_us(),
-                    standstill,
-                };
+                let d = woke + self.shutdown_timeout;
+                self.shutdown_deadline = Some(d);
+                d
             }
+        };
+        if !(self.cycle.at_standstill() || woke >= deadline) {
+            return None;
         }
+        let standstill = self.cycle.at_standstill();
+        if !standstill {
+            tracing::error!("shutdown timeout: axes still moving");
+        }
+        Some(self.summary(standstill))
+    }
+
+    /// The figures so far.
+    pub fn summary(&self, standstill: bool) -> LoopSummary {
+        LoopSummary {
+            cycles: self.cycles,
+            overruns: self.diag.overruns,
+            cycle_max_us: self.diag.cycle_max_us,
+            late_p50_us: self.jitter.quantile_us(0.5),
+            late_p99_us: self.jitter.quantile_us(0.99),
+            late_max_us: self.jitter.max_us(),
+            standstill,
+            granted: self.granted,
+        }
+    }
+
+    /// The outputs published by the last cycle.
+    pub fn outputs(&self) -> &ControllerOutputs {
+        &self.outputs
     }
 }
 

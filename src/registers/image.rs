@@ -99,7 +99,15 @@ impl SharedImage {
 
     /// Everything the PLC wrote, as of one instant: one lock to copy, decode after.
     pub fn snapshot_inputs(&self) -> PlcInputs {
-        let mut packed = Vec::with_capacity(self.input_idx.len());
+        let mut out = PlcInputs::default();
+        self.snapshot_inputs_into(&mut Vec::new(), &mut out);
+        out
+    }
+
+    /// As [`snapshot_inputs`](Self::snapshot_inputs), reusing `packed` and
+    /// `out`: no allocation once they have grown (the control cycle's way).
+    pub fn snapshot_inputs_into(&self, packed: &mut Vec<u16>, out: &mut PlcInputs) {
+        packed.clear();
         {
             let w = self.lock();
             packed.extend(
@@ -108,14 +116,20 @@ impl SharedImage {
                     .map(|&i| w.get(i).copied().unwrap_or(0)),
             );
         }
-        PlcInputs::decode(&packed, self.map.axes().len(), self.map.word_order())
+        out.decode_into(packed, self.map.axes().len(), self.map.word_order());
     }
 
     /// Publish all controller outputs at once (encoded before the lock).
     pub fn publish(&self, outputs: &ControllerOutputs) {
-        let packed = outputs.encode(self.map.axes().len(), self.map.word_order());
+        self.publish_with(outputs, &mut Vec::new());
+    }
+
+    /// As [`publish`](Self::publish), encoding into `packed` (reused: no
+    /// allocation once it has grown).
+    pub fn publish_with(&self, outputs: &ControllerOutputs, packed: &mut Vec<u16>) {
+        outputs.encode_into(self.map.axes().len(), self.map.word_order(), packed);
         let mut w = self.lock();
-        for (&i, &v) in self.output_idx.iter().zip(&packed) {
+        for (&i, &v) in self.output_idx.iter().zip(packed.iter()) {
             if let Some(slot) = w.get_mut(i) {
                 *slot = v;
             }

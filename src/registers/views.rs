@@ -76,26 +76,28 @@ impl PlcInputs {
 
     /// Decode the packed words of `axes` axes (missing words read as 0).
     pub fn decode(words: &[u16], axes: usize, order: WordOrder) -> PlcInputs {
+        let mut out = PlcInputs::default();
+        out.decode_into(words, axes, order);
+        out
+    }
+
+    /// As [`decode`](Self::decode), into `self`, reusing its axis vector (the
+    /// control cycle calls this so it does not allocate).
+    pub fn decode_into(&mut self, words: &[u16], axes: usize, order: WordOrder) {
         let mut r = WordReader {
             words,
             pos: 0,
             order,
         };
-        let heartbeat = r.u16();
-        let rope_length_m = r.f32();
-        let axes = (0..axes)
-            .map(|_| AxisInputs {
-                position_m: r.f32(),
-                target_m: r.f32(),
-                command: r.u16(),
-                command_seq: r.u16(),
-            })
-            .collect();
-        PlcInputs {
-            heartbeat,
-            rope_length_m,
-            axes,
-        }
+        self.heartbeat = r.u16();
+        self.rope_length_m = r.f32();
+        self.axes.clear();
+        self.axes.extend((0..axes).map(|_| AxisInputs {
+            position_m: r.f32(),
+            target_m: r.f32(),
+            command: r.u16(),
+            command_seq: r.u16(),
+        }));
     }
 
     /// The packed words (for clients writing the PLC side, and tests).
@@ -134,10 +136,15 @@ impl ControllerOutputs {
     /// or fewer axes than the map is cut or padded with zeros.
     pub fn encode(&self, axes: usize, order: WordOrder) -> Vec<u16> {
         let mut out = Vec::with_capacity(Self::packed_len(axes));
-        let mut w = WordWriter {
-            out: &mut out,
-            order,
-        };
+        self.encode_into(axes, order, &mut out);
+        out
+    }
+
+    /// As [`encode`](Self::encode), into `out` (cleared first; no allocation
+    /// once `out` has the capacity).
+    pub fn encode_into(&self, axes: usize, order: WordOrder, out: &mut Vec<u16>) {
+        out.clear();
+        let mut w = WordWriter { out, order };
         w.u16(self.heartbeat);
         w.u16(self.status);
         w.u32(self.overruns);
@@ -156,7 +163,6 @@ impl ControllerOutputs {
             w.f32(a.sway_deg);
             w.f32(a.fault_value);
         }
-        out
     }
 
     pub fn decode(words: &[u16], axes: usize, order: WordOrder) -> ControllerOutputs {

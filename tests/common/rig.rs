@@ -21,7 +21,10 @@ pub const STATUS_PLC_ALIVE: u16 = 1 << 1;
 
 /// A TCP connection to `addr` from `local` (any port); Linux routes all of
 /// 127/8 to loopback, so 127.0.0.2 is a second "host".
-pub async fn connect_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<tokio::net::TcpStream> {
+pub async fn connect_from(
+    local: IpAddr,
+    addr: SocketAddr,
+) -> std::io::Result<tokio::net::TcpStream> {
     let sock = tokio::net::TcpSocket::new_v4()?;
     sock.bind(SocketAddr::new(local, 0))?;
     sock.connect(addr).await

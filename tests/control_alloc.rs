@@ -1,0 +1,93 @@
+//! The control thread allocates nothing per cycle: the real loop body
+//! ([`ControlLoop::cycle`]) over the real register image, through a whole move
+//! (command accepted, every stage, arrival) and with the PLC writing every
+//! cycle, counted by a counting allocator (`allocation-counter`, per thread).
+//! Time is simulated (no sleeping), so the test is fast and deterministic.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+use crane_planner::config::Config;
+use crane_planner::control::task::{ControlLoop, LoopContext};
+use crane_planner::registers::{RegisterBank, RegisterMap, SharedImage};
+use crane_planner::systemd::Notifier;
+
+fn f32_words(v: f32) -> [u16; 2] {
+    let b = v.to_bits();
+    [(b >> 16) as u16, b as u16]
+}
+
+#[test]
+fn a_whole_move_allocates_nothing_on_the_control_thread() {
+    let cfg = Config::default();
+    let image = SharedImage::new(RegisterMap::from_config(&cfg));
+    let addr = |name: &str| image.map().field(name).unwrap().address;
+    let ctx = LoopContext {
+        image: Arc::clone(&image),
+        connections: Box::new(|| 1),
+        shutdown: Arc::new(AtomicBool::new(false)),
+        on_first_cycle: Box::new(|| {}),
+        notifier: Notifier::from_env(),
+    };
+    let period = cfg.control.cycle;
+    let t0 = Instant::now();
+    let mut l = ControlLoop::new(&cfg, ctx);
+    let trolley = cfg.axes.iter().position(|a| a.name == "trolley").unwrap();
+    let mut pos = [3.0f32, 5.0];
+    let mut heartbeat = 0u16;
+    let mut measured = allocation_counter::AllocationInfo::default();
+    let (mut stages_seen, mut arrived_at) = (0u32, None);
+    for k in 1..=6000u32 {
+        // The PLC: heartbeat, rope, positions (an ideal crane).
+        heartbeat = heartbeat.wrapping_add(1);
+        image.write(addr("plc.heartbeat"), &[heartbeat]).unwrap();
+        image
+            .write(addr("hoist.rope_length"), &f32_words(4.0))
+            .unwrap();
+        for (i, a) in cfg.axes.iter().enumerate() {
+            image
+                .write(addr(&format!("{}.position", a.name)), &f32_words(pos[i]))
+                .unwrap();
+        }
+        if k == 50 {
+            image
+                .write(addr("trolley.target"), &f32_words(12.0))
+                .unwrap();
+            image.write(addr("trolley.command"), &[1, 1]).unwrap();
+        }
+        let woke = t0 + period * k;
+        let info = allocation_counter::measure(|| {
+            assert!(l.cycle(woke).is_none());
+        });
+        // Only the first cycle may size a buffer.
+        if k > 1 {
+            if info.count_total > 0 {
+                eprintln!("cycle {k}: {info:?}");
+            }
+            measured += info;
+        }
+        let out = l.outputs();
+        for (i, a) in out.axes.iter().enumerate() {
+            pos[i] += a.speed_ref_mps * period.as_secs_f32();
+        }
+        let stage = out.axes[trolley].stage;
+        stages_seen |= 1 << stage;
+        assert_eq!(out.axes[trolley].fault, 0, "fault at cycle {k}");
+        if stage == 6 && arrived_at.is_none() && k > 50 {
+            arrived_at = Some(k);
+        }
+    }
+    let arrived_at = arrived_at.expect("the move never arrived");
+    eprintln!(
+        "control cycle: {} allocations, {} bytes over cycles 2..=6000 (arrived at cycle {arrived_at}, \
+         stages seen {stages_seen:#b})",
+        measured.count_total, measured.bytes_total
+    );
+    assert!((pos[trolley] - 12.0).abs() < 0.03, "at {}", pos[trolley]);
+    // Accelerate, cruise, decelerate, arrive: the whole move was counted.
+    for s in [1u32, 2, 3, 6] {
+        assert_ne!(stages_seen & (1 << s), 0, "stage {s} not seen");
+    }
+    assert_eq!(measured.count_total, 0, "{measured:?}");
+}
