@@ -14,7 +14,16 @@
 //! CPU: on a 2-core machine the load clients would otherwise starve it, which
 //! would measure the bench, not the daemon.
 //!
-//! `cargo bench --bench modbus_load` (env `LOAD_CLIENTS=1,16,32`).
+//! Each client count runs once per *variant* of the daemon's configuration:
+//! `normal` (the default scheduler) and `fifo` (`control.realtime_priority`
+//! = 50: SCHED_FIFO for the control thread), optionally `fifo_cpuN` (also
+//! `control.cpu = N`). The "granted" column says what the machine allowed
+//! (from the daemon's log). To add a kind of load, add a generator next to
+//! [`spawn_modbus_readers`] and start it in [`run`]; its tasks stop when
+//! `stop` is set and return their latencies and errors.
+//!
+//! `cargo bench --bench modbus_load` (env `LOAD_CLIENTS=0,4,16,32`,
+//! `LOAD_VARIANTS=normal,fifo,fifo_cpu1`).
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::net::SocketAddr;
@@ -49,9 +58,14 @@ fn main() {
         return; // `cargo test --benches` lists targets
     }
     let clients: Vec<usize> = std::env::var("LOAD_CLIENTS")
-        .unwrap_or_else(|_| "1,16,32".into())
+        .unwrap_or_else(|_| "0,4,16,32".into())
         .split(',')
         .filter_map(|s| s.trim().parse().ok())
+        .collect();
+    let variants: Vec<Variant> = std::env::var("LOAD_VARIANTS")
+        .unwrap_or_else(|_| "normal,fifo".into())
+        .split(',')
+        .filter_map(|s| Variant::parse(s.trim()))
         .collect();
     let dir = tempfile::tempdir().expect("tempdir");
     let config = dir.path().join("commissioned.toml");
@@ -60,10 +74,38 @@ fn main() {
         .and_then(|mut f| f.write_all(toml.as_bytes()))
         .expect("write config");
     println!("commissioned config:\n{toml}");
-    println!("| clients | requests | req/s | errors | p50 µs | p99 µs | max µs | cycle late p50 µs | p99 µs | max µs | overruns | PLC cycle max ms | final error mm | residual sway ° | move s |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for n in clients {
-        run(n, &config);
+    println!("| variant | granted | clients | requests | req/s | errors | p50 µs | p99 µs | max µs | cycle late p50 µs | p99 µs | max µs | overruns | PLC cycle max ms | final error mm | residual sway ° | move s |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for v in &variants {
+        for &n in &clients {
+            run(n, &config, v);
+        }
+    }
+}
+
+/// A configuration of the daemon under test.
+struct Variant {
+    name: String,
+    /// Environment overrides (`CRANE_PLANNER__...`).
+    env: Vec<(&'static str, String)>,
+}
+
+impl Variant {
+    fn parse(name: &str) -> Option<Variant> {
+        let mut env = Vec::new();
+        if name.starts_with("fifo") {
+            env.push((
+                "CRANE_PLANNER__CONTROL__REALTIME_PRIORITY",
+                "50".to_string(),
+            ));
+        }
+        if let Some(cpu) = name.split("_cpu").nth(1) {
+            env.push(("CRANE_PLANNER__CONTROL__CPU", cpu.to_string()));
+        }
+        (name == "normal" || name.starts_with("fifo")).then(|| Variant {
+            name: name.to_string(),
+            env,
+        })
     }
 }
 
@@ -116,7 +158,7 @@ fn quantile(sorted: &[u64], p: f64) -> u64 {
         .unwrap_or(0)
 }
 
-fn run(n: usize, config: &std::path::Path) {
+fn run(n: usize, config: &std::path::Path, variant: &Variant) {
     // As deployed: deploy/crane-planner.service runs the daemon at Nice=-5
     // (needs root here; without it the daemon runs at the bench's level).
     let mut cmd = if daemon_nice_allowed() {
@@ -131,6 +173,7 @@ fn run(n: usize, config: &std::path::Path) {
         .arg(config)
         .env("RUST_LOG", "info")
         .env("CRANE_PLANNER__SERVER__MAX_CONNECTIONS", "64")
+        .envs(variant.env.iter().map(|(k, v)| (*k, v.as_str())))
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
@@ -176,10 +219,97 @@ fn run(n: usize, config: &std::path::Path) {
         .expect("client runtime");
     let t_start = Instant::now();
     let (lat, errors) = rt.block_on(async {
-        let mut tasks = Vec::new();
-        for _ in 0..n {
+        let tasks = spawn_modbus_readers(n, addr, span_lo, span_len, &stop);
+        let mut all = Vec::new();
+        let mut errors = 0;
+        for t in tasks {
+            let (l, e) = t.await.expect("client task");
+            all.extend(l);
+            errors += e;
+        }
+        all.sort_unstable();
+        (all, errors)
+    });
+    let report = plc.join().expect("PLC thread");
+    let seconds = t_start.elapsed().as_secs_f64();
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    let mut summary = String::new();
+    let mut faults = Vec::new();
+    let mut granted = Vec::new();
+    for l in lines.map_while(Result::ok) {
+        if l.contains("stopped") {
+            summary = l;
+        } else if l.contains("fault latched") {
+            faults.push(l);
+        } else if l.contains("SCHED_FIFO refused") {
+            granted.push("FIFO refused");
+        } else if l.contains("runs SCHED_FIFO") {
+            granted.push("FIFO 50");
+        } else if l.contains("control thread pinned") {
+            granted.push("pinned");
+        } else if l.contains("could not pin") {
+            granted.push("pin refused");
+        }
+    }
+    let granted = if granted.is_empty() {
+        "-".to_string()
+    } else {
+        granted.join(", ")
+    };
+    let _ = child.wait();
+    let field = |k: &str| {
+        summary
+            .split(&format!("{k}="))
+            .nth(1)
+            .and_then(|s| s.split_whitespace().next())
+            .unwrap_or("?")
+            .to_string()
+    };
+    let total = lat.len();
+    println!(
+        "| {} | {granted} | {n} | {total} | {:.0} | {errors} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:+.2} | {:.3} | {:.2} |",
+        variant.name,
+        total as f64 / seconds,
+        quantile(&lat, 0.5),
+        quantile(&lat, 0.99),
+        lat.last().copied().unwrap_or(0),
+        field("late_p50_us"),
+        field("late_p99_us"),
+        field("late_max_us"),
+        field("overruns"),
+        report.plc_cycle_max_ms,
+        report.final_error_m * 1000.0,
+        report.residual_sway_deg,
+        report.move_s,
+    );
+    if report.fault != 0 {
+        println!("  (trolley fault {} during the move)", report.fault);
+        for l in faults {
+            println!("  daemon: {l}");
+        }
+        println!("  PLC cycles before: t ms | dt ms | position write µs | laser m | speed_ref");
+        for l in &report.before_fault {
+            println!("  {l}");
+        }
+    }
+}
+
+/// `n` clients reading the whole map flat out until `stop`; each returns its
+/// request latencies (µs) and error count.
+fn spawn_modbus_readers(
+    n: usize,
+    addr: SocketAddr,
+    span_lo: u16,
+    span_len: u16,
+    stop: &Arc<AtomicBool>,
+) -> Vec<tokio::task::JoinHandle<(Vec<u64>, u64)>> {
+    (0..n)
+        .map(|_| {
             let stop = stop.clone();
-            tasks.push(tokio::spawn(async move {
+            tokio::spawn(async move {
                 let mut lat = Vec::with_capacity(200_000);
                 let mut errors = 0u64;
                 let Ok(mut ctx) = tcp::connect_slave(addr, Slave(255)).await else {
@@ -205,68 +335,9 @@ fn run(n: usize, config: &std::path::Path) {
                     }
                 }
                 (lat, errors)
-            }));
-        }
-        let mut all = Vec::new();
-        let mut errors = 0;
-        for t in tasks {
-            let (l, e) = t.await.expect("client task");
-            all.extend(l);
-            errors += e;
-        }
-        all.sort_unstable();
-        (all, errors)
-    });
-    let report = plc.join().expect("PLC thread");
-    let seconds = t_start.elapsed().as_secs_f64();
-    Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    let mut summary = String::new();
-    let mut faults = Vec::new();
-    for l in lines.map_while(Result::ok) {
-        if l.contains("stopped") {
-            summary = l;
-        } else if l.contains("fault latched") {
-            faults.push(l);
-        }
-    }
-    let _ = child.wait();
-    let field = |k: &str| {
-        summary
-            .split(&format!("{k}="))
-            .nth(1)
-            .and_then(|s| s.split_whitespace().next())
-            .unwrap_or("?")
-            .to_string()
-    };
-    let total = lat.len();
-    println!(
-        "| {n} | {total} | {:.0} | {errors} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:+.2} | {:.3} | {:.2} |",
-        total as f64 / seconds,
-        quantile(&lat, 0.5),
-        quantile(&lat, 0.99),
-        lat.last().copied().unwrap_or(0),
-        field("late_p50_us"),
-        field("late_p99_us"),
-        field("late_max_us"),
-        field("overruns"),
-        report.plc_cycle_max_ms,
-        report.final_error_m * 1000.0,
-        report.residual_sway_deg,
-        report.move_s,
-    );
-    if report.fault != 0 {
-        println!("  (trolley fault {} during the move)", report.fault);
-        for l in faults {
-            println!("  daemon: {l}");
-        }
-        println!("  PLC cycles before: t ms | dt ms | position write µs | laser m | speed_ref");
-        for l in &report.before_fault {
-            println!("  {l}");
-        }
-    }
+            })
+        })
+        .collect()
 }
 
 /// Whether `nice -n -5` works here (root, or CAP_SYS_NICE).

@@ -4,14 +4,19 @@
 #      (verify refuses a unit whose executable does not exist, and /usr/bin/crane-planner
 #      is only there once the .deb is installed);
 #   2. `systemd-analyze security --offline=true`, printing the exposure figure and
-#      failing above MAX_EXPOSURE (2.0).
+#      failing above MAX_EXPOSURE (1.5) for the unit as shipped, and above
+#      MAX_EXPOSURE_REALTIME (1.6) with the real-time drop-in deploy/realtime.conf
+#      applied: it allows exactly what SCHED_FIFO and pinning need (two @resources
+#      syscalls, +0.2; RestrictRealtime=no, +0.1).
 # Skips with exit 0 where systemd-analyze is missing (bare CI containers, macOS).
 # Usage: deploy/check-unit.sh [path/to/crane-planner]   (default: target/{release,debug})
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 UNIT=deploy/crane-planner.service
-MAX_EXPOSURE=2.0
+MAX_EXPOSURE=1.5
+MAX_EXPOSURE_REALTIME=1.6
+DROPIN=deploy/realtime.conf
 
 if ! command -v systemd-analyze >/dev/null 2>&1; then
   echo "check-unit: systemd-analyze not found, skipping the unit checks"
@@ -49,8 +54,10 @@ if [ "$verify_rc" -ne 0 ] || grep -q 'crane-planner\.service' <<<"$verify_out"; 
 fi
 echo "verify: ok"
 
-echo "== systemd-analyze security --offline=true"
-sec_out="$(systemd-analyze security --offline=true "$UNIT" 2>&1)" || true
+# security UNIT_FILE LABEL LIMIT: the exposure figure of UNIT_FILE, failing above LIMIT.
+security() {
+echo "== systemd-analyze security --offline=true ($2)"
+sec_out="$(systemd-analyze security --offline=true "$1" 2>&1)" || true
 unknown="$(grep -iE "unknown (key|section)|ignoring" <<<"$sec_out" || true)"
 if [ -n "$unknown" ]; then
   printf '%s\n' "$unknown"
@@ -64,9 +71,16 @@ if [ -z "$figure" ]; then
   echo "check-unit: FAIL: no exposure figure in the output" >&2
   exit 1
 fi
-echo "exposure: $figure (limit $MAX_EXPOSURE)"
-if awk -v f="$figure" -v m="$MAX_EXPOSURE" 'BEGIN { exit !(f > m) }'; then
-  echo "check-unit: FAIL: exposure $figure > $MAX_EXPOSURE" >&2
+echo "exposure: $figure (limit $3)"
+if awk -v f="$figure" -v m="$3" 'BEGIN { exit !(f > m) }'; then
+  echo "check-unit: FAIL: exposure $figure > $3 ($2)" >&2
   exit 1
 fi
+}
+
+security "$UNIT" "as shipped" "$MAX_EXPOSURE"
+# The drop-in appended as a second [Service] section: the same as systemd merging it.
+mkdir -p "$work/rt"
+cat "$UNIT" "$DROPIN" >"$work/rt/crane-planner.service"
+security "$work/rt/crane-planner.service" "with $DROPIN" "$MAX_EXPOSURE_REALTIME"
 echo "check-unit: ok"
