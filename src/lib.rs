@@ -10,11 +10,12 @@
 //! - [`plant`]: simulated crane axis (drive, pendulum, laser) and commissioning.
 //! - [`runner`]: closed-loop runs of a controller against the plant in simulated time.
 //! - [`compare`]: the paper's Table 2, online vs offline vs PID.
-//! - [`config`]: raw TOML → validated [`config::Config`].
+//! - [`config`]: raw TOML → validated [`config::Config`], every problem in one run.
 //! - [`registers`]: register map from the config, word codecs, the shared
 //!   register image (one short lock).
 //! - [`control`]: per-axis command handshake, supervision, faults and the
-//!   control cycle, plus the thin loop thread ([`control::task`]).
+//!   control cycle, plus the thin loop thread ([`control::task`]) and its
+//!   optional real-time scheduling ([`control::realtime`]).
 //!
 //! Thin shell:
 //! - [`server`]: the guarded Modbus/TCP server (tokio-modbus).
