@@ -218,6 +218,13 @@ impl Rig {
         }
     }
 
+    /// Reset the trolley's fault and check it cleared.
+    pub async fn reset_ok(&mut self, what: &str) {
+        let (result, stage, fault) = self.command(TROLLEY, 3, 0.0).await;
+        assert_eq!((result, fault), (0, 0), "{what}: reset refused");
+        assert_ne!(stage, 8, "{what}: still faulted after reset");
+    }
+
     /// Tick until the trolley reports `stage` (or `limit` passes).
     pub async fn until_stage(&mut self, stage: u16, limit: Duration) -> bool {
         let end = Instant::now() + limit;
