@@ -54,6 +54,8 @@ pub(super) fn deserialize_all<T: DeserializeOwned>(
 ) -> Collected<T> {
     let mut problems: Vec<Problem> = Vec::new();
     let mut stand_ins = Vec::new();
+    let mut fractional = Vec::new();
+    fractional_floats_as_text(&mut tree, String::new(), &mut fractional);
     for _ in 0..MAX_REPAIRS {
         let error = match tree.clone().try_deserialize::<T>() {
             Ok(raw) => {
@@ -65,7 +67,12 @@ pub(super) fn deserialize_all<T: DeserializeOwned>(
             }
             Err(e) => e,
         };
-        let (problem, repair) = classify(error);
+        let (mut problem, repair) = classify(error);
+        if let Some(v) = fractional.iter().find(|(k, _)| *k == problem.key) {
+            if let Some((_, expected)) = problem.message.split_once(", expected ") {
+                problem.message = format!("must be {expected}, got {}", v.1);
+            }
+        }
         if problems.contains(&problem) {
             // The repair did not take; stop rather than report it twice.
             break;
@@ -93,6 +100,41 @@ pub(super) fn deserialize_all<T: DeserializeOwned>(
         raw: None,
         problems,
         stand_ins,
+    }
+}
+
+/// The `config` crate reads a float where an integer is expected by rounding
+/// it (`cycle_ms = 10.5` would be 10, `nan` 0): a value the user wrote would
+/// be silently changed. Every float that is not a whole number of moderate
+/// size is turned into its exact text instead, which float fields still parse
+/// (the crate parses numeric text, as it does for environment values) and
+/// integer fields refuse. Returns their keys and texts.
+fn fractional_floats_as_text(v: &mut Value, key: String, out: &mut Vec<(String, String)>) {
+    match &mut v.kind {
+        ValueKind::Float(f) => {
+            let whole = f.is_finite() && f.fract() == 0.0 && f.abs() < 9.0e15;
+            if !whole {
+                let text = format!("{f:?}");
+                out.push((key, text.clone()));
+                v.kind = ValueKind::String(text);
+            }
+        }
+        ValueKind::Table(t) => {
+            for (k, child) in t.iter_mut() {
+                let key = if key.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{key}.{k}")
+                };
+                fractional_floats_as_text(child, key, out);
+            }
+        }
+        ValueKind::Array(a) => {
+            for (i, child) in a.iter_mut().enumerate() {
+                fractional_floats_as_text(child, format!("{key}[{i}]"), out);
+            }
+        }
+        _ => {}
     }
 }
 
@@ -324,6 +366,34 @@ mod tests {
         let mut s = c.stand_ins.clone();
         s.sort();
         assert_eq!(s, ["named.other.a", "s.a", "s.b"]);
+    }
+
+    #[test]
+    fn a_fraction_where_an_integer_belongs_is_a_problem_and_floats_still_parse() {
+        let c = deserialize_all::<Root>(
+            tree("[s]\na = 10.5\nb = \"x\"\nc = [0.25, nan, -inf, 3.0, 1e300]\n[named.n]\na = nan\nb = \"y\"\n"),
+            &tree(TEMPLATE),
+        );
+        let lines: Vec<String> = c.problems.iter().map(|p| p.to_string()).collect();
+        assert_eq!(c.problems.len(), 2, "{lines:?}");
+        assert!(
+            lines.contains(&"s.a: must be an integer, got 10.5".to_string()),
+            "{lines:?}"
+        );
+        assert!(
+            lines.contains(&"named.n.a: must be an integer, got NaN".to_string()),
+            "{lines:?}"
+        );
+        let raw = c.raw.unwrap();
+        assert_eq!(raw.s.c[0], 0.25);
+        assert!(raw.s.c[1].is_nan());
+        assert_eq!(raw.s.c[2], f64::NEG_INFINITY);
+        assert_eq!((raw.s.c[3], raw.s.c[4]), (3.0, 1e300));
+        // whole floats stay numbers: `a = 10.0` is 10
+        let c =
+            deserialize_all::<Root>(tree("[s]\na = 10.0\nb = \"x\"\n[named]\n"), &tree(TEMPLATE));
+        assert!(c.problems.is_empty());
+        assert_eq!(c.raw.unwrap().s.a, 10);
     }
 
     #[test]

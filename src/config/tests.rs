@@ -252,6 +252,11 @@ fn control_rules() {
     refuses("[control]\ncycle_ms = 0", "control.cycle_ms", "1..=1000");
     refuses("[control]\ncycle_ms = 1001", "control.cycle_ms", "1..=1000");
     refuses(
+        "[control]\ncycle_ms = 10.5",
+        "control.cycle_ms",
+        "must be an integer, got 10.5",
+    );
+    refuses(
         "[control]\nheartbeat_timeout_ms = 10",
         "control.heartbeat_timeout_ms",
         "above control.cycle_ms (10)",
