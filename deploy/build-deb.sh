@@ -47,6 +47,7 @@ need "systemd unit" "(usr/)?lib/systemd/system/crane-planner\.service"
 need "config" "etc/crane-planner/config\.toml"
 need "PLC guide" "usr/share/doc/crane-planner/PLC\.md"
 need "README" "usr/share/doc/crane-planner/README\.md"
+need "real-time drop-in" "usr/share/doc/crane-planner/realtime\.conf"
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
