@@ -14,7 +14,9 @@
 //! Per cycle nothing allocates (every buffer lives in [`ControlLoop`] and is
 //! reused; tests/control_alloc.rs counts with a counting allocator) and
 //! nothing blocks but the two short register-image locks; logging happens
-//! only on events (a command, a fault, an arrival), never every cycle.
+//! only on events (a command, a fault, an arrival), never every cycle. The one
+//! periodic exception is the systemd watchdog ping under systemd (a datagram
+//! to systemd every `WatchdogSec`/2 = 1 s, not every cycle).
 //! `control.realtime_priority` / `control.cpu` ([`realtime`]) are applied to
 //! the thread before the first cycle.
 
