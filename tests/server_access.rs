@@ -137,3 +137,54 @@ async fn a_rebooted_plc_is_served_while_its_old_connection_is_still_open() {
     );
     srv.shutdown().await.unwrap();
 }
+
+/// `max_connections = 3`, reserve 1, writer 127.0.0.1: readers (127.0.0.2) get
+/// at most two slots and only ever displace each other; the idle writer keeps
+/// its connection; with only writers open a reader is closed at once.
+#[tokio::test]
+async fn readers_never_displace_the_writer() {
+    let mut cfg = config();
+    cfg.max_connections = 3;
+    let srv = TestServer::start(cfg).await;
+    let mut plc = connect_from([127, 0, 0, 1], srv.addr).await;
+    assert_eq!(request(&mut plc, 1, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    // The PLC is now the least recently active connection, and stays so.
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    let mut readers = Vec::new();
+    for i in 0..6u16 {
+        let mut r = connect_from([127, 0, 0, 2], srv.addr).await;
+        assert_eq!(
+            request(&mut r, i, 1, &read_pdu(i, 1)).await,
+            [3, 2, 0, i as u8]
+        );
+        readers.push(r);
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    // Readers 0..=3 were displaced by the ones after them; 4 and 5 are open.
+    for (i, r) in readers.iter_mut().enumerate().take(4) {
+        assert!(
+            closed_within(r, Duration::from_secs(1)).await,
+            "reader {i} open"
+        );
+    }
+    assert_eq!(request(&mut plc, 2, 1, &read_pdu(1, 1)).await, [3, 2, 0, 1]);
+    assert_eq!(
+        request(&mut readers[5], 9, 1, &read_pdu(2, 1)).await,
+        [3, 2, 0, 2]
+    );
+    assert_eq!(srv.stats.snapshot().connections_displaced, 4);
+    drop(readers);
+    // Two more writers fill the table; a reader then finds no slot.
+    let mut w2 = connect_from([127, 0, 0, 1], srv.addr).await;
+    let mut w3 = connect_from([127, 0, 0, 1], srv.addr).await;
+    assert_eq!(request(&mut w2, 1, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    assert_eq!(request(&mut w3, 1, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    let mut late = connect_from([127, 0, 0, 2], srv.addr).await;
+    let _ = late
+        .write_all(&server_support::adu(1, 1, &read_pdu(0, 1)))
+        .await;
+    assert!(closed_within(&mut late, Duration::from_secs(1)).await);
+    assert_eq!(srv.stats.snapshot().connections_refused, 1);
+    assert_eq!(request(&mut plc, 3, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    srv.shutdown().await.unwrap();
+}
