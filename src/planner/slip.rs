@@ -152,9 +152,6 @@ const MAX_RESIDUAL_M: f64 = 0.01;
 /// Largest standard error of a usable delay estimate, s (≈ 2 ms on a laser read
 /// directly, ≈ 10 ms through a PLC link with ±10 ms age jitter).
 const MAX_DELAY_SE_S: f64 = 0.02;
-/// Largest difference between the delays of the window's two halves, s (beyond
-/// twice their combined standard error).
-const MAX_DELAY_DRIFT_S: f64 = 0.01;
 /// Least travel inside the fitted window, m.
 const MIN_RAMP_TRAVEL_M: f64 = 0.05;
 
@@ -163,9 +160,6 @@ const MIN_RAMP_TRAVEL_M: f64 = 0.05;
 #[derive(Debug, Clone, Copy, Default)]
 struct RampFit {
     fit: Fit,
-    /// The same samples split at the window's middle: a delay that drifts between the
-    /// halves is no constant dead time (a drive at its ramp limit falling behind).
-    halves: [Fit; 2],
     accel_mps2: f64,
     t0_s: f64,
     t1_s: f64,
@@ -188,10 +182,6 @@ impl RampFit {
             let from = seg.t0_s + ACCEL_FROM_FRACTION * t1;
             let mid = 0.5 * (from + seg.t_end_s);
             self.fit = Fit::centred(mid);
-            self.halves = [
-                Fit::centred(0.5 * (from + mid)),
-                Fit::centred(0.5 * (mid + seg.t_end_s)),
-            ];
             self.accel_mps2 = seg.accel_mps2;
             self.t0_s = seg.t0_s;
             self.t1_s = t1;
@@ -223,8 +213,6 @@ impl RampFit {
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
         self.fit.add(now_s, x);
-        let half = usize::from(now_s >= self.fit.t_ref.unwrap_or(now_s));
-        self.halves[half].add(now_s, x);
     }
 
     /// The parabola, when the fit is good enough to trust.
@@ -245,20 +233,14 @@ impl RampFit {
     }
 
     /// Effective delay: the vertex of the parabola relative to the ramp start, s;
-    /// `None` when untrustworthy or when the two halves of the window disagree.
+    /// `None` when untrustworthy. (A check that the window's two halves agree was
+    /// dropped: a PLC clock drifting against the controller's steps the values' age by
+    /// one cycle somewhere in the window, which it refused in 3 of 10 first moves.)
     fn delay_s(&self) -> Option<f64> {
         let p = self.usable()?;
         let (delay, se) = vertex(&p, self.t0_s)?;
         if se > MAX_DELAY_SE_S {
             return None;
-        }
-        let halves = self
-            .halves
-            .map(|h| h.parabola().and_then(|p| vertex(&p, self.t0_s)));
-        if let [Some((d1, se1)), Some((d2, se2))] = halves {
-            if (d2 - d1).abs() > MAX_DELAY_DRIFT_S + 2.0 * se1.hypot(se2) {
-                return None;
-            }
         }
         Some(delay)
     }

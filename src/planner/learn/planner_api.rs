@@ -99,6 +99,7 @@ impl Planner {
         self.learn.speed_ratio = s.speed_ratio;
         self.learn.braking = s.braking;
         self.learn.moves = s.moves;
+        self.speed_ratio = SpeedRatio::default();
         self.apply_learning_switch();
         Ok(())
     }
@@ -109,6 +110,8 @@ impl Planner {
             return Err(PlanError::NotAllowed);
         }
         self.learn.forget();
+        // The last move's slip fits go too: the ratio in use is 1 again.
+        self.speed_ratio = SpeedRatio::default();
         self.apply_learning_switch();
         Ok(())
     }

@@ -159,3 +159,17 @@ fn restore_refuses_tampered_or_foreign_braking_fits_whole() {
     let mut r = Planner::new(other);
     assert!(r.restore_learned(good).is_err());
 }
+
+#[test]
+fn forget_brings_the_speed_ratio_back_to_one() {
+    let mut p = Planner::new(commissioned_params(1.0, 0.1, 0.15, 0.97));
+    let mut plant = IdealPlant::new(4.0, 0.15, 0.97, 0.0);
+    let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
+    assert!((p.speed_ratio_in_use() - 0.97).abs() < 0.005);
+    stand_still(&mut p, &plant, r.move_time_s + 1.0, 2.0);
+    p.forget_learned().unwrap();
+    assert_eq!(p.speed_ratio_in_use(), 1.0);
+    // And the next move starts from 1, not from the forgotten move's fit.
+    p.start_move(100.0, plant.x_m, 0.0, 4.0).unwrap();
+    assert_eq!(p.speed_ratio_in_use(), 1.0);
+}
