@@ -37,6 +37,13 @@ pub enum Command {
         /// The PLC's cycle, ms (sets the position-jump margin).
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1000))]
         cycle_ms: u64,
+        /// Measure the braking table only; keep the base config's dead_time_s.
+        #[arg(long)]
+        keep_dead_time: bool,
+        /// Override a plant parameter of the scenario's crane, e.g.
+        /// `--plant dead_time_s=0.15 --plant lag_time_constant_s=0.05`.
+        #[arg(long, value_name = "KEY=VALUE")]
+        plant: Vec<String>,
     },
     /// In-process (no sockets): the paper's Table 2, online vs offline planning.
     Compare {
@@ -93,6 +100,20 @@ pub struct RunArgs {
     /// first commissioning each axis (braking table, drive delay) on the plant.
     #[arg(long)]
     pub no_commission: bool,
+    /// With --spawn-daemon: commission the braking table only and keep the
+    /// config's dead_time_s (a table measured on site, the drive's nominal delay).
+    #[arg(long, conflicts_with = "no_commission")]
+    pub commission_keep_dead_time: bool,
+    /// Override a plant parameter of the scenario's crane (repeatable): the
+    /// simulated crane then differs from the daemon's config, e.g.
+    /// `--plant dead_time_s=0.15 --plant lag_time_constant_s=0.05 --plant load_slip_fraction=0.015`.
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub plant: Vec<String>,
+    /// With --spawn-daemon: the daemon's `--state-dir` (what it learns survives
+    /// this run and `restart_daemon`). Default: a fresh temporary directory,
+    /// removed at the end.
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
     #[command(flatten)]
     pub link: LinkArgs,
 }

@@ -39,7 +39,7 @@ use tokio_modbus::Slave;
 
 use crate::layout::{Image, Layout, Slot};
 use crate::progress::{AxisLine, Progress};
-use crate::report::{AxisReport, CommandRecord, Event, Report};
+use crate::report::{AxisReport, CommandRecord, Event, Learned, MoveRecord, Report};
 use crate::scenario::{Scenario, Step};
 use crate::spawn::DaemonProcess;
 use crate::trace::{Trace, TraceRow};
@@ -95,6 +95,9 @@ struct AxisSlots {
     fault: Slot,
     remaining: Slot,
     sway: Slot,
+    learned_delay: Slot,
+    learned_speed_ratio: Slot,
+    learned_moves: Slot,
 }
 
 impl AxisSlots {
@@ -112,6 +115,9 @@ impl AxisSlots {
             fault: s("fault")?,
             remaining: s("remaining")?,
             sway: s("sway")?,
+            learned_delay: s("learned_delay_s")?,
+            learned_speed_ratio: s("learned_speed_ratio")?,
+            learned_moves: s("learned_moves")?,
         })
     }
 }
@@ -136,6 +142,7 @@ struct AxisSim {
     sway_deg: f64,
     ack: u16,
     result: u16,
+    learned: Learned,
     // The PLC's command words.
     target_m: f64,
     command: u16,
@@ -162,6 +169,9 @@ struct AxisSim {
     move_started_s: Option<f64>,
     move_time_s: Option<f64>,
     commands: Vec<CommandRecord>,
+    moves: Vec<MoveRecord>,
+    /// The learned registers when the current move was accepted.
+    learned_at_start: Learned,
 }
 
 impl AxisSim {
@@ -278,6 +288,7 @@ impl<'a> Sim<'a> {
                 sway_deg: 0.0,
                 ack: 0,
                 result: 0,
+                learned: Learned::default(),
                 target_m: initial,
                 command: 0,
                 seq: 0,
@@ -298,6 +309,8 @@ impl<'a> Sim<'a> {
                 move_started_s: None,
                 move_time_s: None,
                 commands: Vec::new(),
+                moves: Vec::new(),
+                learned_at_start: Learned::default(),
             });
         }
         let now = Instant::now();
@@ -432,6 +445,18 @@ impl<'a> Sim<'a> {
                     (a.move_started_s, a.move_time_s, at_rest, t_s)
                 {
                     a.move_time_s = Some(t - start);
+                    let pos = a.plant.true_position_m();
+                    a.moves.push(MoveRecord {
+                        n: a.moves.len() + 1,
+                        target_m: a.move_target_m.unwrap_or(f64::NAN),
+                        error_mm: a
+                            .move_target_m
+                            .map_or(f64::NAN, |tg| (pos - tg).abs() * 1000.0),
+                        residual_sway_deg: a.plant.residual_sway_rad().to_degrees(),
+                        time_s: t - start,
+                        final_stage: a.stage,
+                        learned_before: a.learned_at_start,
+                    });
                     rest_events.push(format!(
                         "{}: at rest, stage {} after {:.2} s",
                         a.name,
@@ -575,6 +600,8 @@ impl<'a> Sim<'a> {
                     max_speed_ref_mps: a.max_speed_ref_mps,
                     stopped: a.plant.at_standstill() && a.drive_ref_mps == 0.0,
                     commands: a.commands.clone(),
+                    learned: a.learned,
+                    moves: a.moves.clone(),
                 }
             })
             .collect();
@@ -636,6 +663,7 @@ impl<'a> Sim<'a> {
             1 => format!("{}: move to {:.3} m (seq {})", a.name, a.target_m, a.seq),
             2 => format!("{}: controlled stop (seq {})", a.name, a.seq),
             3 => format!("{}: reset fault (seq {})", a.name, a.seq),
+            4 => format!("{}: forget what was learned (seq {})", a.name, a.seq),
             c => format!("{}: command {c} (seq {})", a.name, a.seq),
         };
         self.event(t_s, what);
@@ -719,7 +747,10 @@ impl<'a> Sim<'a> {
                         }));
                     }
                 }
-                Step::Move { .. } | Step::Reset { .. } | Step::Wait { .. } => {}
+                Step::Move { .. }
+                | Step::Reset { .. }
+                | Step::Forget { .. }
+                | Step::Wait { .. } => {}
             }
         }
     }
@@ -770,6 +801,20 @@ impl<'a> Sim<'a> {
                                         step: i,
                                         axis: ai,
                                         wait,
+                                    }
+                                }
+                                None => Exec::Next(i + 1),
+                            },
+                            Step::Forget {
+                                axis,
+                                expect_result,
+                            } => match self.axis_index(&axis) {
+                                Some(ai) => {
+                                    self.issue(ai, 4, None, expect_result, t_s);
+                                    Exec::AwaitAck {
+                                        step: i,
+                                        axis: ai,
+                                        wait: false,
                                     }
                                 }
                                 None => Exec::Next(i + 1),
@@ -1023,6 +1068,11 @@ impl<'a> Sim<'a> {
             a.sway_deg = f64::from(r.f32(a.slots.sway));
             a.ack = r.u16(a.slots.command_ack);
             a.result = r.u16(a.slots.command_result);
+            a.learned = Learned {
+                delay_s: f64::from(r.f32(a.slots.learned_delay)),
+                speed_ratio: f64::from(r.f32(a.slots.learned_speed_ratio)),
+                moves: r.u16(a.slots.learned_moves),
+            };
             if let Some(p) = &a.pending {
                 if a.ack == p.seq {
                     let result = a.result;
@@ -1032,6 +1082,7 @@ impl<'a> Sim<'a> {
                             a.move_target_m = Some(rec.target_m);
                             a.move_started_s = Some(p.issued_t_s);
                             a.move_time_s = None;
+                            a.learned_at_start = a.learned;
                         }
                     }
                     events.push(format!(

@@ -87,7 +87,12 @@ pub fn measure(
 /// The `[axes.*]` tables of a config with the measured values, every other
 /// axis key kept from `cfg` (a config file's `[axes]` replaces the default's
 /// entirely, so each axis is written whole).
-fn axes_table(cfg: &Config, measured: &[AxisCommissioning], rope_length_m: f64) -> toml::Table {
+fn axes_table(
+    cfg: &Config,
+    measured: &[AxisCommissioning],
+    rope_length_m: f64,
+    keep_dead_time: bool,
+) -> toml::Table {
     let mut axes = toml::Table::new();
     for a in &cfg.axes {
         let mut t = toml::Table::new();
@@ -95,7 +100,10 @@ fn axes_table(cfg: &Config, measured: &[AxisCommissioning], rope_length_m: f64) 
         let table: Vec<(f64, f64)> = m
             .map(|m| m.braking_table.clone())
             .unwrap_or_else(|| a.planner.braking_table.points().to_vec());
-        let dead = m.map(|m| m.dead_time_s).unwrap_or(a.planner.dead_time_s);
+        let dead = m
+            .filter(|_| !keep_dead_time)
+            .map(|m| m.dead_time_s)
+            .unwrap_or(a.planner.dead_time_s);
         let rope = if m.is_some() {
             rope_length_m
         } else {
@@ -133,12 +141,16 @@ fn axes_table(cfg: &Config, measured: &[AxisCommissioning], rope_length_m: f64) 
 }
 
 /// Write a config = `base` (a file, or the embedded default) with the
-/// commissioned axes, into `out`. Returns what was measured.
+/// commissioned axes, into `out`. Returns what was measured. With
+/// `keep_dead_time` only the braking table (and jump margin) are written and
+/// each axis keeps the base config's `dead_time_s`: an engineer who measured
+/// the table but entered the drive's nominal delay (learning finds the rest).
 pub fn write_config(
     base: Option<&Path>,
     scenario: &Scenario,
     plc_cycle_s: f64,
     out: &Path,
+    keep_dead_time: bool,
 ) -> anyhow::Result<Vec<AxisCommissioning>> {
     let cfg = crane_planner::config::load(base).map_err(|e| anyhow::anyhow!("{e}"))?;
     let measured = measure(&cfg, scenario, plc_cycle_s)?;
@@ -153,7 +165,12 @@ pub fn write_config(
     };
     doc.insert(
         "axes".into(),
-        toml::Value::Table(axes_table(&cfg, &measured, scenario.rope_length_m)),
+        toml::Value::Table(axes_table(
+            &cfg,
+            &measured,
+            scenario.rope_length_m,
+            keep_dead_time,
+        )),
     );
     let mut text = format!(
         "# Written by crane-sim: the daemon config with each axis commissioned on the\n\
@@ -209,7 +226,7 @@ mod tests {
         let s = Scenario::from_toml("name = \"c\"\nrope_length_m = 4.0\n").expect("scenario");
         let dir = tempfile::tempdir().expect("tempdir");
         let out = dir.path().join("c.toml");
-        let m = write_config(None, &s, 0.01, &out).expect("commission");
+        let m = write_config(None, &s, 0.01, &out, false).expect("commission");
         assert_eq!(m.len(), 2);
         let cfg = crane_planner::config::load(Some(&out)).expect("valid config");
         let t = cfg.axes[1].planner.braking_table.points();
@@ -222,5 +239,28 @@ mod tests {
         let margin = cfg.axes[1].position_noise_m;
         assert!(margin > 0.01 && margin < 0.02, "margin {margin}");
         assert_eq!(jump_margin_m(0.05, 1.0, 0.01, 0.0, 0.0), 0.05);
+    }
+
+    #[test]
+    fn keep_dead_time_writes_the_table_but_not_the_delay() {
+        let s = Scenario::from_toml("name = \"c\"\nrope_length_m = 4.0\n").expect("scenario");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let out = dir.path().join("c.toml");
+        let m = write_config(None, &s, 0.01, &out, true).expect("commission");
+        let cfg = crane_planner::config::load(Some(&out)).expect("valid config");
+        assert_eq!(
+            cfg.axes[1].planner.dead_time_s, 0.15,
+            "the default's dead time"
+        );
+        assert_ne!(m[1].dead_time_s, 0.15);
+        for (got, want) in cfg.axes[1]
+            .planner
+            .braking_table
+            .points()
+            .iter()
+            .zip(&m[1].braking_table)
+        {
+            assert!((got.1 - want.1).abs() < 1e-5, "{got:?} vs {want:?}");
+        }
     }
 }

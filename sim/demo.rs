@@ -90,6 +90,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             &scenario,
             args.link.cycle_ms as f64 / 1000.0,
             &path,
+            false,
         )?;
         println!(
             "commissioned the simulated crane ({}):\n{}",
@@ -102,6 +103,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let daemon = DaemonProcess::spawn(
         &exe,
         config.as_deref(),
+        None,
         SocketAddr::from(([127, 0, 0, 1], 0)),
     )?;
     println!(

@@ -50,6 +50,30 @@ impl Drop for TempFile {
     }
 }
 
+/// A generated directory removed (with its content) when dropped.
+pub struct TempDir(pub std::path::PathBuf);
+
+impl TempDir {
+    /// A fresh, empty directory in the system temp dir.
+    pub fn create(tag: &str) -> std::io::Result<TempDir> {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static N: AtomicU32 = AtomicU32::new(0);
+        let p = std::env::temp_dir().join(format!(
+            "crane-sim-{}-{}-{tag}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir(&p)?;
+        Ok(TempDir(p))
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// Exit code when the run worked but an expectation failed.
 const EXIT_FAILED: u8 = 1;
 /// Exit code for errors (bad arguments, unreachable daemon, ...).
@@ -68,7 +92,16 @@ fn main() -> ExitCode {
             config,
             out,
             cycle_ms,
-        } => commission_cmd(&scenario, config.as_deref(), cycle_ms as f64 / 1000.0, &out),
+            keep_dead_time,
+            plant,
+        } => commission_cmd(
+            &scenario,
+            config.as_deref(),
+            cycle_ms as f64 / 1000.0,
+            &out,
+            keep_dead_time,
+            &plant,
+        ),
     };
     match r {
         Ok(code) => code,
@@ -126,15 +159,19 @@ fn commission_cmd(
     config: Option<&Path>,
     plc_cycle_s: f64,
     out: &Path,
+    keep_dead_time: bool,
+    plant: &[String],
 ) -> anyhow::Result<ExitCode> {
-    let scenario = Scenario::load(scenario)?;
-    let m = commission::write_config(config, &scenario, plc_cycle_s, out)?;
+    let mut scenario = Scenario::load(scenario)?;
+    scenario.override_plant(plant)?;
+    let m = commission::write_config(config, &scenario, plc_cycle_s, out, keep_dead_time)?;
     println!("{}\nwrote {}", commission::describe(&m), out.display());
     Ok(ExitCode::SUCCESS)
 }
 
 fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
-    let scenario = Scenario::load(&args.scenario)?;
+    let mut scenario = Scenario::load(&args.scenario)?;
+    scenario.override_plant(&args.plant)?;
     // The daemon we start gets a config commissioned on this scenario's crane.
     let commissioned = match (&args.spawn_daemon, args.no_commission) {
         (Some(_), false) => {
@@ -144,6 +181,7 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
                 &scenario,
                 args.link.cycle_ms as f64 / 1000.0,
                 &path,
+                args.commission_keep_dead_time,
             )?;
             if !args.quiet {
                 eprintln!(
@@ -160,10 +198,24 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
         .map(|t| t.0.clone())
         .or(args.config.clone());
     let layout = load_layout(daemon_config.as_deref())?;
+    // The spawned daemon keeps what it learns in --state-dir, or in a
+    // temporary directory for this run (so restart_daemon finds it again).
+    let temp_state = match (&args.spawn_daemon, &args.state_dir) {
+        (Some(_), None) => Some(TempDir::create(&format!("state-{}", scenario.name))?),
+        _ => None,
+    };
+    let state_dir = args
+        .state_dir
+        .clone()
+        .or_else(|| temp_state.as_ref().map(|t| t.0.clone()));
+    if args.state_dir.is_some() && args.spawn_daemon.is_none() {
+        anyhow::bail!("--state-dir is for the daemon crane-sim starts: give --spawn-daemon PATH");
+    }
     let mut daemon = match &args.spawn_daemon {
         Some(exe) => Some(DaemonProcess::spawn(
             exe,
             daemon_config.as_deref(),
+            state_dir.as_deref(),
             SocketAddr::from(([127, 0, 0, 1], 0)),
         )?),
         None => None,

@@ -20,6 +20,30 @@ pub struct CommandRecord {
     pub result: Option<u16>,
 }
 
+/// The daemon's learning registers (`<axis>.learned_*`) as read.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Learned {
+    pub delay_s: f64,
+    pub speed_ratio: f64,
+    pub moves: u16,
+}
+
+/// One accepted move, measured on the plant when the axis came to rest.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MoveRecord {
+    /// 1-based, in the order the moves ended.
+    pub n: usize,
+    pub target_m: f64,
+    /// |true position − target| at rest, mm.
+    pub error_mm: f64,
+    /// Residual sway amplitude at rest, deg.
+    pub residual_sway_deg: f64,
+    pub time_s: f64,
+    pub final_stage: u16,
+    /// The learned registers when the move was accepted (what it started with).
+    pub learned_before: Learned,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AxisReport {
     pub axis: String,
@@ -50,6 +74,10 @@ pub struct AxisReport {
     /// The drive stands still at the end.
     pub stopped: bool,
     pub commands: Vec<CommandRecord>,
+    /// The learning registers at the end.
+    pub learned: Learned,
+    /// Every move that came to rest, in order.
+    pub moves: Vec<MoveRecord>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -181,10 +209,68 @@ fn check_one(report: &Report, e: &Expect, trace: &Trace) -> Vec<String> {
         (None, None) => {}
         _ => f.push(format!("{}: after_s and max_travel_m go together", a.axis)),
     }
+    check_learning(a, e, &mut f);
     if !a.stopped {
         f.push(format!("{}: still moving at the end", a.axis));
     }
     f
+}
+
+/// The learning registers and the per-move figures (`from_move` on).
+fn check_learning(a: &AxisReport, e: &Expect, f: &mut Vec<String>) {
+    let d = a.learned.delay_s;
+    if let Some(min) = e.learned_delay_min_s {
+        if !within(min, d) {
+            f.push(format!("{}: learned_delay_s {d:.3} s < {min} s", a.axis));
+        }
+    }
+    if let Some(max) = e.learned_delay_max_s {
+        if !within(d, max) {
+            f.push(format!("{}: learned_delay_s {d:.3} s > {max} s", a.axis));
+        }
+    }
+    if let Some(min) = e.learned_moves_min {
+        if a.learned.moves < min {
+            f.push(format!(
+                "{}: learned_moves {} < {min}",
+                a.axis, a.learned.moves
+            ));
+        }
+    }
+    if let Some(n) = e.learned_moves {
+        if a.learned.moves != n {
+            f.push(format!(
+                "{}: learned_moves {}, expected {n}",
+                a.axis, a.learned.moves
+            ));
+        }
+    }
+    if e.move_error_max_mm.is_none() && e.move_residual_sway_max_deg.is_none() {
+        return;
+    }
+    let from = e.from_move.unwrap_or(1);
+    let checked: Vec<&MoveRecord> = a.moves.iter().filter(|m| m.n >= from).collect();
+    if checked.is_empty() {
+        f.push(format!("{}: no move {from} or later to check", a.axis));
+    }
+    for m in checked {
+        if let Some(max) = e.move_error_max_mm {
+            if !within(m.error_mm, max) {
+                f.push(format!(
+                    "{}: move {} (to {:.2} m): error {:.1} mm > {max} mm",
+                    a.axis, m.n, m.target_m, m.error_mm
+                ));
+            }
+        }
+        if let Some(max) = e.move_residual_sway_max_deg {
+            if !within(m.residual_sway_deg, max) {
+                f.push(format!(
+                    "{}: move {} (to {:.2} m): residual sway {:.2}° > {max}°",
+                    a.axis, m.n, m.target_m, m.residual_sway_deg
+                ));
+            }
+        }
+    }
 }
 
 /// `value <= max`, false for NaN (a NaN measurement never passes).
@@ -245,6 +331,29 @@ impl fmt::Display for Report {
                 }
             )?;
         }
+        for a in &self.axes {
+            writeln!(
+                f,
+                "{}: learned delay {:.3} s, speed ratio {:.4}, {} move(s) learned from",
+                a.axis, a.learned.delay_s, a.learned.speed_ratio, a.learned.moves
+            )?;
+            if a.moves.len() > 1 || a.learned.moves > 0 {
+                for m in &a.moves {
+                    writeln!(
+                        f,
+                        "  move {:>2} → {:>7.3} m: error {:>6.1} mm, residual {:>5.2}°, {:>5.1} s (started with delay {:.3} s, ratio {:.4}, {} learned)",
+                        m.n,
+                        m.target_m,
+                        m.error_mm,
+                        m.residual_sway_deg,
+                        m.time_s,
+                        m.learned_before.delay_s,
+                        m.learned_before.speed_ratio,
+                        m.learned_before.moves
+                    )?;
+                }
+            }
+        }
         if !self.events.is_empty() {
             writeln!(f, "events:")?;
             for e in &self.events {
@@ -289,6 +398,12 @@ mod tests {
             max_speed_ref_mps: 1.0,
             stopped: true,
             commands: vec![],
+            learned: Learned {
+                delay_s: 0.2,
+                speed_ratio: 0.985,
+                moves: 2,
+            },
+            moves: vec![],
         }
     }
 

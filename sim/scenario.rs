@@ -92,6 +92,12 @@ pub enum Step {
         #[serde(default)]
         expect_result: Option<u16>,
     },
+    /// Command 4 (forget what was learned), sequential.
+    Forget {
+        axis: String,
+        #[serde(default)]
+        expect_result: Option<u16>,
+    },
     /// Wait `wait_s` seconds before the next sequential step.
     Wait { wait_s: f64 },
     /// The sim stops changing `plc.heartbeat` from `at_s` on.
@@ -134,7 +140,9 @@ impl Step {
             | Step::LaserNan { at_s, .. }
             | Step::DropConnection { at_s, .. }
             | Step::RestartDaemon { at_s } => Some(*at_s),
-            Step::Move { .. } | Step::Reset { .. } | Step::Wait { .. } => None,
+            Step::Move { .. } | Step::Reset { .. } | Step::Forget { .. } | Step::Wait { .. } => {
+                None
+            }
         }
     }
 
@@ -143,6 +151,7 @@ impl Step {
             Step::Move { axis, .. }
             | Step::Stop { axis, .. }
             | Step::Reset { axis, .. }
+            | Step::Forget { axis, .. }
             | Step::LaserJump { axis, .. }
             | Step::LaserStuck { axis, .. }
             | Step::LaserNan { axis, .. } => Some(axis),
@@ -186,6 +195,25 @@ pub struct Expect {
     /// daemon lost.
     #[serde(default)]
     pub daemon_lost: Option<bool>,
+    /// `<axis>.learned_delay_s` at the end within [min, max], s.
+    #[serde(default)]
+    pub learned_delay_min_s: Option<f64>,
+    #[serde(default)]
+    pub learned_delay_max_s: Option<f64>,
+    /// `<axis>.learned_moves` at the end: at least / exactly.
+    #[serde(default)]
+    pub learned_moves_min: Option<u16>,
+    #[serde(default)]
+    pub learned_moves: Option<u16>,
+    /// Per-move checks apply to move `from_move` (1-based, default 1) and later.
+    #[serde(default)]
+    pub from_move: Option<usize>,
+    /// |true position − target| of each checked move at rest, mm.
+    #[serde(default)]
+    pub move_error_max_mm: Option<f64>,
+    /// Residual sway of each checked move at rest, degrees.
+    #[serde(default)]
+    pub move_residual_sway_max_deg: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -301,6 +329,49 @@ impl Scenario {
             .any(|s| matches!(s, Step::RestartDaemon { .. }))
     }
 
+    /// Apply `--plant KEY=VALUE` overrides (TOML values) on top of the
+    /// scenario's `[plant]`: the crane differs from the daemon's config.
+    pub fn override_plant(&mut self, overrides: &[String]) -> Result<(), ScenarioError> {
+        if overrides.is_empty() {
+            return Ok(());
+        }
+        let bad = |m: String| ScenarioError::Invalid(format!("--plant: {m}"));
+        let base = self.plant.clone().unwrap_or_default();
+        let mut table = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
+        for o in overrides {
+            let Some((key, value)) = o.split_once('=') else {
+                return Err(bad(format!("{o:?} is not KEY=VALUE")));
+            };
+            let key = key.trim();
+            if matches!(key, "rope_length_m" | "seed" | "initial_position_m") {
+                return Err(bad(format!(
+                    "{key} comes from the scenario (rope_length_m, seed, [axes.*] initial_position_m)"
+                )));
+            }
+            if !table.contains_key(key) {
+                let known: Vec<&str> = table.keys().map(String::as_str).collect();
+                return Err(bad(format!(
+                    "no plant parameter {key:?} (known: {})",
+                    known.join(", ")
+                )));
+            }
+            let parsed: toml::Table = format!("v = {}", value.trim())
+                .parse()
+                .map_err(|e| bad(format!("{key}: {value:?} is not a TOML value: {e}")))?;
+            let v = parsed
+                .get("v")
+                .cloned()
+                .ok_or_else(|| bad(format!("{key}: no value")))?;
+            table.insert(key.to_string(), v);
+        }
+        let p: PlantParams = table
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
+        p.validate().map_err(|e| bad(e.to_string()))?;
+        self.plant = Some(p);
+        Ok(())
+    }
+
     /// Plant parameters of axis number `index` (config order) named `axis`.
     pub fn plant_params(&self, index: usize, axis: &str) -> PlantParams {
         let mut p = self.plant.clone().unwrap_or_default();
@@ -359,5 +430,36 @@ mod tests {
         assert_eq!(p.initial_position_m, 2.0);
         assert_eq!(p.seed, 2);
         assert!(s.check_axes(&["bridge".into()]).is_err());
+    }
+
+    #[test]
+    fn plant_overrides_change_the_crane_and_refuse_typos() {
+        let mut s = Scenario::from_toml(
+            "name = \"x\"\nrope_length_m = 4.0\n[plant]\nload_slip_fraction = 0.03\n",
+        )
+        .unwrap();
+        s.override_plant(&[
+            "dead_time_s=0.15".into(),
+            "lag_time_constant_s = 0.05".into(),
+        ])
+        .unwrap();
+        let p = s.plant_params(0, "trolley");
+        assert_eq!(p.dead_time_s, 0.15);
+        assert_eq!(p.lag_time_constant_s, 0.05);
+        assert_eq!(p.load_slip_fraction, 0.03, "the scenario's [plant] is kept");
+        let e = s.override_plant(&["dead_time=0.1".into()]).unwrap_err();
+        assert!(
+            e.to_string().contains("no plant parameter \"dead_time\""),
+            "{e}"
+        );
+        assert!(s.override_plant(&["dead_time_s".into()]).is_err());
+        assert!(s.override_plant(&["dead_time_s=fast".into()]).is_err());
+        assert!(s.override_plant(&["dead_time_s=-1.0".into()]).is_err());
+        assert!(s.override_plant(&["rope_length_m=5.0".into()]).is_err());
+        assert_eq!(
+            s.plant_params(0, "trolley").dead_time_s,
+            0.15,
+            "a refused override changes nothing"
+        );
     }
 }

@@ -38,6 +38,8 @@ pub enum SpawnError {
 pub struct DaemonProcess {
     exe: PathBuf,
     config: Option<PathBuf>,
+    /// `--state-dir` for the daemon (kept across `restart`).
+    state_dir: Option<PathBuf>,
     child: Option<Child>,
     addr: SocketAddr,
     log: Arc<Mutex<VecDeque<String>>>,
@@ -54,15 +56,18 @@ pub fn parse_listen_line(line: &str) -> Option<SocketAddr> {
 }
 
 impl DaemonProcess {
-    /// Start `exe run [--config FILE] --listen ADDR` and wait for its listen line.
+    /// Start `exe run [--config FILE] [--state-dir DIR] --listen ADDR` and
+    /// wait for its listen line.
     pub fn spawn(
         exe: &Path,
         config: Option<&Path>,
+        state_dir: Option<&Path>,
         listen: SocketAddr,
     ) -> Result<Self, SpawnError> {
         let mut d = DaemonProcess {
             exe: exe.to_path_buf(),
             config: config.map(Path::to_path_buf),
+            state_dir: state_dir.map(Path::to_path_buf),
             child: None,
             addr: listen,
             log: Arc::new(Mutex::new(VecDeque::new())),
@@ -76,6 +81,9 @@ impl DaemonProcess {
         cmd.arg("run");
         if let Some(c) = &self.config {
             cmd.arg("--config").arg(c);
+        }
+        if let Some(d) = &self.state_dir {
+            cmd.arg("--state-dir").arg(d);
         }
         cmd.arg("--listen")
             .arg(listen.to_string())

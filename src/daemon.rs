@@ -49,6 +49,13 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         );
     }
 
+    // Reads the learned-state file (small, once) before the control thread starts.
+    let learning = crate::learning::startup::start(&cfg);
+    let (state_writer, writer_handle) = match learning.writer {
+        Some((w, h)) => (Some(w), Some(h)),
+        None => (None, None),
+    };
+
     let (first_tx, first_rx) = tokio::sync::oneshot::channel::<()>();
     let (done_tx, done_rx) = tokio::sync::oneshot::channel::<LoopSummary>();
     let ctx = LoopContext {
@@ -67,6 +74,8 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
             let _ = first_tx.send(());
         }),
         notifier,
+        restore: learning.restore,
+        state_writer,
     };
     let loop_cfg = cfg.clone();
     let control = std::thread::Builder::new()
@@ -113,6 +122,18 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         }
     };
     let _ = control.join();
+    // The control thread dropped its writer handle: the writer finishes what
+    // was queued and ends.
+    if let Some(h) = writer_handle {
+        match h.join() {
+            Ok(w) => tracing::info!(
+                writes = w.writes,
+                failures = w.failures,
+                "learned-state writer stopped"
+            ),
+            Err(_) => tracing::error!("learned-state writer thread panicked"),
+        }
+    }
     let _ = stop_server_tx.send(());
     match server.await {
         Ok(Ok(())) => {}

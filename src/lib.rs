@@ -18,6 +18,7 @@
 //!
 //! Thin shell:
 //! - [`server`]: the guarded Modbus/TCP server (tokio-modbus).
+//! - [`learning`]: the learned-state file (format pure; writer thread, atomic writes).
 //! - [`daemon`]: `crane-planner run` wiring and signals; [`systemd`]: sd_notify.
 #![forbid(unsafe_code)]
 
@@ -25,6 +26,8 @@ pub mod compare;
 pub mod config;
 pub mod control;
 pub mod daemon;
+pub mod learn_api;
+pub mod learning;
 pub mod planner;
 pub mod plant;
 pub mod registers;

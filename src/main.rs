@@ -31,6 +31,9 @@ enum Command {
         /// Override `server.listen`.
         #[arg(long)]
         listen: Option<SocketAddr>,
+        /// Override `learning.state_dir`: where the learned state is kept.
+        #[arg(long, value_name = "DIR")]
+        state_dir: Option<PathBuf>,
     },
     /// Validate a config file: exit 0 when valid, else print every problem.
     CheckConfig { file: PathBuf },
@@ -90,10 +93,22 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { config, listen } => {
+        Command::Run {
+            config,
+            listen,
+            state_dir,
+        } => {
             let mut cfg = load(config.as_deref())?;
             if let Some(addr) = listen {
                 cfg.server.listen = addr;
+            }
+            if let Some(dir) = state_dir {
+                anyhow::ensure!(
+                    !dir.as_os_str().is_empty(),
+                    "--state-dir: must not be empty"
+                );
+                cfg.learning.state_dir = Some(dir);
+                cfg.learning.state_dir_source = config::StateDirSource::CommandLine;
             }
             init_tracing(&cfg.log.level);
             let rt = tokio::runtime::Builder::new_multi_thread()

@@ -12,6 +12,9 @@ use super::Config;
 /// Prefix of the environment variables, separated from the keys by `__`.
 pub const ENV_PREFIX: &str = "CRANE_PLANNER";
 
+/// Set by systemd for `StateDirectory=`: the default of `learning.state_dir`.
+pub const STATE_DIRECTORY_ENV: &str = "STATE_DIRECTORY";
+
 const DEFAULT_TOML: &str = include_str!("default.toml");
 
 /// Keys whose environment value is split on `,` into a list.
@@ -99,6 +102,12 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
             }
         }
     }
+    // systemd's StateDirectory= (several are `:`-separated; the first is ours).
+    let state_directory = env
+        .get(STATE_DIRECTORY_ENV)
+        .and_then(|v| v.split(':').next())
+        .filter(|v| !v.is_empty())
+        .map(str::to_string);
     let env_source = env_source.source(Some(env.into_iter().collect()));
 
     let mut builder = config::Config::builder()
@@ -111,7 +120,13 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
         .build()
         .map_err(|e| ConfigError::single("config", e.to_string()))?;
     let raw = match deserialize(built) {
-        Ok(raw) => raw,
+        Ok(mut raw) => {
+            if raw.learning.state_dir.is_none() {
+                raw.learning.state_dir_from_env = state_directory.is_some();
+                raw.learning.state_dir = state_directory;
+            }
+            raw
+        }
         Err(mut e) => {
             problems.append(&mut e);
             return Err(ConfigError { problems });
@@ -137,10 +152,20 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
         .map_err(|e| vec![serde_problem(e, "")])?;
     let mut problems = Vec::new();
     for key in root.keys() {
-        if !["server", "control", "hoist", "registers", "log", "axes"].contains(&key.as_str()) {
+        if ![
+            "server",
+            "control",
+            "hoist",
+            "registers",
+            "log",
+            "learning",
+            "axes",
+        ]
+        .contains(&key.as_str())
+        {
             problems.push(Problem::new(
                 key.clone(),
-                "unknown section (expected server, control, hoist, registers, log or axes)",
+                "unknown section (expected server, control, hoist, registers, log, learning or axes)",
             ));
         }
     }
@@ -162,6 +187,7 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
     let hoist: Option<RawHoist> = section(&mut root, "hoist", &mut problems);
     let registers: Option<RawRegisters> = section(&mut root, "registers", &mut problems);
     let log: Option<RawLog> = section(&mut root, "log", &mut problems);
+    let learning: Option<RawLearning> = section(&mut root, "learning", &mut problems);
     let mut axes = BTreeMap::new();
     if let Some(v) = root.remove("axes") {
         match v.try_deserialize::<BTreeMap<String, config::Value>>() {
@@ -179,8 +205,8 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
             Err(e) => problems.push(serde_problem(e, "axes")),
         }
     }
-    match (server, control, hoist, registers, log) {
-        (Some(server), Some(control), Some(hoist), Some(registers), Some(log))
+    match (server, control, hoist, registers, log, learning) {
+        (Some(server), Some(control), Some(hoist), Some(registers), Some(log), Some(learning))
             if problems.is_empty() =>
         {
             Ok(RawConfig {
@@ -189,6 +215,7 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
                 hoist,
                 registers,
                 log,
+                learning,
                 axes,
             })
         }

@@ -21,7 +21,7 @@ pub mod raw;
 mod validate;
 
 pub use error::{ConfigError, Problem};
-pub use load::{from_toml_str, load, load_with_env, ENV_PREFIX};
+pub use load::{from_toml_str, load, load_with_env, ENV_PREFIX, STATE_DIRECTORY_ENV};
 pub use validate::{validate, AXIS_NAME_MAX_LEN};
 
 use std::net::SocketAddr;
@@ -46,6 +46,7 @@ pub struct Config {
     pub hoist: HoistConfig,
     pub registers: RegistersConfig,
     pub log: LogConfig,
+    pub learning: LearningConfig,
     /// Axes ordered by name (the default has `bridge` then `trolley`); the
     /// register layout and the control cycle's per-axis vectors use this order.
     pub axes: Vec<AxisConfig>,
@@ -94,6 +95,30 @@ pub struct LogConfig {
     pub level: String,
 }
 
+/// `[learning]`: identify the crane from the laser and keep what was learned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearningConfig {
+    /// Off: the planner uses the configured values only, nothing is persisted.
+    pub enabled: bool,
+    /// Directory of the learned-state file; `None`: kept in memory only.
+    pub state_dir: Option<std::path::PathBuf>,
+    /// Where `state_dir` came from (logged at start).
+    pub state_dir_source: StateDirSource,
+}
+
+/// Where [`LearningConfig::state_dir`] came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateDirSource {
+    /// `learning.state_dir` in the file or `CRANE_PLANNER__LEARNING__STATE_DIR`.
+    Config,
+    /// `$STATE_DIRECTORY` (systemd `StateDirectory=`).
+    StateDirectoryEnv,
+    /// `crane-planner run --state-dir`.
+    CommandLine,
+    /// Neither: in memory only (or `state_dir = ""` given explicitly).
+    None,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct AxisConfig {
     pub name: String,
@@ -124,5 +149,7 @@ impl Config {
     }
 }
 
+#[cfg(test)]
+mod learning_tests;
 #[cfg(test)]
 mod tests;

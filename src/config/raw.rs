@@ -18,6 +18,7 @@ pub struct RawConfig {
     pub hoist: RawHoist,
     pub registers: RawRegisters,
     pub log: RawLog,
+    pub learning: RawLearning,
     /// Ordered by name (BTreeMap): the register layout and every per-axis list
     /// follow this order.
     #[serde(default)]
@@ -79,6 +80,19 @@ pub struct RawLog {
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+pub struct RawLearning {
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+    /// Where the learned state file lives; `""` = in memory only.
+    #[serde(default)]
+    pub state_dir: Option<String>,
+    /// Not a key: `state_dir` came from `$STATE_DIRECTORY` (set by the loader).
+    #[serde(skip)]
+    pub state_dir_from_env: bool,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RawAxis {
     pub v_max: f64,
     pub v_min: f64,
@@ -95,6 +109,9 @@ pub struct RawAxis {
     pub position_frozen_timeout_ms: i64,
 }
 
+fn default_true() -> bool {
+    true
+}
 fn default_clients() -> Vec<String> {
     vec!["0.0.0.0/0".into(), "::/0".into()]
 }

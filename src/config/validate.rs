@@ -178,6 +178,9 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         p.push("log.level", "must not be empty (e.g. \"info\")");
     }
 
+    // [learning]
+    let learning = validate_learning(&mut p, &raw.learning);
+
     // [axes]
     if raw.axes.is_empty() {
         p.push(
@@ -276,9 +279,38 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             log: LogConfig {
                 level: raw.log.level.trim().to_string(),
             },
+            learning,
             axes,
         }),
         _ => Err(ConfigError { problems: p.0 }),
+    }
+}
+
+fn validate_learning(p: &mut Problems, l: &super::raw::RawLearning) -> LearningConfig {
+    let (state_dir, state_dir_source) = match l.state_dir.as_deref() {
+        // Explicitly empty: in memory only (e.g. to opt out under systemd).
+        None | Some("") => (None, StateDirSource::None),
+        Some(d) => {
+            if d.trim() != d || d.contains('\0') {
+                p.push(
+                    "learning.state_dir",
+                    format!(
+                        "must be a directory path without surrounding blanks or NUL, got {d:?}"
+                    ),
+                );
+            }
+            let source = if l.state_dir_from_env {
+                StateDirSource::StateDirectoryEnv
+            } else {
+                StateDirSource::Config
+            };
+            (Some(std::path::PathBuf::from(d)), source)
+        }
+    };
+    LearningConfig {
+        enabled: l.enabled,
+        state_dir,
+        state_dir_source,
     }
 }
 

@@ -19,11 +19,20 @@
 //! - Any fault latches, starts the planner's controlled stop (a ramp, never a
 //!   step) and shows stage 8 until command 3 resets it; a reset is refused
 //!   (result = the fault code) while the axis still moves or the cause persists.
+//! - Command 4 forgets what the planner learned about this axis (at
+//!   standstill; refused with 6 while moving). A move that is disturbed — a
+//!   stop, a fault, a refused command or a changed `target` while it runs, a
+//!   laser that stops changing — does not teach.
 
 use super::fault::{Fault, FaultCode};
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
+use crate::learn_api::{LearnError, LearnedState, Lesson, PlannerLearnExt};
 use crate::planner::{Planner, SpeedController, Stage};
+
+/// A laser unchanged this long while the reference asks for motion is taken
+/// as stuck for learning (the move will not teach), well before fault 3.
+pub const STUCK_LASER_DISTURBS_S: f64 = 0.2;
 
 /// `command_result` after a (re)start: the command found in the registers was
 /// not executed. Not a fault code; never latched.
@@ -35,6 +44,8 @@ pub mod command {
     pub const MOVE: u16 = 1;
     pub const STOP: u16 = 2;
     pub const RESET: u16 = 3;
+    /// Forget what was learned about this axis (at standstill).
+    pub const FORGET: u16 = 4;
 }
 
 /// This cycle's PLC-written values for one axis.
@@ -75,6 +86,11 @@ pub struct AxisOut {
     pub remaining_m: f64,
     pub sway_deg: f64,
     pub fault_value: f64,
+    /// Effective drive delay in use, s.
+    pub learned_delay_s: f64,
+    /// Measured / commanded speed in use.
+    pub learned_speed_ratio: f64,
+    pub learned_moves: u16,
 }
 
 /// A change worth one log line (the shell logs these; nothing per cycle).
@@ -93,6 +109,15 @@ pub enum Event {
     Faulted(Fault),
     Arrived {
         error_m: f64,
+    },
+    /// A completed move taught something: log it, persist `state`.
+    Learned {
+        lesson: Lesson,
+        state: LearnedState,
+    },
+    /// Command 4 forgot everything learned: persist `state` (the empty one).
+    Forgotten {
+        state: LearnedState,
     },
 }
 
@@ -115,12 +140,22 @@ pub struct AxisController {
 
 impl AxisController {
     /// `cycle_s` is the control cycle (the supervision's sampling slack).
-    pub fn new(cfg: &AxisConfig, initial_rope_length_m: f64, cycle_s: f64) -> Self {
+    /// `learning_enabled` is `learning.enabled`.
+    pub fn new(
+        cfg: &AxisConfig,
+        initial_rope_length_m: f64,
+        cycle_s: f64,
+        learning_enabled: bool,
+    ) -> Self {
         let p = &cfg.planner;
         Self {
             name: cfg.name.clone(),
             limits_m: (cfg.position_min_m, cfg.position_max_m),
-            planner: Planner::new(p.clone()),
+            planner: {
+                let mut planner = Planner::new(p.clone());
+                planner.set_learning_enabled(learning_enabled);
+                planner
+            },
             supervisor: PositionSupervisor::new(
                 (cfg.position_min_m, cfg.position_max_m),
                 p.v_max_mps,
@@ -152,6 +187,16 @@ impl AxisController {
     /// True while the reference is (or may become) non-zero.
     pub fn is_moving(&self) -> bool {
         self.planner.stage().is_moving()
+    }
+
+    /// What the planner has learned (to persist).
+    pub fn learned_state(&self) -> LearnedState {
+        self.planner.learned_state()
+    }
+
+    /// Load a persisted state (start-up, at standstill). Refused whole when implausible.
+    pub fn restore_learned(&mut self, s: LearnedState) -> Result<(), LearnError> {
+        self.planner.restore_learned(s)
     }
 
     /// Begin a controlled stop without a fault (shutdown).
@@ -205,9 +250,24 @@ impl AxisController {
 
         self.take_command(shared, input, events);
 
+        if self.is_moving() {
+            // The PLC changed its mind (target register no longer what was
+            // accepted), or the laser stopped changing: not a move to learn from.
+            let target_changed = self.target_m.is_some_and(|t| t != input.target_m);
+            if target_changed || self.supervisor.frozen_s(now_s) > STUCK_LASER_DISTURBS_S {
+                self.planner.mark_disturbed();
+            }
+        }
+
         let out = self
             .planner
             .step(now_s, self.last_good_position_m, self.last_good_rope_m);
+        if let Some(lesson) = self.planner.take_lesson() {
+            events.push(Event::Learned {
+                lesson,
+                state: self.planner.learned_state(),
+            });
+        }
         if out.stage == Stage::Arrived && self.last_stage != Stage::Arrived {
             events.push(Event::Arrived {
                 error_m: out.remaining_m,
@@ -230,12 +290,16 @@ impl AxisController {
             remaining_m: finite_or_zero(remaining_m),
             sway_deg: finite_or_zero(out.sway_rad.to_degrees()),
             fault_value: finite_or_zero(self.fault.map_or(0.0, |f| f.value)),
+            learned_delay_s: finite_or_zero(self.planner.delay_in_use_s()),
+            learned_speed_ratio: finite_or_zero(self.planner.speed_ratio_in_use()),
+            learned_moves: self.planner.learned_moves(),
         }
     }
 
     fn latch(&mut self, now_s: f64, fault: Fault, events: &mut Vec<Event>) {
         if self.fault.is_none() {
             self.fault = Some(fault);
+            self.planner.mark_disturbed();
             self.planner.stop(now_s);
             events.push(Event::Faulted(fault));
         }
@@ -268,8 +332,18 @@ impl AxisController {
                     command: input.command,
                     target_m: input.target_m,
                 });
+                if input.command == command::FORGET {
+                    events.push(Event::Forgotten {
+                        state: self.planner.learned_state(),
+                    });
+                }
             }
             Err(code) => {
+                if self.is_moving() {
+                    // E.g. a new move while this one runs: the PLC wanted
+                    // something else, so this move does not teach.
+                    self.planner.mark_disturbed();
+                }
                 self.result = code.code();
                 events.push(Event::Rejected {
                     seq,
@@ -302,6 +376,15 @@ impl AxisController {
                 Ok(())
             }
             command::RESET => self.reset(shared, input),
+            command::FORGET => {
+                if self.is_moving() {
+                    return Err(FaultCode::NotAllowed);
+                }
+                self.planner
+                    .forget_learned()
+                    .map_err(|_| FaultCode::NotAllowed)?;
+                Ok(())
+            }
             command::MOVE => {
                 if self.fault.is_some() || self.is_moving() || !shared.accept_moves {
                     return Err(FaultCode::NotAllowed);

@@ -3,7 +3,19 @@
 use super::axis::{AxisController, AxisIn, AxisOut, Event, Shared};
 use super::watchdog::{HeartbeatWatchdog, PlcLink};
 use crate::config::Config;
+use crate::learn_api::{LearnError, LearnedState};
 use crate::registers::{AxisOutputs, ControllerOutputs, PlcInputs};
+
+/// Why [`ControlCycle::restore_learned`] did not load a state.
+#[derive(Debug, thiserror::Error)]
+pub enum RestoreError {
+    #[error("no axis {0}")]
+    NoSuchAxis(usize),
+    #[error("the axis is moving")]
+    Moving,
+    #[error("implausible for this config: {0}")]
+    Refused(LearnError),
+}
 
 /// `controller.status` bits.
 pub mod status {
@@ -46,7 +58,14 @@ impl ControlCycle {
             axes: cfg
                 .axes
                 .iter()
-                .map(|a| AxisController::new(a, rope0, cfg.control.cycle.as_secs_f64()))
+                .map(|a| {
+                    AxisController::new(
+                        a,
+                        rope0,
+                        cfg.control.cycle.as_secs_f64(),
+                        cfg.learning.enabled,
+                    )
+                })
                 .collect(),
             watchdog: HeartbeatWatchdog::new(cfg.control.heartbeat_timeout.as_secs_f64()),
             rope_limits_m: (cfg.hoist.rope_length_min_m, cfg.hoist.rope_length_max_m),
@@ -59,6 +78,16 @@ impl ControlCycle {
 
     pub fn axes(&self) -> &[AxisController] {
         &self.axes
+    }
+
+    /// Load a persisted learned state into axis `i` (start-up, before the
+    /// first cycle). Refused whole when the planner finds it implausible.
+    pub fn restore_learned(&mut self, i: usize, s: LearnedState) -> Result<(), RestoreError> {
+        let axis = self.axes.get_mut(i).ok_or(RestoreError::NoSuchAxis(i))?;
+        if axis.is_moving() {
+            return Err(RestoreError::Moving);
+        }
+        axis.restore_learned(s).map_err(RestoreError::Refused)
     }
 
     /// The PLC link as of the last cycle.
@@ -157,5 +186,8 @@ fn to_registers(out: &AxisOut) -> AxisOutputs {
         remaining_m: out.remaining_m as f32,
         sway_deg: out.sway_deg as f32,
         fault_value: out.fault_value as f32,
+        learned_delay_s: out.learned_delay_s as f32,
+        learned_speed_ratio: out.learned_speed_ratio as f32,
+        learned_moves: out.learned_moves,
     }
 }

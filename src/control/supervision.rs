@@ -71,6 +71,16 @@ impl PositionSupervisor {
         position_m.is_finite() && position_m >= self.min_m && position_m <= self.max_m
     }
 
+    /// How long the position has been unchanged while the reference asked for
+    /// motion (0 when not commanded or just changed), as of the last `check`.
+    /// A stuck laser shows here before it is old enough for fault 3.
+    pub fn frozen_s(&self, now_s: f64) -> f64 {
+        match (self.commanded_since_s, self.last_change) {
+            (Some(t_cmd), Some((t_prev, _))) => (now_s - t_prev.max(t_cmd)).max(0.0),
+            _ => 0.0,
+        }
+    }
+
     /// Check this cycle's position. `speed_ref_mps` is the reference the axis
     /// was given last cycle; `active` is false at standstill, where only the
     /// baseline is tracked (a PLC that starts writing real positions after
@@ -146,6 +156,21 @@ mod tests {
             let t = i as f64 * 0.01;
             assert_eq!(s.check(t, 1.0 + t, 1.0, true), Ok(()));
         }
+    }
+
+    #[test]
+    fn frozen_s_grows_only_while_commanded_and_unchanged() {
+        let mut s = sup();
+        s.check(0.0, 5.0, 1.0, true).unwrap();
+        s.check(0.1, 5.1, 1.0, true).unwrap();
+        assert!(s.frozen_s(0.1) < 0.11, "{}", s.frozen_s(0.1));
+        for i in 2..=5 {
+            s.check(f64::from(i) * 0.1, 5.1, 1.0, true).unwrap();
+        }
+        assert!((s.frozen_s(0.5) - 0.4).abs() < 0.11, "{}", s.frozen_s(0.5));
+        // Reference below the moving threshold: not frozen, just slow.
+        s.check(0.6, 5.1, 0.0, true).unwrap();
+        assert_eq!(s.frozen_s(0.6), 0.0);
     }
 
     #[test]

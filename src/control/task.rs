@@ -19,6 +19,8 @@ use super::axis::Event;
 use super::cycle::{ControlCycle, Diagnostics};
 use super::jitter::JitterHistogram;
 use crate::config::Config;
+use crate::learn_api::{LearnedState, Lesson};
+use crate::learning::{PersistRequest, StateWriter};
 use crate::registers::SharedImage;
 use crate::systemd::Notifier;
 
@@ -46,6 +48,10 @@ pub struct LoopContext {
     /// Called once after the first cycle has published.
     pub on_first_cycle: Box<dyn FnOnce() + Send>,
     pub notifier: Notifier,
+    /// Per axis (config order): a persisted state to restore before the first cycle.
+    pub restore: Vec<Option<LearnedState>>,
+    /// Where new learned states go (`None`: in memory only). Never blocks.
+    pub state_writer: Option<StateWriter>,
 }
 
 /// Run the control loop until shutdown and standstill (or the shutdown timeout).
@@ -53,6 +59,18 @@ pub fn run(cfg: &Config, mut ctx: LoopContext) -> LoopSummary {
     let period = cfg.control.cycle;
     let mut cycle = ControlCycle::new(cfg);
     let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
+    let writer = ctx.state_writer.take();
+    for (i, s) in std::mem::take(&mut ctx.restore).into_iter().enumerate() {
+        let Some(s) = s else { continue };
+        let name = names.get(i).map_or("?", String::as_str);
+        if let Err(e) = cycle.restore_learned(i, s) {
+            tracing::warn!(axis = name, error = %e, "learned state refused: starting from the config");
+            // The file must not keep offering the refused state.
+            if let Some(a) = cycle.axes().get(i) {
+                persist(writer.as_ref(), name, i, a.learned_state());
+            }
+        }
+    }
     let start = Instant::now();
     let mut next = start;
     let mut diag = Diagnostics::default();
@@ -96,7 +114,14 @@ pub fn run(cfg: &Config, mut ctx: LoopContext) -> LoopSummary {
             diag.overruns = diag.overruns.saturating_add(1);
         }
         for (i, e) in events.drain(..) {
-            log_event(names.get(i).map_or("?", String::as_str), &e);
+            let name = names.get(i).map_or("?", String::as_str);
+            log_event(name, &e);
+            match e {
+                Event::Learned { state, .. } | Event::Forgotten { state } => {
+                    persist(writer.as_ref(), name, i, state)
+                }
+                _ => {}
+            }
         }
         if diag.overruns > logged_overruns
             && last_overrun_log.is_none_or(|t| woke.duration_since(t) >= Duration::from_secs(10))
@@ -144,6 +169,31 @@ pub fn run(cfg: &Config, mut ctx: LoopContext) -> LoopSummary {
     }
 }
 
+/// Hand a state to the writer thread without blocking.
+fn persist(writer: Option<&StateWriter>, axis: &str, i: usize, state: LearnedState) {
+    if let Some(w) = writer {
+        if let Err(e) = w.request(PersistRequest { axis: i, state }) {
+            tracing::warn!(axis, error = %e, "learned state not persisted");
+        }
+    }
+}
+
+/// `delay 0.150 → 0.198 s, speed ratio 1.000 → 0.985, braking distance 0.020 → 0.041 m (measured 0.043 m)`
+fn lesson_line(l: &Lesson) -> String {
+    let measured = l
+        .measured_braking_m
+        .map_or(String::new(), |m| format!(" (measured {m:.3} m)"));
+    format!(
+        "delay {:.3} → {:.3} s, speed ratio {:.4} → {:.4}, braking distance {:.3} → {:.3} m{measured}",
+        l.delay_s.0,
+        l.delay_s.1,
+        l.speed_ratio.0,
+        l.speed_ratio.1,
+        l.braking_distance_m.0,
+        l.braking_distance_m.1,
+    )
+}
+
 fn log_event(axis: &str, e: &Event) {
     match e {
         Event::Accepted {
@@ -169,5 +219,17 @@ fn log_event(axis: &str, e: &Event) {
             "fault latched: controlled stop"
         ),
         Event::Arrived { error_m } => tracing::info!(axis, remaining_m = error_m, "arrived"),
+        Event::Learned { lesson, .. } => tracing::info!(
+            axis,
+            moves = lesson.moves,
+            "learned from the move: {}",
+            lesson_line(lesson)
+        ),
+        Event::Forgotten { .. } => {
+            tracing::info!(
+                axis,
+                "command 4: learned state forgotten, back to the config"
+            )
+        }
     }
 }

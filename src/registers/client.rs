@@ -127,7 +127,7 @@ mod tests {
     #[test]
     fn default_map_needs_one_request_each_way() {
         let map = RegisterMap::from_config(&Config::default());
-        assert_eq!(controller_read_requests(&map), vec![(15, 33)]);
+        assert_eq!(controller_read_requests(&map), vec![(15, 43)]);
         let w = plc_write_requests(&map, &PlcInputs::default());
         assert_eq!(w.len(), 1);
         assert_eq!((w[0].0, w[0].1.len()), (0, 15));

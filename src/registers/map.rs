@@ -124,13 +124,35 @@ pub(crate) const AXIS_OUTPUTS: &[(&str, FieldType)] = &[
     ("fault_value", FieldType::F32),
 ];
 
+/// Per-axis learning fields, appended after every other field (issue 9) so
+/// that no address of the earlier layout moves.
+pub(crate) const AXIS_LEARNED: &[(&str, FieldType)] = &[
+    ("learned_delay_s", FieldType::F32),
+    ("learned_speed_ratio", FieldType::F32),
+    ("learned_moves", FieldType::U16),
+];
+
+fn axis_learned_doc(field: &str) -> (&'static str, &'static str) {
+    match field {
+        "learned_delay_s" => (
+            "s",
+            "effective drive delay in use (the config's dead_time_s until learned)",
+        ),
+        "learned_speed_ratio" => ("", "measured / commanded speed in use (1.0 until learned)"),
+        _ => (
+            "",
+            "completed moves learned from since the last reset (command 4)",
+        ),
+    }
+}
+
 fn axis_input_doc(field: &str) -> (&'static str, &'static str) {
     match field {
         "position" => ("m", "laser-measured position along the axis"),
         "target" => ("m", "where to go (taken with the command)"),
         "command" => (
             "",
-            "0 none / 1 move to target / 2 controlled stop / 3 reset fault",
+            "0 none / 1 move to target / 2 controlled stop / 3 reset fault / 4 forget what was learned",
         ),
         _ => (
             "",
@@ -186,6 +208,12 @@ fn specs(axes: &[String]) -> Vec<Spec> {
     for a in axes {
         for &(f, ty) in AXIS_OUTPUTS {
             let (unit, d) = axis_output_doc(f);
+            v.push(spec(format!("{a}.{f}"), ty, Controller, unit, d));
+        }
+    }
+    for a in axes {
+        for &(f, ty) in AXIS_LEARNED {
+            let (unit, d) = axis_learned_doc(f);
             v.push(spec(format!("{a}.{f}"), ty, Controller, unit, d));
         }
     }

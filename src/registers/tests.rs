@@ -51,10 +51,17 @@ fn default_layout_golden() {
         ("trolley.remaining", 42),
         ("trolley.sway", 44),
         ("trolley.fault_value", 46),
+        // Appended with the learning issue: nothing above moved.
+        ("bridge.learned_delay_s", 48),
+        ("bridge.learned_speed_ratio", 50),
+        ("bridge.learned_moves", 52),
+        ("trolley.learned_delay_s", 53),
+        ("trolley.learned_speed_ratio", 55),
+        ("trolley.learned_moves", 57),
     ];
     let want: Vec<(String, u16)> = want.iter().map(|&(n, a)| (n.to_string(), a)).collect();
     assert_eq!(got, want);
-    assert_eq!(map.span(), 0..48);
+    assert_eq!(map.span(), 0..58);
     assert_eq!(map.word_order(), WordOrder::HighFirst);
     assert_eq!(map.axes(), ["bridge", "trolley"]);
 }
@@ -82,6 +89,9 @@ fn every_interface_field_is_present_with_its_type_access_and_unit() {
             ("fault", U16, Controller, ""),
             ("remaining", F32, Controller, "m"),
             ("sway", F32, Controller, "deg"),
+            ("learned_delay_s", F32, Controller, "s"),
+            ("learned_speed_ratio", F32, Controller, ""),
+            ("learned_moves", U16, Controller, ""),
         ] {
             want.push((format!("{a}.{f}"), ty, acc, unit));
         }
@@ -181,8 +191,8 @@ fn quantity_limits_answer_illegal_data_value() {
 #[test]
 fn addresses_outside_the_map_answer_illegal_data_address() {
     let img = default_image();
-    assert_eq!(img.read(48, 1), Err(RequestError::IllegalDataAddress));
-    assert_eq!(img.read(47, 2), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(58, 1), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(57, 2), Err(RequestError::IllegalDataAddress));
     assert_eq!(img.read(0, 125), Err(RequestError::IllegalDataAddress));
     assert_eq!(
         img.read(65535, 2),

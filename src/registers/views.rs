@@ -9,7 +9,7 @@
 use crate::config::WordOrder;
 
 use super::codec::{WordReader, WordWriter};
-use super::map::{RegisterMap, AXIS_INPUTS, AXIS_OUTPUTS, CONTROLLER_OUTPUTS};
+use super::map::{RegisterMap, AXIS_INPUTS, AXIS_LEARNED, AXIS_OUTPUTS, CONTROLLER_OUTPUTS};
 
 /// What the PLC wrote, decoded. Floats are raw: NaN/inf possible, validate.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -56,6 +56,12 @@ pub struct AxisOutputs {
     pub sway_deg: f32,
     /// The value that caused the latched fault (diagnosis).
     pub fault_value: f32,
+    /// Effective drive delay in use, s (`<axis>.learned_delay_s`).
+    pub learned_delay_s: f32,
+    /// Measured / commanded speed in use (`<axis>.learned_speed_ratio`).
+    pub learned_speed_ratio: f32,
+    /// Moves learned from since the last reset (`<axis>.learned_moves`).
+    pub learned_moves: u16,
 }
 
 /// `controller.status` bits.
@@ -67,6 +73,8 @@ const INPUT_GLOBAL_WORDS: usize = 3;
 const INPUT_AXIS_WORDS: usize = 6;
 const OUTPUT_GLOBAL_WORDS: usize = 9;
 const OUTPUT_AXIS_WORDS: usize = 12;
+/// The learning block, after every axis's outputs (see [`AXIS_LEARNED`]).
+const OUTPUT_AXIS_LEARNED_WORDS: usize = 5;
 
 impl PlcInputs {
     /// Packed length for `axes` axes.
@@ -127,7 +135,7 @@ impl ControllerOutputs {
     }
 
     pub fn packed_len(axes: usize) -> usize {
-        OUTPUT_GLOBAL_WORDS + OUTPUT_AXIS_WORDS * axes
+        OUTPUT_GLOBAL_WORDS + (OUTPUT_AXIS_WORDS + OUTPUT_AXIS_LEARNED_WORDS) * axes
     }
 
     /// The packed words. Exactly `packed_len(axes)` long: a vector with more
@@ -156,6 +164,12 @@ impl ControllerOutputs {
             w.f32(a.sway_deg);
             w.f32(a.fault_value);
         }
+        for i in 0..axes {
+            let a = self.axes.get(i).unwrap_or(&zero);
+            w.f32(a.learned_delay_s);
+            w.f32(a.learned_speed_ratio);
+            w.u16(a.learned_moves);
+        }
         out
     }
 
@@ -165,7 +179,7 @@ impl ControllerOutputs {
             pos: 0,
             order,
         };
-        ControllerOutputs {
+        let mut out = ControllerOutputs {
             heartbeat: r.u16(),
             status: r.u16(),
             overruns: r.u32(),
@@ -182,9 +196,16 @@ impl ControllerOutputs {
                     remaining_m: r.f32(),
                     sway_deg: r.f32(),
                     fault_value: r.f32(),
+                    ..AxisOutputs::default()
                 })
                 .collect(),
+        };
+        for a in &mut out.axes {
+            a.learned_delay_s = r.f32();
+            a.learned_speed_ratio = r.f32();
+            a.learned_moves = r.u16();
         }
+        out
     }
 }
 
@@ -213,6 +234,9 @@ impl OutputSlots {
             .collect();
         for a in map.axes() {
             names.extend(AXIS_OUTPUTS.iter().map(|(f, _)| format!("{a}.{f}")));
+        }
+        for a in map.axes() {
+            names.extend(AXIS_LEARNED.iter().map(|(f, _)| format!("{a}.{f}")));
         }
         OutputSlots(map.word_addresses(names.into_iter()))
     }
@@ -254,7 +278,13 @@ mod tests {
             out.overruns = 0x1_0002;
             out.axes[1].sway_deg = -0.5;
             out.axes[1].fault_value = f32::NAN;
+            out.axes[0].learned_delay_s = 0.2;
+            out.axes[1].learned_speed_ratio = 0.985;
+            out.axes[1].learned_moves = 3;
             let d = ControllerOutputs::decode(&out.encode(2, o), 2, o);
+            assert_eq!(d.axes[0].learned_delay_s, 0.2);
+            assert_eq!(d.axes[1].learned_speed_ratio, 0.985);
+            assert_eq!(d.axes[1].learned_moves, 3);
             assert_eq!(d.overruns, 0x1_0002);
             assert_eq!(d.axes[1].sway_deg, -0.5);
             assert!(d.axes[1].fault_value.is_nan());

@@ -1,0 +1,76 @@
+//! `[learning]`: defaults, `$STATE_DIRECTORY`, explicit values, refusals.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use super::*;
+
+fn env(pairs: &[(&str, &str)]) -> HashMap<String, String> {
+    pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect()
+}
+
+#[test]
+fn default_is_enabled_in_memory() {
+    let c = Config::default();
+    assert!(c.learning.enabled);
+    assert_eq!(c.learning.state_dir, None);
+    assert_eq!(c.learning.state_dir_source, StateDirSource::None);
+}
+
+#[test]
+fn state_directory_env_is_the_default_state_dir() {
+    let c = load_with_env(None, env(&[("STATE_DIRECTORY", "/var/lib/crane-planner")])).unwrap();
+    assert_eq!(
+        c.learning.state_dir,
+        Some(PathBuf::from("/var/lib/crane-planner"))
+    );
+    assert_eq!(
+        c.learning.state_dir_source,
+        StateDirSource::StateDirectoryEnv
+    );
+    // Several StateDirectory= entries: the first.
+    let c = load_with_env(None, env(&[("STATE_DIRECTORY", "/var/lib/a:/var/lib/b")])).unwrap();
+    assert_eq!(c.learning.state_dir, Some(PathBuf::from("/var/lib/a")));
+}
+
+#[test]
+fn the_file_wins_over_state_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, "[learning]\nstate_dir = \"/srv/learned\"\n").unwrap();
+    let c = load_with_env(Some(&p), env(&[("STATE_DIRECTORY", "/var/lib/x")])).unwrap();
+    assert_eq!(c.learning.state_dir, Some(PathBuf::from("/srv/learned")));
+    assert_eq!(c.learning.state_dir_source, StateDirSource::Config);
+    // An explicit "" opts out of persistence even under systemd.
+    std::fs::write(&p, "[learning]\nstate_dir = \"\"\n").unwrap();
+    let c = load_with_env(Some(&p), env(&[("STATE_DIRECTORY", "/var/lib/x")])).unwrap();
+    assert_eq!(c.learning.state_dir, None);
+    assert_eq!(c.learning.state_dir_source, StateDirSource::None);
+}
+
+#[test]
+fn enabled_from_file_and_environment() {
+    let c = from_toml_str("[learning]\nenabled = false\n").unwrap();
+    assert!(!c.learning.enabled);
+    let c = load_with_env(None, env(&[("CRANE_PLANNER__LEARNING__ENABLED", "false")])).unwrap();
+    assert!(!c.learning.enabled);
+    let c = load_with_env(
+        None,
+        env(&[("CRANE_PLANNER__LEARNING__STATE_DIR", "/tmp/learned")]),
+    )
+    .unwrap();
+    assert_eq!(c.learning.state_dir, Some(PathBuf::from("/tmp/learned")));
+}
+
+#[test]
+fn bad_learning_values_are_refused() {
+    let e = from_toml_str("[learning]\nenable = true\n").unwrap_err();
+    assert!(e.mentions("learning", "unknown field `enable`"), "{e}");
+    let e = from_toml_str("[learning]\nenabled = \"maybe\"\n").unwrap_err();
+    assert!(e.mentions("learning.enabled", "invalid type"), "{e}");
+    let e = from_toml_str("[learning]\nstate_dir = \" /var/lib/x\"\n").unwrap_err();
+    assert!(e.mentions("learning.state_dir", "blanks"), "{e}");
+}

@@ -1,0 +1,24 @@
+//! Keeping what the planner learned about the crane across restarts.
+//!
+//! The planner (`planner::learn`) identifies each axis's effective delay, speed
+//! ratio and braking distances; this module persists them in one small JSON
+//! file per daemon, `<learning.state_dir>/learned.json`:
+//!
+//! - [`store`] (pure): the versioned file format, the per-axis fingerprint of
+//!   the configured values a state was learned against, and the decision what
+//!   to restore (a changed braking table, its rope length or `dead_time_s`
+//!   discards that axis's state).
+//! - [`file`]: atomic write (temp file in the same directory, fsync, rename,
+//!   fsync of the directory) and read.
+//! - [`writer`]: the writer thread. The control thread never touches a file: it
+//!   hands each new state over a bounded channel with a non-blocking
+//!   `try_send`, and the writer coalesces and writes.
+//! - [`startup`]: what the daemon does at start (load, check, log).
+
+pub mod file;
+pub mod startup;
+pub mod store;
+pub mod writer;
+
+pub use store::{AxisRestore, Fingerprint, StateFile, StoreError, FILE_NAME};
+pub use writer::{PersistRequest, StateWriter};

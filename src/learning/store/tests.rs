@@ -1,0 +1,150 @@
+use super::*;
+use crate::config::Config;
+
+fn state(delay_s: f64, moves: u16) -> LearnedState {
+    LearnedState {
+        delay_s: Some(delay_s),
+        speed_ratio: Some(0.985),
+        braking: None,
+        moves,
+    }
+}
+
+fn file_for(cfg: &Config) -> StateFile {
+    StateFile::new(cfg.axes.iter().enumerate().map(|(i, a)| {
+        (
+            a.name.clone(),
+            Fingerprint::of(&a.planner),
+            state(0.2, i as u16 + 1),
+        )
+    }))
+}
+
+#[test]
+fn roundtrip_restores_every_axis_exactly() {
+    let cfg = Config::default();
+    let f = file_for(&cfg);
+    let text = f.render().unwrap();
+    let back = StateFile::parse(&text).unwrap();
+    assert_eq!(back, f);
+    let d = back.decide(&cfg.axes);
+    assert_eq!(
+        d,
+        vec![
+            AxisRestore::Restore(state(0.2, 1)),
+            AxisRestore::Restore(state(0.2, 2))
+        ]
+    );
+}
+
+#[test]
+fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
+    let cfg = Config::default();
+    let text = file_for(&cfg).render().unwrap();
+    let f = StateFile::parse(&text).unwrap();
+
+    let mut changed = cfg.clone();
+    changed.axes[1].planner.braking_table =
+        crate::planner::BrakingTable::new(vec![(0.08, 0.034), (0.15, 0.06)]).unwrap();
+    let d = f.decide(&changed.axes);
+    assert_eq!(d[0], AxisRestore::Restore(state(0.2, 1)));
+    assert_eq!(
+        d[1],
+        AxisRestore::Discard {
+            changed: vec!["braking_table"]
+        }
+    );
+
+    let mut changed = cfg.clone();
+    changed.axes[0].planner.braking_table_rope_length_m = 5.0;
+    changed.axes[0].planner.dead_time_s = 0.2;
+    assert_eq!(
+        f.decide(&changed.axes)[0],
+        AxisRestore::Discard {
+            changed: vec!["dead_time_s", "braking_table_rope_length"]
+        }
+    );
+    // v_max is not part of what was learned against.
+    let mut changed = cfg.clone();
+    changed.axes[0].planner.v_max_mps = 0.8;
+    assert_eq!(
+        f.decide(&changed.axes)[0],
+        AxisRestore::Restore(state(0.2, 1))
+    );
+}
+
+#[test]
+fn a_renamed_axis_is_missing_and_the_old_name_unknown() {
+    let cfg = Config::default();
+    let f = file_for(&cfg);
+    let mut renamed = cfg.clone();
+    renamed.axes[1].name = "hook".into();
+    assert_eq!(f.decide(&renamed.axes)[1], AxisRestore::Missing);
+    assert_eq!(
+        f.unknown_axes(&renamed.axes).collect::<Vec<_>>(),
+        vec!["trolley"]
+    );
+}
+
+#[test]
+fn broken_files_are_typed_errors() {
+    assert!(matches!(StateFile::parse(""), Err(StoreError::Json(_))));
+    assert!(matches!(
+        StateFile::parse("{\"axes\":"),
+        Err(StoreError::Json(_))
+    ));
+    assert!(matches!(
+        StateFile::parse("[1,2]"),
+        Err(StoreError::Format(_))
+    ));
+    assert!(matches!(
+        StateFile::parse("{\"format\":\"something else\",\"version\":1,\"axes\":{}}"),
+        Err(StoreError::Format(_))
+    ));
+    assert!(matches!(
+        StateFile::parse(&format!(
+            "{{\"format\":\"{FORMAT}\",\"version\":2,\"axes\":{{}}}}"
+        )),
+        Err(StoreError::Version { found: 2 })
+    ));
+    assert!(matches!(
+        StateFile::parse(&format!("{{\"format\":\"{FORMAT}\",\"axes\":{{}}}}")),
+        Err(StoreError::Content(_))
+    ));
+    // `null` for an optional value reads as "not learned" (a NaN would render so).
+    let cfg = Config::default();
+    let text = file_for(&cfg).render().unwrap().replace("0.985", "null");
+    assert_eq!(
+        StateFile::parse(&text).unwrap().axes["bridge"]
+            .state
+            .speed_ratio,
+        None
+    );
+    let text = file_for(&cfg)
+        .render()
+        .unwrap()
+        .replace("\"moves\": 1", "\"moves\": -1");
+    assert!(matches!(
+        StateFile::parse(&text),
+        Err(StoreError::Content(_))
+    ));
+    let text = file_for(&cfg)
+        .render()
+        .unwrap()
+        .replace("\"moves\"", "\"mooves\"");
+    assert!(matches!(
+        StateFile::parse(&text),
+        Err(StoreError::Content(_))
+    ));
+}
+
+#[test]
+fn an_empty_file_of_the_right_format_restores_nothing() {
+    let cfg = Config::default();
+    let f = StateFile::new(std::iter::empty());
+    let back = StateFile::parse(&f.render().unwrap()).unwrap();
+    assert!(back
+        .decide(&cfg.axes)
+        .iter()
+        .all(|d| *d == AxisRestore::Missing));
+}

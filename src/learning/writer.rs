@@ -1,0 +1,133 @@
+//! The writer thread: persists learned states handed over by the control
+//! thread. The control thread only calls [`StateWriter::request`], a
+//! non-blocking `try_send` on a bounded channel; it never waits for a disk.
+//!
+//! Every request carries one axis's whole state, so requests that pile up are
+//! coalesced (the latest per axis wins) and one file is written for all of
+//! them. A full channel drops the request with a warning: the next lesson
+//! carries the whole state again. A failed write is logged (at most once a
+//! minute while it keeps failing) and retried with the next request.
+
+use std::path::PathBuf;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use super::file;
+use super::store::{Fingerprint, StateFile};
+use crate::learn_api::LearnedState;
+
+/// Requests that may wait for the writer; moves take seconds, so a full
+/// queue means the disk has been stuck for a long time.
+pub const QUEUE_LEN: usize = 16;
+const FAILURE_LOG_EVERY: Duration = Duration::from_secs(60);
+
+/// One axis's new state, to persist.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PersistRequest {
+    /// Axis index in config order.
+    pub axis: usize,
+    pub state: LearnedState,
+}
+
+/// Why a request was not queued.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum RequestError {
+    #[error("the state writer is busy (queue full): this state is not persisted")]
+    Full,
+    #[error("the state writer has ended")]
+    Gone,
+}
+
+/// The control thread's handle on the writer.
+#[derive(Debug, Clone)]
+pub struct StateWriter {
+    tx: SyncSender<PersistRequest>,
+}
+
+impl StateWriter {
+    /// Hand a state over without blocking.
+    pub fn request(&self, r: PersistRequest) -> Result<(), RequestError> {
+        self.tx.try_send(r).map_err(|e| match e {
+            TrySendError::Full(_) => RequestError::Full,
+            TrySendError::Disconnected(_) => RequestError::Gone,
+        })
+    }
+}
+
+/// What the writer thread knows about each axis.
+pub struct WriterAxis {
+    pub name: String,
+    pub learned_against: Fingerprint,
+    /// The state loaded at start (`None`: not in the file, or discarded).
+    pub state: Option<LearnedState>,
+}
+
+/// Start the writer for `<dir>/learned.json`. It ends when every
+/// [`StateWriter`] is dropped, after writing what was queued.
+pub fn spawn(
+    dir: PathBuf,
+    axes: Vec<WriterAxis>,
+) -> std::io::Result<(StateWriter, JoinHandle<WriterSummary>)> {
+    let (tx, rx) = sync_channel(QUEUE_LEN);
+    let handle = std::thread::Builder::new()
+        .name("state-writer".into())
+        .spawn(move || run(dir, axes, rx))?;
+    Ok((StateWriter { tx }, handle))
+}
+
+/// What the writer did (logged at shutdown, checked by tests).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WriterSummary {
+    pub writes: u64,
+    pub failures: u64,
+}
+
+fn run(dir: PathBuf, mut axes: Vec<WriterAxis>, rx: Receiver<PersistRequest>) -> WriterSummary {
+    let mut summary = WriterSummary::default();
+    let mut last_failure_log: Option<Instant> = None;
+    while let Ok(first) = rx.recv() {
+        apply(&mut axes, first);
+        while let Ok(more) = rx.try_recv() {
+            apply(&mut axes, more);
+        }
+        let file = StateFile::new(axes.iter().filter_map(|a| {
+            a.state
+                .clone()
+                .map(|s| (a.name.clone(), a.learned_against.clone(), s))
+        }));
+        let result = file
+            .render()
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+            .and_then(|text| file::write_atomic(&dir, &text));
+        match result {
+            Ok(()) => {
+                if summary.failures > 0 && last_failure_log.is_some() {
+                    tracing::info!(path = %file::state_path(&dir).display(), "learned state written again");
+                    last_failure_log = None;
+                }
+                summary.writes += 1;
+                tracing::debug!(path = %file::state_path(&dir).display(), "learned state written");
+            }
+            Err(e) => {
+                summary.failures += 1;
+                if last_failure_log.is_none_or(|t| t.elapsed() >= FAILURE_LOG_EVERY) {
+                    tracing::warn!(
+                        path = %file::state_path(&dir).display(),
+                        error = %e,
+                        failures = summary.failures,
+                        "cannot write the learned state (kept in memory; retried after the next move)"
+                    );
+                    last_failure_log = Some(Instant::now());
+                }
+            }
+        }
+    }
+    summary
+}
+
+fn apply(axes: &mut [WriterAxis], r: PersistRequest) {
+    if let Some(a) = axes.get_mut(r.axis) {
+        a.state = Some(r.state);
+    }
+}
