@@ -26,7 +26,6 @@ pub mod compare;
 pub mod config;
 pub mod control;
 pub mod daemon;
-pub mod learn_api;
 pub mod learning;
 pub mod planner;
 pub mod plant;

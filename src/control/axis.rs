@@ -27,7 +27,7 @@
 use super::fault::{Fault, FaultCode};
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
-use crate::learn_api::{LearnError, LearnedState, Lesson, PlannerLearnExt};
+use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::{Planner, SpeedController, Stage};
 
 /// A laser unchanged this long while the reference asks for motion is taken

@@ -3,7 +3,7 @@
 use super::axis::{AxisController, AxisIn, AxisOut, Event, Shared};
 use super::watchdog::{HeartbeatWatchdog, PlcLink};
 use crate::config::Config;
-use crate::learn_api::{LearnError, LearnedState};
+use crate::planner::learn::{LearnError, LearnedState};
 use crate::registers::{AxisOutputs, ControllerOutputs, PlcInputs};
 
 /// Why [`ControlCycle::restore_learned`] did not load a state.

@@ -19,8 +19,8 @@ use super::axis::Event;
 use super::cycle::{ControlCycle, Diagnostics};
 use super::jitter::JitterHistogram;
 use crate::config::Config;
-use crate::learn_api::{LearnedState, Lesson};
 use crate::learning::{PersistRequest, StateWriter};
+use crate::planner::learn::{LearnedState, Lesson};
 use crate::registers::SharedImage;
 use crate::systemd::Notifier;
 

@@ -10,7 +10,7 @@ use super::file;
 use super::store::{AxisRestore, Fingerprint, StateFile};
 use super::writer::{self, StateWriter, WriterAxis, WriterSummary};
 use crate::config::{Config, StateDirSource};
-use crate::learn_api::LearnedState;
+use crate::planner::learn::LearnedState;
 
 /// What the control thread gets.
 pub struct Learning {

@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::config::AxisConfig;
-use crate::learn_api::LearnedState;
+use crate::planner::learn::LearnedState;
 use crate::planner::PlannerParams;
 
 /// The file's name inside `learning.state_dir`.

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use super::file;
 use super::store::{Fingerprint, StateFile};
-use crate::learn_api::LearnedState;
+use crate::planner::learn::LearnedState;
 
 /// Requests that may wait for the writer; moves take seconds, so a full
 /// queue means the disk has been stuck for a long time.
