@@ -17,4 +17,6 @@ pub use cycle::ControlCycle;
 pub use fault::{Fault, FaultCode};
 
 #[cfg(test)]
+mod learn_tests;
+#[cfg(test)]
 mod tests;

@@ -1,0 +1,287 @@
+//! Learning as the control cycle drives it: lessons become events (log +
+//! persist), the learned registers follow the planner, command 4, and the
+//! disturbances the shell reports. On the simulated plant (drive delay, lag,
+//! slip, laser noise), simulated time.
+
+use super::axis::{command, Event};
+use super::cycle::{ControlCycle, Diagnostics};
+use crate::config::Config;
+use crate::planner::learn::LearnedState;
+use crate::plant::{Plant, PlantParams};
+use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+
+const DT: f64 = 0.01;
+const T: usize = 1; // trolley
+
+/// A PLC + the simulated crane (trolley; the bridge stands still).
+struct Rig {
+    cycle: ControlCycle,
+    inputs: PlcInputs,
+    t: f64,
+    plant: Plant,
+    out: ControllerOutputs,
+    events: Vec<(usize, Event)>,
+    laser_stuck: Option<f32>,
+}
+
+impl Rig {
+    fn new(cfg: &Config) -> Rig {
+        let plant = Plant::new(PlantParams {
+            dead_time_s: 0.15,
+            lag_time_constant_s: 0.05,
+            load_slip_fraction: 0.015,
+            initial_position_m: 1.0,
+            ..PlantParams::default()
+        })
+        .unwrap();
+        let mut cycle = ControlCycle::new(cfg);
+        let inputs = PlcInputs {
+            heartbeat: 0,
+            rope_length_m: 4.0,
+            axes: vec![
+                AxisInputs {
+                    position_m: 1.0,
+                    target_m: 1.0,
+                    command: 0,
+                    command_seq: 0,
+                };
+                2
+            ],
+        };
+        let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+        let mut rig = Rig {
+            cycle,
+            inputs,
+            t: 0.0,
+            plant,
+            out,
+            events: Vec::new(),
+            laser_stuck: None,
+        };
+        rig.run_for(0.2);
+        rig
+    }
+
+    fn step(&mut self) {
+        self.t += DT;
+        self.plant
+            .step(DT, f64::from(self.out.axes[T].speed_ref_mps));
+        self.inputs.heartbeat = self.inputs.heartbeat.wrapping_add(1);
+        self.inputs.axes[T].position_m = self
+            .laser_stuck
+            .unwrap_or(self.plant.laser_position_m() as f32);
+        self.out = self.cycle.run(
+            self.t,
+            &self.inputs,
+            Diagnostics::default(),
+            &mut self.events,
+        );
+    }
+
+    fn run_for(&mut self, s: f64) {
+        for _ in 0..(s / DT).round() as usize {
+            self.step();
+        }
+    }
+
+    fn run_until(&mut self, s: f64, pred: impl Fn(&Rig) -> bool) -> bool {
+        for _ in 0..(s / DT).round() as usize {
+            self.step();
+            if pred(self) {
+                return true;
+            }
+        }
+        false
+    }
+
+    fn command(&mut self, cmd: u16, target_m: f32) {
+        let a = &mut self.inputs.axes[T];
+        a.command = cmd;
+        a.target_m = target_m;
+        a.command_seq = a.command_seq.wrapping_add(1);
+        self.step();
+    }
+
+    /// Move and wait until arrived plus the standstill watch (3 s).
+    fn move_to(&mut self, target_m: f32) {
+        self.command(command::MOVE, target_m);
+        assert_eq!(self.out.axes[T].command_result, 0);
+        assert!(
+            self.run_until(60.0, |r| r.out.axes[T].stage == 6),
+            "arrives"
+        );
+        self.run_for(3.0);
+    }
+
+    fn lessons(&self) -> Vec<LearnedState> {
+        self.events
+            .iter()
+            .filter_map(|(i, e)| match e {
+                Event::Learned { state, .. } if *i == T => Some(state.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+#[test]
+fn registers_show_the_config_until_something_is_learned() {
+    let rig = Rig::new(&Config::default());
+    for a in &rig.out.axes {
+        assert_eq!(a.learned_delay_s, 0.15);
+        assert_eq!(a.learned_speed_ratio, 1.0);
+        assert_eq!(a.learned_moves, 0);
+    }
+}
+
+#[test]
+fn a_completed_move_teaches_once_and_the_registers_follow() {
+    let mut rig = Rig::new(&Config::default());
+    rig.move_to(9.0);
+    let lessons = rig.lessons();
+    assert_eq!(lessons.len(), 1, "one lesson per move: {:?}", rig.events);
+    assert_eq!(lessons[0].moves, 1);
+    let o = rig.out.axes[T];
+    assert_eq!(o.learned_moves, 1);
+    // 0.15 s dead time + 0.05 s lag (+ the sampling of a 10 ms cycle).
+    assert!(
+        (0.17..=0.25).contains(&o.learned_delay_s),
+        "delay {}",
+        o.learned_delay_s
+    );
+    assert!(
+        (0.95..=1.0).contains(&o.learned_speed_ratio),
+        "ratio {}",
+        o.learned_speed_ratio
+    );
+    // The persisted snapshot is what the planner now uses.
+    assert_eq!(
+        lessons[0],
+        rig.cycle.axes()[T].learned_state(),
+        "the event carries the state to persist"
+    );
+    // The bridge never moved and learned nothing.
+    assert_eq!(rig.out.axes[0].learned_moves, 0);
+}
+
+#[test]
+fn command_4_is_refused_while_moving_and_forgets_at_standstill() {
+    let mut rig = Rig::new(&Config::default());
+    rig.move_to(9.0);
+    assert_eq!(rig.out.axes[T].learned_moves, 1);
+    rig.command(command::MOVE, 3.0);
+    rig.run_for(2.0);
+    let stage = rig.out.axes[T].stage;
+    rig.command(command::FORGET, 3.0);
+    let o = rig.out.axes[T];
+    assert_eq!(o.command_result, 6, "refused while moving");
+    assert_eq!(o.fault, 0, "a refusal never latches while moving");
+    assert_eq!(o.stage, stage, "the move goes on");
+    assert_eq!(o.learned_moves, 1, "nothing forgotten");
+    assert!(rig.run_until(60.0, |r| r.out.axes[T].stage == 6));
+    rig.run_for(3.0);
+    assert_eq!(
+        rig.out.axes[T].learned_moves, 1,
+        "the move with a refused command in it did not teach"
+    );
+    rig.events.clear();
+    rig.command(command::FORGET, 3.0);
+    let o = rig.out.axes[T];
+    assert_eq!((o.command_result, o.fault), (0, 0));
+    assert_eq!(o.learned_moves, 0);
+    assert_eq!(o.learned_delay_s, 0.15);
+    // (learned_speed_ratio keeps showing the last move's within-move slip
+    // estimate until the next move: the planner's, not the shell's, behaviour.)
+    let forgotten: Vec<&LearnedState> = rig
+        .events
+        .iter()
+        .filter_map(|(_, e)| match e {
+            Event::Forgotten { state } => Some(state),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(forgotten.len(), 1);
+    assert_eq!(forgotten[0].moves, 0);
+    assert_eq!(forgotten[0].delay_s, None);
+    assert_eq!(forgotten[0].speed_ratio, None);
+    assert_eq!(forgotten[0].braking, None);
+}
+
+#[test]
+fn a_target_changed_mid_move_does_not_teach() {
+    let mut rig = Rig::new(&Config::default());
+    rig.command(command::MOVE, 9.0);
+    rig.run_for(3.0);
+    // The PLC writes a new target without a new command_seq: not taken, but
+    // the move no longer goes where the PLC wants.
+    rig.inputs.axes[T].target_m = 6.0;
+    assert!(rig.run_until(60.0, |r| r.out.axes[T].stage == 6));
+    rig.run_for(3.0);
+    assert!(rig.lessons().is_empty(), "{:?}", rig.events);
+    assert_eq!(rig.out.axes[T].learned_moves, 0);
+}
+
+#[test]
+fn a_laser_stuck_briefly_does_not_fault_but_does_not_teach() {
+    let mut rig = Rig::new(&Config::default());
+    rig.command(command::MOVE, 9.0);
+    rig.run_for(5.0);
+    rig.laser_stuck = Some(rig.plant.laser_position_m() as f32);
+    rig.run_for(0.4);
+    rig.laser_stuck = None;
+    assert!(rig.run_until(60.0, |r| r.out.axes[T].stage == 6));
+    assert_eq!(rig.out.axes[T].fault, 0, "shorter than the fault-3 timeout");
+    rig.run_for(3.0);
+    assert!(rig.lessons().is_empty(), "{:?}", rig.events);
+}
+
+#[test]
+fn learning_disabled_keeps_the_configured_values() {
+    let mut cfg = Config::default();
+    cfg.learning.enabled = false;
+    let mut rig = Rig::new(&cfg);
+    rig.move_to(9.0);
+    assert!(rig.lessons().is_empty());
+    let o = rig.out.axes[T];
+    assert_eq!((o.learned_delay_s, o.learned_moves), (0.15, 0));
+    // The within-move slip estimate predates learning and stays on.
+    assert!((0.95..=1.0).contains(&o.learned_speed_ratio));
+}
+
+#[test]
+fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
+    let mut rig = Rig::new(&Config::default());
+    let good = LearnedState {
+        delay_s: Some(0.2),
+        speed_ratio: Some(0.985),
+        braking: None,
+        moves: 4,
+    };
+    rig.cycle.restore_learned(T, good).unwrap();
+    rig.step();
+    let o = rig.out.axes[T];
+    assert_eq!(o.learned_delay_s, 0.2);
+    assert_eq!(o.learned_moves, 4);
+    let bad = LearnedState {
+        delay_s: Some(5.0),
+        speed_ratio: Some(0.985),
+        braking: None,
+        moves: 9,
+    };
+    assert!(rig.cycle.restore_learned(0, bad).is_err());
+    assert!(rig
+        .cycle
+        .restore_learned(
+            7,
+            LearnedState {
+                delay_s: None,
+                speed_ratio: None,
+                braking: None,
+                moves: 0
+            }
+        )
+        .is_err());
+    rig.step();
+    assert_eq!(rig.out.axes[0].learned_moves, 0, "refused whole");
+    assert_eq!(rig.out.axes[0].learned_delay_s, 0.15);
+}
