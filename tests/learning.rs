@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 
 use common::{Daemon, Plc};
 use serde_json::Value;
+use tokio_modbus::client::Writer as _;
 
 const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
 const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
