@@ -285,3 +285,73 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
     assert_eq!(rig.out.axes[0].learned_moves, 0, "refused whole");
     assert_eq!(rig.out.axes[0].learned_delay_s, 0.15);
 }
+
+/// The laser value reaches the daemon as over Modbus: sampled by the PLC
+/// every 10 ms at its own phase and delivered 5–25 ms later, so the daemon
+/// now and then sees a value twice or skips one. The stage-1 delay fit must
+/// still find the delay (0.20 s + the link's ~15 ms). Measured at the merge
+/// of learn-core e11c356: 0/10 (a constant 15 ms latency: 10/10; 15 + 0–2 ms:
+/// 0/10) — the planner's fit, not the shell; DIAG_LAT / DIAG_JIT vary it.
+#[test]
+#[ignore = "fails until planner::learn's stage-1 delay fit tolerates link jitter (issue 9 report)"]
+fn stage1_delay_is_learned_through_a_jittery_plc_link() {
+    use rand::{Rng, SeedableRng};
+    let mut learned = 0;
+    for seed in 0..10u64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut rig = Rig::new(&Config::default());
+        let mut queue: std::collections::VecDeque<(f64, f32)> = Default::default();
+        let mut next_sample = rig.t + 0.0037;
+        let mut seen = rig.plant.laser_position_m() as f32;
+        rig.command(command::MOVE, 9.0);
+        for _ in 0..4000 {
+            // plant at 1 ms, PLC samples every 10 ms, delivery 5..25 ms later
+            for _ in 0..10 {
+                rig.plant
+                    .step(0.001, f64::from(rig.out.axes[T].speed_ref_mps));
+                rig.t += 0.001;
+                if rig.t >= next_sample {
+                    next_sample += 0.01;
+                    let (lat0, jit) = diag_latency();
+                    let lat = lat0 + rng.random_range(0.0..jit);
+                    queue.push_back((rig.t + lat, rig.plant.laser_position_m() as f32));
+                }
+            }
+            while let Some(&(ta, v)) = queue.front() {
+                if ta <= rig.t {
+                    seen = v;
+                    queue.pop_front();
+                } else {
+                    break;
+                }
+            }
+            rig.inputs.heartbeat = rig.inputs.heartbeat.wrapping_add(1);
+            rig.inputs.axes[T].position_m = seen;
+            rig.out = rig
+                .cycle
+                .run(rig.t, &rig.inputs, Diagnostics::default(), &mut rig.events);
+        }
+        let o = rig.out.axes[T];
+        eprintln!(
+            "seed {seed}: stage {} delay {:.3} moves {}",
+            o.stage, o.learned_delay_s, o.learned_moves
+        );
+        assert_eq!(o.stage, 6, "arrived");
+        if (0.17..=0.25).contains(&o.learned_delay_s) {
+            learned += 1;
+        }
+    }
+    eprintln!("learned the delay in {learned}/10");
+    assert!(learned >= 9, "learned the delay in {learned}/10 runs");
+}
+
+/// (base latency, jitter) from DIAG_LAT / DIAG_JIT, default 5 ms + up to 20 ms.
+fn diag_latency() -> (f64, f64) {
+    let v = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(d)
+    };
+    (v("DIAG_LAT", 0.005), v("DIAG_JIT", 0.02).max(1e-9))
+}
