@@ -8,7 +8,7 @@
 //! never a mix; at worst a stale `.tmp` file, which the next write replaces.
 
 use std::fs::{self, File, OpenOptions};
-use std::io::{self, Write};
+use std::io::{self, Read, Write};
 use std::path::{Path, PathBuf};
 
 use super::store::FILE_NAME;
@@ -45,15 +45,28 @@ pub fn write_atomic(dir: &Path, text: &str) -> io::Result<()> {
     File::open(dir)?.sync_all()
 }
 
-/// The file's text; `Ok(None)` when it does not exist.
+/// A state file is a few hundred bytes per axis; anything this large is not one.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// The file's text; `Ok(None)` when it does not exist. Not UTF-8, or larger
+/// than [`MAX_FILE_BYTES`]: `InvalidData`.
 pub fn read(dir: &Path) -> io::Result<Option<String>> {
-    match fs::read(state_path(dir)) {
-        Ok(bytes) => String::from_utf8(bytes)
-            .map(Some)
-            .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e)),
-        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(e),
+    let f = match File::open(state_path(dir)) {
+        Ok(f) => f,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e),
+    };
+    let mut bytes = Vec::new();
+    f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("larger than {MAX_FILE_BYTES} bytes"),
+        ));
     }
+    String::from_utf8(bytes)
+        .map(Some)
+        .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))
 }
 
 /// Move an unusable file aside (`learned.json.rejected`, replacing an older one).
@@ -96,6 +109,20 @@ mod tests {
         let kept = set_aside(dir.path()).unwrap();
         assert_eq!(fs::read(kept).unwrap(), vec![0xff, 0xfe, 0x00]);
         assert_eq!(read(dir.path()).unwrap(), None);
+    }
+
+    #[test]
+    fn an_oversized_file_is_invalid_data() {
+        let dir = tempfile::tempdir().unwrap();
+        fs::write(
+            state_path(dir.path()),
+            vec![b' '; MAX_FILE_BYTES as usize + 1],
+        )
+        .unwrap();
+        assert_eq!(
+            read(dir.path()).unwrap_err().kind(),
+            io::ErrorKind::InvalidData
+        );
     }
 
     #[test]

@@ -85,7 +85,7 @@ fn load(dir: &Path, cfg: &Config) -> Vec<Option<LearnedState>> {
             return none;
         }
         Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
-            reject(dir, &format!("not UTF-8 text ({e})"));
+            reject(dir, &format!("not a state file ({e})"));
             return none;
         }
         Err(e) => {

@@ -131,3 +131,92 @@ fn apply(axes: &mut [WriterAxis], r: PersistRequest) {
         a.state = Some(r.state);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn state(moves: u16) -> LearnedState {
+        LearnedState {
+            delay_s: Some(0.2),
+            speed_ratio: Some(0.985),
+            braking: None,
+            moves,
+        }
+    }
+
+    fn axes(cfg: &Config) -> Vec<WriterAxis> {
+        cfg.axes
+            .iter()
+            .map(|a| WriterAxis {
+                name: a.name.clone(),
+                learned_against: Fingerprint::of(&a.planner),
+                state: None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn requests_end_up_in_the_file_the_latest_per_axis() {
+        let cfg = Config::default();
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = spawn(dir.path().to_path_buf(), axes(&cfg)).unwrap();
+        for moves in 1..=5 {
+            w.request(PersistRequest {
+                axis: 1,
+                state: state(moves),
+            })
+            .unwrap();
+        }
+        // An index the config does not have is ignored, not a panic.
+        w.request(PersistRequest {
+            axis: 9,
+            state: state(1),
+        })
+        .unwrap();
+        drop(w);
+        let summary = h.join().unwrap();
+        assert!(summary.writes >= 1 && summary.failures == 0, "{summary:?}");
+        let text = file::read(dir.path()).unwrap().unwrap();
+        let f = StateFile::parse(&text).unwrap();
+        assert_eq!(f.axes.len(), 1, "only the axis that learned: {text}");
+        assert_eq!(f.axes["trolley"].state, state(5));
+        assert_eq!(
+            f.axes["trolley"].learned_against,
+            Fingerprint::of(&cfg.axes[1].planner)
+        );
+    }
+
+    #[test]
+    fn a_failing_disk_is_counted_and_the_writer_goes_on() {
+        let cfg = Config::default();
+        let dir = tempfile::tempdir().unwrap();
+        let not_a_dir = dir.path().join("file");
+        std::fs::write(&not_a_dir, "x").unwrap();
+        let (w, h) = spawn(not_a_dir, axes(&cfg)).unwrap();
+        w.request(PersistRequest {
+            axis: 0,
+            state: state(1),
+        })
+        .unwrap();
+        drop(w);
+        let summary = h.join().unwrap();
+        assert_eq!(summary.writes, 0);
+        assert!(summary.failures >= 1);
+    }
+
+    #[test]
+    fn a_full_queue_refuses_without_blocking() {
+        let (tx, _rx) = sync_channel(1);
+        let w = StateWriter { tx };
+        let r = PersistRequest {
+            axis: 0,
+            state: state(1),
+        };
+        assert_eq!(w.request(r.clone()), Ok(()));
+        assert_eq!(w.request(r.clone()), Err(RequestError::Full));
+        drop(_rx);
+        assert_eq!(w.request(r), Err(RequestError::Gone));
+    }
+}
