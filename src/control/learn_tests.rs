@@ -289,11 +289,10 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
 /// The laser value reaches the daemon as over Modbus: sampled by the PLC
 /// every 10 ms at its own phase and delivered 5–25 ms later, so the daemon
 /// now and then sees a value twice or skips one. The stage-1 delay fit must
-/// still find the delay (0.20 s + the link's ~15 ms). Measured at the merge
-/// of learn-core e11c356: 0/10 (a constant 15 ms latency: 10/10; 15 + 0–2 ms:
-/// 0/10) — the planner's fit, not the shell; DIAG_LAT / DIAG_JIT vary it.
+/// still find the delay (0.20 s + the link's ~15 ms). With learn-core e11c356
+/// it did in 0/10 seeds (a constant latency: 10/10); since 0576b8f in 9/10.
+/// DIAG_LAT / DIAG_JIT (s) vary the link for diagnosis.
 #[test]
-#[ignore = "fails until planner::learn's stage-1 delay fit tolerates link jitter (issue 9 report)"]
 fn stage1_delay_is_learned_through_a_jittery_plc_link() {
     use rand::{Rng, SeedableRng};
     let mut learned = 0;
