@@ -172,6 +172,26 @@ struct AxisSim {
     moves: Vec<MoveRecord>,
     /// The learned registers when the current move was accepted.
     learned_at_start: Learned,
+    /// The load's sway state (θ, θ'/ω) and plant time when it was accepted.
+    sway_at_start: (f64, f64, f64),
+}
+
+/// (θ, θ'/ω) of the plant's pendulum, rad: its amplitude is the residual sway.
+fn sway_state(p: &Plant) -> (f64, f64) {
+    let omega = (crane_planner::planner::G_MPS2 / p.rope_length_m()).sqrt();
+    (p.sway_rad(), p.sway_rate_radps() / omega)
+}
+
+/// The sway this move added: the state at rest minus where the sway it
+/// started with would be by now on its own (linear pendulum, constant rope:
+/// z = θ + iθ'/ω turns by −ωΔt), rad.
+fn added_sway_rad(p: &Plant, start: (f64, f64, f64)) -> f64 {
+    let omega = (crane_planner::planner::G_MPS2 / p.rope_length_m()).sqrt();
+    let (th, w) = sway_state(p);
+    let phi = -omega * (p.time_s() - start.2);
+    let (c, s) = (phi.cos(), phi.sin());
+    let free = (start.0 * c - start.1 * s, start.0 * s + start.1 * c);
+    (th - free.0).hypot(w - free.1)
 }
 
 impl AxisSim {
@@ -311,6 +331,7 @@ impl<'a> Sim<'a> {
                 commands: Vec::new(),
                 moves: Vec::new(),
                 learned_at_start: Learned::default(),
+                sway_at_start: (0.0, 0.0, 0.0),
             });
         }
         let now = Instant::now();
@@ -453,6 +474,7 @@ impl<'a> Sim<'a> {
                             .move_target_m
                             .map_or(f64::NAN, |tg| (pos - tg).abs() * 1000.0),
                         residual_sway_deg: a.plant.residual_sway_rad().to_degrees(),
+                        added_sway_deg: added_sway_rad(&a.plant, a.sway_at_start).to_degrees(),
                         time_s: t - start,
                         final_stage: a.stage,
                         learned_before: a.learned_at_start,
@@ -1083,6 +1105,8 @@ impl<'a> Sim<'a> {
                             a.move_started_s = Some(p.issued_t_s);
                             a.move_time_s = None;
                             a.learned_at_start = a.learned;
+                            let (th, w) = sway_state(&a.plant);
+                            a.sway_at_start = (th, w, a.plant.time_s());
                         }
                     }
                     events.push(format!(

@@ -36,8 +36,11 @@ pub struct MoveRecord {
     pub target_m: f64,
     /// |true position − target| at rest, mm.
     pub error_mm: f64,
-    /// Residual sway amplitude at rest, deg.
+    /// Residual sway amplitude at rest, deg (includes sway the move started with).
     pub residual_sway_deg: f64,
+    /// The sway this move added: the state at rest minus the free swing of the
+    /// sway it started with, deg (= residual when it started at rest).
+    pub added_sway_deg: f64,
     pub time_s: f64,
     pub final_stage: u16,
     /// The learned registers when the move was accepted (what it started with).
@@ -245,7 +248,10 @@ fn check_learning(a: &AxisReport, e: &Expect, f: &mut Vec<String>) {
             ));
         }
     }
-    if e.move_error_max_mm.is_none() && e.move_residual_sway_max_deg.is_none() {
+    if e.move_error_max_mm.is_none()
+        && e.move_residual_sway_max_deg.is_none()
+        && e.move_added_sway_max_deg.is_none()
+    {
         return;
     }
     let from = e.from_move.unwrap_or(1);
@@ -259,6 +265,14 @@ fn check_learning(a: &AxisReport, e: &Expect, f: &mut Vec<String>) {
                 f.push(format!(
                     "{}: move {} (to {:.2} m): error {:.1} mm > {max} mm",
                     a.axis, m.n, m.target_m, m.error_mm
+                ));
+            }
+        }
+        if let Some(max) = e.move_added_sway_max_deg {
+            if !within(m.added_sway_deg, max) {
+                f.push(format!(
+                    "{}: move {} (to {:.2} m): added sway {:.2}° > {max}°",
+                    a.axis, m.n, m.target_m, m.added_sway_deg
                 ));
             }
         }
@@ -341,11 +355,12 @@ impl fmt::Display for Report {
                 for m in &a.moves {
                     writeln!(
                         f,
-                        "  move {:>2} → {:>7.3} m: error {:>6.1} mm, residual {:>5.2}°, {:>5.1} s (started with delay {:.3} s, ratio {:.4}, {} learned)",
+                        "  move {:>2} → {:>7.3} m: error {:>6.1} mm, residual {:>5.2}° (added {:>5.2}°), {:>5.1} s (started with delay {:.3} s, ratio {:.4}, {} learned)",
                         m.n,
                         m.target_m,
                         m.error_mm,
                         m.residual_sway_deg,
+                        m.added_sway_deg,
                         m.time_s,
                         m.learned_before.delay_s,
                         m.learned_before.speed_ratio,

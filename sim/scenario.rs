@@ -214,6 +214,10 @@ pub struct Expect {
     /// Residual sway of each checked move at rest, degrees.
     #[serde(default)]
     pub move_residual_sway_max_deg: Option<f64>,
+    /// The sway each checked move added to what it started with, degrees
+    /// (moves chained without letting an undamped load settle).
+    #[serde(default)]
+    pub move_added_sway_max_deg: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
