@@ -1143,3 +1143,33 @@ impl<'a> Sim<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod sway_tests {
+    use super::*;
+    use crane_planner::plant::PlantParams;
+
+    #[test]
+    fn a_free_swing_adds_nothing_and_a_push_adds_its_own_sway() {
+        let mut p = Plant::new(PlantParams {
+            initial_sway_rad: 0.01,
+            ..PlantParams::ideal(4.0)
+        })
+        .unwrap();
+        let (th, w) = sway_state(&p);
+        let start = (th, w, p.time_s());
+        for _ in 0..300 {
+            p.step(0.01, 0.0);
+        }
+        let free = added_sway_rad(&p, start);
+        assert!(free < 2e-4, "free swing counted as added: {free}");
+        assert!((p.residual_sway_rad() - 0.01).abs() < 2e-4);
+        // A short push at standstill adds sway of its own.
+        let (th, w) = sway_state(&p);
+        let start = (th, w, p.time_s());
+        for i in 0..200 {
+            p.step(0.01, if i < 50 { 0.5 } else { 0.0 });
+        }
+        assert!(added_sway_rad(&p, start) > 0.01);
+    }
+}
