@@ -289,7 +289,11 @@ fn unknown_commands_are_refused_with_6_and_never_move() {
     let d = Daemon::start(&[]);
     rt().block_on(async {
         let mut r = Rig::new(d.addr).await;
-        for cmd in [4u16, 5, 0x00FF, 0x8000, 65535] {
+        // 4 is "forget what was learned" (issue 9): accepted at standstill, no motion.
+        let (result, stage, fault) = r.command(TROLLEY, 4, 10.0).await;
+        assert_eq!((result, stage, fault), (0, 0, 0), "command 4 at standstill");
+        r.assert_still(10, "command 4").await;
+        for cmd in [5u16, 6, 0x00FF, 0x8000, 65535] {
             let what = format!("command {cmd}");
             let (result, stage, fault) = r.command(TROLLEY, cmd, 10.0).await;
             assert_eq!((result, stage, fault), (6, 8, 6), "{what}");
