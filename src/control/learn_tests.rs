@@ -290,8 +290,9 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
 /// every 10 ms at its own phase and delivered 5–25 ms later, so the daemon
 /// now and then sees a value twice or skips one. The stage-1 delay fit must
 /// still find the delay (0.20 s + the link's ~15 ms). With learn-core e11c356
-/// it did in 0/10 seeds (a constant latency: 10/10); since 0576b8f in 9/10.
-/// DIAG_LAT / DIAG_JIT (s) vary the link for diagnosis.
+/// it did in 0/10 seeds (a constant latency: 10/10); since 0576b8f in 10/10.
+/// For diagnosis: DIAG_LAT / DIAG_JIT (s) vary the delivery, DIAG_PLC_JIT (s)
+/// the PLC cycle, DIAG_HOLD_REF=1 holds the drive reference for the PLC cycle.
 #[test]
 fn stage1_delay_is_learned_through_a_jittery_plc_link() {
     use rand::{Rng, SeedableRng};
@@ -302,15 +303,27 @@ fn stage1_delay_is_learned_through_a_jittery_plc_link() {
         let mut queue: std::collections::VecDeque<(f64, f32)> = Default::default();
         let mut next_sample = rig.t + 0.0037;
         let mut seen = rig.plant.laser_position_m() as f32;
+        let hold_ref = std::env::var_os("DIAG_HOLD_REF").is_some();
+        let mut drive_ref = 0.0;
+        let plc_jit = std::env::var("DIAG_PLC_JIT")
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(0.0)
+            .max(1e-9);
         rig.command(command::MOVE, 9.0);
         for _ in 0..4000 {
             // plant at 1 ms, PLC samples every 10 ms, delivery 5..25 ms later
             for _ in 0..10 {
-                rig.plant
-                    .step(0.001, f64::from(rig.out.axes[T].speed_ref_mps));
+                let r = if hold_ref {
+                    drive_ref
+                } else {
+                    f64::from(rig.out.axes[T].speed_ref_mps)
+                };
+                rig.plant.step(0.001, r);
                 rig.t += 0.001;
                 if rig.t >= next_sample {
-                    next_sample += 0.01;
+                    next_sample += 0.01 + rng.random_range(0.0..plc_jit);
+                    drive_ref = f64::from(rig.out.axes[T].speed_ref_mps);
                     let (lat0, jit) = diag_latency();
                     let lat = lat0 + rng.random_range(0.0..jit);
                     queue.push_back((rig.t + lat, rig.plant.laser_position_m() as f32));
