@@ -286,16 +286,45 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
     assert_eq!(rig.out.axes[0].learned_delay_s, 0.15);
 }
 
-/// The laser value reaches the daemon as over Modbus: sampled by the PLC
-/// every 10 ms at its own phase and delivered 5–25 ms later, so the daemon
-/// now and then sees a value twice or skips one. The stage-1 delay fit must
-/// still find the delay (0.20 s + the link's ~15 ms). With learn-core e11c356
-/// it did in 0/10 seeds (a constant latency: 10/10); since 0576b8f in 10/10.
-/// For diagnosis: DIAG_LAT / DIAG_JIT (s) vary the delivery, DIAG_PLC_JIT (s)
-/// the PLC cycle, DIAG_HOLD_REF=1 holds the drive reference for the PLC cycle.
-#[test]
-fn stage1_delay_is_learned_through_a_jittery_plc_link() {
+/// How the laser value travels PLC → daemon in the link tests.
+#[derive(Debug, Clone, Copy)]
+struct Link {
+    /// Delivery latency: `latency_s` + uniform [0, `jitter_s`), FIFO.
+    latency_s: f64,
+    jitter_s: f64,
+    /// The PLC's cycle is 10 ms · (1 + `drift`) (its own clock).
+    drift: f64,
+    /// Extra uniform [0, `cycle_jitter_s`) on each PLC cycle.
+    cycle_jitter_s: f64,
+    /// The drive holds the reference the PLC read at its cycle.
+    hold_ref: bool,
+}
+
+impl Link {
+    /// `DIAG_LAT`, `DIAG_JIT`, `DIAG_PLC_DRIFT`, `DIAG_PLC_JIT` (s), `DIAG_HOLD_REF`
+    /// override the fields (for diagnosis).
+    fn with_env(self) -> Link {
+        let v = |k: &str, d: f64| {
+            std::env::var(k)
+                .ok()
+                .and_then(|s| s.parse::<f64>().ok())
+                .unwrap_or(d)
+        };
+        Link {
+            latency_s: v("DIAG_LAT", self.latency_s),
+            jitter_s: v("DIAG_JIT", self.jitter_s),
+            drift: v("DIAG_PLC_DRIFT", self.drift),
+            cycle_jitter_s: v("DIAG_PLC_JIT", self.cycle_jitter_s),
+            hold_ref: self.hold_ref || std::env::var_os("DIAG_HOLD_REF").is_some(),
+        }
+    }
+}
+
+/// The 8 m move of learn_delay_8m through `link`, 10 seeds: how many learned
+/// the delay (0.17–0.25 s) on this first move.
+fn first_moves_learning_the_delay(link: Link) -> usize {
     use rand::{Rng, SeedableRng};
+    let link = link.with_env();
     let mut learned = 0;
     for seed in 0..10u64 {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -303,18 +332,14 @@ fn stage1_delay_is_learned_through_a_jittery_plc_link() {
         let mut queue: std::collections::VecDeque<(f64, f32)> = Default::default();
         let mut next_sample = rig.t + 0.0037;
         let mut seen = rig.plant.laser_position_m() as f32;
-        let hold_ref = std::env::var_os("DIAG_HOLD_REF").is_some();
         let mut drive_ref = 0.0;
-        let plc_jit = std::env::var("DIAG_PLC_JIT")
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(0.0)
-            .max(1e-9);
+        let rand =
+            |rng: &mut rand_chacha::ChaCha8Rng, max: f64| rng.random_range(0.0..max.max(1e-9));
         rig.command(command::MOVE, 9.0);
         for _ in 0..4000 {
-            // plant at 1 ms, PLC samples every 10 ms, delivery 5..25 ms later
+            // The plant at 1 ms; the PLC samples on its own cycle.
             for _ in 0..10 {
-                let r = if hold_ref {
+                let r = if link.hold_ref {
                     drive_ref
                 } else {
                     f64::from(rig.out.axes[T].speed_ref_mps)
@@ -322,20 +347,18 @@ fn stage1_delay_is_learned_through_a_jittery_plc_link() {
                 rig.plant.step(0.001, r);
                 rig.t += 0.001;
                 if rig.t >= next_sample {
-                    next_sample += 0.01 + rng.random_range(0.0..plc_jit);
+                    next_sample += 0.01 * (1.0 + link.drift) + rand(&mut rng, link.cycle_jitter_s);
                     drive_ref = f64::from(rig.out.axes[T].speed_ref_mps);
-                    let (lat0, jit) = diag_latency();
-                    let lat = lat0 + rng.random_range(0.0..jit);
+                    let lat = link.latency_s + rand(&mut rng, link.jitter_s);
                     queue.push_back((rig.t + lat, rig.plant.laser_position_m() as f32));
                 }
             }
             while let Some(&(ta, v)) = queue.front() {
-                if ta <= rig.t {
-                    seen = v;
-                    queue.pop_front();
-                } else {
+                if ta > rig.t {
                     break;
                 }
+                seen = v;
+                queue.pop_front();
             }
             rig.inputs.heartbeat = rig.inputs.heartbeat.wrapping_add(1);
             rig.inputs.axes[T].position_m = seen;
@@ -353,17 +376,42 @@ fn stage1_delay_is_learned_through_a_jittery_plc_link() {
             learned += 1;
         }
     }
-    eprintln!("learned the delay in {learned}/10");
-    assert!(learned >= 9, "learned the delay in {learned}/10 runs");
+    eprintln!("{link:?}: learned the delay in {learned}/10");
+    learned
 }
 
-/// (base latency, jitter) from DIAG_LAT / DIAG_JIT, default 5 ms + up to 20 ms.
-fn diag_latency() -> (f64, f64) {
-    let v = |k: &str, d: f64| {
-        std::env::var(k)
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(d)
-    };
-    (v("DIAG_LAT", 0.005), v("DIAG_JIT", 0.02).max(1e-9))
+/// The laser value reaches the daemon as over Modbus: sampled by the PLC
+/// every 10 ms at its own phase and delivered 5–25 ms later, so the daemon
+/// now and then sees a value twice or skips one. The stage-1 delay fit must
+/// still find the delay (0.20 s + the link's latency). With learn-core
+/// e11c356: 0/10 (a constant latency: 10/10); since 0576b8f: 10/10.
+#[test]
+fn stage1_delay_is_learned_through_a_jittery_plc_link() {
+    let n = first_moves_learning_the_delay(Link {
+        latency_s: 0.005,
+        jitter_s: 0.02,
+        drift: 0.0,
+        cycle_jitter_s: 0.0,
+        hold_ref: false,
+    });
+    assert!(n >= 9, "learned the delay in {n}/10 runs");
+}
+
+/// Over loopback the delivery takes well under a millisecond, but the PLC's
+/// 10 ms clock is not the daemon's: a 0.1 % drift moves the value's age
+/// slowly across a control-cycle boundary during stage 1 (a one-cycle step
+/// in the age, not noise). Measured with learn-core 86c63d0: 0/10 (0.02 %:
+/// 10/10; 0.1 % with 5–25 ms random delivery: 10/10). This is what the
+/// crane-sim runs of learn_delay_8m hit (4/12 learned).
+#[test]
+#[ignore = "fails until planner::learn's stage-1 fit tolerates a drifting PLC clock (issue 9 report)"]
+fn stage1_delay_is_learned_when_the_plc_clock_drifts() {
+    let n = first_moves_learning_the_delay(Link {
+        latency_s: 0.003,
+        jitter_s: 0.0,
+        drift: 0.001,
+        cycle_jitter_s: 0.0,
+        hold_ref: true,
+    });
+    assert!(n >= 9, "learned the delay in {n}/10 runs");
 }
