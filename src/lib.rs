@@ -19,6 +19,7 @@
 //!
 //! Thin shell:
 //! - [`server`]: the guarded Modbus/TCP server (tokio-modbus).
+//! - [`learning`]: the learned-state file (format pure; writer thread, atomic writes).
 //! - [`daemon`]: `crane-planner run` wiring and signals; [`systemd`]: sd_notify.
 #![forbid(unsafe_code)]
 
@@ -26,6 +27,7 @@ pub mod compare;
 pub mod config;
 pub mod control;
 pub mod daemon;
+pub mod learning;
 pub mod planner;
 pub mod plant;
 pub mod registers;
