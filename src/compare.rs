@@ -194,6 +194,8 @@ pub fn commissioned_planner_params(
         dead_time_s,
         braking_table: BrakingTable::new(table.clone())?,
         braking_table_rope_length_m: rope_length_m,
+        profile: crate::planner::MotionProfile::Paper,
+        a_max_mps2: None,
     };
     Ok((params, table))
 }

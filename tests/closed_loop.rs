@@ -2,7 +2,7 @@
 //! brake slide), configured as on a crane: braking table and drive delay measured by
 //! the commissioning helpers at the table rope length.
 
-use crane_planner::planner::{BrakingTable, Planner, PlannerParams};
+use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams};
 use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
 use crane_planner::plant::{Plant, PlantParams};
 use crane_planner::runner::{run_move, RunOptions, RunResult};
@@ -42,6 +42,8 @@ fn commission(pp: &PlantParams) -> (PlannerParams, f64) {
         dead_time_s: delay_s,
         braking_table: BrakingTable::new(table).unwrap(),
         braking_table_rope_length_m: TABLE_ROPE_M,
+        profile: MotionProfile::Paper,
+        a_max_mps2: None,
     };
     (params, delay_s)
 }

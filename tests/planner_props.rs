@@ -2,7 +2,7 @@
 //! dead times, driven by an ideal kinematic integrator with 5–15 ms cycle jitter.
 
 use crane_planner::planner::{
-    sway_period_s, BrakingTable, Planner, PlannerParams, SpeedController, Stage,
+    sway_period_s, BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController, Stage,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
@@ -31,6 +31,8 @@ fn params(v_max: f64, v_min: f64, tau: f64) -> PlannerParams {
         dead_time_s: tau,
         braking_table: BrakingTable::new(pts).unwrap(),
         braking_table_rope_length_m: 4.0,
+        profile: MotionProfile::Paper,
+        a_max_mps2: None,
     }
 }
 

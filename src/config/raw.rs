@@ -93,6 +93,12 @@ pub struct RawAxis {
     pub position_noise_m: f64,
     #[serde(default = "default_position_frozen_timeout_ms")]
     pub position_frozen_timeout_ms: i64,
+    /// "paper" (default) or "direct".
+    #[serde(default)]
+    pub profile: Option<String>,
+    /// The drive's acceleration limit, m/s² (direct profile only).
+    #[serde(default)]
+    pub a_max: Option<f64>,
 }
 
 fn default_clients() -> Vec<String> {

@@ -8,7 +8,7 @@ use std::time::Duration;
 use super::error::{ConfigError, Problem};
 use super::raw::{RawAxis, RawConfig};
 use super::*;
-use crate::planner::{BrakingTable, PlannerParams};
+use crate::planner::{BrakingTable, MotionProfile, PlannerParams};
 use crate::registers::map::layout;
 
 /// Axis names become register names (`<axis>.position`): short and plain.
@@ -360,8 +360,31 @@ fn validate_axis(
             );
         }
     }
-    match (v_max, v_min, table, limits, frozen) {
-        (Some(v_max), Some(v_min), Some(table), Some((lo, hi)), Some(f)) if p.0.len() == before => {
+    let profile = match a.profile.as_deref().map(str::trim) {
+        None | Some("paper") => Some(MotionProfile::Paper),
+        Some("direct") => Some(MotionProfile::Direct),
+        Some(other) => {
+            p.push(
+                k("profile"),
+                format!("must be \"paper\" or \"direct\", got {other:?}"),
+            );
+            None
+        }
+    };
+    let a_max = match a.a_max {
+        None => None,
+        Some(v) => p.finite_positive(&k("a_max"), v),
+    };
+    if a.a_max.is_some() && profile == Some(MotionProfile::Paper) {
+        p.push(
+            k("a_max"),
+            "is used by profile = \"direct\" only (the paper's ramps are v_max/T); remove it or set the profile",
+        );
+    }
+    match (v_max, v_min, table, limits, frozen, profile) {
+        (Some(v_max), Some(v_min), Some(table), Some((lo, hi)), Some(f), Some(profile))
+            if p.0.len() == before =>
+        {
             Some(AxisConfig {
                 name: name.to_string(),
                 planner: PlannerParams {
@@ -370,6 +393,8 @@ fn validate_axis(
                     dead_time_s: a.dead_time_s,
                     braking_table: table,
                     braking_table_rope_length_m: a.braking_table_rope_length,
+                    profile,
+                    a_max_mps2: a_max,
                 },
                 position_min_m: lo,
                 position_max_m: hi,

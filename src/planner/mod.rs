@@ -11,6 +11,8 @@
 //! - [`online`]: [`Planner`], the online state machine (stop logic in `online::stop`).
 //! - [`slip`]: the measured speed ratio; [`sway`]: the model sway estimate.
 //! - [`baseline`]: the offline three-stage planner and a tuned PID.
+//! - [`shaper`]: ZV/ZVD input shapers (the `direct` profile, operator input).
+//! - `online::direct`: the `direct` profile ([`MotionProfile::Direct`]).
 //!
 //! API CONTRACT (used by control/, runner, sim): keep these signatures.
 
@@ -18,12 +20,14 @@ pub mod baseline;
 pub mod braking;
 pub mod online;
 pub mod profile;
+pub mod shaper;
 pub mod slip;
 pub mod sway;
 
 pub use baseline::{OfflinePlanner, PidController, PidGains};
 pub use braking::{BrakingTable, BrakingTableError};
 pub use online::Planner;
+pub use shaper::{Shaper, ShaperKind, StreamingShaper};
 pub use profile::{sway_period_s, Plan, ProfileKind};
 
 /// Standard gravity used by the pendulum model, m/s².
@@ -63,6 +67,27 @@ impl Stage {
     }
 }
 
+/// Which motion profile an axis uses (`[axes.X] profile`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MotionProfile {
+    /// The paper's five stages with the creep (1–5).
+    #[default]
+    Paper,
+    /// A ZV-shaped minimum-time move decelerating straight onto the target, closed
+    /// on the laser (stages 1, 2, 3, 5).
+    Direct,
+}
+
+impl MotionProfile {
+    /// The config spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            MotionProfile::Paper => "paper",
+            MotionProfile::Direct => "direct",
+        }
+    }
+}
+
 /// Validated per-axis planner parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerParams {
@@ -76,6 +101,11 @@ pub struct PlannerParams {
     pub braking_table: BrakingTable,
     /// Rope length at which `braking_table` was measured, m.
     pub braking_table_rope_length_m: f64,
+    /// Motion profile of every move.
+    pub profile: MotionProfile,
+    /// The drive's acceleration limit, m/s² (`None`: `v_max/T`); the `direct`
+    /// profile never exceeds it (config refuses it with `paper`, whose ramps are v_max/T).
+    pub a_max_mps2: Option<f64>,
 }
 
 /// What the planner decided this cycle.

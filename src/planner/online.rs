@@ -7,8 +7,9 @@
 
 use super::profile::{plan_move, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
-use super::{PlanError, PlannerParams, SpeedController, Stage, StepOutput};
+use super::{MotionProfile, PlanError, PlannerParams, SpeedController, Stage, StepOutput};
 
+mod direct;
 mod stop;
 
 /// A laser reading missing (non-finite) this long during a move triggers a
@@ -55,6 +56,8 @@ pub struct Planner {
     speed_ratio: super::slip::SpeedRatio,
     /// Smoothed control cycle, s (0 until measured).
     cycle_s: f64,
+    /// The move in progress (or last) when the profile is `direct`.
+    direct: Option<direct::DirectMove>,
 }
 
 impl Planner {
@@ -80,6 +83,7 @@ impl Planner {
             },
             speed_ratio: Default::default(),
             cycle_s: 0.0,
+            direct: None,
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -108,6 +112,9 @@ impl Planner {
     }
     /// Largest |acceleration| any reference ramp of this move uses, m/s².
     pub fn max_accel_mps2(&self) -> f64 {
+        if let Some(d) = self.direct {
+            return d.max_accel_mps2();
+        }
         self.plan
             .map_or(0.0, |p| p.accel_mps2.max(self.a0_mps2(&p)))
     }
@@ -119,6 +126,10 @@ impl Planner {
     pub fn speed_ratio(&self) -> f64 {
         self.speed_ratio.ratio()
     }
+    /// The drive's effective delay (dead time + lag) the switches compensate, s.
+    fn effective_delay_s(&self) -> f64 {
+        self.params.dead_time_s
+    }
 
     fn params_ok(&self) -> bool {
         let p = &self.params;
@@ -129,6 +140,7 @@ impl Planner {
             && p.dead_time_s.is_finite()
             && p.braking_table_rope_length_m > 0.0
             && p.braking_table_rope_length_m.is_finite()
+            && p.a_max_mps2.is_none_or(|a| a.is_finite() && a > 0.0)
     }
 
     /// Nominal a0 = v_max/t1 for the move's rope: the bound on every ramp.
@@ -276,6 +288,19 @@ impl SpeedController for Planner {
             target_m,
             rope_length_m,
         );
+        let direct = match self.params.profile {
+            MotionProfile::Paper => None,
+            MotionProfile::Direct => Some(
+                self.plan_direct(now_s, rope_length_m)
+                    .ok_or(PlanError::BadRopeLength)?,
+            ),
+        };
+        self.direct = None;
+        let mut plan = plan;
+        if let Some(d) = &direct {
+            plan.accel_mps2 = d.accel_mps2();
+            plan.cruise_mps = d.peak_mps();
+        }
         self.plan = Some(plan);
         self.sway_rope_m = rope_length_m;
         self.last_remaining_m = target_m - position_m;
@@ -288,6 +313,8 @@ impl SpeedController for Planner {
         if plan.distance_m < MIN_MOVE_M {
             self.stage = Stage::Arrived;
             self.seg = Segment::constant(now_s, 0.0);
+        } else if let Some(d) = direct {
+            self.start_direct(now_s, d);
         } else {
             self.stage = Stage::Accelerate;
             self.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
@@ -299,7 +326,9 @@ impl SpeedController for Planner {
         let Some(now_s) = self.stop_time(now_s) else {
             return;
         };
-        self.advance(now_s, None);
+        if self.direct.is_none() {
+            self.advance(now_s, None);
+        }
         self.begin_stop(now_s);
     }
 
@@ -331,12 +360,20 @@ impl SpeedController for Planner {
                     self.begin_stop(now_s);
                 }
             }
-            self.advance(now_s, remaining);
+            if self.direct.is_some() {
+                self.direct_advance(now_s, remaining);
+            } else {
+                self.advance(now_s, remaining);
+            }
         }
         let v_max = self.params.v_max_mps;
         let speed = if self.stage.is_moving() {
             let dir = plan.map_or(0.0, |p| p.direction);
-            (dir * self.seg.speed_at(now_s)).clamp(-v_max, v_max)
+            let magnitude = match self.direct {
+                Some(_) => self.direct_speed(),
+                None => self.seg.speed_at(now_s),
+            };
+            (dir * magnitude).clamp(-v_max, v_max)
         } else {
             0.0
         };

@@ -292,6 +292,8 @@ mod tests {
             ])
             .unwrap(),
             braking_table_rope_length_m: 4.0,
+            profile: crate::planner::MotionProfile::Paper,
+            a_max_mps2: None,
         }
     }
 

@@ -135,5 +135,7 @@ pub fn commissioned_params(v_max: f64, v_min: f64, dead_time_s: f64, ratio: f64)
         dead_time_s,
         braking_table: BrakingTable::new(pts).unwrap(),
         braking_table_rope_length_m: l_table,
+        profile: super::MotionProfile::Paper,
+        a_max_mps2: None,
     }
 }

@@ -17,6 +17,9 @@ use super::{Planner, ProfileKind, Segment, Stage};
 
 impl Planner {
     pub(super) fn begin_stop(&mut self, now_s: f64) {
+        if self.direct.is_some() {
+            return self.direct_begin_stop(now_s);
+        }
         let Some(plan) = self.plan else { return };
         let t1 = plan.t1_s;
         match self.stage {

@@ -1,0 +1,421 @@
+//! The `direct` motion profile: a minimum-time ZV-shaped move closed on the laser,
+//! one rule for every distance.
+//!
+//! The reference is a base trapezoid (acceleration `a_b`, peak `v_max`) convolved with
+//! the ZV shaper of the live rope length (impulses ½ at 0 and ½ at T/2). With
+//! `a_b = 2·a_lim` and `a_lim = v_max/T` the shaped ramps are exactly the paper's
+//! stage 1: `a_lim` over one period; a short move is the shaped triangle (its peak
+//! below `v_max`, two pulses when the base triangle is shorter than T/2). Every shaped
+//! ramp is at most `a_lim`.
+//!
+//! Closed on the laser, with the speed ratio `k`, the effective delay `τ` (+ half a
+//! cycle for the held reference) and the braking model `d_b`, the predicted travel
+//! from now is `k·(in-flight + ∫ref to the brake point) − k·v_b·τ + d_b(v_b, a_f)`:
+//! - **decelerate start**: the base deceleration starts (back-dated within the cycle)
+//!   when the laser remaining falls to the travel predicted for "decelerate now";
+//! - **during the deceleration** the profile's clock runs at a warp `λ ∈ [1 − ε,
+//!   1 + ε]` (ε = [`WARP_MAX`]) chosen so the predicted travel equals the remaining,
+//!   filtered and slew-limited. A warp only stretches time, so the speed stays on
+//!   the planned shape; the residual it can add is bounded by
+//!   `(ω·ε/(1−ε)/g)·∫|V'(s)|·(s − s₀) ds`, i.e. `π·ε/(1−ε)·v_c/g` for a one-period
+//!   ramp from `v_c` (0.18° at ε = 1 %, v_c = 1 m/s, any rope length);
+//! - **brake** (stage 5): the last descent below `v_min` (above the chatter band),
+//!   taken from the braking table, at the warp reached.
+//!
+//! Stages: 1 accelerate, 2 cruise (only when `v_max` is reached), 3 decelerate (in a
+//! two-pulse short move the second pulse also runs in 3), 5 brake, 6 arrived.
+
+use super::{Planner, Segment, Stage};
+use crate::planner::shaper::{Shaper, ShaperKind};
+
+/// Largest relative time warp of the deceleration (ε).
+pub const WARP_MAX: f64 = 0.01;
+/// Time constant of the warp target filter (laser noise), s.
+const WARP_FILTER_S: f64 = 0.3;
+/// The warp moves by at most `WARP_MAX` per this long, s.
+const WARP_SLEW_S: f64 = 0.5;
+/// Warp corrections stop this long (profile time) before the brake point, s.
+const WARP_HOLD_S: f64 = 0.3;
+
+/// The unshaped reference: up at `a_b` to `v_cap`, and from `decel_at_s` down at `a_b`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Base {
+    a_b: f64,
+    v_cap: f64,
+    decel_at_s: Option<f64>,
+}
+
+impl Base {
+    fn t_up_s(&self) -> f64 {
+        self.v_cap / self.a_b
+    }
+    fn speed_at_decel(&self, ud: f64) -> f64 {
+        (self.a_b * ud.max(0.0)).min(self.v_cap)
+    }
+    fn area_up(&self, u: f64) -> f64 {
+        let (u, t_up) = (u.max(0.0), self.t_up_s());
+        if u <= t_up {
+            0.5 * self.a_b * u * u
+        } else {
+            self.v_cap * (u - 0.5 * t_up)
+        }
+    }
+    fn speed(&self, u: f64) -> f64 {
+        if u <= 0.0 {
+            return 0.0;
+        }
+        match self.decel_at_s {
+            Some(ud) if u > ud => (self.speed_at_decel(ud) - self.a_b * (u - ud)).max(0.0),
+            _ => (self.a_b * u).min(self.v_cap),
+        }
+    }
+    /// `∫₀ᵘ speed`.
+    fn area(&self, u: f64) -> f64 {
+        match self.decel_at_s {
+            Some(ud) if u > ud => {
+                let vd = self.speed_at_decel(ud);
+                let w = (u - ud).min(vd / self.a_b);
+                self.area_up(ud) + vd * w - 0.5 * self.a_b * w * w
+            }
+            _ => self.area_up(u),
+        }
+    }
+    fn end_s(&self) -> f64 {
+        self.decel_at_s.map_or(f64::INFINITY, |ud| {
+            ud.max(0.0) + self.speed_at_decel(ud) / self.a_b
+        })
+    }
+}
+
+/// The shaped reference in profile time `s` (0 at the move start).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct ShapedMove {
+    shaper: Shaper,
+    base: Base,
+    /// Largest acceleration of the shaped reference, m/s².
+    a_lim_mps2: f64,
+}
+
+/// Where the final descent (stage 5) starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Brake {
+    at_s: f64,
+    v_mps: f64,
+    decel_mps2: f64,
+}
+
+impl ShapedMove {
+    fn speed(&self, s: f64) -> f64 {
+        self.shaper.apply(s, |u| self.base.speed(u))
+    }
+    fn area(&self, s: f64) -> f64 {
+        self.shaper.apply(s, |u| self.base.area(u))
+    }
+    fn end_s(&self) -> f64 {
+        self.shaper.duration_s() + self.base.end_s()
+    }
+    /// End of the shaped acceleration when the base reaches `v_cap`.
+    fn accel_end_s(&self) -> f64 {
+        self.shaper.duration_s() + self.base.t_up_s()
+    }
+    fn with_decel_at(&self, s: f64) -> Self {
+        let mut m = *self;
+        m.base.decel_at_s = Some(s.max(0.0));
+        m
+    }
+    /// The final descent below `v_min` (needs the decel start set). From the last
+    /// impulse's deceleration on the shaped speed only falls.
+    fn brake(&self, v_min_mps: f64) -> Brake {
+        let ud = self.base.decel_at_s.unwrap_or(0.0);
+        let desc = self.shaper.duration_s() + ud;
+        let decel = self.shaper.last_amplitude() * self.base.a_b;
+        let v_desc = self.speed(desc);
+        if v_desc <= v_min_mps {
+            return Brake {
+                at_s: desc,
+                v_mps: v_desc,
+                decel_mps2: decel,
+            };
+        }
+        let at_s = if self.shaper.second_last_delay_s() + self.base.end_s() <= desc + 1e-12 {
+            // Only the last impulse is still running: a straight line.
+            desc + (v_desc - v_min_mps) / decel
+        } else {
+            let (mut lo, mut hi) = (desc, self.end_s());
+            for _ in 0..48 {
+                let mid = 0.5 * (lo + hi);
+                if self.speed(mid) > v_min_mps {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            hi
+        };
+        Brake {
+            at_s,
+            v_mps: v_min_mps,
+            decel_mps2: decel,
+        }
+    }
+}
+
+/// How a direct move is being stopped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StopKind {
+    /// Running the planned profile (a stop from stage 2 on just deactivates the laser).
+    Planned,
+    /// From stage 1: hold `v_mps` until `shift_s`, then replay the acceleration so far
+    /// negated, one (or more) whole periods after it began: the two cancel in the pendulum.
+    Mirror { from_s: f64, v_mps: f64, shift_s: f64 },
+}
+
+/// The state of a direct move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct DirectMove {
+    mv: ShapedMove,
+    /// Real time at profile time 0, and of the last step.
+    last_t_s: f64,
+    /// Profile time at `last_t_s`.
+    s: f64,
+    warp: f64,
+    warp_target: f64,
+    brake: Option<Brake>,
+    stopping: bool,
+    stop: StopKind,
+    /// `predicted − remaining` for "decelerate now" at the last step (stage 1/2).
+    last_excess_m: Option<f64>,
+}
+
+impl DirectMove {
+    pub(super) fn max_accel_mps2(&self) -> f64 {
+        self.mv.a_lim_mps2 * (1.0 + WARP_MAX)
+    }
+    /// Largest acceleration of the planned (unwarped) reference, m/s².
+    pub(super) fn accel_mps2(&self) -> f64 {
+        self.mv.a_lim_mps2
+    }
+    pub(super) fn period_s(&self) -> f64 {
+        2.0 * self.mv.shaper.duration_s()
+    }
+    pub(super) fn peak_mps(&self) -> f64 {
+        self.mv.base.v_cap
+    }
+    fn speed(&self) -> f64 {
+        match self.stop {
+            StopKind::Planned => self.mv.speed(self.s),
+            StopKind::Mirror {
+                from_s,
+                v_mps,
+                shift_s,
+            } => {
+                if self.s <= shift_s {
+                    v_mps
+                } else {
+                    (v_mps - self.mv.speed((self.s - shift_s).min(from_s))).max(0.0)
+                }
+            }
+        }
+    }
+    fn end_s(&self) -> f64 {
+        match self.stop {
+            StopKind::Planned => self.mv.end_s(),
+            StopKind::Mirror {
+                from_s, shift_s, ..
+            } => shift_s + from_s,
+        }
+    }
+}
+
+impl Planner {
+    /// Plan a direct move (inputs validated by the caller); `None` when the rope gives
+    /// no usable period.
+    pub(super) fn plan_direct(&self, now_s: f64, rope_length_m: f64) -> Option<DirectMove> {
+        let shaper = Shaper::for_rope(ShaperKind::Zv, rope_length_m)?;
+        let period_s = 2.0 * shaper.duration_s();
+        let v_max = self.params.v_max_mps;
+        // Headroom for the warp when a_max is the drive's hard limit.
+        let a_lim = match self.params.a_max_mps2 {
+            Some(a) => a / (1.0 + WARP_MAX),
+            None => v_max / period_s,
+        };
+        // ZV of a base ramp no longer than T/2 peaks at a_b/2; a longer one at a_b.
+        let a_b = if v_max <= a_lim * period_s {
+            2.0 * a_lim
+        } else {
+            a_lim
+        };
+        let mv = ShapedMove {
+            shaper,
+            base: Base {
+                a_b,
+                v_cap: v_max,
+                decel_at_s: None,
+            },
+            a_lim_mps2: a_lim,
+        };
+        (a_lim.is_finite() && a_lim > 0.0).then_some(DirectMove {
+            mv,
+            last_t_s: now_s,
+            s: 0.0,
+            warp: 1.0,
+            warp_target: 1.0,
+            brake: None,
+            stopping: false,
+            stop: StopKind::Planned,
+            last_excess_m: None,
+        })
+    }
+
+    /// Begin a direct move at `now_s` (the caller set plan/stage bookkeeping).
+    pub(super) fn start_direct(&mut self, now_s: f64, d: DirectMove) {
+        let ramp = d.mv.base.t_up_s() - d.mv.shaper.duration_s();
+        // A one-period linear ramp: the speed-ratio fit may use its curvature.
+        self.seg = if ramp.abs() < 1e-9 {
+            Segment::ramp(now_s, 0.0, d.mv.a_lim_mps2, d.period_s())
+        } else {
+            Segment::constant(now_s, 0.0)
+        };
+        self.direct = Some(d);
+        self.stage = Stage::Accelerate;
+    }
+
+    /// Delay the predictions use: the effective drive delay plus half a cycle (the
+    /// reference is held for a cycle).
+    fn direct_delay_s(&self) -> f64 {
+        self.effective_delay_s() + 0.5 * self.cycle_s
+    }
+
+    /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
+    fn direct_predicted_m(&self, mv: &ShapedMove, s: f64, warp: f64) -> (f64, f64, Brake) {
+        let k = self.speed_ratio.ratio();
+        let tau = self.direct_delay_s();
+        let brake = mv.brake(self.params.v_min_mps);
+        let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
+        let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
+        let end = self
+            .brake_model
+            .distance_with_ratio_m(brake.v_mps, brake.decel_mps2, k)
+            - k * brake.v_mps * tau;
+        (k * (inflight + to_brake / warp) + end, to_brake, brake)
+    }
+
+    /// Advance a direct move to `now_s` with the laser remaining (along the move).
+    pub(super) fn direct_advance(&mut self, now_s: f64, remaining: Option<f64>) {
+        let Some(mut d) = self.direct else { return };
+        let dt = (now_s - d.last_t_s).max(0.0);
+        let s_last = d.s;
+        d.s += d.warp * dt;
+        d.last_t_s = now_s;
+        let laser = remaining.filter(|_| !d.stopping);
+        if d.brake.is_none() && d.stop == StopKind::Planned {
+            if let Some(r) = laser {
+                let hyp = d.mv.with_decel_at(d.s);
+                let (p, _, _) = self.direct_predicted_m(&hyp, d.s, 1.0);
+                let excess = p - r;
+                if excess >= 0.0 {
+                    // The crossing, interpolated between this step and the last (the
+                    // prediction grows while accelerating, the remaining falls).
+                    let frac = match d.last_excess_m {
+                        Some(e0) if e0 < 0.0 => excess / (excess - e0),
+                        _ => 0.0,
+                    };
+                    let back = (frac * (d.s - s_last)).clamp(0.0, d.s - s_last);
+                    d.mv = d.mv.with_decel_at(d.s - back);
+                    d.brake = Some(d.mv.brake(self.params.v_min_mps));
+                    d.warp_target = 1.0;
+                }
+                d.last_excess_m = Some(excess);
+            } else {
+                d.last_excess_m = None;
+            }
+        } else if let (Some(r), Some(b)) = (laser, d.brake) {
+            if b.at_s - d.s > WARP_HOLD_S {
+                // Remaining = fixed + k·to_brake/λ (fixed: in-flight and brake); solve for λ.
+                let (p, to_brake, _) = self.direct_predicted_m(&d.mv, d.s, d.warp);
+                let k = self.speed_ratio.ratio();
+                let need = (r - (p - k * to_brake / d.warp)) / k;
+                if need > 0.0 && to_brake > 0.0 {
+                    let target = (to_brake / need).clamp(1.0 - WARP_MAX, 1.0 + WARP_MAX);
+                    d.warp_target += (target - d.warp_target) * (dt / WARP_FILTER_S).min(1.0);
+                    let slew = WARP_MAX / WARP_SLEW_S * dt;
+                    d.warp += (d.warp_target - d.warp).clamp(-slew, slew);
+                }
+            }
+        }
+        self.direct = Some(d);
+        self.direct_stage(now_s);
+    }
+
+    /// Stage bookkeeping from the profile time.
+    fn direct_stage(&mut self, now_s: f64) {
+        let Some(d) = self.direct else { return };
+        if d.s >= d.end_s() {
+            self.stage = if d.stopping {
+                Stage::Idle
+            } else {
+                Stage::Arrived
+            };
+            self.seg = Segment::constant(now_s, 0.0);
+            return;
+        }
+        if d.stopping {
+            self.stage = Stage::Stopping;
+            return;
+        }
+        let stage = match d.brake {
+            None if d.s >= d.mv.accel_end_s() => Stage::Cruise,
+            None => Stage::Accelerate,
+            Some(b) if d.s >= b.at_s => Stage::Brake,
+            Some(_) => Stage::Decelerate,
+        };
+        if stage == Stage::Cruise && self.stage != Stage::Cruise {
+            let t0 = now_s - (d.s - d.mv.accel_end_s()).max(0.0);
+            self.seg = Segment::constant(t0, d.mv.base.v_cap);
+        }
+        self.stage = stage;
+    }
+
+    /// Speed magnitude of the direct move now.
+    pub(super) fn direct_speed(&self) -> f64 {
+        self.direct.map_or(0.0, |d| d.speed())
+    }
+
+    /// Controlled stop of a direct move at `now_s` (see `online::stop`).
+    pub(super) fn direct_begin_stop(&mut self, now_s: f64) {
+        self.direct_advance(now_s, None);
+        let Some(mut d) = self.direct else { return };
+        if !self.stage.is_moving() || d.stopping {
+            return;
+        }
+        if d.brake.is_none() {
+            let v = d.mv.speed(d.s);
+            let period = d.period_s();
+            let shift_s = (d.s / period).ceil().max(1.0) * period;
+            // Travel of hold + mirror, against what is left to the target.
+            let k = self.speed_ratio.ratio();
+            let inflight = d.mv.area(d.s) - d.mv.area(d.s - self.direct_delay_s());
+            let hold_mirror = k * (v * (shift_s - d.s) + v * d.s - d.mv.area(d.s) + inflight);
+            let left = self.plan.map_or(0.0, |p| p.direction * self.last_remaining_m);
+            let accelerating = self.stage == Stage::Accelerate;
+            if accelerating && v >= self.params.v_min_mps && hold_mirror <= left {
+                d.stop = StopKind::Mirror {
+                    from_s: d.s,
+                    v_mps: v,
+                    shift_s,
+                };
+            } else {
+                // The shaped deceleration from here: sway-free, short of the target.
+                d.mv = d.mv.with_decel_at(d.s);
+                d.brake = Some(d.mv.brake(self.params.v_min_mps));
+            }
+        }
+        d.stopping = true;
+        self.direct = Some(d);
+        self.stage = Stage::Stopping;
+    }
+}
+
+#[cfg(test)]
+#[path = "direct_tests.rs"]
+mod tests;
