@@ -10,6 +10,7 @@
 //! - [`plant`]: simulated crane axis (drive, pendulum, laser) and commissioning.
 //! - [`runner`]: closed-loop runs of a controller against the plant in simulated time.
 //! - [`compare`]: the paper's Table 2, online vs offline vs PID.
+//! - [`compare_profiles`]: `paper` vs `direct` vs the zero-sway time bound.
 //! - [`config`]: raw TOML → validated [`config::Config`].
 //! - [`registers`]: register map from the config, word codecs, the shared
 //!   register image (one short lock).
@@ -22,6 +23,7 @@
 #![forbid(unsafe_code)]
 
 pub mod compare;
+pub mod compare_profiles;
 pub mod config;
 pub mod control;
 pub mod daemon;

@@ -27,8 +27,8 @@ pub mod sway;
 pub use baseline::{OfflinePlanner, PidController, PidGains};
 pub use braking::{BrakingTable, BrakingTableError};
 pub use online::Planner;
-pub use shaper::{Shaper, ShaperKind, StreamingShaper};
 pub use profile::{sway_period_s, Plan, ProfileKind};
+pub use shaper::{Shaper, ShaperKind, StreamingShaper};
 
 /// Standard gravity used by the pendulum model, m/s².
 pub const G_MPS2: f64 = 9.81;

@@ -183,7 +183,8 @@ mod tests {
         let zv = Shaper::for_rope(ShaperKind::Zv, 4.0).unwrap();
         let zvd = Shaper::for_rope(ShaperKind::Zvd, 4.0).unwrap();
         // A 1 m/s step: amplitude Δv·ω/g.
-        let unshaped = ((crate::planner::G_MPS2 / 4.0).sqrt() / crate::planner::G_MPS2).to_degrees();
+        let unshaped =
+            ((crate::planner::G_MPS2 / 4.0).sqrt() / crate::planner::G_MPS2).to_degrees();
         assert!(residual_after_step(&zv, 4.0, 1.0) < 0.01 * unshaped);
         assert!(residual_after_step(&zvd, 4.0, 1.0) < 0.01 * unshaped);
         // 10 % period error: ZVD keeps the residual far below ZV's.

@@ -28,8 +28,18 @@
 use super::{Planner, Segment, Stage};
 use crate::planner::shaper::{Shaper, ShaperKind};
 
-/// Largest relative time warp of the deceleration (ε).
+#[path = "direct_fit.rs"]
+mod fit;
+
+/// Largest relative speed-up of the deceleration's clock (ε₊; the accelerations
+/// grow by as much, so an `a_max` is planned with this headroom).
 pub const WARP_MAX: f64 = 0.01;
+/// Sway the warp may add at most, rad (0.2°): the slow-down bound ε₋ is chosen from
+/// it and the move's peak speed, `ε₋/(1 − ε₋) = budget·g/(π·v_peak)`, within
+/// [`WARP_MAX`, `WARP_DOWN_MAX`].
+pub const WARP_SWAY_BUDGET_RAD: f64 = 0.2 * std::f64::consts::PI / 180.0;
+/// Largest relative slow-down of the deceleration's clock.
+pub const WARP_DOWN_MAX: f64 = 0.05;
 /// Time constant of the warp target filter (laser noise), s.
 const WARP_FILTER_S: f64 = 0.3;
 /// The warp moves by at most `WARP_MAX` per this long, s.
@@ -167,7 +177,11 @@ enum StopKind {
     Planned,
     /// From stage 1: hold `v_mps` until `shift_s`, then replay the acceleration so far
     /// negated, one (or more) whole periods after it began: the two cancel in the pendulum.
-    Mirror { from_s: f64, v_mps: f64, shift_s: f64 },
+    Mirror {
+        from_s: f64,
+        v_mps: f64,
+        shift_s: f64,
+    },
 }
 
 /// The state of a direct move.
@@ -185,11 +199,23 @@ pub(super) struct DirectMove {
     stop: StopKind,
     /// `predicted − remaining` for "decelerate now" at the last step (stage 1/2).
     last_excess_m: Option<f64>,
+    /// This move's fit of the drive, and the last move's result.
+    fit: fit::TravelFit,
+    prior: Option<(f64, f64)>,
 }
 
 impl DirectMove {
     pub(super) fn max_accel_mps2(&self) -> f64 {
         self.mv.a_lim_mps2 * (1.0 + WARP_MAX)
+    }
+    /// ε₋ for this move (see [`WARP_SWAY_BUDGET_RAD`]), from the base speed at the
+    /// decelerate start: the most the shaped speed can change after it.
+    fn warp_down_max(&self) -> f64 {
+        let ud = self.mv.base.decel_at_s.unwrap_or(self.s);
+        let peak = self.mv.base.speed_at_decel(ud);
+        let x =
+            WARP_SWAY_BUDGET_RAD * crate::planner::G_MPS2 / (std::f64::consts::PI * peak.max(1e-3));
+        (x / (1.0 + x)).clamp(WARP_MAX, WARP_DOWN_MAX)
     }
     /// Largest acceleration of the planned (unwarped) reference, m/s².
     pub(super) fn accel_mps2(&self) -> f64 {
@@ -240,7 +266,7 @@ impl Planner {
             None => v_max / period_s,
         };
         // ZV of a base ramp no longer than T/2 peaks at a_b/2; a longer one at a_b.
-        let a_b = if v_max <= a_lim * period_s {
+        let a_b = if v_max <= a_lim * period_s * (1.0 + 1e-9) {
             2.0 * a_lim
         } else {
             a_lim
@@ -264,6 +290,8 @@ impl Planner {
             stopping: false,
             stop: StopKind::Planned,
             last_excess_m: None,
+            fit: fit::TravelFit::default(),
+            prior: self.direct.and_then(|d| d.fit.solve().or(d.prior)),
         })
     }
 
@@ -281,15 +309,26 @@ impl Planner {
     }
 
     /// Delay the predictions use: the effective drive delay plus half a cycle (the
-    /// reference is held for a cycle).
+    /// reference is held for a cycle), before the fit's correction.
     fn direct_delay_s(&self) -> f64 {
         self.effective_delay_s() + 0.5 * self.cycle_s
     }
 
+    /// `(speed ratio, delay)` for the predictions: this move's fit once it has the data,
+    /// else the last move's, else the paper's estimator and the configured delay.
+    fn direct_drive(&self) -> (f64, f64) {
+        let tau = self.direct_delay_s();
+        match self.direct.and_then(|d| d.fit.solve().or(d.prior)) {
+            // The delay correction is not used: on short moves it is not determined
+            // well enough (the learned delay comes from online::learn).
+            Some((k, _)) => (k, tau),
+            None => (self.speed_ratio.ratio(), tau),
+        }
+    }
+
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
     fn direct_predicted_m(&self, mv: &ShapedMove, s: f64, warp: f64) -> (f64, f64, Brake) {
-        let k = self.speed_ratio.ratio();
-        let tau = self.direct_delay_s();
+        let (k, tau) = self.direct_drive();
         let brake = mv.brake(self.params.v_min_mps);
         let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
@@ -307,6 +346,15 @@ impl Planner {
         let s_last = d.s;
         d.s += d.warp * dt;
         d.last_t_s = now_s;
+        if let (Some(r), Some(p), StopKind::Planned) = (remaining, self.plan, d.stop) {
+            let seen_s = d.s - d.warp * self.direct_delay_s();
+            let v_seen = d.mv.speed(seen_s);
+            // Inside the chatter band the drive holds no ratio.
+            if v_seen == 0.0 || v_seen >= self.params.v_min_mps {
+                d.fit.add(p.distance_m - r, d.mv.area(seen_s), v_seen);
+            }
+        }
+        self.direct = Some(d);
         let laser = remaining.filter(|_| !d.stopping);
         if d.brake.is_none() && d.stop == StopKind::Planned {
             if let Some(r) = laser {
@@ -333,10 +381,10 @@ impl Planner {
             if b.at_s - d.s > WARP_HOLD_S {
                 // Remaining = fixed + k·to_brake/λ (fixed: in-flight and brake); solve for λ.
                 let (p, to_brake, _) = self.direct_predicted_m(&d.mv, d.s, d.warp);
-                let k = self.speed_ratio.ratio();
+                let k = self.direct_drive().0;
                 let need = (r - (p - k * to_brake / d.warp)) / k;
                 if need > 0.0 && to_brake > 0.0 {
-                    let target = (to_brake / need).clamp(1.0 - WARP_MAX, 1.0 + WARP_MAX);
+                    let target = (to_brake / need).clamp(1.0 - d.warp_down_max(), 1.0 + WARP_MAX);
                     d.warp_target += (target - d.warp_target) * (dt / WARP_FILTER_S).min(1.0);
                     let slew = WARP_MAX / WARP_SLEW_S * dt;
                     d.warp += (d.warp_target - d.warp).clamp(-slew, slew);
@@ -393,10 +441,12 @@ impl Planner {
             let period = d.period_s();
             let shift_s = (d.s / period).ceil().max(1.0) * period;
             // Travel of hold + mirror, against what is left to the target.
-            let k = self.speed_ratio.ratio();
-            let inflight = d.mv.area(d.s) - d.mv.area(d.s - self.direct_delay_s());
+            let (k, tau) = self.direct_drive();
+            let inflight = d.mv.area(d.s) - d.mv.area(d.s - tau);
             let hold_mirror = k * (v * (shift_s - d.s) + v * d.s - d.mv.area(d.s) + inflight);
-            let left = self.plan.map_or(0.0, |p| p.direction * self.last_remaining_m);
+            let left = self
+                .plan
+                .map_or(0.0, |p| p.direction * self.last_remaining_m);
             let accelerating = self.stage == Stage::Accelerate;
             if accelerating && v >= self.params.v_min_mps && hold_mirror <= left {
                 d.stop = StopKind::Mirror {

@@ -82,9 +82,17 @@ fn a_max_is_never_exceeded_and_shortens_moves() {
         let mut p = warmed(params, 4.0, 1.0);
         let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 12.0);
         let r = run(&mut p, &mut plant, 20.0, &|_| 0.01, None);
-        assert!(r.arrived && r.error_m.abs() < 0.002, "{a_max}: {}", r.error_m);
+        assert!(
+            r.arrived && r.error_m.abs() < 0.002,
+            "{a_max}: {}",
+            r.error_m
+        );
         assert!(r.residual_deg < 0.05, "{a_max}: {}", r.residual_deg);
-        assert!(r.max_dv_over_dt <= a_max + 1e-9, "{a_max}: {}", r.max_dv_over_dt);
+        assert!(
+            r.max_dv_over_dt <= a_max + 1e-9,
+            "{a_max}: {}",
+            r.max_dv_over_dt
+        );
         if a_max > 0.25 {
             assert!(r.move_time_s < slow.move_time_s - 0.5);
         }
@@ -106,7 +114,11 @@ fn stops_are_sway_free_ramps_short_of_the_target() {
             let case = format!("d {d} stop at {stop_at:.2}");
             assert!(!p.stage().is_moving(), "{case}");
             assert!(r.move_time_s <= stop_at + 2.0 * t1 + 0.1, "{case}");
-            assert!(r.error_m <= 0.002, "{case}: beyond the target by {}", r.error_m);
+            assert!(
+                r.error_m <= 0.002,
+                "{case}: beyond the target by {}",
+                r.error_m
+            );
             assert!(r.residual_deg < 0.25, "{case}: residual {}", r.residual_deg);
             assert!(r.max_dv_over_dt <= p.max_accel_mps2() + 1e-9, "{case}");
         }
