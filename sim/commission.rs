@@ -115,6 +115,12 @@ fn axes_table(cfg: &Config, measured: &[AxisCommissioning], rope_length_m: f64) 
             ),
         );
         t.insert("braking_table_rope_length".into(), rope.into());
+        if a.planner.profile != crane_planner::planner::MotionProfile::Paper {
+            t.insert("profile".into(), a.planner.profile.name().into());
+        }
+        if let Some(a_max) = a.planner.a_max_mps2 {
+            t.insert("a_max".into(), a_max.into());
+        }
         t.insert(
             "position_limits".into(),
             toml::Value::Array(vec![a.position_min_m.into(), a.position_max_m.into()]),
