@@ -385,3 +385,66 @@ fn all_problems_are_reported_one_line_each() {
         assert!(line.contains(": "), "{line}");
     }
 }
+
+#[test]
+fn profile_and_a_max_rules() {
+    use crate::planner::MotionProfile;
+    let c = from_toml_str("").unwrap();
+    assert!(c
+        .axes
+        .iter()
+        .all(|a| a.planner.profile == MotionProfile::Paper));
+    assert!(c.axes.iter().all(|a| a.planner.a_max_mps2.is_none()));
+    let direct = from_toml_str(&format!(
+        "{}profile = \"direct\"\na_max = 0.4\n",
+        axis_with("trolley", "profile", "\"direct\"")
+            .lines()
+            .filter(|l| !l.starts_with("profile"))
+            .map(|l| format!("{l}\n"))
+            .collect::<String>()
+    ))
+    .unwrap();
+    let t = direct.axis("trolley").unwrap();
+    assert_eq!(t.planner.profile, MotionProfile::Direct);
+    assert_eq!(t.planner.a_max_mps2, Some(0.4));
+    assert_eq!(
+        from_toml_str(&axis_with("trolley", "profile", "\"paper\""))
+            .unwrap()
+            .axis("trolley")
+            .unwrap()
+            .planner
+            .profile,
+        MotionProfile::Paper
+    );
+    refuses(
+        &axis_with("trolley", "profile", "\"fast\""),
+        "axes.trolley.profile",
+        "must be \"paper\" or \"direct\", got \"fast\"",
+    );
+    refuses(
+        &axis_with("trolley", "a_max", "0.5"),
+        "axes.trolley.a_max",
+        "profile = \"direct\" only",
+    );
+    for bad in ["0.0", "-1.0", "nan", "inf"] {
+        refuses(
+            &format!(
+                "{}profile = \"direct\"\n",
+                axis_with("trolley", "a_max", bad)
+            ),
+            "axes.trolley.a_max",
+            "must be finite and > 0",
+        );
+    }
+    // From the environment too.
+    let env: HashMap<String, String> = [(
+        "CRANE_PLANNER__AXES__TROLLEY__PROFILE".to_string(),
+        "direct".to_string(),
+    )]
+    .into();
+    let c = load_with_env(None, env).unwrap();
+    assert_eq!(
+        c.axis("trolley").unwrap().planner.profile,
+        MotionProfile::Direct
+    );
+}

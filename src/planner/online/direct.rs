@@ -140,16 +140,11 @@ impl ShapedMove {
         let desc = self.shaper.duration_s() + ud;
         let decel = self.shaper.last_amplitude() * self.base.a_b;
         let v_desc = self.speed(desc);
-        if v_desc <= v_min_mps {
-            return Brake {
-                at_s: desc,
-                v_mps: v_desc,
-                decel_mps2: decel,
-            };
-        }
-        let at_s = if self.shaper.second_last_delay_s() + self.base.end_s() <= desc + 1e-12 {
+        let (at_s, v_mps) = if v_desc <= v_min_mps {
+            (desc, v_desc)
+        } else if self.shaper.second_last_delay_s() + self.base.end_s() <= desc + 1e-12 {
             // Only the last impulse is still running: a straight line.
-            desc + (v_desc - v_min_mps) / decel
+            (desc + (v_desc - v_min_mps) / decel, v_min_mps)
         } else {
             let (mut lo, mut hi) = (desc, self.end_s());
             for _ in 0..48 {
@@ -160,12 +155,20 @@ impl ShapedMove {
                     hi = mid;
                 }
             }
-            hi
+            (hi, v_min_mps)
         };
+        // The constant deceleration with the same reference distance (the overlap of
+        // two impulses can make the final descent steeper than one impulse's).
+        let rest_m = self.area(self.end_s()) - self.area(at_s);
+        let equivalent = v_mps * v_mps / (2.0 * rest_m);
         Brake {
             at_s,
-            v_mps: v_min_mps,
-            decel_mps2: decel,
+            v_mps,
+            decel_mps2: if equivalent.is_finite() && equivalent > 0.0 {
+                equivalent
+            } else {
+                decel
+            },
         }
     }
 }
