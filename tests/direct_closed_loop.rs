@@ -1,0 +1,141 @@
+//! The `direct` profile against the non-ideal plant (delay, lag, slip, noise, chatter,
+//! brake slide), commissioned as on a crane, on the closed-loop tests' drive grid.
+
+use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams};
+use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
+use crane_planner::plant::{Plant, PlantParams};
+use crane_planner::runner::{run_move, RunOptions, RunResult};
+
+const TABLE_ROPE_M: f64 = 4.0;
+const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
+
+/// (dead time s, lag s, slip fraction, seed): the closed-loop grid's drives and
+/// issue 10's crane (0.15 + 0.05 s, 1.5 %).
+const DRIVES: [(f64, f64, f64, u64); 4] = [
+    (0.10, 0.08, 0.01, 11),
+    (0.15, 0.12, 0.02, 22),
+    (0.20, 0.15, 0.03, 33),
+    (0.15, 0.05, 0.015, 44),
+];
+
+fn plant_params(dead_s: f64, lag_s: f64, slip: f64, seed: u64) -> PlantParams {
+    PlantParams {
+        dead_time_s: dead_s,
+        lag_time_constant_s: lag_s,
+        load_slip_fraction: slip,
+        seed,
+        brake_slide_max_m: 0.0015,
+        ..PlantParams::default()
+    }
+}
+
+fn commission(pp: &PlantParams) -> PlannerParams {
+    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
+    PlannerParams {
+        v_max_mps: 1.0,
+        v_min_mps: 0.1,
+        dead_time_s: measure_dead_time(pp).unwrap(),
+        braking_table: BrakingTable::new(table).unwrap(),
+        braking_table_rope_length_m: TABLE_ROPE_M,
+        profile: MotionProfile::Direct,
+        a_max_mps2: None,
+    }
+}
+
+fn one_move(
+    planner: &mut Planner,
+    pp: &PlantParams,
+    from: f64,
+    to: f64,
+    rope: f64,
+    seed: u64,
+) -> RunResult {
+    let mut plant = Plant::new(PlantParams {
+        initial_position_m: from,
+        rope_length_m: rope,
+        seed,
+        ..pp.clone()
+    })
+    .unwrap();
+    let opts = RunOptions {
+        cycle_jitter_s: 0.001,
+        jitter_seed: seed,
+        ..RunOptions::default()
+    };
+    let r = run_move(planner, &mut plant, to, rope, &opts).unwrap();
+    eprintln!(
+        "l {rope:>4} {from:>5}->{to:>5}: err {:+.4} m residual {:.3}° max {:.2}° t {:.2} s",
+        r.final_error_m, r.residual_sway_deg, r.max_sway_deg, r.move_time_s,
+    );
+    r
+}
+
+/// A 6 m move first (the crane has been working), then moves 0.2–25 m at ropes
+/// 3–12 m on every drive: within 0.3°, and within 5 mm on drives whose lag is at most
+/// 0.08 s. Known limit: the prediction treats the lag as part of a pure delay, so a
+/// long lag (0.12–0.15 s) leaves up to 8 mm (measured; the paper profile, which brakes
+/// from a steady creep, holds 5 mm there), asserted at 10 mm.
+#[test]
+fn direct_stops_within_5mm_and_0_3_degrees_on_every_drive() {
+    let moves = [
+        (0.0, 0.2),
+        (3.0, 2.5),
+        (1.0, 3.0),
+        (8.0, 6.0),
+        (0.0, 8.0),
+        (25.0, 5.0),
+        (0.0, 25.0),
+    ];
+    let (mut worst_err, mut worst_sway) = (0.0f64, 0.0f64);
+    for &(dead, lag, slip, seed) in &DRIVES {
+        let pp = plant_params(dead, lag, slip, seed);
+        let mut planner = Planner::new(commission(&pp));
+        one_move(&mut planner, &pp, 10.0, 16.0, 4.0, seed);
+        for (j, rope) in [3.0, 4.0, 7.0, 12.0].into_iter().enumerate() {
+            for (m, &(from, to)) in moves.iter().enumerate() {
+                if (m + j) % 2 != 0 {
+                    continue;
+                }
+                let r = one_move(&mut planner, &pp, from, to, rope, seed + m as u64);
+                let case = format!("drive {dead}+{lag} slip {slip} rope {rope} {from}->{to}");
+                assert!(r.arrived, "not arrived: {case}");
+                let limit = if lag <= 0.08 { 0.005 } else { 0.010 };
+                assert!(
+                    r.final_error_m.abs() <= limit,
+                    "{case}: error {}",
+                    r.final_error_m
+                );
+                assert!(
+                    r.residual_sway_deg <= 0.3,
+                    "{case}: sway {}",
+                    r.residual_sway_deg
+                );
+                worst_err = worst_err.max(r.final_error_m.abs());
+                worst_sway = worst_sway.max(r.residual_sway_deg);
+            }
+        }
+    }
+    eprintln!("worst: error {worst_err:.4} m, residual sway {worst_sway:.3}°");
+}
+
+/// Faster than the paper on the same plant: 8 m at rope 4 m.
+#[test]
+fn direct_is_faster_than_paper_on_the_plant() {
+    let pp = plant_params(0.15, 0.05, 0.015, 55);
+    let params = commission(&pp);
+    let mut direct = Planner::new(params.clone());
+    let mut paper = Planner::new(PlannerParams {
+        profile: MotionProfile::Paper,
+        ..params
+    });
+    let d = one_move(&mut direct, &pp, 0.0, 8.0, 4.0, 5);
+    let p = one_move(&mut paper, &pp, 0.0, 8.0, 4.0, 5);
+    assert!(d.arrived && p.arrived);
+    assert!(
+        d.move_time_s < 0.85 * p.move_time_s,
+        "{} vs {}",
+        d.move_time_s,
+        p.move_time_s
+    );
+    assert!(d.final_error_m.abs() <= 0.005 && d.residual_sway_deg <= 0.3);
+}

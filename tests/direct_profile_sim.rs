@@ -1,0 +1,96 @@
+//! End to end over loopback, in real time: the real daemon with `profile = "direct"`
+//! (set through the environment, which the spawned daemon inherits) driven by the real
+//! `crane-sim` on issue 10's crane (0.15 s dead + 0.05 s lag, 1.5 % slip, chatter
+//! below 0.08 m/s, brake slide ≤ 1.5 mm, laser noise 0.5 mm).
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+
+const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
+const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
+
+/// Run `sim/scenarios/<name>.toml` with the trolley on `profile`; the trolley's report.
+fn run(name: &str, profile: &str) -> (i32, Value, String) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sim/scenarios")
+        .join(format!("{name}.toml"));
+    let out = Command::new(SIM)
+        .args([
+            "run",
+            "--quiet",
+            "--json",
+            "--spawn-daemon",
+            DAEMON,
+            "--scenario",
+        ])
+        .arg(path)
+        .env("CRANE_PLANNER__AXES__TROLLEY__PROFILE", profile)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run crane-sim");
+    let text = format!(
+        "exit {:?}\n{}\n{}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{name}: no JSON report ({e})\n{text}"));
+    let trolley = report["axes"]
+        .as_array()
+        .and_then(|a| a.iter().find(|x| x["axis"] == "trolley"))
+        .cloned()
+        .unwrap_or_else(|| panic!("no trolley in {text}"));
+    (out.status.code().unwrap_or(-1), trolley, text)
+}
+
+fn f(v: &Value, key: &str) -> f64 {
+    v[key].as_f64().unwrap_or_else(|| panic!("no {key} in {v}"))
+}
+
+/// Checks accuracy, sway, final stage and the move time.
+fn assert_direct(name: &str, max_time_s: f64) {
+    let (code, t, text) = run(name, "direct");
+    assert_eq!(code, 0, "{text}");
+    assert!(f(&t, "final_error_mm") <= 5.0, "{text}");
+    assert!(f(&t, "residual_sway_deg") <= 0.3, "{text}");
+    assert_eq!(t["final_stage"], 6, "{text}");
+    // Real time under load: the bound plus a margin for a loaded machine.
+    let time = f(&t, "move_time_s");
+    assert!(time <= max_time_s, "{name}: {time} s\n{text}");
+}
+
+#[test]
+fn direct_8m_at_rope_4m_over_modbus() {
+    // Goal 12.8 s (1.05 × the 12.2 s bound); measured 12.37 s.
+    assert_direct("direct_8m_rope4", 13.3);
+}
+
+#[test]
+fn direct_short_move_over_modbus() {
+    // Goal 5.5 s; measured 4.31 s.
+    assert_direct("direct_short_0p5m", 5.5);
+}
+
+#[test]
+fn unknown_profile_is_refused_before_anything_moves() {
+    let out = Command::new(SIM)
+        .args([
+            "run",
+            "--quiet",
+            "--json",
+            "--spawn-daemon",
+            DAEMON,
+            "--scenario",
+        ])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/scenarios/direct_short_0p2m.toml"))
+        .env("CRANE_PLANNER__AXES__TROLLEY__PROFILE", "fastest")
+        .stdin(Stdio::null())
+        .output()
+        .expect("run crane-sim");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("axes.trolley.profile"), "{err}");
+}
