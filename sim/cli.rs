@@ -43,6 +43,9 @@ pub enum Command {
         /// Seeds (runs) per travel distance.
         #[arg(long, default_value_t = 3)]
         seeds: u32,
+        /// Also draw paper vs direct (speed, sway, travel) into DIR.
+        #[arg(long, value_name = "DIR")]
+        plot: Option<std::path::PathBuf>,
     },
 }
 

@@ -8,7 +8,8 @@
 //! - [`client`]: the PLC emulation (cycle, handshake, watchdog, reconnect,
 //!   fault injection); [`spawn`]: the daemon child process.
 //! - [`report`], [`trace`], [`plot`], [`progress`]: outputs.
-//! - [`demo`]: the one-command paper demo; [`compare`]: Table 2 in-process.
+//! - [`demo`]: the one-command paper demo; [`compare`]: Table 2 and the motion
+//!   profiles in-process ([`profile_plot`]: paper vs direct on one figure).
 #![forbid(unsafe_code)]
 
 mod cli;
@@ -18,6 +19,7 @@ mod compare;
 mod demo;
 mod layout;
 mod plot;
+mod profile_plot;
 mod progress;
 mod report;
 mod scenario;
@@ -62,7 +64,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Run(args) => run_cmd(args),
         Command::Demo(args) => demo::run(args),
-        Command::Compare { seeds } => compare::run(seeds),
+        Command::Compare { seeds, plot } => compare::run(seeds, plot.as_deref()),
         Command::Commission {
             scenario,
             config,

@@ -14,7 +14,7 @@ use plotters::style::FontStyle;
 
 use crate::trace::Trace;
 
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1000, 700);
 const COLOURS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
@@ -23,7 +23,7 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The embedded font is a valid TTF; if it were not, text would be missing
@@ -42,7 +42,7 @@ pub enum PlotError {
     Empty,
 }
 
-fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
+pub(crate) fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
     move |e| PlotError::Draw(path.display().to_string(), format!("{e:?}"))
 }
 

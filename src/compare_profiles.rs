@@ -195,6 +195,48 @@ fn one_case_run(
     )?)
 }
 
+/// One traced run per profile (paper, direct) of `case`, seed 0, after the warm-up.
+pub fn profile_traces(
+    case: &ProfileCase,
+    template: &PlantParams,
+    v_max_mps: f64,
+    v_min_mps: f64,
+) -> Result<[Vec<crate::runner::TraceRow>; 2], CompareError> {
+    let nominal = case_plant(template, case);
+    let (params, _) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
+    let opts = RunOptions {
+        record_trace: true,
+        timeout_s: 200.0,
+        ..RunOptions::default()
+    };
+    let mut out = [Vec::new(), Vec::new()];
+    for (slot, profile) in out
+        .iter_mut()
+        .zip([MotionProfile::Paper, MotionProfile::Direct])
+    {
+        let params = PlannerParams {
+            profile,
+            ..params.clone()
+        };
+        let r = one_case_run(&params, &nominal, case, 0, &opts)?;
+        *slot = r.trace.unwrap_or_default();
+    }
+    Ok(out)
+}
+
+/// Issue 10's headline moves on its crane (0.15 s dead + 0.05 s lag, 1.5 % slip).
+pub fn headline_cases() -> Vec<ProfileCase> {
+    [(8.0, 4.0), (8.0, 8.0), (25.0, 6.0), (0.5, 4.0), (0.2, 4.0)]
+        .map(|(distance_m, rope_length_m)| ProfileCase {
+            distance_m,
+            rope_length_m,
+            dead_time_s: 0.15,
+            lag_s: 0.05,
+            slip: 0.015,
+        })
+        .to_vec()
+}
+
 /// A Markdown table of `rows`.
 pub struct ProfileTable<'a>(pub &'a [ProfileRow]);
 
