@@ -7,7 +7,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 
 use crane_planner::compare::commissioned_planner_params;
-use crane_planner::planner::{Planner, SpeedController, Stage};
+use crane_planner::planner::{MotionProfile, Planner, PlannerParams, SpeedController, Stage};
 use crane_planner::plant::{Plant, PlantParams};
 use crane_planner::runner::{run_move, RunOptions};
 
@@ -37,6 +37,36 @@ fn benches(c: &mut Criterion) {
         ("planner_step_creep", Stage::Creep),
     ] {
         let mut planner = Planner::new(params.clone());
+        let mut plant = Plant::new(nominal.clone()).expect("plant");
+        let t = until_stage(&mut planner, &mut plant, stage);
+        let x = plant.laser_position_m();
+        let v = plant.trolley_speed_mps();
+        c.bench_function(name, |b| {
+            b.iter_batched(
+                || planner.clone(),
+                |mut p| {
+                    black_box(p.step(
+                        black_box(t + CYCLE_S),
+                        black_box(x + v * CYCLE_S),
+                        black_box(4.0),
+                    ))
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+
+    // The direct profile: cruise (the decelerate-now prediction every cycle) and
+    // decelerate (the warp fit every cycle).
+    let direct = PlannerParams {
+        profile: MotionProfile::Direct,
+        ..params.clone()
+    };
+    for (name, stage) in [
+        ("planner_step_direct_cruise", Stage::Cruise),
+        ("planner_step_direct_decelerate", Stage::Decelerate),
+    ] {
+        let mut planner = Planner::new(direct.clone());
         let mut plant = Plant::new(nominal.clone()).expect("plant");
         let t = until_stage(&mut planner, &mut plant, stage);
         let x = plant.laser_position_m();
@@ -88,6 +118,16 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed_loop");
     g.sample_size(10);
     g.bench_function("move_8m_paper", |b| b.iter(|| black_box(run())));
+    let run_direct = || {
+        let mut planner = Planner::new(direct.clone());
+        let mut plant = Plant::new(nominal.clone()).expect("plant");
+        let opts = RunOptions {
+            settle_s: 0.0,
+            ..RunOptions::default()
+        };
+        run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).expect("run")
+    };
+    g.bench_function("move_8m_direct", |b| b.iter(|| black_box(run_direct())));
     g.finish();
 }
 
