@@ -9,7 +9,10 @@
 //! - [`profile`]: the paper's stage arithmetic, the braking model at other
 //!   decelerations, the profile choice for short moves, ramp segments.
 //! - [`online`]: [`Planner`], the online state machine (stop logic in `online::stop`).
-//! - [`slip`]: the measured speed ratio; [`sway`]: the model sway estimate.
+//! - [`slip`]: the measured speed ratio and the stage-1 delay fit; [`sway`]: the
+//!   model sway estimate.
+//! - [`learn`]: what the axis learns about its crane (delay, slip, braking distance),
+//!   persisted by the shell.
 //! - [`baseline`]: the offline three-stage planner and a tuned PID.
 //! - [`shaper`]: ZV/ZVD input shapers (the `direct` profile, operator input).
 //! - `online::direct`: the `direct` profile ([`MotionProfile::Direct`]).
@@ -18,6 +21,7 @@
 
 pub mod baseline;
 pub mod braking;
+pub mod learn;
 pub mod online;
 pub mod profile;
 pub mod shaper;
@@ -26,6 +30,7 @@ pub mod sway;
 
 pub use baseline::{OfflinePlanner, PidController, PidGains};
 pub use braking::{BrakingTable, BrakingTableError};
+pub use learn::{BrakingFit, LearnError, LearnedState, Lesson};
 pub use online::Planner;
 pub use profile::{sway_period_s, Plan, ProfileKind};
 pub use shaper::{Shaper, ShaperKind, StreamingShaper};

@@ -318,10 +318,17 @@ impl Planner {
     }
 
     /// `(speed ratio, delay)` for the predictions: this move's fit once it has the data,
-    /// else the last move's, else the paper's estimator and the configured delay.
+    /// else (learning off) the last move's, else the estimator's (with learning on its
+    /// prior is the learned ratio); the delay is [`Planner::effective_delay_s`]
+    /// (learned or configured) plus half a cycle.
     fn direct_drive(&self) -> (f64, f64) {
         let tau = self.direct_delay_s();
-        match self.direct.and_then(|d| d.fit.solve().or(d.prior)) {
+        // With learning on, the learned ratio (the estimator's prior) beats our own.
+        let prior = self
+            .direct
+            .and_then(|d| d.prior)
+            .filter(|_| !self.learn.enabled);
+        match self.direct.and_then(|d| d.fit.solve()).or(prior) {
             // The delay correction is not used: on short moves it is not determined
             // well enough (the learned delay comes from online::learn).
             Some((k, _)) => (k, tau),
@@ -350,7 +357,9 @@ impl Planner {
         d.s += d.warp * dt;
         d.last_t_s = now_s;
         if let (Some(r), Some(p), StopKind::Planned) = (remaining, self.plan, d.stop) {
-            let seen_s = d.s - d.warp * self.direct_delay_s();
+            // A fixed delay for the whole fit (the learned one can change mid-move);
+            // the fit's V regressor takes up its error.
+            let seen_s = d.s - d.warp * (self.params.dead_time_s + 0.5 * self.cycle_s);
             let v_seen = d.mv.speed(seen_s);
             // Inside the chatter band the drive holds no ratio.
             if v_seen == 0.0 || v_seen >= self.params.v_min_mps {
@@ -395,12 +404,14 @@ impl Planner {
             }
         }
         self.direct = Some(d);
-        self.direct_stage(now_s);
+        self.direct_stage(now_s, laser);
     }
 
-    /// Stage bookkeeping from the profile time.
-    fn direct_stage(&mut self, now_s: f64) {
+    /// Stage bookkeeping from the profile time, and the learning hooks at the same
+    /// points as the paper's stages: end of stage 1 (delay fit), brake start and end.
+    fn direct_stage(&mut self, now_s: f64, remaining: Option<f64>) {
         let Some(d) = self.direct else { return };
+        let before = self.stage;
         if d.s >= d.end_s() {
             self.stage = if d.stopping {
                 Stage::Idle
@@ -408,6 +419,9 @@ impl Planner {
                 Stage::Arrived
             };
             self.seg = Segment::constant(now_s, 0.0);
+            if self.stage == Stage::Arrived && before != Stage::Arrived {
+                self.learn_arrived(now_s - (d.s - d.end_s()).max(0.0) / d.warp);
+            }
             return;
         }
         if d.stopping {
@@ -420,9 +434,22 @@ impl Planner {
             Some(b) if d.s >= b.at_s => Stage::Brake,
             Some(_) => Stage::Decelerate,
         };
-        if stage == Stage::Cruise && self.stage != Stage::Cruise {
+        if before == Stage::Accelerate && stage != Stage::Accelerate {
+            self.learn_stage1_done();
+        }
+        if stage == Stage::Cruise && before != Stage::Cruise {
             let t0 = now_s - (d.s - d.mv.accel_end_s()).max(0.0);
             self.seg = Segment::constant(t0, d.mv.base.v_cap);
+        }
+        if let (Stage::Brake, false, Some(b)) = (stage, before == Stage::Brake, d.brake) {
+            // Taught as if braking from a steady v_b (the table's definition): the
+            // in-flight excess of the decelerating reference is taken off.
+            let (k, tau) = self.direct_drive();
+            let inflight = (d.mv.area(d.s) - d.mv.area(d.s - d.warp * tau)) / d.warp;
+            let excess = k * (inflight - b.v_mps * tau);
+            let t_b = now_s - (d.s - b.at_s).max(0.0) / d.warp;
+            let r = remaining.map(|r| r - excess);
+            self.learn_brake_started(now_s, t_b, r, b.v_mps, b.decel_mps2 * d.warp);
         }
         self.stage = stage;
     }

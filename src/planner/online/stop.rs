@@ -17,6 +17,7 @@ use super::{Planner, ProfileKind, Segment, Stage};
 
 impl Planner {
     pub(super) fn begin_stop(&mut self, now_s: f64) {
+        self.learn_disturbed();
         if self.direct.is_some() {
             return self.direct_begin_stop(now_s);
         }
