@@ -345,6 +345,14 @@ mod debug {
             ..RunOptions::default()
         };
         let r = one_case_run(&params, &nominal, &case, 0, &opts).unwrap();
+        let mut pl = Planner::new(params.clone());
+        pl.set_learning_enabled(get("LEARN", 1.0) > 0.5);
+        let mut warm = Plant::new(PlantParams { initial_position_m: 24.0, ..nominal.clone() }).unwrap();
+        run_move(&mut pl, &mut warm, 30.0, case.rope_length_m, &opts).unwrap();
+        println!("after warm-up: delay {} ratio {} state {:?}", pl.delay_in_use_s(), pl.speed_ratio_in_use(), pl.learned_state());
+        let mut plant = Plant::new(PlantParams { initial_position_m: 30.0, ..nominal.clone() }).unwrap();
+        let r2 = run_move(&mut pl, &mut plant, 30.0 + case.distance_m, case.rope_length_m, &opts).unwrap();
+        println!("second: err {:.4} residual {:.3}", r2.final_error_m, r2.residual_sway_deg);
         let mut last_stage = 99;
         for (i, row) in r.trace.as_ref().unwrap().iter().enumerate() {
             if row.stage != last_stage || i % 50 == 0 {

@@ -44,6 +44,8 @@ pub const WARP_DOWN_MAX: f64 = 0.05;
 const WARP_FILTER_S: f64 = 0.3;
 /// The warp moves by at most `WARP_MAX` per this long, s.
 const WARP_SLEW_S: f64 = 0.5;
+/// The learned delay is used once this many moves taught it.
+pub const LEARNED_DELAY_MIN_MOVES: u16 = 3;
 /// Warp corrections stop this long (profile time) before the brake point, s.
 const WARP_HOLD_S: f64 = 0.3;
 
@@ -313,14 +315,22 @@ impl Planner {
 
     /// Delay the predictions use: the effective drive delay plus half a cycle (the
     /// reference is held for a cycle), before the fit's correction.
+    ///
+    /// Learned: the delay averaged over at least [`LEARNED_DELAY_MIN_MOVES`] moves, not
+    /// this move's stage-1 fit ([`Planner::effective_delay_s`] from the 1→2 transition
+    /// on): a direct stop has no creep to absorb a delay error, and over a jittery PLC
+    /// link one move's fit was measured off by up to ±30 ms (±3 cm at 1 m/s).
     fn direct_delay_s(&self) -> f64 {
-        self.effective_delay_s() + 0.5 * self.cycle_s
+        let learned = self
+            .learn
+            .delay_s
+            .filter(|_| self.learn.enabled && self.learn.moves >= LEARNED_DELAY_MIN_MOVES);
+        learned.unwrap_or(self.params.dead_time_s) + 0.5 * self.cycle_s
     }
 
     /// `(speed ratio, delay)` for the predictions: this move's fit once it has the data,
     /// else (learning off) the last move's, else the estimator's (with learning on its
-    /// prior is the learned ratio); the delay is [`Planner::effective_delay_s`]
-    /// (learned or configured) plus half a cycle.
+    /// prior is the learned ratio); the delay is [`Planner::direct_delay_s`].
     fn direct_drive(&self) -> (f64, f64) {
         let tau = self.direct_delay_s();
         // With learning on, the learned ratio (the estimator's prior) beats our own.
