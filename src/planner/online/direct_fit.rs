@@ -48,7 +48,7 @@ impl TravelFit {
             return None;
         }
         let det = self.rr * self.vv - self.rv * self.rv;
-        if !(det > 1e-3 * self.rr * self.vv) {
+        if det.is_nan() || det <= 1e-3 * self.rr * self.vv {
             // Collinear (e.g. only a cruise): the ratio alone.
             let k = self.xr / self.rr;
             return in_range(k).then_some((k, 0.0));
