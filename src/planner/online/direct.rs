@@ -30,6 +30,8 @@ use crate::planner::shaper::{Shaper, ShaperKind};
 
 #[path = "direct_fit.rs"]
 mod fit;
+#[path = "direct_stop.rs"]
+mod stop;
 
 /// Largest relative speed-up of the deceleration's clock (ε₊; the accelerations
 /// grow by as much, so an `a_max` is planned with this headroom).
@@ -467,42 +469,6 @@ impl Planner {
     /// Speed magnitude of the direct move now.
     pub(super) fn direct_speed(&self) -> f64 {
         self.direct.map_or(0.0, |d| d.speed())
-    }
-
-    /// Controlled stop of a direct move at `now_s` (see `online::stop`).
-    pub(super) fn direct_begin_stop(&mut self, now_s: f64) {
-        self.direct_advance(now_s, None);
-        let Some(mut d) = self.direct else { return };
-        if !self.stage.is_moving() || d.stopping {
-            return;
-        }
-        if d.brake.is_none() {
-            let v = d.mv.speed(d.s);
-            let period = d.period_s();
-            let shift_s = (d.s / period).ceil().max(1.0) * period;
-            // Travel of hold + mirror, against what is left to the target.
-            let (k, tau) = self.direct_drive();
-            let inflight = d.mv.area(d.s) - d.mv.area(d.s - tau);
-            let hold_mirror = k * (v * (shift_s - d.s) + v * d.s - d.mv.area(d.s) + inflight);
-            let left = self
-                .plan
-                .map_or(0.0, |p| p.direction * self.last_remaining_m);
-            let accelerating = self.stage == Stage::Accelerate;
-            if accelerating && v >= self.params.v_min_mps && hold_mirror <= left {
-                d.stop = StopKind::Mirror {
-                    from_s: d.s,
-                    v_mps: v,
-                    shift_s,
-                };
-            } else {
-                // The shaped deceleration from here: sway-free, short of the target.
-                d.mv = d.mv.with_decel_at(d.s);
-                d.brake = Some(d.mv.brake(self.params.v_min_mps));
-            }
-        }
-        d.stopping = true;
-        self.direct = Some(d);
-        self.stage = Stage::Stopping;
     }
 }
 
