@@ -3,7 +3,7 @@
 //! the commissioning helpers at the table rope length. The learning tests (issue 9)
 //! configure the planner wrongly on purpose and let it learn the crane.
 
-use crane_planner::planner::{BrakingTable, Planner, PlannerParams};
+use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams};
 use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
 use crane_planner::plant::{Plant, PlantParams};
 use crane_planner::runner::{run_move, RunOptions, RunResult};
@@ -43,6 +43,8 @@ fn commission(pp: &PlantParams) -> (PlannerParams, f64) {
         dead_time_s: delay_s,
         braking_table: BrakingTable::new(table).unwrap(),
         braking_table_rope_length_m: TABLE_ROPE_M,
+        profile: MotionProfile::Paper,
+        a_max_mps2: None,
     };
     (params, delay_s)
 }
@@ -240,6 +242,8 @@ fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool)
         dead_time_s: configured_delay_s,
         braking_table: BrakingTable::new(table).unwrap(),
         braking_table_rope_length_m: TABLE_ROPE_M,
+        profile: MotionProfile::Paper,
+        a_max_mps2: None,
     });
     p.set_learning_enabled(learning);
     p
@@ -259,6 +263,8 @@ fn paper_default_planner(learning: bool) -> Planner {
         ])
         .unwrap(),
         braking_table_rope_length_m: 4.0,
+        profile: MotionProfile::Paper,
+        a_max_mps2: None,
     });
     p.set_learning_enabled(learning);
     p

@@ -8,8 +8,9 @@
 use super::learn::Learner;
 use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
-use super::{PlanError, PlannerParams, SpeedController, Stage, StepOutput};
+use super::{MotionProfile, PlanError, PlannerParams, SpeedController, Stage, StepOutput};
 
+mod direct;
 mod stop;
 
 /// A laser reading missing (non-finite) this long during a move triggers a
@@ -61,6 +62,8 @@ pub struct Planner {
     pub(super) cycle_s: f64,
     /// What the axis learned about its crane ([`super::learn`]).
     pub(super) learn: Learner,
+    /// The move in progress (or last) when the profile is `direct`.
+    direct: Option<direct::DirectMove>,
 }
 
 impl Planner {
@@ -87,6 +90,7 @@ impl Planner {
             speed_ratio: Default::default(),
             cycle_s: 0.0,
             learn: Learner::default(),
+            direct: None,
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -115,6 +119,9 @@ impl Planner {
     }
     /// Largest |acceleration| any reference ramp of this move uses, m/s².
     pub fn max_accel_mps2(&self) -> f64 {
+        if let Some(d) = self.direct {
+            return d.max_accel_mps2();
+        }
         self.plan
             .map_or(0.0, |p| p.accel_mps2.max(self.a0_mps2(&p)))
     }
@@ -126,7 +133,6 @@ impl Planner {
     pub fn speed_ratio(&self) -> f64 {
         self.speed_ratio.ratio()
     }
-
     fn params_ok(&self) -> bool {
         let p = &self.params;
         p.v_min_mps > 0.0
@@ -136,6 +142,7 @@ impl Planner {
             && p.dead_time_s.is_finite()
             && p.braking_table_rope_length_m > 0.0
             && p.braking_table_rope_length_m.is_finite()
+            && p.a_max_mps2.is_none_or(|a| a.is_finite() && a > 0.0)
     }
 
     /// Nominal a0 = v_max/t1 for the move's rope: the bound on every ramp.
@@ -296,6 +303,13 @@ impl SpeedController for Planner {
             return Err(PlanError::NotAllowed);
         }
         super::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
+        let direct = match self.params.profile {
+            MotionProfile::Paper => None,
+            MotionProfile::Direct => Some(
+                self.plan_direct(now_s, rope_length_m)
+                    .ok_or(PlanError::BadRopeLength)?,
+            ),
+        };
         self.learn_before_move();
         let plan = plan_move_with_delay(
             &self.params,
@@ -305,6 +319,12 @@ impl SpeedController for Planner {
             target_m,
             rope_length_m,
         );
+        self.direct = None;
+        let mut plan = plan;
+        if let Some(d) = &direct {
+            plan.accel_mps2 = d.accel_mps2();
+            plan.cruise_mps = d.peak_mps();
+        }
         self.plan = Some(plan);
         self.sway_rope_m = rope_length_m;
         self.last_remaining_m = target_m - position_m;
@@ -321,6 +341,8 @@ impl SpeedController for Planner {
         if plan.distance_m < MIN_MOVE_M {
             self.stage = Stage::Arrived;
             self.seg = Segment::constant(now_s, 0.0);
+        } else if let Some(d) = direct {
+            self.start_direct(now_s, d);
         } else {
             self.stage = Stage::Accelerate;
             self.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
@@ -332,7 +354,9 @@ impl SpeedController for Planner {
         let Some(now_s) = self.stop_time(now_s) else {
             return;
         };
-        self.advance(now_s, None);
+        if self.direct.is_none() {
+            self.advance(now_s, None);
+        }
         self.begin_stop(now_s);
     }
 
@@ -364,14 +388,22 @@ impl SpeedController for Planner {
                     self.begin_stop(now_s);
                 }
             }
-            self.advance(now_s, remaining);
+            if self.direct.is_some() {
+                self.direct_advance(now_s, remaining);
+            } else {
+                self.advance(now_s, remaining);
+            }
         } else if self.stage == Stage::Arrived {
             self.learn_observe_arrived(now_s, position_m);
         }
         let v_max = self.params.v_max_mps;
         let speed = if self.stage.is_moving() {
             let dir = plan.map_or(0.0, |p| p.direction);
-            (dir * self.seg.speed_at(now_s)).clamp(-v_max, v_max)
+            let magnitude = match self.direct {
+                Some(_) => self.direct_speed(),
+                None => self.seg.speed_at(now_s),
+            };
+            (dir * magnitude).clamp(-v_max, v_max)
         } else {
             0.0
         };
