@@ -1,5 +1,9 @@
 //! `crane-planner run`: wires the register image, the Modbus server, the
-//! control thread, signals and systemd together. Only moves data.
+//! control thread, the console, signals and systemd together. Only moves data.
+//!
+//! The console (`[http] listen`) is optional for the crane: a console address
+//! that cannot be bound is logged as an error and the daemon runs without it
+//! (Modbus and control are unaffected); only the Modbus port is fatal.
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -10,6 +14,7 @@ use tokio::signal::unix::{signal, SignalKind};
 
 use crate::config::Config;
 use crate::control::task::{self, LoopContext, LoopSummary};
+use crate::http;
 use crate::registers::{RegisterMap, SharedImage};
 use crate::server::{self, ServerStats};
 use crate::systemd::Notifier;
@@ -42,6 +47,11 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     let stats = Arc::new(ServerStats::default());
     let shutdown = Arc::new(AtomicBool::new(false));
     let notifier = Notifier::from_env();
+    let console = bind_console(&cfg, stats.clone()).await;
+    let (console, publisher) = match console {
+        Some((listener, console, publisher)) => (Some((listener, console)), Some(publisher)),
+        None => (None, None),
+    };
     if let Some(every) = notifier.ping_every() {
         tracing::info!(
             ping_every_ms = every.as_millis() as u64,
@@ -67,6 +77,7 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
             let _ = first_tx.send(());
         }),
         notifier,
+        console: publisher,
     };
     let loop_cfg = cfg.clone();
     let control = std::thread::Builder::new()
@@ -94,6 +105,13 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         },
     ));
 
+    let (stop_console_tx, stop_console_rx) = tokio::sync::oneshot::channel::<()>();
+    let console = console.map(|(listener, console)| {
+        tokio::spawn(console.serve(listener, async move {
+            let _ = stop_console_rx.await;
+        }))
+    });
+
     if first_rx.await.is_ok() {
         Notifier::from_env().ready(&format!("serving {local}"));
         tracing::info!("first control cycle done: ready");
@@ -114,6 +132,15 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     };
     let _ = control.join();
     let _ = stop_server_tx.send(());
+    let _ = stop_console_tx.send(());
+    if let Some(task) = console {
+        // A browser's open connection must not hold the daemon up.
+        match tokio::time::timeout(std::time::Duration::from_secs(2), task).await {
+            Ok(Ok(Err(e))) => tracing::warn!("console: {e}"),
+            Ok(_) => {}
+            Err(_) => tracing::warn!("console: connections still open at shutdown, closed"),
+        }
+    }
     match server.await {
         Ok(Ok(())) => {}
         Ok(Err(e)) => return Err(DaemonError::Server(e)),
@@ -130,6 +157,32 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         "stopped"
     );
     Ok(summary)
+}
+
+/// Bind the console if enabled. Failure is logged, never fatal.
+async fn bind_console(
+    cfg: &Config,
+    stats: Arc<ServerStats>,
+) -> Option<(TcpListener, http::Console, http::publish::Publisher)> {
+    let Some(addr) = cfg.http.listen else {
+        tracing::info!("console disabled (http.listen = \"\")");
+        return None;
+    };
+    match TcpListener::bind(addr).await {
+        Ok(listener) => {
+            let local = listener.local_addr().unwrap_or(addr);
+            tracing::info!(%local, "console at http://{local}/ (read-only)");
+            let (console, publisher) = http::console(cfg, stats);
+            Some((listener, console, publisher))
+        }
+        Err(e) => {
+            tracing::error!(
+                %addr,
+                "console disabled: cannot bind {addr}: {e}; the crane control runs without it"
+            );
+            None
+        }
+    }
 }
 
 fn request_stop(flag: &AtomicBool, why: &str) {

@@ -18,6 +18,10 @@
 //!
 //! Thin shell:
 //! - [`server`]: the guarded Modbus/TCP server (tokio-modbus).
+//! - [`http`]: the read-only commissioning console (axum): Prometheus
+//!   `/metrics`, JSON status and move records, the live page. Its
+//!   [`http::record`] (move records, traces) is pure and runs on the control
+//!   thread; [`http::publish`] hands the results over without blocking it.
 //! - [`daemon`]: `crane-planner run` wiring and signals; [`systemd`]: sd_notify.
 #![forbid(unsafe_code)]
 
@@ -25,6 +29,7 @@ pub mod compare;
 pub mod config;
 pub mod control;
 pub mod daemon;
+pub mod http;
 pub mod planner;
 pub mod plant;
 pub mod registers;

@@ -31,6 +31,9 @@ enum Command {
         /// Override `server.listen`.
         #[arg(long)]
         listen: Option<SocketAddr>,
+        /// Override `http.listen` (the read-only console); "" disables it.
+        #[arg(long, value_name = "HOST:PORT", value_parser = parse_http_listen)]
+        http: Option<HttpListen>,
     },
     /// Validate a config file: exit 0 when valid, else print every problem.
     CheckConfig { file: PathBuf },
@@ -47,6 +50,20 @@ enum Command {
 enum Format {
     Csv,
     Markdown,
+}
+
+/// `--http`: an address, or "" for none.
+#[derive(Clone, Copy)]
+struct HttpListen(Option<SocketAddr>);
+
+fn parse_http_listen(s: &str) -> Result<HttpListen, String> {
+    match s.trim() {
+        "" => Ok(HttpListen(None)),
+        t => t
+            .parse()
+            .map(|a| HttpListen(Some(a)))
+            .map_err(|_| format!("must be HOST:PORT (e.g. 127.0.0.1:9020) or \"\", got {s:?}")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -90,10 +107,17 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { config, listen } => {
+        Command::Run {
+            config,
+            listen,
+            http,
+        } => {
             let mut cfg = load(config.as_deref())?;
             if let Some(addr) = listen {
                 cfg.server.listen = addr;
+            }
+            if let Some(HttpListen(addr)) = http {
+                cfg.http.listen = addr;
             }
             init_tracing(&cfg.log.level);
             let rt = tokio::runtime::Builder::new_multi_thread()

@@ -137,10 +137,12 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
         .map_err(|e| vec![serde_problem(e, "")])?;
     let mut problems = Vec::new();
     for key in root.keys() {
-        if !["server", "control", "hoist", "registers", "log", "axes"].contains(&key.as_str()) {
+        if !["server", "control", "hoist", "registers", "log", "http", "axes"]
+            .contains(&key.as_str())
+        {
             problems.push(Problem::new(
                 key.clone(),
-                "unknown section (expected server, control, hoist, registers, log or axes)",
+                "unknown section (expected server, control, hoist, registers, log, http or axes)",
             ));
         }
     }
@@ -162,6 +164,12 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
     let hoist: Option<RawHoist> = section(&mut root, "hoist", &mut problems);
     let registers: Option<RawRegisters> = section(&mut root, "registers", &mut problems);
     let log: Option<RawLog> = section(&mut root, "log", &mut problems);
+    // Optional (the embedded default has it): a file layered over an old
+    // default still loads.
+    let http: Option<RawHttp> = match root.contains_key("http") {
+        true => section(&mut root, "http", &mut problems),
+        false => Some(RawHttp::default()),
+    };
     let mut axes = BTreeMap::new();
     if let Some(v) = root.remove("axes") {
         match v.try_deserialize::<BTreeMap<String, config::Value>>() {
@@ -179,8 +187,8 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
             Err(e) => problems.push(serde_problem(e, "axes")),
         }
     }
-    match (server, control, hoist, registers, log) {
-        (Some(server), Some(control), Some(hoist), Some(registers), Some(log))
+    match (server, control, hoist, registers, log, http) {
+        (Some(server), Some(control), Some(hoist), Some(registers), Some(log), Some(http))
             if problems.is_empty() =>
         {
             Ok(RawConfig {
@@ -189,6 +197,7 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
                 hoist,
                 registers,
                 log,
+                http,
                 axes,
             })
         }

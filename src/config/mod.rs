@@ -46,6 +46,7 @@ pub struct Config {
     pub hoist: HoistConfig,
     pub registers: RegistersConfig,
     pub log: LogConfig,
+    pub http: HttpConfig,
     /// Axes ordered by name (the default has `bridge` then `trolley`); the
     /// register layout and the control cycle's per-axis vectors use this order.
     pub axes: Vec<AxisConfig>,
@@ -86,6 +87,13 @@ pub struct RegistersConfig {
     pub base_address: u16,
     /// Explicit addresses by field name (e.g. "trolley.position" = 100).
     pub addresses: std::collections::BTreeMap<String, u16>,
+}
+
+/// The read-only commissioning console (`src/http`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HttpConfig {
+    /// Where the console listens; `None` = disabled (`http.listen = ""`).
+    pub listen: Option<SocketAddr>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

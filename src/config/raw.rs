@@ -18,6 +18,8 @@ pub struct RawConfig {
     pub hoist: RawHoist,
     pub registers: RawRegisters,
     pub log: RawLog,
+    #[serde(default)]
+    pub http: RawHttp,
     /// Ordered by name (BTreeMap): the register layout and every per-axis list
     /// follow this order.
     #[serde(default)]
@@ -77,6 +79,23 @@ pub struct RawLog {
     pub level: String,
 }
 
+/// `[http]`: the read-only commissioning console.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawHttp {
+    /// `IP:port`, or `""` to disable the console.
+    #[serde(default = "default_http_listen")]
+    pub listen: String,
+}
+
+impl Default for RawHttp {
+    fn default() -> Self {
+        Self {
+            listen: default_http_listen(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawAxis {
@@ -118,6 +137,9 @@ fn default_shutdown_timeout_ms() -> i64 {
 }
 fn default_word_order() -> String {
     "high_first".into()
+}
+fn default_http_listen() -> String {
+    "127.0.0.1:9020".into()
 }
 fn default_log_level() -> String {
     "info".into()

@@ -109,6 +109,27 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             None
         }
     };
+    // [http]
+    let http_listen = match raw.http.listen.trim() {
+        "" => None,
+        text => match text.parse::<SocketAddr>() {
+            Ok(a) if Some(a) == listen => {
+                p.push("http.listen", format!("{a} is server.listen already"));
+                None
+            }
+            Ok(a) => Some(a),
+            Err(_) => {
+                p.push(
+                    "http.listen",
+                    format!(
+                        "must be IP:port (e.g. 127.0.0.1:9020), or \"\" to disable the console, got {:?}",
+                        raw.http.listen
+                    ),
+                );
+                None
+            }
+        },
+    };
     if s.clients.is_empty() {
         p.push("server.clients", "must not be empty (nobody could connect)");
     }
@@ -275,6 +296,9 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             },
             log: LogConfig {
                 level: raw.log.level.trim().to_string(),
+            },
+            http: HttpConfig {
+                listen: http_listen,
             },
             axes,
         }),

@@ -145,6 +145,11 @@ impl AxisController {
         &self.name
     }
 
+    /// The planner (read-only: plan, sway, learned values for diagnostics).
+    pub fn planner(&self) -> &Planner {
+        &self.planner
+    }
+
     pub fn fault(&self) -> Option<Fault> {
         self.fault
     }

@@ -46,6 +46,9 @@ pub struct LoopContext {
     /// Called once after the first cycle has published.
     pub on_first_cycle: Box<dyn FnOnce() + Send>,
     pub notifier: Notifier,
+    /// The commissioning console's feed (`None` when it is disabled). It never
+    /// blocks and never allocates per cycle (see `http::publish`).
+    pub console: Option<crate::http::publish::Publisher>,
 }
 
 /// Run the control loop until shutdown and standstill (or the shutdown timeout).
@@ -88,6 +91,17 @@ pub fn run(cfg: &Config, mut ctx: LoopContext) -> LoopSummary {
         let outputs = cycle.run(now_s, &inputs, diag, &mut events);
         ctx.image.publish(&outputs);
         cycles += 1;
+        if let Some(console) = ctx.console.as_mut() {
+            console.after_cycle(
+                now_s,
+                late.as_secs_f64(),
+                &inputs,
+                &outputs,
+                &cycle,
+                &events,
+                cycles,
+            );
+        }
 
         let exec = woke.elapsed();
         diag.cycle_max_us = diag.cycle_max_us.max(exec.as_micros() as u32);

@@ -134,6 +134,8 @@ impl Guard {
             if response.get(MBAP_HEADER_LEN).is_some_and(|&f| f >= 0x80) {
                 bump(&self.shared.stats.exceptions_sent);
             }
+            let pdu = response.get(MBAP_HEADER_LEN..).unwrap_or_default();
+            self.shared.stats.responses.record(pdu);
             self.conn.touch();
         }
     }

@@ -26,6 +26,63 @@ pub struct ServerStats {
     pub connections_refused: AtomicU64,
     /// `accept()` errors that restarted the listener.
     pub accept_errors: AtomicU64,
+    /// Responses by function code and exception code (for the console).
+    pub responses: ResponseCounters,
+}
+
+/// Modbus exception codes counted one by one; larger codes share the last slot.
+pub const EXCEPTION_CODES: usize = 16;
+
+/// Response frames by function code (without the exception bit) and, for
+/// exception responses, by exception code. Lock-free.
+#[derive(Debug)]
+pub struct ResponseCounters {
+    by_function: [AtomicU64; 128],
+    exceptions: [AtomicU64; EXCEPTION_CODES],
+}
+
+impl Default for ResponseCounters {
+    fn default() -> Self {
+        Self {
+            by_function: std::array::from_fn(|_| AtomicU64::new(0)),
+            exceptions: std::array::from_fn(|_| AtomicU64::new(0)),
+        }
+    }
+}
+
+impl ResponseCounters {
+    /// Count one response PDU (function byte first).
+    pub fn record(&self, pdu: &[u8]) {
+        let Some(&function) = pdu.first() else {
+            return;
+        };
+        bump(&self.by_function[usize::from(function & 0x7f)]);
+        if function & 0x80 != 0 {
+            let code = pdu.get(1).map_or(0, |&c| usize::from(c));
+            bump(&self.exceptions[code.min(EXCEPTION_CODES - 1)]);
+        }
+    }
+
+    /// `(function code, responses)` for every function answered at least once.
+    pub fn by_function(&self) -> Vec<(u8, u64)> {
+        nonzero(&self.by_function)
+    }
+
+    /// `(exception code, responses)` for every exception sent at least once.
+    pub fn exceptions(&self) -> Vec<(u8, u64)> {
+        nonzero(&self.exceptions)
+    }
+}
+
+fn nonzero(counters: &[AtomicU64]) -> Vec<(u8, u64)> {
+    counters
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| {
+            let n = c.load(Ordering::Relaxed);
+            (n > 0).then(|| (u8::try_from(i).unwrap_or(u8::MAX), n))
+        })
+        .collect()
 }
 
 /// A plain copy of [`ServerStats`] at one instant.
@@ -125,5 +182,20 @@ mod tests {
         assert_eq!(snap.requests_answered, 2);
         assert_eq!(snap.connections_refused, 1);
         assert_eq!(snap.exceptions_sent, 0);
+    }
+
+    #[test]
+    fn responses_are_counted_by_function_and_exception() {
+        let s = ServerStats::default();
+        s.responses.record(&[0x03, 4, 0, 1, 0, 2]);
+        s.responses.record(&[0x03, 2, 0, 1]);
+        s.responses.record(&[0x90, 0x02]);
+        s.responses.record(&[0x81, 0xff]);
+        s.responses.record(&[]);
+        assert_eq!(s.responses.by_function(), vec![(0x01, 1), (0x03, 2), (0x10, 1)]);
+        assert_eq!(
+            s.responses.exceptions(),
+            vec![(0x02, 1), ((EXCEPTION_CODES - 1) as u8, 1)]
+        );
     }
 }

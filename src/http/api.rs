@@ -1,0 +1,222 @@
+//! `/api/status`, `/api/moves` (JSON) and `/api/moves/<id>.csv`. Pure: values
+//! in, bodies out.
+
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use super::record::{FinishedMove, LiveSnapshot};
+use crate::planner::ProfileKind;
+
+/// What the console knows about an axis from the configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AxisInfo {
+    pub name: String,
+    pub position_min_m: f64,
+    pub position_max_m: f64,
+    pub v_max_mps: f64,
+}
+
+#[derive(Serialize)]
+struct Status<'a> {
+    uptime_s: f64,
+    /// Unix time of the daemon's start, s.
+    started_unix_s: f64,
+    cycles: u64,
+    cycle_s: f64,
+    controller_heartbeat: u16,
+    status: u16,
+    mode: &'static str,
+    plc_alive: bool,
+    rope_length_m: Option<f64>,
+    overruns: u32,
+    cycle_max_us: u32,
+    connections: u64,
+    axes: Vec<AxisStatus<'a>>,
+}
+
+#[derive(Serialize)]
+struct AxisStatus<'a> {
+    name: &'a str,
+    position_min_m: f64,
+    position_max_m: f64,
+    v_max_mps: f64,
+    stage: u16,
+    stage_name: &'static str,
+    position_m: Option<f64>,
+    target_m: Option<f64>,
+    remaining_m: Option<f64>,
+    speed_ref_mps: Option<f64>,
+    sway_deg: Option<f64>,
+    fault: u16,
+    fault_value: Option<f64>,
+    moves_total: u64,
+    learned: Learned,
+}
+
+#[derive(Serialize)]
+struct Learned {
+    speed_ratio: Option<f64>,
+}
+
+/// JSON has no NaN: non-finite values become `null`.
+fn num(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+pub fn stage_name(stage: u16) -> &'static str {
+    match stage {
+        0 => "idle",
+        1 => "accelerate",
+        2 => "cruise",
+        3 => "decelerate",
+        4 => "creep",
+        5 => "brake",
+        6 => "arrived",
+        7 => "stopping",
+        8 => "faulted",
+        _ => "unknown",
+    }
+}
+
+/// `/api/status`.
+pub fn status_json(
+    axes: &[AxisInfo],
+    live: &LiveSnapshot,
+    cycle_s: f64,
+    started_unix_s: f64,
+    connections: u64,
+) -> String {
+    let c = &live.controller;
+    let status = Status {
+        uptime_s: c.uptime_s,
+        started_unix_s,
+        cycles: c.cycles,
+        cycle_s,
+        controller_heartbeat: c.heartbeat,
+        status: c.status,
+        mode: if c.cycles == 0 {
+            "starting"
+        } else if c.shutting_down {
+            "shutting_down"
+        } else {
+            "running"
+        },
+        plc_alive: c.plc_alive,
+        rope_length_m: num(c.rope_length_m),
+        overruns: c.overruns,
+        cycle_max_us: c.cycle_max_us,
+        connections,
+        axes: axes
+            .iter()
+            .enumerate()
+            .map(|(i, info)| {
+                let a = live.axes.get(i).copied().unwrap_or_default();
+                AxisStatus {
+                    name: &info.name,
+                    position_min_m: info.position_min_m,
+                    position_max_m: info.position_max_m,
+                    v_max_mps: info.v_max_mps,
+                    stage: a.stage,
+                    stage_name: stage_name(a.stage),
+                    position_m: num(a.position_m),
+                    target_m: num(a.target_m),
+                    remaining_m: num(a.remaining_m),
+                    speed_ref_mps: num(a.speed_ref_mps),
+                    sway_deg: num(a.sway_deg),
+                    fault: a.fault,
+                    fault_value: num(a.fault_value),
+                    moves_total: a.moves_total,
+                    learned: Learned {
+                        speed_ratio: num(a.learned.speed_ratio),
+                    },
+                }
+            })
+            .collect(),
+    };
+    serde_json::to_string(&status).unwrap_or_else(|_| "{}".into())
+}
+
+#[derive(Serialize)]
+struct MoveJson<'a> {
+    id: u64,
+    axis: &'a str,
+    start_s: f64,
+    end_s: f64,
+    start_unix_s: f64,
+    end_unix_s: f64,
+    from_m: Option<f64>,
+    to_m: Option<f64>,
+    error_m: Option<f64>,
+    duration_s: Option<f64>,
+    max_sway_deg: Option<f64>,
+    residual_sway_deg: Option<f64>,
+    profile: &'static str,
+    result: String,
+    samples: usize,
+    trace_truncated: bool,
+    csv: String,
+}
+
+pub fn profile_name(p: Option<ProfileKind>) -> &'static str {
+    match p {
+        Some(ProfileKind::Full) => "full",
+        Some(ProfileKind::CreepOnly) => "creep_only",
+        Some(ProfileKind::Short) => "short",
+        None => "none",
+    }
+}
+
+/// `/api/moves`: newest first.
+pub fn moves_json<'a>(
+    names: &[String],
+    moves: impl Iterator<Item = &'a FinishedMove>,
+    started_unix_s: f64,
+) -> String {
+    let list: Vec<MoveJson<'_>> = moves
+        .map(|m| MoveJson {
+            id: m.id,
+            axis: names.get(m.axis).map_or("?", String::as_str),
+            start_s: m.start_s,
+            end_s: m.end_s,
+            start_unix_s: started_unix_s + m.start_s,
+            end_unix_s: started_unix_s + m.end_s,
+            from_m: num(m.from_m),
+            to_m: num(m.to_m),
+            error_m: num(m.error_m),
+            duration_s: num(m.duration_s),
+            max_sway_deg: num(m.max_sway_deg),
+            residual_sway_deg: num(m.residual_sway_deg),
+            profile: profile_name(m.profile),
+            result: m.result.label(),
+            samples: m.trace.len(),
+            trace_truncated: m.trace_truncated,
+            csv: format!("/api/moves/{}.csv", m.id),
+        })
+        .collect();
+    serde_json::to_string(&list).unwrap_or_else(|_| "[]".into())
+}
+
+/// `/api/moves/<id>.csv`: one row per control cycle of the move.
+pub fn move_csv(m: &FinishedMove) -> String {
+    let mut out = String::with_capacity(48 * (m.trace.len() + 1));
+    out.push_str("t_s,position_m,speed_ref_mps,sway_deg,stage\n");
+    for s in &m.trace {
+        // Writing into a String cannot fail.
+        let _ = writeln!(
+            out,
+            "{:.4},{:.5},{:.5},{:.4},{}",
+            s.t_s, s.position_m, s.speed_ref_mps, s.sway_deg, s.stage
+        );
+    }
+    out
+}
+
+/// `"17.csv"` → 17; anything else is not a move file.
+pub fn parse_move_file(file: &str) -> Option<u64> {
+    let id = file.strip_suffix(".csv")?;
+    if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    id.parse().ok()
+}

@@ -1,0 +1,269 @@
+//! The commissioning console: a small read-only HTTP server (axum) on the
+//! daemon's tokio runtime, with Prometheus metrics and a live page.
+//!
+//! - [`record`] (pure): move records, traces and live figures, built on the
+//!   control thread; [`publish`]: hands them over without ever making the
+//!   control thread wait (`try_lock`, `try_send`).
+//! - [`metrics`]: `/metrics` (prometheus-client); [`api`]: the JSON and CSV bodies.
+//! - Routes: `GET /`, `/metrics`, `/api/status`, `/api/moves`,
+//!   `/api/moves/<id>.csv`, and the page's two vendored uPlot files. Any other
+//!   method → 405, any other path → 404. Nothing can be written: there is no
+//!   route that changes anything.
+//!
+//! The crane control does not depend on the console: a port that cannot be
+//! bound is logged and the daemon runs without it (see `daemon`).
+
+pub mod api;
+pub mod metrics;
+pub mod publish;
+pub mod record;
+
+use std::collections::VecDeque;
+use std::future::Future;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+
+use axum::extract::{Path, State};
+use axum::http::{header, Method, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use tokio::net::TcpListener;
+use tokio::sync::mpsc;
+
+use crate::config::Config;
+use crate::server::ServerStats;
+use api::AxisInfo;
+use publish::{LiveCell, Publisher, MOVE_CHANNEL};
+use record::FinishedMove;
+
+/// Finished moves the console keeps (oldest dropped first).
+pub const MOVES_KEPT: usize = 50;
+
+const INDEX_HTML: &str = include_str!("assets/index.html");
+const UPLOT_JS: &str = include_str!("assets/uPlot.iife.min.js");
+const UPLOT_CSS: &str = include_str!("assets/uPlot.min.css");
+
+/// What the handlers share. Only tokio tasks lock `moves`; the live snapshot
+/// is copied out of its cell and the lock released before any encoding.
+pub struct ConsoleState {
+    axes: Vec<AxisInfo>,
+    names: Vec<String>,
+    cycle_s: f64,
+    started_unix_s: f64,
+    live: Arc<LiveCell>,
+    moves: Mutex<VecDeque<Arc<FinishedMove>>>,
+    stats: Arc<ServerStats>,
+    requests: AtomicU64,
+}
+
+impl ConsoleState {
+    /// Keep a finished move (newest last).
+    pub fn push_move(&self, m: FinishedMove) {
+        let mut moves = self.moves.lock().unwrap_or_else(PoisonError::into_inner);
+        if moves.len() >= MOVES_KEPT {
+            moves.pop_front();
+        }
+        moves.push_back(Arc::new(m));
+    }
+
+    fn find_move(&self, id: u64) -> Option<Arc<FinishedMove>> {
+        let moves = self.moves.lock().unwrap_or_else(PoisonError::into_inner);
+        moves.iter().find(|m| m.id == id).cloned()
+    }
+
+    fn recent_moves(&self) -> Vec<Arc<FinishedMove>> {
+        let moves = self.moves.lock().unwrap_or_else(PoisonError::into_inner);
+        moves.iter().rev().cloned().collect()
+    }
+
+    fn hit(&self) {
+        self.requests.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// The console's half; the control loop gets the [`Publisher`].
+pub struct Console {
+    state: Arc<ConsoleState>,
+    moves_rx: mpsc::Receiver<FinishedMove>,
+}
+
+/// Build both halves for this configuration.
+pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
+    let live = Arc::new(LiveCell::default());
+    let (tx, rx) = mpsc::channel(MOVE_CHANNEL);
+    let started_unix_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64());
+    let state = Arc::new(ConsoleState {
+        axes: cfg
+            .axes
+            .iter()
+            .map(|a| AxisInfo {
+                name: a.name.clone(),
+                position_min_m: a.position_min_m,
+                position_max_m: a.position_max_m,
+                v_max_mps: a.planner.v_max_mps,
+            })
+            .collect(),
+        names: cfg.axes.iter().map(|a| a.name.clone()).collect(),
+        cycle_s: cfg.control.cycle.as_secs_f64(),
+        started_unix_s,
+        live: live.clone(),
+        moves: Mutex::new(VecDeque::with_capacity(MOVES_KEPT)),
+        stats,
+        requests: AtomicU64::new(0),
+    });
+    let publisher = Publisher::new(cfg.axes.len(), live, tx);
+    (
+        Console {
+            state,
+            moves_rx: rx,
+        },
+        publisher,
+    )
+}
+
+impl Console {
+    pub fn state(&self) -> Arc<ConsoleState> {
+        self.state.clone()
+    }
+
+    /// Serve until `shutdown` completes.
+    pub async fn serve(
+        self,
+        listener: TcpListener,
+        shutdown: impl Future<Output = ()> + Send + 'static,
+    ) -> std::io::Result<()> {
+        let Console {
+            state,
+            mut moves_rx,
+        } = self;
+        let sink = state.clone();
+        let drain = tokio::spawn(async move {
+            while let Some(m) = moves_rx.recv().await {
+                sink.push_move(m);
+            }
+        });
+        let r = axum::serve(listener, router(state))
+            .with_graceful_shutdown(shutdown)
+            .await;
+        drain.abort();
+        r
+    }
+}
+
+/// The routes (public for in-process tests).
+pub fn router(state: Arc<ConsoleState>) -> Router {
+    Router::new()
+        .route("/", get(index))
+        .route("/uPlot.iife.min.js", get(uplot_js))
+        .route("/uPlot.min.css", get(uplot_css))
+        .route("/metrics", get(metrics_text))
+        .route("/api/status", get(status))
+        .route("/api/moves", get(moves))
+        .route("/api/moves/{file}", get(move_csv))
+        .fallback(fallback)
+        .with_state(state)
+}
+
+type Shared = State<Arc<ConsoleState>>;
+
+fn body(content_type: &'static str, text: impl Into<String>) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, content_type),
+            (header::CACHE_CONTROL, "no-store"),
+            (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+        ],
+        text.into(),
+    )
+        .into_response()
+}
+
+fn asset(content_type: &'static str, text: &'static str) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, content_type),
+            (header::CACHE_CONTROL, "max-age=3600"),
+            (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+        ],
+        text,
+    )
+        .into_response()
+}
+
+async fn index(State(s): Shared) -> Response {
+    s.hit();
+    asset("text/html; charset=utf-8", INDEX_HTML)
+}
+
+async fn uplot_js(State(s): Shared) -> Response {
+    s.hit();
+    asset("text/javascript; charset=utf-8", UPLOT_JS)
+}
+
+async fn uplot_css(State(s): Shared) -> Response {
+    s.hit();
+    asset("text/css; charset=utf-8", UPLOT_CSS)
+}
+
+async fn metrics_text(State(s): Shared) -> Response {
+    s.hit();
+    let live = s.live.read();
+    let text = metrics::render(&metrics::MetricsInput {
+        axis_names: &s.names,
+        live: &live,
+        stats: &s.stats,
+        http_requests: s.requests.load(Ordering::Relaxed),
+    });
+    body(metrics::CONTENT_TYPE, text)
+}
+
+async fn status(State(s): Shared) -> Response {
+    s.hit();
+    let live = s.live.read();
+    let connections = s.stats.snapshot().connections;
+    body(
+        "application/json",
+        api::status_json(&s.axes, &live, s.cycle_s, s.started_unix_s, connections),
+    )
+}
+
+async fn moves(State(s): Shared) -> Response {
+    s.hit();
+    let list = s.recent_moves();
+    body(
+        "application/json",
+        api::moves_json(&s.names, list.iter().map(|m| m.as_ref()), s.started_unix_s),
+    )
+}
+
+async fn move_csv(State(s): Shared, Path(file): Path<String>) -> Response {
+    s.hit();
+    match api::parse_move_file(&file).and_then(|id| s.find_move(id)) {
+        Some(m) => body("text/csv; charset=utf-8", api::move_csv(&m)),
+        None => not_found(),
+    }
+}
+
+fn not_found() -> Response {
+    (StatusCode::NOT_FOUND, "not found\n").into_response()
+}
+
+async fn fallback(State(s): Shared, method: Method) -> Response {
+    s.hit();
+    if method == Method::GET || method == Method::HEAD {
+        not_found()
+    } else {
+        (
+            StatusCode::METHOD_NOT_ALLOWED,
+            [(header::ALLOW, "GET, HEAD")],
+            "the console is read-only\n",
+        )
+            .into_response()
+    }
+}
+
+#[cfg(test)]
+mod tests;

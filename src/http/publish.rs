@@ -1,0 +1,160 @@
+//! The control thread's side of the console: feed the [`Recorder`] and publish.
+//!
+//! The control thread never waits for the console: the live snapshot is
+//! published with `try_lock` (if an HTTP request is copying it right now, this
+//! cycle's publish is skipped and the next cycle publishes), and finished moves
+//! go through a bounded channel with `try_send` (a full channel drops the
+//! move's record and counts it). Nothing here allocates per cycle: the event
+//! and axis buffers are preallocated, the snapshot copy reuses its vector.
+
+use std::sync::{Arc, Mutex, PoisonError, TryLockError};
+
+use tokio::sync::mpsc;
+
+use super::record::{AxisCycle, AxisEvent, FinishedMove, Learned, LiveSnapshot, Recorder};
+use crate::control::axis::{command, Event};
+use crate::control::cycle::status;
+use crate::control::ControlCycle;
+use crate::planner::Planner;
+use crate::registers::{ControllerOutputs, PlcInputs};
+
+/// Finished moves in flight between the control thread and the console.
+pub const MOVE_CHANNEL: usize = 32;
+
+/// The live snapshot, shared by the control thread (writer, `try_lock` only)
+/// and the HTTP handlers (readers, who copy it out and let go).
+#[derive(Debug, Default)]
+pub struct LiveCell(Mutex<LiveSnapshot>);
+
+impl LiveCell {
+    /// A copy of the last published snapshot.
+    pub fn read(&self) -> LiveSnapshot {
+        self.0.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Publish unless a reader holds the lock right now; `false` if skipped.
+    fn try_publish(&self, live: &LiveSnapshot) -> bool {
+        match self.0.try_lock() {
+            Ok(mut g) => {
+                live.copy_into(&mut g);
+                true
+            }
+            Err(TryLockError::Poisoned(p)) => {
+                live.copy_into(&mut p.into_inner());
+                true
+            }
+            Err(TryLockError::WouldBlock) => false,
+        }
+    }
+}
+
+/// Owned by the control loop when the console is enabled.
+pub struct Publisher {
+    recorder: Recorder,
+    cell: Arc<LiveCell>,
+    moves: mpsc::Sender<FinishedMove>,
+    events: Vec<(usize, AxisEvent)>,
+    axes: Vec<AxisCycle>,
+    dropped_moves: u64,
+    skipped_publishes: u64,
+}
+
+impl Publisher {
+    pub fn new(axes: usize, cell: Arc<LiveCell>, moves: mpsc::Sender<FinishedMove>) -> Self {
+        Self {
+            recorder: Recorder::new(axes),
+            cell,
+            moves,
+            events: Vec::with_capacity(4 * axes.max(1)),
+            axes: Vec::with_capacity(axes),
+            dropped_moves: 0,
+            skipped_publishes: 0,
+        }
+    }
+
+    /// Cycles whose publish was skipped because a reader held the snapshot.
+    pub fn skipped_publishes(&self) -> u64 {
+        self.skipped_publishes
+    }
+
+    /// After a cycle has run and published its registers.
+    #[allow(clippy::too_many_arguments)]
+    pub fn after_cycle(
+        &mut self,
+        now_s: f64,
+        late_s: f64,
+        inputs: &PlcInputs,
+        outputs: &ControllerOutputs,
+        cycle: &ControlCycle,
+        events: &[(usize, Event)],
+        cycles: u64,
+    ) {
+        self.events.clear();
+        for (i, e) in events {
+            match e {
+                Event::Accepted {
+                    command: command::MOVE,
+                    target_m,
+                    ..
+                } => self.events.push((
+                    *i,
+                    AxisEvent::MoveAccepted {
+                        target_m: *target_m,
+                    },
+                )),
+                Event::Faulted(f) => self.events.push((*i, AxisEvent::Faulted(f.code))),
+                _ => {}
+            }
+        }
+        self.axes.clear();
+        for (i, (axis, out)) in cycle.axes().iter().zip(&outputs.axes).enumerate() {
+            let position_m = inputs.axes.get(i).map_or(f64::NAN, |a| a.position_m.into());
+            self.axes.push(AxisCycle {
+                position_m,
+                speed_ref_mps: out.speed_ref_mps.into(),
+                stage: out.stage,
+                fault: out.fault,
+                fault_value: out.fault_value.into(),
+                sway_deg: out.sway_deg.into(),
+                remaining_m: out.remaining_m.into(),
+                moving: axis.is_moving(),
+                profile: axis.planner().plan().map(|p| p.kind),
+                learned: learned(axis.planner()),
+            });
+        }
+        let c = self.recorder.controller_mut();
+        c.cycles = cycles;
+        c.uptime_s = now_s;
+        c.heartbeat = outputs.heartbeat;
+        c.status = outputs.status;
+        c.plc_alive = outputs.status & status::PLC_ALIVE != 0;
+        c.shutting_down = outputs.status & status::SHUTTING_DOWN != 0;
+        c.rope_length_m = inputs.rope_length_m.into();
+        c.overruns = outputs.overruns;
+        c.cycle_max_us = outputs.cycle_max_us;
+        c.lateness.record(late_s);
+        let rope = c.rope_length_m;
+
+        let moves = &self.moves;
+        let dropped = &mut self.dropped_moves;
+        self.recorder
+            .record_cycle(now_s, rope, &self.axes, &self.events, |m| {
+                if moves.try_send(m).is_err() {
+                    *dropped += 1;
+                    tracing::warn!(
+                        dropped = *dropped,
+                        "console busy: a finished move's record was dropped"
+                    );
+                }
+            });
+        if !self.cell.try_publish(self.recorder.live()) {
+            self.skipped_publishes += 1;
+        }
+    }
+}
+
+fn learned(p: &Planner) -> Learned {
+    Learned {
+        speed_ratio: p.speed_ratio(),
+    }
+}
