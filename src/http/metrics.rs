@@ -128,10 +128,9 @@ pub fn render(input: &MetricsInput<'_>) -> String {
     );
     reg.register("crane_axis_stage", "Planner stage (0..8, docs/PLC.md)", stage);
     reg.register("crane_axis_fault", "Latched fault code, 0 = none", fault);
-    reg.register_with_unit(
+    reg.register(
         "crane_learned_speed_ratio",
         "Measured/commanded speed ratio the planner uses",
-        Unit::Ratios,
         speed_ratio,
     );
 
@@ -256,7 +255,7 @@ struct ConstHistogram(Lateness);
 
 impl EncodeMetric for ConstHistogram {
     fn encode(&self, mut encoder: MetricEncoder) -> Result<(), std::fmt::Error> {
-        let buckets = self.0.cumulative();
+        let buckets = self.0.buckets();
         encoder.encode_histogram::<NoLabelSet>(
             self.0.sum_s,
             self.0.count,

@@ -33,7 +33,7 @@ impl LiveCell {
     }
 
     /// Publish unless a reader holds the lock right now; `false` if skipped.
-    fn try_publish(&self, live: &LiveSnapshot) -> bool {
+    pub(crate) fn try_publish(&self, live: &LiveSnapshot) -> bool {
         match self.0.try_lock() {
             Ok(mut g) => {
                 live.copy_into(&mut g);

@@ -141,18 +141,13 @@ impl Lateness {
         self.count += 1;
     }
 
-    /// `(upper bound, cumulative count)` per bucket, `+Inf` last.
-    pub fn cumulative(&self) -> Vec<(f64, u64)> {
-        let mut acc = 0;
+    /// `(upper bound, count in this bucket)`, `+Inf` last (the encoder sums).
+    pub fn buckets(&self) -> Vec<(f64, u64)> {
         LATENESS_BUCKETS_S
             .iter()
             .copied()
             .chain(std::iter::once(f64::INFINITY))
             .zip(self.counts)
-            .map(|(b, c)| {
-                acc += c;
-                (b, acc)
-            })
             .collect()
     }
 }
