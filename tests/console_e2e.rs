@@ -1,0 +1,130 @@
+//! The console end to end over loopback: the real daemon (commissioned for the
+//! simulated crane), the paper's 8 m trolley move driven by the real
+//! `crane-sim` over Modbus/TCP in real time (~20 s), then `/metrics` parsed
+//! with a Prometheus text-format parser, `/api/moves` and the move's CSV.
+
+mod console_support;
+
+use console_support::{commissioned_config, request, run_sim, sim_axis, Daemon};
+use prometheus_parse::{Scrape, Value};
+
+fn scrape(d: &Daemon) -> Scrape {
+    let (status, text) = d.get("/metrics");
+    assert_eq!(status, 200, "{text}");
+    Scrape::parse(text.lines().map(|l| Ok(l.to_string())))
+        .unwrap_or_else(|e| panic!("metrics do not parse: {e}\n{text}"))
+}
+
+/// The value of `metric` with `axis` (if given), counter or gauge.
+fn value(s: &Scrape, metric: &str, axis: Option<&str>) -> Option<f64> {
+    s.samples
+        .iter()
+        .find(|x| x.metric == metric && axis.is_none_or(|a| x.labels.get("axis") == Some(a)))
+        .and_then(|x| match x.value {
+            Value::Counter(v) | Value::Gauge(v) | Value::Untyped(v) => Some(v),
+            _ => None,
+        })
+}
+
+#[test]
+fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = commissioned_config(dir.path(), "paper_8m");
+    let d = Daemon::start(Some(&config));
+
+    let before = scrape(&d);
+    assert_eq!(
+        value(&before, "crane_moves_total", Some("trolley")),
+        Some(0.0)
+    );
+    assert_eq!(
+        value(&before, "crane_last_move_error_meters", Some("trolley")),
+        None
+    );
+
+    let (code, report, text) = run_sim(d.modbus, &config, "paper_8m");
+    assert_eq!(code, 0, "the 8 m move failed:\n{text}\n--- daemon\n{}", d.log());
+    let t = sim_axis(&report, "trolley");
+    let target_m = t["target_m"].as_f64().unwrap();
+    let sim_error_m = target_m - t["final_position_m"].as_f64().unwrap();
+
+    // The record is finished 1.5 s after the motion ended; crane-sim waits
+    // for the plant to settle first, so it is there by now (poll a little).
+    let mut s = scrape(&d);
+    for _ in 0..50 {
+        if value(&s, "crane_moves_total", Some("trolley")) == Some(1.0) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        s = scrape(&d);
+    }
+    assert_eq!(value(&s, "crane_moves_total", Some("trolley")), Some(1.0));
+    assert_eq!(value(&s, "crane_moves_total", Some("bridge")), Some(0.0));
+    let error_m = value(&s, "crane_last_move_error_meters", Some("trolley")).unwrap();
+    assert!(
+        (error_m - sim_error_m).abs() <= 0.002,
+        "console error {:.2} mm vs simulated crane {:.2} mm",
+        error_m * 1e3,
+        sim_error_m * 1e3
+    );
+    let duration_s = value(&s, "crane_last_move_duration_seconds", Some("trolley")).unwrap();
+    assert!((10.0..30.0).contains(&duration_s), "{duration_s}");
+    assert!(value(&s, "crane_last_move_residual_sway_degrees", Some("trolley")).is_some());
+    // Counters that must have moved: the PLC's FC16 writes and FC3 reads.
+    let fc = |f: &str| {
+        s.samples
+            .iter()
+            .find(|x| x.metric == "crane_modbus_requests_total" && x.labels.get("function") == Some(f))
+            .map(|x| match x.value {
+                Value::Counter(v) => v,
+                _ => 0.0,
+            })
+            .unwrap_or(0.0)
+    };
+    assert!(fc("16") > 1000.0 && fc("3") > 1000.0, "FC16 {} FC3 {}", fc("16"), fc("3"));
+    assert!(value(&s, "crane_cycles_total", None).unwrap() > 1000.0);
+    let lateness = s
+        .samples
+        .iter()
+        .find(|x| x.metric == "crane_cycle_lateness_seconds")
+        .expect("lateness histogram");
+    match &lateness.value {
+        Value::Histogram(b) => assert!(b.iter().any(|c| c.less_than.is_infinite() && c.count > 1000.0)),
+        v => panic!("lateness is not a histogram: {v:?}"),
+    }
+
+    let (status, body) = d.get("/api/moves");
+    assert_eq!(status, 200);
+    let moves: serde_json::Value = serde_json::from_str(&body).unwrap();
+    let m = &moves[0];
+    assert_eq!(m["axis"], "trolley", "{body}");
+    assert_eq!(m["result"], "arrived", "{body}");
+    assert_eq!(m["to_m"].as_f64(), Some(target_m));
+    assert!((m["from_m"].as_f64().unwrap() - 1.0).abs() < 0.01, "{body}");
+    assert!((m["error_m"].as_f64().unwrap() - error_m).abs() < 1e-9);
+    let (status, csv) = d.get(m["csv"].as_str().unwrap());
+    assert_eq!(status, 200);
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let cycle_s = 0.010;
+    let move_cycles = (m["duration_s"].as_f64().unwrap() / cycle_s).floor() as usize;
+    assert!(
+        rows.len() >= move_cycles,
+        "{} rows for {move_cycles} cycles of motion",
+        rows.len()
+    );
+    assert!(rows.iter().all(|r| r.len() == 5));
+    let peak = rows.iter().map(|r| r[2]).fold(0.0, f64::max);
+    assert!(peak > 0.9, "speed_ref peak {peak}");
+
+    // Read-only on the real server too.
+    for method in ["POST", "PUT", "DELETE"] {
+        for path in ["/", "/metrics", "/api/status", "/api/moves"] {
+            assert_eq!(request(d.http, method, path).0, 405, "{method} {path}");
+        }
+    }
+    assert_eq!(d.get("/no/such/page").0, 404);
+}
