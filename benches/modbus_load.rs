@@ -15,6 +15,12 @@
 //! would measure the bench, not the daemon.
 //!
 //! `cargo bench --bench modbus_load` (env `LOAD_CLIENTS=1,16,32`).
+//!
+//! Second section ([`http_flood`]): the console's HTTP flood during the same
+//! move (env `LOAD_HTTP_RPS=0,1000`, `LOAD_HTTP_RUNS=3`).
+
+#[path = "support/http_flood.rs"]
+mod http_flood;
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::net::SocketAddr;
@@ -65,6 +71,7 @@ fn main() {
     for n in clients {
         run(n, &config);
     }
+    http_flood::section(&config);
 }
 
 /// Both axes with the braking table and drive delay measured on the default plant.

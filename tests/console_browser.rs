@@ -17,14 +17,17 @@ use console_support::{commissioned_config, run_sim, Daemon};
 fn chromium() -> Option<PathBuf> {
     let names = ["chromium", "chromium-browser", "google-chrome"];
     let from_env = std::env::var_os("CHROMIUM").map(PathBuf::from);
-    from_env.into_iter().chain(names.iter().map(PathBuf::from)).find(|exe| {
-        Command::new(exe)
-            .arg("--version")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success())
-    })
+    from_env
+        .into_iter()
+        .chain(names.iter().map(PathBuf::from))
+        .find(|exe| {
+            Command::new(exe)
+                .arg("--version")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        })
 }
 
 /// Run headless Chromium on `url` with `mode` (`--dump-dom` or
@@ -87,10 +90,16 @@ fn headless_chromium_renders_both_axes_and_a_chart() {
     loop {
         let (_, body) = d.get("/api/status");
         let v: serde_json::Value = serde_json::from_str(&body).unwrap();
-        if v["axes"][1]["stage"].as_u64().is_some_and(|s| (1..=5).contains(&s)) {
+        if v["axes"][1]["stage"]
+            .as_u64()
+            .is_some_and(|s| (1..=5).contains(&s))
+        {
             break;
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "no move started: {body}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "no move started: {body}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 
@@ -122,7 +131,10 @@ fn headless_chromium_renders_both_axes_and_a_chart() {
     assert!(ink >= 100, "no chart ink in the screenshot ({ink} px)");
     let target = Path::new(env!("CARGO_TARGET_TMPDIR")).join("console.png");
     let _ = std::fs::copy(&png, &target);
-    eprintln!("screenshot {w}×{h}, {ink} px of chart ink: {}", target.display());
+    eprintln!(
+        "screenshot {w}×{h}, {ink} px of chart ink: {}",
+        target.display()
+    );
 
     let (code, _, text) = sim.join().unwrap();
     assert_eq!(code, 0, "{text}");

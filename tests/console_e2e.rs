@@ -43,7 +43,12 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
     );
 
     let (code, report, text) = run_sim(d.modbus, &config, "paper_8m");
-    assert_eq!(code, 0, "the 8 m move failed:\n{text}\n--- daemon\n{}", d.log());
+    assert_eq!(
+        code,
+        0,
+        "the 8 m move failed:\n{text}\n--- daemon\n{}",
+        d.log()
+    );
     let t = sim_axis(&report, "trolley");
     let target_m = t["target_m"].as_f64().unwrap();
     let sim_error_m = target_m - t["final_position_m"].as_f64().unwrap();
@@ -74,14 +79,21 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
     let fc = |f: &str| {
         s.samples
             .iter()
-            .find(|x| x.metric == "crane_modbus_requests_total" && x.labels.get("function") == Some(f))
+            .find(|x| {
+                x.metric == "crane_modbus_requests_total" && x.labels.get("function") == Some(f)
+            })
             .map(|x| match x.value {
                 Value::Counter(v) => v,
                 _ => 0.0,
             })
             .unwrap_or(0.0)
     };
-    assert!(fc("16") > 1000.0 && fc("3") > 1000.0, "FC16 {} FC3 {}", fc("16"), fc("3"));
+    assert!(
+        fc("16") > 1000.0 && fc("3") > 1000.0,
+        "FC16 {} FC3 {}",
+        fc("16"),
+        fc("3")
+    );
     assert!(value(&s, "crane_cycles_total", None).unwrap() > 1000.0);
     let lateness = s
         .samples
@@ -89,7 +101,9 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
         .find(|x| x.metric == "crane_cycle_lateness_seconds")
         .expect("lateness histogram");
     match &lateness.value {
-        Value::Histogram(b) => assert!(b.iter().any(|c| c.less_than.is_infinite() && c.count > 1000.0)),
+        Value::Histogram(b) => assert!(b
+            .iter()
+            .any(|c| c.less_than.is_infinite() && c.count > 1000.0)),
         v => panic!("lateness is not a histogram: {v:?}"),
     }
 

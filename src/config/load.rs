@@ -137,8 +137,16 @@ fn deserialize(built: config::Config) -> Result<RawConfig, Vec<Problem>> {
         .map_err(|e| vec![serde_problem(e, "")])?;
     let mut problems = Vec::new();
     for key in root.keys() {
-        if !["server", "control", "hoist", "registers", "log", "http", "axes"]
-            .contains(&key.as_str())
+        if ![
+            "server",
+            "control",
+            "hoist",
+            "registers",
+            "log",
+            "http",
+            "axes",
+        ]
+        .contains(&key.as_str())
         {
             problems.push(Problem::new(
                 key.clone(),

@@ -385,3 +385,20 @@ fn all_problems_are_reported_one_line_each() {
         assert!(line.contains(": "), "{line}");
     }
 }
+
+#[test]
+fn http_console_rules() {
+    let d = Config::default();
+    assert_eq!(d.http.listen, Some("127.0.0.1:9020".parse().unwrap()));
+    let off = from_toml_str("[http]\nlisten = \"\"").unwrap();
+    assert_eq!(off.http.listen, None);
+    let any = from_toml_str("[http]\nlisten = \"0.0.0.0:8080\"").unwrap();
+    assert_eq!(any.http.listen, Some("0.0.0.0:8080".parse().unwrap()));
+    refuses("[http]\nlisten = \"localhost\"", "http.listen", "IP:port");
+    refuses(
+        "[http]\nlisten = \"127.0.0.1:5020\"",
+        "http.listen",
+        "server.listen already",
+    );
+    refuses("[http]\nlisen = \"\"", "http", "unknown field `lisen`");
+}

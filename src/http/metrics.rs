@@ -38,10 +38,7 @@ pub fn render(input: &MetricsInput<'_>) -> String {
     let mut reg = Registry::default();
     let live = input.live;
     let axis = |i: usize| -> Labels {
-        vec![(
-            "axis",
-            input.axis_names.get(i).cloned().unwrap_or_default(),
-        )]
+        vec![("axis", input.axis_names.get(i).cloned().unwrap_or_default())]
     };
 
     let moves = Family::<Labels, Counter>::default();
@@ -78,7 +75,11 @@ pub fn render(input: &MetricsInput<'_>) -> String {
         speed_ratio.get_or_create(&l).set(a.learned.speed_ratio);
     }
     let degrees = || Unit::Other("degrees".into());
-    reg.register("crane_moves", "Moves finished (any result), per axis", moves);
+    reg.register(
+        "crane_moves",
+        "Moves finished (any result), per axis",
+        moves,
+    );
     reg.register(
         "crane_faults",
         "Faults latched, per axis and fault code (docs/PLC.md)",
@@ -120,13 +121,12 @@ pub fn render(input: &MetricsInput<'_>) -> String {
         Unit::Other("meters_per_second".into()),
         speed_ref,
     );
-    reg.register_with_unit(
-        "crane_axis_sway",
-        "Model sway estimate",
-        degrees(),
-        sway,
+    reg.register_with_unit("crane_axis_sway", "Model sway estimate", degrees(), sway);
+    reg.register(
+        "crane_axis_stage",
+        "Planner stage (0..8, docs/PLC.md)",
+        stage,
     );
-    reg.register("crane_axis_stage", "Planner stage (0..8, docs/PLC.md)", stage);
     reg.register("crane_axis_fault", "Latched fault code, 0 = none", fault);
     reg.register(
         "crane_learned_speed_ratio",

@@ -29,7 +29,10 @@ pub struct LiveCell(Mutex<LiveSnapshot>);
 impl LiveCell {
     /// A copy of the last published snapshot.
     pub fn read(&self) -> LiveSnapshot {
-        self.0.lock().unwrap_or_else(PoisonError::into_inner).clone()
+        self.0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
     }
 
     /// Publish unless a reader holds the lock right now; `false` if skipped.

@@ -211,7 +211,9 @@ pub enum AxisEvent {
 enum Phase {
     Moving,
     /// Motion ended at this uptime, s.
-    Settling { end_s: f64 },
+    Settling {
+        end_s: f64,
+    },
 }
 
 #[derive(Debug, Clone)]

@@ -101,9 +101,13 @@ fn a_fault_during_the_move_is_its_result_and_is_counted() {
     assert_eq!(r.live().axes[0].faults_total[2], 1);
     // A fault at standstill (a refused command) is counted too, no move.
     let fault = [(0, AxisEvent::Faulted(FaultCode::TargetOutOfLimits))];
-    r.record_cycle(4.0, 4.0, &[cycle(1.2, 0.0, Stage::Faulted, false)], &fault, |m| {
-        done.push(m)
-    });
+    r.record_cycle(
+        4.0,
+        4.0,
+        &[cycle(1.2, 0.0, Stage::Faulted, false)],
+        &fault,
+        |m| done.push(m),
+    );
     assert_eq!(r.live().axes[0].faults_total[4], 1);
     assert_eq!(done.len(), 1);
 }
@@ -113,16 +117,28 @@ fn a_new_move_during_settling_finishes_the_previous_one() {
     let mut r = Recorder::new(1);
     let mut done = Vec::new();
     let accept = [(0, AxisEvent::MoveAccepted { target_m: 2.0 })];
-    r.record_cycle(0.0, 4.0, &[cycle(1.0, 0.1, Stage::Creep, true)], &accept, |m| {
-        done.push(m)
-    });
-    r.record_cycle(0.5, 4.0, &[cycle(2.0, 0.0, Stage::Arrived, false)], &[], |m| {
-        done.push(m)
-    });
+    r.record_cycle(
+        0.0,
+        4.0,
+        &[cycle(1.0, 0.1, Stage::Creep, true)],
+        &accept,
+        |m| done.push(m),
+    );
+    r.record_cycle(
+        0.5,
+        4.0,
+        &[cycle(2.0, 0.0, Stage::Arrived, false)],
+        &[],
+        |m| done.push(m),
+    );
     assert!(done.is_empty());
-    r.record_cycle(0.6, 4.0, &[cycle(2.0, 0.1, Stage::Accelerate, true)], &accept, |m| {
-        done.push(m)
-    });
+    r.record_cycle(
+        0.6,
+        4.0,
+        &[cycle(2.0, 0.1, Stage::Accelerate, true)],
+        &accept,
+        |m| done.push(m),
+    );
     assert_eq!(done.len(), 1);
     assert_eq!(done[0].trace.len(), 2);
     assert!((done[0].duration_s - 0.5).abs() < 1e-9);

@@ -88,7 +88,10 @@ async fn get_routes_answer_with_their_content_types() {
     assert!(ct.starts_with("text/html"), "{ct}");
     assert!(html.contains("/uPlot.iife.min.js") && !html.contains("http://"));
     let (st, ct, js) = call(&s, "GET", "/uPlot.iife.min.js").await;
-    assert_eq!((st, ct.starts_with("text/javascript")), (StatusCode::OK, true));
+    assert_eq!(
+        (st, ct.starts_with("text/javascript")),
+        (StatusCode::OK, true)
+    );
     assert!(js.contains("uPlot"));
     let (st, _, _) = call(&s, "GET", "/uPlot.min.css").await;
     assert_eq!(st, StatusCode::OK);
@@ -109,7 +112,10 @@ async fn status_json_has_axes_and_no_nan() {
     assert_eq!(v["axes"][1]["name"], "trolley");
     assert_eq!(v["axes"][1]["stage_name"], "cruise");
     assert_eq!(v["axes"][1]["position_m"], 4.5);
-    assert!(v["axes"][1]["sway_deg"].is_null(), "NaN must be null: {body}");
+    assert!(
+        v["axes"][1]["sway_deg"].is_null(),
+        "NaN must be null: {body}"
+    );
     assert_eq!(v["axes"][1]["position_max_m"], 30.0);
 }
 
@@ -133,7 +139,12 @@ async fn moves_list_and_csv() {
     assert_eq!(lines[0], "t_s,position_m,speed_ref_mps,sway_deg,stage");
     assert_eq!(lines.len(), 4);
     assert_eq!(lines[2], "0.0100,1.00000,0.10000,0.0000,1");
-    for bad in ["/api/moves/8.csv", "/api/moves/7", "/api/moves/x.csv", "/api/moves/.csv"] {
+    for bad in [
+        "/api/moves/8.csv",
+        "/api/moves/7",
+        "/api/moves/x.csv",
+        "/api/moves/.csv",
+    ] {
         assert_eq!(call(&s, "GET", bad).await.0, StatusCode::NOT_FOUND, "{bad}");
     }
 }
@@ -165,7 +176,14 @@ async fn metrics_have_the_contract_names() {
 #[tokio::test]
 async fn other_methods_are_405_and_unknown_paths_404() {
     let s = state();
-    for uri in ["/", "/metrics", "/api/status", "/api/moves", "/api/moves/7.csv", "/nope"] {
+    for uri in [
+        "/",
+        "/metrics",
+        "/api/status",
+        "/api/moves",
+        "/api/moves/7.csv",
+        "/nope",
+    ] {
         for method in ["POST", "PUT", "DELETE", "PATCH"] {
             let (st, _, _) = call(&s, method, uri).await;
             assert_eq!(st, StatusCode::METHOD_NOT_ALLOWED, "{method} {uri}");

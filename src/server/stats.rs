@@ -192,7 +192,10 @@ mod tests {
         s.responses.record(&[0x90, 0x02]);
         s.responses.record(&[0x81, 0xff]);
         s.responses.record(&[]);
-        assert_eq!(s.responses.by_function(), vec![(0x01, 1), (0x03, 2), (0x10, 1)]);
+        assert_eq!(
+            s.responses.by_function(),
+            vec![(0x01, 1), (0x03, 2), (0x10, 1)]
+        );
         assert_eq!(
             s.responses.exceptions(),
             vec![(0x02, 1), ((EXCEPTION_CODES - 1) as u8, 1)]
