@@ -23,6 +23,7 @@ use std::future::Future;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
+use axum::body::Bytes;
 use axum::extract::{Path, State};
 use axum::http::{header, Method, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -35,7 +36,7 @@ use crate::config::Config;
 use crate::server::ServerStats;
 use api::AxisInfo;
 use publish::{LiveCell, Publisher, MOVE_CHANNEL};
-use record::FinishedMove;
+use record::{FinishedMove, LiveSnapshot};
 
 /// Finished moves the console keeps (oldest dropped first).
 pub const MOVES_KEPT: usize = 50;
@@ -55,9 +56,38 @@ pub struct ConsoleState {
     moves: Mutex<VecDeque<Arc<FinishedMove>>>,
     stats: Arc<ServerStats>,
     requests: AtomicU64,
+    metrics_cache: Mutex<Rendered>,
+    status_cache: Mutex<Rendered>,
+}
+
+/// A body rendered from the snapshot of one control cycle.
+#[derive(Default)]
+struct Rendered {
+    cycles: Option<u64>,
+    body: Bytes,
 }
 
 impl ConsoleState {
+    /// `render`'s body for the last published cycle, rendered at most once
+    /// per cycle however many requests ask (a flood costs copies, not renders).
+    fn cached(
+        &self,
+        slot: &Mutex<Rendered>,
+        render: impl FnOnce(&LiveSnapshot) -> String,
+    ) -> Bytes {
+        let mut c = slot.lock().unwrap_or_else(PoisonError::into_inner);
+        if c.cycles.is_some() && c.cycles == Some(self.live.published_cycles()) {
+            return c.body.clone();
+        }
+        let live = self.live.read();
+        let body = Bytes::from(render(&live));
+        *c = Rendered {
+            cycles: Some(live.controller.cycles),
+            body: body.clone(),
+        };
+        body
+    }
+
     /// Keep a finished move (newest last).
     pub fn push_move(&self, m: FinishedMove) {
         let mut moves = self.moves.lock().unwrap_or_else(PoisonError::into_inner);
@@ -113,6 +143,8 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
         moves: Mutex::new(VecDeque::with_capacity(MOVES_KEPT)),
         stats,
         requests: AtomicU64::new(0),
+        metrics_cache: Mutex::default(),
+        status_cache: Mutex::default(),
     });
     let publisher = Publisher::new(cfg.axes.len(), live, tx);
     (
@@ -169,7 +201,7 @@ pub fn router(state: Arc<ConsoleState>) -> Router {
 
 type Shared = State<Arc<ConsoleState>>;
 
-fn body(content_type: &'static str, text: impl Into<String>) -> Response {
+fn body(content_type: &'static str, text: impl Into<Bytes>) -> Response {
     (
         [
             (header::CONTENT_TYPE, content_type),
@@ -210,24 +242,24 @@ async fn uplot_css(State(s): Shared) -> Response {
 
 async fn metrics_text(State(s): Shared) -> Response {
     s.hit();
-    let live = s.live.read();
-    let text = metrics::render(&metrics::MetricsInput {
-        axis_names: &s.names,
-        live: &live,
-        stats: &s.stats,
-        http_requests: s.requests.load(Ordering::Relaxed),
+    let text = s.cached(&s.metrics_cache, |live| {
+        metrics::render(&metrics::MetricsInput {
+            axis_names: &s.names,
+            live,
+            stats: &s.stats,
+            http_requests: s.requests.load(Ordering::Relaxed),
+        })
     });
     body(metrics::CONTENT_TYPE, text)
 }
 
 async fn status(State(s): Shared) -> Response {
     s.hit();
-    let live = s.live.read();
-    let connections = s.stats.snapshot().connections;
-    body(
-        "application/json",
-        api::status_json(&s.axes, &live, s.cycle_s, s.started_unix_s, connections),
-    )
+    let text = s.cached(&s.status_cache, |live| {
+        let connections = s.stats.snapshot().connections;
+        api::status_json(&s.axes, live, s.cycle_s, s.started_unix_s, connections)
+    });
+    body("application/json", text)
 }
 
 async fn moves(State(s): Shared) -> Response {

@@ -7,6 +7,7 @@
 //! move's record and counts it). Nothing here allocates per cycle: the event
 //! and axis buffers are preallocated, the snapshot copy reuses its vector.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 
 use tokio::sync::mpsc;
@@ -24,20 +25,30 @@ pub const MOVE_CHANNEL: usize = 32;
 /// The live snapshot, shared by the control thread (writer, `try_lock` only)
 /// and the HTTP handlers (readers, who copy it out and let go).
 #[derive(Debug, Default)]
-pub struct LiveCell(Mutex<LiveSnapshot>);
+pub struct LiveCell {
+    snapshot: Mutex<LiveSnapshot>,
+    /// `controller.cycles` of the published snapshot: readers check it
+    /// without the lock (the console renders once per published cycle).
+    cycles: AtomicU64,
+}
 
 impl LiveCell {
     /// A copy of the last published snapshot.
     pub fn read(&self) -> LiveSnapshot {
-        self.0
+        self.snapshot
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
             .clone()
     }
 
+    /// The cycle count of the last published snapshot, lock-free.
+    pub fn published_cycles(&self) -> u64 {
+        self.cycles.load(Ordering::Acquire)
+    }
+
     /// Publish unless a reader holds the lock right now; `false` if skipped.
     pub(crate) fn try_publish(&self, live: &LiveSnapshot) -> bool {
-        match self.0.try_lock() {
+        let done = match self.snapshot.try_lock() {
             Ok(mut g) => {
                 live.copy_into(&mut g);
                 true
@@ -47,7 +58,11 @@ impl LiveCell {
                 true
             }
             Err(TryLockError::WouldBlock) => false,
+        };
+        if done {
+            self.cycles.store(live.controller.cycles, Ordering::Release);
         }
+        done
     }
 }
 

@@ -34,6 +34,7 @@ fn state() -> Arc<ConsoleState> {
         },
     ];
     live.axes[1].faults_total[3] = 2;
+    live.controller.cycles = 42;
     s.live.try_publish(&live);
     s.push_move(FinishedMove {
         id: 7,
@@ -216,4 +217,21 @@ fn old_moves_are_dropped_first() {
     assert_eq!(ids.len(), MOVES_KEPT);
     assert_eq!(ids[0], 100 + MOVES_KEPT as u64 - 1);
     assert!(s.find_move(7).is_none());
+}
+
+#[tokio::test]
+async fn bodies_are_rendered_once_per_published_cycle() {
+    let s = state();
+    let (_, _, a) = call(&s, "GET", "/api/status").await;
+    let mut live = s.live.read();
+    live.axes[1].position_m = 5.5;
+    s.live.try_publish(&live);
+    let (_, _, b) = call(&s, "GET", "/api/status").await;
+    assert_eq!(a, b, "same cycle: the cached body");
+    live.controller.cycles += 1;
+    s.live.try_publish(&live);
+    let (_, _, c) = call(&s, "GET", "/api/status").await;
+    assert!(c.contains("\"position_m\":5.5"), "{c}");
+    let (_, _, m) = call(&s, "GET", "/metrics").await;
+    assert!(m.contains("crane_axis_position_meters{axis=\"trolley\"} 5.5"), "{m}");
 }
