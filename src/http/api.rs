@@ -220,3 +220,62 @@ pub fn parse_move_file(file: &str) -> Option<u64> {
     }
     id.parse().ok()
 }
+
+/// One point of the live history: per axis (speed_ref m/s, sway °).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HistoryPoint {
+    pub uptime_s: f64,
+    pub axes: Vec<(f64, f64)>,
+}
+
+impl HistoryPoint {
+    pub fn of(live: &LiveSnapshot) -> Self {
+        Self {
+            uptime_s: live.controller.uptime_s,
+            axes: live
+                .axes
+                .iter()
+                .map(|a| (a.speed_ref_mps, a.sway_deg))
+                .collect(),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct HistoryAxis<'a> {
+    name: &'a str,
+    speed_ref_mps: Vec<Option<f64>>,
+    sway_deg: Vec<Option<f64>>,
+}
+
+#[derive(Serialize)]
+struct History<'a> {
+    uptime_s: Vec<f64>,
+    axes: Vec<HistoryAxis<'a>>,
+}
+
+/// `/api/live`: the history as columns (oldest first).
+pub fn history_json<'a>(
+    names: &[String],
+    points: impl Iterator<Item = &'a HistoryPoint> + Clone,
+) -> String {
+    let col = |i: usize, f: fn(&(f64, f64)) -> f64| -> Vec<Option<f64>> {
+        points
+            .clone()
+            .map(|p| p.axes.get(i).and_then(|v| num(f(v))))
+            .collect()
+    };
+    let h = History {
+        uptime_s: points.clone().map(|p| p.uptime_s).collect(),
+        axes: names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| HistoryAxis {
+                name,
+                speed_ref_mps: col(i, |v| v.0),
+                sway_deg: col(i, |v| v.1),
+            })
+            .collect(),
+    };
+    serde_json::to_string(&h).unwrap_or_else(|_| "{}".into())
+}

@@ -5,7 +5,8 @@
 //!   control thread; [`publish`]: hands them over without ever making the
 //!   control thread wait (`try_lock`, `try_send`).
 //! - [`metrics`]: `/metrics` (prometheus-client); [`api`]: the JSON and CSV bodies.
-//! - Routes: `GET /`, `/metrics`, `/api/status`, `/api/moves`,
+//! - Routes: `GET /`, `/metrics`, `/api/status`, `/api/live` (the last 60 s
+//!   of speed reference and sway, for the page's chart), `/api/moves`,
 //!   `/api/moves/<id>.csv`, and the page's two vendored uPlot files. Any other
 //!   method → 405, any other path → 404. Nothing can be written: there is no
 //!   route that changes anything.
@@ -40,6 +41,9 @@ use record::{FinishedMove, LiveSnapshot};
 
 /// Finished moves the console keeps (oldest dropped first).
 pub const MOVES_KEPT: usize = 50;
+/// The live history behind `/api/live`: one point per 100 ms for 60 s.
+pub const HISTORY_EVERY: std::time::Duration = std::time::Duration::from_millis(100);
+pub const HISTORY_POINTS: usize = 600;
 
 const INDEX_HTML: &str = include_str!("assets/index.html");
 const UPLOT_JS: &str = include_str!("assets/uPlot.iife.min.js");
@@ -58,6 +62,7 @@ pub struct ConsoleState {
     requests: AtomicU64,
     metrics_cache: Mutex<Rendered>,
     status_cache: Mutex<Rendered>,
+    history: Mutex<VecDeque<api::HistoryPoint>>,
 }
 
 /// A body rendered from the snapshot of one control cycle.
@@ -107,6 +112,22 @@ impl ConsoleState {
         moves.iter().rev().cloned().collect()
     }
 
+    /// Add the last published snapshot to the live history (if it is new).
+    pub fn sample_history(&self) {
+        let live = self.live.read();
+        let mut h = self.history.lock().unwrap_or_else(PoisonError::into_inner);
+        if live.controller.cycles == 0
+            || h.back()
+                .is_some_and(|p| p.uptime_s >= live.controller.uptime_s)
+        {
+            return;
+        }
+        if h.len() >= HISTORY_POINTS {
+            h.pop_front();
+        }
+        h.push_back(api::HistoryPoint::of(&live));
+    }
+
     fn hit(&self) {
         self.requests.fetch_add(1, Ordering::Relaxed);
     }
@@ -145,6 +166,7 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
         requests: AtomicU64::new(0),
         metrics_cache: Mutex::default(),
         status_cache: Mutex::default(),
+        history: Mutex::new(VecDeque::with_capacity(HISTORY_POINTS)),
     });
     let publisher = Publisher::new(cfg.axes.len(), live, tx);
     (
@@ -177,10 +199,20 @@ impl Console {
                 sink.push_move(m);
             }
         });
+        let sampled = state.clone();
+        let sampler = tokio::spawn(async move {
+            let mut every = tokio::time::interval(HISTORY_EVERY);
+            every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+            loop {
+                every.tick().await;
+                sampled.sample_history();
+            }
+        });
         let r = axum::serve(listener, router(state))
             .with_graceful_shutdown(shutdown)
             .await;
         drain.abort();
+        sampler.abort();
         r
     }
 }
@@ -193,6 +225,7 @@ pub fn router(state: Arc<ConsoleState>) -> Router {
         .route("/uPlot.min.css", get(uplot_css))
         .route("/metrics", get(metrics_text))
         .route("/api/status", get(status))
+        .route("/api/live", get(live_history))
         .route("/api/moves", get(moves))
         .route("/api/moves/{file}", get(move_csv))
         .fallback(fallback)
@@ -259,6 +292,15 @@ async fn status(State(s): Shared) -> Response {
         let connections = s.stats.snapshot().connections;
         api::status_json(&s.axes, live, s.cycle_s, s.started_unix_s, connections)
     });
+    body("application/json", text)
+}
+
+async fn live_history(State(s): Shared) -> Response {
+    s.hit();
+    let text = {
+        let h = s.history.lock().unwrap_or_else(PoisonError::into_inner);
+        api::history_json(&s.names, h.iter())
+    };
     body("application/json", text)
 }
 

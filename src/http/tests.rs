@@ -233,5 +233,28 @@ async fn bodies_are_rendered_once_per_published_cycle() {
     let (_, _, c) = call(&s, "GET", "/api/status").await;
     assert!(c.contains("\"position_m\":5.5"), "{c}");
     let (_, _, m) = call(&s, "GET", "/metrics").await;
-    assert!(m.contains("crane_axis_position_meters{axis=\"trolley\"} 5.5"), "{m}");
+    assert!(
+        m.contains("crane_axis_position_meters{axis=\"trolley\"} 5.5"),
+        "{m}"
+    );
+}
+
+#[tokio::test]
+async fn live_history_is_sampled_once_per_new_snapshot() {
+    let s = state();
+    s.sample_history();
+    s.sample_history();
+    let mut live = s.live.read();
+    live.controller.cycles += 10;
+    live.controller.uptime_s += 0.1;
+    live.axes[1].speed_ref_mps = 0.25;
+    s.live.try_publish(&live);
+    s.sample_history();
+    let (st, _, body) = call(&s, "GET", "/api/live").await;
+    assert_eq!(st, StatusCode::OK);
+    let v: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(v["uptime_s"].as_array().map(Vec::len), Some(2), "{body}");
+    assert_eq!(v["axes"][1]["name"], "trolley");
+    assert_eq!(v["axes"][1]["speed_ref_mps"][1], 0.25);
+    assert!(v["axes"][1]["sway_deg"][0].is_null(), "NaN → null: {body}");
 }
