@@ -5,7 +5,11 @@
 
 mod console_support;
 
-use console_support::{commissioned_config, request, run_sim, sim_axis, Daemon};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use console_support::{commissioned_config, request, run_sim, sim_axis, Daemon, DAEMON};
 use prometheus_parse::{Scrape, Value};
 
 fn scrape(d: &Daemon) -> Scrape {
@@ -72,6 +76,12 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
         error_m * 1e3,
         sim_error_m * 1e3
     );
+    eprintln!(
+        "console error {:+.3} mm, simulated crane {:+.3} mm (|Δ| {:.3} mm)",
+        error_m * 1e3,
+        sim_error_m * 1e3,
+        (error_m - sim_error_m).abs() * 1e3
+    );
     let duration_s = value(&s, "crane_last_move_duration_seconds", Some("trolley")).unwrap();
     assert!((10.0..30.0).contains(&duration_s), "{duration_s}");
     assert!(value(&s, "crane_last_move_residual_sway_degrees", Some("trolley")).is_some());
@@ -131,6 +141,10 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
         rows.len()
     );
     assert!(rows.iter().all(|r| r.len() == 5));
+    eprintln!(
+        "CSV: {} rows for {move_cycles} cycles of motion",
+        rows.len()
+    );
     let peak = rows.iter().map(|r| r[2]).fold(0.0, f64::max);
     assert!(peak > 0.9, "speed_ref peak {peak}");
 
@@ -141,4 +155,53 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
         }
     }
     assert_eq!(d.get("/no/such/page").0, 404);
+}
+
+/// A console port that cannot be bound: logged, and the daemon runs without it.
+#[test]
+fn a_console_port_in_use_does_not_stop_the_crane_control() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap();
+    let mut child = Command::new(DAEMON)
+        .args([
+            "run",
+            "--listen",
+            "127.0.0.1:0",
+            "--http",
+            &port.to_string(),
+        ])
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let (mut disabled, mut ready) = (false, false);
+    let t0 = Instant::now();
+    let mut seen = Vec::new();
+    while !(disabled && ready) && t0.elapsed() < Duration::from_secs(20) {
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) {
+            disabled |= line.contains("ERROR") && line.contains("console disabled: cannot bind");
+            ready |= line.contains("first control cycle done: ready");
+            seen.push(line);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let alive = child.try_wait().unwrap().is_none();
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    let log = seen.join("\n");
+    assert!(disabled, "no error logged for the taken port:\n{log}");
+    assert!(ready && alive, "the daemon did not keep running:\n{log}");
+    assert!(status.success(), "exit {status:?} after SIGTERM:\n{log}");
+    drop(taken);
 }
