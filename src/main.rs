@@ -88,10 +88,13 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             let map = RegisterMap::from_config(&cfg);
             let span = map.span();
             println!(
-                "{}: valid ({} axes, listen {}, {} fields in registers {}..={})",
+                "{}: valid ({} axes, listen {}, console {}, {} fields in registers {}..={})",
                 file.display(),
                 cfg.axes.len(),
                 cfg.server.listen,
+                cfg.http
+                    .listen
+                    .map_or_else(|| "disabled".to_string(), |a| a.to_string()),
                 map.fields().len(),
                 span.start,
                 span.end.saturating_sub(1)

@@ -56,7 +56,9 @@ struct AxisStatus<'a> {
 
 #[derive(Serialize)]
 struct Learned {
+    delay_s: Option<f64>,
     speed_ratio: Option<f64>,
+    moves: u16,
 }
 
 /// JSON has no NaN: non-finite values become `null`.
@@ -128,7 +130,9 @@ pub fn status_json(
                     fault_value: num(a.fault_value),
                     moves_total: a.moves_total,
                     learned: Learned {
+                        delay_s: num(a.learned.delay_s),
                         speed_ratio: num(a.learned.speed_ratio),
+                        moves: a.learned.moves,
                     },
                 }
             })

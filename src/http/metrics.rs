@@ -53,6 +53,8 @@ pub fn render(input: &MetricsInput<'_>) -> String {
     let stage = Family::<Labels, Gauge>::default();
     let fault = Family::<Labels, Gauge>::default();
     let speed_ratio = Family::<Labels, FloatGauge>::default();
+    let delay = Family::<Labels, FloatGauge>::default();
+    let learned_moves = Family::<Labels, Gauge>::default();
     for (i, a) in live.axes.iter().enumerate() {
         let l = axis(i);
         moves.get_or_create(&l).inc_by(a.moves_total);
@@ -73,6 +75,10 @@ pub fn render(input: &MetricsInput<'_>) -> String {
         stage.get_or_create(&l).set(i64::from(a.stage));
         fault.get_or_create(&l).set(i64::from(a.fault));
         speed_ratio.get_or_create(&l).set(a.learned.speed_ratio);
+        delay.get_or_create(&l).set(a.learned.delay_s);
+        learned_moves
+            .get_or_create(&l)
+            .set(i64::from(a.learned.moves));
     }
     let degrees = || Unit::Other("degrees".into());
     reg.register(
@@ -132,6 +138,17 @@ pub fn render(input: &MetricsInput<'_>) -> String {
         "crane_learned_speed_ratio",
         "Measured/commanded speed ratio the planner uses",
         speed_ratio,
+    );
+    reg.register_with_unit(
+        "crane_learned_delay",
+        "Drive delay the planner compensates",
+        Unit::Seconds,
+        delay,
+    );
+    reg.register(
+        "crane_learned_moves",
+        "Moves the learned values come from",
+        learned_moves,
     );
 
     let c = &live.controller;

@@ -173,6 +173,8 @@ impl Publisher {
 
 fn learned(p: &Planner) -> Learned {
     Learned {
+        delay_s: p.params().dead_time_s,
         speed_ratio: p.speed_ratio(),
+        moves: 0,
     }
 }

@@ -100,8 +100,12 @@ pub struct LastMove {
 /// Learned values the planner uses now.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Learned {
+    /// Drive delay compensated at the 2→3 switch, s.
+    pub delay_s: f64,
     /// Measured/commanded speed ratio of the 2→3 switch.
     pub speed_ratio: f64,
+    /// Moves the learned values come from.
+    pub moves: u16,
 }
 
 /// One axis, as of the last cycle.

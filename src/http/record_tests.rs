@@ -13,7 +13,11 @@ fn cycle(position_m: f64, speed_ref_mps: f64, stage: Stage, moving: bool) -> Axi
         remaining_m: 0.0,
         moving,
         profile: Some(ProfileKind::Full),
-        learned: Learned { speed_ratio: 1.0 },
+        learned: Learned {
+            delay_s: 0.15,
+            speed_ratio: 1.0,
+            moves: 0,
+        },
     }
 }
 

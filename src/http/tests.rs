@@ -164,6 +164,8 @@ async fn metrics_have_the_contract_names() {
         "crane_cycle_overruns_total 0",
         "crane_cycles_total 42",
         "crane_modbus_connections 0",
+        "# TYPE crane_learned_delay_seconds gauge",
+        "# TYPE crane_learned_moves gauge",
     ] {
         assert!(text.contains(want), "missing {want:?} in\n{text}");
     }
