@@ -11,10 +11,13 @@
 //!   method → 405, any other path → 404. Nothing can be written: there is no
 //!   route that changes anything.
 //!
+//! - [`limit`]: at most 64 connections, idle ones closed after 30 s.
+//!
 //! The crane control does not depend on the console: a port that cannot be
 //! bound is logged and the daemon runs without it (see `daemon`).
 
 pub mod api;
+pub mod limit;
 pub mod metrics;
 pub mod publish;
 pub mod record;
@@ -208,6 +211,8 @@ impl Console {
                 sampled.sample_history();
             }
         });
+        let listener =
+            limit::LimitedListener::new(listener, limit::MAX_CONNECTIONS, limit::IDLE_TIMEOUT);
         let r = axum::serve(listener, router(state))
             .with_graceful_shutdown(shutdown)
             .await;
