@@ -11,6 +11,10 @@ use rand_chacha::ChaCha8Rng;
 use crate::planner::{PlanError, SpeedController, Stage};
 use crate::plant::{Plant, PlantError};
 
+mod link;
+use link::LinkState;
+pub use link::PlcLink;
+
 /// How a closed-loop run is driven and measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOptions {
@@ -26,6 +30,9 @@ pub struct RunOptions {
     pub settle_s: f64,
     /// Keep one [`TraceRow`] per cycle.
     pub record_trace: bool,
+    /// Deliver the laser through a PLC link (sampled at the PLC's own cycle and phase,
+    /// delivered late) instead of reading it directly; `None` = direct.
+    pub plc_link: Option<PlcLink>,
 }
 
 impl Default for RunOptions {
@@ -37,6 +44,7 @@ impl Default for RunOptions {
             timeout_s: 120.0,
             settle_s: 2.0,
             record_trace: false,
+            plc_link: None,
         }
     }
 }
@@ -104,6 +112,15 @@ fn validate(opts: &RunOptions) -> Result<(), RunError> {
     if !(opts.settle_s.is_finite() && opts.settle_s >= 0.0) {
         return Err(RunError::BadOption("settle_s"));
     }
+    if let Some(l) = opts.plc_link {
+        let ok = |x: f64| x.is_finite() && x >= 0.0;
+        if !(l.period_s.is_finite() && l.period_s > 1e-4) {
+            return Err(RunError::BadOption("plc_link.period_s"));
+        }
+        if !(ok(l.phase_s) && ok(l.latency_s) && ok(l.jitter_s)) {
+            return Err(RunError::BadOption("plc_link"));
+        }
+    }
     Ok(())
 }
 
@@ -136,13 +153,19 @@ pub fn run_move(
             opts.cycle_s
         }
     };
-    let cycle = |plant: &mut Plant,
-                 controller: &mut dyn SpeedController,
-                 rng: &mut ChaCha8Rng,
-                 trace: &mut Option<Vec<TraceRow>>|
+    let mut link = opts
+        .plc_link
+        .map(|l| LinkState::new(l, t_start, plant.laser_position_m()));
+    let mut cycle = |plant: &mut Plant,
+                     controller: &mut dyn SpeedController,
+                     rng: &mut ChaCha8Rng,
+                     trace: &mut Option<Vec<TraceRow>>|
      -> Stage {
         let now_s = plant.time_s();
-        let laser_m = plant.laser_position_m();
+        let laser_m = match link.as_mut() {
+            Some(l) => l.seen_at(now_s),
+            None => plant.laser_position_m(),
+        };
         let out = controller.step(now_s, laser_m, rope_length_m);
         if let Some(rows) = trace.as_mut() {
             rows.push(TraceRow {
@@ -162,7 +185,11 @@ pub fn run_move(
         } else {
             0.0
         };
-        plant.step(next_cycle(rng), ref_mps);
+        let dt = next_cycle(rng);
+        match link.as_mut() {
+            Some(l) => l.step(plant, dt, ref_mps),
+            None => plant.step(dt, ref_mps),
+        }
         out.stage
     };
 
@@ -419,5 +446,39 @@ mod tests {
         assert_eq!(lines.len(), rows.len() + 1);
         assert!(lines[0].starts_with("t_s,speed_ref_mps"));
         assert_eq!(lines[1].split(',').count(), 9);
+    }
+
+    #[test]
+    fn a_plc_link_delivers_late_and_bad_link_options_are_refused() {
+        let link = PlcLink {
+            period_s: 0.01,
+            phase_s: 0.003,
+            latency_s: 0.05,
+            jitter_s: 0.0,
+            seed: 1,
+        };
+        let mut plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
+        let mut c = ConstThenZero::new(0.2, 0.04);
+        let opts = RunOptions {
+            plc_link: Some(link),
+            ..opts_trace()
+        };
+        let r = run_move(&mut c, &mut plant, 2.0, 4.0, &opts).expect("run");
+        let trace = r.trace.expect("trace");
+        // Cruising at 0.2 m/s: the value seen is 50–60 ms of travel old.
+        let row = trace.iter().find(|r| r.t_s > 3.0).expect("row");
+        let lag_m = row.position_m - row.laser_m;
+        assert!(lag_m > 0.2 * 0.049 && lag_m < 0.2 * 0.061, "{lag_m}");
+        let bad = RunOptions {
+            plc_link: Some(PlcLink {
+                period_s: 0.0,
+                ..link
+            }),
+            ..RunOptions::default()
+        };
+        assert_eq!(
+            run_move(&mut c, &mut plant, 1.0, 4.0, &bad),
+            Err(RunError::BadOption("plc_link.period_s"))
+        );
     }
 }

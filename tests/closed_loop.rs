@@ -1,6 +1,7 @@
 //! The online planner against the non-ideal plant (delay, lag, slip, noise, chatter,
 //! brake slide), configured as on a crane: braking table and drive delay measured by
-//! the commissioning helpers at the table rope length.
+//! the commissioning helpers at the table rope length. The learning tests (issue 9)
+//! configure the planner wrongly on purpose and let it learn the crane.
 
 use crane_planner::planner::{BrakingTable, Planner, PlannerParams};
 use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
@@ -225,4 +226,340 @@ fn paper_move_on_the_ideal_plant() {
     );
     assert!(r.residual_sway_deg < 0.05, "{}", r.residual_sway_deg);
     assert!(r.final_error_m.abs() < 0.002);
+}
+
+// ---- Learning the crane (issue 9) ----
+
+/// A planner on `pp`'s crane configured with the table measured on it at 4 m but
+/// `dead_time_s = configured_delay_s` (learning on or off).
+fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool) -> Planner {
+    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
+    let mut p = Planner::new(PlannerParams {
+        v_max_mps: 1.0,
+        v_min_mps: 0.1,
+        dead_time_s: configured_delay_s,
+        braking_table: BrakingTable::new(table).unwrap(),
+        braking_table_rope_length_m: TABLE_ROPE_M,
+    });
+    p.set_learning_enabled(learning);
+    p
+}
+
+/// The embedded default's axis (the paper's Table 1, dead time 0.15 s).
+fn paper_default_planner(learning: bool) -> Planner {
+    let mut p = Planner::new(PlannerParams {
+        v_max_mps: 1.0,
+        v_min_mps: 0.1,
+        dead_time_s: 0.15,
+        braking_table: BrakingTable::new(vec![
+            (0.08, 0.017),
+            (0.10, 0.020),
+            (0.12, 0.024),
+            (0.15, 0.030),
+        ])
+        .unwrap(),
+        braking_table_rope_length_m: 4.0,
+    });
+    p.set_learning_enabled(learning);
+    p
+}
+
+/// 0.15 s dead time + 0.05 s lag + 1.5 % slip: 0.20 s effective delay.
+fn lagging_crane(seed: u64) -> PlantParams {
+    PlantParams {
+        dead_time_s: 0.15,
+        lag_time_constant_s: 0.05,
+        load_slip_fraction: 0.015,
+        seed,
+        ..PlantParams::default()
+    }
+}
+
+#[test]
+fn learning_gets_the_first_move_right_on_a_drive_with_unlisted_lag() {
+    let pp = lagging_crane(91);
+    for learning in [false, true] {
+        let mut planner = planner_with_table(&pp, 0.15, learning);
+        let r = one_move(&mut planner, &pp, 0.0, 8.0, 4.0, 5);
+        let lesson = planner.take_lesson();
+        eprintln!(
+            "learning {learning}: delay in use {:.4} s, lesson {lesson:?}",
+            planner.delay_in_use_s()
+        );
+        assert!(r.arrived);
+        if learning {
+            assert!(r.residual_sway_deg <= 0.3, "{}°", r.residual_sway_deg);
+            assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
+            let d = planner.delay_in_use_s();
+            assert!((0.17..=0.25).contains(&d), "learned {d}");
+            let lesson = lesson.expect("the move taught");
+            assert_eq!(lesson.moves, 1);
+            assert!(lesson.measured_braking_m.is_some());
+        } else {
+            // Today's: the creep is short by the unlisted lag.
+            assert!(r.residual_sway_deg > 0.5, "{}°", r.residual_sway_deg);
+        }
+    }
+}
+
+#[test]
+fn learning_converges_from_the_paper_table_on_a_crane_braking_twice_as_far() {
+    let pp = lagging_crane(92);
+    let real = measure_braking_table(&pp, &[0.1], 4.0, 1.0).unwrap()[0].1;
+    eprintln!("real d_b(0.1) = {real:.4} m vs the table's 0.020 m");
+    assert!((1.7..=2.5).contains(&(real / 0.020)), "{real}");
+    let mut planner = paper_default_planner(true);
+    let mut from = 0.5;
+    for m in 0..6 {
+        let to = if from == 0.5 { 8.5 } else { 0.5 };
+        let r = one_move(&mut planner, &pp, from, to, 4.0, 200 + m);
+        let lesson = planner.take_lesson();
+        eprintln!("move {}: lesson {lesson:?}", m + 1);
+        assert!(r.arrived);
+        if m >= 2 {
+            assert!(
+                r.final_error_m.abs() <= 0.005,
+                "move {}: {}",
+                m + 1,
+                r.final_error_m
+            );
+            assert!(
+                r.residual_sway_deg <= 0.3,
+                "move {}: {}°",
+                m + 1,
+                r.residual_sway_deg
+            );
+        }
+        from = to;
+    }
+}
+
+/// One crane of the envelope: real dead time, lag, slip, and how wrong the configured
+/// dead time is (the braking table is commissioned on the crane at 4 m).
+#[derive(Debug, Clone, Copy)]
+struct EnvelopeCrane {
+    dead_s: f64,
+    lag_s: f64,
+    slip: f64,
+    config_offset_s: f64,
+}
+
+/// Per move: (rope, distance, learning-on result, learning-off result).
+type EnvelopeRow = (f64, f64, RunResult, RunResult);
+
+/// The same move sequence with learning on and off, on the same plants (seeds).
+fn envelope_runs(c: EnvelopeCrane, ropes: &[f64], moves: &[f64], seed: u64) -> Vec<EnvelopeRow> {
+    let pp = PlantParams {
+        dead_time_s: c.dead_s,
+        lag_time_constant_s: c.lag_s,
+        load_slip_fraction: c.slip,
+        seed,
+        ..PlantParams::default()
+    };
+    let configured = (c.dead_s + c.config_offset_s).max(0.0);
+    let mut on = planner_with_table(&pp, configured, true);
+    let mut off = planner_with_table(&pp, configured, false);
+    let mut rows = Vec::new();
+    let mut k = 0;
+    for &rope in ropes {
+        for &d in moves {
+            let (from, to) = if k % 2 == 0 {
+                (1.0, 1.0 + d)
+            } else {
+                (1.0 + d, 1.0)
+            };
+            let s = seed * 1000 + k;
+            let r_on = run_quiet(&mut on, &pp, from, to, rope, s);
+            let r_off = run_quiet(&mut off, &pp, from, to, rope, s);
+            rows.push((rope, d, r_on, r_off));
+            k += 1;
+        }
+    }
+    rows
+}
+
+fn run_quiet(
+    planner: &mut Planner,
+    pp: &PlantParams,
+    from: f64,
+    to: f64,
+    rope: f64,
+    seed: u64,
+) -> RunResult {
+    let mut plant = plant_at(pp, from, rope, seed);
+    let opts = RunOptions {
+        cycle_jitter_s: 0.001,
+        jitter_seed: seed,
+        ..RunOptions::default()
+    };
+    let r = run_move(planner, &mut plant, to, rope, &opts).unwrap();
+    let _ = planner.take_lesson();
+    r
+}
+
+/// The envelope grid (dead time 0.10–0.25 s configured ±0.05 s wrong, lag 0–0.1 s,
+/// slip 0–3 %), every crane over every rope and move; `sample` keeps every n-th crane.
+fn envelope(sample: usize, ropes: &[f64], moves: &[f64]) -> Vec<(EnvelopeCrane, Vec<EnvelopeRow>)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    for dead_s in [0.10, 0.175, 0.25] {
+        for config_offset_s in [-0.05, 0.05] {
+            for lag_s in [0.0, 0.05, 0.1] {
+                for slip in [0.0, 0.015, 0.03] {
+                    i += 1;
+                    if (i - 1) % sample != 0 {
+                        continue;
+                    }
+                    let c = EnvelopeCrane {
+                        dead_s,
+                        lag_s,
+                        slip,
+                        config_offset_s,
+                    };
+                    out.push((c, envelope_runs(c, ropes, moves, i as u64)));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// "Worse than today's": beyond today's error by more than 1 mm and beyond the 5 mm
+/// bar, or beyond today's residual sway by more than 0.05° and beyond the 0.3° bar.
+fn worse(on: &RunResult, off: &RunResult) -> bool {
+    let e = on.final_error_m.abs();
+    let s = on.residual_sway_deg;
+    (e > off.final_error_m.abs() + 0.001 && e > 0.005)
+        || (s > off.residual_sway_deg + 0.05 && s > 0.3)
+        || (!on.arrived && off.arrived)
+}
+
+/// Prints the table (markdown) and every worse move; returns (moves worse than
+/// today's at ropes ≥ 2 m, at 1 m, mean residual sway at 1 m on, off).
+fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize, f64, f64) {
+    eprintln!("| dead s | config s | lag s | slip % | worst err on / off mm | worst sway ≥ 2 m on / off ° | worst sway 1 m on / off ° | mean err on / off mm | moves | worse |");
+    eprintln!("|---|---|---|---|---|---|---|---|---|---|");
+    let (mut worse_long, mut worse_short) = (0, 0);
+    let (mut sway1_on, mut sway1_off, mut n1) = (0.0f64, 0.0f64, 0.0f64);
+    for (c, rows) in cases {
+        let max = |f: &dyn Fn(&EnvelopeRow) -> f64| rows.iter().map(f).fold(0.0f64, f64::max);
+        let max_sway = |long: bool, on: bool| {
+            rows.iter()
+                .filter(|r| (r.0 >= 2.0) == long)
+                .map(|r| {
+                    if on {
+                        r.2.residual_sway_deg
+                    } else {
+                        r.3.residual_sway_deg
+                    }
+                })
+                .fold(0.0f64, f64::max)
+        };
+        let mean =
+            |f: &dyn Fn(&EnvelopeRow) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;
+        let n_worse = rows.iter().filter(|r| worse(&r.2, &r.3)).count();
+        for r in rows {
+            if r.0 < 2.0 {
+                sway1_on += r.2.residual_sway_deg;
+                sway1_off += r.3.residual_sway_deg;
+                n1 += 1.0;
+            }
+            if !worse(&r.2, &r.3) {
+                continue;
+            }
+            if r.0 < 2.0 {
+                worse_short += 1;
+            } else {
+                worse_long += 1;
+            }
+            eprintln!(
+                "  worse: {c:?} rope {} d {}: on {:+.4} m {:.3}° arrived {}, off {:+.4} m {:.3}° arrived {}",
+                r.0, r.1, r.2.final_error_m, r.2.residual_sway_deg, r.2.arrived, r.3.final_error_m, r.3.residual_sway_deg, r.3.arrived
+            );
+        }
+        eprintln!(
+            "| {:.3} | {:.3} | {:.2} | {:.1} | {:.1} / {:.1} | {:.2} / {:.2} | {:.2} / {:.2} | {:.1} / {:.1} | {} | {} |",
+            c.dead_s,
+            (c.dead_s + c.config_offset_s).max(0.0),
+            c.lag_s,
+            100.0 * c.slip,
+            1e3 * max(&|r| r.2.final_error_m.abs()),
+            1e3 * max(&|r| r.3.final_error_m.abs()),
+            max_sway(true, true),
+            max_sway(true, false),
+            max_sway(false, true),
+            max_sway(false, false),
+            1e3 * mean(&|r| r.2.final_error_m.abs()),
+            1e3 * mean(&|r| r.3.final_error_m.abs()),
+            rows.len(),
+            n_worse
+        );
+    }
+    let (m_on, m_off) = (sway1_on / n1.max(1.0), sway1_off / n1.max(1.0));
+    eprintln!(
+        "worse than today's: {worse_long} moves at ropes ≥ 2 m, {worse_short} at 1 m; mean residual sway at 1 m: on {m_on:.3}°, off {m_off:.3}°"
+    );
+    (worse_long, worse_short, m_on, m_off)
+}
+
+/// A sample of the envelope (every 7th crane, four ropes, four moves): with learning
+/// on no move at ropes ≥ 2 m is worse than with learning off (today's planner) on
+/// the same plants. At 1 m (a0 = v_max/t1 ≈ the drive's 0.5 m/s² ramp limit, where
+/// 10 ms of delay error are 0.5° of sway) single moves can be worse; the mean is not.
+#[test]
+fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
+    let cases = envelope(7, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
+    let (worse_long, _, m_on, m_off) = print_envelope(&cases);
+    assert_eq!(worse_long, 0);
+    assert!(m_on <= m_off, "{m_on} vs {m_off}");
+}
+
+/// The whole envelope grid for docs/RESULTS.md (run once:
+/// `cargo test --test closed_loop learning_envelope_table -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn learning_envelope_table() {
+    let cases = envelope(1, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
+    print_envelope(&cases);
+}
+
+/// The first-move figure with the laser delivered as over Modbus: a PLC sampling every
+/// 10 ms at its own phase, each value arriving 5–25 ms later (so the planner now and
+/// then sees one twice or skips one).
+#[test]
+fn learning_gets_the_first_move_right_through_a_jittery_plc_link() {
+    use crane_planner::runner::PlcLink;
+    let pp = lagging_crane(93);
+    let table = planner_with_table(&pp, 0.15, true);
+    let (mut learned, mut worst_err, mut worst_sway) = (0, 0.0f64, 0.0f64);
+    for seed in 0..10u64 {
+        let mut planner = table.clone();
+        let mut plant = plant_at(&pp, 0.0, 4.0, 300 + seed);
+        let opts = RunOptions {
+            cycle_jitter_s: 0.001,
+            jitter_seed: seed,
+            plc_link: Some(PlcLink {
+                period_s: 0.01,
+                phase_s: 0.0037 * seed as f64 % 0.01,
+                latency_s: 0.005,
+                jitter_s: 0.02,
+                seed,
+            }),
+            ..RunOptions::default()
+        };
+        let r = run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).unwrap();
+        let d = planner.delay_in_use_s();
+        eprintln!(
+            "seed {seed}: err {:+.4} m residual {:.3}° delay {d:.4} s",
+            r.final_error_m, r.residual_sway_deg
+        );
+        if (0.17..=0.25).contains(&d) {
+            learned += 1;
+        }
+        worst_err = worst_err.max(r.final_error_m.abs());
+        worst_sway = worst_sway.max(r.residual_sway_deg);
+    }
+    eprintln!("learned {learned}/10, worst {worst_err:.4} m {worst_sway:.3}°");
+    assert!(learned >= 9, "learned the delay in {learned}/10");
+    assert!(worst_err <= 0.005 && worst_sway <= 0.3);
 }

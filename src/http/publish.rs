@@ -173,8 +173,8 @@ impl Publisher {
 
 fn learned(p: &Planner) -> Learned {
     Learned {
-        delay_s: p.params().dead_time_s,
-        speed_ratio: p.speed_ratio(),
-        moves: 0,
+        delay_s: p.delay_in_use_s(),
+        speed_ratio: p.speed_ratio_in_use(),
+        moves: p.learned_moves(),
     }
 }
