@@ -23,6 +23,7 @@
 //!   `/metrics`, JSON status and move records, the live page. Its
 //!   [`http::record`] (move records, traces) is pure and runs on the control
 //!   thread; [`http::publish`] hands the results over without blocking it.
+//! - [`learning`]: the learned-state file (format pure; writer thread, atomic writes).
 //! - [`daemon`]: `crane-planner run` wiring and signals; [`systemd`]: sd_notify.
 #![forbid(unsafe_code)]
 
@@ -31,6 +32,7 @@ pub mod config;
 pub mod control;
 pub mod daemon;
 pub mod http;
+pub mod learning;
 pub mod planner;
 pub mod plant;
 pub mod registers;

@@ -34,6 +34,9 @@ enum Command {
         /// Override `http.listen` (the read-only console); "" disables it.
         #[arg(long, value_name = "HOST:PORT", value_parser = parse_http_listen)]
         http: Option<HttpListen>,
+        /// Override `learning.state_dir`: where the learned state is kept.
+        #[arg(long, value_name = "DIR")]
+        state_dir: Option<PathBuf>,
     },
     /// Validate a config file: exit 0 when valid, else print every problem.
     CheckConfig { file: PathBuf },
@@ -119,6 +122,7 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             config,
             listen,
             http,
+            state_dir,
         } => {
             let mut cfg = load(config.as_deref())?;
             if let Some(addr) = listen {
@@ -126,6 +130,14 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             if let Some(HttpListen(addr)) = http {
                 cfg.http.listen = addr;
+            }
+            if let Some(dir) = state_dir {
+                anyhow::ensure!(
+                    !dir.as_os_str().is_empty(),
+                    "--state-dir: must not be empty"
+                );
+                cfg.learning.state_dir = Some(dir);
+                cfg.learning.state_dir_source = config::StateDirSource::CommandLine;
             }
             init_tracing(&cfg.log.level);
             let rt = tokio::runtime::Builder::new_multi_thread()

@@ -33,6 +33,8 @@ fn the_console_feed_allocates_only_once_per_finished_move() {
         on_first_cycle: Box::new(|| {}),
         notifier: Notifier::from_env(),
         console: Some(publisher),
+        restore: vec![None; cfg.axes.len()],
+        state_writer: None,
     };
     let period = cfg.control.cycle;
     let t0 = Instant::now();

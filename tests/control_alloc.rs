@@ -30,6 +30,8 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
         on_first_cycle: Box::new(|| {}),
         notifier: Notifier::from_env(),
         console: None,
+        restore: vec![None; cfg.axes.len()],
+        state_writer: None,
     };
     let period = cfg.control.cycle;
     let t0 = Instant::now();

@@ -13,6 +13,9 @@ use super::Config;
 /// Prefix of the environment variables, separated from the keys by `__`.
 pub const ENV_PREFIX: &str = "CRANE_PLANNER";
 
+/// Set by systemd for `StateDirectory=`: the default of `learning.state_dir`.
+pub const STATE_DIRECTORY_ENV: &str = "STATE_DIRECTORY";
+
 const DEFAULT_TOML: &str = include_str!("default.toml");
 
 /// Keys whose environment value is split on `,` into a list.
@@ -100,6 +103,12 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
             }
         }
     }
+    // systemd's StateDirectory= (several are `:`-separated; the first is ours).
+    let state_directory = env
+        .get(STATE_DIRECTORY_ENV)
+        .and_then(|v| v.split(':').next())
+        .filter(|v| !v.is_empty())
+        .map(str::to_string);
     let env_source = env_source.source(Some(env.into_iter().collect()));
 
     let mut builder = config::Config::builder()
@@ -121,7 +130,11 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
         .cache;
     let collected = deserialize_all::<RawConfig>(built.cache, &template);
     problems.extend(collected.problems);
-    if let Some(raw) = collected.raw {
+    if let Some(mut raw) = collected.raw {
+        if raw.learning.state_dir.is_none() {
+            raw.learning.state_dir_from_env = state_directory.is_some();
+            raw.learning.state_dir = state_directory;
+        }
         match validate(raw) {
             Ok(cfg) if problems.is_empty() => return Ok(cfg),
             Ok(_) => {}

@@ -29,6 +29,8 @@ use super::cycle::{ControlCycle, Diagnostics};
 use super::jitter::JitterHistogram;
 use super::realtime::{self, Granted};
 use crate::config::Config;
+use crate::learning::{PersistRequest, StateWriter};
+use crate::planner::learn::{LearnedState, Lesson};
 use crate::registers::{ControllerOutputs, PlcInputs, SharedImage};
 use crate::systemd::Notifier;
 
@@ -61,6 +63,10 @@ pub struct LoopContext {
     /// The commissioning console's feed (`None` when it is disabled). It never
     /// blocks and never allocates per cycle (see `http::publish`).
     pub console: Option<crate::http::publish::Publisher>,
+    /// Per axis (config order): a persisted state to restore before the first cycle.
+    pub restore: Vec<Option<LearnedState>>,
+    /// Where new learned states go (`None`: in memory only). Never blocks.
+    pub state_writer: Option<StateWriter>,
 }
 
 /// Run the control loop until shutdown and standstill (or the shutdown timeout).
@@ -100,6 +106,8 @@ pub struct ControlLoop {
     last_overrun_log: Option<Instant>,
     logged_overruns: u32,
     jitter: JitterHistogram,
+    /// The learned-state writer thread's handle (`None`: in memory only).
+    writer: Option<StateWriter>,
     /// What [`realtime::apply`] granted (reported in the summary).
     pub granted: Granted,
 }
@@ -109,11 +117,25 @@ impl ControlLoop {
         let start = Instant::now();
         let axes = cfg.axes.len();
         let first = Some(std::mem::replace(&mut ctx.on_first_cycle, Box::new(|| {})));
+        let names: Vec<String> = cfg.axes.iter().map(|a| a.name.clone()).collect();
+        let mut cycle = ControlCycle::new(cfg);
+        let writer = ctx.state_writer.take();
+        for (i, s) in std::mem::take(&mut ctx.restore).into_iter().enumerate() {
+            let Some(s) = s else { continue };
+            let name = names.get(i).map_or("?", String::as_str);
+            if let Err(e) = cycle.restore_learned(i, s) {
+                tracing::warn!(axis = name, error = %e, "learned state refused: starting from the config");
+                // The file must not keep offering the refused state.
+                if let Some(a) = cycle.axes().get(i) {
+                    persist(writer.as_ref(), name, i, a.learned_state());
+                }
+            }
+        }
         Self {
             period: cfg.control.cycle,
             shutdown_timeout: cfg.control.shutdown_timeout,
-            cycle: ControlCycle::new(cfg),
-            names: cfg.axes.iter().map(|a| a.name.clone()).collect(),
+            cycle,
+            names,
             start,
             next: start,
             diag: Diagnostics::default(),
@@ -132,6 +154,7 @@ impl ControlLoop {
             last_overrun_log: None,
             logged_overruns: 0,
             jitter: JitterHistogram::default(),
+            writer,
             granted: Granted::default(),
             ctx,
         }
@@ -196,7 +219,12 @@ impl ControlLoop {
             self.diag.overruns = self.diag.overruns.saturating_add(1);
         }
         for (i, e) in self.events.drain(..) {
-            log_event(self.names.get(i).map_or("?", String::as_str), &e);
+            let name = self.names.get(i).map_or("?", String::as_str);
+            log_event(name, &e);
+            // Once per taught move or command 4, never per cycle.
+            if let Event::Learned { state, .. } | Event::Forgotten { state } = e {
+                persist(self.writer.as_ref(), name, i, state);
+            }
         }
         if self.diag.overruns > self.logged_overruns
             && self
@@ -264,6 +292,39 @@ impl ControlLoop {
     }
 }
 
+/// Hand a state to the writer thread without blocking.
+fn persist(writer: Option<&StateWriter>, axis: &str, i: usize, state: LearnedState) {
+    if let Some(w) = writer {
+        if let Err(e) = w.request(PersistRequest { axis: i, state }) {
+            tracing::warn!(axis, error = %e, "learned state not persisted");
+        }
+    }
+}
+
+/// `delay 0.150 → 0.198 s, speed ratio 1.0000 → 0.9850, braking distance 0.020 → 0.041 m (measured 0.043 m)`
+/// (formatted only when the log line is written; no allocation of its own).
+struct LessonLine<'a>(&'a Lesson);
+
+impl std::fmt::Display for LessonLine<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let l = self.0;
+        write!(
+            f,
+            "delay {:.3} → {:.3} s, speed ratio {:.4} → {:.4}, braking distance {:.3} → {:.3} m",
+            l.delay_s.0,
+            l.delay_s.1,
+            l.speed_ratio.0,
+            l.speed_ratio.1,
+            l.braking_distance_m.0,
+            l.braking_distance_m.1,
+        )?;
+        if let Some(m) = l.measured_braking_m {
+            write!(f, " (measured {m:.3} m)")?;
+        }
+        Ok(())
+    }
+}
+
 fn log_event(axis: &str, e: &Event) {
     match e {
         Event::Accepted {
@@ -289,5 +350,17 @@ fn log_event(axis: &str, e: &Event) {
             "fault latched: controlled stop"
         ),
         Event::Arrived { error_m } => tracing::info!(axis, remaining_m = error_m, "arrived"),
+        Event::Learned { lesson, .. } => tracing::info!(
+            axis,
+            moves = lesson.moves,
+            "learned from the move: {}",
+            LessonLine(lesson)
+        ),
+        Event::Forgotten { .. } => {
+            tracing::info!(
+                axis,
+                "command 4: learned state forgotten, back to the config"
+            )
+        }
     }
 }
