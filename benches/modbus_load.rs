@@ -24,6 +24,12 @@
 //!
 //! `cargo bench --bench modbus_load` (env `LOAD_CLIENTS=0,4,16,32`,
 //! `LOAD_VARIANTS=normal,fifo,fifo_cpu1`).
+//!
+//! Second section ([`http_flood`]): the console's HTTP flood during the same
+//! move (env `LOAD_HTTP_RPS=0,1000`, `LOAD_HTTP_RUNS=3`).
+
+#[path = "support/http_flood.rs"]
+mod http_flood;
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::net::SocketAddr;
@@ -81,6 +87,7 @@ fn main() {
             run(n, &config, v);
         }
     }
+    http_flood::section(&config);
 }
 
 /// A configuration of the daemon under test.

@@ -31,6 +31,9 @@ enum Command {
         /// Override `server.listen`.
         #[arg(long)]
         listen: Option<SocketAddr>,
+        /// Override `http.listen` (the read-only console); "" disables it.
+        #[arg(long, value_name = "HOST:PORT", value_parser = parse_http_listen)]
+        http: Option<HttpListen>,
         /// Override `learning.state_dir`: where the learned state is kept.
         #[arg(long, value_name = "DIR")]
         state_dir: Option<PathBuf>,
@@ -50,6 +53,20 @@ enum Command {
 enum Format {
     Csv,
     Markdown,
+}
+
+/// `--http`: an address, or "" for none.
+#[derive(Clone, Copy)]
+struct HttpListen(Option<SocketAddr>);
+
+fn parse_http_listen(s: &str) -> Result<HttpListen, String> {
+    match s.trim() {
+        "" => Ok(HttpListen(None)),
+        t => t
+            .parse()
+            .map(|a| HttpListen(Some(a)))
+            .map_err(|_| format!("must be HOST:PORT (e.g. 127.0.0.1:9020) or \"\", got {s:?}")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -79,10 +96,13 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             let map = RegisterMap::from_config(&cfg);
             let span = map.span();
             println!(
-                "{}: valid ({} axes, listen {}, {} fields in registers {}..={})",
+                "{}: valid ({} axes, listen {}, console {}, {} fields in registers {}..={})",
                 file.display(),
                 cfg.axes.len(),
                 cfg.server.listen,
+                cfg.http
+                    .listen
+                    .map_or_else(|| "disabled".to_string(), |a| a.to_string()),
                 map.fields().len(),
                 span.start,
                 span.end.saturating_sub(1)
@@ -101,11 +121,15 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run {
             config,
             listen,
+            http,
             state_dir,
         } => {
             let mut cfg = load(config.as_deref())?;
             if let Some(addr) = listen {
                 cfg.server.listen = addr;
+            }
+            if let Some(HttpListen(addr)) = http {
+                cfg.http.listen = addr;
             }
             if let Some(dir) = state_dir {
                 anyhow::ensure!(

@@ -29,6 +29,7 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
         shutdown: Arc::new(AtomicBool::new(false)),
         on_first_cycle: Box::new(|| {}),
         notifier: Notifier::from_env(),
+        console: None,
         restore: vec![None; cfg.axes.len()],
         state_writer: None,
     };

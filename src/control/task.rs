@@ -60,6 +60,9 @@ pub struct LoopContext {
     /// Called once after the first cycle has published.
     pub on_first_cycle: Box<dyn FnOnce() + Send>,
     pub notifier: Notifier,
+    /// The commissioning console's feed (`None` when it is disabled). It never
+    /// blocks and never allocates per cycle (see `http::publish`).
+    pub console: Option<crate::http::publish::Publisher>,
     /// Per axis (config order): a persisted state to restore before the first cycle.
     pub restore: Vec<Option<LearnedState>>,
     /// Where new learned states go (`None`: in memory only). Never blocks.
@@ -197,6 +200,17 @@ impl ControlLoop {
             .image
             .publish_with(&self.outputs, &mut self.packed_out);
         self.cycles += 1;
+        if let Some(console) = self.ctx.console.as_mut() {
+            console.after_cycle(
+                now_s,
+                late.as_secs_f64(),
+                &self.inputs,
+                &self.outputs,
+                &self.cycle,
+                &self.events,
+                self.cycles,
+            );
+        }
 
         let exec = woke.elapsed();
         self.diag.cycle_max_us = self.diag.cycle_max_us.max(exec.as_micros() as u32);
