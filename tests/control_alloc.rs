@@ -2,15 +2,19 @@
 //! ([`ControlLoop::cycle`]) over the real register image, through a whole move
 //! (command accepted, every stage, arrival) and with the PLC writing every
 //! cycle, counted by a counting allocator (`allocation-counter`, per thread).
-//! Time is simulated (no sleeping), so the test is fast and deterministic.
+//! Time is simulated (no sleeping), so the tests are fast and deterministic.
+//! With the console attached, the one allowed allocation is the hand-over of
+//! the finished move (its trace copy), once, in the cycle the record closes.
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
+use allocation_counter::AllocationInfo;
 use crane_planner::config::Config;
 use crane_planner::control::task::{ControlLoop, LoopContext};
 use crane_planner::registers::{RegisterBank, RegisterMap, SharedImage};
+use crane_planner::server::ServerStats;
 use crane_planner::systemd::Notifier;
 
 fn f32_words(v: f32) -> [u16; 2] {
@@ -18,8 +22,17 @@ fn f32_words(v: f32) -> [u16; 2] {
     [(b >> 16) as u16, b as u16]
 }
 
-#[test]
-fn a_whole_move_allocates_nothing_on_the_control_thread() {
+/// What one simulated 6000-cycle run with a trolley move 3 → 12 m measured.
+struct Run {
+    /// Per cycle 2..=6000 that allocated: (cycle, what it allocated).
+    allocating: Vec<(u32, AllocationInfo)>,
+    arrived_at: u32,
+    stages_seen: u32,
+    trolley_m: f32,
+}
+
+/// Drives the real loop body as an ideal PLC + crane would, counting each cycle.
+fn run_move(console: Option<crane_planner::http::publish::Publisher>) -> Run {
     let cfg = Config::default();
     let image = SharedImage::new(RegisterMap::from_config(&cfg));
     let addr = |name: &str| image.map().field(name).unwrap().address;
@@ -29,7 +42,7 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
         shutdown: Arc::new(AtomicBool::new(false)),
         on_first_cycle: Box::new(|| {}),
         notifier: Notifier::from_env(),
-        console: None,
+        console,
         restore: vec![None; cfg.axes.len()],
         state_writer: None,
     };
@@ -39,7 +52,7 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
     let trolley = cfg.axes.iter().position(|a| a.name == "trolley").unwrap();
     let mut pos = [3.0f32, 5.0];
     let mut heartbeat = 0u16;
-    let mut measured = allocation_counter::AllocationInfo::default();
+    let mut allocating = Vec::new();
     let (mut stages_seen, mut arrived_at) = (0u32, None);
     for k in 1..=6000u32 {
         // The PLC: heartbeat, rope, positions (an ideal crane).
@@ -64,11 +77,9 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
             assert!(l.cycle(woke).is_none());
         });
         // Only the first cycle may size a buffer.
-        if k > 1 {
-            if info.count_total > 0 {
-                eprintln!("cycle {k}: {info:?}");
-            }
-            measured += info;
+        if k > 1 && info.count_total > 0 {
+            eprintln!("cycle {k}: {info:?}");
+            allocating.push((k, info));
         }
         let out = l.outputs();
         for (i, a) in out.axes.iter().enumerate() {
@@ -81,16 +92,62 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
             arrived_at = Some(k);
         }
     }
-    let arrived_at = arrived_at.expect("the move never arrived");
+    Run {
+        allocating,
+        arrived_at: arrived_at.expect("the move never arrived"),
+        stages_seen,
+        trolley_m: pos[trolley],
+    }
+}
+
+#[test]
+fn a_whole_move_allocates_nothing_on_the_control_thread() {
+    let run = run_move(None);
+    let mut measured = AllocationInfo::default();
+    for (_, info) in &run.allocating {
+        measured += *info;
+    }
     eprintln!(
-        "control cycle: {} allocations, {} bytes over cycles 2..=6000 (arrived at cycle {arrived_at}, \
-         stages seen {stages_seen:#b})",
-        measured.count_total, measured.bytes_total
+        "control cycle: {} allocations, {} bytes over cycles 2..=6000 (arrived at cycle {}, \
+         stages seen {:#b})",
+        measured.count_total, measured.bytes_total, run.arrived_at, run.stages_seen
     );
-    assert!((pos[trolley] - 12.0).abs() < 0.03, "at {}", pos[trolley]);
+    assert!((run.trolley_m - 12.0).abs() < 0.03, "at {}", run.trolley_m);
     // Accelerate, cruise, decelerate, arrive: the whole move was counted.
     for s in [1u32, 2, 3, 6] {
-        assert_ne!(stages_seen & (1 << s), 0, "stage {s} not seen");
+        assert_ne!(run.stages_seen & (1 << s), 0, "stage {s} not seen");
     }
     assert_eq!(measured.count_total, 0, "{measured:?}");
+}
+
+#[test]
+fn the_console_feed_allocates_only_once_per_finished_move() {
+    let cfg = Config::default();
+    let (console, publisher) = crane_planner::http::console(&cfg, Arc::new(ServerStats::default()));
+    let run = run_move(Some(publisher));
+    let (allocating, arrived_at) = (&run.allocating, run.arrived_at);
+    eprintln!(
+        "with the console: allocating cycles {:?} of 2..=6000 (arrived at cycle {arrived_at})",
+        allocating
+            .iter()
+            .map(|(k, i)| (k, i.count_total))
+            .collect::<Vec<_>>()
+    );
+    // The move's record closes 1.5 s (150 cycles) after the motion ended.
+    assert_eq!(
+        allocating.len(),
+        1,
+        "allocations in cycles {allocating:?} (arrived at {arrived_at})"
+    );
+    let (k, info) = allocating[0];
+    assert!(
+        k > arrived_at && k <= arrived_at + 200,
+        "{k} vs {arrived_at}"
+    );
+    assert!(
+        info.count_total <= 3,
+        "{} allocations to hand the move over",
+        info.count_total
+    );
+    drop(console);
 }
