@@ -33,6 +33,29 @@ pub struct RunOptions {
     /// Deliver the laser through a PLC link (sampled at the PLC's own cycle and phase,
     /// delivered late) instead of reading it directly; `None` = direct.
     pub plc_link: Option<PlcLink>,
+    /// Hoist during the move (the controller sees the live rope length); `None` = fixed rope.
+    pub hoist: Option<Hoist>,
+}
+
+/// A rope-length change during a run: from `start` on, the plant hoists to `to_m` at
+/// `speed_mps` (the `2 l' θ'` pendulum of [`crate::plant::pendulum`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hoist {
+    pub start: HoistStart,
+    /// Rope length to reach, m (> 0).
+    pub to_m: f64,
+    /// Rope speed magnitude, m/s (> 0).
+    pub speed_mps: f64,
+}
+
+/// When a [`Hoist`] starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HoistStart {
+    /// This long after the move command, s.
+    AfterS(f64),
+    /// The first cycle the controller reports this stage (e.g. `Cruise`: the end of
+    /// the acceleration).
+    OnStage(Stage),
 }
 
 impl Default for RunOptions {
@@ -45,6 +68,7 @@ impl Default for RunOptions {
             settle_s: 2.0,
             record_trace: false,
             plc_link: None,
+            hoist: None,
         }
     }
 }
@@ -121,6 +145,16 @@ fn validate(opts: &RunOptions) -> Result<(), RunError> {
             return Err(RunError::BadOption("plc_link"));
         }
     }
+    if let Some(h) = opts.hoist {
+        let start_ok = match h.start {
+            HoistStart::AfterS(s) => s.is_finite() && s >= 0.0,
+            HoistStart::OnStage(_) => true,
+        };
+        let pos = |x: f64| x.is_finite() && x > 0.0;
+        if !(start_ok && pos(h.to_m) && pos(h.speed_mps)) {
+            return Err(RunError::BadOption("hoist"));
+        }
+    }
     Ok(())
 }
 
@@ -156,17 +190,31 @@ pub fn run_move(
     let mut link = opts
         .plc_link
         .map(|l| LinkState::new(l, t_start, plant.laser_position_m()));
+    let mut hoist = opts.hoist;
+    let mut last_stage = controller.stage();
     let mut cycle = |plant: &mut Plant,
                      controller: &mut dyn SpeedController,
                      rng: &mut ChaCha8Rng,
                      trace: &mut Option<Vec<TraceRow>>|
      -> Stage {
         let now_s = plant.time_s();
+        if let Some(h) = hoist {
+            let due = match h.start {
+                HoistStart::AfterS(s) => now_s - t_start >= s,
+                HoistStart::OnStage(st) => last_stage == st,
+            };
+            if due {
+                // Validated above: cannot fail.
+                let _ = plant.hoist_to(h.to_m, h.speed_mps);
+                hoist = None;
+            }
+        }
         let laser_m = match link.as_mut() {
             Some(l) => l.seen_at(now_s),
             None => plant.laser_position_m(),
         };
-        let out = controller.step(now_s, laser_m, rope_length_m);
+        let out = controller.step(now_s, laser_m, plant.rope_length_m());
+        last_stage = out.stage;
         if let Some(rows) = trace.as_mut() {
             rows.push(TraceRow {
                 t_s: now_s - t_start,

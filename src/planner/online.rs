@@ -11,7 +11,10 @@ use super::sway::SwayModel;
 use super::{MotionProfile, PlanError, PlannerParams, SpeedController, Stage, StepOutput};
 
 mod direct;
+mod rope;
 mod stop;
+
+pub use rope::ROPE_CHANGE_DISTURBS_M;
 
 /// A laser reading missing (non-finite) this long during a move triggers a
 /// controlled stop: the planner cannot position blind.
@@ -38,8 +41,10 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 /// - Bad inputs to `step`: a non-finite or backwards clock means no time passes
 ///   (the reference holds); a non-finite position skips the laser switches (time
 ///   ramps go on) and, after [`POSITION_LOSS_STOP_S`], starts a controlled stop; a
-///   non-finite or non-positive rope length keeps the last good one for the sway
-///   estimate (the plan keeps its t1). The output is never NaN and |v| ≤ v_max.
+///   non-finite or non-positive rope length keeps the last good one (sway estimate
+///   and plan). The output is never NaN and |v| ≤ v_max.
+/// - Hoisting while travelling (`online::rope`): with the paper profile the plan's
+///   t1, ramps and thresholds follow the live rope length every cycle.
 #[derive(Debug, Clone)]
 pub struct Planner {
     pub(super) params: PlannerParams,
@@ -64,6 +69,11 @@ pub struct Planner {
     pub(super) learn: Learner,
     /// The move in progress (or last) when the profile is `direct`.
     direct: Option<direct::DirectMove>,
+    /// Rope length at the start of the move, m (hoisting while travelling).
+    move_rope_m: f64,
+    /// The rope moved by more than `ROPE_CHANGE_DISTURBS_M` in this move.
+    hoisted: bool,
+    rope_track: rope::RopeTrack,
 }
 
 impl Planner {
@@ -91,6 +101,9 @@ impl Planner {
             cycle_s: 0.0,
             learn: Learner::default(),
             direct: None,
+            move_rope_m: rope,
+            hoisted: false,
+            rope_track: Default::default(),
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -327,6 +340,8 @@ impl SpeedController for Planner {
         }
         self.plan = Some(plan);
         self.sway_rope_m = rope_length_m;
+        self.move_rope_m = rope_length_m;
+        self.hoisted = false;
         self.last_remaining_m = target_m - position_m;
         self.position_lost_since_s = None;
         self.queued = None;
@@ -363,11 +378,7 @@ impl SpeedController for Planner {
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
         let last = self.last_now_s;
         let now_s = super::monotonic_now(last, now_s);
-        if rope_length_m.is_finite() && rope_length_m > 0.0 {
-            self.sway_rope_m = rope_length_m;
-        }
-        let plan = self.plan;
-        let remaining = match plan {
+        let remaining = match self.plan {
             Some(p) if position_m.is_finite() => {
                 self.position_lost_since_s = None;
                 self.last_remaining_m = p.target_m - position_m;
@@ -375,6 +386,11 @@ impl SpeedController for Planner {
             }
             _ => None,
         };
+        if rope_length_m.is_finite() && rope_length_m > 0.0 {
+            self.sway_rope_m = rope_length_m;
+            self.follow_rope(now_s, rope_length_m, remaining);
+        }
+        let plan = self.plan;
         if self.stage.is_moving() {
             if let (Some(p), true) = (plan, position_m.is_finite()) {
                 let travelled = p.direction * (position_m - p.start_position_m);

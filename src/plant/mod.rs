@@ -52,6 +52,8 @@ pub struct Plant {
     rng: ChaCha8Rng,
     time_s: f64,
     rope_length_m: f64,
+    /// Hoisting in progress: (rope length to reach, signed rope speed m/s).
+    hoist: Option<(f64, f64)>,
     s: State,
     encoder_m: f64,
     drive: Drive,
@@ -76,6 +78,7 @@ impl Plant {
             rng,
             time_s: 0.0,
             rope_length_m: params.rope_length_m,
+            hoist: None,
             s: State {
                 x_m: params.initial_position_m,
                 v_mps: 0.0,
@@ -119,7 +122,15 @@ impl Plant {
             if to_sample > 1e-12 {
                 h = h.min(to_sample);
             }
+            // The hoist stops exactly on a substep boundary.
+            if let Some((to_m, speed)) = self.hoist {
+                let left_s = (to_m - self.rope_length_m) / speed;
+                if left_s > 1e-12 {
+                    h = h.min(left_s);
+                }
+            }
             self.substep(h);
+            self.end_hoist_if_done();
             if self.laser.next_sample_s() - self.time_s <= 1e-9 {
                 self.laser.sample(self.s.x_m, &mut self.rng);
             }
@@ -190,16 +201,35 @@ impl Plant {
         self.drive.ramp_out_mps = ramp_at(r0, target, ramp, h);
     }
 
+    /// Snap to the hoist's end once reached (substeps end there).
+    fn end_hoist_if_done(&mut self) {
+        if let Some((to_m, speed)) = self.hoist {
+            if (to_m - self.rope_length_m) * speed <= 1e-9 {
+                self.rope_length_m = to_m;
+                self.hoist = None;
+            }
+        }
+    }
+
     /// RK4 over `h` with `kin(s, state) -> (trolley speed, trolley accel)`.
     fn integrate(&mut self, h: f64, kin: impl Fn(f64, &State) -> (f64, f64)) {
         if h <= 0.0 {
             return;
         }
-        let l = self.rope_length_m;
+        let l0 = self.rope_length_m;
+        let ldot = self.rope_speed_mps();
         let zeta = self.p.pendulum_damping_ratio;
         let deriv = |s: f64, st: &State| -> (State, f64) {
             let (v, a) = kin(s, st);
-            let th_acc = pendulum::angular_accel_radps2(st.theta_rad, st.rate_radps, a, l, zeta);
+            let l = l0 + ldot * s;
+            let th_acc = pendulum::angular_accel_hoisting_radps2(
+                st.theta_rad,
+                st.rate_radps,
+                a,
+                l,
+                ldot,
+                zeta,
+            );
             (
                 State {
                     x_m: v,
@@ -231,6 +261,7 @@ impl Plant {
         };
         self.last_accel_mps2 = a1;
         self.last_sway_accel_radps2 = k1.rate_radps;
+        self.rope_length_m = l0 + ldot * h;
         self.time_s += h;
     }
 
@@ -286,17 +317,33 @@ impl Plant {
     pub fn rope_length_m(&self) -> f64 {
         self.rope_length_m
     }
-    /// Hoist to a new rope length (takes effect from the next substep). The hoisting
-    /// term 2 l' θ' is neglected: rope changes during travel are slow.
+    /// Set the rope length at once (takes effect from the next substep; a hoisting in
+    /// progress ends). An instant change adds no `2 l' θ'` impulse: use [`Self::hoist_to`]
+    /// for a rope that changes while the load swings.
     pub fn set_rope_length_m(&mut self, rope_length_m: f64) -> Result<(), PlantError> {
-        if !(rope_length_m.is_finite() && rope_length_m > 0.0) {
+        check_rope_length(rope_length_m)?;
+        self.rope_length_m = rope_length_m;
+        self.hoist = None;
+        Ok(())
+    }
+    /// Start hoisting towards `rope_length_m` at `speed_mps` (> 0, the magnitude; the
+    /// sign follows the direction): the rope changes continuously over the following
+    /// steps with the `2 l' θ'` term in the pendulum, and stops at the new length.
+    pub fn hoist_to(&mut self, rope_length_m: f64, speed_mps: f64) -> Result<(), PlantError> {
+        check_rope_length(rope_length_m)?;
+        if !(speed_mps.is_finite() && speed_mps > 0.0) {
             return Err(PlantError::InvalidParam {
-                name: "rope_length_m",
+                name: "hoist_speed_mps",
                 why: "must be finite and > 0",
             });
         }
-        self.rope_length_m = rope_length_m;
+        let d = rope_length_m - self.rope_length_m;
+        self.hoist = (d != 0.0).then_some((rope_length_m, speed_mps.copysign(d)));
         Ok(())
+    }
+    /// Rope speed, m/s (+ paying out, lengthening; 0 when not hoisting).
+    pub fn rope_speed_mps(&self) -> f64 {
+        self.hoist.map_or(0.0, |(_, v)| v)
     }
     /// Residual sway amplitude sqrt(θ² + (θ'/ω)²), rad: the swing the load keeps once
     /// the trolley is still.
@@ -311,6 +358,17 @@ impl Plant {
     /// True when the trolley is not moving (brake held, or speed exactly 0).
     pub fn at_standstill(&self) -> bool {
         self.brake_held() || self.s.v_mps == 0.0
+    }
+}
+
+fn check_rope_length(rope_length_m: f64) -> Result<(), PlantError> {
+    if rope_length_m.is_finite() && rope_length_m > 0.0 {
+        Ok(())
+    } else {
+        Err(PlantError::InvalidParam {
+            name: "rope_length_m",
+            why: "must be finite and > 0",
+        })
     }
 }
 

@@ -332,3 +332,36 @@ fn bad_step_inputs_do_not_corrupt_the_state() {
     })
     .is_err());
 }
+
+#[test]
+fn hoisting_changes_the_rope_continuously_and_follows_the_adiabatic_sway_law() {
+    // A free swing of 2° on 4 m, paid out slowly to 6 m: the action is an adiabatic
+    // invariant, so the angle amplitude goes as l^(-3/4) (the 2 l' θ' term); without the
+    // term it would not change at all.
+    let mut plant = Plant::new(PlantParams {
+        initial_sway_rad: 2f64.to_radians(),
+        ..PlantParams::ideal(4.0)
+    })
+    .expect("plant");
+    plant.hoist_to(6.0, 0.05).expect("hoist");
+    assert_eq!(plant.rope_speed_mps(), 0.05);
+    plant.step(20.0, 0.0);
+    assert!(
+        (plant.rope_length_m() - 5.0).abs() < 1e-9,
+        "{}",
+        plant.rope_length_m()
+    );
+    plant.step(30.0, 0.0);
+    assert_eq!(plant.rope_length_m(), 6.0);
+    assert_eq!(plant.rope_speed_mps(), 0.0);
+    let want = 2.0 * (4.0f64 / 6.0).powf(0.75);
+    let got = plant.residual_sway_rad().to_degrees();
+    assert!((got - want).abs() < 0.03 * want, "{got} vs {want}");
+    // Hauling in excites it again.
+    plant.hoist_to(4.0, 0.05).expect("hoist");
+    plant.step(45.0, 0.0);
+    let back = plant.residual_sway_rad().to_degrees();
+    assert!((back - 2.0).abs() < 0.06, "{back}");
+    assert!(plant.hoist_to(3.0, 0.0).is_err());
+    assert!(plant.hoist_to(f64::NAN, 1.0).is_err());
+}

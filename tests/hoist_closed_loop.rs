@@ -1,0 +1,103 @@
+//! Hoisting while travelling (issue 11): the rope changes length during a positioning
+//! move; the plant has the `2 l' θ'` pendulum, the planner sees the live rope length.
+//! Commissioned as on a crane (braking table and delay measured at 4 m).
+
+use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams, Stage};
+use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
+use crane_planner::plant::{Plant, PlantParams};
+use crane_planner::runner::{run_move, Hoist, HoistStart, RunOptions, RunResult};
+
+const TABLE_ROPE_M: f64 = 4.0;
+const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
+
+fn commission(pp: &PlantParams) -> PlannerParams {
+    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
+    PlannerParams {
+        v_max_mps: 1.0,
+        v_min_mps: 0.1,
+        dead_time_s: measure_dead_time(pp).unwrap(),
+        braking_table: BrakingTable::new(table).unwrap(),
+        braking_table_rope_length_m: TABLE_ROPE_M,
+        profile: MotionProfile::Paper,
+        a_max_mps2: None,
+    }
+}
+
+fn hoisting_move(
+    pp: &PlantParams,
+    from: f64,
+    to: f64,
+    rope: f64,
+    hoist: Hoist,
+    seed: u64,
+) -> RunResult {
+    let mut planner = Planner::new(commission(pp));
+    let mut plant = Plant::new(PlantParams {
+        initial_position_m: from,
+        rope_length_m: rope,
+        seed,
+        ..pp.clone()
+    })
+    .unwrap();
+    let opts = RunOptions {
+        cycle_jitter_s: 0.001,
+        jitter_seed: seed,
+        hoist: Some(hoist),
+        ..RunOptions::default()
+    };
+    let r = run_move(&mut planner, &mut plant, to, rope, &opts).unwrap();
+    eprintln!(
+        "{from}->{to} rope {rope}->{} at {} m/s from {:?}: err {:+.4} m residual {:.3}° max {:.2}° t {:.1} s (rope now {:.2})",
+        hoist.to_m,
+        hoist.speed_mps,
+        hoist.start,
+        r.final_error_m,
+        r.residual_sway_deg,
+        r.max_sway_deg,
+        r.move_time_s,
+        plant.rope_length_m()
+    );
+    r
+}
+
+/// Issue 11's figure: today (fixed-rope plan) 0.2 mm but 1.9° residual on this plant.
+#[test]
+fn positioning_8m_while_paying_out_from_the_end_of_acceleration() {
+    let pp = PlantParams::default();
+    let hoist = Hoist {
+        start: HoistStart::OnStage(Stage::Cruise),
+        to_m: 5.5,
+        speed_mps: 0.3,
+    };
+    for seed in [1, 2, 3] {
+        let r = hoisting_move(&pp, 0.0, 8.0, 4.0, hoist, seed);
+        assert!(r.arrived);
+        assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
+        assert!(r.residual_sway_deg <= 0.5, "{}", r.residual_sway_deg);
+    }
+}
+
+/// The hoist starts with stage 3 (the 2→3 switch assumed a fixed rope): paying out
+/// and hauling in at up to 0.5 m/s; stage 3 closes on the laser through the creep speed.
+#[test]
+fn positioning_8m_while_hoisting_through_the_deceleration() {
+    let pp = PlantParams::default();
+    for (to_m, speed) in [
+        (5.5, 0.3),
+        (5.5, 0.1),
+        (4.5, 0.1),
+        (2.5, 0.3),
+        (3.0, 0.1),
+        (6.0, 0.5),
+    ] {
+        let hoist = Hoist {
+            start: HoistStart::OnStage(Stage::Decelerate),
+            to_m,
+            speed_mps: speed,
+        };
+        let r = hoisting_move(&pp, 0.0, 8.0, 4.0, hoist, 4);
+        assert!(r.arrived);
+        assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
+        assert!(r.residual_sway_deg <= 0.5, "{}", r.residual_sway_deg);
+    }
+}
