@@ -15,6 +15,8 @@
 //!   persisted by the shell.
 //! - [`baseline`]: the offline three-stage planner and a tuned PID.
 //! - [`shaper`]: ZV/ZVD input shapers (the `direct` profile, operator input).
+//! - [`manual`]: manual mode, the joystick follower (ZVD on the live rope, rate
+//!   limit, soft limits, sway-free release).
 //! - `online::direct`: the `direct` profile ([`MotionProfile::Direct`]).
 //!
 //! API CONTRACT (used by control/, runner, sim): keep these signatures.
@@ -22,6 +24,7 @@
 pub mod baseline;
 pub mod braking;
 pub mod learn;
+pub mod manual;
 pub mod online;
 pub mod profile;
 pub mod shaper;

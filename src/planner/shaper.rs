@@ -133,6 +133,36 @@ impl StreamingShaper {
         }
         v
     }
+    /// The current shaper.
+    pub fn shaper(&self) -> &Shaper {
+        &self.shaper
+    }
+    /// `Σ A_i ∫_{now−d_i}^{now} input(u) du`: what the shaped output still has to
+    /// deliver from the input already given (its integral from `now_s` on if the input
+    /// were 0 from now), in input units × s. For a speed reference: the distance the
+    /// reference still travels from inputs already taken, m.
+    pub fn pending_integral(&self, now_s: f64) -> f64 {
+        let cap = self.ring.len();
+        let mut total = 0.0;
+        for (amp, delay) in self.shaper.impulses() {
+            let from = now_s - delay;
+            let mut sum = 0.0;
+            for i in 0..self.len {
+                let (t, x) = self.ring[(self.head + i) % cap];
+                let next = if i + 1 < self.len {
+                    self.ring[(self.head + i + 1) % cap].0
+                } else {
+                    now_s
+                };
+                let (a, b) = (t.max(from), next.min(now_s));
+                if b > a {
+                    sum += x * (b - a);
+                }
+            }
+            total += amp * sum;
+        }
+        total
+    }
     /// Record `input` from `now_s` on and return the shaped output at `now_s`.
     /// A non-finite input or a clock going backwards is ignored (the output holds).
     pub fn step(&mut self, now_s: f64, input: f64) -> f64 {
