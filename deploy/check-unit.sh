@@ -5,9 +5,10 @@
 #      is only there once the .deb is installed);
 #   2. `systemd-analyze security --offline=true`, printing the exposure figure and
 #      failing above MAX_EXPOSURE (1.5) for the unit as shipped, and above
-#      MAX_EXPOSURE_REALTIME (1.6) with the real-time drop-in deploy/realtime.conf
+#      MAX_EXPOSURE_REALTIME (1.5) with the real-time drop-in deploy/realtime.conf
 #      applied: it allows exactly what SCHED_FIFO and pinning need (two @resources
-#      syscalls, +0.2; RestrictRealtime=no, +0.1).
+#      syscalls, +0.2; RestrictRealtime=no, +0.1) and takes 0.1 back with an IP
+#      address allow list (loopback, link-local, private ranges).
 # Skips with exit 0 where systemd-analyze is missing (bare CI containers, macOS).
 # Usage: deploy/check-unit.sh [path/to/crane-planner]   (default: target/{release,debug})
 set -euo pipefail
@@ -15,7 +16,7 @@ cd "$(dirname "$0")/.."
 
 UNIT=deploy/crane-planner.service
 MAX_EXPOSURE=1.5
-MAX_EXPOSURE_REALTIME=1.6
+MAX_EXPOSURE_REALTIME=1.5
 DROPIN=deploy/realtime.conf
 
 if ! command -v systemd-analyze >/dev/null 2>&1; then
