@@ -1,6 +1,12 @@
 //! The simulated Siemens PLC: a Modbus/TCP client (unit id 255, like an S7
 //! MB_CLIENT) that runs one [`Plant`] per axis in real time.
 //!
+//! The pieces: [`link`] (the Modbus connection and the cycle's exchange),
+//! [`executor`] (the scenario's steps and faults), [`axis`] (one simulated
+//! axis: plant, command words, what the daemon answered), [`watchdog`] (the
+//! daemon's heartbeat), [`sway`] (the sway measures), [`summary`] (the
+//! report); this module runs the cycle.
+//!
 //! Every PLC cycle (default 10 ms, a tokio interval):
 //! 1. step each plant by the real elapsed time with the reference the drive
 //!    held since the last cycle;
@@ -33,25 +39,27 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use crane_planner::plant::Plant;
-use tokio::time::{timeout, MissedTickBehavior};
-use tokio_modbus::client::Client;
+use tokio::time::{Interval, MissedTickBehavior};
 
 use crate::layout::{Image, Layout, Slot};
 use crate::progress::{AxisLine, Progress};
-use crate::report::{Event, Learned, MoveRecord, Report};
+use crate::report::{Event, Report};
 use crate::scenario::Scenario;
 use crate::spawn::DaemonProcess;
-use crate::trace::{Trace, TraceRow};
+use crate::trace::Trace;
 
-/// `<axis>.stage` values that mean the reference is (or may be) non-zero.
-fn stage_moving(stage: u16) -> bool {
-    matches!(stage, 1..=5 | 7)
-}
+mod axis;
+mod executor;
+mod link;
+mod summary;
+mod sway;
+mod watchdog;
 
-const REQUEST_TIMEOUT: Duration = Duration::from_millis(300);
-const CONNECT_TIMEOUT: Duration = Duration::from_millis(300);
-const BACKOFF_MIN: Duration = Duration::from_millis(20);
-const BACKOFF_MAX: Duration = Duration::from_secs(1);
+use axis::AxisSim;
+use executor::Script;
+use link::Link;
+use watchdog::DaemonWatch;
+
 /// How long the PLC waits for `command_ack` before giving up on a command.
 const ACK_TIMEOUT_S: f64 = 2.0;
 /// How long the PLC waits for a first answer before the scenario starts.
@@ -82,49 +90,46 @@ pub enum SimError {
     NeedsSpawn(String),
 }
 
-mod axis;
-mod executor;
-mod link;
-mod summary;
-
-use axis::{added_sway_rad, AxisSim, AxisSlots};
-use executor::Exec;
-use link::Link;
-
 /// One complete scenario run.
 pub struct Sim<'a> {
     opts: RunOptions,
     scenario: &'a Scenario,
     layout: Layout,
     axes: Vec<AxisSim>,
+    /// `plc.heartbeat`, `hoist.rope_length`, `controller.heartbeat`.
     heartbeat: Slot,
     rope: Slot,
     ctl_heartbeat: Slot,
+    /// The PLC block as written, the controller block as read.
     write: Image,
     read: Image,
     link: Link,
+    watch: DaemonWatch,
+    script: Script,
     daemon: Option<DaemonProcess>,
     restart: Option<tokio::task::JoinHandle<(DaemonProcess, Result<(), String>)>>,
     plc_heartbeat: u16,
     heartbeat_stopped: bool,
-    ctl_hb: Option<u16>,
-    ctl_hb_changed: Instant,
-    daemon_lost: bool,
-    ever_lost: bool,
     events: Vec<Event>,
     failures: Vec<String>,
-    fired: Vec<bool>,
     trace: Trace,
     cycles: u64,
     late_cycles: u64,
     /// The command words were initialised from the daemon's acks.
     synced: bool,
-    /// `controller.heartbeat` changes seen since then: the daemon ran
-    /// control cycles on our baseline command words.
-    hb_changes: u32,
     /// The scenario started (the daemon answered and took the baseline).
     started: bool,
     last_exception: Option<String>,
+}
+
+/// Where the run is after a cycle.
+enum Phase {
+    /// Waiting for the daemon before the scenario starts.
+    Starting,
+    /// The scenario runs (since then).
+    Running(Instant),
+    /// The run is over.
+    Over,
 }
 
 impl<'a> Sim<'a> {
@@ -142,43 +147,7 @@ impl<'a> Sim<'a> {
             let params = scenario.plant_params(i, name);
             let initial = params.initial_position_m;
             let plant = Plant::new(params).map_err(|e| SimError::Plant(format!("{name}: {e}")))?;
-            axes.push(AxisSim {
-                name: name.clone(),
-                slots: AxisSlots::new(&layout, name)?,
-                plant,
-                initial_position_m: initial,
-                speed_ref_mps: 0.0,
-                stage: 0,
-                fault: 0,
-                remaining_m: 0.0,
-                sway_deg: 0.0,
-                ack: 0,
-                result: 0,
-                learned: Learned::default(),
-                target_m: initial,
-                command: 0,
-                seq: 0,
-                pending: None,
-                laser_offset_m: 0.0,
-                laser_stuck_m: None,
-                laser_nan_until_s: None,
-                last_laser_m: initial,
-                drive_ref_mps: 0.0,
-                inhibit: false,
-                at_rest: true,
-                prev_ref_mps: None,
-                max_ref_step_mps: 0.0,
-                max_speed_ref_mps: 0.0,
-                max_sway_rad: 0.0,
-                faults_seen: Vec::new(),
-                move_target_m: None,
-                move_started_s: None,
-                move_time_s: None,
-                commands: Vec::new(),
-                moves: Vec::new(),
-                learned_at_start: Learned::default(),
-                sway_at_start: (0.0, 0.0, 0.0),
-            });
+            axes.push(AxisSim::new(&layout, name, plant, initial)?);
         }
         let now = Instant::now();
         Ok(Self {
@@ -192,32 +161,21 @@ impl<'a> Sim<'a> {
                 rows: Vec::new(),
             },
             layout,
+            link: Link::new(opts.connect, opts.unit_id, now),
+            watch: DaemonWatch::new(opts.daemon_timeout, now),
+            script: Script::new(scenario.steps.len()),
             opts,
             scenario,
             axes,
-            link: Link {
-                ctx: None,
-                next_attempt: now,
-                backoff: BACKOFF_MIN,
-                down_until: None,
-                connects: 0,
-                exceptions: 0,
-            },
             daemon,
             restart: None,
             plc_heartbeat: 0,
             heartbeat_stopped: false,
-            ctl_hb: None,
-            ctl_hb_changed: now,
-            daemon_lost: false,
-            ever_lost: false,
             events: Vec::new(),
             failures: Vec::new(),
-            fired: vec![false; scenario.steps.len()],
             cycles: 0,
             late_cycles: 0,
             synced: false,
-            hb_changes: 0,
             started: false,
             last_exception: None,
         })
@@ -233,209 +191,38 @@ impl<'a> Sim<'a> {
     /// Run the scenario to its end; returns the report (expectations checked),
     /// the trace and the daemon process back.
     pub async fn run(mut self, progress: &mut Progress) -> (Report, Trace, Option<DaemonProcess>) {
-        let cycle = self.opts.cycle;
-        let mut tick = tokio::time::interval(cycle);
+        let mut tick = tokio::time::interval(self.opts.cycle);
         tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
         let t_boot = Instant::now();
         let mut last = Instant::now();
-        let mut start: Option<Instant> = None;
-        let mut exec = Exec::Next(0);
+        let mut phase = Phase::Starting;
         let mut settle_from: Option<Instant> = None;
         let mut end_t_s = 0.0;
-        let mut rest_events: Vec<String> = Vec::new();
         loop {
-            tick.tick().await;
-            let now = Instant::now();
-            let dt = now.duration_since(last);
-            last = now;
-            self.cycles += 1;
-            if self.cycles > 1 && dt > cycle * 2 {
-                self.late_cycles += 1;
-            }
-            let t_s = start.map(|s| now.duration_since(s).as_secs_f64());
-
-            // 1. The crane moves with what the drives held since the last cycle.
-            for a in &mut self.axes {
-                a.plant.step(dt.as_secs_f64(), a.drive_ref_mps);
-            }
-
-            // 2. Scenario.
-            if let Some(t) = t_s {
-                self.fire_timed(t, now).await;
-                exec = self.advance(exec, t);
-            }
-            self.poll_restart(t_s.unwrap_or(0.0)).await;
-
-            // 3 + 4. Exchange with the daemon.
-            self.exchange(now, t_s.unwrap_or(0.0)).await;
-
-            // Watchdog on the daemon's heartbeat.
-            let alive = self.ctl_hb.is_some()
-                && now.duration_since(self.ctl_hb_changed) < self.opts.daemon_timeout;
-            let linked = self.link.ctx.is_some();
-            if !alive && !self.daemon_lost && (self.ctl_hb.is_some() || self.synced) {
-                self.daemon_lost = true;
-                self.ever_lost = true;
-                self.event(
-                    t_s.unwrap_or(0.0),
-                    format!(
-                        "daemon lost: controller.heartbeat unchanged for {} ms, drives stopped",
-                        self.opts.daemon_timeout.as_millis()
-                    ),
-                );
-            } else if alive && self.daemon_lost {
-                self.daemon_lost = false;
-                self.event(
-                    t_s.unwrap_or(0.0),
-                    "daemon back: controller.heartbeat changing again",
-                );
-            }
-            for a in &mut self.axes {
-                if !(alive && linked) {
-                    // The PLC stopped this drive itself; it follows the daemon
-                    // again only once the daemon's reference is back at 0, so a
-                    // reference still ramping down (or a stale one) never
-                    // restarts a crane that has already stopped.
-                    a.inhibit = true;
-                } else if a.inhibit
-                    && (a.speed_ref_mps == 0.0 || (a.fault == 0 && matches!(a.stage, 1..=5)))
-                {
-                    // Back: follow again once the reference is 0, or at once
-                    // when the daemon is still running the move normally (a
-                    // short blip the online planner absorbs).
-                    a.inhibit = false;
-                }
-                a.drive_ref_mps = if a.inhibit { 0.0 } else { a.speed_ref_mps };
-                let at_rest =
-                    !stage_moving(a.stage) && a.drive_ref_mps == 0.0 && a.plant.at_standstill();
-                if let (Some(start), None, true, Some(t)) =
-                    (a.move_started_s, a.move_time_s, at_rest, t_s)
-                {
-                    a.move_time_s = Some(t - start);
-                    let pos = a.plant.true_position_m();
-                    a.moves.push(MoveRecord {
-                        n: a.moves.len() + 1,
-                        target_m: a.move_target_m.unwrap_or(f64::NAN),
-                        error_mm: a
-                            .move_target_m
-                            .map_or(f64::NAN, |tg| (pos - tg).abs() * 1000.0),
-                        residual_sway_deg: a.plant.residual_sway_rad().to_degrees(),
-                        added_sway_deg: added_sway_rad(&a.plant, a.sway_at_start).to_degrees(),
-                        time_s: t - start,
-                        final_stage: a.stage,
-                        learned_before: a.learned_at_start,
-                    });
-                    rest_events.push(format!(
-                        "{}: at rest, stage {} after {:.2} s",
-                        a.name,
-                        a.stage,
-                        t - start
-                    ));
-                }
-                a.at_rest = at_rest;
-            }
-            for e in rest_events.drain(..) {
-                self.event(t_s.unwrap_or(0.0), e);
-            }
-
-            // The scenario starts once the daemon answered and took our
-            // command words as its baseline.
-            if start.is_none() {
-                let ready = self.synced
-                    && alive
-                    && self.hb_changes >= 3
-                    && self
-                        .axes
-                        .iter()
-                        .all(|a| a.ack == a.seq && a.pending.is_none());
-                if ready {
-                    start = Some(now);
-                    self.started = true;
-                    self.event(
-                        0.0,
-                        format!("connected to {}; scenario starts", self.opts.connect),
-                    );
-                } else if now.duration_since(t_boot) > START_TIMEOUT {
-                    let mut detail = self
-                        .last_exception
-                        .as_ref()
-                        .map(|m| format!(" (it refused {m}: is --config the daemon's own config?)"))
-                        .unwrap_or_default();
-                    if let Some(d) = &self.daemon {
-                        detail.push_str(&format!("; daemon output:\n{}", d.log_tail()));
+            let (now, dt) = self.next_cycle(&mut tick, &mut last).await;
+            let t_s = match phase {
+                Phase::Running(start) => Some(now.duration_since(start).as_secs_f64()),
+                _ => None,
+            };
+            let alive = self.cycle(now, dt, t_s).await;
+            phase = match (phase, t_s) {
+                (Phase::Running(start), Some(t)) => {
+                    end_t_s = t;
+                    self.record(t, progress);
+                    if self.over(now, t, &mut settle_from) {
+                        Phase::Over
+                    } else {
+                        Phase::Running(start)
                     }
-                    self.failures.push(
-                        SimError::NoDaemon {
-                            addr: self.opts.connect,
-                            secs: START_TIMEOUT.as_secs(),
-                            detail,
-                        }
-                        .to_string(),
-                    );
-                    break;
                 }
-                continue;
-            }
-            let t = t_s.unwrap_or(0.0);
-            end_t_s = t;
-
-            // Trace, statistics, progress.
-            for (i, a) in self.axes.iter_mut().enumerate() {
-                a.max_sway_rad = a.max_sway_rad.max(a.plant.sway_rad().abs());
-                self.trace.rows.push(TraceRow {
-                    t_s: t,
-                    axis: i,
-                    speed_ref_mps: a.speed_ref_mps,
-                    drive_ref_mps: a.drive_ref_mps,
-                    speed_mps: a.plant.trolley_speed_mps(),
-                    position_m: a.plant.true_position_m(),
-                    laser_m: a.last_laser_m,
-                    sway_rad: a.plant.sway_rad(),
-                    stage: a.stage,
-                });
-            }
-            let lines: Vec<AxisLine> = self
-                .axes
-                .iter()
-                .map(|a| AxisLine {
-                    axis: a.name.clone(),
-                    stage: a.stage,
-                    fault: a.fault,
-                    position_m: a.plant.true_position_m(),
-                    speed_mps: a.plant.trolley_speed_mps(),
-                    sway_deg: a.plant.sway_rad().to_degrees(),
-                    remaining_m: a.remaining_m,
-                })
-                .collect();
-            progress.update(t, &lines, self.link.ctx.is_some(), self.daemon_lost);
-
-            // End: steps done, events fired, every axis at rest, then settle.
-            if t > self.scenario.timeout_s {
-                self.failures.push(format!(
-                    "timeout: the scenario did not finish within {} s",
-                    self.scenario.timeout_s
-                ));
+                _ => self.start(now, t_boot, alive),
+            };
+            if matches!(phase, Phase::Over) {
                 break;
-            }
-            let all_fired = self.fired.iter().all(|f| *f) && self.restart.is_none();
-            let at_rest = self.axes.iter().all(|a| {
-                a.drive_ref_mps == 0.0
-                    && a.plant.at_standstill()
-                    && (a.at_rest || !linked || self.daemon_lost)
-            });
-            if matches!(exec, Exec::Done) && all_fired && at_rest {
-                let since = *settle_from.get_or_insert(now);
-                if now.duration_since(since).as_secs_f64() >= self.scenario.settle_s {
-                    break;
-                }
-            } else {
-                settle_from = None;
             }
         }
         progress.finish();
-        if let Some(ctx) = self.link.ctx.as_mut() {
-            let _ = timeout(REQUEST_TIMEOUT, ctx.disconnect()).await;
-        }
+        self.link.shutdown().await;
         if let Some(h) = self.restart.take() {
             if let Ok((d, _)) = h.await {
                 self.daemon = Some(d);
@@ -443,5 +230,127 @@ impl<'a> Sim<'a> {
         }
         let report = self.report(end_t_s);
         (report, self.trace, self.daemon)
+    }
+
+    /// Wait for the next PLC cycle: its time and how long the last one lasted.
+    async fn next_cycle(&mut self, tick: &mut Interval, last: &mut Instant) -> (Instant, Duration) {
+        tick.tick().await;
+        let now = Instant::now();
+        let dt = now.duration_since(*last);
+        *last = now;
+        self.cycles += 1;
+        if self.cycles > 1 && dt > self.opts.cycle * 2 {
+            self.late_cycles += 1;
+        }
+        (now, dt)
+    }
+
+    /// One PLC cycle (`t_s`: scenario time, `None` before it starts);
+    /// whether the daemon is alive.
+    async fn cycle(&mut self, now: Instant, dt: Duration, t_s: Option<f64>) -> bool {
+        // 1. The crane moves with what the drives held since the last cycle.
+        for a in &mut self.axes {
+            a.step(dt.as_secs_f64());
+        }
+        // 2. Scenario.
+        if let Some(t) = t_s {
+            self.run_script(t, now).await;
+        }
+        self.poll_restart(t_s.unwrap_or(0.0)).await;
+        // 3 + 4. Exchange with the daemon.
+        self.exchange(now, t_s.unwrap_or(0.0)).await;
+        // 5. Watchdog, then what each drive gets.
+        self.supervise(now, t_s)
+    }
+
+    /// The watchdog on the daemon's heartbeat and the link decide whether
+    /// the drives follow the daemon; records the moves that came to rest.
+    /// Whether the daemon is alive.
+    fn supervise(&mut self, now: Instant, t_s: Option<f64>) -> bool {
+        let (alive, change) = self.watch.check(now, self.synced);
+        if let Some(e) = change {
+            self.event(t_s.unwrap_or(0.0), e);
+        }
+        let followable = alive && self.link.is_up();
+        let mut rest_events = Vec::new();
+        for a in &mut self.axes {
+            a.drive(followable);
+            rest_events.extend(a.note_rest(t_s));
+        }
+        for e in rest_events {
+            self.event(t_s.unwrap_or(0.0), e);
+        }
+        alive
+    }
+
+    /// Before the scenario: it starts once the daemon answered and took our
+    /// command words as its baseline; the run ends if it never does.
+    fn start(&mut self, now: Instant, t_boot: Instant, alive: bool) -> Phase {
+        let ready = self.synced
+            && alive
+            && self.watch.changes() >= 3
+            && self.axes.iter().all(|a| a.in_step());
+        if ready {
+            self.started = true;
+            self.event(
+                0.0,
+                format!("connected to {}; scenario starts", self.opts.connect),
+            );
+            return Phase::Running(now);
+        }
+        if now.duration_since(t_boot) <= START_TIMEOUT {
+            return Phase::Starting;
+        }
+        let mut detail = self
+            .last_exception
+            .as_ref()
+            .map(|m| format!(" (it refused {m}: is --config the daemon's own config?)"))
+            .unwrap_or_default();
+        if let Some(d) = &self.daemon {
+            detail.push_str(&format!("; daemon output:\n{}", d.log_tail()));
+        }
+        self.failures.push(
+            SimError::NoDaemon {
+                addr: self.opts.connect,
+                secs: START_TIMEOUT.as_secs(),
+                detail,
+            }
+            .to_string(),
+        );
+        Phase::Over
+    }
+
+    /// Trace, statistics, progress for this cycle.
+    fn record(&mut self, t_s: f64, progress: &mut Progress) {
+        for (i, a) in self.axes.iter_mut().enumerate() {
+            self.trace.rows.push(a.trace_row(i, t_s));
+        }
+        let lines: Vec<AxisLine> = self.axes.iter().map(|a| a.progress_line()).collect();
+        progress.update(t_s, &lines, self.link.is_up(), self.watch.lost());
+    }
+
+    /// The end: steps done, events fired, every axis at rest, then settle
+    /// (or the scenario's timeout).
+    fn over(&mut self, now: Instant, t_s: f64, settle_from: &mut Option<Instant>) -> bool {
+        if t_s > self.scenario.timeout_s {
+            self.failures.push(format!(
+                "timeout: the scenario did not finish within {} s",
+                self.scenario.timeout_s
+            ));
+            return true;
+        }
+        let linked = self.link.is_up();
+        let lost = self.watch.lost();
+        let at_rest = self
+            .axes
+            .iter()
+            .all(|a| a.stopped() && (a.at_rest() || !linked || lost));
+        if self.script.finished() && self.restart.is_none() && at_rest {
+            let since = *settle_from.get_or_insert(now);
+            now.duration_since(since).as_secs_f64() >= self.scenario.settle_s
+        } else {
+            *settle_from = None;
+            false
+        }
     }
 }

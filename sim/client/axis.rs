@@ -3,29 +3,37 @@
 
 use crane_planner::plant::Plant;
 
-use super::SimError;
-use crate::layout::{Layout, Slot};
-use crate::report::{CommandRecord, Learned, MoveRecord};
+use super::sway::{added_sway_rad, sway_state};
+use super::{SimError, ACK_TIMEOUT_S};
+use crate::layout::{Image, Layout, Slot};
+use crate::progress::AxisLine;
+use crate::report::{AxisReport, CommandRecord, Learned, MoveRecord};
+use crate::trace::TraceRow;
 
-pub(super) struct AxisSlots {
-    pub(super) position: Slot,
-    pub(super) target: Slot,
-    pub(super) command: Slot,
-    pub(super) command_seq: Slot,
-    pub(super) command_ack: Slot,
-    pub(super) command_result: Slot,
-    pub(super) speed_ref: Slot,
-    pub(super) stage: Slot,
-    pub(super) fault: Slot,
-    pub(super) remaining: Slot,
-    pub(super) sway: Slot,
-    pub(super) learned_delay: Slot,
-    pub(super) learned_speed_ratio: Slot,
-    pub(super) learned_moves: Slot,
+/// `<axis>.stage` values that mean the reference is (or may be) non-zero.
+fn stage_moving(stage: u16) -> bool {
+    matches!(stage, 1..=5 | 7)
+}
+
+struct AxisSlots {
+    position: Slot,
+    target: Slot,
+    command: Slot,
+    command_seq: Slot,
+    command_ack: Slot,
+    command_result: Slot,
+    speed_ref: Slot,
+    stage: Slot,
+    fault: Slot,
+    remaining: Slot,
+    sway: Slot,
+    learned_delay: Slot,
+    learned_speed_ratio: Slot,
+    learned_moves: Slot,
 }
 
 impl AxisSlots {
-    pub(super) fn new(layout: &Layout, axis: &str) -> Result<Self, SimError> {
+    fn new(layout: &Layout, axis: &str) -> Result<Self, SimError> {
         let s = |f: &str| layout.slot(&format!("{axis}.{f}"));
         Ok(Self {
             position: s("position")?,
@@ -46,80 +54,112 @@ impl AxisSlots {
     }
 }
 
-pub(super) struct Pending {
-    pub(super) seq: u16,
-    pub(super) issued_t_s: f64,
-    pub(super) record: usize,
-    pub(super) expect_result: Option<u16>,
+struct Pending {
+    seq: u16,
+    issued_t_s: f64,
+    record: usize,
+    expect_result: Option<u16>,
 }
 
 pub(super) struct AxisSim {
     pub(super) name: String,
-    pub(super) slots: AxisSlots,
-    pub(super) plant: Plant,
-    pub(super) initial_position_m: f64,
+    slots: AxisSlots,
+    plant: Plant,
+    initial_position_m: f64,
     // Read from the daemon.
-    pub(super) speed_ref_mps: f64,
-    pub(super) stage: u16,
-    pub(super) fault: u16,
-    pub(super) remaining_m: f64,
-    pub(super) sway_deg: f64,
-    pub(super) ack: u16,
-    pub(super) result: u16,
-    pub(super) learned: Learned,
+    speed_ref_mps: f64,
+    stage: u16,
+    fault: u16,
+    remaining_m: f64,
+    sway_deg: f64,
+    ack: u16,
+    result: u16,
+    learned: Learned,
     // The PLC's command words.
-    pub(super) target_m: f64,
-    pub(super) command: u16,
-    pub(super) seq: u16,
-    pub(super) pending: Option<Pending>,
+    target_m: f64,
+    command: u16,
+    seq: u16,
+    pending: Option<Pending>,
     // Injected laser faults.
-    pub(super) laser_offset_m: f64,
-    pub(super) laser_stuck_m: Option<f64>,
-    pub(super) laser_nan_until_s: Option<f64>,
-    pub(super) last_laser_m: f64,
+    laser_offset_m: f64,
+    laser_stuck_m: Option<f64>,
+    laser_nan_until_s: Option<f64>,
+    last_laser_m: f64,
     // What the drive gets this cycle.
-    pub(super) drive_ref_mps: f64,
+    drive_ref_mps: f64,
     /// The PLC holds this drive at 0 after a link or daemon loss (see `run`).
-    pub(super) inhibit: bool,
+    inhibit: bool,
     /// The daemon says not moving, the drive has reference 0 and stands still.
-    pub(super) at_rest: bool,
+    at_rest: bool,
     // Statistics.
-    pub(super) prev_ref_mps: Option<f64>,
-    pub(super) max_ref_step_mps: f64,
-    pub(super) max_speed_ref_mps: f64,
-    pub(super) max_sway_rad: f64,
-    pub(super) faults_seen: Vec<u16>,
-    pub(super) move_target_m: Option<f64>,
-    pub(super) move_started_s: Option<f64>,
-    pub(super) move_time_s: Option<f64>,
-    pub(super) commands: Vec<CommandRecord>,
-    pub(super) moves: Vec<MoveRecord>,
+    prev_ref_mps: Option<f64>,
+    max_ref_step_mps: f64,
+    max_speed_ref_mps: f64,
+    max_sway_rad: f64,
+    faults_seen: Vec<u16>,
+    move_target_m: Option<f64>,
+    move_started_s: Option<f64>,
+    move_time_s: Option<f64>,
+    commands: Vec<CommandRecord>,
+    moves: Vec<MoveRecord>,
     /// The learned registers when the current move was accepted.
-    pub(super) learned_at_start: Learned,
+    learned_at_start: Learned,
     /// The load's sway state (θ, θ'/ω) and plant time when it was accepted.
-    pub(super) sway_at_start: (f64, f64, f64),
-}
-
-/// (θ, θ'/ω) of the plant's pendulum, rad: its amplitude is the residual sway.
-pub(super) fn sway_state(p: &Plant) -> (f64, f64) {
-    let omega = (crane_planner::planner::G_MPS2 / p.rope_length_m()).sqrt();
-    (p.sway_rad(), p.sway_rate_radps() / omega)
-}
-
-/// The sway this move added: the state at rest minus where the sway it
-/// started with would be by now on its own (linear pendulum, constant rope:
-/// z = θ + iθ'/ω turns by −ωΔt), rad.
-pub(super) fn added_sway_rad(p: &Plant, start: (f64, f64, f64)) -> f64 {
-    let omega = (crane_planner::planner::G_MPS2 / p.rope_length_m()).sqrt();
-    let (th, w) = sway_state(p);
-    let phi = -omega * (p.time_s() - start.2);
-    let (c, s) = (phi.cos(), phi.sin());
-    let free = (start.0 * c - start.1 * s, start.0 * s + start.1 * c);
-    (th - free.0).hypot(w - free.1)
+    sway_at_start: (f64, f64, f64),
 }
 
 impl AxisSim {
-    pub(super) fn laser_m(&mut self, t_s: Option<f64>) -> f64 {
+    pub(super) fn new(
+        layout: &Layout,
+        name: &str,
+        plant: Plant,
+        initial_position_m: f64,
+    ) -> Result<Self, SimError> {
+        Ok(Self {
+            name: name.to_string(),
+            slots: AxisSlots::new(layout, name)?,
+            plant,
+            initial_position_m,
+            speed_ref_mps: 0.0,
+            stage: 0,
+            fault: 0,
+            remaining_m: 0.0,
+            sway_deg: 0.0,
+            ack: 0,
+            result: 0,
+            learned: Learned::default(),
+            target_m: initial_position_m,
+            command: 0,
+            seq: 0,
+            pending: None,
+            laser_offset_m: 0.0,
+            laser_stuck_m: None,
+            laser_nan_until_s: None,
+            last_laser_m: initial_position_m,
+            drive_ref_mps: 0.0,
+            inhibit: false,
+            at_rest: true,
+            prev_ref_mps: None,
+            max_ref_step_mps: 0.0,
+            max_speed_ref_mps: 0.0,
+            max_sway_rad: 0.0,
+            faults_seen: Vec::new(),
+            move_target_m: None,
+            move_started_s: None,
+            move_time_s: None,
+            commands: Vec::new(),
+            moves: Vec::new(),
+            learned_at_start: Learned::default(),
+            sway_at_start: (0.0, 0.0, 0.0),
+        })
+    }
+
+    /// The crane moves for `dt_s` with what the drive held since the last cycle.
+    pub(super) fn step(&mut self, dt_s: f64) {
+        self.plant.step(dt_s, self.drive_ref_mps);
+    }
+
+    fn laser_m(&mut self, t_s: Option<f64>) -> f64 {
         let v = if let Some(s) = self.laser_stuck_m {
             s
         } else {
@@ -129,34 +169,312 @@ impl AxisSim {
         self.last_laser_m = if nan { f64::NAN } else { v };
         self.last_laser_m
     }
-}
 
-#[cfg(test)]
-mod sway_tests {
-    use super::*;
-    use crane_planner::plant::PlantParams;
+    /// Fault injection: the laser reads `jump_m` further from now on.
+    pub(super) fn laser_jump(&mut self, jump_m: f64) {
+        self.laser_offset_m += jump_m;
+    }
 
-    #[test]
-    fn a_free_swing_adds_nothing_and_a_push_adds_its_own_sway() {
-        let mut p = Plant::new(PlantParams {
-            initial_sway_rad: 0.01,
-            ..PlantParams::ideal(4.0)
-        })
-        .unwrap();
-        let (th, w) = sway_state(&p);
-        let start = (th, w, p.time_s());
-        for _ in 0..300 {
-            p.step(0.01, 0.0);
+    /// Fault injection: the laser keeps its current reading.
+    pub(super) fn laser_stick(&mut self) {
+        self.laser_stuck_m = Some(self.plant.laser_position_m() + self.laser_offset_m);
+    }
+
+    /// Fault injection: the laser sends NaN until `until_s`.
+    pub(super) fn laser_nan_until(&mut self, until_s: f64) {
+        self.laser_nan_until_s = Some(until_s);
+    }
+
+    /// Take the daemon's acks as the command words' baseline (a PLC coming
+    /// up, so that its first write does not look like a new command).
+    pub(super) fn adopt_acks(&mut self, read: &Image) {
+        self.seq = read.u16(self.slots.command_ack);
+        self.ack = self.seq;
+    }
+
+    /// Change the command words: target (for a move), command, then a new
+    /// seq; returns the event to log.
+    pub(super) fn issue(
+        &mut self,
+        command: u16,
+        target_m: Option<f64>,
+        expect_result: Option<u16>,
+        t_s: f64,
+    ) -> String {
+        if let Some(tg) = target_m {
+            self.target_m = tg;
         }
-        let free = added_sway_rad(&p, start);
-        assert!(free < 2e-4, "free swing counted as added: {free}");
-        assert!((p.residual_sway_rad() - 0.01).abs() < 2e-4);
-        // A short push at standstill adds sway of its own.
-        let (th, w) = sway_state(&p);
-        let start = (th, w, p.time_s());
-        for i in 0..200 {
-            p.step(0.01, if i < 50 { 0.5 } else { 0.0 });
+        self.command = command;
+        self.seq = self.seq.wrapping_add(1);
+        self.commands.push(CommandRecord {
+            t_s,
+            command,
+            seq: self.seq,
+            target_m: self.target_m,
+            result: None,
+        });
+        self.pending = Some(Pending {
+            seq: self.seq,
+            issued_t_s: t_s,
+            record: self.commands.len() - 1,
+            expect_result,
+        });
+        match command {
+            1 => format!(
+                "{}: move to {:.3} m (seq {})",
+                self.name, self.target_m, self.seq
+            ),
+            2 => format!("{}: controlled stop (seq {})", self.name, self.seq),
+            3 => format!("{}: reset fault (seq {})", self.name, self.seq),
+            4 => format!("{}: forget what was learned (seq {})", self.name, self.seq),
+            c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
-        assert!(added_sway_rad(&p, start) > 0.01);
+    }
+
+    /// A command is waiting for its `command_ack`.
+    pub(super) fn awaiting_ack(&self) -> bool {
+        self.pending.is_some()
+    }
+
+    /// The daemon's acks match our command words and nothing is pending.
+    pub(super) fn in_step(&self) -> bool {
+        self.ack == self.seq && self.pending.is_none()
+    }
+
+    /// The last command issued was accepted (result 0).
+    pub(super) fn last_accepted(&self) -> bool {
+        self.commands.last().and_then(|c| c.result) == Some(0)
+    }
+
+    /// Write this axis's part of the PLC block: the laser and the command words.
+    pub(super) fn compose(&mut self, write: &mut Image, t_s: f64) {
+        let laser = self.laser_m(Some(t_s)) as f32;
+        write.set_f32(self.slots.position, laser);
+        write.set_f32(self.slots.target, self.target_m as f32);
+        write.set_u16(self.slots.command, self.command);
+        write.set_u16(self.slots.command_seq, self.seq);
+    }
+
+    /// The link is gone: no reference from the daemon until it is back.
+    pub(super) fn reference_lost(&mut self) {
+        self.prev_ref_mps = None;
+        self.speed_ref_mps = 0.0;
+    }
+
+    /// Take this axis's part of the controller block; events to log and
+    /// failed expectations are appended.
+    pub(super) fn decode(
+        &mut self,
+        r: &Image,
+        t_s: f64,
+        events: &mut Vec<String>,
+        failures: &mut Vec<String>,
+    ) {
+        let speed_ref = f64::from(r.f32(self.slots.speed_ref));
+        // A non-finite reference would be a daemon bug; a PLC takes it as 0.
+        let speed_ref = if speed_ref.is_finite() {
+            speed_ref
+        } else {
+            0.0
+        };
+        if let Some(prev) = self.prev_ref_mps {
+            self.max_ref_step_mps = self.max_ref_step_mps.max((speed_ref - prev).abs());
+        }
+        self.prev_ref_mps = Some(speed_ref);
+        self.speed_ref_mps = speed_ref;
+        self.max_speed_ref_mps = self.max_speed_ref_mps.max(speed_ref.abs());
+        let stage = r.u16(self.slots.stage);
+        let fault = r.u16(self.slots.fault);
+        if fault != 0 && fault != self.fault {
+            events.push(format!(
+                "{}: fault {fault} latched (stage {stage})",
+                self.name
+            ));
+            if !self.faults_seen.contains(&fault) {
+                self.faults_seen.push(fault);
+            }
+        }
+        self.stage = stage;
+        self.fault = fault;
+        self.remaining_m = f64::from(r.f32(self.slots.remaining));
+        self.sway_deg = f64::from(r.f32(self.slots.sway));
+        self.ack = r.u16(self.slots.command_ack);
+        self.result = r.u16(self.slots.command_result);
+        self.learned = Learned {
+            delay_s: f64::from(r.f32(self.slots.learned_delay)),
+            speed_ratio: f64::from(r.f32(self.slots.learned_speed_ratio)),
+            moves: r.u16(self.slots.learned_moves),
+        };
+        self.check_ack(t_s, events, failures);
+    }
+
+    /// Settle the pending command once its ack arrives (or it times out).
+    fn check_ack(&mut self, t_s: f64, events: &mut Vec<String>, failures: &mut Vec<String>) {
+        let Some(p) = &self.pending else {
+            return;
+        };
+        if self.ack == p.seq {
+            let result = self.result;
+            if let Some(rec) = self.commands.get_mut(p.record) {
+                rec.result = Some(result);
+                if result == 0 && rec.command == 1 {
+                    self.move_target_m = Some(rec.target_m);
+                    self.move_started_s = Some(p.issued_t_s);
+                    self.move_time_s = None;
+                    self.learned_at_start = self.learned;
+                    let (th, w) = sway_state(&self.plant);
+                    self.sway_at_start = (th, w, self.plant.time_s());
+                }
+            }
+            events.push(format!(
+                "{}: seq {} acknowledged, result {result}{}",
+                self.name,
+                p.seq,
+                if result == 0 {
+                    " (accepted)"
+                } else {
+                    " (rejected)"
+                }
+            ));
+            if let Some(want) = p.expect_result {
+                if want != result {
+                    failures.push(format!(
+                        "{}: command seq {} answered {result}, expected {want}",
+                        self.name, p.seq
+                    ));
+                }
+            }
+            self.pending = None;
+        } else if t_s - p.issued_t_s > ACK_TIMEOUT_S {
+            failures.push(format!(
+                "{}: no command_ack for seq {} within {ACK_TIMEOUT_S} s",
+                self.name, p.seq
+            ));
+            events.push(format!("{}: seq {} never acknowledged", self.name, p.seq));
+            self.pending = None;
+        }
+    }
+
+    /// Decide what the drive gets this cycle: the daemon's reference, or 0
+    /// while the PLC holds it after a link or daemon loss (`followable` =
+    /// linked and the daemon alive).
+    pub(super) fn drive(&mut self, followable: bool) {
+        if !followable {
+            // The PLC stopped this drive itself; it follows the daemon
+            // again only once the daemon's reference is back at 0, so a
+            // reference still ramping down (or a stale one) never
+            // restarts a crane that has already stopped.
+            self.inhibit = true;
+        } else if self.inhibit
+            && (self.speed_ref_mps == 0.0 || (self.fault == 0 && matches!(self.stage, 1..=5)))
+        {
+            // Back: follow again once the reference is 0, or at once
+            // when the daemon is still running the move normally (a
+            // short blip the online planner absorbs).
+            self.inhibit = false;
+        }
+        self.drive_ref_mps = if self.inhibit {
+            0.0
+        } else {
+            self.speed_ref_mps
+        };
+    }
+
+    /// Note whether the axis is at rest; the first rest after an accepted
+    /// move records the move and returns the event to log.
+    pub(super) fn note_rest(&mut self, t_s: Option<f64>) -> Option<String> {
+        let at_rest =
+            !stage_moving(self.stage) && self.drive_ref_mps == 0.0 && self.plant.at_standstill();
+        let mut event = None;
+        if let (Some(start), None, true, Some(t)) =
+            (self.move_started_s, self.move_time_s, at_rest, t_s)
+        {
+            self.move_time_s = Some(t - start);
+            let pos = self.plant.true_position_m();
+            self.moves.push(MoveRecord {
+                n: self.moves.len() + 1,
+                target_m: self.move_target_m.unwrap_or(f64::NAN),
+                error_mm: self
+                    .move_target_m
+                    .map_or(f64::NAN, |tg| (pos - tg).abs() * 1000.0),
+                residual_sway_deg: self.plant.residual_sway_rad().to_degrees(),
+                added_sway_deg: added_sway_rad(&self.plant, self.sway_at_start).to_degrees(),
+                time_s: t - start,
+                final_stage: self.stage,
+                learned_before: self.learned_at_start,
+            });
+            event = Some(format!(
+                "{}: at rest, stage {} after {:.2} s",
+                self.name,
+                self.stage,
+                t - start
+            ));
+        }
+        self.at_rest = at_rest;
+        event
+    }
+
+    /// The daemon says not moving, the drive has reference 0 and it stands still.
+    pub(super) fn at_rest(&self) -> bool {
+        self.at_rest
+    }
+
+    /// The drive has reference 0 and the trolley stands still.
+    pub(super) fn stopped(&self) -> bool {
+        self.drive_ref_mps == 0.0 && self.plant.at_standstill()
+    }
+
+    /// This cycle's trace row (and the sway statistics).
+    pub(super) fn trace_row(&mut self, axis: usize, t_s: f64) -> TraceRow {
+        self.max_sway_rad = self.max_sway_rad.max(self.plant.sway_rad().abs());
+        TraceRow {
+            t_s,
+            axis,
+            speed_ref_mps: self.speed_ref_mps,
+            drive_ref_mps: self.drive_ref_mps,
+            speed_mps: self.plant.trolley_speed_mps(),
+            position_m: self.plant.true_position_m(),
+            laser_m: self.last_laser_m,
+            sway_rad: self.plant.sway_rad(),
+            stage: self.stage,
+        }
+    }
+
+    /// This cycle's progress line.
+    pub(super) fn progress_line(&self) -> AxisLine {
+        AxisLine {
+            axis: self.name.clone(),
+            stage: self.stage,
+            fault: self.fault,
+            position_m: self.plant.true_position_m(),
+            speed_mps: self.plant.trolley_speed_mps(),
+            sway_deg: self.plant.sway_rad().to_degrees(),
+            remaining_m: self.remaining_m,
+        }
+    }
+
+    /// What this axis reports at the end of the run.
+    pub(super) fn report(&self) -> AxisReport {
+        let pos = self.plant.true_position_m();
+        AxisReport {
+            axis: self.name.clone(),
+            target_m: self.move_target_m,
+            initial_position_m: self.initial_position_m,
+            final_position_m: pos,
+            final_error_mm: self.move_target_m.map(|t| (pos - t).abs() * 1000.0),
+            final_laser_m: self.last_laser_m,
+            residual_sway_deg: self.plant.residual_sway_rad().to_degrees(),
+            max_sway_deg: self.max_sway_rad.to_degrees(),
+            move_time_s: self.move_time_s,
+            faults_seen: self.faults_seen.clone(),
+            final_fault: self.fault,
+            final_stage: self.stage,
+            max_ref_step_mps: self.max_ref_step_mps,
+            max_speed_ref_mps: self.max_speed_ref_mps,
+            stopped: self.stopped(),
+            commands: self.commands.clone(),
+            learned: self.learned,
+            moves: self.moves.clone(),
+        }
     }
 }

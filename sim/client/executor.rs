@@ -1,14 +1,14 @@
-//! The scenario executor: timed events, sequential steps, commands issued.
+//! The scenario executor: timed events (faults, stops) fire at their time,
+//! sequential steps (moves, resets, waits) run one after the other, each
+//! waiting for its `command_ack` (and, with `wait`, for the axis at rest).
 
 use std::time::{Duration, Instant};
 
-use super::axis::Pending;
 use super::Sim;
-use crate::report::CommandRecord;
 use crate::scenario::Step;
 
-/// What the sequential part of the scenario is doing.
-pub(super) enum Exec {
+/// Where the sequential part of the scenario is.
+enum Exec {
     Next(usize),
     AwaitAck {
         step: usize,
@@ -26,13 +26,33 @@ pub(super) enum Exec {
     Done,
 }
 
+/// The scenario's progress: the sequential position and which steps fired.
+pub(super) struct Script {
+    at: Exec,
+    fired: Vec<bool>,
+}
+
+impl Script {
+    pub(super) fn new(steps: usize) -> Self {
+        Self {
+            at: Exec::Next(0),
+            fired: vec![false; steps],
+        }
+    }
+
+    /// Every sequential step ran and every timed step fired.
+    pub(super) fn finished(&self) -> bool {
+        matches!(self.at, Exec::Done) && self.fired.iter().all(|f| *f)
+    }
+}
+
 impl Sim<'_> {
-    pub(super) fn axis_index(&self, name: &str) -> Option<usize> {
+    fn axis_index(&self, name: &str) -> Option<usize> {
         self.axes.iter().position(|a| a.name == name)
     }
 
-    /// Change the command words: target (for a move), command, then a new seq.
-    pub(super) fn issue(
+    /// Change an axis's command words (see [`super::axis::AxisSim::issue`]).
+    fn issue(
         &mut self,
         axis: usize,
         command: u16,
@@ -43,37 +63,22 @@ impl Sim<'_> {
         let Some(a) = self.axes.get_mut(axis) else {
             return;
         };
-        if let Some(tg) = target_m {
-            a.target_m = tg;
-        }
-        a.command = command;
-        a.seq = a.seq.wrapping_add(1);
-        a.commands.push(CommandRecord {
-            t_s,
-            command,
-            seq: a.seq,
-            target_m: a.target_m,
-            result: None,
-        });
-        a.pending = Some(Pending {
-            seq: a.seq,
-            issued_t_s: t_s,
-            record: a.commands.len() - 1,
-            expect_result,
-        });
-        let what = match command {
-            1 => format!("{}: move to {:.3} m (seq {})", a.name, a.target_m, a.seq),
-            2 => format!("{}: controlled stop (seq {})", a.name, a.seq),
-            3 => format!("{}: reset fault (seq {})", a.name, a.seq),
-            4 => format!("{}: forget what was learned (seq {})", a.name, a.seq),
-            c => format!("{}: command {c} (seq {})", a.name, a.seq),
-        };
+        let what = a.issue(command, target_m, expect_result, t_s);
         self.event(t_s, what);
     }
 
+    /// Run the scenario for this cycle: fire the timed steps that are due,
+    /// then advance the sequential steps as far as they go.
+    pub(super) async fn run_script(&mut self, t_s: f64, now: Instant) {
+        self.fire_timed(t_s, now).await;
+        let at = std::mem::replace(&mut self.script.at, Exec::Done);
+        self.script.at = self.advance(at, t_s);
+    }
+
+    /// Fire the timed steps (`at_s`) that are due.
     pub(super) async fn fire_timed(&mut self, t_s: f64, now: Instant) {
         for i in 0..self.scenario.steps.len() {
-            if self.fired.get(i).copied().unwrap_or(true) {
+            if self.script.fired.get(i).copied().unwrap_or(true) {
                 continue;
             }
             let Some(step) = self.scenario.steps.get(i) else {
@@ -86,7 +91,7 @@ impl Sim<'_> {
             if t_s < at {
                 continue;
             }
-            if let Some(f) = self.fired.get_mut(i) {
+            if let Some(f) = self.script.fired.get_mut(i) {
                 *f = true;
             }
             match step.clone() {
@@ -106,7 +111,7 @@ impl Sim<'_> {
                 Step::LaserJump { axis, jump_m, .. } => {
                     if let Some(ai) = self.axis_index(&axis) {
                         if let Some(a) = self.axes.get_mut(ai) {
-                            a.laser_offset_m += jump_m;
+                            a.laser_jump(jump_m);
                         }
                         self.event(t_s, format!("fault: {axis} laser jumps by {jump_m} m"));
                     }
@@ -114,7 +119,7 @@ impl Sim<'_> {
                 Step::LaserStuck { axis, .. } => {
                     if let Some(ai) = self.axis_index(&axis) {
                         if let Some(a) = self.axes.get_mut(ai) {
-                            a.laser_stuck_m = Some(a.plant.laser_position_m() + a.laser_offset_m);
+                            a.laser_stick();
                         }
                         self.event(t_s, format!("fault: {axis} laser stuck"));
                     }
@@ -124,7 +129,7 @@ impl Sim<'_> {
                 } => {
                     if let Some(ai) = self.axis_index(&axis) {
                         if let Some(a) = self.axes.get_mut(ai) {
-                            a.laser_nan_until_s = Some(t_s + duration_s.unwrap_or(f64::INFINITY));
+                            a.laser_nan_until(t_s + duration_s.unwrap_or(f64::INFINITY));
                         }
                         self.event(t_s, format!("fault: {axis} laser sends NaN"));
                     }
@@ -135,7 +140,7 @@ impl Sim<'_> {
                     let down_s = down_s.filter(|d| d.is_finite()).unwrap_or(0.0);
                     let down = Duration::try_from_secs_f64(down_s.clamp(0.0, 3600.0))
                         .unwrap_or(Duration::ZERO);
-                    self.link.down_until = Some(now + down);
+                    self.link.hold_down(now + down);
                 }
                 Step::RestartDaemon { .. } => {
                     if let Some(mut d) = self.daemon.take() {
@@ -157,6 +162,7 @@ impl Sim<'_> {
         }
     }
 
+    /// Take the daemon back once its restart (`restart_daemon`) finished.
     pub(super) async fn poll_restart(&mut self, t_s: f64) {
         if self.restart.as_ref().is_some_and(|h| h.is_finished()) {
             if let Some(h) = self.restart.take() {
@@ -176,7 +182,7 @@ impl Sim<'_> {
     }
 
     /// Advance the sequential steps as far as they can go this cycle.
-    pub(super) fn advance(&mut self, mut exec: Exec, t_s: f64) -> Exec {
+    fn advance(&mut self, mut exec: Exec, t_s: f64) -> Exec {
         loop {
             exec = match exec {
                 Exec::Done => return Exec::Done,
@@ -187,71 +193,20 @@ impl Sim<'_> {
                     if step.at_s().is_some() {
                         Exec::Next(i + 1)
                     } else {
-                        if let Some(f) = self.fired.get_mut(i) {
+                        if let Some(f) = self.script.fired.get_mut(i) {
                             *f = true;
                         }
-                        match step {
-                            Step::Move {
-                                axis,
-                                target_m,
-                                wait,
-                                expect_result,
-                            } => match self.axis_index(&axis) {
-                                Some(ai) => {
-                                    self.issue(ai, 1, Some(target_m), expect_result, t_s);
-                                    Exec::AwaitAck {
-                                        step: i,
-                                        axis: ai,
-                                        wait,
-                                    }
-                                }
-                                None => Exec::Next(i + 1),
-                            },
-                            Step::Forget {
-                                axis,
-                                expect_result,
-                            } => match self.axis_index(&axis) {
-                                Some(ai) => {
-                                    self.issue(ai, 4, None, expect_result, t_s);
-                                    Exec::AwaitAck {
-                                        step: i,
-                                        axis: ai,
-                                        wait: false,
-                                    }
-                                }
-                                None => Exec::Next(i + 1),
-                            },
-                            Step::Reset {
-                                axis,
-                                expect_result,
-                            } => match self.axis_index(&axis) {
-                                Some(ai) => {
-                                    self.issue(ai, 3, None, expect_result, t_s);
-                                    Exec::AwaitAck {
-                                        step: i,
-                                        axis: ai,
-                                        wait: false,
-                                    }
-                                }
-                                None => Exec::Next(i + 1),
-                            },
-                            Step::Wait { wait_s } => Exec::Sleep {
-                                step: i,
-                                until_s: t_s + wait_s,
-                            },
-                            _ => Exec::Next(i + 1),
-                        }
+                        self.begin(i, step, t_s)
                     }
                 }
                 Exec::AwaitAck { step, axis, wait } => {
                     let Some(a) = self.axes.get(axis) else {
                         return Exec::Next(step + 1);
                     };
-                    if a.pending.is_some() {
+                    if a.awaiting_ack() {
                         return Exec::AwaitAck { step, axis, wait };
                     }
-                    let accepted = a.commands.last().and_then(|c| c.result) == Some(0);
-                    if wait && accepted {
+                    if wait && a.last_accepted() {
                         Exec::AwaitDone { step, axis }
                     } else {
                         Exec::Next(step + 1)
@@ -261,7 +216,7 @@ impl Sim<'_> {
                     let Some(a) = self.axes.get(axis) else {
                         return Exec::Next(step + 1);
                     };
-                    if !a.at_rest {
+                    if !a.at_rest() {
                         return Exec::AwaitDone { step, axis };
                     }
                     Exec::Next(step + 1)
@@ -273,6 +228,44 @@ impl Sim<'_> {
                     Exec::Next(step + 1)
                 }
             }
+        }
+    }
+
+    /// Start sequential step `i`: issue its command (then await the ack) or sleep.
+    fn begin(&mut self, i: usize, step: Step, t_s: f64) -> Exec {
+        let (axis, command, target_m, expect_result, wait) = match step {
+            Step::Move {
+                axis,
+                target_m,
+                wait,
+                expect_result,
+            } => (axis, 1, Some(target_m), expect_result, wait),
+            Step::Forget {
+                axis,
+                expect_result,
+            } => (axis, 4, None, expect_result, false),
+            Step::Reset {
+                axis,
+                expect_result,
+            } => (axis, 3, None, expect_result, false),
+            Step::Wait { wait_s } => {
+                return Exec::Sleep {
+                    step: i,
+                    until_s: t_s + wait_s,
+                }
+            }
+            _ => return Exec::Next(i + 1),
+        };
+        match self.axis_index(&axis) {
+            Some(ai) => {
+                self.issue(ai, command, target_m, expect_result, t_s);
+                Exec::AwaitAck {
+                    step: i,
+                    axis: ai,
+                    wait,
+                }
+            }
+            None => Exec::Next(i + 1),
         }
     }
 }

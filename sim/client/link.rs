@@ -1,15 +1,21 @@
-//! The Modbus link to the daemon: (re)connect with backoff, the PLC block
-//! written with FC16, the controller block read with FC3 and decoded.
+//! The Modbus link to the daemon: (re)connect with exponential backoff, the
+//! PLC block written with FC16, the controller block read with FC3, and the
+//! cycle's exchange that composes, sends and decodes them.
 
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use tokio::time::timeout;
 use tokio_modbus::client::{Client, Context, Reader, Writer};
 use tokio_modbus::Slave;
 
-use super::axis::sway_state;
-use super::{Sim, ACK_TIMEOUT_S, BACKOFF_MAX, BACKOFF_MIN, CONNECT_TIMEOUT, REQUEST_TIMEOUT};
-use crate::report::Learned;
+use super::Sim;
+use crate::layout::{Block, Image};
+
+const REQUEST_TIMEOUT: Duration = Duration::from_millis(300);
+const CONNECT_TIMEOUT: Duration = Duration::from_millis(300);
+const BACKOFF_MIN: Duration = Duration::from_millis(20);
+const BACKOFF_MAX: Duration = Duration::from_secs(1);
 
 /// Why an exchange failed.
 pub(super) enum ExchangeError {
@@ -20,67 +26,116 @@ pub(super) enum ExchangeError {
     Exception(String),
 }
 
+/// The PLC's MB_CLIENT connection: one TCP connection at a time, re-made
+/// with backoff after a loss.
 pub(super) struct Link {
-    pub(super) ctx: Option<Context>,
-    pub(super) next_attempt: Instant,
-    pub(super) backoff: Duration,
+    addr: SocketAddr,
+    unit_id: u8,
+    ctx: Option<Context>,
+    next_attempt: Instant,
+    backoff: Duration,
     /// `drop_connection` keeps the link down until then.
-    pub(super) down_until: Option<Instant>,
-    pub(super) connects: u32,
-    pub(super) exceptions: u32,
+    down_until: Option<Instant>,
+    connects: u32,
+    exceptions: u32,
 }
 
-impl Sim<'_> {
-    pub(super) async fn disconnect(&mut self, now: Instant, t_s: f64, why: &str) {
-        if let Some(mut ctx) = self.link.ctx.take() {
-            let _ = timeout(REQUEST_TIMEOUT, ctx.disconnect()).await;
-            self.event(t_s, why.to_string());
+impl Link {
+    pub(super) fn new(addr: SocketAddr, unit_id: u8, now: Instant) -> Self {
+        Self {
+            addr,
+            unit_id,
+            ctx: None,
+            next_attempt: now,
+            backoff: BACKOFF_MIN,
+            down_until: None,
+            connects: 0,
+            exceptions: 0,
         }
-        for a in &mut self.axes {
-            a.prev_ref_mps = None;
-            a.speed_ref_mps = 0.0;
-        }
-        self.link.next_attempt = now + self.link.backoff;
-        self.link.backoff = (self.link.backoff * 2).min(BACKOFF_MAX);
     }
 
-    pub(super) async fn connect(&mut self, now: Instant, t_s: f64) {
-        if self.link.down_until.is_some_and(|u| now < u) || now < self.link.next_attempt {
-            return;
+    pub(super) fn is_up(&self) -> bool {
+        self.ctx.is_some()
+    }
+
+    /// Successful connections so far.
+    pub(super) fn connects(&self) -> u32 {
+        self.connects
+    }
+
+    /// Modbus exceptions the daemon answered so far.
+    pub(super) fn exceptions(&self) -> u32 {
+        self.exceptions
+    }
+
+    /// Close the connection (if any) and schedule the next attempt after the
+    /// backoff; `true` when a connection was up.
+    pub(super) async fn close(&mut self, now: Instant) -> bool {
+        let was_up = self.shutdown().await;
+        self.retry_later(now);
+        was_up
+    }
+
+    /// Close the connection without scheduling anything (end of the run).
+    pub(super) async fn shutdown(&mut self) -> bool {
+        match self.ctx.take() {
+            Some(mut ctx) => {
+                let _ = timeout(REQUEST_TIMEOUT, ctx.disconnect()).await;
+                true
+            }
+            None => false,
         }
-        self.link.down_until = None;
+    }
+
+    /// Keep the link down until `until` (the `drop_connection` fault).
+    pub(super) fn hold_down(&mut self, until: Instant) {
+        self.down_until = Some(until);
+    }
+
+    /// Connect when an attempt is due; `true` when this made a connection.
+    pub(super) async fn connect(&mut self, now: Instant) -> bool {
+        if self.down_until.is_some_and(|u| now < u) || now < self.next_attempt {
+            return false;
+        }
+        self.down_until = None;
         let attempt = timeout(
             CONNECT_TIMEOUT,
-            tokio_modbus::client::tcp::connect_slave(self.opts.connect, Slave(self.opts.unit_id)),
+            tokio_modbus::client::tcp::connect_slave(self.addr, Slave(self.unit_id)),
         )
         .await;
         match attempt {
             Ok(Ok(ctx)) => {
-                self.link.ctx = Some(ctx);
-                self.link.connects += 1;
-                self.link.backoff = BACKOFF_MIN;
-                if self.link.connects > 1 {
-                    self.event(t_s, format!("reconnected to {}", self.opts.connect));
-                }
+                self.ctx = Some(ctx);
+                self.connects += 1;
+                self.backoff = BACKOFF_MIN;
+                true
             }
             _ => {
-                self.link.next_attempt = now + self.link.backoff;
-                self.link.backoff = (self.link.backoff * 2).min(BACKOFF_MAX);
+                self.retry_later(now);
+                false
             }
         }
     }
 
-    /// Read every controller block into the read image. `Err` = link broken.
-    pub(super) async fn read_all(&mut self) -> Result<(), ExchangeError> {
-        let blocks: Vec<_> = self.layout.read_blocks.clone();
+    fn retry_later(&mut self, now: Instant) {
+        self.next_attempt = now + self.backoff;
+        self.backoff = (self.backoff * 2).min(BACKOFF_MAX);
+    }
+
+    /// Read every controller block into `image` (built on `blocks`).
+    pub(super) async fn read(
+        &mut self,
+        blocks: &[Block],
+        image: &mut Image,
+    ) -> Result<(), ExchangeError> {
         for (i, b) in blocks.iter().enumerate() {
-            let Some(ctx) = self.link.ctx.as_mut() else {
+            let Some(ctx) = self.ctx.as_mut() else {
                 return Err(ExchangeError::Broken("not connected".into()));
             };
             match timeout(REQUEST_TIMEOUT, ctx.read_holding_registers(b.start, b.len)).await {
-                Ok(Ok(Ok(words))) => self.read.set_block(i, &words),
+                Ok(Ok(Ok(words))) => image.set_block(i, &words),
                 Ok(Ok(Err(exc))) => {
-                    self.link.exceptions += 1;
+                    self.exceptions += 1;
                     return Err(ExchangeError::Exception(format!(
                         "FC3 {}+{}: exception {exc:?}",
                         b.start, b.len
@@ -93,22 +148,24 @@ impl Sim<'_> {
         Ok(())
     }
 
-    pub(super) async fn write_all(&mut self) -> Result<(), ExchangeError> {
-        let blocks: Vec<(u16, Vec<u16>)> = self
-            .write
-            .blocks()
-            .map(|(b, w)| (b.start, w.to_vec()))
-            .collect();
-        for (start, words) in blocks {
-            let Some(ctx) = self.link.ctx.as_mut() else {
+    /// Write every block of `image` with one FC16 each.
+    pub(super) async fn write(&mut self, image: &Image) -> Result<(), ExchangeError> {
+        for (b, words) in image.blocks() {
+            let Some(ctx) = self.ctx.as_mut() else {
                 return Err(ExchangeError::Broken("not connected".into()));
             };
-            match timeout(REQUEST_TIMEOUT, ctx.write_multiple_registers(start, &words)).await {
+            match timeout(
+                REQUEST_TIMEOUT,
+                ctx.write_multiple_registers(b.start, words),
+            )
+            .await
+            {
                 Ok(Ok(Ok(()))) => {}
                 Ok(Ok(Err(exc))) => {
-                    self.link.exceptions += 1;
+                    self.exceptions += 1;
                     return Err(ExchangeError::Exception(format!(
-                        "FC16 {start}+{}: exception {exc:?}",
+                        "FC16 {}+{}: exception {exc:?}",
+                        b.start,
                         words.len()
                     )));
                 }
@@ -118,8 +175,20 @@ impl Sim<'_> {
         }
         Ok(())
     }
+}
 
-    pub(super) async fn exchange_failed(&mut self, e: ExchangeError, now: Instant, t_s: f64) {
+impl Sim<'_> {
+    /// Drop the link: the drives lose their reference until it is back.
+    pub(super) async fn disconnect(&mut self, now: Instant, t_s: f64, why: &str) {
+        if self.link.close(now).await {
+            self.event(t_s, why.to_string());
+        }
+        for a in &mut self.axes {
+            a.reference_lost();
+        }
+    }
+
+    async fn exchange_failed(&mut self, e: ExchangeError, now: Instant, t_s: f64) {
         match e {
             ExchangeError::Broken(m) => self.disconnect(now, t_s, &format!("link lost: {m}")).await,
             ExchangeError::Exception(m) => {
@@ -135,22 +204,27 @@ impl Sim<'_> {
     /// One Modbus exchange: (re)connect, write the PLC block, read the
     /// controller block, decode it.
     pub(super) async fn exchange(&mut self, now: Instant, t_s: f64) {
-        if self.link.ctx.is_none() {
-            self.connect(now, t_s).await;
-            if self.link.ctx.is_none() {
+        if !self.link.is_up() {
+            if self.link.connect(now).await && self.link.connects() > 1 {
+                self.event(t_s, format!("reconnected to {}", self.opts.connect));
+            }
+            if !self.link.is_up() {
                 return;
             }
         }
         if !self.synced {
             // A PLC coming up reads back the acks so that its first write
             // does not look like a new command.
-            if let Err(e) = self.read_all().await {
+            if let Err(e) = self
+                .link
+                .read(&self.layout.read_blocks, &mut self.read)
+                .await
+            {
                 self.exchange_failed(e, now, t_s).await;
                 return;
             }
             for a in &mut self.axes {
-                a.seq = self.read.u16(a.slots.command_ack);
-                a.ack = a.seq;
+                a.adopt_acks(&self.read);
             }
             self.synced = true;
         }
@@ -162,25 +236,15 @@ impl Sim<'_> {
         self.write.set_u16(self.heartbeat, self.plc_heartbeat);
         self.write
             .set_f32(self.rope, self.scenario.rope_length_m as f32);
-        let t_opt = Some(t_s);
-        for i in 0..self.axes.len() {
-            if let Some(a) = self.axes.get_mut(i) {
-                let laser = a.laser_m(t_opt) as f32;
-                let (p, tg, c, s) = (
-                    a.slots.position,
-                    a.slots.target,
-                    a.slots.command,
-                    a.slots.command_seq,
-                );
-                let (target, command, seq) = (a.target_m as f32, a.command, a.seq);
-                self.write.set_f32(p, laser);
-                self.write.set_f32(tg, target);
-                self.write.set_u16(c, command);
-                self.write.set_u16(s, seq);
-            }
+        for a in &mut self.axes {
+            a.compose(&mut self.write, t_s);
         }
-        let r = match self.write_all().await {
-            Ok(()) => self.read_all().await,
+        let r = match self.link.write(&self.write).await {
+            Ok(()) => {
+                self.link
+                    .read(&self.layout.read_blocks, &mut self.read)
+                    .await
+            }
             Err(e) => Err(e),
         };
         if let Err(e) = r {
@@ -189,89 +253,10 @@ impl Sim<'_> {
         }
 
         // Decode.
-        let hb = self.read.u16(self.ctl_heartbeat);
-        if self.ctl_hb != Some(hb) {
-            self.ctl_hb = Some(hb);
-            self.ctl_hb_changed = now;
-            self.hb_changes = self.hb_changes.saturating_add(1);
-        }
+        self.watch.observe(self.read.u16(self.ctl_heartbeat), now);
         let mut events = Vec::new();
         for a in &mut self.axes {
-            let r = &self.read;
-            let speed_ref = f64::from(r.f32(a.slots.speed_ref));
-            // A non-finite reference would be a daemon bug; a PLC takes it as 0.
-            let speed_ref = if speed_ref.is_finite() {
-                speed_ref
-            } else {
-                0.0
-            };
-            if let Some(prev) = a.prev_ref_mps {
-                a.max_ref_step_mps = a.max_ref_step_mps.max((speed_ref - prev).abs());
-            }
-            a.prev_ref_mps = Some(speed_ref);
-            a.speed_ref_mps = speed_ref;
-            a.max_speed_ref_mps = a.max_speed_ref_mps.max(speed_ref.abs());
-            let stage = r.u16(a.slots.stage);
-            let fault = r.u16(a.slots.fault);
-            if fault != 0 && fault != a.fault {
-                events.push(format!("{}: fault {fault} latched (stage {stage})", a.name));
-                if !a.faults_seen.contains(&fault) {
-                    a.faults_seen.push(fault);
-                }
-            }
-            a.stage = stage;
-            a.fault = fault;
-            a.remaining_m = f64::from(r.f32(a.slots.remaining));
-            a.sway_deg = f64::from(r.f32(a.slots.sway));
-            a.ack = r.u16(a.slots.command_ack);
-            a.result = r.u16(a.slots.command_result);
-            a.learned = Learned {
-                delay_s: f64::from(r.f32(a.slots.learned_delay)),
-                speed_ratio: f64::from(r.f32(a.slots.learned_speed_ratio)),
-                moves: r.u16(a.slots.learned_moves),
-            };
-            if let Some(p) = &a.pending {
-                if a.ack == p.seq {
-                    let result = a.result;
-                    if let Some(rec) = a.commands.get_mut(p.record) {
-                        rec.result = Some(result);
-                        if result == 0 && rec.command == 1 {
-                            a.move_target_m = Some(rec.target_m);
-                            a.move_started_s = Some(p.issued_t_s);
-                            a.move_time_s = None;
-                            a.learned_at_start = a.learned;
-                            let (th, w) = sway_state(&a.plant);
-                            a.sway_at_start = (th, w, a.plant.time_s());
-                        }
-                    }
-                    events.push(format!(
-                        "{}: seq {} acknowledged, result {result}{}",
-                        a.name,
-                        p.seq,
-                        if result == 0 {
-                            " (accepted)"
-                        } else {
-                            " (rejected)"
-                        }
-                    ));
-                    if let Some(want) = p.expect_result {
-                        if want != result {
-                            self.failures.push(format!(
-                                "{}: command seq {} answered {result}, expected {want}",
-                                a.name, p.seq
-                            ));
-                        }
-                    }
-                    a.pending = None;
-                } else if t_s - p.issued_t_s > ACK_TIMEOUT_S && self.synced {
-                    self.failures.push(format!(
-                        "{}: no command_ack for seq {} within {ACK_TIMEOUT_S} s",
-                        a.name, p.seq
-                    ));
-                    events.push(format!("{}: seq {} never acknowledged", a.name, p.seq));
-                    a.pending = None;
-                }
-            }
+            a.decode(&self.read, t_s, &mut events, &mut self.failures);
         }
         for e in events {
             self.event(t_s, e);
