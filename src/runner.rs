@@ -1,5 +1,5 @@
 //! Closed-loop runs: a [`SpeedController`] against a simulated [`Plant`], in simulated
-//! time (pure: no sockets, no clocks).
+//! time (pure: no sockets, no clocks); manual mode's scripted joystick in [`run_manual`].
 //!
 //! Every control cycle the controller sees what the PLC would give it — the laser
 //! position and the rope length — and its speed reference is held on the drive until the
@@ -12,8 +12,10 @@ use crate::planner::{PlanError, SpeedController, Stage};
 use crate::plant::{Plant, PlantError};
 
 mod link;
+mod manual;
 use link::LinkState;
 pub use link::PlcLink;
+pub use manual::{run_manual, JoystickScript, ManualRunResult, ManualTraceRow};
 
 /// How a closed-loop run is driven and measured.
 #[derive(Debug, Clone, PartialEq)]

@@ -106,7 +106,7 @@ impl Joystick {
     /// (sizes the shaper's history), `min_cycle_s` the shortest control cycle. `None` when
     /// a parameter is invalid.
     pub fn new(p: ManualParams, rope_m: f64, max_rope_m: f64, min_cycle_s: f64) -> Option<Self> {
-        if !p.is_valid() || !(max_rope_m.is_finite() && max_rope_m > 0.0) {
+        if !(p.is_valid() && max_rope_m.is_finite() && max_rope_m > 0.0) {
             return None;
         }
         let rope_m = if rope_m.is_finite() && rope_m > 0.0 {

@@ -142,7 +142,7 @@ impl Planner {
         let v_min = self.params.v_min_mps;
         let lo = CREEP_SPEED_RANGE.0 * v_min;
         let hi = (CREEP_SPEED_RANGE.1 * v_min).min(v);
-        if !(hi > lo) {
+        if hi <= lo || hi.is_nan() {
             return;
         }
         let v4 = if to_go(lo) >= remaining_m {
