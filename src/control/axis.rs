@@ -23,12 +23,18 @@
 //!   standstill; refused with 6 while moving). A move that is disturbed — a
 //!   stop, a fault, a refused command or a changed `target` while it runs, a
 //!   laser that stops changing — does not teach.
+//! - Manual mode (`<axis>.mode` = 1, [`manual`]): the axis follows `manual_speed`
+//!   through the joystick follower; mode changes at standstill only.
 
 use super::fault::{Fault, FaultCode};
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
-use crate::planner::{Planner, SpeedController, Stage};
+use crate::planner::manual::{Joystick, ManualParams};
+use crate::planner::{sway_period_s, Planner, SpeedController, Stage};
+
+mod manual;
+pub use manual::Mode;
 
 /// A laser unchanged this long while the reference asks for motion is taken
 /// as stuck for learning (the move will not teach), well before fault 3.
@@ -55,6 +61,10 @@ pub struct AxisIn {
     pub target_m: f64,
     pub command: u16,
     pub command_seq: u16,
+    /// `<axis>.mode` as written (0 positioning, 1 manual; anything else is refused).
+    pub mode: u16,
+    /// `<axis>.manual_speed`, m/s (signed; used in manual mode).
+    pub manual_speed_mps: f64,
 }
 
 /// What all axes share this cycle.
@@ -136,18 +146,31 @@ pub struct AxisController {
     last_good_rope_m: f64,
     last_ref_mps: f64,
     last_stage: Stage,
+    mode: Mode,
+    /// The manual-mode follower (`None` only if the config could not build one).
+    joystick: Option<Joystick>,
 }
 
 impl AxisController {
     /// `cycle_s` is the control cycle (the supervision's sampling slack).
-    /// `learning_enabled` is `learning.enabled`.
+    /// `learning_enabled` is `learning.enabled`; `max_rope_m` the longest accepted rope
+    /// length (sizes the manual shaper's history).
     pub fn new(
         cfg: &AxisConfig,
         initial_rope_length_m: f64,
+        max_rope_m: f64,
         cycle_s: f64,
         learning_enabled: bool,
     ) -> Self {
         let p = &cfg.planner;
+        let manual = ManualParams {
+            v_max_mps: p.v_max_mps,
+            accel_mps2: p
+                .a_max_mps2
+                .unwrap_or(p.v_max_mps / sway_period_s(p.braking_table_rope_length_m)),
+            limits_m: (cfg.position_min_m, cfg.position_max_m),
+            delay_s: p.dead_time_s,
+        };
         Self {
             name: cfg.name.clone(),
             limits_m: (cfg.position_min_m, cfg.position_max_m),
@@ -173,6 +196,8 @@ impl AxisController {
             last_good_rope_m: initial_rope_length_m,
             last_ref_mps: 0.0,
             last_stage: Stage::Idle,
+            mode: Mode::default(),
+            joystick: Joystick::new(manual, initial_rope_length_m, max_rope_m, 0.5 * cycle_s),
         }
     }
 
@@ -191,7 +216,7 @@ impl AxisController {
 
     /// True while the reference is (or may become) non-zero.
     pub fn is_moving(&self) -> bool {
-        self.planner.stage().is_moving()
+        self.planner.stage().is_moving() || self.manual_moving()
     }
 
     /// What the planner has learned (to persist).
@@ -207,6 +232,9 @@ impl AxisController {
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
         self.planner.stop(now_s);
+        if let Some(j) = self.joystick.as_mut() {
+            j.release();
+        }
     }
 
     /// One control cycle. `events` collects what is worth logging.
@@ -254,6 +282,7 @@ impl AxisController {
         }
 
         self.take_command(shared, input, events);
+        self.update_mode(shared, input, events);
 
         if self.is_moving() {
             // The PLC changed its mind (target register no longer what was
@@ -264,9 +293,17 @@ impl AxisController {
             }
         }
 
-        let out = self
+        let mut out = self
             .planner
             .step(now_s, self.last_good_position_m, self.last_good_rope_m);
+        if self.mode == Mode::Manual {
+            if let Some(m) = self.manual_step(shared, input, events) {
+                out.speed_ref_mps = m.speed_ref_mps;
+                out.stage = m.stage;
+                out.sway_rad = m.sway_rad;
+                out.remaining_m = 0.0;
+            }
+        }
         if let Some(lesson) = self.planner.take_lesson() {
             events.push(Event::Learned {
                 lesson,
@@ -281,7 +318,11 @@ impl AxisController {
         self.last_stage = out.stage;
         self.last_ref_mps = out.speed_ref_mps;
 
-        let remaining_m = self.target_m.unwrap_or(input.target_m) - self.last_good_position_m;
+        let remaining_m = if self.mode == Mode::Manual {
+            0.0
+        } else {
+            self.target_m.unwrap_or(input.target_m) - self.last_good_position_m
+        };
         AxisOut {
             command_ack: self.ack,
             command_result: self.result,
@@ -306,6 +347,9 @@ impl AxisController {
             self.fault = Some(fault);
             self.planner.mark_disturbed();
             self.planner.stop(now_s);
+            if let Some(j) = self.joystick.as_mut() {
+                j.release();
+            }
             events.push(Event::Faulted(fault));
         }
     }
@@ -377,7 +421,7 @@ impl AxisController {
         match input.command {
             command::NONE => Ok(()),
             command::STOP => {
-                self.planner.stop(now_s);
+                self.stop(now_s);
                 Ok(())
             }
             command::RESET => self.reset(shared, input),
@@ -391,7 +435,11 @@ impl AxisController {
                 Ok(())
             }
             command::MOVE => {
-                if self.fault.is_some() || self.is_moving() || !shared.accept_moves {
+                if self.fault.is_some()
+                    || self.is_moving()
+                    || !shared.accept_moves
+                    || self.mode == Mode::Manual
+                {
                     return Err(FaultCode::NotAllowed);
                 }
                 if !shared.plc_alive {

@@ -62,6 +62,7 @@ impl ControlCycle {
                     AxisController::new(
                         a,
                         rope0,
+                        cfg.hoist.rope_length_max_m,
                         cfg.control.cycle.as_secs_f64(),
                         cfg.learning.enabled,
                     )
@@ -159,12 +160,16 @@ impl ControlCycle {
                     target_m: f64::NAN,
                     command: 0,
                     command_seq: 0,
+                    mode: 0,
+                    manual_speed_mps: 0.0,
                 },
                 |a| AxisIn {
                     position_m: f64::from(a.position_m),
                     target_m: f64::from(a.target_m),
                     command: a.command,
                     command_seq: a.command_seq,
+                    mode: 0,
+                    manual_speed_mps: 0.0,
                 },
             );
             let out = axis.step(&shared, &input, &mut self.scratch);

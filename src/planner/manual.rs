@@ -30,6 +30,7 @@
 
 use super::profile::sway_period_s;
 use super::shaper::{Shaper, ShaperKind, StreamingShaper};
+use super::sway::SwayModel;
 
 /// The shaper manual mode uses (see the module docs for the choice).
 pub const MANUAL_SHAPER: ShaperKind = ShaperKind::Zvd;
@@ -99,6 +100,8 @@ pub struct Joystick {
     last_active_s: f64,
     /// Released: the request counts as 0 until it reads 0.
     held_off: bool,
+    /// Model sway driven by the reference (`<axis>.sway`).
+    sway: SwayModel,
 }
 
 impl Joystick {
@@ -126,6 +129,7 @@ impl Joystick {
             cycle_s: 0.01,
             last_active_s: f64::NEG_INFINITY,
             held_off: true,
+            sway: SwayModel::default(),
         })
     }
 
@@ -142,6 +146,11 @@ impl Joystick {
     /// True while the request is ignored after a release.
     pub fn is_held_off(&self) -> bool {
         self.held_off
+    }
+
+    /// Model sway estimate (linearised pendulum driven by the reference), rad.
+    pub fn sway_rad(&self) -> f64 {
+        self.sway.theta_rad()
     }
 
     /// The last speed reference, m/s.
@@ -217,6 +226,7 @@ impl Joystick {
             self.last_active_s = now_s;
         }
         let shaped = self.shaper.step(now_s, self.ramp_mps).clamp(-v_max, v_max);
+        let last_out = self.out_mps;
         self.out_mps = if self.ramp_mps == 0.0 && !self.shaper_busy(now_s) {
             self.shaper.reset();
             0.0
@@ -225,6 +235,10 @@ impl Joystick {
         } else {
             0.0
         };
+        if dt > 0.0 {
+            self.sway
+                .step((self.out_mps - last_out) / dt, dt, self.rope_m);
+        }
         ManualStep {
             speed_ref_mps: self.out_mps,
             ramp_mps: self.ramp_mps,

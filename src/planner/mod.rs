@@ -54,6 +54,8 @@ pub enum Stage {
     Arrived = 6,
     Stopping = 7,
     Faulted = 8,
+    /// Manual mode: following `<axis>.manual_speed` (moving or not).
+    Manual = 9,
 }
 
 impl Stage {
