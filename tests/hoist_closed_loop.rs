@@ -101,3 +101,42 @@ fn positioning_8m_while_hoisting_through_the_deceleration() {
         assert!(r.residual_sway_deg <= 0.5, "{}", r.residual_sway_deg);
     }
 }
+
+/// The `direct` profile: the shaper follows the rope in cruise and the profile clock
+/// runs in the pendulum's phase before the deceleration; through the deceleration the
+/// laser comes first (docs/PLC.md).
+#[test]
+fn direct_profile_while_hoisting() {
+    let pp = PlantParams::default();
+    for (start, max_err, max_sway) in [
+        (HoistStart::OnStage(Stage::Cruise), 0.008, 0.5),
+        (HoistStart::OnStage(Stage::Decelerate), 0.008, 1.0),
+    ] {
+        for seed in [1, 2, 3] {
+            let hoist = Hoist {
+                start,
+                to_m: 5.5,
+                speed_mps: 0.3,
+            };
+            let mut planner = Planner::new(PlannerParams {
+                profile: MotionProfile::Direct,
+                ..commission(&pp)
+            });
+            let mut plant = Plant::new(PlantParams { seed, ..pp.clone() }).unwrap();
+            let opts = RunOptions {
+                cycle_jitter_s: 0.001,
+                jitter_seed: seed,
+                hoist: Some(hoist),
+                ..RunOptions::default()
+            };
+            let r = run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).unwrap();
+            eprintln!(
+                "direct, hoist 4→5.5 m at 0.3 m/s from {start:?}: err {:+.4} m residual {:.3}°",
+                r.final_error_m, r.residual_sway_deg
+            );
+            assert!(r.arrived);
+            assert!(r.final_error_m.abs() <= max_err, "{}", r.final_error_m);
+            assert!(r.residual_sway_deg <= max_sway, "{}", r.residual_sway_deg);
+        }
+    }
+}

@@ -37,8 +37,11 @@ fn params(v_max: f64, v_min: f64, tau: f64) -> PlannerParams {
 }
 
 /// Checks every cycle; returns the final stage and the time it took.
+/// `rope` is the move's rope length, passed every cycle (a fixed rope: the planner
+/// follows a changing one, tests/hoist_closed_loop.rs).
 fn drive(
     p: &mut Planner,
+    rope: f64,
     v_min: f64,
     x0: f64,
     jitter: &[f64],
@@ -53,7 +56,7 @@ fn drive(
         if stop_at_s.is_some_and(|s| t >= s) && p.stage() != Stage::Stopping {
             p.stop(t);
         }
-        let out = p.step(t, x, 5.0);
+        let out = p.step(t, x, rope);
         let v = out.speed_ref_mps;
         assert!(v.is_finite() && out.sway_rad.is_finite() && out.remaining_m.is_finite());
         assert!(v.abs() <= v_max + 1e-12, "|v| {v} > v_max");
@@ -103,7 +106,7 @@ proptest! {
         p.start_move(0.0, 10.0, target, rope).unwrap();
         let t1 = sway_period_s(rope);
         let limit = d / v_min + 6.0 * t1 + 5.0;
-        let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, None);
+        let (stage, t, x) = drive(&mut p, rope, v_min, 10.0, &jitter, limit, None);
         prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
         // The kinematic drive has no delay, so a configured τ only moves switches:
         // the stop stays within the dead-time compensation.
@@ -127,9 +130,9 @@ proptest! {
         let limit = d / v_min + 6.0 * t1 + 5.0;
         // Where the move would end, then stop somewhere inside it.
         let mut probe = p.clone();
-        let (_, t_end, _) = drive(&mut probe, v_min, 10.0, &jitter, limit, None);
+        let (_, t_end, _) = drive(&mut probe, rope, v_min, 10.0, &jitter, limit, None);
         let stop_at = stop_fraction * t_end;
-        let (stage, t, _) = drive(&mut p, v_min, 10.0, &jitter, limit, Some(stop_at));
+        let (stage, t, _) = drive(&mut p, rope, v_min, 10.0, &jitter, limit, Some(stop_at));
         prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
         // Finishing a stage-1 ramp plus one period down, or a creep period plus brake.
         prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
@@ -287,7 +290,7 @@ proptest! {
         }
         let t1 = sway_period_s(rope);
         let limit = d / v_min + 6.0 * t1 + 5.0;
-        let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, None);
+        let (stage, t, x) = drive(&mut p, rope, v_min, 10.0, &jitter, limit, None);
         prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
         prop_assert!((x - target).abs() <= v_max * tau + 0.005, "stopped at {} for {}", x, target);
     }
@@ -308,9 +311,9 @@ proptest! {
         let t1 = sway_period_s(rope);
         let limit = d / v_min + 6.0 * t1 + 5.0;
         let mut probe = p.clone();
-        let (_, t_end, _) = drive(&mut probe, v_min, 10.0, &jitter, limit, None);
+        let (_, t_end, _) = drive(&mut probe, rope, v_min, 10.0, &jitter, limit, None);
         let stop_at = stop_fraction * t_end;
-        let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, Some(stop_at));
+        let (stage, t, x) = drive(&mut p, rope, v_min, 10.0, &jitter, limit, Some(stop_at));
         prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
         prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
         // Never beyond the target (the kinematic drive has no delay: the τ margin).

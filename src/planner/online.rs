@@ -342,6 +342,7 @@ impl SpeedController for Planner {
         self.sway_rope_m = rope_length_m;
         self.move_rope_m = rope_length_m;
         self.hoisted = false;
+        self.rope_track.reset(now_s, rope_length_m);
         self.last_remaining_m = target_m - position_m;
         self.position_lost_since_s = None;
         self.queued = None;

@@ -30,6 +30,8 @@ use crate::planner::shaper::{Shaper, ShaperKind};
 
 #[path = "direct_fit.rs"]
 mod fit;
+#[path = "direct_rope.rs"]
+mod rope;
 #[path = "direct_stop.rs"]
 mod stop;
 
@@ -209,6 +211,8 @@ pub(super) struct DirectMove {
     /// This move's fit of the drive, and the last move's result.
     fit: fit::TravelFit,
     prior: Option<(f64, f64)>,
+    /// Profile seconds per real second from the live rope (hoisting; 1 on a fixed rope).
+    phase_rate: f64,
 }
 
 impl DirectMove {
@@ -299,6 +303,7 @@ impl Planner {
             last_excess_m: None,
             fit: fit::TravelFit::default(),
             prior: self.direct.and_then(|d| d.fit.solve().or(d.prior)),
+            phase_rate: 1.0,
         })
     }
 
@@ -366,9 +371,13 @@ impl Planner {
         let Some(mut d) = self.direct else { return };
         let dt = (now_s - d.last_t_s).max(0.0);
         let s_last = d.s;
-        d.s += d.warp * dt;
+        d.s += d.warp * d.phase_rate * dt;
         d.last_t_s = now_s;
-        if let (Some(r), Some(p), StopKind::Planned) = (remaining, self.plan, d.stop) {
+        // Once the rope moves, profile areas are no longer real-time distances: the fit
+        // keeps what it measured before.
+        let fit_on = !self.hoisted;
+        if let (Some(r), Some(p), StopKind::Planned, true) = (remaining, self.plan, d.stop, fit_on)
+        {
             // A fixed delay for the whole fit (the learned one can change mid-move);
             // the fit's V regressor takes up its error.
             let seen_s = d.s - d.warp * (self.params.dead_time_s + 0.5 * self.cycle_s);

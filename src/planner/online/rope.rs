@@ -44,29 +44,49 @@ pub const CREEP_SPEED_RANGE: (f64, f64) = (0.5, 2.0);
 /// Longest the measured rope speed is carried on to predict the creep's rope, s.
 pub const ROPE_PREDICTION_MAX_S: f64 = 3.0;
 
-/// The live rope and its measured speed.
+/// The rope length the plan follows changes by at most this, m/s (twice the contract's
+/// 0.5 m/s hoisting speed): a jump in the reading (a glitch that stays inside the
+/// configured limits) moves the plan only gradually, never steps a ramp.
+pub const ROPE_FOLLOW_MAX_MPS: f64 = 1.0;
+
+/// The rope length the plan follows and its measured speed.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(super) struct RopeTrack {
+    /// (time, followed length) of the last observation.
     last: Option<(f64, f64)>,
     speed_mps: f64,
 }
 
 impl RopeTrack {
-    /// Record the rope length `rope_m` at `now_s`; the speed is smoothed over ~0.1 s.
-    pub(super) fn observe(&mut self, now_s: f64, rope_m: f64) {
-        if let Some((t, l)) = self.last {
-            let dt = now_s - t;
-            if dt < 0.005 {
-                return;
-            }
-            let v = (rope_m - l) / dt;
-            let w = (dt / 0.1).min(1.0);
-            self.speed_mps += w * (v - self.speed_mps);
-            if !self.speed_mps.is_finite() {
-                self.speed_mps = 0.0;
-            }
+    /// Start following at `rope_m` (a move start).
+    pub(super) fn reset(&mut self, now_s: f64, rope_m: f64) {
+        *self = Self {
+            last: Some((now_s, rope_m)),
+            speed_mps: 0.0,
+        };
+    }
+    /// Record the rope reading `rope_m` (finite, > 0) at `now_s`; returns the length
+    /// to follow (slew-limited at [`ROPE_FOLLOW_MAX_MPS`]). The speed is smoothed over
+    /// ~0.1 s.
+    pub(super) fn observe(&mut self, now_s: f64, rope_m: f64) -> f64 {
+        let Some((t, l)) = self.last else {
+            self.last = Some((now_s, rope_m));
+            return rope_m;
+        };
+        let dt = now_s - t;
+        if dt < 0.005 {
+            return l;
         }
-        self.last = Some((now_s, rope_m));
+        let step = ROPE_FOLLOW_MAX_MPS * dt;
+        let followed = l + (rope_m - l).clamp(-step, step);
+        let v = (followed - l) / dt;
+        let w = (dt / 0.1).min(1.0);
+        self.speed_mps += w * (v - self.speed_mps);
+        if !self.speed_mps.is_finite() {
+            self.speed_mps = 0.0;
+        }
+        self.last = Some((now_s, followed));
+        followed
     }
     pub(super) fn speed_mps(&self) -> f64 {
         self.speed_mps
@@ -75,24 +95,28 @@ impl RopeTrack {
 
 impl Planner {
     /// Refresh the plan and the running ramp for the live rope length `rope_m`
-    /// (finite and > 0). Paper profile only; the `direct` profile keeps its start plan.
+    /// (finite and > 0); the `direct` profile has its own rule (`direct_rope.rs`).
     pub(super) fn follow_rope(&mut self, now_s: f64, rope_m: f64, remaining_m: Option<f64>) {
-        self.rope_track.observe(now_s, rope_m);
+        let rope_m = self.rope_track.observe(now_s, rope_m);
         if self.hoisted && self.stage == Stage::Decelerate && self.direct.is_none() {
             if let Some(r) = remaining_m {
                 self.close_stage3_on_laser(now_s, rope_m, r);
             }
         }
         let Some(mut plan) = self.plan else { return };
-        if self.direct.is_some()
-            || !self.stage.is_moving()
-            || (rope_m - plan.rope_length_m).abs() < ROPE_REFRESH_M
-        {
+        if !self.stage.is_moving() {
             return;
         }
         if (rope_m - self.move_rope_m).abs() > ROPE_CHANGE_DISTURBS_M {
             self.hoisted = true;
             self.mark_disturbed();
+        }
+        if let Some(d) = self.direct.as_mut() {
+            d.follow_rope(rope_m, self.stage == Stage::Cruise);
+            return;
+        }
+        if (rope_m - plan.rope_length_m).abs() < ROPE_REFRESH_M {
+            return;
         }
         let t1 = sway_period_s(rope_m);
         let a = plan.cruise_mps / t1;
