@@ -32,6 +32,7 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
+use crane_planner::contract::{command, CommandResult, Stage};
 use crane_planner::plant::Plant;
 use tokio::time::{timeout, MissedTickBehavior};
 use tokio_modbus::client::{Client, Context, Reader, Writer};
@@ -46,7 +47,7 @@ use crate::trace::{Trace, TraceRow};
 
 /// `<axis>.stage` values that mean the reference is (or may be) non-zero.
 fn stage_moving(stage: u16) -> bool {
-    matches!(stage, 1..=5 | 7)
+    Stage::from_code(stage).is_some_and(Stage::is_moving)
 }
 
 const REQUEST_TIMEOUT: Duration = Duration::from_millis(300);
@@ -452,7 +453,10 @@ impl<'a> Sim<'a> {
                     // restarts a crane that has already stopped.
                     a.inhibit = true;
                 } else if a.inhibit
-                    && (a.speed_ref_mps == 0.0 || (a.fault == 0 && matches!(a.stage, 1..=5)))
+                    && (a.speed_ref_mps == 0.0
+                        || (a.fault == 0
+                            && stage_moving(a.stage)
+                            && a.stage != Stage::Stopping.code()))
                 {
                     // Back: follow again once the reference is 0, or at once
                     // when the daemon is still running the move normally (a
@@ -682,10 +686,10 @@ impl<'a> Sim<'a> {
             expect_result,
         });
         let what = match command {
-            1 => format!("{}: move to {:.3} m (seq {})", a.name, a.target_m, a.seq),
-            2 => format!("{}: controlled stop (seq {})", a.name, a.seq),
-            3 => format!("{}: reset fault (seq {})", a.name, a.seq),
-            4 => format!("{}: forget what was learned (seq {})", a.name, a.seq),
+            command::MOVE => format!("{}: move to {:.3} m (seq {})", a.name, a.target_m, a.seq),
+            command::STOP => format!("{}: controlled stop (seq {})", a.name, a.seq),
+            command::RESET => format!("{}: reset fault (seq {})", a.name, a.seq),
+            command::FORGET => format!("{}: forget what was learned (seq {})", a.name, a.seq),
             c => format!("{}: command {c} (seq {})", a.name, a.seq),
         };
         self.event(t_s, what);
@@ -716,7 +720,7 @@ impl<'a> Sim<'a> {
                     ..
                 } => {
                     if let Some(ai) = self.axis_index(&axis) {
-                        self.issue(ai, 2, None, expect_result, t_s);
+                        self.issue(ai, command::STOP, None, expect_result, t_s);
                     }
                 }
                 Step::HeartbeatStop { .. } => {
@@ -818,7 +822,13 @@ impl<'a> Sim<'a> {
                                 expect_result,
                             } => match self.axis_index(&axis) {
                                 Some(ai) => {
-                                    self.issue(ai, 1, Some(target_m), expect_result, t_s);
+                                    self.issue(
+                                        ai,
+                                        command::MOVE,
+                                        Some(target_m),
+                                        expect_result,
+                                        t_s,
+                                    );
                                     Exec::AwaitAck {
                                         step: i,
                                         axis: ai,
@@ -832,7 +842,7 @@ impl<'a> Sim<'a> {
                                 expect_result,
                             } => match self.axis_index(&axis) {
                                 Some(ai) => {
-                                    self.issue(ai, 4, None, expect_result, t_s);
+                                    self.issue(ai, command::FORGET, None, expect_result, t_s);
                                     Exec::AwaitAck {
                                         step: i,
                                         axis: ai,
@@ -846,7 +856,7 @@ impl<'a> Sim<'a> {
                                 expect_result,
                             } => match self.axis_index(&axis) {
                                 Some(ai) => {
-                                    self.issue(ai, 3, None, expect_result, t_s);
+                                    self.issue(ai, command::RESET, None, expect_result, t_s);
                                     Exec::AwaitAck {
                                         step: i,
                                         axis: ai,
@@ -870,7 +880,8 @@ impl<'a> Sim<'a> {
                     if a.pending.is_some() {
                         return Exec::AwaitAck { step, axis, wait };
                     }
-                    let accepted = a.commands.last().and_then(|c| c.result) == Some(0);
+                    let accepted =
+                        a.commands.last().and_then(|c| c.result) == Some(CommandResult::ACCEPTED);
                     if wait && accepted {
                         Exec::AwaitDone { step, axis }
                     } else {
@@ -1100,7 +1111,7 @@ impl<'a> Sim<'a> {
                     let result = a.result;
                     if let Some(rec) = a.commands.get_mut(p.record) {
                         rec.result = Some(result);
-                        if result == 0 && rec.command == 1 {
+                        if result == CommandResult::ACCEPTED && rec.command == command::MOVE {
                             a.move_target_m = Some(rec.target_m);
                             a.move_started_s = Some(p.issued_t_s);
                             a.move_time_s = None;
@@ -1113,7 +1124,7 @@ impl<'a> Sim<'a> {
                         "{}: seq {} acknowledged, result {result}{}",
                         a.name,
                         p.seq,
-                        if result == 0 {
+                        if result == CommandResult::ACCEPTED {
                             " (accepted)"
                         } else {
                             " (rejected)"

@@ -7,6 +7,7 @@
 use std::collections::BTreeMap;
 
 use crane_planner::config::WordOrder;
+use crane_planner::contract::for_each_field;
 use crane_planner::registers::codec::{decode_u32, encode_u32};
 use crane_planner::registers::{Access, FieldType, RegisterMap};
 
@@ -89,8 +90,8 @@ fn blocks(mut slots: Vec<Slot>, max: u16) -> Vec<Block> {
 }
 
 impl Layout {
-    /// Build from the daemon's map and check every field the sim uses exists
-    /// with the type it expects.
+    /// Build from the daemon's map and check every field of the contract's
+    /// table exists with the table's type.
     pub fn from_map(map: &RegisterMap) -> Result<Self, LayoutError> {
         let slots: BTreeMap<String, Slot> = map
             .fields()
@@ -130,29 +131,13 @@ impl Layout {
             write_blocks: blocks(plc, MAX_WRITE_WORDS),
             read_blocks: blocks(ctl, MAX_READ_WORDS),
         };
-        let mut need: Vec<(String, FieldType)> = vec![
-            ("plc.heartbeat".into(), FieldType::U16),
-            ("hoist.rope_length".into(), FieldType::F32),
-            ("controller.heartbeat".into(), FieldType::U16),
-            ("controller.status".into(), FieldType::U16),
-        ];
-        for a in &layout.axes {
-            for (f, ty) in [
-                ("position", FieldType::F32),
-                ("target", FieldType::F32),
-                ("command", FieldType::U16),
-                ("command_seq", FieldType::U16),
-                ("command_ack", FieldType::U16),
-                ("command_result", FieldType::U16),
-                ("speed_ref", FieldType::F32),
-                ("stage", FieldType::U16),
-                ("fault", FieldType::U16),
-                ("remaining", FieldType::F32),
-                ("sway", FieldType::F32),
-            ] {
-                need.push((format!("{a}.{f}"), ty));
-            }
-        }
+        // Every field of the contract's table, with the table's type.
+        let mut need: Vec<(String, FieldType)> = Vec::new();
+        let axes = layout.axes.clone();
+        for_each_field(axes.len(), |axis, spec| {
+            let axis = axis.and_then(|i| axes.get(i)).map(String::as_str);
+            need.push((spec.full_name(axis), spec.ty));
+        });
         for (name, ty) in need {
             let slot = layout.slot(&name)?;
             if slot.ty != ty {

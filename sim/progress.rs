@@ -17,18 +17,8 @@ pub struct AxisLine {
 }
 
 pub fn stage_name(stage: u16) -> &'static str {
-    match stage {
-        0 => "idle",
-        1 => "accelerate",
-        2 => "cruise",
-        3 => "decelerate",
-        4 => "creep",
-        5 => "brake",
-        6 => "arrived",
-        7 => "stopping",
-        8 => "faulted",
-        _ => "?",
-    }
+    crane_planner::contract::Stage::from_code(stage)
+        .map_or("?", crane_planner::contract::Stage::name)
 }
 
 impl AxisLine {

@@ -11,6 +11,8 @@
 //! - [`runner`]: closed-loop runs of a controller against the plant in simulated time.
 //! - [`compare`]: the paper's Table 2, online vs offline vs PID.
 //! - [`compare_profiles`]: `paper` vs `direct` vs the zero-sway time bound.
+//! - [`contract`]: the PLC contract — command, result, stage, fault and
+//!   status codes, the register field table and its layout (pure, no deps).
 //! - [`config`]: raw TOML → validated [`config::Config`], every problem in one run.
 //! - [`registers`]: register map from the config, word codecs, the shared
 //!   register image (one short lock).
@@ -31,6 +33,7 @@
 pub mod compare;
 pub mod compare_profiles;
 pub mod config;
+pub mod contract;
 pub mod control;
 pub mod daemon;
 pub mod http;

@@ -2,6 +2,9 @@
 //! - the register table in docs/PLC.md is exactly `crane-planner map --format
 //!   markdown` for deploy/config.toml (regenerate with
 //!   `UPDATE_DOCS=1 cargo test --test docs_register_table`);
+//! - docs/PLC.md's tables of commands, command results, stages, fault codes
+//!   and status bits are exactly `crane_planner::contract::docs::tables()`
+//!   (same regeneration);
 //! - deploy/config.toml is valid, lists every config key and comments each one.
 
 use std::path::{Path, PathBuf};
@@ -30,15 +33,15 @@ fn planner(args: &[&str]) -> String {
 }
 
 /// The text strictly between the markers, and the byte range it occupies.
-fn marked_section(doc: &str) -> (std::ops::Range<usize>, &str) {
+fn marked_section<'a>(doc: &'a str, begin: &str, end: &str) -> (std::ops::Range<usize>, &'a str) {
     let b = doc
-        .find(BEGIN)
-        .unwrap_or_else(|| panic!("document lacks {BEGIN}"));
-    let start = b + BEGIN.len();
+        .find(begin)
+        .unwrap_or_else(|| panic!("document lacks {begin}"));
+    let start = b + begin.len();
     let len = doc
         .get(start..)
-        .and_then(|rest| rest.find(END))
-        .unwrap_or_else(|| panic!("document lacks {END} after {BEGIN}"));
+        .and_then(|rest| rest.find(end))
+        .unwrap_or_else(|| panic!("document lacks {end} after {begin}"));
     let range = start..start + len;
     (range.clone(), &doc[range])
 }
@@ -56,9 +59,15 @@ fn check_marked_table(rel: &str) {
         generated.contains("| `plc.heartbeat` |"),
         "unexpected map output:\n{generated}"
     );
+    check_marked(rel, BEGIN, END, &generated, "register table");
+}
+
+/// Compare (or with `UPDATE_DOCS=1` rewrite) the text between `begin` and
+/// `end` in `rel` with `generated`.
+fn check_marked(rel: &str, begin: &str, end: &str, generated: &str, what: &str) {
     let path = repo(rel);
     let doc = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {rel}: {e}"));
-    let (range, committed) = marked_section(&doc);
+    let (range, committed) = marked_section(&doc, begin, end);
     let wanted = format!("\n{}\n", generated.trim_end());
 
     if std::env::var_os("UPDATE_DOCS").is_some_and(|v| v == "1") {
@@ -66,21 +75,32 @@ fn check_marked_table(rel: &str) {
             let mut new_doc = doc.clone();
             new_doc.replace_range(range, &wanted);
             std::fs::write(&path, new_doc).unwrap_or_else(|e| panic!("write {rel}: {e}"));
-            eprintln!("{rel}: register table regenerated");
+            eprintln!("{rel}: {what} regenerated");
         }
         return;
     }
     assert!(
         committed == wanted,
-        "{rel}'s register table differs from `crane-planner map --format markdown`.\n\
+        "{rel}'s {what} differs from the code.\n\
          Regenerate it with: UPDATE_DOCS=1 cargo test --test docs_register_table\n\
          --- committed\n{committed}\n--- generated\n{wanted}"
     );
 }
 
+/// One test for every table of docs/PLC.md, so that `UPDATE_DOCS=1` never
+/// has two processes rewriting the file at once.
 #[test]
-fn plc_md_register_table_matches_crane_planner_map() {
+fn plc_md_register_table_and_contract_tables_match_the_code() {
     check_marked_table("docs/PLC.md");
+    for (name, table) in crane_planner::contract::docs::tables() {
+        check_marked(
+            "docs/PLC.md",
+            &format!("<!-- contract:{name}:begin -->"),
+            &format!("<!-- contract:{name}:end -->"),
+            &table,
+            &format!("{name} table"),
+        );
+    }
 }
 
 #[test]

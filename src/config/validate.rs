@@ -8,8 +8,8 @@ use std::time::Duration;
 use super::error::{ConfigError, Problem};
 use super::raw::{RawAxis, RawConfig};
 use super::*;
+use crate::contract::layout;
 use crate::planner::{BrakingTable, MotionProfile, PlannerParams};
-use crate::registers::map::layout;
 
 /// Axis names become register names (`<axis>.position`): short and plain.
 pub const AXIS_NAME_MAX_LEN: usize = 16;

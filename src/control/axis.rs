@@ -27,6 +27,7 @@
 use super::fault::{Fault, FaultCode};
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
+use crate::contract::CommandResult;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::{Planner, SpeedController, Stage};
 
@@ -34,19 +35,11 @@ use crate::planner::{Planner, SpeedController, Stage};
 /// as stuck for learning (the move will not teach), well before fault 3.
 pub const STUCK_LASER_DISTURBS_S: f64 = 0.2;
 
-/// `command_result` after a (re)start: the command found in the registers was
-/// not executed. Not a fault code; never latched.
-pub const RESULT_NOT_RUN_AFTER_RESTART: u16 = 7;
+/// `command_result` after a (re)start (see [`CommandResult::NotRunAfterRestart`]).
+pub const RESULT_NOT_RUN_AFTER_RESTART: u16 = CommandResult::NotRunAfterRestart.code();
 
-/// PLC commands (`<axis>.command`).
-pub mod command {
-    pub const NONE: u16 = 0;
-    pub const MOVE: u16 = 1;
-    pub const STOP: u16 = 2;
-    pub const RESET: u16 = 3;
-    /// Forget what was learned about this axis (at standstill).
-    pub const FORGET: u16 = 4;
-}
+/// PLC commands (`<axis>.command`), as raw register values.
+pub use crate::contract::command;
 
 /// This cycle's PLC-written values for one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]

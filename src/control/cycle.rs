@@ -17,14 +17,8 @@ pub enum RestoreError {
     Refused(LearnError),
 }
 
-/// `controller.status` bits.
-pub mod status {
-    pub const RUNNING: u16 = 1 << 0;
-    pub const PLC_ALIVE: u16 = 1 << 1;
-    pub const ANY_FAULT: u16 = 1 << 2;
-    /// Extension: a shutdown is in progress (axes ramping to standstill).
-    pub const SHUTTING_DOWN: u16 = 1 << 3;
-}
+/// `controller.status` bits ([`crate::contract::StatusBit`]).
+pub use crate::contract::status;
 
 /// Figures the shell measures and the cycle only publishes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -67,18 +67,7 @@ fn num(v: f64) -> Option<f64> {
 }
 
 pub fn stage_name(stage: u16) -> &'static str {
-    match stage {
-        0 => "idle",
-        1 => "accelerate",
-        2 => "cruise",
-        3 => "decelerate",
-        4 => "creep",
-        5 => "brake",
-        6 => "arrived",
-        7 => "stopping",
-        8 => "faulted",
-        _ => "unknown",
-    }
+    crate::contract::Stage::from_code(stage).map_or("unknown", crate::contract::Stage::name)
 }
 
 /// `/api/status`.

@@ -38,39 +38,8 @@ pub use shaper::{Shaper, ShaperKind, StreamingShaper};
 /// Standard gravity used by the pendulum model, m/s².
 pub const G_MPS2: f64 = 9.81;
 
-/// Stage numbering as in INTERFACE.md (`<axis>.stage`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u16)]
-pub enum Stage {
-    Idle = 0,
-    Accelerate = 1,
-    Cruise = 2,
-    Decelerate = 3,
-    Creep = 4,
-    Brake = 5,
-    Arrived = 6,
-    Stopping = 7,
-    Faulted = 8,
-}
-
-impl Stage {
-    /// Register value of the stage.
-    pub fn code(self) -> u16 {
-        self as u16
-    }
-    /// True while the planner commands (or may command) a non-zero speed.
-    pub fn is_moving(self) -> bool {
-        matches!(
-            self,
-            Stage::Accelerate
-                | Stage::Cruise
-                | Stage::Decelerate
-                | Stage::Creep
-                | Stage::Brake
-                | Stage::Stopping
-        )
-    }
-}
+/// The stage codes are the PLC contract ([`crate::contract::Stage`]).
+pub use crate::contract::Stage;
 
 /// Which motion profile an axis uses (`[axes.X] profile`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

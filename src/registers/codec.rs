@@ -7,7 +7,7 @@
 
 use crate::config::WordOrder;
 
-use super::map::FieldType;
+use crate::contract::FieldType;
 
 /// Two registers of a 32-bit value, in wire order.
 pub fn encode_u32(v: u32, order: WordOrder) -> [u16; 2] {
@@ -119,6 +119,17 @@ impl WordWriter<'_> {
     pub(crate) fn f32(&mut self, v: f32) {
         self.out.extend(encode_f32(v, self.order));
     }
+    /// Append `v` as a field of type `ty` (`None`, or another type: zeros).
+    pub(crate) fn value(&mut self, ty: FieldType, v: Option<Value>) {
+        match (ty, v) {
+            (FieldType::U16, Some(Value::U16(x))) => self.u16(x),
+            (FieldType::I16, Some(Value::I16(x))) => self.u16(encode_i16(x)),
+            (FieldType::U32, Some(Value::U32(x))) => self.u32(x),
+            (FieldType::I32, Some(Value::I32(x))) => self.out.extend(encode_i32(x, self.order)),
+            (FieldType::F32, Some(Value::F32(x))) => self.f32(x),
+            (ty, _) => (0..ty.words()).for_each(|_| self.u16(0)),
+        }
+    }
 }
 
 /// Sequential reader from a word buffer; reads past the end yield 0 so a
@@ -141,6 +152,16 @@ impl WordReader<'_> {
     }
     pub(crate) fn f32(&mut self) -> f32 {
         f32::from_bits(self.u32())
+    }
+    /// The next field of type `ty`.
+    pub(crate) fn value(&mut self, ty: FieldType) -> Value {
+        match ty {
+            FieldType::U16 => Value::U16(self.u16()),
+            FieldType::I16 => Value::I16(decode_i16(self.u16())),
+            FieldType::U32 => Value::U32(self.u32()),
+            FieldType::I32 => Value::I32(self.u32() as i32),
+            FieldType::F32 => Value::F32(self.f32()),
+        }
     }
 }
 

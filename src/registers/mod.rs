@@ -8,7 +8,6 @@
 //! - [`image`]: [`SharedImage`], the [`RegisterBank`] the server calls.
 
 pub mod bank;
-pub mod client;
 pub mod codec;
 pub mod image;
 pub mod map;

@@ -1,15 +1,17 @@
 //! Typed views of the register image for the control cycle: decoded once per
 //! cycle, no string lookups (field addresses are resolved when the image is built).
 //!
-//! Each view has a fixed *packed* word sequence (the fields in layout order,
-//! concatenated); [`InputSlots`]/[`OutputSlots`] say at which register address
+//! Each view has a fixed *packed* word sequence (the fields of
+//! [`crate::contract::BLOCKS`] with its access, in layout order, concatenated); [`InputSlots`]/[`OutputSlots`] say at which register address
 //! each packed word lives in a given map. Clients (crane-sim, tests) use the
 //! same encode/decode with the map's addresses.
 
 use crate::config::WordOrder;
 
-use super::codec::{WordReader, WordWriter};
-use super::map::{RegisterMap, AXIS_INPUTS, AXIS_LEARNED, AXIS_OUTPUTS, CONTROLLER_OUTPUTS};
+use crate::contract::fields::{self, for_each_field, Access, FieldId};
+
+use super::codec::{Value, WordReader, WordWriter};
+use super::map::RegisterMap;
 
 /// What the PLC wrote, decoded. Floats are raw: NaN/inf possible, validate.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -32,7 +34,7 @@ pub struct AxisInputs {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ControllerOutputs {
     pub heartbeat: u16,
-    /// bit 0 running, bit 1 PLC heartbeat alive, bit 2 any axis faulted.
+    /// [`crate::contract::StatusBit`] masks.
     pub status: u16,
     /// Missed or late control cycles since start.
     pub overruns: u32,
@@ -47,7 +49,7 @@ pub struct ControllerOutputs {
 pub struct AxisOutputs {
     /// The last `command_seq` taken.
     pub command_ack: u16,
-    /// 0 accepted, else the rejection (fault) code.
+    /// [`crate::contract::CommandResult`] code.
     pub command_result: u16,
     pub speed_ref_mps: f32,
     pub stage: u16,
@@ -64,22 +66,31 @@ pub struct AxisOutputs {
     pub learned_moves: u16,
 }
 
-/// `controller.status` bits.
-pub const STATUS_RUNNING: u16 = 1 << 0;
-pub const STATUS_PLC_HEARTBEAT_ALIVE: u16 = 1 << 1;
-pub const STATUS_ANY_AXIS_FAULTED: u16 = 1 << 2;
-
-const INPUT_GLOBAL_WORDS: usize = 3;
-const INPUT_AXIS_WORDS: usize = 6;
-const OUTPUT_GLOBAL_WORDS: usize = 9;
-const OUTPUT_AXIS_WORDS: usize = 12;
-/// The learning block, after every axis's outputs (see [`AXIS_LEARNED`]).
-const OUTPUT_AXIS_LEARNED_WORDS: usize = 5;
+impl Value {
+    fn f32_or_zero(self) -> f32 {
+        match self {
+            Value::F32(v) => v,
+            _ => 0.0,
+        }
+    }
+    fn u16_or_zero(self) -> u16 {
+        match self {
+            Value::U16(v) => v,
+            _ => 0,
+        }
+    }
+    fn u32_or_zero(self) -> u32 {
+        match self {
+            Value::U32(v) => v,
+            _ => 0,
+        }
+    }
+}
 
 impl PlcInputs {
     /// Packed length for `axes` axes.
     pub fn packed_len(axes: usize) -> usize {
-        INPUT_GLOBAL_WORDS + INPUT_AXIS_WORDS * axes
+        fields::words(axes, Access::Plc)
     }
 
     /// Decode the packed words of `axes` axes (missing words read as 0).
@@ -97,33 +108,76 @@ impl PlcInputs {
             pos: 0,
             order,
         };
-        self.heartbeat = r.u16();
-        self.rope_length_m = r.f32();
         self.axes.clear();
-        self.axes.extend((0..axes).map(|_| AxisInputs {
-            position_m: r.f32(),
-            target_m: r.f32(),
-            command: r.u16(),
-            command_seq: r.u16(),
-        }));
+        self.axes.resize(axes, AxisInputs::default());
+        for_each_field(axes, |axis, spec| {
+            if spec.access == Access::Plc {
+                let v = r.value(spec.ty);
+                self.set(axis, spec.id, v);
+            }
+        });
     }
 
     /// The packed words (for clients writing the PLC side, and tests).
     pub fn encode(&self, order: WordOrder) -> Vec<u16> {
-        let mut out = Vec::with_capacity(Self::packed_len(self.axes.len()));
+        let axes = self.axes.len();
+        let mut out = Vec::with_capacity(Self::packed_len(axes));
         let mut w = WordWriter {
             out: &mut out,
             order,
         };
-        w.u16(self.heartbeat);
-        w.f32(self.rope_length_m);
-        for a in &self.axes {
-            w.f32(a.position_m);
-            w.f32(a.target_m);
-            w.u16(a.command);
-            w.u16(a.command_seq);
-        }
+        for_each_field(axes, |axis, spec| {
+            if spec.access == Access::Plc {
+                w.value(spec.ty, self.get(axis, spec.id));
+            }
+        });
         out
+    }
+
+    /// The value of field `id` (of axis `axis`); `None` for a field this view
+    /// does not hold.
+    pub fn get(&self, axis: Option<usize>, id: FieldId) -> Option<Value> {
+        match axis {
+            None => match id {
+                FieldId::PlcHeartbeat => Some(Value::U16(self.heartbeat)),
+                FieldId::RopeLength => Some(Value::F32(self.rope_length_m)),
+                _ => None,
+            },
+            Some(i) => {
+                let a = self.axes.get(i)?;
+                match id {
+                    FieldId::Position => Some(Value::F32(a.position_m)),
+                    FieldId::Target => Some(Value::F32(a.target_m)),
+                    FieldId::Command => Some(Value::U16(a.command)),
+                    FieldId::CommandSeq => Some(Value::U16(a.command_seq)),
+                    _ => None,
+                }
+            }
+        }
+    }
+
+    /// Set field `id` (of axis `axis`); false for a field this view does not hold.
+    pub fn set(&mut self, axis: Option<usize>, id: FieldId, v: Value) -> bool {
+        match axis {
+            None => match id {
+                FieldId::PlcHeartbeat => self.heartbeat = v.u16_or_zero(),
+                FieldId::RopeLength => self.rope_length_m = v.f32_or_zero(),
+                _ => return false,
+            },
+            Some(i) => {
+                let Some(a) = self.axes.get_mut(i) else {
+                    return false;
+                };
+                match id {
+                    FieldId::Position => a.position_m = v.f32_or_zero(),
+                    FieldId::Target => a.target_m = v.f32_or_zero(),
+                    FieldId::Command => a.command = v.u16_or_zero(),
+                    FieldId::CommandSeq => a.command_seq = v.u16_or_zero(),
+                    _ => return false,
+                }
+            }
+        }
+        true
     }
 }
 
@@ -137,7 +191,7 @@ impl ControllerOutputs {
     }
 
     pub fn packed_len(axes: usize) -> usize {
-        OUTPUT_GLOBAL_WORDS + (OUTPUT_AXIS_WORDS + OUTPUT_AXIS_LEARNED_WORDS) * axes
+        fields::words(axes, Access::Controller)
     }
 
     /// The packed words. Exactly `packed_len(axes)` long: a vector with more
@@ -153,30 +207,11 @@ impl ControllerOutputs {
     pub fn encode_into(&self, axes: usize, order: WordOrder, out: &mut Vec<u16>) {
         out.clear();
         let mut w = WordWriter { out, order };
-        w.u16(self.heartbeat);
-        w.u16(self.status);
-        w.u32(self.overruns);
-        w.u32(self.cycle_max_us);
-        w.u16(self.connections);
-        w.u32(self.uptime_s);
-        let zero = AxisOutputs::default();
-        for i in 0..axes {
-            let a = self.axes.get(i).unwrap_or(&zero);
-            w.u16(a.command_ack);
-            w.u16(a.command_result);
-            w.f32(a.speed_ref_mps);
-            w.u16(a.stage);
-            w.u16(a.fault);
-            w.f32(a.remaining_m);
-            w.f32(a.sway_deg);
-            w.f32(a.fault_value);
-        }
-        for i in 0..axes {
-            let a = self.axes.get(i).unwrap_or(&zero);
-            w.f32(a.learned_delay_s);
-            w.f32(a.learned_speed_ratio);
-            w.u16(a.learned_moves);
-        }
+        for_each_field(axes, |axis, spec| {
+            if spec.access == Access::Controller {
+                w.value(spec.ty, self.get(axis, spec.id));
+            }
+        });
     }
 
     pub fn decode(words: &[u16], axes: usize, order: WordOrder) -> ControllerOutputs {
@@ -185,33 +220,83 @@ impl ControllerOutputs {
             pos: 0,
             order,
         };
-        let mut out = ControllerOutputs {
-            heartbeat: r.u16(),
-            status: r.u16(),
-            overruns: r.u32(),
-            cycle_max_us: r.u32(),
-            connections: r.u16(),
-            uptime_s: r.u32(),
-            axes: (0..axes)
-                .map(|_| AxisOutputs {
-                    command_ack: r.u16(),
-                    command_result: r.u16(),
-                    speed_ref_mps: r.f32(),
-                    stage: r.u16(),
-                    fault: r.u16(),
-                    remaining_m: r.f32(),
-                    sway_deg: r.f32(),
-                    fault_value: r.f32(),
-                    ..AxisOutputs::default()
-                })
-                .collect(),
-        };
-        for a in &mut out.axes {
-            a.learned_delay_s = r.f32();
-            a.learned_speed_ratio = r.f32();
-            a.learned_moves = r.u16();
-        }
+        let mut out = ControllerOutputs::zeroed(axes);
+        for_each_field(axes, |axis, spec| {
+            if spec.access == Access::Controller {
+                let v = r.value(spec.ty);
+                out.set(axis, spec.id, v);
+            }
+        });
         out
+    }
+
+    /// The value of field `id` (of axis `axis`); `None` for a field this view
+    /// does not hold (an axis beyond the vector reads as zero).
+    pub fn get(&self, axis: Option<usize>, id: FieldId) -> Option<Value> {
+        match axis {
+            None => match id {
+                FieldId::Heartbeat => Some(Value::U16(self.heartbeat)),
+                FieldId::Status => Some(Value::U16(self.status)),
+                FieldId::Overruns => Some(Value::U32(self.overruns)),
+                FieldId::CycleMaxUs => Some(Value::U32(self.cycle_max_us)),
+                FieldId::Connections => Some(Value::U16(self.connections)),
+                FieldId::UptimeS => Some(Value::U32(self.uptime_s)),
+                _ => None,
+            },
+            Some(i) => {
+                let zero = AxisOutputs::default();
+                let a = self.axes.get(i).unwrap_or(&zero);
+                match id {
+                    FieldId::CommandAck => Some(Value::U16(a.command_ack)),
+                    FieldId::CommandResult => Some(Value::U16(a.command_result)),
+                    FieldId::SpeedRef => Some(Value::F32(a.speed_ref_mps)),
+                    FieldId::Stage => Some(Value::U16(a.stage)),
+                    FieldId::Fault => Some(Value::U16(a.fault)),
+                    FieldId::Remaining => Some(Value::F32(a.remaining_m)),
+                    FieldId::Sway => Some(Value::F32(a.sway_deg)),
+                    FieldId::FaultValue => Some(Value::F32(a.fault_value)),
+                    FieldId::LearnedDelayS => Some(Value::F32(a.learned_delay_s)),
+                    FieldId::LearnedSpeedRatio => Some(Value::F32(a.learned_speed_ratio)),
+                    FieldId::LearnedMoves => Some(Value::U16(a.learned_moves)),
+                    _ => None,
+                }
+            }
+        }
+    }
+
+    /// Set field `id` (of axis `axis`); false for a field this view does not hold.
+    pub fn set(&mut self, axis: Option<usize>, id: FieldId, v: Value) -> bool {
+        match axis {
+            None => match id {
+                FieldId::Heartbeat => self.heartbeat = v.u16_or_zero(),
+                FieldId::Status => self.status = v.u16_or_zero(),
+                FieldId::Overruns => self.overruns = v.u32_or_zero(),
+                FieldId::CycleMaxUs => self.cycle_max_us = v.u32_or_zero(),
+                FieldId::Connections => self.connections = v.u16_or_zero(),
+                FieldId::UptimeS => self.uptime_s = v.u32_or_zero(),
+                _ => return false,
+            },
+            Some(i) => {
+                let Some(a) = self.axes.get_mut(i) else {
+                    return false;
+                };
+                match id {
+                    FieldId::CommandAck => a.command_ack = v.u16_or_zero(),
+                    FieldId::CommandResult => a.command_result = v.u16_or_zero(),
+                    FieldId::SpeedRef => a.speed_ref_mps = v.f32_or_zero(),
+                    FieldId::Stage => a.stage = v.u16_or_zero(),
+                    FieldId::Fault => a.fault = v.u16_or_zero(),
+                    FieldId::Remaining => a.remaining_m = v.f32_or_zero(),
+                    FieldId::Sway => a.sway_deg = v.f32_or_zero(),
+                    FieldId::FaultValue => a.fault_value = v.f32_or_zero(),
+                    FieldId::LearnedDelayS => a.learned_delay_s = v.f32_or_zero(),
+                    FieldId::LearnedSpeedRatio => a.learned_speed_ratio = v.f32_or_zero(),
+                    FieldId::LearnedMoves => a.learned_moves = v.u16_or_zero(),
+                    _ => return false,
+                }
+            }
+        }
+        true
     }
 }
 
@@ -222,29 +307,27 @@ pub struct InputSlots(pub Vec<u16>);
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct OutputSlots(pub Vec<u16>);
 
+/// Map names of the fields with `access`, in packed order.
+fn packed_names(map: &RegisterMap, access: Access) -> Vec<String> {
+    let axes = map.axes();
+    let mut names = Vec::new();
+    for_each_field(axes.len(), |axis, spec| {
+        if spec.access == access {
+            names.push(spec.full_name(axis.and_then(|i| axes.get(i)).map(String::as_str)));
+        }
+    });
+    names
+}
+
 impl InputSlots {
     pub fn of(map: &RegisterMap) -> InputSlots {
-        let mut names = vec!["plc.heartbeat".to_string(), "hoist.rope_length".to_string()];
-        for a in map.axes() {
-            names.extend(AXIS_INPUTS.iter().map(|(f, _)| format!("{a}.{f}")));
-        }
-        InputSlots(map.word_addresses(names.into_iter()))
+        InputSlots(map.word_addresses(packed_names(map, Access::Plc).into_iter()))
     }
 }
 
 impl OutputSlots {
     pub fn of(map: &RegisterMap) -> OutputSlots {
-        let mut names: Vec<String> = CONTROLLER_OUTPUTS
-            .iter()
-            .map(|(f, _)| format!("controller.{f}"))
-            .collect();
-        for a in map.axes() {
-            names.extend(AXIS_OUTPUTS.iter().map(|(f, _)| format!("{a}.{f}")));
-        }
-        for a in map.axes() {
-            names.extend(AXIS_LEARNED.iter().map(|(f, _)| format!("{a}.{f}")));
-        }
-        OutputSlots(map.word_addresses(names.into_iter()))
+        OutputSlots(map.word_addresses(packed_names(map, Access::Controller).into_iter()))
     }
 }
 
@@ -261,6 +344,27 @@ mod tests {
             OutputSlots::of(&map).0.len(),
             ControllerOutputs::packed_len(2)
         );
+    }
+
+    #[test]
+    fn every_table_field_has_a_view_member() {
+        let mut i = PlcInputs {
+            axes: vec![AxisInputs::default(); 2],
+            ..PlcInputs::default()
+        };
+        let mut o = ControllerOutputs::zeroed(2);
+        for_each_field(2, |axis, spec| {
+            let v = match spec.ty {
+                crate::contract::FieldType::F32 => Value::F32(1.5),
+                crate::contract::FieldType::U32 => Value::U32(70_000),
+                _ => Value::U16(3),
+            };
+            let held = match spec.access {
+                Access::Plc => i.set(axis, spec.id, v) && i.get(axis, spec.id) == Some(v),
+                Access::Controller => o.set(axis, spec.id, v) && o.get(axis, spec.id) == Some(v),
+            };
+            assert!(held, "{:?} has no member in its view", spec.id);
+        });
     }
 
     #[test]

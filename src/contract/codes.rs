@@ -1,0 +1,386 @@
+//! The numeric codes of the PLC contract: commands, command results, stages,
+//! fault codes and `controller.status` bits. Each code is defined here once;
+//! the register map's descriptions, docs/PLC.md's tables, the daemon and
+//! crane-sim all read it from here. Never renumber a code (PLC programs
+//! hard-code them); add new ones at the end.
+
+/// `<axis>.command`: what the PLC asks for, taken when `<axis>.command_seq` changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u16)]
+pub enum Command {
+    /// Do nothing (a seq change with command 0 is acknowledged, result 0).
+    None = 0,
+    /// Move to `<axis>.target` (refused while moving, faulted or shutting down).
+    Move = 1,
+    /// Controlled stop: a moving axis ramps its reference to 0 (always accepted).
+    Stop = 2,
+    /// Clear a latched fault (refused while moving or while the cause is there).
+    Reset = 3,
+    /// Forget what was learned about this axis (at standstill only).
+    Forget = 4,
+}
+
+impl Command {
+    /// Every command, in code order.
+    pub const ALL: [Command; 5] = [
+        Command::None,
+        Command::Move,
+        Command::Stop,
+        Command::Reset,
+        Command::Forget,
+    ];
+    /// Register value.
+    pub const fn code(self) -> u16 {
+        self as u16
+    }
+    /// The command of a register value; `None` for an unknown number.
+    pub fn from_code(code: u16) -> Option<Command> {
+        Self::ALL.into_iter().find(|c| c.code() == code)
+    }
+    /// Short name as in the register map.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Command::None => "none",
+            Command::Move => "move to target",
+            Command::Stop => "controlled stop",
+            Command::Reset => "reset fault",
+            Command::Forget => "forget what was learned",
+        }
+    }
+    /// What the daemon does with it (docs/PLC.md).
+    pub const fn doc(self) -> &'static str {
+        match self {
+            Command::None => "nothing; the seq is acknowledged with result 0",
+            Command::Move => "plan and run a move to `target`; refused (result = fault code) while moving, faulted or shutting down, or when an input is bad",
+            Command::Stop => "always accepted: a moving axis ramps to 0 (stage 7), then stage 0; at standstill nothing happens",
+            Command::Reset => "clears a latched fault at standstill once its cause is gone; refused with the fault code otherwise; without a fault accepted and does nothing",
+            Command::Forget => "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving",
+        }
+    }
+}
+
+/// The raw command numbers, for code that compares register values.
+pub mod command {
+    use super::Command;
+    pub const NONE: u16 = Command::None.code();
+    pub const MOVE: u16 = Command::Move.code();
+    pub const STOP: u16 = Command::Stop.code();
+    pub const RESET: u16 = Command::Reset.code();
+    pub const FORGET: u16 = Command::Forget.code();
+}
+
+/// Why an axis stopped or a command was refused (`<axis>.fault`,
+/// `<axis>.command_result`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u16)]
+pub enum FaultCode {
+    /// No change of `plc.heartbeat` for `control.heartbeat_timeout_ms`.
+    HeartbeatLost = 1,
+    /// A position jump or a speed the axis cannot have.
+    PositionImplausible = 2,
+    /// Position not finite, outside the axis range, or frozen while moving.
+    PositionStale = 3,
+    /// Target not finite or outside `position_limits`.
+    TargetOutOfLimits = 4,
+    /// Rope length not finite or outside `hoist.rope_length_limits`.
+    RopeLength = 5,
+    /// Command unknown or not allowed in this state.
+    NotAllowed = 6,
+}
+
+/// docs/PLC.md's row of one fault code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FaultInfo {
+    /// Short name as in the register map's description.
+    pub name: &'static str,
+    pub meaning: &'static str,
+    pub raised_when: &'static str,
+    pub crane_does: &'static str,
+    pub to_clear: &'static str,
+}
+
+impl FaultCode {
+    /// Every fault code, in code order.
+    pub const ALL: [FaultCode; 6] = [
+        FaultCode::HeartbeatLost,
+        FaultCode::PositionImplausible,
+        FaultCode::PositionStale,
+        FaultCode::TargetOutOfLimits,
+        FaultCode::RopeLength,
+        FaultCode::NotAllowed,
+    ];
+    /// Register value.
+    pub const fn code(self) -> u16 {
+        self as u16
+    }
+    /// The fault of a register value; `None` for 0 and unknown numbers.
+    pub fn from_code(code: u16) -> Option<FaultCode> {
+        Self::ALL.into_iter().find(|c| c.code() == code)
+    }
+    /// Short name as in the register map.
+    pub const fn name(self) -> &'static str {
+        self.info().name
+    }
+    /// The documentation of the code (docs/PLC.md's fault table).
+    pub const fn info(self) -> FaultInfo {
+        match self {
+            FaultCode::HeartbeatLost => FaultInfo {
+                name: "PLC heartbeat lost",
+                meaning: "PLC heartbeat lost",
+                raised_when: "`plc.heartbeat` unchanged for `heartbeat_timeout_ms` (armed by its first change), on every axis; or a move while the heartbeat is not alive",
+                crane_does: "every moving axis ramps to 0",
+                to_clear: "heartbeat changing again, then command 3",
+            },
+            FaultCode::PositionImplausible => FaultInfo {
+                name: "position implausible",
+                meaning: "position implausible",
+                raised_when: "while moving, the position jumps more than 1.5·v_max·(Δt + max(2 control cycles, 0.1 s)) + `position_noise_m`, Δt measured from the cycle before the previous value was first seen (the slack absorbs the jitter of the laser value's age: MB_CLIENT requests take several PLC cycles; decimetre-to-metre jumps still trip it)",
+                crane_does: "ramp to 0, hold",
+                to_clear: "position plausible again (in range), command 3",
+            },
+            FaultCode::PositionStale => FaultInfo {
+                name: "position stale or out of range",
+                meaning: "position stale or out of range",
+                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; or a move commanded with such a position",
+                crane_does: "ramp to 0, hold",
+                to_clear: "laser reading again and in range, command 3",
+            },
+            FaultCode::TargetOutOfLimits => FaultInfo {
+                name: "target outside limits",
+                meaning: "target outside the axis limits",
+                raised_when: "a move with a target outside `position_limits` (or NaN)",
+                crane_does: "nothing moves (refused; latched at standstill)",
+                to_clear: "command 3, then a valid target",
+            },
+            FaultCode::RopeLength => FaultInfo {
+                name: "rope length",
+                meaning: "rope length missing or out of range",
+                raised_when: "while moving, `hoist.rope_length` outside `hoist.rope_length_limits` or NaN; or a move commanded then",
+                crane_does: "ramp to 0, hold",
+                to_clear: "rope length in range, command 3",
+            },
+            FaultCode::NotAllowed => FaultInfo {
+                name: "command not allowed",
+                meaning: "command not allowed in this state",
+                raised_when: "a move while moving, faulted or shutting down; command 4 while moving; an unknown command number",
+                crane_does: "nothing changes (a moving axis keeps moving)",
+                to_clear: "command 3 at standstill",
+            },
+        }
+    }
+}
+
+/// `<axis>.command_result`: the daemon's answer to the last command taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CommandResult {
+    /// 0: the command was accepted.
+    Accepted,
+    /// The fault code why the command was refused (1–6).
+    Refused(FaultCode),
+    /// 7: the `command_seq` found after a (re)start was not executed. Not a
+    /// fault code; never latched.
+    NotRunAfterRestart,
+}
+
+impl CommandResult {
+    /// Register value of [`CommandResult::Accepted`].
+    pub const ACCEPTED: u16 = 0;
+    /// Register value of [`CommandResult::NotRunAfterRestart`].
+    pub const NOT_RUN_AFTER_RESTART: u16 = 7;
+
+    /// Register value.
+    pub const fn code(self) -> u16 {
+        match self {
+            CommandResult::Accepted => Self::ACCEPTED,
+            CommandResult::Refused(f) => f.code(),
+            CommandResult::NotRunAfterRestart => Self::NOT_RUN_AFTER_RESTART,
+        }
+    }
+    /// The result of a register value; `None` for unknown numbers.
+    pub fn from_code(code: u16) -> Option<CommandResult> {
+        match code {
+            Self::ACCEPTED => Some(CommandResult::Accepted),
+            Self::NOT_RUN_AFTER_RESTART => Some(CommandResult::NotRunAfterRestart),
+            c => FaultCode::from_code(c).map(CommandResult::Refused),
+        }
+    }
+}
+
+/// `<axis>.stage`: what the axis is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u16)]
+pub enum Stage {
+    /// Standstill, no move active.
+    Idle = 0,
+    /// Ramping up towards `v_max`.
+    Accelerate = 1,
+    /// Constant speed.
+    Cruise = 2,
+    /// Ramping down to the creep speed (`direct`: towards the target).
+    Decelerate = 3,
+    /// Approaching the brake point at `v_min` (`paper` only).
+    Creep = 4,
+    /// Reference ramping from v_b to 0.
+    Brake = 5,
+    /// Standstill at the target.
+    Arrived = 6,
+    /// Controlled stop (command 2 or shutdown): ramp to 0.
+    Stopping = 7,
+    /// A fault latched: the reference ramps to 0 and holds 0.
+    Faulted = 8,
+}
+
+impl Stage {
+    /// Every stage, in code order.
+    pub const ALL: [Stage; 9] = [
+        Stage::Idle,
+        Stage::Accelerate,
+        Stage::Cruise,
+        Stage::Decelerate,
+        Stage::Creep,
+        Stage::Brake,
+        Stage::Arrived,
+        Stage::Stopping,
+        Stage::Faulted,
+    ];
+    /// Register value of the stage.
+    pub const fn code(self) -> u16 {
+        self as u16
+    }
+    /// The stage of a register value; `None` for unknown numbers.
+    pub fn from_code(code: u16) -> Option<Stage> {
+        Self::ALL.into_iter().find(|s| s.code() == code)
+    }
+    /// True while the planner commands (or may command) a non-zero speed.
+    pub fn is_moving(self) -> bool {
+        matches!(
+            self,
+            Stage::Accelerate
+                | Stage::Cruise
+                | Stage::Decelerate
+                | Stage::Creep
+                | Stage::Brake
+                | Stage::Stopping
+        )
+    }
+    /// Name as in the register map, the console and crane-sim.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Stage::Idle => "idle",
+            Stage::Accelerate => "accelerate",
+            Stage::Cruise => "cruise",
+            Stage::Decelerate => "decelerate",
+            Stage::Creep => "creep",
+            Stage::Brake => "brake",
+            Stage::Arrived => "arrived",
+            Stage::Stopping => "stopping",
+            Stage::Faulted => "faulted",
+        }
+    }
+    /// `(meaning, what the PLC should do)` (docs/PLC.md's stage table).
+    pub const fn doc(self) -> (&'static str, &'static str) {
+        match self {
+            Stage::Idle => ("standstill, no move active, `speed_ref` = 0", "send a move when needed; drive may be disabled/braked"),
+            Stage::Accelerate => ("ramping up towards `v_max` (anti-sway acceleration profile)", "enable the drive, forward `speed_ref` every cycle"),
+            Stage::Cruise => ("constant speed", "forward `speed_ref`"),
+            Stage::Decelerate => ("ramping down to the creep speed `v_min` (`direct`: towards the target)", "forward `speed_ref`"),
+            Stage::Creep => ("approaching the brake point at `v_min` (`paper` only)", "forward `speed_ref`"),
+            Stage::Brake => ("reference ramping from v_b to 0 at a0 = v_max/t1 (`direct`: the last part of the deceleration below `v_min`)", "forward `speed_ref`"),
+            Stage::Arrived => ("standstill at the target, `speed_ref` = 0 (`remaining` = final error)", "apply the brake / next command"),
+            Stage::Stopping => ("controlled stop after command 2 or daemon shutdown: ramp to 0", "forward `speed_ref`; then stage 0"),
+            Stage::Faulted => ("a fault latched: the reference ramps to 0 (never a step) and holds 0", "forward `speed_ref` until it is 0; read `fault` and `fault_value`; fix the cause; send command 3 at standstill"),
+        }
+    }
+}
+
+/// The bits of `controller.status`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u16)]
+pub enum StatusBit {
+    /// The control cycle runs.
+    Running = 0,
+    /// `plc.heartbeat` changes (the watchdog is armed and not expired).
+    PlcAlive = 1,
+    /// Some axis has a latched fault.
+    AnyFault = 2,
+    /// A shutdown is in progress (axes ramping to standstill, moves refused).
+    ShuttingDown = 3,
+}
+
+impl StatusBit {
+    /// Every bit, in bit order.
+    pub const ALL: [StatusBit; 4] = [
+        StatusBit::Running,
+        StatusBit::PlcAlive,
+        StatusBit::AnyFault,
+        StatusBit::ShuttingDown,
+    ];
+    /// Bit number (0 = least significant).
+    pub const fn bit(self) -> u16 {
+        self as u16
+    }
+    /// The bit as a mask of `controller.status`.
+    pub const fn mask(self) -> u16 {
+        1 << self.bit()
+    }
+    /// Short name as in the register map.
+    pub const fn name(self) -> &'static str {
+        match self {
+            StatusBit::Running => "running",
+            StatusBit::PlcAlive => "PLC heartbeat alive",
+            StatusBit::AnyFault => "any axis faulted",
+            StatusBit::ShuttingDown => "shutting down",
+        }
+    }
+    /// When it is set (docs/PLC.md).
+    pub const fn doc(self) -> &'static str {
+        match self {
+            StatusBit::Running => "the control cycle runs",
+            StatusBit::PlcAlive => "`plc.heartbeat` changes (armed by its first change, within `control.heartbeat_timeout_ms`); moves are refused with 1 while clear",
+            StatusBit::AnyFault => "some axis has a latched fault (stage 8)",
+            StatusBit::ShuttingDown => "SIGTERM received: axes ramping to standstill, new moves refused (6)",
+        }
+    }
+}
+
+/// The `controller.status` masks, for code that tests register values.
+pub mod status {
+    use super::StatusBit;
+    pub const RUNNING: u16 = StatusBit::Running.mask();
+    pub const PLC_ALIVE: u16 = StatusBit::PlcAlive.mask();
+    pub const ANY_FAULT: u16 = StatusBit::AnyFault.mask();
+    pub const SHUTTING_DOWN: u16 = StatusBit::ShuttingDown.mask();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_round_trip_and_are_unique() {
+        for c in Command::ALL {
+            assert_eq!(Command::from_code(c.code()), Some(c));
+        }
+        for f in FaultCode::ALL {
+            assert_eq!(FaultCode::from_code(f.code()), Some(f));
+            let r = CommandResult::Refused(f);
+            assert_eq!(CommandResult::from_code(r.code()), Some(r));
+        }
+        for r in [CommandResult::Accepted, CommandResult::NotRunAfterRestart] {
+            assert_eq!(CommandResult::from_code(r.code()), Some(r));
+            assert!(FaultCode::from_code(r.code()).is_none());
+        }
+        for (i, s) in Stage::ALL.into_iter().enumerate() {
+            assert_eq!(usize::from(s.code()), i);
+            assert_eq!(Stage::from_code(s.code()), Some(s));
+        }
+        for (i, b) in StatusBit::ALL.into_iter().enumerate() {
+            assert_eq!(usize::from(b.bit()), i);
+        }
+        assert_eq!(Command::from_code(5), None);
+        assert_eq!(FaultCode::from_code(0), None);
+        assert_eq!(CommandResult::from_code(8), None);
+        assert_eq!(Stage::from_code(9), None);
+        assert_eq!(status::SHUTTING_DOWN, 8);
+    }
+}
