@@ -1,0 +1,273 @@
+//! The scenario executor: timed events (faults, stops) fire at their time,
+//! sequential steps (moves, resets, waits) run one after the other, each
+//! waiting for its `command_ack` (and, with `wait`, for the axis at rest).
+
+use std::time::{Duration, Instant};
+
+use crane_planner::contract::command;
+
+use super::Sim;
+use crate::scenario::Step;
+
+/// Where the sequential part of the scenario is.
+enum Exec {
+    Next(usize),
+    AwaitAck {
+        step: usize,
+        axis: usize,
+        wait: bool,
+    },
+    AwaitDone {
+        step: usize,
+        axis: usize,
+    },
+    Sleep {
+        step: usize,
+        until_s: f64,
+    },
+    Done,
+}
+
+/// The scenario's progress: the sequential position and which steps fired.
+pub(super) struct Script {
+    at: Exec,
+    fired: Vec<bool>,
+}
+
+impl Script {
+    pub(super) fn new(steps: usize) -> Self {
+        Self {
+            at: Exec::Next(0),
+            fired: vec![false; steps],
+        }
+    }
+
+    /// Every sequential step ran and every timed step fired.
+    pub(super) fn finished(&self) -> bool {
+        matches!(self.at, Exec::Done) && self.fired.iter().all(|f| *f)
+    }
+}
+
+impl Sim<'_> {
+    fn axis_index(&self, name: &str) -> Option<usize> {
+        self.axes.iter().position(|a| a.name == name)
+    }
+
+    /// Change an axis's command words (see [`super::axis::AxisSim::issue`]).
+    fn issue(
+        &mut self,
+        axis: usize,
+        command: u16,
+        target_m: Option<f64>,
+        expect_result: Option<u16>,
+        t_s: f64,
+    ) {
+        let Some(a) = self.axes.get_mut(axis) else {
+            return;
+        };
+        let what = a.issue(command, target_m, expect_result, t_s);
+        self.event(t_s, what);
+    }
+
+    /// Run the scenario for this cycle: fire the timed steps that are due,
+    /// then advance the sequential steps as far as they go.
+    pub(super) async fn run_script(&mut self, t_s: f64, now: Instant) {
+        self.fire_timed(t_s, now).await;
+        let at = std::mem::replace(&mut self.script.at, Exec::Done);
+        self.script.at = self.advance(at, t_s);
+    }
+
+    /// Fire the timed steps (`at_s`) that are due.
+    pub(super) async fn fire_timed(&mut self, t_s: f64, now: Instant) {
+        for i in 0..self.scenario.steps.len() {
+            if self.script.fired.get(i).copied().unwrap_or(true) {
+                continue;
+            }
+            let Some(step) = self.scenario.steps.get(i) else {
+                continue;
+            };
+            let Some(at) = step.at_s() else {
+                // Sequential steps are "fired" by the executor.
+                continue;
+            };
+            if t_s < at {
+                continue;
+            }
+            if let Some(f) = self.script.fired.get_mut(i) {
+                *f = true;
+            }
+            match step.clone() {
+                Step::Stop {
+                    axis,
+                    expect_result,
+                    ..
+                } => {
+                    if let Some(ai) = self.axis_index(&axis) {
+                        self.issue(ai, command::STOP, None, expect_result, t_s);
+                    }
+                }
+                Step::HeartbeatStop { .. } => {
+                    self.heartbeat_stopped = true;
+                    self.event(t_s, "fault: plc.heartbeat stops changing");
+                }
+                Step::LaserJump { axis, jump_m, .. } => {
+                    if let Some(ai) = self.axis_index(&axis) {
+                        if let Some(a) = self.axes.get_mut(ai) {
+                            a.laser_jump(jump_m);
+                        }
+                        self.event(t_s, format!("fault: {axis} laser jumps by {jump_m} m"));
+                    }
+                }
+                Step::LaserStuck { axis, .. } => {
+                    if let Some(ai) = self.axis_index(&axis) {
+                        if let Some(a) = self.axes.get_mut(ai) {
+                            a.laser_stick();
+                        }
+                        self.event(t_s, format!("fault: {axis} laser stuck"));
+                    }
+                }
+                Step::LaserNan {
+                    axis, duration_s, ..
+                } => {
+                    if let Some(ai) = self.axis_index(&axis) {
+                        if let Some(a) = self.axes.get_mut(ai) {
+                            a.laser_nan_until(t_s + duration_s.unwrap_or(f64::INFINITY));
+                        }
+                        self.event(t_s, format!("fault: {axis} laser sends NaN"));
+                    }
+                }
+                Step::DropConnection { down_s, .. } => {
+                    self.disconnect(now, t_s, "fault: connection dropped by the PLC")
+                        .await;
+                    let down_s = down_s.filter(|d| d.is_finite()).unwrap_or(0.0);
+                    let down = Duration::try_from_secs_f64(down_s.clamp(0.0, 3600.0))
+                        .unwrap_or(Duration::ZERO);
+                    self.link.hold_down(now + down);
+                }
+                Step::RestartDaemon { .. } => {
+                    if let Some(mut d) = self.daemon.take() {
+                        self.event(
+                            t_s,
+                            "fault: daemon killed (SIGKILL), restarting on the same port",
+                        );
+                        self.restart = Some(tokio::task::spawn_blocking(move || {
+                            let r = d.restart().map_err(|e| e.to_string());
+                            (d, r)
+                        }));
+                    }
+                }
+                Step::Move { .. }
+                | Step::Reset { .. }
+                | Step::Forget { .. }
+                | Step::Wait { .. } => {}
+            }
+        }
+    }
+
+    /// Take the daemon back once its restart (`restart_daemon`) finished.
+    pub(super) async fn poll_restart(&mut self, t_s: f64) {
+        if self.restart.as_ref().is_some_and(|h| h.is_finished()) {
+            if let Some(h) = self.restart.take() {
+                match h.await {
+                    Ok((d, Ok(()))) => {
+                        self.event(t_s, format!("daemon restarted on {}", d.addr()));
+                        self.daemon = Some(d);
+                    }
+                    Ok((d, Err(e))) => {
+                        self.failures.push(format!("daemon restart failed: {e}"));
+                        self.daemon = Some(d);
+                    }
+                    Err(e) => self.failures.push(format!("daemon restart task: {e}")),
+                }
+            }
+        }
+    }
+
+    /// Advance the sequential steps as far as they can go this cycle.
+    fn advance(&mut self, mut exec: Exec, t_s: f64) -> Exec {
+        loop {
+            exec = match exec {
+                Exec::Done => return Exec::Done,
+                Exec::Next(i) => {
+                    let Some(step) = self.scenario.steps.get(i).cloned() else {
+                        return Exec::Done;
+                    };
+                    if step.at_s().is_some() {
+                        Exec::Next(i + 1)
+                    } else {
+                        if let Some(f) = self.script.fired.get_mut(i) {
+                            *f = true;
+                        }
+                        self.begin(i, step, t_s)
+                    }
+                }
+                Exec::AwaitAck { step, axis, wait } => {
+                    let Some(a) = self.axes.get(axis) else {
+                        return Exec::Next(step + 1);
+                    };
+                    if a.awaiting_ack() {
+                        return Exec::AwaitAck { step, axis, wait };
+                    }
+                    if wait && a.last_accepted() {
+                        Exec::AwaitDone { step, axis }
+                    } else {
+                        Exec::Next(step + 1)
+                    }
+                }
+                Exec::AwaitDone { step, axis } => {
+                    let Some(a) = self.axes.get(axis) else {
+                        return Exec::Next(step + 1);
+                    };
+                    if !a.at_rest() {
+                        return Exec::AwaitDone { step, axis };
+                    }
+                    Exec::Next(step + 1)
+                }
+                Exec::Sleep { step, until_s } => {
+                    if t_s < until_s {
+                        return Exec::Sleep { step, until_s };
+                    }
+                    Exec::Next(step + 1)
+                }
+            }
+        }
+    }
+
+    /// Start sequential step `i`: issue its command (then await the ack) or sleep.
+    fn begin(&mut self, i: usize, step: Step, t_s: f64) -> Exec {
+        let (axis, command, target_m, expect_result, wait) = match step {
+            Step::Move {
+                axis,
+                target_m,
+                wait,
+                expect_result,
+            } => (axis, command::MOVE, Some(target_m), expect_result, wait),
+            Step::Forget {
+                axis,
+                expect_result,
+            } => (axis, command::FORGET, None, expect_result, false),
+            Step::Reset {
+                axis,
+                expect_result,
+            } => (axis, command::RESET, None, expect_result, false),
+            Step::Wait { wait_s } => {
+                return Exec::Sleep {
+                    step: i,
+                    until_s: t_s + wait_s,
+                }
+            }
+            _ => return Exec::Next(i + 1),
+        };
+        match self.axis_index(&axis) {
+            Some(ai) => {
+                self.issue(ai, command, target_m, expect_result, t_s);
+                Exec::AwaitAck {
+                    step: i,
+                    axis: ai,
+                    wait,
+                }
+            }
+            None => Exec::Next(i + 1),
+        }
+    }
+}

@@ -1,0 +1,28 @@
+//! The report of a run, built from what each axis saw.
+
+use super::Sim;
+use crate::report::Report;
+
+impl Sim<'_> {
+    /// The run's report; the scenario's expectations are checked when it started.
+    pub(super) fn report(&mut self, duration_s: f64) -> Report {
+        let mut r = Report {
+            scenario: self.scenario.name.clone(),
+            duration_s,
+            cycles: self.cycles,
+            late_cycles: self.late_cycles,
+            connects: self.link.connects(),
+            modbus_exceptions: self.link.exceptions(),
+            daemon_lost: self.watch.ever_lost(),
+            axes: self.axes.iter().map(|a| a.report()).collect(),
+            events: std::mem::take(&mut self.events),
+            failures: std::mem::take(&mut self.failures),
+            passed: false,
+            started: self.started,
+        };
+        if self.started {
+            r.check(self.scenario, &self.trace);
+        }
+        r
+    }
+}
