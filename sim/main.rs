@@ -1,6 +1,6 @@
 //! `crane-sim`: a simulated Siemens PLC + crane that drives a `crane-planner`
 //! daemon over Modbus/TCP, exactly as the real PLC would (see
-//! `/docs/INTERFACE.md` for the contract and [`client`] for the PLC cycle).
+//! `docs/PLC.md` for the contract and [`client`] for the PLC cycle).
 //!
 //! # Layout
 //! - [`cli`]: command line; [`scenario`]: scenario files; [`layout`]: the

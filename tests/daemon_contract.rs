@@ -1,4 +1,4 @@
-//! The PLC contract of INTERFACE.md against the real daemon binary over
+//! The PLC contract of docs/PLC.md against the real daemon binary over
 //! Modbus/TCP on loopback: register map, exceptions, the command handshake, a
 //! move, faults with a controlled stop, shutdown, and config refusal.
 

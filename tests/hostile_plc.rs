@@ -402,7 +402,7 @@ fn alternating_move_stop_every_cycle_ends_at_standstill() {
     );
 }
 
-/// The contract (INTERFACE.md: a controlled stop ramps down): a stop issued
+/// The contract (docs/PLC.md: a controlled stop ramps down): a stop issued
 /// one cycle after a move must keep the crane creeping, not let it get going.
 #[test]
 fn alternating_move_stop_every_cycle_never_gets_going() {

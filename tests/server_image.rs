@@ -1,5 +1,5 @@
 //! The server in front of the real register image (registers::SharedImage,
-//! default configuration): the INTERFACE.md register promises over Modbus/TCP.
+//! default configuration): the docs/PLC.md register promises over Modbus/TCP.
 
 mod server_support;
 

@@ -2,7 +2,7 @@
 //! control cycle exchange data through. The lock is held only to copy words
 //! (microseconds) and never across an `.await` (all methods are sync).
 //!
-//! Request rules (INTERFACE.md), checked before anything is touched:
+//! Request rules (docs/PLC.md, protocol rules), checked before anything is touched:
 //! - quantity 0, or above 125 (read) / 123 (write) / 121 (FC23 write) → IllegalDataValue;
 //! - address + quantity beyond 65536, or any address not in a field (gaps between
 //!   explicitly placed fields included) → IllegalDataAddress;

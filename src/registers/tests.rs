@@ -1,4 +1,4 @@
-//! Map layout, INTERFACE.md fields, and the image's request rules.
+//! Map layout, docs/PLC.md fields, and the image's request rules.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

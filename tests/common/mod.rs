@@ -170,7 +170,7 @@ pub async fn connect(addr: SocketAddr, unit: u8) -> Context {
         .expect("connect")
 }
 
-/// High word first, as INTERFACE.md's default.
+/// High word first, as docs/PLC.md's default.
 pub fn f32_words(v: f32) -> [u16; 2] {
     let b = v.to_bits();
     [(b >> 16) as u16, b as u16]
