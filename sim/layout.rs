@@ -284,6 +284,82 @@ mod tests {
         assert_eq!(decode_u32([0, 0x4048], WordOrder::LowFirst), 0x4048_0000);
     }
 
+    /// The sim's layout and the daemon's image agree on every field: what the
+    /// sim writes is what the control cycle reads, what the cycle publishes is
+    /// what the sim reads (default and moved layouts, both word orders).
+    #[test]
+    fn the_sim_image_round_trips_through_the_daemon_image() {
+        use crane_planner::contract::Access;
+        use crane_planner::registers::{
+            AxisInputs, ControllerOutputs, PlcInputs, RegisterBank, SharedImage,
+        };
+        let moved = "[registers]\nword_order = \"low_first\"\nbase_address = 400\n\
+                     [registers.addresses]\n\"trolley.target\" = 9000\n\"controller.status\" = 401\n";
+        for cfg in [
+            crane_planner::config::Config::default(),
+            crane_planner::config::from_toml_str(moved).expect("config"),
+        ] {
+            let map = RegisterMap::from_config(&cfg);
+            let layout = Layout::from_map(&map).expect("layout");
+            let daemon = SharedImage::new(map.clone());
+            let n = layout.axes().len();
+            let inputs = PlcInputs {
+                heartbeat: 9,
+                rope_length_m: 4.5,
+                axes: (0..n)
+                    .map(|i| AxisInputs {
+                        position_m: i as f32 + 0.25,
+                        target_m: 8.0,
+                        command: 1,
+                        command_seq: 3 + i as u16,
+                    })
+                    .collect(),
+            };
+            let mut out = ControllerOutputs::zeroed(n);
+            out.heartbeat = 5;
+            out.status = 0b1011;
+            for (i, a) in out.axes.iter_mut().enumerate() {
+                a.command_ack = 40 + i as u16;
+                a.sway_deg = 1.25 - i as f32;
+                a.learned_speed_ratio = 0.98;
+            }
+            let mut sim_out = Image::new(&layout.write_blocks, layout.word_order());
+            let mut sim_in = Image::new(&layout.read_blocks, layout.word_order());
+            daemon.publish(&out);
+            for (i, b) in layout.read_blocks.clone().iter().enumerate() {
+                sim_in.set_block(i, &daemon.read(b.start, b.len).expect("read"));
+            }
+            let axes = layout.axes().to_vec();
+            for_each_field(n, |axis, spec| {
+                let name = spec.full_name(axis.and_then(|i| axes.get(i)).map(String::as_str));
+                let slot = layout.slot(&name).expect("slot");
+                let (view, img) = match spec.access {
+                    Access::Plc => (inputs.get(axis, spec.id), &mut sim_out),
+                    Access::Controller => (out.get(axis, spec.id), &mut sim_in),
+                };
+                match (spec.access, view) {
+                    (Access::Plc, Some(crane_planner::registers::Value::U16(v))) => {
+                        img.set_u16(slot, v)
+                    }
+                    (Access::Plc, Some(crane_planner::registers::Value::F32(v))) => {
+                        img.set_f32(slot, v)
+                    }
+                    (Access::Controller, Some(crane_planner::registers::Value::U16(v))) => {
+                        assert_eq!(img.u16(slot), v, "{name}")
+                    }
+                    (Access::Controller, Some(crane_planner::registers::Value::F32(v))) => {
+                        assert_eq!(img.f32(slot), v, "{name}")
+                    }
+                    _ => assert_eq!(spec.ty, FieldType::U32, "{name}"),
+                }
+            });
+            for (b, words) in sim_out.blocks() {
+                daemon.write(b.start, words).expect("write");
+            }
+            assert_eq!(daemon.snapshot_inputs(), inputs);
+        }
+    }
+
     #[test]
     fn blocks_split_at_gaps_and_protocol_limits() {
         let s = |a, ty| Slot { address: a, ty };
