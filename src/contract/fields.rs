@@ -5,6 +5,10 @@
 //!
 //! New fields go into a new block at the end (or at the end of the last
 //! block) so that no default address moves: PLC programs hard-code them.
+//! Adding one: a [`FieldId`] variant, a [`FieldSpec`] in [`BLOCKS`], the
+//! member in its view and the `get`/`set` arms in `registers::views` (the
+//! views' unit test fails until every field has them), then regenerate the
+//! docs (`UPDATE_DOCS=1 cargo test --test docs_register_table`).
 
 use super::codes::{Command, CommandResult, FaultCode, Stage, StatusBit};
 

@@ -1,8 +1,9 @@
 //! The register map (layout derived from the config), the word codecs and the
 //! shared register image the server and the control cycle exchange data through.
 //!
-//! - [`map`]: field names/addresses/types; [`map::layout`] is the one place
-//!   addresses are computed (config validation uses it too).
+//! - [`map`]: the [`RegisterMap`] of a config: the fields of
+//!   [`crate::contract::BLOCKS`] placed by [`crate::contract::layout`] (the
+//!   one place addresses are computed; config validation uses it too).
 //! - [`codec`]: values ↔ registers per [`WordOrder`](crate::config::WordOrder).
 //! - [`views`]: typed per-cycle views ([`PlcInputs`], [`ControllerOutputs`]).
 //! - [`image`]: [`SharedImage`], the [`RegisterBank`] the server calls.
