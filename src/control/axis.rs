@@ -159,7 +159,7 @@ impl AxisController {
             ),
             last_seq: None,
             ack: 0,
-            result: 0,
+            result: CommandResult::ACCEPTED,
             fault: None,
             target_m: None,
             last_good_position_m: 0.0,
@@ -324,7 +324,7 @@ impl AxisController {
         let verdict = self.decide(shared, input);
         match verdict {
             Ok(()) => {
-                self.result = 0;
+                self.result = CommandResult::Accepted.code();
                 events.push(Event::Accepted {
                     seq,
                     command: input.command,
