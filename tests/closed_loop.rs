@@ -4,12 +4,13 @@
 //! configure the planner wrongly on purpose and let it learn the crane.
 
 use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams};
-use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{run_move, RunOptions, RunResult};
+use crane_planner::plant::commissioning::measure_braking_table;
+use crane_planner::plant::PlantParams;
+use crane_planner::runner::{RunOptions, RunResult};
 
-const TABLE_ROPE_M: f64 = 4.0;
-const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
+#[path = "common/closed_loop.rs"]
+mod closed_loop;
+use closed_loop::{drive, jittered, one_move, run_with, table_params};
 
 /// Drive variants spanning the brief: (dead time s, lag s, slip fraction, seed).
 const DRIVES: [(f64, f64, f64, u64); 3] = [
@@ -20,70 +21,18 @@ const DRIVES: [(f64, f64, f64, u64); 3] = [
 
 fn plant_params(dead_s: f64, lag_s: f64, slip: f64, seed: u64, chatter: bool) -> PlantParams {
     PlantParams {
-        dead_time_s: dead_s,
-        lag_time_constant_s: lag_s,
-        load_slip_fraction: slip,
-        seed,
         chatter_amplitude_mps: if chatter {
             PlantParams::default().chatter_amplitude_mps
         } else {
             0.0
         },
-        ..PlantParams::default()
+        ..drive(dead_s, lag_s, slip, seed)
     }
 }
 
-/// Commission the planner on the plant: measured table and equivalent delay.
+/// Commission the planner (paper profile) on the plant: measured table and delay.
 fn commission(pp: &PlantParams) -> (PlannerParams, f64) {
-    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    let delay_s = measure_dead_time(pp).unwrap();
-    let params = PlannerParams {
-        v_max_mps: 1.0,
-        v_min_mps: 0.1,
-        dead_time_s: delay_s,
-        braking_table: BrakingTable::new(table).unwrap(),
-        braking_table_rope_length_m: TABLE_ROPE_M,
-        profile: MotionProfile::Paper,
-        a_max_mps2: None,
-    };
-    (params, delay_s)
-}
-
-/// The plant `pp` with the load at `from` on a rope of `rope` m, seeded.
-fn plant_at(pp: &PlantParams, from: f64, rope: f64, seed: u64) -> Plant {
-    Plant::new(PlantParams {
-        initial_position_m: from,
-        rope_length_m: rope,
-        seed,
-        ..pp.clone()
-    })
-    .unwrap()
-}
-
-fn one_move(
-    planner: &mut Planner,
-    pp: &PlantParams,
-    from: f64,
-    to: f64,
-    rope: f64,
-    seed: u64,
-) -> RunResult {
-    let mut plant = plant_at(pp, from, rope, seed);
-    let opts = RunOptions {
-        cycle_jitter_s: 0.001,
-        jitter_seed: seed,
-        ..RunOptions::default()
-    };
-    let r = run_move(planner, &mut plant, to, rope, &opts).unwrap();
-    eprintln!(
-        "l {rope:>4} {from:>5}->{to:>5}: err {:+.4} m residual {:.3}° max {:.2}° t {:.1} s k {:.4}",
-        r.final_error_m,
-        r.residual_sway_deg,
-        r.max_sway_deg,
-        r.move_time_s,
-        planner.speed_ratio()
-    );
-    r
+    closed_loop::commission(pp, MotionProfile::Paper)
 }
 
 const MOVES: [(f64, f64); 10] = [
@@ -210,8 +159,7 @@ fn one_move_with(
     rope: f64,
     seed: u64,
 ) -> RunResult {
-    let mut plant = plant_at(pp, from, rope, seed);
-    run_move(c, &mut plant, to, rope, &RunOptions::default()).unwrap()
+    run_with(c, pp, (from, to), rope, seed, &RunOptions::default())
 }
 
 /// The paper's 8 m move at l = 4 m on the plant's ideal variant (nonlinear pendulum,
@@ -235,16 +183,7 @@ fn paper_move_on_the_ideal_plant() {
 /// A planner on `pp`'s crane configured with the table measured on it at 4 m but
 /// `dead_time_s = configured_delay_s` (learning on or off).
 fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool) -> Planner {
-    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    let mut p = Planner::new(PlannerParams {
-        v_max_mps: 1.0,
-        v_min_mps: 0.1,
-        dead_time_s: configured_delay_s,
-        braking_table: BrakingTable::new(table).unwrap(),
-        braking_table_rope_length_m: TABLE_ROPE_M,
-        profile: MotionProfile::Paper,
-        a_max_mps2: None,
-    });
+    let mut p = Planner::new(table_params(pp, configured_delay_s, MotionProfile::Paper));
     p.set_learning_enabled(learning);
     p
 }
@@ -272,13 +211,7 @@ fn paper_default_planner(learning: bool) -> Planner {
 
 /// 0.15 s dead time + 0.05 s lag + 1.5 % slip: 0.20 s effective delay.
 fn lagging_crane(seed: u64) -> PlantParams {
-    PlantParams {
-        dead_time_s: 0.15,
-        lag_time_constant_s: 0.05,
-        load_slip_fraction: 0.015,
-        seed,
-        ..PlantParams::default()
-    }
+    drive(0.15, 0.05, 0.015, seed)
 }
 
 #[test]
@@ -355,13 +288,7 @@ type EnvelopeRow = (f64, f64, RunResult, RunResult);
 
 /// The same move sequence with learning on and off, on the same plants (seeds).
 fn envelope_runs(c: EnvelopeCrane, ropes: &[f64], moves: &[f64], seed: u64) -> Vec<EnvelopeRow> {
-    let pp = PlantParams {
-        dead_time_s: c.dead_s,
-        lag_time_constant_s: c.lag_s,
-        load_slip_fraction: c.slip,
-        seed,
-        ..PlantParams::default()
-    };
+    let pp = drive(c.dead_s, c.lag_s, c.slip, seed);
     let configured = (c.dead_s + c.config_offset_s).max(0.0);
     let mut on = planner_with_table(&pp, configured, true);
     let mut off = planner_with_table(&pp, configured, false);
@@ -392,13 +319,7 @@ fn run_quiet(
     rope: f64,
     seed: u64,
 ) -> RunResult {
-    let mut plant = plant_at(pp, from, rope, seed);
-    let opts = RunOptions {
-        cycle_jitter_s: 0.001,
-        jitter_seed: seed,
-        ..RunOptions::default()
-    };
-    let r = run_move(planner, &mut plant, to, rope, &opts).unwrap();
+    let r = run_with(planner, pp, (from, to), rope, seed, &jittered(seed));
     let _ = planner.take_lesson();
     r
 }
@@ -554,10 +475,7 @@ fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_
     let (mut learned, mut worst_err, mut worst_sway) = (0, 0.0f64, 0.0f64);
     for seed in 0..10u64 {
         let mut planner = table.clone();
-        let mut plant = plant_at(&pp, 0.0, 4.0, 300 + seed);
         let opts = RunOptions {
-            cycle_jitter_s: 0.001,
-            jitter_seed: seed,
             plc_link: Some(PlcLink {
                 period_s,
                 phase_s: 0.0037 * seed as f64 % 0.01,
@@ -565,9 +483,9 @@ fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_
                 jitter_s,
                 seed,
             }),
-            ..RunOptions::default()
+            ..jittered(seed)
         };
-        let r = run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).unwrap();
+        let r = run_with(&mut planner, &pp, (0.0, 8.0), 4.0, 300 + seed, &opts);
         let d = planner.delay_in_use_s();
         eprintln!(
             "seed {seed}: err {:+.4} m residual {:.3}° delay {d:.4} s",

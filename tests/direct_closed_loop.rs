@@ -1,13 +1,12 @@
 //! The `direct` profile against the non-ideal plant (delay, lag, slip, noise, chatter,
 //! brake slide), commissioned as on a crane, on the closed-loop tests' drive grid.
 
-use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams};
-use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{run_move, RunOptions, RunResult};
+use crane_planner::planner::{MotionProfile, Planner, PlannerParams};
+use crane_planner::plant::PlantParams;
 
-const TABLE_ROPE_M: f64 = 4.0;
-const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
+#[path = "common/closed_loop.rs"]
+mod closed_loop;
+use closed_loop::{drive, one_move};
 
 /// (dead time s, lag s, slip fraction, seed): the closed-loop grid's drives and
 /// issue 10's crane (0.15 + 0.05 s, 1.5 %).
@@ -20,54 +19,14 @@ const DRIVES: [(f64, f64, f64, u64); 4] = [
 
 fn plant_params(dead_s: f64, lag_s: f64, slip: f64, seed: u64) -> PlantParams {
     PlantParams {
-        dead_time_s: dead_s,
-        lag_time_constant_s: lag_s,
-        load_slip_fraction: slip,
-        seed,
         brake_slide_max_m: 0.0015,
-        ..PlantParams::default()
+        ..drive(dead_s, lag_s, slip, seed)
     }
 }
 
+/// Commission the planner (direct profile) on the plant.
 fn commission(pp: &PlantParams) -> PlannerParams {
-    let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    PlannerParams {
-        v_max_mps: 1.0,
-        v_min_mps: 0.1,
-        dead_time_s: measure_dead_time(pp).unwrap(),
-        braking_table: BrakingTable::new(table).unwrap(),
-        braking_table_rope_length_m: TABLE_ROPE_M,
-        profile: MotionProfile::Direct,
-        a_max_mps2: None,
-    }
-}
-
-fn one_move(
-    planner: &mut Planner,
-    pp: &PlantParams,
-    from: f64,
-    to: f64,
-    rope: f64,
-    seed: u64,
-) -> RunResult {
-    let mut plant = Plant::new(PlantParams {
-        initial_position_m: from,
-        rope_length_m: rope,
-        seed,
-        ..pp.clone()
-    })
-    .unwrap();
-    let opts = RunOptions {
-        cycle_jitter_s: 0.001,
-        jitter_seed: seed,
-        ..RunOptions::default()
-    };
-    let r = run_move(planner, &mut plant, to, rope, &opts).unwrap();
-    eprintln!(
-        "l {rope:>4} {from:>5}->{to:>5}: err {:+.4} m residual {:.3}° max {:.2}° t {:.2} s",
-        r.final_error_m, r.residual_sway_deg, r.max_sway_deg, r.move_time_s,
-    );
-    r
+    closed_loop::commission(pp, MotionProfile::Direct).0
 }
 
 /// A 6 m move first (the crane has been working), then moves 0.2–25 m at ropes

@@ -3,51 +3,18 @@
 //! `crane-sim` on issue 10's crane (0.15 s dead + 0.05 s lag, 1.5 % slip, chatter
 //! below 0.08 m/s, brake slide ≤ 1.5 mm, laser noise 0.5 mm).
 
-use std::path::Path;
-use std::process::{Command, Stdio};
-
 use serde_json::Value;
 
-const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
-const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
+#[path = "common/sim.rs"]
+mod sim;
+use sim::{axis, f, run_json, scenario};
+
+const PROFILE_ENV: &str = "CRANE_PLANNER__AXES__TROLLEY__PROFILE";
 
 /// Run `sim/scenarios/<name>.toml` with the trolley on `profile`; the trolley's report.
 fn run(name: &str, profile: &str) -> (i32, Value, String) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("sim/scenarios")
-        .join(format!("{name}.toml"));
-    let out = Command::new(SIM)
-        .args([
-            "run",
-            "--quiet",
-            "--json",
-            "--spawn-daemon",
-            DAEMON,
-            "--scenario",
-        ])
-        .arg(path)
-        .env("CRANE_PLANNER__AXES__TROLLEY__PROFILE", profile)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run crane-sim");
-    let text = format!(
-        "exit {:?}\n{}\n{}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{name}: no JSON report ({e})\n{text}"));
-    let trolley = report["axes"]
-        .as_array()
-        .and_then(|a| a.iter().find(|x| x["axis"] == "trolley"))
-        .cloned()
-        .unwrap_or_else(|| panic!("no trolley in {text}"));
-    (out.status.code().unwrap_or(-1), trolley, text)
-}
-
-fn f(v: &Value, key: &str) -> f64 {
-    v[key].as_f64().unwrap_or_else(|| panic!("no {key} in {v}"))
+    let (code, report, text) = sim::run(name, &[], &[(PROFILE_ENV, profile)]);
+    (code, axis(&report, "trolley").clone(), text)
 }
 
 /// Checks accuracy, sway, final stage and the move time. `max_error_mm`: the
@@ -80,20 +47,11 @@ fn direct_short_move_over_modbus() {
 
 #[test]
 fn unknown_profile_is_refused_before_anything_moves() {
-    let out = Command::new(SIM)
-        .args([
-            "run",
-            "--quiet",
-            "--json",
-            "--spawn-daemon",
-            DAEMON,
-            "--scenario",
-        ])
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/scenarios/direct_short_0p2m.toml"))
-        .env("CRANE_PLANNER__AXES__TROLLEY__PROFILE", "fastest")
-        .stdin(Stdio::null())
-        .output()
-        .expect("run crane-sim");
+    let out = run_json(
+        &scenario("direct_short_0p2m"),
+        &[],
+        &[(PROFILE_ENV, "fastest")],
+    );
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("axes.trolley.profile"), "{err}");

@@ -5,68 +5,16 @@
 //! tests run in parallel. Moves are real time: the paper's 8 m move takes
 //! ~17 s, the fault scenarios 8–25 s.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
-const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
-const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
+#[path = "common/sim.rs"]
+mod sim;
+use sim::{axis, describe, f, run_json, scenario, u, DAEMON, SIM};
 
-fn scenario(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("sim/scenarios")
-        .join(format!("{name}.toml"))
-}
-
-fn describe(out: &Output) -> String {
-    format!(
-        "exit {:?}\n--- stdout\n{}\n--- stderr\n{}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
-
-/// `crane-sim run --spawn-daemon ... --json`: (exit code, report).
 fn run(name: &str, extra: &[&str]) -> (i32, Value, String) {
-    let out = Command::new(SIM)
-        .args([
-            "run",
-            "--quiet",
-            "--json",
-            "--spawn-daemon",
-            DAEMON,
-            "--scenario",
-        ])
-        .arg(scenario(name))
-        .args(extra)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run crane-sim");
-    let text = describe(&out);
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{name}: no JSON report ({e})\n{text}"));
-    (out.status.code().unwrap_or(-1), report, text)
-}
-
-fn axis<'a>(report: &'a Value, name: &str) -> &'a Value {
-    report["axes"]
-        .as_array()
-        .and_then(|a| a.iter().find(|x| x["axis"] == name))
-        .unwrap_or_else(|| panic!("no axis {name} in {report}"))
-}
-
-fn f(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} missing in {v}"))
-}
-
-fn u(v: &Value, key: &str) -> u64 {
-    v[key]
-        .as_u64()
-        .unwrap_or_else(|| panic!("{key} missing in {v}"))
+    sim::run(name, extra, &[])
 }
 
 /// The axis ended in `fault` with a controlled stop: stage 8, drive at rest,
@@ -332,18 +280,7 @@ fn unmet_expectations_exit_1_and_errors_exit_2() {
          [[expect]]\naxis = \"trolley\"\nfault = 0\n",
     )
     .expect("write");
-    let out = Command::new(SIM)
-        .args([
-            "run",
-            "--quiet",
-            "--json",
-            "--spawn-daemon",
-            DAEMON,
-            "--scenario",
-        ])
-        .arg(&tight)
-        .output()
-        .expect("sim");
+    let out = run_json(&tight, &[], &[]);
     let text = describe(&out);
     assert_eq!(out.status.code(), Some(1), "{text}");
     let r: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}\n{text}"));
