@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use crane_planner::compare::commissioned_planner_params;
 use crane_planner::planner::{MotionProfile, Planner, PlannerParams, SpeedController, Stage};
 use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{run_move, RunOptions};
+use crane_planner::runner::{run_move, RunOptions, RunResult};
 
 const CYCLE_S: f64 = 0.01;
 
@@ -37,71 +37,86 @@ fn until_stage(planner: &mut Planner, plant: &mut Plant, stage: Stage) -> f64 {
     plant.time_s()
 }
 
+/// ns per planner step at `stage` (reached in closed loop from standstill).
+fn bench_step(c: &mut Criterion, name: &str, params: &PlannerParams, stage: Stage, learning: bool) {
+    let mut planner = Planner::new(params.clone());
+    planner.set_learning_enabled(learning);
+    let mut plant = Plant::new(PlantParams::default()).expect("plant");
+    let t = until_stage(&mut planner, &mut plant, stage);
+    let x = plant.laser_position_m();
+    let v = plant.trolley_speed_mps();
+    c.bench_function(name, |b| {
+        b.iter_batched(
+            || planner.clone(),
+            |mut p| {
+                black_box(p.step(
+                    black_box(t + CYCLE_S),
+                    black_box(x + v * CYCLE_S),
+                    black_box(4.0),
+                ))
+            },
+            BatchSize::SmallInput,
+        )
+    });
+}
+
+/// The paper's 8 m move at l = 4 m in closed loop (no settle time).
+fn move_8m(params: &PlannerParams) -> RunResult {
+    let mut planner = Planner::new(params.clone());
+    let mut plant = Plant::new(PlantParams::default()).expect("plant");
+    let opts = RunOptions {
+        settle_s: 0.0,
+        ..RunOptions::default()
+    };
+    run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).expect("run")
+}
+
 fn benches(c: &mut Criterion) {
     let nominal = PlantParams::default();
     let (params, _) = commissioned_planner_params(&nominal, 4.0, 1.0, 0.1).expect("commission");
-
-    for (name, stage, learning) in [
-        ("planner_step_accelerate_fitting", Stage::Accelerate, true),
-        (
-            "planner_step_accelerate_learning_off",
-            Stage::Accelerate,
-            false,
-        ),
-        ("planner_step_cruise", Stage::Cruise, true),
-        ("planner_step_cruise_learning_off", Stage::Cruise, false),
-        ("planner_step_creep", Stage::Creep, true),
-        ("planner_step_arrived_watching", Stage::Arrived, true),
-    ] {
-        let mut planner = Planner::new(params.clone());
-        planner.set_learning_enabled(learning);
-        let mut plant = Plant::new(nominal.clone()).expect("plant");
-        let t = until_stage(&mut planner, &mut plant, stage);
-        let x = plant.laser_position_m();
-        let v = plant.trolley_speed_mps();
-        c.bench_function(name, |b| {
-            b.iter_batched(
-                || planner.clone(),
-                |mut p| {
-                    black_box(p.step(
-                        black_box(t + CYCLE_S),
-                        black_box(x + v * CYCLE_S),
-                        black_box(4.0),
-                    ))
-                },
-                BatchSize::SmallInput,
-            )
-        });
-    }
-
     // The direct profile: cruise (the decelerate-now prediction every cycle) and
     // decelerate (the warp fit every cycle).
     let direct = PlannerParams {
         profile: MotionProfile::Direct,
         ..params.clone()
     };
-    for (name, stage) in [
-        ("planner_step_direct_cruise", Stage::Cruise),
-        ("planner_step_direct_decelerate", Stage::Decelerate),
+
+    for (name, p, stage, learning) in [
+        (
+            "planner_step_accelerate_fitting",
+            &params,
+            Stage::Accelerate,
+            true,
+        ),
+        (
+            "planner_step_accelerate_learning_off",
+            &params,
+            Stage::Accelerate,
+            false,
+        ),
+        ("planner_step_cruise", &params, Stage::Cruise, true),
+        (
+            "planner_step_cruise_learning_off",
+            &params,
+            Stage::Cruise,
+            false,
+        ),
+        ("planner_step_creep", &params, Stage::Creep, true),
+        (
+            "planner_step_arrived_watching",
+            &params,
+            Stage::Arrived,
+            true,
+        ),
+        ("planner_step_direct_cruise", &direct, Stage::Cruise, true),
+        (
+            "planner_step_direct_decelerate",
+            &direct,
+            Stage::Decelerate,
+            true,
+        ),
     ] {
-        let mut planner = Planner::new(direct.clone());
-        let mut plant = Plant::new(nominal.clone()).expect("plant");
-        let t = until_stage(&mut planner, &mut plant, stage);
-        let x = plant.laser_position_m();
-        let v = plant.trolley_speed_mps();
-        c.bench_function(name, |b| {
-            b.iter_batched(
-                || planner.clone(),
-                |mut p| {
-                    black_box(p.step(
-                        black_box(t + CYCLE_S),
-                        black_box(x + v * CYCLE_S),
-                        black_box(4.0),
-                    ))
-                },
-                BatchSize::SmallInput,
-            )
-        });
+        bench_step(c, name, p, stage, learning);
     }
 
     let mut plant = Plant::new(nominal.clone()).expect("plant");
@@ -119,33 +134,15 @@ fn benches(c: &mut Criterion) {
         )
     });
 
-    let run = || {
-        let mut planner = Planner::new(params.clone());
-        let mut plant = Plant::new(nominal.clone()).expect("plant");
-        let opts = RunOptions {
-            settle_s: 0.0,
-            ..RunOptions::default()
-        };
-        run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).expect("run")
-    };
-    let r = run();
+    let r = move_8m(&params);
     eprintln!(
         "closed_loop_8m: simulated move time {:.2} s, error {:.4} m",
         r.move_time_s, r.final_error_m
     );
     let mut g = c.benchmark_group("closed_loop");
     g.sample_size(10);
-    g.bench_function("move_8m_paper", |b| b.iter(|| black_box(run())));
-    let run_direct = || {
-        let mut planner = Planner::new(direct.clone());
-        let mut plant = Plant::new(nominal.clone()).expect("plant");
-        let opts = RunOptions {
-            settle_s: 0.0,
-            ..RunOptions::default()
-        };
-        run_move(&mut planner, &mut plant, 8.0, 4.0, &opts).expect("run")
-    };
-    g.bench_function("move_8m_direct", |b| b.iter(|| black_box(run_direct())));
+    g.bench_function("move_8m_paper", |b| b.iter(|| black_box(move_8m(&params))));
+    g.bench_function("move_8m_direct", |b| b.iter(|| black_box(move_8m(&direct))));
     g.finish();
 }
 

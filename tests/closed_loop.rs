@@ -3,7 +3,7 @@
 //! the commissioning helpers at the table rope length. The learning tests (issue 9)
 //! configure the planner wrongly on purpose and let it learn the crane.
 
-use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams};
+use crane_planner::planner::{MotionProfile, Planner, PlannerParams};
 use crane_planner::plant::commissioning::measure_braking_table;
 use crane_planner::plant::PlantParams;
 use crane_planner::runner::{RunOptions, RunResult};
@@ -133,7 +133,7 @@ fn baselines_on_the_plant() {
     for d in [6.0, 8.0] {
         let on = one_move(&mut online, &pp, 0.0, d, 4.0, 7);
         let mut offline = OfflinePlanner::new(1.0);
-        let off = one_move_with(&mut offline, &pp, 0.0, d, 4.0, 7);
+        let off = run_with(&mut offline, &pp, (0.0, d), 4.0, 7, &RunOptions::default());
         eprintln!(
             "{d} m: online {:+.4} m, offline {:+.4} m",
             on.final_error_m, off.final_error_m
@@ -143,23 +143,12 @@ fn baselines_on_the_plant() {
     }
     let on = one_move(&mut online, &pp, 0.0, 4.0, 4.0, 8);
     let mut pid = PidController::new(1.0, PidGains::default());
-    let p = one_move_with(&mut pid, &pp, 0.0, 4.0, 4.0, 8);
+    let p = run_with(&mut pid, &pp, (0.0, 4.0), 4.0, 8, &RunOptions::default());
     eprintln!(
         "4 m: online {:.1} s {:.3}°, PID {:.1} s {:.3}° (arrived {})",
         on.move_time_s, on.residual_sway_deg, p.move_time_s, p.residual_sway_deg, p.arrived
     );
     assert!(p.residual_sway_deg > 3.0 * on.residual_sway_deg);
-}
-
-fn one_move_with(
-    c: &mut dyn crane_planner::planner::SpeedController,
-    pp: &PlantParams,
-    from: f64,
-    to: f64,
-    rope: f64,
-    seed: u64,
-) -> RunResult {
-    run_with(c, pp, (from, to), rope, seed, &RunOptions::default())
 }
 
 /// The paper's 8 m move at l = 4 m on the plant's ideal variant (nonlinear pendulum,
@@ -190,21 +179,10 @@ fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool)
 
 /// The embedded default's axis (the paper's Table 1, dead time 0.15 s).
 fn paper_default_planner(learning: bool) -> Planner {
-    let mut p = Planner::new(PlannerParams {
-        v_max_mps: 1.0,
-        v_min_mps: 0.1,
-        dead_time_s: 0.15,
-        braking_table: BrakingTable::new(vec![
-            (0.08, 0.017),
-            (0.10, 0.020),
-            (0.12, 0.024),
-            (0.15, 0.030),
-        ])
-        .unwrap(),
-        braking_table_rope_length_m: 4.0,
-        profile: MotionProfile::Paper,
-        a_max_mps2: None,
-    });
+    let cfg = crane_planner::config::Config::default();
+    let axis = cfg.axes.iter().find(|a| a.name == "trolley").unwrap();
+    assert_eq!(axis.planner.profile, MotionProfile::Paper);
+    let mut p = Planner::new(axis.planner.clone());
     p.set_learning_enabled(learning);
     p
 }
@@ -302,26 +280,14 @@ fn envelope_runs(c: EnvelopeCrane, ropes: &[f64], moves: &[f64], seed: u64) -> V
                 (1.0 + d, 1.0)
             };
             let s = seed * 1000 + k;
-            let r_on = run_quiet(&mut on, &pp, from, to, rope, s);
-            let r_off = run_quiet(&mut off, &pp, from, to, rope, s);
+            let r_on = run_with(&mut on, &pp, (from, to), rope, s, &jittered(s));
+            let r_off = run_with(&mut off, &pp, (from, to), rope, s, &jittered(s));
+            let _ = (on.take_lesson(), off.take_lesson());
             rows.push((rope, d, r_on, r_off));
             k += 1;
         }
     }
     rows
-}
-
-fn run_quiet(
-    planner: &mut Planner,
-    pp: &PlantParams,
-    from: f64,
-    to: f64,
-    rope: f64,
-    seed: u64,
-) -> RunResult {
-    let r = run_with(planner, pp, (from, to), rope, seed, &jittered(seed));
-    let _ = planner.take_lesson();
-    r
 }
 
 /// The envelope grid (dead time 0.10–0.25 s configured ±0.05 s wrong, lag 0–0.1 s,
