@@ -136,54 +136,28 @@ fn check_one(report: &Report, e: &Expect, trace: &Trace) -> Vec<String> {
             None => f.push(format!("{}: no accepted move, so no final error", a.axis)),
         }
     }
-    if let Some(max) = e.residual_sway_max_deg {
-        if !within(a.residual_sway_deg, max) {
-            f.push(format!(
-                "{}: residual sway {:.2}° > {max}°",
-                a.axis, a.residual_sway_deg
-            ));
-        }
-    }
-    if let Some(max) = e.max_sway_max_deg {
-        if !within(a.max_sway_deg, max) {
-            f.push(format!(
-                "{}: max sway {:.2}° > {max}°",
-                a.axis, a.max_sway_deg
-            ));
-        }
-    }
-    if let Some(code) = e.fault {
-        if a.final_fault != code {
-            f.push(format!(
-                "{}: fault {} at the end, expected {code}",
-                a.axis, a.final_fault
-            ));
-        }
-    }
-    if let Some(stage) = e.stage {
-        if a.final_stage != stage {
-            f.push(format!(
-                "{}: stage {} at the end, expected {stage}",
-                a.axis, a.final_stage
-            ));
-        }
-    }
-    if let Some(max) = e.max_ref_step_mps {
-        if !within(a.max_ref_step_mps, max) {
-            f.push(format!(
-                "{}: speed reference jumped by {:.3} m/s between reads (> {max})",
-                a.axis, a.max_ref_step_mps
-            ));
-        }
-    }
-    if let Some(expected) = e.daemon_lost {
-        if report.daemon_lost != expected {
-            f.push(format!(
-                "daemon lost = {}, expected {expected}",
-                report.daemon_lost
-            ));
-        }
-    }
+    let (axis, sway, max_sway) = (&a.axis, a.residual_sway_deg, a.max_sway_deg);
+    at_most(&mut f, sway, e.residual_sway_max_deg, |max| {
+        format!("{axis}: residual sway {sway:.2}° > {max}°")
+    });
+    at_most(&mut f, max_sway, e.max_sway_max_deg, |max| {
+        format!("{axis}: max sway {max_sway:.2}° > {max}°")
+    });
+    let (fault, stage) = (a.final_fault, a.final_stage);
+    equal(&mut f, fault, e.fault, |code| {
+        format!("{axis}: fault {fault} at the end, expected {code}")
+    });
+    equal(&mut f, stage, e.stage, |want| {
+        format!("{axis}: stage {stage} at the end, expected {want}")
+    });
+    let step = a.max_ref_step_mps;
+    at_most(&mut f, step, e.max_ref_step_mps, |max| {
+        format!("{axis}: speed reference jumped by {step:.3} m/s between reads (> {max})")
+    });
+    let lost = report.daemon_lost;
+    equal(&mut f, lost, e.daemon_lost, |expected| {
+        format!("daemon lost = {lost}, expected {expected}")
+    });
     match (e.after_s, e.max_travel_m) {
         (Some(after), Some(max)) => {
             let idx = trace.axes.iter().position(|x| *x == a.axis);
@@ -221,17 +195,15 @@ fn check_one(report: &Report, e: &Expect, trace: &Trace) -> Vec<String> {
 
 /// The learning registers and the per-move figures (`from_move` on).
 fn check_learning(a: &AxisReport, e: &Expect, f: &mut Vec<String>) {
-    let d = a.learned.delay_s;
+    let (axis, d, moves) = (&a.axis, a.learned.delay_s, a.learned.moves);
     if let Some(min) = e.learned_delay_min_s {
         if !within(min, d) {
-            f.push(format!("{}: learned_delay_s {d:.3} s < {min} s", a.axis));
+            f.push(format!("{axis}: learned_delay_s {d:.3} s < {min} s"));
         }
     }
-    if let Some(max) = e.learned_delay_max_s {
-        if !within(d, max) {
-            f.push(format!("{}: learned_delay_s {d:.3} s > {max} s", a.axis));
-        }
-    }
+    at_most(f, d, e.learned_delay_max_s, |max| {
+        format!("{axis}: learned_delay_s {d:.3} s > {max} s")
+    });
     if let Some(min) = e.learned_moves_min {
         if a.learned.moves < min {
             f.push(format!(
@@ -240,14 +212,9 @@ fn check_learning(a: &AxisReport, e: &Expect, f: &mut Vec<String>) {
             ));
         }
     }
-    if let Some(n) = e.learned_moves {
-        if a.learned.moves != n {
-            f.push(format!(
-                "{}: learned_moves {}, expected {n}",
-                a.axis, a.learned.moves
-            ));
-        }
-    }
+    equal(f, moves, e.learned_moves, |n| {
+        format!("{axis}: learned_moves {moves}, expected {n}")
+    });
     if e.move_error_max_mm.is_none()
         && e.move_residual_sway_max_deg.is_none()
         && e.move_added_sway_max_deg.is_none()
@@ -260,36 +227,42 @@ fn check_learning(a: &AxisReport, e: &Expect, f: &mut Vec<String>) {
         f.push(format!("{}: no move {from} or later to check", a.axis));
     }
     for m in checked {
-        if let Some(max) = e.move_error_max_mm {
-            if !within(m.error_mm, max) {
-                f.push(format!(
-                    "{}: move {} (to {:.2} m): error {:.1} mm > {max} mm",
-                    a.axis, m.n, m.target_m, m.error_mm
-                ));
-            }
-        }
-        if let Some(max) = e.move_added_sway_max_deg {
-            if !within(m.added_sway_deg, max) {
-                f.push(format!(
-                    "{}: move {} (to {:.2} m): added sway {:.2}° > {max}°",
-                    a.axis, m.n, m.target_m, m.added_sway_deg
-                ));
-            }
-        }
-        if let Some(max) = e.move_residual_sway_max_deg {
-            if !within(m.residual_sway_deg, max) {
-                f.push(format!(
-                    "{}: move {} (to {:.2} m): residual sway {:.2}° > {max}°",
-                    a.axis, m.n, m.target_m, m.residual_sway_deg
-                ));
-            }
-        }
+        let which = format!("{axis}: move {} (to {:.2} m)", m.n, m.target_m);
+        let (err, added, residual) = (m.error_mm, m.added_sway_deg, m.residual_sway_deg);
+        at_most(f, err, e.move_error_max_mm, |max| {
+            format!("{which}: error {err:.1} mm > {max} mm")
+        });
+        at_most(f, added, e.move_added_sway_max_deg, |max| {
+            format!("{which}: added sway {added:.2}° > {max}°")
+        });
+        at_most(f, residual, e.move_residual_sway_max_deg, |max| {
+            format!("{which}: residual sway {residual:.2}° > {max}°")
+        });
     }
 }
 
 /// `value <= max`, false for NaN (a NaN measurement never passes).
 fn within(value: f64, max: f64) -> bool {
     value.partial_cmp(&max).is_some_and(|o| o.is_le())
+}
+
+/// A failure `why(max)` when the expectation sets a `max` that `value` is not within.
+fn at_most(f: &mut Vec<String>, value: f64, max: Option<f64>, why: impl FnOnce(f64) -> String) {
+    if let Some(max) = max.filter(|&m| !within(value, m)) {
+        f.push(why(max));
+    }
+}
+
+/// A failure `why(want)` when the expectation sets a value `got` is not.
+fn equal<T: PartialEq + Copy>(
+    f: &mut Vec<String>,
+    got: T,
+    want: Option<T>,
+    why: impl FnOnce(T) -> String,
+) {
+    if let Some(want) = want.filter(|w| *w != got) {
+        f.push(why(want));
+    }
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
