@@ -8,6 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -46,6 +47,103 @@ pub(crate) fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> PlotError + 
     move |e| PlotError::Draw(path.display().to_string(), format!("{e:?}"))
 }
 
+/// A chart of f64 against f64.
+pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A figure drawn the same on any backend.
+pub(crate) trait Figure {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Write `fig` as `<stem>.svg` and `<stem>.png` into `dir`; returns their paths.
+pub(crate) fn write_figure(
+    fig: &impl Figure,
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+) -> Result<Vec<PathBuf>, PlotError> {
+    register_font();
+    std::fs::create_dir_all(dir).map_err(|e| PlotError::Dir(dir.display().to_string(), e))?;
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    fig.draw(SVGBackend::new(&svg, size).into_drawing_area(), &svg)?;
+    fig.draw(BitMapBackend::new(&png, size).into_drawing_area(), &png)?;
+    Ok(vec![svg, png])
+}
+
+/// A chart on `area` with its mesh: time on x, `y_desc` on y.
+pub(crate) fn time_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    t_max_s: f64,
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+    path: &Path,
+) -> Result<Chart<'a, DB>, PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_max_s, y)
+        .map_err(err(path))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc(y_desc)
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(err(path))?;
+    Ok(chart)
+}
+
+/// One labelled line (with its legend entry).
+pub(crate) fn line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    style: ShapeStyle,
+    label: String,
+    path: &Path,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .draw_series(LineSeries::new(points, style))
+        .map_err(err(path))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    Ok(())
+}
+
+/// The chart's legend (at `position`, plotters' default when `None`).
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: Option<SeriesLabelPosition>,
+    path: &Path,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut labels = chart.configure_series_labels();
+    if let Some(p) = position {
+        labels.position(p);
+    }
+    labels
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font((FONT, 13))
+        .draw()
+        .map_err(err(path))
+}
+
 struct Range {
     t_max_s: f64,
     v_min: f64,
@@ -80,99 +178,73 @@ fn ranges(trace: &Trace, axes: &[usize]) -> Range {
     r
 }
 
-fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    trace: &Trace,
-    title: &str,
-    path: &Path,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    let axes = {
-        let m = trace.moving_axes();
-        if m.is_empty() {
-            (0..trace.axes.len()).collect()
-        } else {
-            m
-        }
-    };
-    let r = ranges(trace, &axes);
-    root.fill(&WHITE).map_err(err(path))?;
-    let root = root.titled(title, (FONT, 22)).map_err(err(path))?;
-    let (top, bottom) = root.split_vertically(SIZE.1 / 2 - 20);
+/// Speed (reference and true) and sway of the moving axes against time.
+struct SpeedSway<'a> {
+    trace: &'a Trace,
+    title: &'a str,
+}
 
-    let mut speed = ChartBuilder::on(&top)
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..r.t_max_s, r.v_min..r.v_max)
-        .map_err(err(path))?;
-    speed
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("speed (m/s)")
-        .label_style((FONT, 14))
-        .draw()
-        .map_err(err(path))?;
-    let mut sway = ChartBuilder::on(&bottom)
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..r.t_max_s, -r.sway_max_deg..r.sway_max_deg)
-        .map_err(err(path))?;
-    sway.configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("sway (deg)")
-        .label_style((FONT, 14))
-        .draw()
-        .map_err(err(path))?;
+impl Figure for SpeedSway<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let trace = self.trace;
+        let axes = {
+            let m = trace.moving_axes();
+            if m.is_empty() {
+                (0..trace.axes.len()).collect()
+            } else {
+                m
+            }
+        };
+        let r = ranges(trace, &axes);
+        root.fill(&WHITE).map_err(err(path))?;
+        let root = root.titled(self.title, (FONT, 22)).map_err(err(path))?;
+        let (top, bottom) = root.split_vertically(SIZE.1 / 2 - 20);
+        let mut speed = time_chart(&top, r.t_max_s, r.v_min..r.v_max, "speed (m/s)", path)?;
+        let sway_range = -r.sway_max_deg..r.sway_max_deg;
+        let mut sway = time_chart(&bottom, r.t_max_s, sway_range, "sway (deg)", path)?;
 
-    for (k, &ai) in axes.iter().enumerate() {
-        let c = COLOURS[k % COLOURS.len()];
-        let name = trace.axes.get(ai).cloned().unwrap_or_default();
-        let rows: Vec<_> = trace.axis_rows(ai).collect();
-        speed
-            .draw_series(LineSeries::new(
-                rows.iter().map(|x| (x.t_s, x.speed_ref_mps)),
-                c.mix(0.45).stroke_width(2),
-            ))
-            .map_err(err(path))?
-            .label(format!("{name} speed_ref"))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], c.mix(0.45).stroke_width(2))
-            });
-        speed
-            .draw_series(LineSeries::new(
-                rows.iter().map(|x| (x.t_s, x.speed_mps)),
+        for (k, &ai) in axes.iter().enumerate() {
+            let c = COLOURS[k % COLOURS.len()];
+            let name = trace.axes.get(ai).cloned().unwrap_or_default();
+            let rows: Vec<_> = trace.axis_rows(ai).collect();
+            let (reference, true_speed) = (c.mix(0.45).stroke_width(2), c.stroke_width(1));
+            let points = rows.iter().map(|x| (x.t_s, x.speed_ref_mps));
+            line(
+                &mut speed,
+                points,
+                reference,
+                format!("{name} speed_ref"),
+                path,
+            )?;
+            let points = rows.iter().map(|x| (x.t_s, x.speed_mps));
+            line(
+                &mut speed,
+                points,
+                true_speed,
+                format!("{name} true speed"),
+                path,
+            )?;
+            let points = rows.iter().map(|x| (x.t_s, x.sway_rad.to_degrees()));
+            line(
+                &mut sway,
+                points,
                 c.stroke_width(1),
-            ))
-            .map_err(err(path))?
-            .label(format!("{name} true speed"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
-        sway.draw_series(LineSeries::new(
-            rows.iter().map(|x| (x.t_s, x.sway_rad.to_degrees())),
-            c.stroke_width(1),
-        ))
-        .map_err(err(path))?
-        .label(format!("{name} sway"))
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
+                format!("{name} sway"),
+                path,
+            )?;
+        }
+        legend(&mut speed, None, path)?;
+        legend(&mut sway, None, path)?;
+        root.present().map_err(err(path))?;
+        Ok(())
     }
-    speed
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err(path))?;
-    sway.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err(path))?;
-    root.present().map_err(err(path))?;
-    Ok(())
 }
 
 /// Write `speed_sway.svg` and `speed_sway.png` into `dir`; returns their paths.
@@ -180,23 +252,7 @@ pub fn write_plots(trace: &Trace, dir: &Path, title: &str) -> Result<Vec<PathBuf
     if trace.rows.is_empty() {
         return Err(PlotError::Empty);
     }
-    register_font();
-    std::fs::create_dir_all(dir).map_err(|e| PlotError::Dir(dir.display().to_string(), e))?;
-    let svg = dir.join("speed_sway.svg");
-    let png = dir.join("speed_sway.png");
-    draw(
-        SVGBackend::new(&svg, SIZE).into_drawing_area(),
-        trace,
-        title,
-        &svg,
-    )?;
-    draw(
-        BitMapBackend::new(&png, SIZE).into_drawing_area(),
-        trace,
-        title,
-        &png,
-    )?;
-    Ok(vec![svg, png])
+    write_figure(&SpeedSway { trace, title }, dir, "speed_sway", SIZE)
 }
 
 #[cfg(test)]

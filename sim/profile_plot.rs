@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use crane_planner::runner::TraceRow;
 
-use crate::plot::{err, register_font, PlotError, FONT};
+use crate::plot::{err, legend, line, time_chart, write_figure, Figure, PlotError, FONT};
 
 const SIZE: (u32, u32) = (1000, 900);
 const PAPER: RGBColor = RGBColor(31, 119, 180);
@@ -44,85 +44,68 @@ where
         return Err(PlotError::Empty);
     }
     let pad = 0.1 * (hi - lo).max(1e-3);
-    let mut chart = ChartBuilder::on(area)
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))
-        .map_err(err(path))?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc(y_desc)
-        .label_style((FONT, 14))
-        .draw()
-        .map_err(err(path))?;
+    let mut chart = time_chart(area, t_max, (lo - pad)..(hi + pad), y_desc, path)?;
     for &(name, c, rows) in runs {
         if let Some(r) = reference {
-            chart
-                .draw_series(LineSeries::new(
-                    rows.iter().map(|x| (x.t_s, r(x))),
-                    c.mix(0.4).stroke_width(2),
-                ))
-                .map_err(err(path))?
-                .label(format!("{name} reference"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.mix(0.4).stroke_width(2))
-                });
+            let points = rows.iter().map(|x| (x.t_s, r(x)));
+            let style = c.mix(0.4).stroke_width(2);
+            line(&mut chart, points, style, format!("{name} reference"), path)?;
         }
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|x| (x.t_s, y(x))),
-                c.stroke_width(1),
-            ))
-            .map_err(err(path))?
-            .label(name.to_string())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
+        let points = rows.iter().map(|x| (x.t_s, y(x)));
+        line(
+            &mut chart,
+            points,
+            c.stroke_width(1),
+            name.to_string(),
+            path,
+        )?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err(path))?;
-    Ok(())
+    legend(&mut chart, Some(SeriesLabelPosition::UpperRight), path)
 }
 
-fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    paper: &[TraceRow],
-    direct: &[TraceRow],
-    title: &str,
-    path: &Path,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(err(path))?;
-    let root = root.titled(title, (FONT, 22)).map_err(err(path))?;
-    let parts = root.split_evenly((3, 1));
-    let runs: [Series; 2] = [("paper", PAPER, paper), ("direct", DIRECT, direct)];
-    panel(
-        &parts[0],
-        &runs,
-        "speed (m/s)",
-        &|x| x.speed_mps,
-        Some(&|x| x.speed_ref_mps),
-        path,
-    )?;
-    panel(&parts[1], &runs, "sway (deg)", &|x| x.sway_deg, None, path)?;
-    panel(
-        &parts[2],
-        &runs,
-        "travel (m)",
-        &|x| x.position_m,
-        None,
-        path,
-    )?;
-    root.present().map_err(err(path))?;
-    Ok(())
+/// The two profiles' speed, sway and travel, one panel each.
+struct Profiles<'a> {
+    paper: &'a [TraceRow],
+    direct: &'a [TraceRow],
+    title: &'a str,
+}
+
+impl Figure for Profiles<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> Result<(), PlotError>
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE).map_err(err(path))?;
+        let root = root.titled(self.title, (FONT, 22)).map_err(err(path))?;
+        let parts = root.split_evenly((3, 1));
+        let runs: [Series; 2] = [
+            ("paper", PAPER, self.paper),
+            ("direct", DIRECT, self.direct),
+        ];
+        panel(
+            &parts[0],
+            &runs,
+            "speed (m/s)",
+            &|x| x.speed_mps,
+            Some(&|x| x.speed_ref_mps),
+            path,
+        )?;
+        panel(&parts[1], &runs, "sway (deg)", &|x| x.sway_deg, None, path)?;
+        panel(
+            &parts[2],
+            &runs,
+            "travel (m)",
+            &|x| x.position_m,
+            None,
+            path,
+        )?;
+        root.present().map_err(err(path))?;
+        Ok(())
+    }
 }
 
 /// Write `profiles.svg` and `profiles.png` into `dir`; returns their paths.
@@ -146,25 +129,12 @@ pub fn write_profile_plot(
             .collect()
     };
     let (paper, direct) = (travel(paper), travel(direct));
-    register_font();
-    std::fs::create_dir_all(dir).map_err(|e| PlotError::Dir(dir.display().to_string(), e))?;
-    let svg = dir.join("profiles.svg");
-    let png = dir.join("profiles.png");
-    draw(
-        SVGBackend::new(&svg, SIZE).into_drawing_area(),
-        &paper,
-        &direct,
+    let fig = Profiles {
+        paper: &paper,
+        direct: &direct,
         title,
-        &svg,
-    )?;
-    draw(
-        BitMapBackend::new(&png, SIZE).into_drawing_area(),
-        &paper,
-        &direct,
-        title,
-        &png,
-    )?;
-    Ok(vec![svg, png])
+    };
+    write_figure(&fig, dir, "profiles", SIZE)
 }
 
 #[cfg(test)]
