@@ -82,6 +82,31 @@ fn drive(
     (p.stage(), t, x)
 }
 
+/// Start a move of `d` from 10 m (upwards when `dir`) at `rope`: the target, the
+/// sway period and a time limit generous for any such move.
+fn start_from_10m(p: &mut Planner, d: f64, dir: bool, rope: f64, v_min: f64) -> (f64, f64, f64) {
+    let target = if dir { 10.0 + d } else { 10.0 - d };
+    p.start_move(0.0, 10.0, target, rope).unwrap();
+    let t1 = sway_period_s(rope);
+    (target, t1, d / v_min + 6.0 * t1 + 5.0)
+}
+
+/// Where the move would end (driven on a clone), then the move driven with a stop at
+/// `stop_fraction` of that time: (stage, time, position, stop time).
+fn drive_with_stop(
+    p: &mut Planner,
+    v_min: f64,
+    jitter: &[f64],
+    limit_s: f64,
+    stop_fraction: f64,
+) -> (Stage, f64, f64, f64) {
+    let mut probe = p.clone();
+    let (_, t_end, _) = drive(&mut probe, v_min, 10.0, jitter, limit_s, None);
+    let stop_at = stop_fraction * t_end;
+    let (stage, t, x) = drive(p, v_min, 10.0, jitter, limit_s, Some(stop_at));
+    (stage, t, x, stop_at)
+}
+
 fn speeds() -> impl Strategy<Value = (f64, f64)> {
     (0.3f64..2.0, 0.05f64..0.4).prop_map(|(v_max, f)| (v_max, (f * v_max).max(0.03)))
 }
@@ -98,11 +123,8 @@ proptest! {
         tau in 0.0f64..0.3,
         jitter in prop::collection::vec(0.005f64..0.015, 16),
     ) {
-        let target = if dir { 10.0 + d } else { 10.0 - d };
         let mut p = Planner::new(params(v_max, v_min, tau));
-        p.start_move(0.0, 10.0, target, rope).unwrap();
-        let t1 = sway_period_s(rope);
-        let limit = d / v_min + 6.0 * t1 + 5.0;
+        let (target, _, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
         let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, None);
         prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
         // The kinematic drive has no delay, so a configured τ only moves switches:
@@ -120,16 +142,10 @@ proptest! {
         stop_fraction in 0.0f64..1.0,
         jitter in prop::collection::vec(0.005f64..0.015, 16),
     ) {
-        let target = if dir { 10.0 + d } else { 10.0 - d };
         let mut p = Planner::new(params(v_max, v_min, tau));
-        p.start_move(0.0, 10.0, target, rope).unwrap();
-        let t1 = sway_period_s(rope);
-        let limit = d / v_min + 6.0 * t1 + 5.0;
-        // Where the move would end, then stop somewhere inside it.
-        let mut probe = p.clone();
-        let (_, t_end, _) = drive(&mut probe, v_min, 10.0, &jitter, limit, None);
-        let stop_at = stop_fraction * t_end;
-        let (stage, t, _) = drive(&mut p, v_min, 10.0, &jitter, limit, Some(stop_at));
+        let (_, t1, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
+        // Stop somewhere inside the move.
+        let (stage, t, _, stop_at) = drive_with_stop(&mut p, v_min, &jitter, limit, stop_fraction);
         prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
         // Finishing a stage-1 ramp plus one period down, or a creep period plus brake.
         prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
@@ -279,14 +295,11 @@ proptest! {
         a_max in prop::option::of(0.05f64..2.0),
         jitter in prop::collection::vec(0.005f64..0.015, 16),
     ) {
-        let target = if dir { 10.0 + d } else { 10.0 - d };
         let mut p = Planner::new(direct_params(v_max, v_min, tau, a_max));
-        p.start_move(0.0, 10.0, target, rope).unwrap();
+        let (target, _, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
         if let Some(a) = a_max {
             prop_assert!(p.max_accel_mps2() <= a + 1e-12);
         }
-        let t1 = sway_period_s(rope);
-        let limit = d / v_min + 6.0 * t1 + 5.0;
         let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, None);
         prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
         prop_assert!((x - target).abs() <= v_max * tau + 0.005, "stopped at {} for {}", x, target);
@@ -302,15 +315,9 @@ proptest! {
         stop_fraction in 0.0f64..1.0,
         jitter in prop::collection::vec(0.005f64..0.015, 16),
     ) {
-        let target = if dir { 10.0 + d } else { 10.0 - d };
         let mut p = Planner::new(direct_params(v_max, v_min, tau, None));
-        p.start_move(0.0, 10.0, target, rope).unwrap();
-        let t1 = sway_period_s(rope);
-        let limit = d / v_min + 6.0 * t1 + 5.0;
-        let mut probe = p.clone();
-        let (_, t_end, _) = drive(&mut probe, v_min, 10.0, &jitter, limit, None);
-        let stop_at = stop_fraction * t_end;
-        let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, Some(stop_at));
+        let (target, t1, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
+        let (stage, t, x, stop_at) = drive_with_stop(&mut p, v_min, &jitter, limit, stop_fraction);
         prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
         prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
         // Never beyond the target (the kinematic drive has no delay: the τ margin).
