@@ -50,44 +50,68 @@ pub(crate) fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> PlotError + 
 /// A chart of f64 against f64.
 pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
-/// A figure drawn the same on any backend.
+/// A plotters backend whose errors can be reported.
+pub(crate) trait Backend: DrawingBackend<ErrorType: 'static> {}
+
+impl<B: DrawingBackend<ErrorType: 'static>> Backend for B {}
+
+/// A figure drawn the same on any backend, below its title.
 pub(crate) trait Figure {
-    fn draw<DB: DrawingBackend>(
+    fn draw<DB: Backend>(
         &self,
-        root: DrawingArea<DB, Shift>,
+        area: &DrawingArea<DB, Shift>,
         path: &Path,
-    ) -> Result<(), PlotError>
-    where
-        DB::ErrorType: 'static;
+    ) -> Result<(), PlotError>;
 }
 
-/// Write `fig` as `<stem>.svg` and `<stem>.png` into `dir`; returns their paths.
+/// Write `fig` under `title` as `<stem>.svg` and `<stem>.png` into `dir`; returns
+/// their paths.
 pub(crate) fn write_figure(
     fig: &impl Figure,
     dir: &Path,
     stem: &str,
     size: (u32, u32),
+    title: &str,
 ) -> Result<Vec<PathBuf>, PlotError> {
     register_font();
     std::fs::create_dir_all(dir).map_err(|e| PlotError::Dir(dir.display().to_string(), e))?;
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    fig.draw(SVGBackend::new(&svg, size).into_drawing_area(), &svg)?;
-    fig.draw(BitMapBackend::new(&png, size).into_drawing_area(), &png)?;
+    draw_titled(
+        fig,
+        SVGBackend::new(&svg, size).into_drawing_area(),
+        title,
+        &svg,
+    )?;
+    draw_titled(
+        fig,
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        title,
+        &png,
+    )?;
     Ok(vec![svg, png])
 }
 
+fn draw_titled<DB: Backend>(
+    fig: &impl Figure,
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    path: &Path,
+) -> Result<(), PlotError> {
+    root.fill(&WHITE).map_err(err(path))?;
+    let area = root.titled(title, (FONT, 22)).map_err(err(path))?;
+    fig.draw(&area, path)?;
+    root.present().map_err(err(path))
+}
+
 /// A chart on `area` with its mesh: time on x, `y_desc` on y.
-pub(crate) fn time_chart<'a, DB: DrawingBackend>(
+pub(crate) fn time_chart<'a, DB: Backend>(
     area: &'a DrawingArea<DB, Shift>,
     t_max_s: f64,
     y: std::ops::Range<f64>,
     y_desc: &str,
     path: &Path,
-) -> Result<Chart<'a, DB>, PlotError>
-where
-    DB::ErrorType: 'static,
-{
+) -> Result<Chart<'a, DB>, PlotError> {
     let mut chart = ChartBuilder::on(area)
         .margin(10)
         .x_label_area_size(35)
@@ -105,16 +129,13 @@ where
 }
 
 /// One labelled line (with its legend entry).
-pub(crate) fn line<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn line<'a, DB: Backend + 'a>(
     chart: &mut Chart<'a, DB>,
     points: impl IntoIterator<Item = (f64, f64)>,
     style: ShapeStyle,
     label: String,
     path: &Path,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
+) -> Result<(), PlotError> {
     chart
         .draw_series(LineSeries::new(points, style))
         .map_err(err(path))?
@@ -124,14 +145,11 @@ where
 }
 
 /// The chart's legend (at `position`, plotters' default when `None`).
-pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
+pub(crate) fn legend<'a, DB: Backend + 'a>(
     chart: &mut Chart<'a, DB>,
     position: Option<SeriesLabelPosition>,
     path: &Path,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
+) -> Result<(), PlotError> {
     let mut labels = chart.configure_series_labels();
     if let Some(p) = position {
         labels.position(p);
@@ -179,21 +197,15 @@ fn ranges(trace: &Trace, axes: &[usize]) -> Range {
 }
 
 /// Speed (reference and true) and sway of the moving axes against time.
-struct SpeedSway<'a> {
-    trace: &'a Trace,
-    title: &'a str,
-}
+struct SpeedSway<'a>(&'a Trace);
 
 impl Figure for SpeedSway<'_> {
-    fn draw<DB: DrawingBackend>(
+    fn draw<DB: Backend>(
         &self,
-        root: DrawingArea<DB, Shift>,
+        root: &DrawingArea<DB, Shift>,
         path: &Path,
-    ) -> Result<(), PlotError>
-    where
-        DB::ErrorType: 'static,
-    {
-        let trace = self.trace;
+    ) -> Result<(), PlotError> {
+        let trace = self.0;
         let axes = {
             let m = trace.moving_axes();
             if m.is_empty() {
@@ -203,8 +215,6 @@ impl Figure for SpeedSway<'_> {
             }
         };
         let r = ranges(trace, &axes);
-        root.fill(&WHITE).map_err(err(path))?;
-        let root = root.titled(self.title, (FONT, 22)).map_err(err(path))?;
         let (top, bottom) = root.split_vertically(SIZE.1 / 2 - 20);
         let mut speed = time_chart(&top, r.t_max_s, r.v_min..r.v_max, "speed (m/s)", path)?;
         let sway_range = -r.sway_max_deg..r.sway_max_deg;
@@ -241,9 +251,7 @@ impl Figure for SpeedSway<'_> {
             )?;
         }
         legend(&mut speed, None, path)?;
-        legend(&mut sway, None, path)?;
-        root.present().map_err(err(path))?;
-        Ok(())
+        legend(&mut sway, None, path)
     }
 }
 
@@ -252,7 +260,7 @@ pub fn write_plots(trace: &Trace, dir: &Path, title: &str) -> Result<Vec<PathBuf
     if trace.rows.is_empty() {
         return Err(PlotError::Empty);
     }
-    write_figure(&SpeedSway { trace, title }, dir, "speed_sway", SIZE)
+    write_figure(&SpeedSway(trace), dir, "speed_sway", SIZE, title)
 }
 
 #[cfg(test)]

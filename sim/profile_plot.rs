@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use crane_planner::runner::TraceRow;
 
-use crate::plot::{err, legend, line, time_chart, write_figure, Figure, PlotError, FONT};
+use crate::plot::{legend, line, time_chart, write_figure, Backend, Figure, PlotError};
 
 const SIZE: (u32, u32) = (1000, 900);
 const PAPER: RGBColor = RGBColor(31, 119, 180);
@@ -17,17 +17,14 @@ const DIRECT: RGBColor = RGBColor(214, 39, 40);
 
 type Series<'a> = (&'a str, RGBColor, &'a [TraceRow]);
 
-fn panel<DB: DrawingBackend>(
+fn panel<DB: Backend>(
     area: &DrawingArea<DB, Shift>,
     runs: &[Series],
     y_desc: &str,
     y: &dyn Fn(&TraceRow) -> f64,
     reference: Option<&dyn Fn(&TraceRow) -> f64>,
     path: &Path,
-) -> Result<(), PlotError>
-where
-    DB::ErrorType: 'static,
-{
+) -> Result<(), PlotError> {
     let t_max = runs
         .iter()
         .flat_map(|r| r.2.iter().map(|x| x.t_s))
@@ -67,20 +64,14 @@ where
 struct Profiles<'a> {
     paper: &'a [TraceRow],
     direct: &'a [TraceRow],
-    title: &'a str,
 }
 
 impl Figure for Profiles<'_> {
-    fn draw<DB: DrawingBackend>(
+    fn draw<DB: Backend>(
         &self,
-        root: DrawingArea<DB, Shift>,
+        root: &DrawingArea<DB, Shift>,
         path: &Path,
-    ) -> Result<(), PlotError>
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE).map_err(err(path))?;
-        let root = root.titled(self.title, (FONT, 22)).map_err(err(path))?;
+    ) -> Result<(), PlotError> {
         let parts = root.split_evenly((3, 1));
         let runs: [Series; 2] = [
             ("paper", PAPER, self.paper),
@@ -102,9 +93,7 @@ impl Figure for Profiles<'_> {
             &|x| x.position_m,
             None,
             path,
-        )?;
-        root.present().map_err(err(path))?;
-        Ok(())
+        )
     }
 }
 
@@ -132,9 +121,8 @@ pub fn write_profile_plot(
     let fig = Profiles {
         paper: &paper,
         direct: &direct,
-        title,
     };
-    write_figure(&fig, dir, "profiles", SIZE)
+    write_figure(&fig, dir, "profiles", SIZE, title)
 }
 
 #[cfg(test)]
