@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use console_support::{commissioned_config, run_sim, Daemon};
+use console_support::sim::run_connected;
+use console_support::{commissioned_config, Daemon};
 
 fn chromium() -> Option<PathBuf> {
     let names = ["chromium", "chromium-browser", "google-chrome"];
@@ -84,7 +85,7 @@ fn headless_chromium_renders_both_axes_and_a_chart() {
     // A move in the background, so the live chart has motion to draw.
     let sim = {
         let (modbus, config) = (d.modbus, config.clone());
-        std::thread::spawn(move || run_sim(modbus, &config, "paper_8m"))
+        std::thread::spawn(move || run_connected(modbus, &config, "paper_8m"))
     };
     let t0 = Instant::now();
     loop {

@@ -9,7 +9,8 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use console_support::{commissioned_config, request, run_sim, sim_axis, Daemon, DAEMON};
+use console_support::sim::{axis, run_connected};
+use console_support::{commissioned_config, request, Daemon, DAEMON};
 use prometheus_parse::{Scrape, Value};
 
 fn scrape(d: &Daemon) -> Scrape {
@@ -46,7 +47,7 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
         None
     );
 
-    let (code, report, text) = run_sim(d.modbus, &config, "paper_8m");
+    let (code, report, text) = run_connected(d.modbus, &config, "paper_8m");
     // 1 = the scenario's accuracy expectations were not met (possible on a
     // loaded machine); the console must report the move all the same.
     assert!(
@@ -57,7 +58,7 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
     if code == 1 {
         eprintln!("note: the scenario's expectations were not met:\n{text}");
     }
-    let t = sim_axis(&report, "trolley");
+    let t = axis(&report, "trolley");
     assert_eq!(t["final_fault"], 0, "{text}");
     let target_m = t["target_m"].as_f64().unwrap();
     let sim_error_m = target_m - t["final_position_m"].as_f64().unwrap();

@@ -6,7 +6,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{f32_words, words_f32, Daemon, Map, Plc, BIN};
+use common::{f32_words, rt, words_f32, Daemon, Map, Plc, BIN};
 use tokio_modbus::prelude::*;
 
 const AXES: [&str; 2] = ["bridge", "trolley"];
@@ -45,13 +45,6 @@ fn the_map_has_every_field_of_the_contract() {
             assert_eq!(map.get(&name).access, a, "{name}");
         }
     }
-}
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
 }
 
 #[test]
@@ -411,13 +404,7 @@ fn sighup_with_a_broken_config_file_changes_nothing() {
         .args(["-HUP", &pid])
         .status()
         .unwrap();
-    rt().block_on(async {
-        let mut plc = Plc::new(d.addr).await;
-        let h0 = plc.read_u16("controller.heartbeat").await;
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        let h1 = plc.read_u16("controller.heartbeat").await;
-        assert!(h1.wrapping_sub(h0) >= 10, "cycles stopped: {h0} → {h1}");
-    });
+    common::assert_control_cycles_run(d.addr);
     std::thread::sleep(Duration::from_millis(100));
     let log = d.log_lines().join("\n");
     assert!(log.contains("SIGHUP"), "SIGHUP not logged:\n{log}");

@@ -10,14 +10,7 @@ mod common;
 use std::time::{Duration, Instant};
 
 use common::rig::{Rig, MAX_RAMP_STEP_MPS, STATUS_PLC_ALIVE, TROLLEY};
-use common::Daemon;
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-}
+use common::{rt, Daemon};
 
 /// Injected in cruise: t1 ≈ 4.0 s at 4 m rope, so 4.5 s into a 5 → 20 m move.
 const CRUISE_S: f64 = 4.5;

@@ -13,16 +13,9 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use common::rig::{Rig, MAX_RAMP_STEP_MPS, TROLLEY};
-use common::{f32_words, Daemon};
+use common::{f32_words, rt, Daemon};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_modbus::prelude::*;
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-}
 
 /// Standstill, position NaN/±inf/absurd: no fault until a move is commanded,
 /// then the move is refused with code 3 (latched), the crane never moves, and

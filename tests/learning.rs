@@ -10,53 +10,23 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Daemon, Plc};
+use common::{rt, Daemon, Plc};
 use serde_json::Value;
 use tokio_modbus::client::Writer as _;
 
-const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
-const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
-
-fn scenario(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("sim/scenarios")
-        .join(format!("{name}.toml"))
-}
+#[path = "common/sim.rs"]
+mod sim;
+use sim::{f as num, scenario, DAEMON};
 
 /// `crane-sim run ... --json`: (exit code, report, everything for a message).
 fn sim(args: &[&str]) -> (i32, Value, String) {
-    let out = Command::new(SIM)
-        .args(["run", "--quiet", "--json"])
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run crane-sim");
-    let text = format!(
-        "exit {:?}\n--- stdout\n{}\n--- stderr\n{}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("no JSON report ({e})\n{text}"));
-    (out.status.code().unwrap_or(-1), report, text)
+    sim::report_of(&sim::run_with_args(args, &[]), "crane-sim")
 }
 
 fn trolley(report: &Value) -> &Value {
-    report["axes"]
-        .as_array()
-        .and_then(|a| a.iter().find(|x| x["axis"] == "trolley"))
-        .unwrap_or_else(|| panic!("no trolley in {report}"))
-}
-
-fn num(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} missing in {v}"))
+    sim::axis(report, "trolley")
 }
 
 /// Wait for a daemon log line containing every one of `needles`.
@@ -74,13 +44,6 @@ fn wait_log(d: &Daemon, seen: &mut Vec<String>, needles: &[&str], secs: u64) -> 
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-}
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
 }
 
 #[test]

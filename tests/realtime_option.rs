@@ -6,7 +6,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{Daemon, Plc};
+use common::Daemon;
 
 /// SCHED_FIFO 10 (granted or refused, depending on the machine) and a CPU that
 /// does not exist (always refused): one warning for the CPU, no crash, cycles run.
@@ -16,17 +16,7 @@ fn realtime_requests_are_granted_or_warned_about_never_fatal() {
     let cfg = dir.path().join("config.toml");
     std::fs::write(&cfg, "[control]\nrealtime_priority = 10\ncpu = 1023\n").unwrap();
     let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    rt.block_on(async {
-        let mut plc = Plc::new(d.addr).await;
-        let h0 = plc.read_u16("controller.heartbeat").await;
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        let h1 = plc.read_u16("controller.heartbeat").await;
-        assert!(h1.wrapping_sub(h0) >= 10, "cycles stopped: {h0} → {h1}");
-    });
+    common::assert_control_cycles_run(d.addr);
     std::thread::sleep(Duration::from_millis(100));
     let log = d.log_lines().join("\n");
     let pin_warnings = log.matches("could not pin the control thread").count();

@@ -229,4 +229,23 @@ impl Plc {
             .unwrap();
     }
 }
+/// A current-thread tokio runtime for a test's Modbus client.
+pub fn rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// The control cycle runs: `controller.heartbeat` advances by at least 10 in 300 ms.
+pub fn assert_control_cycles_run(addr: SocketAddr) {
+    rt().block_on(async {
+        let mut plc = Plc::new(addr).await;
+        let h0 = plc.read_u16("controller.heartbeat").await;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let h1 = plc.read_u16("controller.heartbeat").await;
+        assert!(h1.wrapping_sub(h0) >= 10, "cycles stopped: {h0} → {h1}");
+    });
+}
+
 pub mod rig;

@@ -7,6 +7,7 @@
 #![allow(dead_code)]
 
 use std::ffi::OsStr;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -32,34 +33,56 @@ pub fn describe(out: &Output) -> String {
     )
 }
 
-/// `crane-sim run --quiet --json --spawn-daemon DAEMON --scenario <path> <extra>`
-/// with `env` set (the spawned daemon inherits it).
-pub fn run_json(path: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
+/// `crane-sim run --quiet --json <args>` with `env` set (a daemon it spawns
+/// inherits it).
+pub fn run_with_args<S: AsRef<OsStr>>(args: &[S], env: &[(&str, &str)]) -> Output {
     let mut cmd = Command::new(SIM);
-    cmd.args([
-        "run",
-        "--quiet",
-        "--json",
-        "--spawn-daemon",
-        DAEMON,
-        "--scenario",
-    ])
-    .arg(path)
-    .args(extra)
-    .stdin(Stdio::null());
+    cmd.args(["run", "--quiet", "--json"])
+        .args(args)
+        .stdin(Stdio::null());
     for (k, v) in env {
-        cmd.env(OsStr::new(k), OsStr::new(v));
+        cmd.env(k, v);
     }
     cmd.output().expect("run crane-sim")
 }
 
+/// The JSON report of a run: (exit code, report, description); `what` names the run.
+pub fn report_of(out: &Output, what: &str) -> (i32, Value, String) {
+    let text = describe(out);
+    let report: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{what}: no JSON report ({e})\n{text}"));
+    (out.status.code().unwrap_or(-1), report, text)
+}
+
+/// [`run_with_args`] on the scenario file `path` with a daemon crane-sim spawns.
+pub fn run_json(path: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut args: Vec<&OsStr> = ["--spawn-daemon", DAEMON, "--scenario"]
+        .map(OsStr::new)
+        .to_vec();
+    args.push(path.as_os_str());
+    args.extend(extra.iter().map(OsStr::new));
+    run_with_args(&args, env)
+}
+
 /// [`run_json`] on `sim/scenarios/<name>.toml`: (exit code, report, description).
 pub fn run(name: &str, extra: &[&str], env: &[(&str, &str)]) -> (i32, Value, String) {
-    let out = run_json(&scenario(name), extra, env);
-    let text = describe(&out);
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{name}: no JSON report ({e})\n{text}"));
-    (out.status.code().unwrap_or(-1), report, text)
+    report_of(&run_json(&scenario(name), extra, env), name)
+}
+
+/// `sim/scenarios/<name>.toml` run against the daemon at `modbus` with its
+/// `config` (`--connect`): (exit code, report, description).
+pub fn run_connected(modbus: SocketAddr, config: &Path, name: &str) -> (i32, Value, String) {
+    let path = scenario(name);
+    let addr = modbus.to_string();
+    let args: [&OsStr; 6] = [
+        "--connect".as_ref(),
+        addr.as_ref(),
+        "--config".as_ref(),
+        config.as_os_str(),
+        "--scenario".as_ref(),
+        path.as_os_str(),
+    ];
+    report_of(&run_with_args(&args, &[]), name)
 }
 
 /// The report of axis `name`.

@@ -12,14 +12,9 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-pub const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
-pub const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
-
-pub fn scenario(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("sim/scenarios")
-        .join(format!("{name}.toml"))
-}
+#[path = "../common/sim.rs"]
+pub mod sim;
+pub use sim::{scenario, DAEMON, SIM};
 
 /// `crane-sim commission` for a scenario: the daemon config for its plant.
 pub fn commissioned_config(dir: &Path, name: &str) -> PathBuf {
@@ -152,35 +147,4 @@ pub fn try_request(addr: SocketAddr, method: &str, path: &str) -> std::io::Resul
         .ok_or_else(|| std::io::Error::other(format!("no status line in {head:?}")))?;
     // The console answers with Content-Length (never chunked) for these bodies.
     Ok((status, body.to_string()))
-}
-
-/// `crane-sim run --connect ADDR --config CFG --scenario NAME --json`:
-/// (exit code, report).
-pub fn run_sim(modbus: SocketAddr, config: &Path, name: &str) -> (i32, serde_json::Value, String) {
-    let out = Command::new(SIM)
-        .args(["run", "--quiet", "--json", "--connect", &modbus.to_string()])
-        .arg("--config")
-        .arg(config)
-        .arg("--scenario")
-        .arg(scenario(name))
-        .stdin(Stdio::null())
-        .output()
-        .expect("run crane-sim");
-    let text = format!(
-        "exit {:?}\n--- stdout\n{}\n--- stderr\n{}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{name}: no JSON report ({e})\n{text}"));
-    (out.status.code().unwrap_or(-1), report, text)
-}
-
-/// The report's entry for `axis`.
-pub fn sim_axis<'a>(report: &'a serde_json::Value, axis: &str) -> &'a serde_json::Value {
-    report["axes"]
-        .as_array()
-        .and_then(|a| a.iter().find(|x| x["axis"] == axis))
-        .unwrap_or_else(|| panic!("no axis {axis} in {report}"))
 }
