@@ -1,16 +1,10 @@
 //! `[learning]`: defaults, `$STATE_DIRECTORY`, explicit values, refusals.
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 
 use super::*;
 
-fn env(pairs: &[(&str, &str)]) -> HashMap<String, String> {
-    pairs
-        .iter()
-        .map(|(k, v)| (k.to_string(), v.to_string()))
-        .collect()
-}
+use super::load::tests::env;
 
 #[test]
 fn default_is_enabled_in_memory() {

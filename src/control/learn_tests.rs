@@ -8,7 +8,7 @@ use super::cycle::{ControlCycle, Diagnostics};
 use crate::config::Config;
 use crate::planner::learn::LearnedState;
 use crate::plant::{Plant, PlantParams};
-use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+use crate::registers::{ControllerOutputs, PlcInputs};
 
 const DT: f64 = 0.01;
 const T: usize = 1; // trolley
@@ -34,21 +34,7 @@ impl Rig {
             ..PlantParams::default()
         })
         .unwrap();
-        let mut cycle = ControlCycle::new(cfg);
-        let inputs = PlcInputs {
-            heartbeat: 0,
-            rope_length_m: 4.0,
-            axes: vec![
-                AxisInputs {
-                    position_m: 1.0,
-                    target_m: 1.0,
-                    command: 0,
-                    command_seq: 0,
-                };
-                2
-            ],
-        };
-        let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+        let (cycle, inputs, out) = super::tests::first_cycle(cfg, 1.0, 1.0);
         let mut rig = Rig {
             cycle,
             inputs,

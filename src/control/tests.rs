@@ -8,6 +8,31 @@ use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
 
 const DT: f64 = 0.01;
 
+/// A control cycle on `cfg` after its first run, every axis at `position_m`
+/// with `target_m` and no command, rope 4 m: the cycle, the PLC inputs, the outputs.
+pub(super) fn first_cycle(
+    cfg: &Config,
+    position_m: f32,
+    target_m: f32,
+) -> (ControlCycle, PlcInputs, ControllerOutputs) {
+    let mut cycle = ControlCycle::new(cfg);
+    let inputs = PlcInputs {
+        heartbeat: 0,
+        rope_length_m: 4.0,
+        axes: vec![
+            AxisInputs {
+                position_m,
+                target_m,
+                command: 0,
+                command_seq: 0,
+            };
+            cfg.axes.len()
+        ],
+    };
+    let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+    (cycle, inputs, out)
+}
+
 /// A PLC + ideal crane around the cycle.
 struct Rig {
     cycle: ControlCycle,
@@ -24,21 +49,7 @@ impl Rig {
     fn new() -> Self {
         let cfg = Config::default();
         let n = cfg.axes.len();
-        let mut cycle = ControlCycle::new(&cfg);
-        let inputs = PlcInputs {
-            heartbeat: 0,
-            rope_length_m: 4.0,
-            axes: vec![
-                AxisInputs {
-                    position_m: 5.0,
-                    target_m: 0.0,
-                    command: 0,
-                    command_seq: 0,
-                };
-                n
-            ],
-        };
-        let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+        let (cycle, inputs, out) = first_cycle(&cfg, 5.0, 0.0);
         let mut rig = Rig {
             cycle,
             inputs,
