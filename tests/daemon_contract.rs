@@ -394,8 +394,7 @@ fn bad_configs_are_refused_by_key_before_binding() {
 #[test]
 fn sighup_with_a_broken_config_file_changes_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("config.toml");
-    std::fs::write(&path, "[control]\ncycle_ms = 10\n").unwrap();
+    let path = common::config_file(&dir, "[control]\ncycle_ms = 10\n");
     let d = Daemon::start(&["--config", path.to_str().unwrap()]);
     // The operator breaks the file, then asks for a reload.
     std::fs::write(&path, "[control]\ncycle_ms = \"fast\"\n[nonsense\n").unwrap();

@@ -451,9 +451,7 @@ fn repeated_move_every_cycle_runs_one_move() {
 }
 
 fn config_file(dir: &tempfile::TempDir, server: &str) -> std::path::PathBuf {
-    let p = dir.path().join("config.toml");
-    std::fs::write(&p, format!("[server]\n{server}\n")).unwrap();
-    p
+    common::config_file(dir, &format!("[server]\n{server}\n"))
 }
 
 async fn connect_from(local: &str, addr: SocketAddr) -> std::io::Result<tokio::net::TcpStream> {

@@ -54,12 +54,10 @@ async fn reader(addr: SocketAddr, lo: u16, n: u16, end: Instant) -> ReaderTally 
 #[test]
 fn six_readers_reconnecting_for_10_s_never_displace_the_plc() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("config.toml");
-    std::fs::write(
-        &cfg,
+    let cfg = common::config_file(
+        &dir,
         "[server]\nmax_connections = 4\nwriters = [\"127.0.0.2\"]\n",
-    )
-    .unwrap();
+    );
     let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

@@ -13,8 +13,7 @@ use common::Daemon;
 #[test]
 fn realtime_requests_are_granted_or_warned_about_never_fatal() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("config.toml");
-    std::fs::write(&cfg, "[control]\nrealtime_priority = 10\ncpu = 1023\n").unwrap();
+    let cfg = common::config_file(&dir, "[control]\nrealtime_priority = 10\ncpu = 1023\n");
     let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
     common::assert_control_cycles_run(d.addr);
     std::thread::sleep(Duration::from_millis(100));

@@ -229,6 +229,13 @@ impl Plc {
             .unwrap();
     }
 }
+/// Write `toml` as `config.toml` in `dir`; its path.
+pub fn config_file(dir: &tempfile::TempDir, toml: &str) -> std::path::PathBuf {
+    let p = dir.path().join("config.toml");
+    std::fs::write(&p, toml).unwrap();
+    p
+}
+
 /// A current-thread tokio runtime for a test's Modbus client.
 pub fn rt() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_current_thread()
