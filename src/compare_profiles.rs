@@ -122,19 +122,12 @@ pub fn compare_profiles(
         if !(case.distance_m.is_finite() && case.distance_m > 0.0 && case.rope_length_m > 0.0) {
             return Err(CompareError::Bad("case"));
         }
-        let nominal = case_plant(template, case);
-        let (params, _) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
+        let (nominal, per_profile) =
+            commissioned_per_profile(case, template, v_max_mps, v_min_mps)?;
         let mut figures = [ProfileFigures::default(); 2];
-        for (fig, profile) in figures
-            .iter_mut()
-            .zip([MotionProfile::Paper, MotionProfile::Direct])
-        {
-            let params = PlannerParams {
-                profile,
-                ..params.clone()
-            };
+        for (fig, params) in figures.iter_mut().zip(&per_profile) {
             for seed in 0..seeds {
-                let r = one_case_run(&params, &nominal, case, seed, &opts)?;
+                let r = one_case_run(params, &nominal, case, seed, &opts)?;
                 fig.runs += 1;
                 fig.arrived += usize::from(r.arrived);
                 fig.mean_time_s += r.move_time_s / seeds as f64;
@@ -161,6 +154,26 @@ pub fn compare_profiles(
 
 /// Length of the warm-up move before each measured move, m.
 pub const WARM_UP_M: f64 = 6.0;
+
+/// The case's crane and the planner commissioned on it (table at 4 m), once per
+/// profile: paper, direct.
+fn commissioned_per_profile(
+    case: &ProfileCase,
+    template: &PlantParams,
+    v_max_mps: f64,
+    v_min_mps: f64,
+) -> Result<(PlantParams, [PlannerParams; 2]), CompareError> {
+    let nominal = case_plant(template, case);
+    let (params, _) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
+    let with = |profile| PlannerParams {
+        profile,
+        ..params.clone()
+    };
+    Ok((
+        nominal,
+        [with(MotionProfile::Paper), with(MotionProfile::Direct)],
+    ))
+}
 
 /// Warm-up move, then the measured move; returns the measured move.
 fn one_case_run(
@@ -202,23 +215,15 @@ pub fn profile_traces(
     v_max_mps: f64,
     v_min_mps: f64,
 ) -> Result<[Vec<crate::runner::TraceRow>; 2], CompareError> {
-    let nominal = case_plant(template, case);
-    let (params, _) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
+    let (nominal, per_profile) = commissioned_per_profile(case, template, v_max_mps, v_min_mps)?;
     let opts = RunOptions {
         record_trace: true,
         timeout_s: 200.0,
         ..RunOptions::default()
     };
     let mut out = [Vec::new(), Vec::new()];
-    for (slot, profile) in out
-        .iter_mut()
-        .zip([MotionProfile::Paper, MotionProfile::Direct])
-    {
-        let params = PlannerParams {
-            profile,
-            ..params.clone()
-        };
-        let r = one_case_run(&params, &nominal, case, 0, &opts)?;
+    for (slot, params) in out.iter_mut().zip(&per_profile) {
+        let r = one_case_run(params, &nominal, case, 0, &opts)?;
         *slot = r.trace.unwrap_or_default();
     }
     Ok(out)

@@ -403,10 +403,15 @@ mod tests {
         assert_ne!(run(0.002, 5).trace, run(0.002, 6).trace);
     }
 
+    /// The ideal plant and a naive controller at 0.1 m/s braking 0.02 m early.
+    fn slow_naive_move() -> (Plant, ConstThenZero) {
+        let plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
+        (plant, ConstThenZero::new(0.1, 0.02))
+    }
+
     #[test]
     fn timeout_reports_not_arrived() {
-        let mut plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
-        let mut c = ConstThenZero::new(0.1, 0.02);
+        let (mut plant, mut c) = slow_naive_move();
         let opts = RunOptions {
             timeout_s: 2.0,
             settle_s: 0.0,
@@ -419,8 +424,7 @@ mod tests {
 
     #[test]
     fn refusals_are_errors() {
-        let mut plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
-        let mut c = ConstThenZero::new(0.1, 0.02);
+        let (mut plant, mut c) = slow_naive_move();
         let bad = RunOptions {
             cycle_s: 0.0,
             ..RunOptions::default()
