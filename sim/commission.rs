@@ -227,14 +227,23 @@ pub fn describe(measured: &[AxisCommissioning]) -> String {
 mod tests {
     use super::*;
 
-    #[test]
-    fn commissioned_config_loads_and_carries_the_measured_table() {
+    /// Commission the default scenario crane (rope 4 m, 10 ms PLC): what was
+    /// measured and the config written, loaded back.
+    fn commission_default_crane(
+        keep_dead_time: bool,
+    ) -> (Vec<AxisCommissioning>, crane_planner::config::Config) {
         let s = Scenario::from_toml("name = \"c\"\nrope_length_m = 4.0\n").expect("scenario");
         let dir = tempfile::tempdir().expect("tempdir");
         let out = dir.path().join("c.toml");
-        let m = write_config(None, &s, 0.01, &out, false).expect("commission");
-        assert_eq!(m.len(), 2);
+        let m = write_config(None, &s, 0.01, &out, keep_dead_time).expect("commission");
         let cfg = crane_planner::config::load(Some(&out)).expect("valid config");
+        (m, cfg)
+    }
+
+    #[test]
+    fn commissioned_config_loads_and_carries_the_measured_table() {
+        let (m, cfg) = commission_default_crane(false);
+        assert_eq!(m.len(), 2);
         let t = cfg.axes[1].planner.braking_table.points();
         assert_eq!(t.len(), SPEEDS_MPS.len());
         // The simulated drive's delay and lag make braking longer than the paper's 20 mm.
@@ -249,11 +258,7 @@ mod tests {
 
     #[test]
     fn keep_dead_time_writes_the_table_but_not_the_delay() {
-        let s = Scenario::from_toml("name = \"c\"\nrope_length_m = 4.0\n").expect("scenario");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let out = dir.path().join("c.toml");
-        let m = write_config(None, &s, 0.01, &out, true).expect("commission");
-        let cfg = crane_planner::config::load(Some(&out)).expect("valid config");
+        let (m, cfg) = commission_default_crane(true);
         assert_eq!(
             cfg.axes[1].planner.dead_time_s, 0.15,
             "the default's dead time"
