@@ -172,6 +172,9 @@ fn a_changed_braking_table_discards_only_that_axis_and_the_registers_show_it() {
     wait_log(&d, &mut seen, &["learned state loaded", "trolley"], 10);
     rt().block_on(async {
         let mut plc = Plc::new(d.addr).await;
+        // The log line comes as the state is loaded; the registers show it
+        // from the next control cycle on (it may not have run yet on a busy machine).
+        plc.next_cycle().await;
         assert_eq!(plc.read_f32("trolley.learned_delay_s").await, 0.2);
         assert_eq!(plc.read_f32("trolley.learned_speed_ratio").await, 0.985);
         assert_eq!(plc.read_u16("trolley.learned_moves").await, 3);

@@ -215,6 +215,20 @@ impl Plc {
         )
     }
 
+    /// Wait (at most 2 s) until `controller.heartbeat` changes: a control
+    /// cycle has published its outputs since this call.
+    pub async fn next_cycle(&mut self) {
+        let h0 = self.read_u16("controller.heartbeat").await;
+        let deadline = std::time::Instant::now() + Duration::from_secs(2);
+        while self.read_u16("controller.heartbeat").await == h0 {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "no control cycle in 2 s"
+            );
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    }
+
     pub async fn write_u16(&mut self, name: &str, v: u16) {
         let a = self.map.addr(name);
         self.ctx.write_single_register(a, v).await.unwrap().unwrap();
