@@ -5,8 +5,11 @@
 //! # Layout
 //! - [`cli`]: command line; [`scenario`]: scenario files; [`layout`]: the
 //!   register layout from the daemon's config, blocks and word codecs.
-//! - [`client`]: the PLC emulation (cycle, handshake, watchdog, reconnect,
-//!   fault injection); [`spawn`]: the daemon child process.
+//! - [`client`]: the PLC emulation — the cycle in `client.rs`, the Modbus link
+//!   (reconnect, FC16/FC3) in `client/link.rs`, the scenario executor (steps,
+//!   fault injection) in `client/executor.rs`, one simulated axis in
+//!   `client/axis.rs`, the heartbeat watchdog and the report beside them;
+//!   [`spawn`]: the daemon child process.
 //! - [`report`], [`trace`], [`plot`], [`progress`]: outputs.
 //! - [`demo`]: the one-command paper demo; [`compare`]: Table 2 and the motion
 //!   profiles in-process ([`profile_plot`]: paper vs direct on one figure).
