@@ -171,13 +171,15 @@ pub async fn connect(addr: SocketAddr, unit: u8) -> Context {
 }
 
 /// High word first, as INTERFACE.md's default.
-pub fn f32_words(v: f32) -> [u16; 2] {
-    let b = v.to_bits();
-    [(b >> 16) as u16, b as u16]
-}
+pub use plc::{f32_words, words_f32};
 
-pub fn words_f32(w: &[u16]) -> f32 {
-    f32::from_bits((u32::from(w[0]) << 16) | u32::from(w[1]))
+impl plc::Fields for Map {
+    fn address(&self, name: &str) -> u16 {
+        self.addr(name)
+    }
+    fn span(&self) -> (u16, u16) {
+        Map::span(self)
+    }
 }
 
 /// A PLC's view of the daemon: named reads and writes.
@@ -269,4 +271,5 @@ pub fn assert_control_cycles_run(addr: SocketAddr) {
     });
 }
 
+pub mod plc;
 pub mod rig;

@@ -9,7 +9,8 @@ use std::time::{Duration, Instant};
 use tokio_modbus::client::Context;
 use tokio_modbus::prelude::*;
 
-use super::{f32_words, words_f32, Map};
+use super::plc::PlcBlock;
+use super::Map;
 
 pub const AXES: [&str; 2] = ["bridge", "trolley"];
 pub const TROLLEY: usize = 1;
@@ -35,14 +36,11 @@ pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Con
     Ok(tokio_modbus::client::tcp::attach_slave(s, Slave(255)))
 }
 
+/// The PLC ([`PlcBlock`], which it derefs to) and its ideal crane.
 pub struct Rig {
-    pub ctx: Context,
+    pub plc: PlcBlock<Map>,
     pub addr: SocketAddr,
     pub local: IpAddr,
-    pub map: Map,
-    pub lo: u16,
-    pub regs: Vec<u16>,
-    pub heartbeat: u16,
     /// True positions of the ideal crane, per axis.
     pub pos: [f32; 2],
     /// Written as `trolley.position` instead of the true position.
@@ -64,16 +62,11 @@ impl Rig {
     }
 
     pub async fn from(local: IpAddr, addr: SocketAddr) -> Rig {
-        let map = Map::from_binary(None);
-        let (lo, _) = map.span();
+        let ctx = modbus_from(local, addr).await.expect("PLC connect");
         let mut r = Rig {
-            ctx: modbus_from(local, addr).await.expect("PLC connect"),
+            plc: PlcBlock::new(ctx, Map::from_binary(None)),
             addr,
             local,
-            map,
-            lo,
-            regs: Vec::new(),
-            heartbeat: 0,
             pos: [3.0, 5.0],
             trolley_position: None,
             rope_m: 4.0,
@@ -98,45 +91,12 @@ impl Rig {
             .expect("PLC reconnect");
     }
 
-    pub fn at(&self, name: &str) -> usize {
-        usize::from(self.map.addr(name) - self.lo)
-    }
-
-    /// From the last read of the whole map.
-    pub fn u16(&self, name: &str) -> u16 {
-        self.regs[self.at(name)]
-    }
-
-    pub fn f32(&self, name: &str) -> f32 {
-        let i = self.at(name);
-        words_f32(&self.regs[i..i + 2])
-    }
-
     pub fn fault(&self, axis: usize) -> u16 {
         self.u16(&format!("{}.fault", AXES[axis]))
     }
 
     pub fn stage(&self, axis: usize) -> u16 {
         self.u16(&format!("{}.stage", AXES[axis]))
-    }
-
-    pub async fn read_all(&mut self) {
-        let (lo, hi) = self.map.span();
-        self.regs = self
-            .ctx
-            .read_holding_registers(lo, hi - lo)
-            .await
-            .expect("PLC link lost (read)")
-            .unwrap();
-    }
-
-    pub async fn write_f32(&mut self, name: &str, v: f32) {
-        let a = self.map.addr(name);
-        self.ctx
-            .write_multiple_registers(a, &f32_words(v))
-            .await
-            .expect("PLC link lost (write)")
-            .unwrap();
     }
 
     /// One PLC cycle: read everything, integrate, write heartbeat, rope and
@@ -155,13 +115,7 @@ impl Rig {
             self.max_abs_ref = self.max_abs_ref.max(v.abs());
             self.refs[i] = v;
         }
-        self.heartbeat = self.heartbeat.wrapping_add(1);
-        let hb = self.map.addr("plc.heartbeat");
-        self.ctx
-            .write_single_register(hb, self.heartbeat)
-            .await
-            .expect("PLC link lost (heartbeat)")
-            .unwrap();
+        self.plc.beat().await;
         let rope = self.rope_m;
         self.write_f32("hoist.rope_length", rope).await;
         let bridge = self.pos[0];
@@ -180,17 +134,10 @@ impl Rig {
     /// Write target, command and the next command_seq (command and seq in
     /// one FC16: they are adjacent).
     pub async fn send(&mut self, axis: usize, command: u16, target_m: f32) -> u16 {
-        let name = AXES[axis];
-        self.write_f32(&format!("{name}.target"), target_m).await;
         self.seq[axis] = self.seq[axis].wrapping_add(1);
-        let a = self.map.addr(&format!("{name}.command"));
-        assert_eq!(self.map.addr(&format!("{name}.command_seq")), a + 1);
-        self.ctx
-            .write_multiple_registers(a, &[command, self.seq[axis]])
-            .await
-            .expect("PLC link lost (command)")
-            .unwrap();
-        self.seq[axis]
+        let seq = self.seq[axis];
+        self.plc.command(AXES[axis], command, target_m, seq).await;
+        seq
     }
 
     /// Send a command and wait for its acknowledgement: (result, stage, fault).
@@ -232,5 +179,18 @@ impl Rig {
             self.tick().await;
         }
         self.stage(TROLLEY) == stage
+    }
+}
+
+impl std::ops::Deref for Rig {
+    type Target = PlcBlock<Map>;
+    fn deref(&self) -> &PlcBlock<Map> {
+        &self.plc
+    }
+}
+
+impl std::ops::DerefMut for Rig {
+    fn deref_mut(&mut self) -> &mut PlcBlock<Map> {
+        &mut self.plc
     }
 }
