@@ -13,16 +13,9 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use common::rig::{Rig, MAX_RAMP_STEP_MPS, TROLLEY};
-use common::{f32_words, Daemon};
+use common::{f32_words, rt, Daemon};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_modbus::prelude::*;
-
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-}
 
 /// Standstill, position NaN/±inf/absurd: no fault until a move is commanded,
 /// then the move is refused with code 3 (latched), the crane never moves, and
@@ -458,9 +451,7 @@ fn repeated_move_every_cycle_runs_one_move() {
 }
 
 fn config_file(dir: &tempfile::TempDir, server: &str) -> std::path::PathBuf {
-    let p = dir.path().join("config.toml");
-    std::fs::write(&p, format!("[server]\n{server}\n")).unwrap();
-    p
+    common::config_file(dir, &format!("[server]\n{server}\n"))
 }
 
 async fn connect_from(local: &str, addr: SocketAddr) -> std::io::Result<tokio::net::TcpStream> {

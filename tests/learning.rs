@@ -10,53 +10,38 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Daemon, Plc};
+use common::{rt, Daemon, Plc};
 use serde_json::Value;
 use tokio_modbus::client::Writer as _;
 
-const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
-const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
-
-fn scenario(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("sim/scenarios")
-        .join(format!("{name}.toml"))
-}
+#[path = "common/sim.rs"]
+mod sim;
+use sim::{f as num, scenario, DAEMON};
 
 /// `crane-sim run ... --json`: (exit code, report, everything for a message).
 fn sim(args: &[&str]) -> (i32, Value, String) {
-    let out = Command::new(SIM)
-        .args(["run", "--quiet", "--json"])
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run crane-sim");
-    let text = format!(
-        "exit {:?}\n--- stdout\n{}\n--- stderr\n{}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("no JSON report ({e})\n{text}"));
-    (out.status.code().unwrap_or(-1), report, text)
+    sim::report_of(&sim::run_with_args(args, &[]), "crane-sim")
+}
+
+/// A scenario on a daemon crane-sim spawns with the embedded default config
+/// (not commissioned) and `state_dir`.
+fn spawned_with_state(state_dir: &str, name: &str) -> (i32, Value, String) {
+    let path = scenario(name);
+    sim(&[
+        "--spawn-daemon",
+        DAEMON,
+        "--no-commission",
+        "--state-dir",
+        state_dir,
+        "--scenario",
+        path.to_str().unwrap(),
+    ])
 }
 
 fn trolley(report: &Value) -> &Value {
-    report["axes"]
-        .as_array()
-        .and_then(|a| a.iter().find(|x| x["axis"] == "trolley"))
-        .unwrap_or_else(|| panic!("no trolley in {report}"))
-}
-
-fn num(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} missing in {v}"))
+    sim::axis(report, "trolley")
 }
 
 /// Wait for a daemon log line containing every one of `needles`.
@@ -76,28 +61,13 @@ fn wait_log(d: &Daemon, seen: &mut Vec<String>, needles: &[&str], secs: u64) -> 
     }
 }
 
-fn rt() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-}
-
 #[test]
 fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_mm() {
     let dir = tempfile::tempdir().unwrap();
     let state_dir = dir.path().to_str().unwrap();
     // Run 1: the embedded default config on a crane that brakes twice as far
     // as its table; it learns over two moves.
-    let (_, r1, text1) = sim(&[
-        "--spawn-daemon",
-        DAEMON,
-        "--no-commission",
-        "--state-dir",
-        state_dir,
-        "--scenario",
-        scenario("learn_restart").to_str().unwrap(),
-    ]);
+    let (_, r1, text1) = spawned_with_state(state_dir, "learn_restart");
     let t1 = trolley(&r1);
     let learned = &t1["learned"];
     assert!(
@@ -123,15 +93,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
 
     // Run 2: a fresh daemon on the same state dir; its first move starts with
     // what run 1 learned and stops within 5 mm.
-    let (_, r2, text2) = sim(&[
-        "--spawn-daemon",
-        DAEMON,
-        "--no-commission",
-        "--state-dir",
-        state_dir,
-        "--scenario",
-        scenario("learn_after_restart").to_str().unwrap(),
-    ]);
+    let (_, r2, text2) = spawned_with_state(state_dir, "learn_after_restart");
     let t2 = trolley(&r2);
     let first = &t2["moves"][0];
     assert_eq!(
@@ -210,6 +172,9 @@ fn a_changed_braking_table_discards_only_that_axis_and_the_registers_show_it() {
     wait_log(&d, &mut seen, &["learned state loaded", "trolley"], 10);
     rt().block_on(async {
         let mut plc = Plc::new(d.addr).await;
+        // The log line comes as the state is loaded; the registers show it
+        // from the next control cycle on (it may not have run yet on a busy machine).
+        plc.next_cycle().await;
         assert_eq!(plc.read_f32("trolley.learned_delay_s").await, 0.2);
         assert_eq!(plc.read_f32("trolley.learned_speed_ratio").await, 0.985);
         assert_eq!(plc.read_u16("trolley.learned_moves").await, 3);
