@@ -4,6 +4,8 @@
 
 use std::time::{Duration, Instant};
 
+use crane_planner::contract::command;
+
 use super::Sim;
 use crate::scenario::Step;
 
@@ -101,7 +103,7 @@ impl Sim<'_> {
                     ..
                 } => {
                     if let Some(ai) = self.axis_index(&axis) {
-                        self.issue(ai, 2, None, expect_result, t_s);
+                        self.issue(ai, command::STOP, None, expect_result, t_s);
                     }
                 }
                 Step::HeartbeatStop { .. } => {
@@ -239,15 +241,15 @@ impl Sim<'_> {
                 target_m,
                 wait,
                 expect_result,
-            } => (axis, 1, Some(target_m), expect_result, wait),
+            } => (axis, command::MOVE, Some(target_m), expect_result, wait),
             Step::Forget {
                 axis,
                 expect_result,
-            } => (axis, 4, None, expect_result, false),
+            } => (axis, command::FORGET, None, expect_result, false),
             Step::Reset {
                 axis,
                 expect_result,
-            } => (axis, 3, None, expect_result, false),
+            } => (axis, command::RESET, None, expect_result, false),
             Step::Wait { wait_s } => {
                 return Exec::Sleep {
                     step: i,

@@ -8,6 +8,32 @@ use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
 
 const DT: f64 = 0.01;
 
+/// A control cycle on `cfg` after its first run, every axis at `position_m`
+/// with `target_m` and no command, rope 4 m: the cycle, the PLC inputs, the outputs.
+pub(super) fn first_cycle(
+    cfg: &Config,
+    position_m: f32,
+    target_m: f32,
+) -> (ControlCycle, PlcInputs, ControllerOutputs) {
+    let mut cycle = ControlCycle::new(cfg);
+    let inputs = PlcInputs {
+        heartbeat: 0,
+        rope_length_m: 4.0,
+        axes: vec![
+            AxisInputs {
+                position_m,
+                target_m,
+                command: 0,
+                command_seq: 0,
+                ..Default::default()
+            };
+            cfg.axes.len()
+        ],
+    };
+    let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+    (cycle, inputs, out)
+}
+
 /// A PLC + ideal crane around the cycle.
 struct Rig {
     cycle: ControlCycle,
@@ -24,21 +50,7 @@ impl Rig {
     fn new() -> Self {
         let cfg = Config::default();
         let n = cfg.axes.len();
-        let mut cycle = ControlCycle::new(&cfg);
-        let inputs = PlcInputs {
-            heartbeat: 0,
-            rope_length_m: 4.0,
-            axes: vec![
-                AxisInputs {
-                    position_m: 5.0,
-                    target_m: 0.0,
-                    command: 0,
-                    command_seq: 0,
-                };
-                n
-            ],
-        };
-        let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+        let (cycle, inputs, out) = first_cycle(&cfg, 5.0, 0.0);
         let mut rig = Rig {
             cycle,
             inputs,
@@ -120,6 +132,7 @@ fn a_command_left_in_the_registers_is_not_run_after_restart() {
                 target_m: 12.0,
                 command: command::MOVE,
                 command_seq: 41,
+                ..Default::default()
             };
             2
         ],
@@ -313,6 +326,7 @@ fn move_before_the_plc_heartbeat_is_refused_with_1() {
                 target_m: 10.0,
                 command: 0,
                 command_seq: 0,
+                ..Default::default()
             };
             2
         ],
@@ -346,6 +360,7 @@ fn stale_command_words_rewritten_with_the_first_heartbeat_are_not_run() {
         target_m: 0.0,
         command: 0,
         command_seq: 0,
+        ..Default::default()
     };
     let mut inputs = PlcInputs {
         heartbeat: 0,
@@ -368,6 +383,7 @@ fn stale_command_words_rewritten_with_the_first_heartbeat_are_not_run() {
         target_m: 12.0,
         command: command::MOVE,
         command_seq: 41,
+        ..Default::default()
     };
     for i in 10..110 {
         inputs.heartbeat = inputs.heartbeat.wrapping_add(1);

@@ -170,14 +170,16 @@ pub async fn connect(addr: SocketAddr, unit: u8) -> Context {
         .expect("connect")
 }
 
-/// High word first, as INTERFACE.md's default.
-pub fn f32_words(v: f32) -> [u16; 2] {
-    let b = v.to_bits();
-    [(b >> 16) as u16, b as u16]
-}
+/// High word first, as docs/PLC.md's default.
+pub use plc::{f32_words, words_f32};
 
-pub fn words_f32(w: &[u16]) -> f32 {
-    f32::from_bits((u32::from(w[0]) << 16) | u32::from(w[1]))
+impl plc::Fields for Map {
+    fn address(&self, name: &str) -> u16 {
+        self.addr(name)
+    }
+    fn span(&self) -> (u16, u16) {
+        Map::span(self)
+    }
 }
 
 /// A PLC's view of the daemon: named reads and writes.
@@ -215,6 +217,20 @@ impl Plc {
         )
     }
 
+    /// Wait (at most 2 s) until `controller.heartbeat` changes: a control
+    /// cycle has published its outputs since this call.
+    pub async fn next_cycle(&mut self) {
+        let h0 = self.read_u16("controller.heartbeat").await;
+        let deadline = std::time::Instant::now() + Duration::from_secs(2);
+        while self.read_u16("controller.heartbeat").await == h0 {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "no control cycle in 2 s"
+            );
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    }
+
     pub async fn write_u16(&mut self, name: &str, v: u16) {
         let a = self.map.addr(name);
         self.ctx.write_single_register(a, v).await.unwrap().unwrap();
@@ -229,4 +245,31 @@ impl Plc {
             .unwrap();
     }
 }
+/// Write `toml` as `config.toml` in `dir`; its path.
+pub fn config_file(dir: &tempfile::TempDir, toml: &str) -> std::path::PathBuf {
+    let p = dir.path().join("config.toml");
+    std::fs::write(&p, toml).unwrap();
+    p
+}
+
+/// A current-thread tokio runtime for a test's Modbus client.
+pub fn rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// The control cycle runs: `controller.heartbeat` advances by at least 10 in 300 ms.
+pub fn assert_control_cycles_run(addr: SocketAddr) {
+    rt().block_on(async {
+        let mut plc = Plc::new(addr).await;
+        let h0 = plc.read_u16("controller.heartbeat").await;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let h1 = plc.read_u16("controller.heartbeat").await;
+        assert!(h1.wrapping_sub(h0) >= 10, "cycles stopped: {h0} → {h1}");
+    });
+}
+
+pub mod plc;
 pub mod rig;

@@ -16,35 +16,10 @@
 //! - Supervision runs while the manual reference is non-zero, as during a move.
 
 use super::{AxisController, AxisIn, Event, Shared};
+use crate::contract::Mode;
 use crate::control::fault::{Fault, FaultCode};
 use crate::planner::manual::ZERO_REQUEST_MPS;
 use crate::planner::Stage;
-
-/// `<axis>.mode`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Mode {
-    /// 0: moves to `target` on command 1 (the default).
-    #[default]
-    Positioning,
-    /// 1: assisted anti-sway manual mode: follows `manual_speed`.
-    Manual,
-}
-
-impl Mode {
-    pub fn code(self) -> u16 {
-        match self {
-            Mode::Positioning => 0,
-            Mode::Manual => 1,
-        }
-    }
-    pub fn from_code(code: u16) -> Option<Mode> {
-        match code {
-            0 => Some(Mode::Positioning),
-            1 => Some(Mode::Manual),
-            _ => None,
-        }
-    }
-}
 
 /// This cycle's manual output.
 pub(super) struct ManualOut {
