@@ -20,4 +20,6 @@ pub use fault::{Fault, FaultCode};
 #[cfg(test)]
 mod learn_tests;
 #[cfg(test)]
+mod manual_tests;
+#[cfg(test)]
 mod tests;
