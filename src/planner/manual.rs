@@ -6,8 +6,10 @@
 //!    fault, a mode change) it is taken as 0 until it has read 0 once (re-arm);
 //! 2. **soft limits**: if the stop that would start now (see [`Joystick::predicted_stop_m`])
 //!    plus what one more cycle adds would end beyond `position_limits` less
-//!    [`LIMIT_MARGIN_M`], a request *towards* that limit is taken as 0; a request away
-//!    from it is always taken;
+//!    [`LIMIT_MARGIN_M`], a request *towards* that limit is taken as 0 — and stays 0
+//!    until the request leaves that direction (released or reversed), so a held
+//!    joystick does not creep up to the limit in nudges; a request away from it is
+//!    always taken;
 //! 3. a rate limiter at the axis's acceleration (`a_max`, else `v_max/t1` at the
 //!    braking table's rope);
 //! 4. a **ZVD input shaper** ([`MANUAL_SHAPER`]) on the live rope length.
@@ -100,6 +102,9 @@ pub struct Joystick {
     last_active_s: f64,
     /// Released: the request counts as 0 until it reads 0.
     held_off: bool,
+    /// A soft limit cut the request in this direction (+1/−1): it stays cut until the
+    /// request leaves that direction (no creeping up to the limit in nudges).
+    limit_cut: f64,
     /// Model sway driven by the reference (`<axis>.sway`).
     sway: SwayModel,
 }
@@ -129,6 +134,7 @@ impl Joystick {
             cycle_s: 0.01,
             last_active_s: f64::NEG_INFINITY,
             held_off: true,
+            limit_cut: 0.0,
             sway: SwayModel::default(),
         })
     }
@@ -249,11 +255,18 @@ impl Joystick {
 
     /// Take a request towards a limit as 0 when the stop starting now (plus what one
     /// more cycle of holding it adds) would end beyond the limit less the margin.
-    fn soft_limit(&self, request: &mut f64, position_m: f64) -> bool {
+    fn soft_limit(&mut self, request: &mut f64, position_m: f64) -> bool {
+        if *request == 0.0 || request.signum() != self.limit_cut {
+            self.limit_cut = 0.0;
+        }
         if *request == 0.0 {
             return false;
         }
         let dir = request.signum();
+        if dir == self.limit_cut {
+            *request = 0.0;
+            return true;
+        }
         if !position_m.is_finite() {
             // Blind: nothing towards a limit (the shell faults on a lost laser).
             *request = 0.0;
@@ -270,6 +283,7 @@ impl Joystick {
         };
         if beyond {
             *request = 0.0;
+            self.limit_cut = dir;
         }
         beyond
     }
