@@ -51,7 +51,7 @@ impl Command {
     pub const fn doc(self) -> &'static str {
         match self {
             Command::None => "nothing; the seq is acknowledged with result 0",
-            Command::Move => "plan and run a move to `target`; refused (result = fault code) while moving, faulted or shutting down, or when an input is bad",
+            Command::Move => "plan and run a move to `target`; refused (result = fault code) while moving, faulted or shutting down, in manual mode (6), or when an input is bad",
             Command::Stop => "always accepted: a moving axis ramps to 0 (stage 7), then stage 0; at standstill nothing happens",
             Command::Reset => "clears a latched fault at standstill once its cause is gone; refused with the fault code otherwise; without a fault accepted and does nothing",
             Command::Forget => "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving",
@@ -141,7 +141,7 @@ impl FaultCode {
             FaultCode::PositionStale => FaultInfo {
                 name: "position stale or out of range",
                 meaning: "position stale or out of range",
-                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; or a move commanded with such a position",
+                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; or a move commanded with such a position (or, in manual mode, the joystick deflected at standstill with it)",
                 crane_does: "ramp to 0, hold",
                 to_clear: "laser reading again and in range, command 3",
             },
@@ -155,14 +155,14 @@ impl FaultCode {
             FaultCode::RopeLength => FaultInfo {
                 name: "rope length",
                 meaning: "rope length missing or out of range",
-                raised_when: "while moving, `hoist.rope_length` outside `hoist.rope_length_limits` or NaN; or a move commanded then",
+                raised_when: "while moving, `hoist.rope_length` outside `hoist.rope_length_limits` or NaN; or a move commanded then (or, in manual mode, the joystick deflected at standstill then)",
                 crane_does: "ramp to 0, hold",
                 to_clear: "rope length in range, command 3",
             },
             FaultCode::NotAllowed => FaultInfo {
                 name: "command not allowed",
                 meaning: "command not allowed in this state",
-                raised_when: "a move while moving, faulted or shutting down; command 4 while moving; an unknown command number",
+                raised_when: "a move while moving, faulted or shutting down, or in manual mode; command 4 while moving; an unknown command number; an unknown `mode` value (fault_value = the mode); `manual_speed` not finite in manual mode",
                 crane_does: "nothing changes (a moving axis keeps moving)",
                 to_clear: "command 3 at standstill",
             },
