@@ -70,7 +70,8 @@ pub struct AxisReport {
     pub faults_seen: Vec<u16>,
     pub final_fault: u16,
     pub final_stage: u16,
-    /// Largest change of the speed reference between two reads, m/s.
+    /// Largest change of the speed reference between two reads, per 10 ms control
+    /// cycle (a read spanning n ≤ 10 cycles on a loaded machine counts Δ/n), m/s.
     pub max_ref_step_mps: f64,
     /// Largest |speed reference| read, m/s.
     pub max_speed_ref_mps: f64,

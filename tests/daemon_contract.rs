@@ -159,7 +159,7 @@ impl KinematicPlc {
         for (i, axis) in AXES.iter().enumerate() {
             let v = self.plc.read_f32(&format!("{axis}.speed_ref")).await;
             self.pos[i] += v * dt;
-            self.max_step[i] = self.max_step[i].max((v - self.refs[i]).abs());
+            self.max_step[i] = self.max_step[i].max(common::step_per_cycle(v - self.refs[i], dt));
             self.refs[i] = v;
             let p = self.pos[i];
             self.plc.write_f32(&format!("{axis}.position"), p).await;

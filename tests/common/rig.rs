@@ -110,7 +110,9 @@ impl Rig {
             assert!(v.is_finite(), "{axis}.speed_ref = {v}");
             self.pos[i] += v * dt;
             if i == TROLLEY {
-                self.max_step = self.max_step.max((v - self.refs[i]).abs());
+                self.max_step = self
+                    .max_step
+                    .max(super::step_per_cycle(v - self.refs[i], dt));
             }
             self.max_abs_ref = self.max_abs_ref.max(v.abs());
             self.refs[i] = v;
