@@ -20,7 +20,7 @@ use crane_planner::registers::{
     ControllerOutputs, FieldType, PlcInputs, RegisterBank, RegisterMap, SharedImage, Value,
 };
 use crane_planner::server::frame::{
-    encode_pdu, parse_header, parse_pdu, Request, MBAP_HEADER_LEN, MBAP_LENGTH_RANGE,
+    encode_pdu, parse_header, parse_pdu, Request, MAX_PDU_LEN, MBAP_HEADER_LEN, MBAP_LENGTH_RANGE,
 };
 use crane_planner::server::BankService;
 
@@ -104,28 +104,20 @@ fn dump(image: &SharedImage) -> Vec<Vec<u16>> {
         .collect()
 }
 
-fn to_modbus(req: &Request) -> tokio_modbus::Request<'static> {
-    use tokio_modbus::Request as M;
-    match req.clone() {
-        Request::ReadHolding { address, quantity } => M::ReadHoldingRegisters(address, quantity),
-        Request::ReadInput { address, quantity } => M::ReadInputRegisters(address, quantity),
-        Request::WriteSingle { address, value } => M::WriteSingleRegister(address, value),
-        Request::WriteMultiple { address, words } => {
-            M::WriteMultipleRegisters(address, words.into())
-        }
-        Request::ReadWrite {
-            read_address,
-            read_quantity,
-            write_address,
-            words,
-        } => {
-            M::ReadWriteMultipleRegisters(read_address, read_quantity, write_address, words.into())
-        }
-    }
+/// The words of a read reply PDU (function, byte count, data), or `None` if
+/// the reply is not one, or its byte count disagrees with its length.
+fn reply_words(pdu: &[u8], function: u8) -> Option<Vec<u16>> {
+    let (&f, rest) = pdu.split_first()?;
+    let (&count, data) = rest.split_first()?;
+    (f == function && usize::from(count) == data.len()).then(|| {
+        data.chunks_exact(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]))
+            .collect()
+    })
 }
 
 /// A connection's worth of requests through the guard parser and
-/// [`BankService`] into a fresh [`SharedImage`] of the default map. First
+/// [`BankService::answer`] into a fresh [`SharedImage`] of the default map. First
 /// byte: bit 0 = the peer may write, bit 1 = low-word-first map. Then ADUs
 /// back to back until one is garbage or truncated (the guard closes there).
 pub fn request(data: &[u8]) {
@@ -151,22 +143,30 @@ pub fn request(data: &[u8]) {
         rest = tail.get(h.pdu_len()..).unwrap_or(&[]);
         let Some(req) = check_pdu(pdu) else { continue };
         let before = dump(&image);
-        let result = svc.handle(to_modbus(&req));
+        let mut body = [0u8; MAX_PDU_LEN];
+        let result = svc.answer(&req, &mut body).map(|n| &body[..n]);
         let after = dump(&image);
-        use tokio_modbus::Response as R;
-        match (&req, &result) {
+        let function = req.function_code();
+        match (&req, result) {
             (_, Err(_)) => assert_eq!(before, after, "a refused request changed registers"),
             (r, Ok(_)) if r.is_write() && !may_write => panic!("non-writer wrote: {r:?}"),
-            (Request::ReadHolding { quantity, .. }, Ok(R::ReadHoldingRegisters(w)))
-            | (Request::ReadInput { quantity, .. }, Ok(R::ReadInputRegisters(w))) => {
+            (
+                Request::ReadHolding { quantity, .. } | Request::ReadInput { quantity, .. },
+                Ok(pdu),
+            ) => {
+                let w = reply_words(pdu, function).expect("a read reply");
                 assert_eq!(w.len(), usize::from(*quantity));
                 assert_eq!(before, after, "a read changed registers");
             }
-            (Request::WriteSingle { address, value }, Ok(_)) => {
+            (Request::WriteSingle { address, value }, Ok(pdu)) => {
+                assert_eq!(pdu, encode_pdu(&req), "FC6 reply echoes the request");
                 assert_eq!(image.read(*address, 1).ok(), Some(vec![*value]));
             }
-            (Request::WriteMultiple { address, words }, Ok(_)) => {
+            (Request::WriteMultiple { address, words }, Ok(pdu)) => {
                 let n = u16::try_from(words.len()).unwrap_or(u16::MAX);
+                let [a0, a1] = address.to_be_bytes();
+                let [n0, n1] = n.to_be_bytes();
+                assert_eq!(pdu, [function, a0, a1, n0, n1], "FC16 reply");
                 assert_eq!(image.read(*address, n).ok().as_ref(), Some(words));
             }
             (
@@ -176,13 +176,13 @@ pub fn request(data: &[u8]) {
                     words,
                     ..
                 },
-                Ok(R::ReadWriteMultipleRegisters(read)),
+                Ok(pdu),
             ) => {
+                let read = reply_words(pdu, function).expect("an FC23 reply");
                 assert_eq!(read.len(), usize::from(*read_quantity));
                 let n = u16::try_from(words.len()).unwrap_or(u16::MAX);
                 assert_eq!(image.read(*write_address, n).ok().as_ref(), Some(words));
             }
-            (r, Ok(resp)) => panic!("{r:?} answered with {resp:?}"),
         }
         if req.is_write() && result.is_err() {
             assert_eq!(before, after);

@@ -13,6 +13,23 @@ pub enum RequestError {
     /// Exception 03: quantity outside the protocol's limits.
     #[error("illegal data value")]
     IllegalDataValue,
+    /// Exception 04: the bank answered a read with the wrong number of words.
+    #[error("register bank failure")]
+    BankFailure,
+}
+
+impl RequestError {
+    /// The Modbus exception code answering this refusal.
+    #[must_use]
+    pub fn exception_code(self) -> u8 {
+        use super::protocol::exception;
+        match self {
+            Self::IllegalFunction => exception::ILLEGAL_FUNCTION,
+            Self::IllegalDataAddress => exception::ILLEGAL_DATA_ADDRESS,
+            Self::IllegalDataValue => exception::ILLEGAL_DATA_VALUE,
+            Self::BankFailure => exception::SERVER_DEVICE_FAILURE,
+        }
+    }
 }
 
 /// Register storage as the server sees it. Implementations must apply a write
@@ -30,4 +47,38 @@ pub trait RegisterBank: Send + Sync + 'static {
         read_address: u16,
         read_quantity: u16,
     ) -> Result<Vec<u16>, RequestError>;
+
+    /// As [`read`](Self::read) into `out` (`out.len()` registers): the
+    /// server's path. Override it to avoid the allocation of the default.
+    fn read_into(&self, address: u16, out: &mut [u16]) -> Result<(), RequestError> {
+        let quantity = u16::try_from(out.len()).map_err(|_| RequestError::IllegalDataValue)?;
+        copy_exact(&self.read(address, quantity)?, out)
+    }
+
+    /// As [`write_read`](Self::write_read) into `out` (`out.len()` registers
+    /// read back): the server's path. Override it to avoid the allocation.
+    fn write_read_into(
+        &self,
+        write_address: u16,
+        words: &[u16],
+        read_address: u16,
+        out: &mut [u16],
+    ) -> Result<(), RequestError> {
+        let quantity = u16::try_from(out.len()).map_err(|_| RequestError::IllegalDataValue)?;
+        copy_exact(
+            &self.write_read(write_address, words, read_address, quantity)?,
+            out,
+        )
+    }
+}
+
+/// A bank that answered the wrong number of words is refused (the server
+/// answers 04, [`RequestError::BankFailure`]), never encoded short or long.
+fn copy_exact(words: &[u16], out: &mut [u16]) -> Result<(), RequestError> {
+    if words.len() == out.len() {
+        out.copy_from_slice(words);
+        Ok(())
+    } else {
+        Err(RequestError::BankFailure)
+    }
 }

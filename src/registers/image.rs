@@ -2,8 +2,11 @@
 //! control cycle exchange data through. The lock is held only to copy words
 //! (microseconds) and never across an `.await` (all methods are sync).
 //!
-//! Request rules (INTERFACE.md), checked before anything is touched:
-//! - quantity 0, or above 125 (read) / 123 (write) / 121 (FC23 write) → IllegalDataValue;
+//! Request rules (docs/PLC.md), checked before anything is touched:
+//! - quantity outside the protocol's limits ([`super::protocol`]: 1..=125 read,
+//!   1..=123 write, 1..=121 FC23 write) → IllegalDataValue. The server's frame
+//!   parser refuses such frames first; the image applies the same rule (the
+//!   same constants) for every other caller of its public API;
 //! - address + quantity beyond 65536, or any address not in a field (gaps between
 //!   explicitly placed fields included) → IllegalDataAddress;
 //! - a write touching a `controller` register → IllegalDataAddress, nothing changes;
@@ -20,10 +23,8 @@ use super::codec::Value;
 use super::map::{Access, RegisterMap};
 use super::views::{ControllerOutputs, InputSlots, OutputSlots, PlcInputs};
 
-/// Protocol limits (Modbus application protocol v1.1b3).
-pub const MAX_READ_QUANTITY: u16 = 125;
-pub const MAX_WRITE_QUANTITY: u16 = 123;
-pub const MAX_WRITE_READ_WRITE_QUANTITY: u16 = 121;
+pub use super::protocol::{MAX_READ_QUANTITY, MAX_WRITE_QUANTITY};
+use super::protocol::{READ_QUANTITY, READ_WRITE_QUANTITY, WRITE_QUANTITY};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct WordKind {
@@ -174,7 +175,7 @@ impl SharedImage {
         address: u16,
         quantity: u16,
     ) -> Result<std::ops::Range<usize>, RequestError> {
-        if quantity == 0 || quantity > MAX_READ_QUANTITY {
+        if !READ_QUANTITY.contains(&quantity) {
             return Err(RequestError::IllegalDataValue);
         }
         let r = self.range(address, quantity.into())?;
@@ -188,9 +189,9 @@ impl SharedImage {
         &self,
         address: u16,
         len: usize,
-        max: u16,
+        limits: std::ops::RangeInclusive<u16>,
     ) -> Result<std::ops::Range<usize>, RequestError> {
-        if len == 0 || len > usize::from(max) {
+        if !u16::try_from(len).is_ok_and(|n| limits.contains(&n)) {
             return Err(RequestError::IllegalDataValue);
         }
         let r = self.range(address, len)?;
@@ -218,7 +219,7 @@ impl RegisterBank for SharedImage {
     }
 
     fn write(&self, address: u16, words: &[u16]) -> Result<(), RequestError> {
-        let r = self.check_write(address, words.len(), MAX_WRITE_QUANTITY)?;
+        let r = self.check_write(address, words.len(), WRITE_QUANTITY)?;
         let mut w = self.lock();
         let dst = w.get_mut(r).ok_or(RequestError::IllegalDataAddress)?;
         dst.copy_from_slice(words);
@@ -232,18 +233,38 @@ impl RegisterBank for SharedImage {
         read_address: u16,
         read_quantity: u16,
     ) -> Result<Vec<u16>, RequestError> {
+        let mut out = vec![0; usize::from(read_quantity)];
+        self.write_read_into(write_address, words, read_address, &mut out)?;
+        Ok(out)
+    }
+
+    fn read_into(&self, address: u16, out: &mut [u16]) -> Result<(), RequestError> {
+        let quantity = u16::try_from(out.len()).map_err(|_| RequestError::IllegalDataValue)?;
+        let r = self.check_read(address, quantity)?;
+        let w = self.lock();
+        out.copy_from_slice(w.get(r).ok_or(RequestError::IllegalDataAddress)?);
+        Ok(())
+    }
+
+    fn write_read_into(
+        &self,
+        write_address: u16,
+        words: &[u16],
+        read_address: u16,
+        out: &mut [u16],
+    ) -> Result<(), RequestError> {
         // Quantities first (exception 03 outranks 02, as the spec orders them).
-        if read_quantity == 0 || read_quantity > MAX_READ_QUANTITY {
-            return Err(RequestError::IllegalDataValue);
-        }
-        let wr = self.check_write(write_address, words.len(), MAX_WRITE_READ_WRITE_QUANTITY)?;
+        let read_quantity = u16::try_from(out.len())
+            .ok()
+            .filter(|q| READ_QUANTITY.contains(q))
+            .ok_or(RequestError::IllegalDataValue)?;
+        let wr = self.check_write(write_address, words.len(), READ_WRITE_QUANTITY)?;
         let rr = self.check_read(read_address, read_quantity)?;
         let mut w = self.lock();
         w.get_mut(wr)
             .ok_or(RequestError::IllegalDataAddress)?
             .copy_from_slice(words);
-        w.get(rr)
-            .map(<[u16]>::to_vec)
-            .ok_or(RequestError::IllegalDataAddress)
+        out.copy_from_slice(w.get(rr).ok_or(RequestError::IllegalDataAddress)?);
+        Ok(())
     }
 }

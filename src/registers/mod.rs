@@ -6,12 +6,14 @@
 //! - [`codec`]: values ↔ registers per [`WordOrder`](crate::config::WordOrder).
 //! - [`views`]: typed per-cycle views ([`PlcInputs`], [`ControllerOutputs`]).
 //! - [`image`]: [`SharedImage`], the [`RegisterBank`] the server calls.
+//! - [`protocol`]: the Modbus protocol limits (quantities, PDU/ADU sizes).
 
 pub mod bank;
 pub mod client;
 pub mod codec;
 pub mod image;
 pub mod map;
+pub mod protocol;
 pub mod views;
 
 pub use bank::{RegisterBank, RequestError};

@@ -1,34 +1,26 @@
 //! Pure, panic-free validation of Modbus/TCP request frames.
 //!
-//! The guard runs every frame through this module *before* tokio-modbus sees
-//! it, so tokio-modbus's decoder only ever receives requests it decodes
-//! correctly (see the module docs of [`crate::server`] for the defects this
-//! avoids). Nothing here indexes out of bounds, overflows, or allocates more
+//! The guard parses every frame exactly once, here: this is the one place the
+//! protocol's quantities, byte counts and PDU lengths are checked (limits from
+//! [`crate::registers::protocol`]); the [`Request`] goes straight to the
+//! register bank's handler ([`crate::server::BankService`]). Nothing here indexes out of bounds, overflows, or allocates more
 //! than the frame itself: it can be fed arbitrary bytes (see the proptest).
 
 use thiserror::Error;
 
-/// Bytes in the MBAP header (transaction id, protocol id, length, unit id).
-pub const MBAP_HEADER_LEN: usize = 7;
-/// The largest PDU the spec allows (256-byte serial ADU minus address and CRC).
-pub const MAX_PDU_LEN: usize = 253;
-/// The MBAP length field counts the unit id plus the PDU: 1 + 1..=253.
-pub const MBAP_LENGTH_RANGE: std::ops::RangeInclusive<u16> = 2..=254;
-
-/// FC3/FC4 and the FC23 read part: at most 125 registers (250 data bytes).
-pub const MAX_READ_QUANTITY: u16 = 125;
-/// FC16: at most 123 registers (246 data bytes).
-pub const MAX_WRITE_QUANTITY: u16 = 123;
-/// FC23 write part: at most 121 registers (242 data bytes).
-pub const MAX_READ_WRITE_QUANTITY: u16 = 121;
+use crate::registers::protocol::{exception, READ_QUANTITY, READ_WRITE_QUANTITY, WRITE_QUANTITY};
+pub use crate::registers::protocol::{
+    MAX_ADU_LEN, MAX_PDU_LEN, MAX_READ_QUANTITY, MAX_READ_WRITE_QUANTITY, MAX_WRITE_QUANTITY,
+    MBAP_HEADER_LEN, MBAP_LENGTH_RANGE,
+};
 
 /// Modbus exception codes the guard answers itself.
-pub const EXCEPTION_ILLEGAL_FUNCTION: u8 = 0x01;
+pub const EXCEPTION_ILLEGAL_FUNCTION: u8 = exception::ILLEGAL_FUNCTION;
 /// Exception 03.
-pub const EXCEPTION_ILLEGAL_DATA_VALUE: u8 = 0x03;
+pub const EXCEPTION_ILLEGAL_DATA_VALUE: u8 = exception::ILLEGAL_DATA_VALUE;
 /// Exception 0x0B, "gateway target device failed to respond": the reply to a
 /// unit id this server does not serve.
-pub const EXCEPTION_GATEWAY_TARGET: u8 = 0x0B;
+pub const EXCEPTION_GATEWAY_TARGET: u8 = exception::GATEWAY_TARGET;
 
 /// A decoded MBAP header whose protocol id and length are valid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,7 +176,7 @@ pub fn parse_pdu(pdu: &[u8]) -> Result<Request, PduError> {
             let (Some(address), Some(quantity)) = (address, quantity) else {
                 return Err(bad("truncated"));
             };
-            if !(1..=MAX_READ_QUANTITY).contains(&quantity) {
+            if !READ_QUANTITY.contains(&quantity) {
                 return Err(bad("read quantity outside 1..=125"));
             }
             Ok(if function == 0x03 {
@@ -206,7 +198,7 @@ pub fn parse_pdu(pdu: &[u8]) -> Result<Request, PduError> {
             else {
                 return Err(bad("truncated"));
             };
-            if !(1..=MAX_WRITE_QUANTITY).contains(&quantity) {
+            if !WRITE_QUANTITY.contains(&quantity) {
                 return Err(bad("write quantity outside 1..=123"));
             }
             if u32::from(byte_count) != 2 * u32::from(quantity) {
@@ -229,10 +221,10 @@ pub fn parse_pdu(pdu: &[u8]) -> Result<Request, PduError> {
             else {
                 return Err(bad("truncated"));
             };
-            if !(1..=MAX_READ_QUANTITY).contains(&read_quantity) {
+            if !READ_QUANTITY.contains(&read_quantity) {
                 return Err(bad("read quantity outside 1..=125"));
             }
-            if !(1..=MAX_READ_WRITE_QUANTITY).contains(&wq) {
+            if !READ_WRITE_QUANTITY.contains(&wq) {
                 return Err(bad("write quantity outside 1..=121"));
             }
             if u32::from(bc) != 2 * u32::from(wq) {

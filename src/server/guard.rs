@@ -1,30 +1,43 @@
-//! The per-connection guard task: owns the real TCP stream, lets exactly one
-//! validated frame at a time through to tokio-modbus (over an in-memory
-//! duplex) and relays its single response back.
+//! The per-connection task: owns the TCP stream, cuts the byte stream into
+//! frames, checks each header and PDU once ([`super::frame`]), has the
+//! register bank's handler ([`BankService`]) answer it and writes the reply.
+//!
+//! Hot path, per request: one `read` (into a reusable buffer; a client that
+//! pipelines gets several frames per read), one parse, one bank call (one
+//! short lock), the reply encoded in place into a reusable buffer, one
+//! `write` (replies to frames that arrived together go out in one write).
+//! No allocation except for the words of FC16/FC23 writes, no timer set per
+//! request (one sleep per connection is re-armed only when it expires or a
+//! frame is left half read).
 
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
-use tokio::io::{AsyncReadExt, AsyncWriteExt, DuplexStream};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
-use tokio::time::timeout;
+use tokio::time::{timeout, Instant};
 
 use super::frame::{
     exception_adu, parse_header, parse_pdu, HeaderError, MbapHeader, EXCEPTION_GATEWAY_TARGET,
-    MAX_PDU_LEN, MBAP_HEADER_LEN,
+    MAX_ADU_LEN, MBAP_HEADER_LEN,
 };
 use super::registry::Connection;
+use super::service::{BankService, PduBuf};
 use super::stats::bump;
 use super::Shared;
+use crate::registers::protocol::MAX_PDU_LEN;
 
 /// Longest time the rest of a frame may take once its first byte arrived.
 const FRAME_TIMEOUT: Duration = Duration::from_secs(2);
-/// Longest time tokio-modbus may take to answer (the bank is synchronous, so
-/// this only trips if something is badly wrong).
-const RESPONSE_TIMEOUT: Duration = Duration::from_secs(5);
 /// Longest time writing a response may block on a client that does not read.
 const WRITE_TIMEOUT: Duration = Duration::from_secs(5);
+/// Receive buffer: room for a few pipelined frames per read, and always for
+/// one whole frame after a partial one is moved to the front.
+const READ_BUF: usize = 4 * MAX_ADU_LEN;
+/// Replies gathered from one read before they are written (a bound on what a
+/// pipelining client can make the server buffer).
+const WRITE_BUF: usize = 4 * MAX_ADU_LEN;
 
 /// Why a connection ended (logged once per connection).
 #[derive(Debug, thiserror::Error)]
@@ -43,8 +56,6 @@ pub(crate) enum Close {
     Displaced,
     #[error("server shutting down or listener restarted")]
     ServerGone,
-    #[error("internal: {0}")]
-    Internal(&'static str),
     #[error("i/o error: {0}")]
     Io(std::io::ErrorKind),
 }
@@ -60,21 +71,71 @@ impl From<std::io::Error> for Close {
 
 pub(crate) struct Guard {
     pub(crate) stream: TcpStream,
-    pub(crate) modbus: DuplexStream,
+    pub(crate) service: BankService,
     pub(crate) peer: SocketAddr,
     pub(crate) conn: Connection,
     pub(crate) shared: Arc<Shared>,
 }
 
-/// One request: header + PDU, in fixed buffers (no allocation per frame).
-struct Frame {
-    head: [u8; MBAP_HEADER_LEN],
-    pdu: [u8; MAX_PDU_LEN],
+/// Bytes received and not yet answered: `buf[start..end]`.
+struct Inbox {
+    buf: Box<[u8; READ_BUF]>,
+    start: usize,
+    end: usize,
 }
 
-impl Frame {
+/// What the front of the inbox holds.
+enum Next {
+    /// A whole frame: its header; the PDU is `buf[start + 7..][..pdu_len]`.
+    Frame(MbapHeader),
+    /// Part of a frame (or nothing): read more.
+    Partial,
+}
+
+impl Inbox {
+    fn pending(&self) -> &[u8] {
+        self.buf.get(self.start..self.end).unwrap_or_default()
+    }
+
+    /// The next frame, if whole. A bad header is an error at once: the
+    /// header is checked before any of its PDU is waited for.
+    fn next(&self) -> Result<Next, HeaderError> {
+        let Some(head) = self.pending().first_chunk::<MBAP_HEADER_LEN>() else {
+            return Ok(Next::Partial);
+        };
+        let header = parse_header(head)?;
+        if self.pending().len() >= MBAP_HEADER_LEN + header.pdu_len() {
+            Ok(Next::Frame(header))
+        } else {
+            Ok(Next::Partial)
+        }
+    }
+
     fn pdu(&self, header: &MbapHeader) -> &[u8] {
-        self.pdu.get(..header.pdu_len()).unwrap_or(&self.pdu)
+        let pending = self.pending();
+        pending
+            .get(MBAP_HEADER_LEN..MBAP_HEADER_LEN + header.pdu_len())
+            .unwrap_or_default()
+    }
+
+    fn consume(&mut self, header: &MbapHeader) {
+        self.start = (self.start + MBAP_HEADER_LEN + header.pdu_len()).min(self.end);
+    }
+
+    /// Move a partial frame to the front, so a whole frame always fits after it.
+    fn compact(&mut self) {
+        if self.start == self.end {
+            self.start = 0;
+            self.end = 0;
+        } else if self.start > 0 {
+            self.buf.copy_within(self.start..self.end, 0);
+            self.end -= self.start;
+            self.start = 0;
+        }
+    }
+
+    fn free(&mut self) -> &mut [u8] {
+        self.buf.get_mut(self.end..).unwrap_or_default()
     }
 }
 
@@ -84,7 +145,7 @@ impl Guard {
         match reason {
             // already logged (rate-limited) as a rejected frame
             Close::Garbage(_) => tracing::debug!(peer = %self.peer, %reason, "connection closed"),
-            Close::FrameTimeout | Close::Truncated | Close::Internal(_) => {
+            Close::FrameTimeout | Close::Truncated => {
                 tracing::warn!(peer = %self.peer, %reason, "connection closed");
             }
             _ => tracing::info!(peer = %self.peer, %reason, "connection closed"),
@@ -94,111 +155,150 @@ impl Guard {
     async fn serve_frames(&mut self) -> Close {
         let idle = self.shared.idle_timeout;
         let frame_timeout = FRAME_TIMEOUT.min(idle);
-        let mut frame = Frame {
-            head: [0; MBAP_HEADER_LEN],
-            pdu: [0; MAX_PDU_LEN],
+        let mut inbox = Inbox {
+            buf: Box::new([0; READ_BUF]),
+            start: 0,
+            end: 0,
         };
-        let mut response = Vec::with_capacity(MBAP_HEADER_LEN + MAX_PDU_LEN);
+        let mut out: Vec<u8> = Vec::with_capacity(WRITE_BUF + MAX_ADU_LEN);
+        // The deadline the connection must see its next byte by: `idle` after
+        // the last answered frame, or `frame_timeout` after a frame's first
+        // byte while it is incomplete. `timer` lags behind it (re-armed only
+        // when it fires early or must fire sooner), so a request costs no
+        // timer operation.
+        let mut deadline = Instant::now() + idle;
+        let timer = tokio::time::sleep_until(deadline);
+        tokio::pin!(timer);
+        let kill_signal = Arc::clone(&self.conn.kill);
+        let kill = kill_signal.notified();
+        tokio::pin!(kill);
+        let mut replies = 0u64;
         loop {
-            let Self {
-                stream,
-                modbus,
-                conn,
-                ..
-            } = self;
-            let read = tokio::select! {
-                biased;
-                () = conn.kill.notified() => return Close::Displaced,
-                () = closed(modbus) => return Close::ServerGone,
-                r = read_frame(stream, &mut frame, idle, frame_timeout) => r,
-            };
-            let header = match read {
-                Ok(h) => h,
-                Err(close) => {
-                    if let Close::Garbage(e) = &close {
-                        self.reject(e);
+            // Answer every whole frame received, gathering the replies.
+            let mut answered_any = false;
+            loop {
+                let header = match inbox.next() {
+                    Ok(Next::Frame(h)) => h,
+                    Ok(Next::Partial) => break,
+                    Err(e) => {
+                        // Replies to earlier frames of the same read still go out.
+                        let _ = self.send(&mut out, &mut replies).await;
+                        self.reject(&e);
+                        return Close::Garbage(e);
                     }
-                    return close;
+                };
+                self.answer(&header, inbox.pdu(&header), &mut out);
+                inbox.consume(&header);
+                replies += 1;
+                answered_any = true;
+                if out.len() >= WRITE_BUF {
+                    if let Err(close) = self.send(&mut out, &mut replies).await {
+                        return close;
+                    }
                 }
-            };
-            if let Err(close) = self.answer(&header, &frame, &mut response).await {
+            }
+            if let Err(close) = self.send(&mut out, &mut replies).await {
                 return close;
             }
-            let write = timeout(WRITE_TIMEOUT, self.stream.write_all(&response)).await;
-            match write {
-                Err(_) => return Close::Io(std::io::ErrorKind::TimedOut),
-                Ok(Err(e)) => return e.into(),
-                Ok(Ok(())) => {}
+            let now = Instant::now();
+            let partial = !inbox.pending().is_empty();
+            if answered_any {
+                // The next frame's first byte within `idle`, or, if some of
+                // it came with the last one, the rest within `frame_timeout`.
+                deadline = now + if partial { frame_timeout } else { idle };
+            } else if partial && deadline > now + frame_timeout {
+                deadline = now + frame_timeout; // a frame's first bytes arrived
             }
-            bump(&self.shared.stats.requests_answered);
-            if response.get(MBAP_HEADER_LEN).is_some_and(|&f| f >= 0x80) {
-                bump(&self.shared.stats.exceptions_sent);
+            inbox.compact();
+            if deadline < timer.deadline() {
+                timer.as_mut().reset(deadline);
             }
-            let pdu = response.get(MBAP_HEADER_LEN..).unwrap_or_default();
-            self.shared.stats.responses.record(pdu);
-            self.conn.touch();
+            let read = tokio::select! {
+                biased;
+                () = &mut kill => {
+                    return if self.conn.server_gone() { Close::ServerGone } else { Close::Displaced };
+                }
+                () = &mut timer => {
+                    if Instant::now() < deadline {
+                        timer.as_mut().reset(deadline);
+                        continue;
+                    }
+                    return if inbox.pending().is_empty() { Close::Idle } else { Close::FrameTimeout };
+                }
+                r = self.stream.read(inbox.free()) => r,
+            };
+            match read {
+                Ok(0) if inbox.pending().is_empty() => return Close::PeerClosed,
+                Ok(0) => return Close::Truncated,
+                Ok(n) => inbox.end += n,
+                Err(e) => return e.into(),
+            }
         }
     }
 
-    /// Fill `response` with the reply: the guard's own exception for an
-    /// invalid request, else tokio-modbus's answer.
-    async fn answer(
-        &mut self,
-        header: &MbapHeader,
-        frame: &Frame,
-        response: &mut Vec<u8>,
-    ) -> Result<(), Close> {
-        let pdu = frame.pdu(header);
+    /// Append the reply to one frame to `out`: the guard's own exception for
+    /// a unit id not served or an invalid PDU, else the bank's answer.
+    fn answer(&self, header: &MbapHeader, pdu: &[u8], out: &mut Vec<u8>) {
         let function = pdu.first().copied().unwrap_or(0);
-        response.clear();
+        let reply_start = out.len();
         if !self.shared.unit_ids.contains(&header.unit_id) {
             self.reject(&format_args!("unit id {} not served", header.unit_id));
-            response.extend_from_slice(&exception_adu(header, function, EXCEPTION_GATEWAY_TARGET));
-            return Ok(());
-        }
-        match parse_pdu(pdu) {
-            Ok(_) => self.forward(frame, header, response).await,
-            Err(e) => {
-                self.reject(&e);
-                let (function, code) = e.exception().ok_or(Close::Internal("empty PDU"))?;
-                response.extend_from_slice(&exception_adu(header, function, code));
-                Ok(())
+            out.extend_from_slice(&exception_adu(header, function, EXCEPTION_GATEWAY_TARGET));
+        } else {
+            match parse_pdu(pdu) {
+                Ok(request) => {
+                    let mut body: PduBuf = [0; MAX_PDU_LEN];
+                    match self.service.answer(&request, &mut body) {
+                        Ok(len) => push_adu(out, header, body.get(..len).unwrap_or_default()),
+                        Err(e) => out.extend_from_slice(&exception_adu(
+                            header,
+                            function,
+                            e.exception_code(),
+                        )),
+                    }
+                }
+                Err(e) => {
+                    self.reject(&e);
+                    // A valid header holds at least the function code, so
+                    // every refusal here has an exception to send.
+                    let (function, code) = e.exception().unwrap_or((function, 0x03));
+                    out.extend_from_slice(&exception_adu(header, function, code));
+                }
             }
         }
+        let stats = &self.shared.stats;
+        let reply = out.get(reply_start + MBAP_HEADER_LEN..).unwrap_or_default();
+        if reply.first().is_some_and(|&f| f >= 0x80) {
+            bump(&stats.exceptions_sent);
+        }
+        stats.responses.record(reply);
     }
 
-    /// Pass one valid frame to tokio-modbus and read back its one response.
-    async fn forward(
-        &mut self,
-        frame: &Frame,
-        header: &MbapHeader,
-        response: &mut Vec<u8>,
-    ) -> Result<(), Close> {
-        let modbus = &mut self.modbus;
-        let exchange = async {
-            modbus.write_all(&frame.head).await?;
-            modbus.write_all(frame.pdu(header)).await?;
-            let mut head = [0u8; MBAP_HEADER_LEN];
-            modbus.read_exact(&mut head).await?;
-            let rh = parse_header(&head).map_err(|_| Close::Internal("bad response header"))?;
-            if rh.transaction_id != header.transaction_id {
-                return Err(Close::Internal("response transaction id mismatch"));
-            }
-            response.extend_from_slice(&head);
-            response.resize(MBAP_HEADER_LEN + rh.pdu_len(), 0);
-            let body = response
-                .get_mut(MBAP_HEADER_LEN..)
-                .ok_or(Close::Internal("response buffer"))?;
-            modbus.read_exact(body).await?;
-            Ok(())
-        };
-        match timeout(RESPONSE_TIMEOUT, exchange).await {
-            Err(_) => Err(Close::Internal("tokio-modbus did not answer")),
-            // EOF here: tokio-modbus dropped the connection (restart/shutdown,
-            // or it refused a frame the guard passed — a guard bug).
-            Ok(Err(Close::Truncated | Close::Io(_))) => Err(Close::ServerGone),
-            Ok(r) => r,
+    /// Write the gathered replies (one `write` when the socket has room, the
+    /// usual case), count them and mark the connection active.
+    async fn send(&mut self, out: &mut Vec<u8>, replies: &mut u64) -> Result<(), Close> {
+        if out.is_empty() {
+            return Ok(());
         }
+        let written = match self.stream.try_write(out) {
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => 0,
+            Err(e) => return Err(e.into()),
+        };
+        if let Some(rest) = out.get(written..).filter(|r| !r.is_empty()) {
+            match timeout(WRITE_TIMEOUT, self.stream.write_all(rest)).await {
+                Err(_) => return Err(Close::Io(std::io::ErrorKind::TimedOut)),
+                Ok(Err(e)) => return Err(e.into()),
+                Ok(Ok(())) => {}
+            }
+        }
+        out.clear();
+        self.shared.stats.requests_answered.fetch_add(
+            std::mem::take(replies),
+            std::sync::atomic::Ordering::Relaxed,
+        );
+        self.conn.touch();
+        Ok(())
     }
 
     fn reject(&self, what: &dyn std::fmt::Display) {
@@ -209,42 +309,12 @@ impl Guard {
     }
 }
 
-/// Completes when tokio-modbus's end of the duplex closes (or, which never
-/// happens, sends something unasked). Cancel-safe.
-async fn closed(modbus: &mut DuplexStream) {
-    let mut byte = [0u8; 1];
-    let _ = modbus.read(&mut byte).await;
-}
-
-/// Read one frame: the first byte within the idle timeout, the rest within the
-/// frame timeout. The header is checked before the PDU is read, so a huge
-/// length field closes the connection without buffering anything.
-async fn read_frame(
-    stream: &mut TcpStream,
-    frame: &mut Frame,
-    idle: Duration,
-    frame_timeout: Duration,
-) -> Result<MbapHeader, Close> {
-    let mut first = [0u8; 1];
-    match timeout(idle, stream.read(&mut first)).await {
-        Err(_) => return Err(Close::Idle),
-        Ok(Ok(0)) => return Err(Close::PeerClosed),
-        Ok(Ok(_)) => {}
-        Ok(Err(e)) => return Err(e.into()),
-    }
-    let [byte] = first;
-    frame.head[0] = byte;
-    let body = async {
-        stream.read_exact(&mut frame.head[1..]).await?;
-        let header = parse_header(&frame.head)?;
-        let pdu = frame
-            .pdu
-            .get_mut(..header.pdu_len())
-            .ok_or(Close::Internal("pdu length"))?;
-        stream.read_exact(pdu).await?;
-        Ok(header)
-    };
-    timeout(frame_timeout, body)
-        .await
-        .unwrap_or(Err(Close::FrameTimeout))
+/// Header (transaction id and unit id echoed) and PDU of one response.
+fn push_adu(out: &mut Vec<u8>, header: &MbapHeader, pdu: &[u8]) {
+    let length = u16::try_from(pdu.len() + 1).unwrap_or(u16::MAX);
+    out.extend_from_slice(&header.transaction_id.to_be_bytes());
+    out.extend_from_slice(&[0, 0]);
+    out.extend_from_slice(&length.to_be_bytes());
+    out.push(header.unit_id);
+    out.extend_from_slice(pdu);
 }

@@ -3,48 +3,46 @@
 //!
 //! # Shape
 //! ```text
-//! TcpStream ─► guard task ──(one valid frame)──► duplex ─► tokio-modbus ─► BankService ─► RegisterBank
-//!            ◄── exception replies of its own ◄── one response frame ◄──┘
+//! TcpStream ─► guard task: frame::parse_header + parse_pdu (once) ─► BankService::answer ─► RegisterBank
+//!            ◄── one reply ADU, encoded in place (exceptions of its own included) ◄──┘
 //! ```
-//! [`tokio_modbus::server::tcp::Server`] accepts; its `on_connected` hook
-//! ([`Shared::on_connected`]) decides access, displaces a connection if full,
-//! sets TCP_NODELAY and keepalive, and hands tokio-modbus one end of a
-//! [`tokio::io::duplex`]. A [`guard`] task owns the real socket and passes
-//! tokio-modbus only frames that [`frame::parse_pdu`] accepted, one at a time,
-//! in order (a Siemens MB_CLIENT has one request in flight). [`BankService`]
-//! calls the synchronous bank inside `std::future::ready` (rodbus style).
+//! [`serve`] accepts; [`Shared::on_connected`] decides access, displaces a
+//! connection if full, sets TCP_NODELAY and keepalive and spawns one
+//! [`guard`] task per connection. The guard owns the socket, cuts the stream
+//! into frames, parses each header and PDU exactly once ([`frame`]: the one
+//! place quantities, byte counts and lengths are checked, against
+//! [`crate::registers::protocol`]) and hands the parsed request to
+//! [`BankService::answer`], a plain synchronous function (rodbus style) that
+//! checks the writer permission, calls the bank (which checks addresses) and
+//! encodes the reply into the guard's reusable buffer. Frames are answered in
+//! order (a Siemens MB_CLIENT has one request in flight; a client that
+//! pipelines gets its replies in order, in one write per read).
 //!
-//! # Why the guard: tokio-modbus 0.17.0 server defects, and what is done
-//! - **Malformed FC15 panics its decoder** (quantity > 8 × byte count): coils
-//!   and discrete inputs (FC1/2/5/15) are not served; the guard answers
-//!   exception 01 itself, so that decoder never runs.
-//! - **FC16/FC23 quantity ≥ 0x8000 overflows `quantity * 2`**: the guard checks
-//!   quantities (FC16 1..=123, FC23 read 1..=125 / write 1..=121, FC3/4
-//!   1..=125) and byte count == 2 × quantity in u32, answering exception 03.
-//! - **Every decode error closes the connection without a reply**: any frame
-//!   with a valid MBAP header gets the spec's exception from the guard
-//!   (unsupported function → 01; bad quantity, byte count or PDU length → 03),
-//!   and the connection stays usable. A *garbage header* (protocol id ≠ 0, or
-//!   length outside 2..=254) cannot be resynchronised on a byte stream: the
-//!   connection is closed and logged (rate-limited).
-//! - **MBAP length not capped (~64 KiB buffered)**: the header is checked
-//!   before any PDU byte is read; at most 7 + 253 bytes are ever buffered.
-//! - **No idle/read timeout**: the first byte of a frame must come within
+//! # Decode rules (they answered tokio-modbus 0.17.0's server defects, whose
+//! decoder the daemon used until issue 14; the rules stay)
+//! - **Coils and discrete inputs (FC1/2/5/15) are not served**: exception 01
+//!   (tokio-modbus's decoder panicked on a malformed FC15).
+//! - **Quantities**: FC16 1..=123, FC23 read 1..=125 / write 1..=121, FC3/4
+//!   1..=125, and byte count == 2 × quantity, computed in u32 (tokio-modbus
+//!   overflowed `quantity * 2` at ≥ 0x8000): exception 03.
+//! - **Every frame with a valid MBAP header gets an answer**: the spec's
+//!   exception (unsupported function → 01; bad quantity, byte count or PDU
+//!   length → 03), and the connection stays usable. A *garbage header*
+//!   (protocol id ≠ 0, or length outside 2..=254) cannot be resynchronised on
+//!   a byte stream: the connection is closed and logged (rate-limited).
+//! - **MBAP length capped**: the header is checked before its PDU is waited
+//!   for; at most a few ADUs (4 × 260 bytes) are ever buffered per connection.
+//! - **Idle/frame timeouts**: the first byte of a frame must come within
 //!   `idle_timeout`, the rest within min(2 s, `idle_timeout`).
-//! - **Any `accept()` error ends `serve()`** (EMFILE, ENFILE, ENOBUFS, and the
-//!   network errors Linux reports through accept): [`serve`] runs
-//!   `Server::serve` in a loop, logs (rate-limited), counts
-//!   `accept_errors`, backs off 100 ms and serves again on the same listener.
-//!   Because tokio-modbus cancels its per-connection tasks when `serve`
-//!   returns, a restart closes every open connection (each guard sees its
-//!   duplex close and logs "listener restarted"); clients reconnect. To keep
-//!   this rare, the soft RLIMIT_NOFILE is raised to the hard limit at start
-//!   ([`raise_fd_limit`], via rustix's safe API) and open sockets are bounded
-//!   by `max_connections` (refused peers are closed at once).
-//!   `Server::serve_until` is not used for shutdown because it consumes the
-//!   server (and its listener), so it could not be restarted without
-//!   duplicating the listener fd — the very thing EMFILE forbids; `serve`
-//!   does the same `select!` against the shutdown future around the loop.
+//! - **An `accept()` error** (EMFILE, ENFILE, ENOBUFS, and the network errors
+//!   Linux reports through accept) does not end [`serve`]: it logs
+//!   (rate-limited), counts `accept_errors`, closes every open connection (as
+//!   tokio-modbus's `serve` did; this also frees their descriptors after
+//!   EMFILE; clients reconnect), backs off 100 ms and accepts again on the
+//!   same listener. To keep this rare, the soft RLIMIT_NOFILE is raised to the
+//!   hard limit at start ([`raise_fd_limit`], via rustix's safe API) and open
+//!   sockets are bounded by `max_connections` (refused peers are closed at
+//!   once).
 //!
 //! # Other decisions
 //! - **Unit ids not in `unit_ids`** answer exception 0x0B (gateway target
@@ -81,7 +79,6 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::net::{TcpListener, TcpStream};
-use tokio_modbus::server::tcp::Server;
 
 pub use access::{Access, AccessPolicy};
 pub use service::BankService;
@@ -91,9 +88,6 @@ use crate::config::ServerConfig;
 use crate::registers::RegisterBank;
 use stats::{bump, RateLimit};
 
-/// In-memory buffer between a guard and tokio-modbus: larger than one
-/// request plus one response, so neither side ever waits on the other's reads.
-const DUPLEX_BUF: usize = 2 * (frame::MBAP_HEADER_LEN + frame::MAX_PDU_LEN);
 /// Pause before serving again after an `accept()` error (EMFILE would spin).
 const ACCEPT_BACKOFF: Duration = Duration::from_millis(100);
 /// At most one log line per category per interval.
@@ -120,20 +114,16 @@ pub(crate) struct Shared {
 }
 
 impl Shared {
-    /// tokio-modbus's `on_connected`: never returns `Err` (that would end
-    /// `serve`); `None` closes the stream.
-    fn on_connected(
-        self: &Arc<Self>,
-        stream: TcpStream,
-        peer: SocketAddr,
-    ) -> Option<(BankService, tokio::io::DuplexStream)> {
+    /// A new TCP connection: decide access, displace a connection if full,
+    /// set the socket options and start its [`guard`] task (or drop it).
+    fn on_connected(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) {
         let access = self.policy.access(peer.ip());
         if access == Access::Refused {
             bump(&self.stats.connections_refused);
             if let Some(suppressed) = self.refuse_log.allow() {
                 tracing::warn!(%peer, suppressed, "connection refused: peer not in server.clients");
             }
-            return None;
+            return;
         }
         let writer = access == Access::ReadWrite;
         let Some((conn, displaced)) = self.registry.admit(peer, writer, self.limits) else {
@@ -141,7 +131,7 @@ impl Shared {
             if let Some(suppressed) = self.refuse_log.allow() {
                 tracing::warn!(%peer, suppressed, "connection refused: server full of writers (server.max_connections)");
             }
-            return None;
+            return;
         };
         configure_socket(&stream, peer);
         if let Some(old) = displaced {
@@ -158,16 +148,14 @@ impl Shared {
         } else if let Some(suppressed) = self.reader_log.allow() {
             tracing::info!(%peer, writer, suppressed, "connection accepted");
         }
-        let (guard_end, modbus_end) = tokio::io::duplex(DUPLEX_BUF);
         let guard = guard::Guard {
             stream,
-            modbus: guard_end,
+            service: BankService::new(Arc::clone(&self.bank), writer),
             peer,
             conn,
             shared: Arc::clone(self),
         };
         tokio::spawn(guard.run());
-        Some((BankService::new(Arc::clone(&self.bank), writer), modbus_end))
     }
 }
 
@@ -244,22 +232,22 @@ pub async fn serve(
         accept_log: RateLimit::new(LOG_INTERVAL),
     });
     tracing::info!(%local, ?nofile, "Modbus/TCP server listening");
-    let server = Server::new(listener);
-    let on_connected = |stream, peer| {
-        let shared = Arc::clone(&shared);
-        async move { Ok(shared.on_connected(stream, peer)) }
-    };
-    let on_process_error =
-        |e: io::Error| tracing::debug!(error = %e, "tokio-modbus connection task ended");
     let accept_loop = async {
         loop {
-            let result = server.serve(&on_connected, on_process_error).await;
-            bump(&shared.stats.accept_errors);
-            if let Some(suppressed) = shared.accept_log.allow() {
-                let error = result.err().map(|e| e.to_string()).unwrap_or_default();
-                tracing::error!(%error, suppressed, "accept failed: open connections closed, listener restarts");
+            match listener.accept().await {
+                Ok((stream, peer)) => shared.on_connected(stream, peer),
+                Err(e) => {
+                    bump(&shared.stats.accept_errors);
+                    if let Some(suppressed) = shared.accept_log.allow() {
+                        tracing::error!(error = %e, suppressed, "accept failed: open connections closed, listener restarts");
+                    }
+                    // As tokio-modbus's server did (its `serve` cancelled every
+                    // connection task when accept failed): close them all,
+                    // which also frees their descriptors after EMFILE.
+                    shared.registry.close_all();
+                    tokio::time::sleep(ACCEPT_BACKOFF).await;
+                }
             }
-            tokio::time::sleep(ACCEPT_BACKOFF).await;
         }
     };
     tokio::select! {

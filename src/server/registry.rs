@@ -1,8 +1,10 @@
 //! The table of open connections: last activity per connection, and a way
-//! to close one (displacement) or all (shutdown). One short std lock, never
-//! held across an await.
+//! to close one (displacement) or all (shutdown, listener restart). One short
+//! std lock, never held across an await, taken only to admit, close or
+//! unregister a connection: recording activity is one atomic store.
 
 use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -15,9 +17,19 @@ use super::stats::ServerStats;
 struct Entry {
     id: u64,
     peer: SocketAddr,
-    last_active_ms: u64,
     writer: bool,
     kill: Arc<Notify>,
+    state: Arc<LinkState>,
+}
+
+/// What a connection's task and the registry share without the lock.
+#[derive(Debug)]
+struct LinkState {
+    /// Milliseconds since the registry's epoch of the last answered request.
+    last_active_ms: AtomicU64,
+    /// Set before `kill` fires when the whole server closes its connections
+    /// (shutdown or listener restart), not this one being displaced.
+    server_gone: AtomicBool,
 }
 
 #[derive(Debug, Default)]
@@ -46,6 +58,7 @@ pub(crate) struct Connection {
     id: u64,
     /// Notified when this connection must close (displaced, or shutdown).
     pub(crate) kill: Arc<Notify>,
+    state: Arc<LinkState>,
     registry: Arc<Registry>,
 }
 
@@ -84,7 +97,7 @@ impl Registry {
             .iter()
             .map(|e| Slot {
                 id: e.id,
-                last_active: e.last_active_ms,
+                last_active: e.state.last_active_ms.load(Ordering::Relaxed),
                 writer: e.writer,
             })
             .collect();
@@ -101,26 +114,32 @@ impl Registry {
         };
         let id = inner.next_id;
         inner.next_id = inner.next_id.wrapping_add(1);
+        let state = Arc::new(LinkState {
+            last_active_ms: AtomicU64::new(now),
+            server_gone: AtomicBool::new(false),
+        });
         inner.conns.push(Entry {
             id,
             peer,
-            last_active_ms: now,
             writer,
             kill: Arc::clone(&kill),
+            state: Arc::clone(&state),
         });
         drop(inner);
         super::stats::bump(&self.stats.connections);
         let conn = Connection {
             id,
             kill,
+            state,
             registry: Arc::clone(self),
         };
         Some((conn, displaced))
     }
 
-    /// Signal every connection to close.
+    /// Signal every connection to close (shutdown, listener restart).
     pub(crate) fn close_all(&self) {
         for e in &self.lock().conns {
+            e.state.server_gone.store(true, Ordering::Relaxed);
             e.kill.notify_one();
         }
     }
@@ -144,15 +163,13 @@ impl Connection {
     /// Record activity (a request answered) for displacement order.
     pub(crate) fn touch(&self) {
         let now = self.registry.now_ms();
-        if let Some(e) = self
-            .registry
-            .lock()
-            .conns
-            .iter_mut()
-            .find(|e| e.id == self.id)
-        {
-            e.last_active_ms = now;
-        }
+        self.state.last_active_ms.store(now, Ordering::Relaxed);
+    }
+
+    /// Whether `kill` fired because the server closes every connection
+    /// (shutdown or listener restart) rather than to displace this one.
+    pub(crate) fn server_gone(&self) -> bool {
+        self.state.server_gone.load(Ordering::Relaxed)
     }
 }
 

@@ -1,15 +1,18 @@
-//! The tokio-modbus [`Service`]: a thin, synchronous adapter from decoded
-//! requests to the [`RegisterBank`], with the writer check in front of it.
-//! The bank call runs inside `call()` itself (`std::future::ready`), so a
-//! write is applied whole before any await point and cannot be torn by
-//! tokio-modbus cancelling the connection task.
+//! The register bank's request handler (rodbus style): a plain synchronous
+//! function from a parsed [`Request`] to the response PDU, with the writer
+//! check in front of the bank. The guard calls it with the request it parsed
+//! (the frame is parsed once, in [`super::frame::parse_pdu`], which also
+//! checked the quantities); addresses are the bank's to check. The bank call
+//! is synchronous, so a write is applied whole before the guard's next await
+//! and cannot be torn by the connection task being cancelled.
+//!
+//! The reply is encoded straight into the caller's buffer: no allocation per
+//! request (reads copy at most 125 words through a stack buffer).
 
-use std::future::{ready, Ready};
 use std::sync::Arc;
 
-use tokio_modbus::server::Service;
-use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
-
+use super::frame::Request;
+use crate::registers::protocol::{MAX_PDU_LEN, MAX_READ_QUANTITY};
 use crate::registers::{RegisterBank, RequestError};
 
 /// One per connection: the bank plus what this peer may do.
@@ -27,13 +30,8 @@ impl std::fmt::Debug for BankService {
     }
 }
 
-fn exception(e: RequestError) -> ExceptionCode {
-    match e {
-        RequestError::IllegalFunction => ExceptionCode::IllegalFunction,
-        RequestError::IllegalDataAddress => ExceptionCode::IllegalDataAddress,
-        RequestError::IllegalDataValue => ExceptionCode::IllegalDataValue,
-    }
-}
+/// A response PDU buffer: the largest PDU the protocol allows.
+pub type PduBuf = [u8; MAX_PDU_LEN];
 
 impl BankService {
     #[must_use]
@@ -41,69 +39,71 @@ impl BankService {
         Self { bank, may_write }
     }
 
-    fn check_write(&self) -> Result<(), ExceptionCode> {
-        if self.may_write {
-            Ok(())
-        } else {
-            Err(ExceptionCode::IllegalFunction)
+    /// Answer `request`: the response PDU is written to the start of `pdu`
+    /// and its length returned; a refusal is the exception to send
+    /// ([`RequestError::exception_code`]), and then nothing changed.
+    pub fn answer(&self, request: &Request, pdu: &mut PduBuf) -> Result<usize, RequestError> {
+        if request.is_write() && !self.may_write {
+            return Err(RequestError::IllegalFunction);
         }
-    }
-
-    /// A bank that returns the wrong number of words would make tokio-modbus
-    /// fail to encode the response (or send a wrong one): answer 04 instead.
-    fn checked(words: Vec<u16>, quantity: u16) -> Result<Vec<u16>, ExceptionCode> {
-        if words.len() == usize::from(quantity) {
-            Ok(words)
-        } else {
-            Err(ExceptionCode::ServerDeviceFailure)
-        }
-    }
-
-    /// The synchronous handler; public so it can be tested without a socket.
-    pub fn handle(&self, request: Request<'_>) -> Result<Response, ExceptionCode> {
+        let function = request.function_code();
+        let mut words = [0u16; MAX_READ_QUANTITY as usize];
         match request {
-            Request::ReadHoldingRegisters(address, quantity) => {
-                let words = self.bank.read(address, quantity).map_err(exception)?;
-                Self::checked(words, quantity).map(Response::ReadHoldingRegisters)
+            Request::ReadHolding { address, quantity }
+            | Request::ReadInput { address, quantity } => {
+                let out = words
+                    .get_mut(..usize::from(*quantity))
+                    .ok_or(RequestError::IllegalDataValue)?;
+                self.bank.read_into(*address, out)?;
+                encode_words(pdu, function, out)
             }
-            Request::ReadInputRegisters(address, quantity) => {
-                let words = self.bank.read(address, quantity).map_err(exception)?;
-                Self::checked(words, quantity).map(Response::ReadInputRegisters)
+            Request::WriteSingle { address, value } => {
+                self.bank.write(*address, &[*value])?;
+                Ok(encode_echo(pdu, function, *address, *value))
             }
-            Request::WriteSingleRegister(address, value) => {
-                self.check_write()?;
-                self.bank.write(address, &[value]).map_err(exception)?;
-                Ok(Response::WriteSingleRegister(address, value))
-            }
-            Request::WriteMultipleRegisters(address, words) => {
-                self.check_write()?;
+            Request::WriteMultiple { address, words } => {
                 let quantity =
-                    u16::try_from(words.len()).map_err(|_| ExceptionCode::IllegalDataValue)?;
-                self.bank.write(address, &words).map_err(exception)?;
-                Ok(Response::WriteMultipleRegisters(address, quantity))
+                    u16::try_from(words.len()).map_err(|_| RequestError::IllegalDataValue)?;
+                self.bank.write(*address, words)?;
+                Ok(encode_echo(pdu, function, *address, quantity))
             }
-            Request::ReadWriteMultipleRegisters(read_address, quantity, write_address, words) => {
-                self.check_write()?;
-                let read = self
-                    .bank
-                    .write_read(write_address, &words, read_address, quantity)
-                    .map_err(exception)?;
-                Self::checked(read, quantity).map(Response::ReadWriteMultipleRegisters)
+            Request::ReadWrite {
+                read_address,
+                read_quantity,
+                write_address,
+                words: written,
+            } => {
+                let out = words
+                    .get_mut(..usize::from(*read_quantity))
+                    .ok_or(RequestError::IllegalDataValue)?;
+                self.bank
+                    .write_read_into(*write_address, written, *read_address, out)?;
+                encode_words(pdu, function, out)
             }
-            _ => Err(ExceptionCode::IllegalFunction),
         }
     }
 }
 
-impl Service for BankService {
-    type Request = SlaveRequest<'static>;
-    type Response = Response;
-    type Exception = ExceptionCode;
-    type Future = Ready<Result<Response, ExceptionCode>>;
-
-    fn call(&self, req: Self::Request) -> Self::Future {
-        ready(self.handle(req.request))
+/// FC3/FC4/FC23 response: function, byte count, the words big-endian.
+fn encode_words(pdu: &mut PduBuf, function: u8, words: &[u16]) -> Result<usize, RequestError> {
+    let [f, count, data @ ..] = pdu;
+    let bytes = words.len() * 2;
+    *count = u8::try_from(bytes).map_err(|_| RequestError::BankFailure)?;
+    *f = function;
+    let data = data.get_mut(..bytes).ok_or(RequestError::BankFailure)?;
+    for (slot, w) in data.chunks_exact_mut(2).zip(words) {
+        slot.copy_from_slice(&w.to_be_bytes());
     }
+    Ok(2 + bytes)
+}
+
+/// FC6/FC16 response: function, address, then value (FC6) or quantity (FC16).
+fn encode_echo(pdu: &mut PduBuf, function: u8, address: u16, value: u16) -> usize {
+    let [f, a0, a1, v0, v1, ..] = pdu;
+    *f = function;
+    [*a0, *a1] = address.to_be_bytes();
+    [*v0, *v1] = value.to_be_bytes();
+    5
 }
 
 #[cfg(test)]
@@ -144,57 +144,122 @@ mod tests {
         }
     }
 
+    /// A bank that answers one word too many.
+    struct Long;
+
+    impl RegisterBank for Long {
+        fn read(&self, _: u16, quantity: u16) -> Result<Vec<u16>, RequestError> {
+            Ok(vec![0; usize::from(quantity) + 1])
+        }
+        fn write(&self, _: u16, _: &[u16]) -> Result<(), RequestError> {
+            Ok(())
+        }
+        fn write_read(
+            &self,
+            _: u16,
+            _: &[u16],
+            ra: u16,
+            rq: u16,
+        ) -> Result<Vec<u16>, RequestError> {
+            self.read(ra, rq)
+        }
+    }
+
     fn svc(may_write: bool) -> (Arc<Mem>, BankService) {
         let mem = Arc::new(Mem(Mutex::new(vec![0; 10])));
         (mem.clone(), BankService::new(mem, may_write))
     }
 
+    fn answer(s: &BankService, r: Request) -> Result<Vec<u8>, RequestError> {
+        let mut pdu = [0; MAX_PDU_LEN];
+        let n = s.answer(&r, &mut pdu)?;
+        Ok(pdu[..n].to_vec())
+    }
+
     #[test]
     fn reads_and_writes_reach_the_bank() {
         let (mem, s) = svc(true);
-        assert_eq!(
-            s.handle(Request::WriteMultipleRegisters(2, vec![5, 6].into())),
-            Ok(Response::WriteMultipleRegisters(2, 2))
-        );
+        let write = Request::WriteMultiple {
+            address: 2,
+            words: vec![5, 6],
+        };
+        assert_eq!(answer(&s, write), Ok(vec![0x10, 0, 2, 0, 2]));
         assert_eq!(mem.0.lock().unwrap()[2..4], [5, 6]);
-        assert_eq!(
-            s.handle(Request::ReadInputRegisters(1, 3)),
-            Ok(Response::ReadInputRegisters(vec![0, 5, 6]))
-        );
-        assert_eq!(
-            s.handle(Request::ReadWriteMultipleRegisters(0, 2, 0, vec![9].into())),
-            Ok(Response::ReadWriteMultipleRegisters(vec![9, 0]))
-        );
-        assert_eq!(
-            s.handle(Request::ReadHoldingRegisters(9, 2)),
-            Err(ExceptionCode::IllegalDataAddress)
-        );
+        let single = Request::WriteSingle {
+            address: 7,
+            value: 0x1234,
+        };
+        assert_eq!(answer(&s, single), Ok(vec![0x06, 0, 7, 0x12, 0x34]));
+        let read = Request::ReadInput {
+            address: 1,
+            quantity: 3,
+        };
+        assert_eq!(answer(&s, read), Ok(vec![0x04, 6, 0, 0, 0, 5, 0, 6]));
+        let rw = Request::ReadWrite {
+            read_address: 0,
+            read_quantity: 2,
+            write_address: 0,
+            words: vec![9],
+        };
+        assert_eq!(answer(&s, rw), Ok(vec![0x17, 4, 0, 9, 0, 0]));
+        let beyond = Request::ReadHolding {
+            address: 9,
+            quantity: 2,
+        };
+        assert_eq!(answer(&s, beyond), Err(RequestError::IllegalDataAddress));
+    }
+
+    #[test]
+    fn a_full_read_fits_the_pdu() {
+        let mem = Arc::new(Mem(Mutex::new((0..200).collect())));
+        let s = BankService::new(mem, false);
+        let read = Request::ReadHolding {
+            address: 0,
+            quantity: MAX_READ_QUANTITY,
+        };
+        let pdu = answer(&s, read).unwrap();
+        assert_eq!(pdu.len(), 2 + 250);
+        assert_eq!(pdu[1], 250);
+        assert_eq!(pdu[250..], [0, 124]);
     }
 
     #[test]
     fn a_non_writer_gets_illegal_function_and_nothing_changes() {
         let (mem, s) = svc(false);
         for req in [
-            Request::WriteSingleRegister(0, 1),
-            Request::WriteMultipleRegisters(0, vec![1].into()),
-            Request::ReadWriteMultipleRegisters(0, 1, 0, vec![1].into()),
+            Request::WriteSingle {
+                address: 0,
+                value: 1,
+            },
+            Request::WriteMultiple {
+                address: 0,
+                words: vec![1],
+            },
+            Request::ReadWrite {
+                read_address: 0,
+                read_quantity: 1,
+                write_address: 0,
+                words: vec![1],
+            },
         ] {
-            assert_eq!(s.handle(req), Err(ExceptionCode::IllegalFunction));
+            assert_eq!(answer(&s, req), Err(RequestError::IllegalFunction));
         }
         assert!(mem.0.lock().unwrap().iter().all(|&w| w == 0));
-        assert!(s.handle(Request::ReadHoldingRegisters(0, 1)).is_ok());
+        let read = Request::ReadHolding {
+            address: 0,
+            quantity: 1,
+        };
+        assert!(answer(&s, read).is_ok());
     }
 
     #[test]
-    fn unsupported_requests_are_illegal_function() {
-        let (_, s) = svc(true);
-        assert_eq!(
-            s.handle(Request::ReadCoils(0, 1)),
-            Err(ExceptionCode::IllegalFunction)
-        );
-        assert_eq!(
-            s.handle(Request::MaskWriteRegister(0, 1, 1)),
-            Err(ExceptionCode::IllegalFunction)
-        );
+    fn a_bank_answering_the_wrong_length_is_a_device_failure() {
+        let s = BankService::new(Arc::new(Long), true);
+        let read = Request::ReadHolding {
+            address: 0,
+            quantity: 2,
+        };
+        assert_eq!(answer(&s, read), Err(RequestError::BankFailure));
+        assert_eq!(RequestError::BankFailure.exception_code(), 0x04);
     }
 }
