@@ -27,9 +27,15 @@
 //!
 //! Second section ([`http_flood`]): the console's HTTP flood during the same
 //! move (env `LOAD_HTTP_RPS=0,1000`, `LOAD_HTTP_RUNS=3`).
+//!
+//! First section ([`modbus_compare`]): the daemon beside a plain tokio-modbus
+//! server, same load client, interleaved rounds at 1, 4 and 16 connections.
+//! `LOAD_SECTIONS=compare,move,http` (the default: all three) picks sections.
 
 #[path = "support/http_flood.rs"]
 mod http_flood;
+#[path = "support/modbus_compare.rs"]
+mod modbus_compare;
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::net::SocketAddr;
@@ -63,6 +69,17 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return; // `cargo test --benches` lists targets
     }
+    if std::env::args().any(|a| a == modbus_compare::PLAIN_SERVER_ARG) {
+        return modbus_compare::plain_server_main();
+    }
+    let sections = std::env::var("LOAD_SECTIONS").unwrap_or_else(|_| "compare,move,http".into());
+    let section = |name: &str| sections.split(',').any(|s| s.trim() == name);
+    if section("compare") {
+        modbus_compare::section(BIN);
+    }
+    if !section("move") && !section("http") {
+        return;
+    }
     let clients: Vec<usize> = std::env::var("LOAD_CLIENTS")
         .unwrap_or_else(|_| "0,4,16,32".into())
         .split(',')
@@ -80,14 +97,18 @@ fn main() {
         .and_then(|mut f| f.write_all(toml.as_bytes()))
         .expect("write config");
     println!("commissioned config:\n{toml}");
-    println!("| variant | granted | clients | requests | req/s | errors | p50 µs | p99 µs | max µs | cycle late p50 µs | p99 µs | max µs | overruns | PLC cycle max ms | final error mm | residual sway ° | move s |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for v in &variants {
-        for &n in &clients {
-            run(n, &config, v);
+    if section("move") {
+        println!("| variant | granted | clients | requests | req/s | errors | p50 µs | p99 µs | max µs | cycle late p50 µs | p99 µs | max µs | overruns | PLC cycle max ms | final error mm | residual sway ° | move s |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for v in &variants {
+            for &n in &clients {
+                run(n, &config, v);
+            }
         }
     }
-    http_flood::section(&config);
+    if section("http") {
+        http_flood::section(&config);
+    }
 }
 
 /// A configuration of the daemon under test.

@@ -41,6 +41,11 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         .await
         .map_err(|source| DaemonError::Bind { addr, source })?;
     let local = listener.local_addr().unwrap_or(addr);
+    // Before "listening on" is logged (harnesses and operators act on it): a
+    // SIGHUP/SIGTERM from then on is handled, never the default kill.
+    let mut sigterm = signal(SignalKind::terminate()).map_err(DaemonError::Signal)?;
+    let mut sigint = signal(SignalKind::interrupt()).map_err(DaemonError::Signal)?;
+    let mut sighup = signal(SignalKind::hangup()).map_err(DaemonError::Signal)?;
     tracing::info!(%local, axes = cfg.axes.len(), cycle_ms = cfg.control.cycle.as_millis() as u64, "listening on {local}");
 
     let image = SharedImage::new(RegisterMap::from_config(&cfg));
@@ -96,10 +101,6 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
             let _ = done_tx.send(summary);
         })
         .map_err(|e| DaemonError::Control(e.to_string()))?;
-
-    let mut sigterm = signal(SignalKind::terminate()).map_err(DaemonError::Signal)?;
-    let mut sigint = signal(SignalKind::interrupt()).map_err(DaemonError::Signal)?;
-    let mut sighup = signal(SignalKind::hangup()).map_err(DaemonError::Signal)?;
 
     let (stop_server_tx, stop_server_rx) = tokio::sync::oneshot::channel::<()>();
     let server_cfg = cfg.server.clone();
