@@ -203,6 +203,7 @@ impl Guard {
             let now = Instant::now();
             let partial = !inbox.pending().is_empty();
             if answered_any {
+                self.conn.touch_at(now.into_std());
                 // The next frame's first byte within `idle`, or, if some of
                 // it came with the last one, the rest within `frame_timeout`.
                 deadline = now + if partial { frame_timeout } else { idle };
@@ -275,7 +276,7 @@ impl Guard {
     }
 
     /// Write the gathered replies (one `write` when the socket has room, the
-    /// usual case), count them and mark the connection active.
+    /// usual case) and count them.
     async fn send(&mut self, out: &mut Vec<u8>, replies: &mut u64) -> Result<(), Close> {
         if out.is_empty() {
             return Ok(());
@@ -297,7 +298,6 @@ impl Guard {
             std::mem::take(replies),
             std::sync::atomic::Ordering::Relaxed,
         );
-        self.conn.touch();
         Ok(())
     }
 

@@ -161,9 +161,18 @@ impl Registry {
 
 impl Connection {
     /// Record activity (a request answered) for displacement order.
+    #[cfg(test)]
     pub(crate) fn touch(&self) {
-        let now = self.registry.now_ms();
-        self.state.last_active_ms.store(now, Ordering::Relaxed);
+        self.touch_at(Instant::now());
+    }
+
+    /// As [`touch`](Self::touch) with a clock reading the caller already took.
+    pub(crate) fn touch_at(&self, now: Instant) {
+        let ms = now
+            .saturating_duration_since(self.registry.epoch)
+            .as_millis();
+        let ms = u64::try_from(ms).unwrap_or(u64::MAX);
+        self.state.last_active_ms.store(ms, Ordering::Relaxed);
     }
 
     /// Whether `kill` fired because the server closes every connection
