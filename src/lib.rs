@@ -19,7 +19,8 @@
 //!   optional real-time scheduling ([`control::realtime`]).
 //!
 //! Thin shell:
-//! - [`server`]: the guarded Modbus/TCP server (tokio-modbus).
+//! - [`server`]: the guarded Modbus/TCP server (frames parsed once, answered
+//!   by a synchronous register-bank handler).
 //! - [`http`]: the read-only commissioning console (axum): Prometheus
 //!   `/metrics`, JSON status and move records, the live page. Its
 //!   [`http::record`] (move records, traces) is pure and runs on the control
