@@ -41,8 +41,8 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         .await
         .map_err(|source| DaemonError::Bind { addr, source })?;
     let local = listener.local_addr().unwrap_or(addr);
-    // Before "listening on" is logged (harnesses and operators act on it): a
-    // SIGHUP/SIGTERM from then on is handled, never the default kill.
+    // Handlers before "listening on": a supervisor (or test) that signals as
+    // soon as it reads that line must not hit the default action (exit).
     let mut sigterm = signal(SignalKind::terminate()).map_err(DaemonError::Signal)?;
     let mut sigint = signal(SignalKind::interrupt()).map_err(DaemonError::Signal)?;
     let mut sighup = signal(SignalKind::hangup()).map_err(DaemonError::Signal)?;

@@ -1,6 +1,7 @@
 //! One axis of the simulated PLC: its register slots, its plant, the command
 //! words it writes and what it read back from the daemon.
 
+use crane_planner::contract::{command, CommandResult, Stage};
 use crane_planner::plant::Plant;
 
 use super::sway::{added_sway_rad, sway_state};
@@ -12,7 +13,7 @@ use crate::trace::TraceRow;
 
 /// `<axis>.stage` values that mean the reference is (or may be) non-zero.
 fn stage_moving(stage: u16) -> bool {
-    matches!(stage, 1..=5 | 7)
+    Stage::from_code(stage).is_some_and(Stage::is_moving)
 }
 
 struct AxisSlots {
@@ -220,13 +221,13 @@ impl AxisSim {
             expect_result,
         });
         match command {
-            1 => format!(
+            command::MOVE => format!(
                 "{}: move to {:.3} m (seq {})",
                 self.name, self.target_m, self.seq
             ),
-            2 => format!("{}: controlled stop (seq {})", self.name, self.seq),
-            3 => format!("{}: reset fault (seq {})", self.name, self.seq),
-            4 => format!("{}: forget what was learned (seq {})", self.name, self.seq),
+            command::STOP => format!("{}: controlled stop (seq {})", self.name, self.seq),
+            command::RESET => format!("{}: reset fault (seq {})", self.name, self.seq),
+            command::FORGET => format!("{}: forget what was learned (seq {})", self.name, self.seq),
             c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
     }
@@ -243,7 +244,7 @@ impl AxisSim {
 
     /// The last command issued was accepted (result 0).
     pub(super) fn last_accepted(&self) -> bool {
-        self.commands.last().and_then(|c| c.result) == Some(0)
+        self.commands.last().and_then(|c| c.result) == Some(CommandResult::ACCEPTED)
     }
 
     /// Write this axis's part of the PLC block: the laser and the command words.
@@ -317,7 +318,7 @@ impl AxisSim {
             let result = self.result;
             if let Some(rec) = self.commands.get_mut(p.record) {
                 rec.result = Some(result);
-                if result == 0 && rec.command == 1 {
+                if result == CommandResult::ACCEPTED && rec.command == command::MOVE {
                     self.move_target_m = Some(rec.target_m);
                     self.move_started_s = Some(p.issued_t_s);
                     self.move_time_s = None;
@@ -330,7 +331,7 @@ impl AxisSim {
                 "{}: seq {} acknowledged, result {result}{}",
                 self.name,
                 p.seq,
-                if result == 0 {
+                if result == CommandResult::ACCEPTED {
                     " (accepted)"
                 } else {
                     " (rejected)"
@@ -366,7 +367,10 @@ impl AxisSim {
             // restarts a crane that has already stopped.
             self.inhibit = true;
         } else if self.inhibit
-            && (self.speed_ref_mps == 0.0 || (self.fault == 0 && matches!(self.stage, 1..=5)))
+            && (self.speed_ref_mps == 0.0
+                || (self.fault == 0
+                    && stage_moving(self.stage)
+                    && self.stage != Stage::Stopping.code()))
         {
             // Back: follow again once the reference is 0, or at once
             // when the daemon is still running the move normally (a
