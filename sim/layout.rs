@@ -11,10 +11,10 @@ use crane_planner::contract::for_each_field;
 use crane_planner::registers::codec::{decode_u32, encode_u32};
 use crane_planner::registers::{Access, FieldType, RegisterMap};
 
-/// Protocol limit of FC16 (write multiple registers).
-pub const MAX_WRITE_WORDS: u16 = 123;
-/// Protocol limit of FC3 (read holding registers).
-pub const MAX_READ_WORDS: u16 = 125;
+/// Protocol limits of FC16 and FC3: the one definition in the core library.
+pub use crane_planner::registers::protocol::{
+    MAX_READ_QUANTITY as MAX_READ_WORDS, MAX_WRITE_QUANTITY as MAX_WRITE_WORDS,
+};
 
 /// One field, reduced to what the client needs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
