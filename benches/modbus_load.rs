@@ -36,6 +36,8 @@
 mod http_flood;
 #[path = "support/modbus_compare.rs"]
 mod modbus_compare;
+#[path = "../tests/common/plc.rs"]
+mod plc_block;
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::net::SocketAddr;
@@ -397,15 +399,13 @@ fn renice_this_thread(level: &str) -> bool {
         .is_ok_and(|s| s.success())
 }
 
-fn f32w(v: f32) -> [u16; 2] {
-    let b = v.to_bits();
-    [(b >> 16) as u16, b as u16]
-}
-
-fn wf32(w: &[u16]) -> f32 {
-    match w {
-        [hi, lo, ..] => f32::from_bits((u32::from(*hi) << 16) | u32::from(*lo)),
-        _ => f32::NAN,
+impl plc_block::Fields for RegisterMap {
+    fn address(&self, name: &str) -> u16 {
+        self.field(name).map(|f| f.address).expect("field")
+    }
+    fn span(&self) -> (u16, u16) {
+        let s = RegisterMap::span(self);
+        (s.start as u16, s.end as u16)
     }
 }
 
@@ -415,13 +415,10 @@ fn wf32(w: &[u16]) -> f32 {
 /// after arrival, then tells the clients to stop.
 async fn plc(addr: SocketAddr, map: RegisterMap, stop: Arc<AtomicBool>) -> MoveReport {
     let mut report = MoveReport::default();
-    let mut ctx = tcp::connect_slave(addr, Slave(255))
+    let ctx = tcp::connect_slave(addr, Slave(255))
         .await
         .expect("PLC connect");
-    let a = |n: &str| map.field(n).map(|f| f.address).expect("field");
-    let lo = map.span().start as u16;
-    let len = (map.span().end - map.span().start) as u16;
-    let at = |n: &str| usize::from(a(n) - lo);
+    let mut plc = plc_block::PlcBlock::new(ctx, map);
     let mut plant = Plant::new(PlantParams {
         rope_length_m: ROPE_M,
         initial_position_m: FROM_M,
@@ -429,11 +426,7 @@ async fn plc(addr: SocketAddr, map: RegisterMap, stop: Arc<AtomicBool>) -> MoveR
     })
     .expect("plant");
     let target = FROM_M + TRAVEL_M;
-    ctx.write_multiple_registers(a("hoist.rope_length"), &f32w(ROPE_M as f32))
-        .await
-        .expect("io")
-        .expect("rope");
-    let mut hb: u16 = 0;
+    plc.write_f32("hoist.rope_length", ROPE_M as f32).await;
     let mut speed_ref = 0.0f64;
     let mut last = Instant::now();
     let mut ticker = tokio::time::interval(PLC_CYCLE);
@@ -453,16 +446,10 @@ async fn plc(addr: SocketAddr, map: RegisterMap, stop: Arc<AtomicBool>) -> MoveR
             cycle_max = cycle_max.max(dt);
         }
         plant.step(dt.as_secs_f64(), speed_ref);
-        hb = hb.wrapping_add(1);
         let pos = plant.laser_position_m() as f32;
         let t_write = Instant::now();
-        let (Ok(Ok(())), Ok(Ok(()))) = (
-            ctx.write_multiple_registers(a("trolley.position"), &f32w(pos))
-                .await,
-            ctx.write_single_register(a("plc.heartbeat"), hb).await,
-        ) else {
-            panic!("PLC write failed");
-        };
+        plc.write_f32("trolley.position", pos).await;
+        plc.beat().await;
         if report.fault == 0 {
             if history.len() == 12 {
                 history.remove(0);
@@ -474,13 +461,9 @@ async fn plc(addr: SocketAddr, map: RegisterMap, stop: Arc<AtomicBool>) -> MoveR
                 t_write.elapsed().as_micros()
             ));
         }
-        let regs = ctx
-            .read_holding_registers(lo, len)
-            .await
-            .expect("io")
-            .expect("PLC read");
-        let at_f32 = |n: &str| wf32(regs.get(at(n)..).unwrap_or(&[]));
-        let at_u16 = |n: &str| regs.get(at(n)).copied().unwrap_or(0);
+        plc.read_all().await;
+        let at_f32 = |n: &str| plc.f32(n);
+        let at_u16 = |n: &str| plc.u16(n);
         speed_ref = f64::from(at_f32("trolley.speed_ref"));
         if report.fault == 0 && at_u16("trolley.fault") != 0 {
             report.before_fault = std::mem::take(&mut history);
@@ -491,14 +474,7 @@ async fn plc(addr: SocketAddr, map: RegisterMap, stop: Arc<AtomicBool>) -> MoveR
                 && started.elapsed() > Duration::from_millis(300) =>
             {
                 seq = at_u16("trolley.command_seq").wrapping_add(1);
-                ctx.write_multiple_registers(a("trolley.target"), &f32w(target as f32))
-                    .await
-                    .expect("io")
-                    .expect("target");
-                ctx.write_multiple_registers(a("trolley.command"), &[1, seq])
-                    .await
-                    .expect("io")
-                    .expect("command");
+                plc.command("trolley", 1, target as f32, seq).await;
                 t_move = Some(Instant::now());
                 phase = 1;
             }
