@@ -188,16 +188,40 @@ fn quantile(sorted: &[u64], p: f64) -> u64 {
         .unwrap_or(0)
 }
 
-fn run(n: usize, config: &std::path::Path, variant: &Variant) {
-    // As deployed: deploy/crane-planner.service runs the daemon at Nice=-5
-    // (needs root here; without it the daemon runs at the bench's level).
-    let mut cmd = if daemon_nice_allowed() {
+/// The daemon binary as deployed: deploy/crane-planner.service runs it at
+/// Nice=-5 (needs root here; without it the daemon runs at the bench's level).
+fn daemon_command() -> Command {
+    if daemon_nice_allowed() {
         let mut c = Command::new("nice");
         c.args(["-n", DAEMON_NICE, BIN]);
         c
     } else {
         Command::new(BIN)
-    };
+    }
+}
+
+/// Read `who`'s log lines up to "listening on <addr>"; the address.
+fn listening_addr(
+    lines: &mut impl Iterator<Item = std::io::Result<String>>,
+    who: &str,
+) -> SocketAddr {
+    loop {
+        let l = lines
+            .next()
+            .unwrap_or_else(|| panic!("{who} exited"))
+            .expect("log line");
+        if let Some(rest) = l.split("listening on ").nth(1) {
+            break rest
+                .split_whitespace()
+                .next()
+                .and_then(|a| a.parse().ok())
+                .expect("listen address");
+        }
+    }
+}
+
+fn run(n: usize, config: &std::path::Path, variant: &Variant) {
+    let mut cmd = daemon_command();
     let mut child = cmd
         .args(["run", "--listen", "127.0.0.1:0", "--config"])
         .arg(config)
@@ -209,16 +233,7 @@ fn run(n: usize, config: &std::path::Path, variant: &Variant) {
         .spawn()
         .expect("spawn daemon (cargo bench builds it)");
     let mut lines = BufReader::new(child.stderr.take().expect("stderr")).lines();
-    let addr: SocketAddr = loop {
-        let l = lines.next().expect("daemon exited").expect("log line");
-        if let Some(rest) = l.split("listening on ").nth(1) {
-            break rest
-                .split_whitespace()
-                .next()
-                .and_then(|a| a.parse().ok())
-                .expect("listen address");
-        }
-    };
+    let addr = listening_addr(&mut lines, "daemon");
     let map = RegisterMap::from_config(&Config::default());
     let span = map.span();
     let (span_lo, span_len) = (span.start as u16, (span.end - span.start) as u16);

@@ -60,13 +60,7 @@ fn get(addr: SocketAddr, path: &str) -> std::io::Result<String> {
 }
 
 fn one(rps: u32, config: &Path) {
-    let mut cmd = if daemon_nice_allowed() {
-        let mut c = Command::new("nice");
-        c.args(["-n", DAEMON_NICE, BIN]);
-        c
-    } else {
-        Command::new(BIN)
-    };
+    let mut cmd = daemon_command();
     let mut child = cmd
         .args([
             "run",

@@ -124,16 +124,7 @@ impl Proc {
             Box::new(child.stdout.take().expect("stdout"))
         };
         let mut lines = BufReader::new(out).lines();
-        let addr = loop {
-            let l = lines.next().expect("server exited").expect("line");
-            if let Some(rest) = l.split("listening on ").nth(1) {
-                break rest
-                    .split_whitespace()
-                    .next()
-                    .and_then(|a| a.parse().ok())
-                    .expect("listen address");
-            }
-        };
+        let addr = super::listening_addr(&mut lines, "server");
         // Keep draining the pipe so the server never blocks on logging.
         std::thread::spawn(move || for _ in lines.map_while(Result::ok) {});
         Proc { child, addr }
