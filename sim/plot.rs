@@ -178,7 +178,7 @@ fn ranges(trace: &Trace, axes: &[usize]) -> Range {
     };
     for row in trace.rows.iter().filter(|x| axes.contains(&x.axis)) {
         r.t_max_s = r.t_max_s.max(row.t_s);
-        for v in [row.speed_ref_mps, row.speed_mps] {
+        for v in [row.speed_ref_mps, row.speed_mps, row.request_mps] {
             if v.is_finite() {
                 r.v_min = r.v_min.min(v);
                 r.v_max = r.v_max.max(v);
@@ -241,6 +241,17 @@ impl Figure for SpeedSway<'_> {
                 format!("{name} true speed"),
                 path,
             )?;
+            // Manual mode: the operator's request beside the shaped reference.
+            if rows.iter().any(|x| x.request_mps != 0.0) {
+                let points = rows.iter().map(|x| (x.t_s, x.request_mps));
+                line(
+                    &mut speed,
+                    points,
+                    c.mix(0.25).stroke_width(1),
+                    format!("{name} joystick request"),
+                    path,
+                )?;
+            }
             let points = rows.iter().map(|x| (x.t_s, x.sway_rad.to_degrees()));
             line(
                 &mut sway,
@@ -283,6 +294,8 @@ mod tests {
                     laser_m: t,
                     sway_rad: 0.05 * (t * 1.5).sin(),
                     stage: 1,
+                    request_mps: 0.0,
+                    rope_length_m: 4.0,
                 }
             })
             .collect();

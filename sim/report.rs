@@ -187,6 +187,30 @@ fn check_one(report: &Report, e: &Expect, trace: &Trace) -> Vec<String> {
         (None, None) => {}
         _ => f.push(format!("{}: after_s and max_travel_m go together", a.axis)),
     }
+    if let Some(max) = e.position_max_m {
+        let idx = trace.axes.iter().position(|x| *x == a.axis);
+        let top = idx
+            .map(|i| {
+                trace
+                    .axis_rows(i)
+                    .map(|r| r.position_m)
+                    .fold(f64::MIN, f64::max)
+            })
+            .unwrap_or(f64::MIN);
+        if top > max {
+            f.push(format!("{}: reached {top:.3} m (> {max} m)", a.axis));
+        }
+    }
+    let end = a.final_position_m;
+    at_most(&mut f, -end, e.final_position_min_m.map(|m| -m), |_| {
+        format!(
+            "{}: ended at {end:.3} m, below {:?} m",
+            a.axis, e.final_position_min_m
+        )
+    });
+    at_most(&mut f, end, e.final_position_max_m, |max| {
+        format!("{}: ended at {end:.3} m, above {max} m", a.axis)
+    });
     check_learning(a, e, &mut f);
     if !a.stopped {
         f.push(format!("{}: still moving at the end", a.axis));
@@ -430,6 +454,8 @@ mod tests {
                     laser_m: p,
                     sway_rad: 0.0,
                     stage: 0,
+                    request_mps: 0.0,
+                    rope_length_m: 4.0,
                 })
                 .collect(),
         };

@@ -127,6 +127,22 @@ pub enum Step {
     /// Kill the daemon (SIGKILL, like a crash) at `at_s` and start it again on
     /// the same port; only with `--spawn-daemon`.
     RestartDaemon { at_s: f64 },
+    /// From `at_s` every plant hoists to `to_m` at `speed_mps` (the `2 l' θ'`
+    /// pendulum); the sim writes the live rope length to `hoist.rope_length`.
+    Hoist {
+        at_s: f64,
+        to_m: f64,
+        speed_mps: f64,
+    },
+    /// Manual mode on `axis` (sequential): `<axis>.mode` = 1, then the joystick
+    /// (`<axis>.manual_speed`) plays `speeds` = [[from s, m/s], ...] (seconds from the
+    /// step's start, each held until the next), 0 from `release_s`; the step ends when
+    /// the axis is at rest after the release. The mode stays 1.
+    Manual {
+        axis: String,
+        speeds: Vec<[f64; 2]>,
+        release_s: f64,
+    },
 }
 
 impl Step {
@@ -139,10 +155,13 @@ impl Step {
             | Step::LaserStuck { at_s, .. }
             | Step::LaserNan { at_s, .. }
             | Step::DropConnection { at_s, .. }
+            | Step::Hoist { at_s, .. }
             | Step::RestartDaemon { at_s } => Some(*at_s),
-            Step::Move { .. } | Step::Reset { .. } | Step::Forget { .. } | Step::Wait { .. } => {
-                None
-            }
+            Step::Move { .. }
+            | Step::Reset { .. }
+            | Step::Forget { .. }
+            | Step::Wait { .. }
+            | Step::Manual { .. } => None,
         }
     }
 
@@ -154,7 +173,8 @@ impl Step {
             | Step::Forget { axis, .. }
             | Step::LaserJump { axis, .. }
             | Step::LaserStuck { axis, .. }
-            | Step::LaserNan { axis, .. } => Some(axis),
+            | Step::LaserNan { axis, .. }
+            | Step::Manual { axis, .. } => Some(axis),
             _ => None,
         }
     }
@@ -218,6 +238,14 @@ pub struct Expect {
     /// (moves chained without letting an undamped load settle).
     #[serde(default)]
     pub move_added_sway_max_deg: Option<f64>,
+    /// The true position never exceeded this during the run, m (manual soft limits).
+    #[serde(default)]
+    pub position_max_m: Option<f64>,
+    /// The true position at the end is at least / at most this, m.
+    #[serde(default)]
+    pub final_position_min_m: Option<f64>,
+    #[serde(default)]
+    pub final_position_max_m: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -299,6 +327,23 @@ impl Scenario {
                 }
                 Step::LaserJump { jump_m, .. } if !jump_m.is_finite() => {
                     return bad(format!("steps[{i}]: jump_m must be finite"))
+                }
+                Step::Hoist {
+                    to_m, speed_mps, ..
+                } if !(to_m.is_finite()
+                    && *to_m > 0.0
+                    && speed_mps.is_finite()
+                    && *speed_mps > 0.0) =>
+                {
+                    return bad(format!("steps[{i}]: to_m and speed_mps must be > 0"))
+                }
+                Step::Manual {
+                    speeds, release_s, ..
+                } if !(release_s.is_finite()
+                    && *release_s >= 0.0
+                    && speeds.iter().flatten().all(|x| x.is_finite())) =>
+                {
+                    return bad(format!("steps[{i}]: speeds and release_s must be finite"))
                 }
                 _ => {}
             }

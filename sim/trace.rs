@@ -26,6 +26,10 @@ pub struct TraceRow {
     pub sway_rad: f64,
     /// `<axis>.stage` as read.
     pub stage: u16,
+    /// The joystick request written to `<axis>.manual_speed` (0 outside manual), m/s.
+    pub request_mps: f64,
+    /// The rope length written to `hoist.rope_length`, m.
+    pub rope_length_m: f64,
 }
 
 /// All rows of a run.
@@ -36,18 +40,19 @@ pub struct Trace {
 }
 
 impl Trace {
-    /// `t,axis,speed_ref,speed,position,laser,sway,stage` (+ `drive_ref`):
+    /// `t,axis,speed_ref,speed,position,laser,sway,stage` (+ `drive_ref`, `request`,
+    /// `rope_length`):
     /// SI units except sway in degrees, to compare with the paper's figures.
     pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
         writeln!(
             w,
-            "t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage,drive_ref_mps"
+            "t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage,drive_ref_mps,request_mps,rope_length_m"
         )?;
         for r in &self.rows {
             let axis = self.axes.get(r.axis).map(String::as_str).unwrap_or("?");
             writeln!(
                 w,
-                "{:.4},{},{:.5},{:.5},{:.5},{:.5},{:.4},{},{:.5}",
+                "{:.4},{},{:.5},{:.5},{:.5},{:.5},{:.4},{},{:.5},{:.5},{:.4}",
                 r.t_s,
                 axis,
                 r.speed_ref_mps,
@@ -56,7 +61,9 @@ impl Trace {
                 r.laser_m,
                 r.sway_rad.to_degrees(),
                 r.stage,
-                r.drive_ref_mps
+                r.drive_ref_mps,
+                r.request_mps,
+                r.rope_length_m
             )?;
         }
         Ok(())
@@ -101,6 +108,8 @@ mod tests {
             laser_m: 1.0,
             sway_rad: 0.01,
             stage: 1,
+            request_mps: 0.5,
+            rope_length_m: 4.0,
         };
         let t = Trace {
             axes: vec!["bridge".into(), "trolley".into()],

@@ -31,6 +31,9 @@ struct AxisSlots {
     learned_delay: Slot,
     learned_speed_ratio: Slot,
     learned_moves: Slot,
+    /// Manual mode's registers (absent in the map of an older daemon).
+    mode: Option<Slot>,
+    manual_speed: Option<Slot>,
 }
 
 impl AxisSlots {
@@ -51,6 +54,8 @@ impl AxisSlots {
             learned_delay: s("learned_delay_s")?,
             learned_speed_ratio: s("learned_speed_ratio")?,
             learned_moves: s("learned_moves")?,
+            mode: s("mode").ok(),
+            manual_speed: s("manual_speed").ok(),
         })
     }
 }
@@ -108,6 +113,12 @@ pub(super) struct AxisSim {
     learned_at_start: Learned,
     /// The load's sway state (θ, θ'/ω) and plant time when it was accepted.
     sway_at_start: (f64, f64, f64),
+    /// `<axis>.mode` as written.
+    mode: u16,
+    /// The scripted joystick: (start s, [[from s, m/s]], release s from the start).
+    joystick: Option<(f64, Vec<[f64; 2]>, f64)>,
+    /// The joystick request written this cycle, m/s.
+    request_mps: f64,
 }
 
 impl AxisSim {
@@ -153,7 +164,44 @@ impl AxisSim {
             moves: Vec::new(),
             learned_at_start: Learned::default(),
             sway_at_start: (0.0, 0.0, 0.0),
+            mode: 0,
+            joystick: None,
+            request_mps: 0.0,
         })
+    }
+
+    /// Manual mode from `t_s`: mode 1 and the joystick script (see `Step::Manual`).
+    /// False when the daemon's map has no manual-mode registers.
+    pub(super) fn start_manual(&mut self, t_s: f64, speeds: Vec<[f64; 2]>, release_s: f64) -> bool {
+        self.mode = 1;
+        self.joystick = Some((t_s, speeds, release_s));
+        self.slots.mode.is_some() && self.slots.manual_speed.is_some()
+    }
+
+    /// The joystick's request at `t_s` (0 without a script, before it, after release).
+    fn request_at(&self, t_s: f64) -> f64 {
+        let Some((start, speeds, release)) = &self.joystick else {
+            return 0.0;
+        };
+        let t = t_s - start;
+        if t >= *release {
+            return 0.0;
+        }
+        speeds
+            .iter()
+            .take_while(|s| s[0] <= t)
+            .last()
+            .map_or(0.0, |s| s[1])
+    }
+
+    /// Every plant of the crane hoists (the hoist is shared).
+    pub(super) fn hoist(&mut self, to_m: f64, speed_mps: f64) -> bool {
+        self.plant.hoist_to(to_m, speed_mps).is_ok()
+    }
+
+    /// The plant's live rope length, m.
+    pub(super) fn rope_length_m(&self) -> f64 {
+        self.plant.rope_length_m()
     }
 
     /// The crane moves for `dt_s` with what the drive held since the last cycle.
@@ -255,6 +303,11 @@ impl AxisSim {
         write.set_f32(self.slots.target, self.target_m as f32);
         write.set_u16(self.slots.command, self.command);
         write.set_u16(self.slots.command_seq, self.seq);
+        self.request_mps = self.request_at(t_s);
+        if let (Some(m), Some(v)) = (self.slots.mode, self.slots.manual_speed) {
+            write.set_u16(m, self.mode);
+            write.set_f32(v, self.request_mps as f32);
+        }
     }
 
     /// The link is gone: no reference from the daemon until it is back.
@@ -443,6 +496,8 @@ impl AxisSim {
             laser_m: self.last_laser_m,
             sway_rad: self.plant.sway_rad(),
             stage: self.stage,
+            request_mps: self.request_mps,
+            rope_length_m: self.plant.rope_length_m(),
         }
     }
 

@@ -21,6 +21,12 @@ enum Exec {
         step: usize,
         axis: usize,
     },
+    /// A manual step: until the release, then until the axis is at rest.
+    AwaitManual {
+        step: usize,
+        axis: usize,
+        release_at_s: f64,
+    },
     Sleep {
         step: usize,
         until_s: f64,
@@ -136,6 +142,14 @@ impl Sim<'_> {
                         self.event(t_s, format!("fault: {axis} laser sends NaN"));
                     }
                 }
+                Step::Hoist {
+                    to_m, speed_mps, ..
+                } => {
+                    for a in &mut self.axes {
+                        a.hoist(to_m, speed_mps);
+                    }
+                    self.event(t_s, format!("hoist to {to_m} m at {speed_mps} m/s"));
+                }
                 Step::DropConnection { down_s, .. } => {
                     self.disconnect(now, t_s, "fault: connection dropped by the PLC")
                         .await;
@@ -159,7 +173,8 @@ impl Sim<'_> {
                 Step::Move { .. }
                 | Step::Reset { .. }
                 | Step::Forget { .. }
-                | Step::Wait { .. } => {}
+                | Step::Wait { .. }
+                | Step::Manual { .. } => {}
             }
         }
     }
@@ -223,6 +238,22 @@ impl Sim<'_> {
                     }
                     Exec::Next(step + 1)
                 }
+                Exec::AwaitManual {
+                    step,
+                    axis,
+                    release_at_s,
+                } => {
+                    let rest = self.axes.get(axis).is_none_or(|a| a.at_rest());
+                    if t_s < release_at_s || !rest {
+                        return Exec::AwaitManual {
+                            step,
+                            axis,
+                            release_at_s,
+                        };
+                    }
+                    self.event(t_s, "manual: at rest after the release".to_string());
+                    Exec::Next(step + 1)
+                }
                 Exec::Sleep { step, until_s } => {
                     if t_s < until_s {
                         return Exec::Sleep { step, until_s };
@@ -255,6 +286,33 @@ impl Sim<'_> {
                     step: i,
                     until_s: t_s + wait_s,
                 }
+            }
+            Step::Manual {
+                axis,
+                speeds,
+                release_s,
+            } => {
+                let Some(ai) = self.axis_index(&axis) else {
+                    return Exec::Next(i + 1);
+                };
+                let ok = self
+                    .axes
+                    .get_mut(ai)
+                    .is_some_and(|a| a.start_manual(t_s, speeds, release_s));
+                if !ok {
+                    self.failures.push(format!(
+                        "{axis}: the daemon's map has no manual-mode registers"
+                    ));
+                }
+                self.event(
+                    t_s,
+                    format!("{axis}: manual mode, joystick script for {release_s} s"),
+                );
+                return Exec::AwaitManual {
+                    step: i,
+                    axis: ai,
+                    release_at_s: t_s + release_s,
+                };
             }
             _ => return Exec::Next(i + 1),
         };

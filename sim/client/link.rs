@@ -234,8 +234,12 @@ impl Sim<'_> {
             self.plc_heartbeat = self.plc_heartbeat.wrapping_add(1);
         }
         self.write.set_u16(self.heartbeat, self.plc_heartbeat);
-        self.write
-            .set_f32(self.rope, self.scenario.rope_length_m as f32);
+        // The hoist is shared: every plant has the same rope (hoisting steps included).
+        let rope = self
+            .axes
+            .first()
+            .map_or(self.scenario.rope_length_m, |a| a.rope_length_m());
+        self.write.set_f32(self.rope, rope as f32);
         for a in &mut self.axes {
             a.compose(&mut self.write, t_s);
         }
