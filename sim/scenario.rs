@@ -134,10 +134,11 @@ pub enum Step {
         to_m: f64,
         speed_mps: f64,
     },
-    /// Manual mode on `axis` (sequential): `<axis>.mode` = 1, then the joystick
-    /// (`<axis>.manual_speed`) plays `speeds` = [[from s, m/s], ...] (seconds from the
-    /// step's start, each held until the next), 0 from `release_s`; the step ends when
-    /// the axis is at rest after the release. The mode stays 1.
+    /// Manual mode on `axis` (sequential): `<axis>.mode` = 1 with the joystick at rest
+    /// for 0.3 s (it must read 0 to arm), then the joystick (`<axis>.manual_speed`)
+    /// plays `speeds` = [[from s, m/s], ...] (seconds from then, each held until the
+    /// next), 0 from `release_s`; the step ends when the axis is at rest after the
+    /// release. The mode stays 1.
     Manual {
         axis: String,
         speeds: Vec<[f64; 2]>,

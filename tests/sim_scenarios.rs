@@ -288,3 +288,43 @@ fn unmet_expectations_exit_1_and_errors_exit_2() {
     assert_eq!(u(axis(&r, "trolley"), "final_fault"), 4, "{text}");
     assert_eq!(r["passed"], false);
 }
+
+/// Manual mode (issue 11): a scripted joystick through crane-sim, real time.
+#[test]
+fn manual_joystick_release_leaves_no_sway() {
+    for name in ["manual_joystick", "manual_steps"] {
+        let (code, r, text) = run(name, &[]);
+        let t = axis(&r, "trolley");
+        assert!(f(t, "residual_sway_deg") <= 0.3, "{name}\n{text}");
+        assert!(
+            f(t, "max_speed_ref_mps") > 0.5,
+            "{name}: never moved\n{text}"
+        );
+        assert_eq!(u(t, "final_stage"), 9, "{name}\n{text}");
+        assert_eq!(code, 0, "{name}: expectations\n{text}");
+    }
+}
+
+/// Manual mode: held towards the upper limit, it stops inside it; a heartbeat lost
+/// while moving is fault 1 and a ramped stop.
+#[test]
+fn manual_soft_limit_and_heartbeat_loss() {
+    let (code, r, text) = run("manual_soft_limit", &[]);
+    let t = axis(&r, "trolley");
+    let at = f(t, "final_position_m");
+    assert!((29.5..=30.0).contains(&at), "stopped at {at}\n{text}");
+    assert_eq!(code, 0, "{text}");
+    assert_fault_stop("manual_heartbeat_lost", 1);
+}
+
+/// Hoisting while travelling: the 8 m move with the rope 4 → 5.5 m at 0.3 m/s.
+#[test]
+fn hoisting_while_travelling_keeps_5_mm_and_half_a_degree() {
+    for name in ["hoist_8m", "hoist_8m_decel"] {
+        let (code, r, text) = run(name, &[]);
+        let t = axis(&r, "trolley");
+        assert!(f(t, "final_error_mm") <= 5.0, "{name}\n{text}");
+        assert!(f(t, "residual_sway_deg") <= 0.5, "{name}\n{text}");
+        assert_eq!(code, 0, "{name}\n{text}");
+    }
+}

@@ -11,6 +11,9 @@ use crate::progress::AxisLine;
 use crate::report::{AxisReport, CommandRecord, Learned, MoveRecord};
 use crate::trace::TraceRow;
 
+/// A manual step's joystick rests this long after the mode switch, s.
+pub(super) const ARM_S: f64 = 0.3;
+
 /// `<axis>.stage` values that mean the reference is (or may be) non-zero.
 fn stage_moving(stage: u16) -> bool {
     Stage::from_code(stage).is_some_and(Stage::is_moving)
@@ -170,11 +173,12 @@ impl AxisSim {
         })
     }
 
-    /// Manual mode from `t_s`: mode 1 and the joystick script (see `Step::Manual`).
-    /// False when the daemon's map has no manual-mode registers.
+    /// Manual mode from `t_s`: mode 1, the joystick at rest for [`ARM_S`] (a
+    /// joystick must read 0 to arm the axis after a mode switch), then the script
+    /// (see `Step::Manual`). False when the daemon's map has no manual-mode registers.
     pub(super) fn start_manual(&mut self, t_s: f64, speeds: Vec<[f64; 2]>, release_s: f64) -> bool {
         self.mode = 1;
-        self.joystick = Some((t_s, speeds, release_s));
+        self.joystick = Some((t_s + ARM_S, speeds, release_s));
         self.slots.mode.is_some() && self.slots.manual_speed.is_some()
     }
 
@@ -184,7 +188,7 @@ impl AxisSim {
             return 0.0;
         };
         let t = t_s - start;
-        if t >= *release {
+        if t < 0.0 || t >= *release {
             return 0.0;
         }
         speeds

@@ -311,7 +311,7 @@ impl Sim<'_> {
                 return Exec::AwaitManual {
                     step: i,
                     axis: ai,
-                    release_at_s: t_s + release_s,
+                    release_at_s: t_s + super::axis::ARM_S + release_s,
                 };
             }
             _ => return Exec::Next(i + 1),
