@@ -44,10 +44,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crane_planner::compare::commissioned_planner_params;
-use crane_planner::config::Config;
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::registers::RegisterMap;
+use crane_core::config::Config;
+use crane_core::registers::RegisterMap;
+use crane_sim::compare::commissioned_planner_params;
+use crane_sim::plant::{Plant, PlantParams};
 use tokio_modbus::prelude::*;
 
 const BIN: &str = env!("CARGO_BIN_EXE_crane-planner");

@@ -9,14 +9,14 @@
 
 use std::sync::{Arc, OnceLock};
 
-use crane_planner::config::{from_toml_str, Config, WordOrder};
-use crane_planner::control::cycle::Diagnostics;
-use crane_planner::control::ControlCycle;
-use crane_planner::registers::codec::{
+use crane_core::config::{from_toml_str, Config, WordOrder};
+use crane_core::control::cycle::Diagnostics;
+use crane_core::control::ControlCycle;
+use crane_core::registers::codec::{
     decode_f32, decode_i16, decode_i32, decode_u32, encode_f32, encode_i16, encode_i32, encode_u32,
 };
-use crane_planner::registers::views::InputSlots;
-use crane_planner::registers::{
+use crane_core::registers::views::InputSlots;
+use crane_core::registers::{
     ControllerOutputs, FieldType, PlcInputs, RegisterBank, RegisterMap, SharedImage, Value,
 };
 use crane_planner::server::frame::{

@@ -38,7 +38,7 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use crane_planner::plant::Plant;
+use crane_sim::plant::Plant;
 use tokio::time::{Interval, MissedTickBehavior};
 
 use crate::layout::{Image, Layout, Slot};

@@ -12,8 +12,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use crane_planner::config::Config;
-use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
+use crane_core::config::Config;
+use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time};
 
 use crate::scenario::Scenario;
 
@@ -123,7 +123,7 @@ fn axes_table(
             ),
         );
         t.insert("braking_table_rope_length".into(), rope.into());
-        if a.planner.profile != crane_planner::planner::MotionProfile::Paper {
+        if a.planner.profile != crane_core::planner::MotionProfile::Paper {
             t.insert("profile".into(), a.planner.profile.name().into());
         }
         if let Some(a_max) = a.planner.a_max_mps2 {
@@ -158,7 +158,7 @@ pub fn write_config(
     out: &Path,
     keep_dead_time: bool,
 ) -> anyhow::Result<Vec<AxisCommissioning>> {
-    let cfg = crane_planner::config::load(base).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let cfg = crane_core::config::load(base).map_err(|e| anyhow::anyhow!("{e}"))?;
     let measured = measure(&cfg, scenario, plc_cycle_s)?;
     let mut doc = match base {
         Some(p) => {
@@ -186,7 +186,7 @@ pub fn write_config(
     text.push_str(&toml::to_string(&doc).context("serialising the config")?);
     std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
     // The daemon will refuse a bad config; refuse it here first, with the same loader.
-    crane_planner::config::load(Some(out))
+    crane_core::config::load(Some(out))
         .map_err(|e| anyhow::anyhow!("commissioned config {}: {e}", out.display()))?;
     Ok(measured)
 }
@@ -231,12 +231,12 @@ mod tests {
     /// measured and the config written, loaded back.
     fn commission_default_crane(
         keep_dead_time: bool,
-    ) -> (Vec<AxisCommissioning>, crane_planner::config::Config) {
+    ) -> (Vec<AxisCommissioning>, crane_core::config::Config) {
         let s = Scenario::from_toml("name = \"c\"\nrope_length_m = 4.0\n").expect("scenario");
         let dir = tempfile::tempdir().expect("tempdir");
         let out = dir.path().join("c.toml");
         let m = write_config(None, &s, 0.01, &out, keep_dead_time).expect("commission");
-        let cfg = crane_planner::config::load(Some(&out)).expect("valid config");
+        let cfg = crane_core::config::load(Some(&out)).expect("valid config");
         (m, cfg)
     }
 

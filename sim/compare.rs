@@ -7,11 +7,9 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use crane_planner::compare::{compare_with, CompareConfig};
-use crane_planner::compare_profiles::{
-    compare_profiles, headline_cases, profile_traces, ProfileTable,
-};
-use crane_planner::plant::PlantParams;
+use crane_sim::compare::{compare_with, CompareConfig};
+use crane_sim::compare_profiles::{compare_profiles, headline_cases, profile_traces, ProfileTable};
+use crane_sim::plant::PlantParams;
 
 pub fn run(seeds: u32, plot: Option<&Path>) -> anyhow::Result<ExitCode> {
     let cfg = CompareConfig {

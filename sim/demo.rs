@@ -47,7 +47,15 @@ fn find_daemon() -> anyhow::Result<PathBuf> {
         };
         eprintln!("crane-sim demo: {} is missing; building it (cargo build --profile {profile} --bin crane-planner)", daemon.display());
         let mut cmd = Command::new(cargo);
-        cmd.args(["build", "--profile", &profile, "--bin", "crane-planner"]);
+        cmd.args([
+            "build",
+            "--profile",
+            &profile,
+            "-p",
+            "crane-planner",
+            "--bin",
+            "crane-planner",
+        ]);
         if let Ok(dir) = std::env::var("CARGO_MANIFEST_DIR") {
             cmd.current_dir(dir);
         }

@@ -6,13 +6,13 @@
 
 use std::collections::BTreeMap;
 
-use crane_planner::config::WordOrder;
-use crane_planner::contract::for_each_field;
-use crane_planner::registers::codec::{decode_u32, encode_u32};
-use crane_planner::registers::{Access, FieldType, RegisterMap};
+use crane_core::config::WordOrder;
+use crane_core::contract::for_each_field;
+use crane_core::registers::codec::{decode_u32, encode_u32};
+use crane_core::registers::{Access, FieldType, RegisterMap};
 
 /// Protocol limits of FC16 and FC3: the one definition in the core library.
-pub use crane_planner::registers::protocol::{
+pub use crane_core::registers::protocol::{
     MAX_READ_QUANTITY as MAX_READ_WORDS, MAX_WRITE_QUANTITY as MAX_WRITE_WORDS,
 };
 
@@ -248,7 +248,7 @@ mod tests {
 
     #[test]
     fn default_layout_writes_the_plc_block_in_one_request() {
-        let cfg = crane_planner::config::Config::default();
+        let cfg = crane_core::config::Config::default();
         let layout = Layout::from_map(&RegisterMap::from_config(&cfg)).expect("layout");
         assert_eq!(layout.write_blocks.len(), 1, "{:?}", layout.write_blocks);
         assert!(!layout.read_blocks.is_empty());
@@ -289,15 +289,15 @@ mod tests {
     /// what the sim reads (default and moved layouts, both word orders).
     #[test]
     fn the_sim_image_round_trips_through_the_daemon_image() {
-        use crane_planner::contract::Access;
-        use crane_planner::registers::{
+        use crane_core::contract::Access;
+        use crane_core::registers::{
             AxisInputs, ControllerOutputs, PlcInputs, RegisterBank, SharedImage,
         };
         let moved = "[registers]\nword_order = \"low_first\"\nbase_address = 400\n\
                      [registers.addresses]\n\"trolley.target\" = 9000\n\"controller.status\" = 401\n";
         for cfg in [
-            crane_planner::config::Config::default(),
-            crane_planner::config::from_toml_str(moved).expect("config"),
+            crane_core::config::Config::default(),
+            crane_core::config::from_toml_str(moved).expect("config"),
         ] {
             let map = RegisterMap::from_config(&cfg);
             let layout = Layout::from_map(&map).expect("layout");
@@ -338,16 +338,16 @@ mod tests {
                     Access::Controller => (out.get(axis, spec.id), &mut sim_in),
                 };
                 match (spec.access, view) {
-                    (Access::Plc, Some(crane_planner::registers::Value::U16(v))) => {
+                    (Access::Plc, Some(crane_core::registers::Value::U16(v))) => {
                         img.set_u16(slot, v)
                     }
-                    (Access::Plc, Some(crane_planner::registers::Value::F32(v))) => {
+                    (Access::Plc, Some(crane_core::registers::Value::F32(v))) => {
                         img.set_f32(slot, v)
                     }
-                    (Access::Controller, Some(crane_planner::registers::Value::U16(v))) => {
+                    (Access::Controller, Some(crane_core::registers::Value::U16(v))) => {
                         assert_eq!(img.u16(slot), v, "{name}")
                     }
-                    (Access::Controller, Some(crane_planner::registers::Value::F32(v))) => {
+                    (Access::Controller, Some(crane_core::registers::Value::F32(v))) => {
                         assert_eq!(img.f32(slot), v, "{name}")
                     }
                     _ => assert_eq!(spec.ty, FieldType::U32, "{name}"),

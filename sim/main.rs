@@ -13,7 +13,6 @@
 //! - [`report`], [`trace`], [`plot`], [`progress`]: outputs.
 //! - [`demo`]: the one-command paper demo; [`compare`]: Table 2 and the motion
 //!   profiles in-process ([`profile_plot`]: paper vs direct on one figure).
-#![forbid(unsafe_code)]
 
 mod cli;
 mod client;
@@ -119,8 +118,8 @@ fn main() -> ExitCode {
 
 /// The register layout the daemon serves with `config` (the same loader as the daemon).
 pub fn load_layout(config: Option<&Path>) -> anyhow::Result<Layout> {
-    let cfg = crane_planner::config::load(config).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let map = crane_planner::registers::RegisterMap::try_from_config(&cfg).map_err(|errs| {
+    let cfg = crane_core::config::load(config).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let map = crane_core::registers::RegisterMap::try_from_config(&cfg).map_err(|errs| {
         anyhow::anyhow!(
             "register layout: {}",
             errs.iter()

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crane_planner::runner::TraceRow;
+use crane_sim::runner::TraceRow;
 
 use crate::plot::{legend, line, time_chart, write_figure, Backend, Figure, PlotError};
 
@@ -128,8 +128,8 @@ pub fn write_profile_plot(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crane_planner::compare_profiles::{headline_cases, profile_traces};
-    use crane_planner::plant::PlantParams;
+    use crane_sim::compare_profiles::{headline_cases, profile_traces};
+    use crane_sim::plant::PlantParams;
 
     #[test]
     fn writes_both_profiles() {

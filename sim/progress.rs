@@ -17,8 +17,7 @@ pub struct AxisLine {
 }
 
 pub fn stage_name(stage: u16) -> &'static str {
-    crane_planner::contract::Stage::from_code(stage)
-        .map_or("?", crane_planner::contract::Stage::name)
+    crane_core::contract::Stage::from_code(stage).map_or("?", crane_core::contract::Stage::name)
 }
 
 impl AxisLine {

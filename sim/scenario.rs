@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crane_planner::plant::PlantParams;
+use crane_sim::plant::PlantParams;
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -396,7 +396,7 @@ mod tests {
 
     #[test]
     fn every_shipped_scenario_parses() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("sim/scenarios");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
         let mut n = 0;
         for e in std::fs::read_dir(&dir).expect("scenario dir") {
             let p = e.expect("entry").path();

@@ -12,12 +12,12 @@ use std::sync::Arc;
 use tokio::net::TcpListener;
 use tokio::signal::unix::{signal, SignalKind};
 
-use crate::config::Config;
 use crate::control::task::{self, LoopContext, LoopSummary};
 use crate::http;
-use crate::registers::{RegisterMap, SharedImage};
 use crate::server::{self, ServerStats};
 use crate::systemd::Notifier;
+use crane_core::config::Config;
+use crane_core::registers::{RegisterMap, SharedImage};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
@@ -104,7 +104,7 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
 
     let (stop_server_tx, stop_server_rx) = tokio::sync::oneshot::channel::<()>();
     let server_cfg = cfg.server.clone();
-    let bank: Arc<dyn crate::registers::RegisterBank> = image.clone();
+    let bank: Arc<dyn crane_core::registers::RegisterBank> = image.clone();
     let server = tokio::spawn(server::serve(
         listener,
         server_cfg,

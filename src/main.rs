@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use crane_planner::config::{self, Config};
-use crane_planner::registers::RegisterMap;
+use crane_core::config::{self, Config};
+use crane_core::registers::RegisterMap;
 
 #[derive(Parser)]
 #[command(

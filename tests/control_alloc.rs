@@ -11,9 +11,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use allocation_counter::AllocationInfo;
-use crane_planner::config::Config;
+use crane_core::config::Config;
+use crane_core::registers::{RegisterBank, RegisterMap, SharedImage};
 use crane_planner::control::task::{ControlLoop, LoopContext};
-use crane_planner::registers::{RegisterBank, RegisterMap, SharedImage};
 use crane_planner::server::ServerStats;
 use crane_planner::systemd::Notifier;
 

@@ -3,7 +3,7 @@
 //!   markdown` for deploy/config.toml (regenerate with
 //!   `UPDATE_DOCS=1 cargo test --test docs_register_table`);
 //! - docs/PLC.md's tables of commands, command results, stages, fault codes
-//!   and status bits are exactly `crane_planner::contract::docs::tables()`
+//!   and status bits are exactly `crane_core::contract::docs::tables()`
 //!   (same regeneration);
 //! - deploy/config.toml is valid, lists every config key and comments each one.
 
@@ -92,7 +92,7 @@ fn check_marked(rel: &str, begin: &str, end: &str, generated: &str, what: &str) 
 #[test]
 fn plc_md_register_table_and_contract_tables_match_the_code() {
     check_marked_table("docs/PLC.md");
-    for (name, table) in crane_planner::contract::docs::tables() {
+    for (name, table) in crane_core::contract::docs::tables() {
         check_marked(
             "docs/PLC.md",
             &format!("<!-- contract:{name}:begin -->"),
@@ -168,7 +168,7 @@ fn deploy_config_lists_every_key_of_the_embedded_default() {
             .unwrap_or_else(|e| panic!("{p} is not TOML: {e}"))
     };
     let mut default_keys = Vec::new();
-    key_paths("", &read("src/config/default.toml"), &mut default_keys);
+    key_paths("", &read("core/src/config/default.toml"), &mut default_keys);
     let mut deploy_keys = Vec::new();
     key_paths("", &read("deploy/config.toml"), &mut deploy_keys);
     let deploy: std::collections::BTreeSet<String> =

@@ -6,8 +6,8 @@ mod server_support;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use crane_planner::config::load_with_env;
-use crane_planner::registers::{RegisterMap, SharedImage, Value};
+use crane_core::config::load_with_env;
+use crane_core::registers::{RegisterMap, SharedImage, Value};
 use server_support::{connect_from, spawn_server};
 use tokio_modbus::client::tcp::attach_slave;
 use tokio_modbus::prelude::*;

@@ -26,8 +26,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crane_planner::config::Config;
-use crane_planner::registers::RegisterMap;
+use crane_core::config::Config;
+use crane_core::registers::RegisterMap;
 use tokio_modbus::prelude::*;
 use tokio_modbus::server::tcp::Server;
 

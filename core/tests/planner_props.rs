@@ -1,7 +1,7 @@
 //! Properties of the online planner over random moves, rope lengths, speed pairs and
 //! dead times, driven by an ideal kinematic integrator with 5–15 ms cycle jitter.
 
-use crane_planner::planner::{
+use crane_core::planner::{
     sway_period_s, BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController, Stage,
 };
 use proptest::prelude::*;

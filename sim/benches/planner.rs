@@ -7,10 +7,10 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 
-use crane_planner::compare::commissioned_planner_params;
-use crane_planner::planner::{MotionProfile, Planner, PlannerParams, SpeedController, Stage};
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{run_move, RunOptions, RunResult};
+use crane_core::planner::{MotionProfile, Planner, PlannerParams, SpeedController, Stage};
+use crane_sim::compare::commissioned_planner_params;
+use crane_sim::plant::{Plant, PlantParams};
+use crane_sim::runner::{run_move, RunOptions, RunResult};
 
 const CYCLE_S: f64 = 0.01;
 

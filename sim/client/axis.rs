@@ -1,8 +1,8 @@
 //! One axis of the simulated PLC: its register slots, its plant, the command
 //! words it writes and what it read back from the daemon.
 
-use crane_planner::contract::{command, CommandResult, Stage};
-use crane_planner::plant::Plant;
+use crane_core::contract::{command, CommandResult, Stage};
+use crane_sim::plant::Plant;
 
 use super::sway::{added_sway_rad, sway_state};
 use super::{SimError, ACK_TIMEOUT_S};

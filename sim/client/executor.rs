@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use crane_planner::contract::command;
+use crane_core::contract::command;
 
 use super::Sim;
 use crate::scenario::Step;

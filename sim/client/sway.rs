@@ -1,11 +1,11 @@
 //! The load's sway as the PLC's report measures it: the pendulum state and
 //! the sway a move added on top of the one it started with.
 
-use crane_planner::plant::Plant;
+use crane_sim::plant::Plant;
 
 /// (θ, θ'/ω) of the plant's pendulum, rad: its amplitude is the residual sway.
 pub(super) fn sway_state(p: &Plant) -> (f64, f64) {
-    let omega = (crane_planner::planner::G_MPS2 / p.rope_length_m()).sqrt();
+    let omega = (crane_core::planner::G_MPS2 / p.rope_length_m()).sqrt();
     (p.sway_rad(), p.sway_rate_radps() / omega)
 }
 
@@ -13,7 +13,7 @@ pub(super) fn sway_state(p: &Plant) -> (f64, f64) {
 /// started with would be by now on its own (linear pendulum, constant rope:
 /// z = θ + iθ'/ω turns by −ωΔt), rad.
 pub(super) fn added_sway_rad(p: &Plant, start: (f64, f64, f64)) -> f64 {
-    let omega = (crane_planner::planner::G_MPS2 / p.rope_length_m()).sqrt();
+    let omega = (crane_core::planner::G_MPS2 / p.rope_length_m()).sqrt();
     let (th, w) = sway_state(p);
     let phi = -omega * (p.time_s() - start.2);
     let (c, s) = (phi.cos(), phi.sin());
@@ -24,7 +24,7 @@ pub(super) fn added_sway_rad(p: &Plant, start: (f64, f64, f64)) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crane_planner::plant::PlantParams;
+    use crane_sim::plant::PlantParams;
 
     #[test]
     fn a_free_swing_adds_nothing_and_a_push_adds_its_own_sway() {

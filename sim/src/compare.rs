@@ -11,13 +11,13 @@ use std::fmt;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::planner::{
-    BrakingTable, BrakingTableError, OfflinePlanner, PidController, PidGains, Planner,
-    PlannerParams, SpeedController,
-};
 use crate::plant::commissioning::{measure_braking_table, measure_dead_time};
 use crate::plant::{Plant, PlantError, PlantParams};
 use crate::runner::{run_move, RunError, RunOptions, RunResult};
+use crane_core::planner::{
+    BrakingTable, BrakingTableError, OfflinePlanner, PidController, PidGains, Planner,
+    PlannerParams, SpeedController,
+};
 
 /// Braking speeds commissioned (around the paper's Table 1 and v_min), m/s.
 pub const COMMISSIONING_SPEEDS_MPS: [f64; 6] = [0.08, 0.1, 0.12, 0.15, 0.2, 0.3];
@@ -194,7 +194,7 @@ pub fn commissioned_planner_params(
         dead_time_s,
         braking_table: BrakingTable::new(table.clone())?,
         braking_table_rope_length_m: rope_length_m,
-        profile: crate::planner::MotionProfile::Paper,
+        profile: crane_core::planner::MotionProfile::Paper,
         a_max_mps2: None,
     };
     Ok((params, table))

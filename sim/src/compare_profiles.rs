@@ -10,9 +10,9 @@
 use std::fmt;
 
 use crate::compare::{commissioned_planner_params, CompareError};
-use crate::planner::{sway_period_s, MotionProfile, Planner, PlannerParams};
 use crate::plant::{Plant, PlantParams};
 use crate::runner::{run_move, RunOptions};
+use crane_core::planner::{sway_period_s, MotionProfile, Planner, PlannerParams};
 
 /// One point of the envelope.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,8 +8,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::planner::{PlanError, SpeedController, Stage};
 use crate::plant::{Plant, PlantError};
+use crane_core::planner::{PlanError, SpeedController, Stage};
 
 mod link;
 use link::LinkState;
@@ -249,8 +249,8 @@ pub fn trace_to_csv(rows: &[TraceRow]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::StepOutput;
     use crate::plant::PlantParams;
+    use crane_core::planner::StepOutput;
 
     /// Constant speed until a fixed braking distance remains, then a 0.5 m/s² ramp to 0;
     /// arrived 0.5 s after the reference reached 0. Records what it was shown.

@@ -3,10 +3,10 @@
 //! the commissioning helpers at the table rope length. The learning tests (issue 9)
 //! configure the planner wrongly on purpose and let it learn the crane.
 
-use crane_planner::planner::{MotionProfile, Planner, PlannerParams};
-use crane_planner::plant::commissioning::measure_braking_table;
-use crane_planner::plant::PlantParams;
-use crane_planner::runner::{RunOptions, RunResult};
+use crane_core::planner::{MotionProfile, Planner, PlannerParams};
+use crane_sim::plant::commissioning::measure_braking_table;
+use crane_sim::plant::PlantParams;
+use crane_sim::runner::{RunOptions, RunResult};
 
 #[path = "common/closed_loop.rs"]
 mod closed_loop;
@@ -126,7 +126,7 @@ fn dead_time_20_percent_off_stays_within_8mm() {
 /// misses by centimetres, the PID sways, the online planner does neither.
 #[test]
 fn baselines_on_the_plant() {
-    use crane_planner::planner::{OfflinePlanner, PidController, PidGains};
+    use crane_core::planner::{OfflinePlanner, PidController, PidGains};
     let pp = plant_params(0.15, 0.12, 0.02, 55, true);
     let (params, _) = commission(&pp);
     let mut online = Planner::new(params);
@@ -179,7 +179,7 @@ fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool)
 
 /// The embedded default's axis (the paper's Table 1, dead time 0.15 s).
 fn paper_default_planner(learning: bool) -> Planner {
-    let cfg = crane_planner::config::Config::default();
+    let cfg = crane_core::config::Config::default();
     let axis = cfg.axes.iter().find(|a| a.name == "trolley").unwrap();
     assert_eq!(axis.planner.profile, MotionProfile::Paper);
     let mut p = Planner::new(axis.planner.clone());
@@ -435,7 +435,7 @@ fn learning_gets_the_first_move_right_with_a_drifting_plc_clock() {
 }
 
 fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_sway: f64) {
-    use crane_planner::runner::PlcLink;
+    use crane_sim::runner::PlcLink;
     let pp = lagging_crane(93);
     let table = planner_with_table(&pp, 0.15, true);
     let (mut learned, mut worst_err, mut worst_sway) = (0, 0.0f64, 0.0f64);

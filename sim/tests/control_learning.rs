@@ -3,12 +3,12 @@
 //! disturbances the shell reports. On the simulated plant (drive delay, lag,
 //! slip, laser noise), simulated time.
 
-use super::axis::{command, Event};
-use super::cycle::{ControlCycle, Diagnostics};
-use crate::config::Config;
-use crate::planner::learn::LearnedState;
-use crate::plant::{Plant, PlantParams};
-use crate::registers::{ControllerOutputs, PlcInputs};
+use crane_core::config::Config;
+use crane_core::control::axis::{command, Event};
+use crane_core::control::cycle::{ControlCycle, Diagnostics};
+use crane_core::planner::learn::LearnedState;
+use crane_core::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+use crane_sim::plant::{Plant, PlantParams};
 
 const DT: f64 = 0.01;
 const T: usize = 1; // trolley
@@ -34,7 +34,21 @@ impl Rig {
             ..PlantParams::default()
         })
         .unwrap();
-        let (cycle, inputs, out) = super::tests::first_cycle(cfg, 1.0, 1.0);
+        let mut cycle = ControlCycle::new(cfg);
+        let inputs = PlcInputs {
+            heartbeat: 0,
+            rope_length_m: 4.0,
+            axes: vec![
+                AxisInputs {
+                    position_m: 1.0,
+                    target_m: 1.0,
+                    command: 0,
+                    command_seq: 0,
+                };
+                cfg.axes.len()
+            ],
+        };
+        let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
         let mut rig = Rig {
             cycle,
             inputs,

@@ -1,8 +1,8 @@
 //! The `direct` profile against the non-ideal plant (delay, lag, slip, noise, chatter,
 //! brake slide), commissioned as on a crane, on the closed-loop tests' drive grid.
 
-use crane_planner::planner::{MotionProfile, Planner, PlannerParams};
-use crane_planner::plant::PlantParams;
+use crane_core::planner::{MotionProfile, Planner, PlannerParams};
+use crane_sim::plant::PlantParams;
 
 #[path = "common/closed_loop.rs"]
 mod closed_loop;

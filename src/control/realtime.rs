@@ -11,7 +11,7 @@
 //! the machine; the kernel's RT throttling (95 % per second by default) is a
 //! further bound.
 
-use crate::config::ControlConfig;
+use crane_core::config::ControlConfig;
 
 /// What the control thread got.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -24,15 +24,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use super::axis::Event;
-use super::cycle::{ControlCycle, Diagnostics};
 use super::jitter::JitterHistogram;
 use super::realtime::{self, Granted};
-use crate::config::Config;
 use crate::learning::{PersistRequest, StateWriter};
-use crate::planner::learn::{LearnedState, Lesson};
-use crate::registers::{ControllerOutputs, PlcInputs, SharedImage};
 use crate::systemd::Notifier;
+use crane_core::config::Config;
+use crane_core::control::axis::Event;
+use crane_core::control::cycle::{ControlCycle, Diagnostics};
+use crane_core::planner::learn::{LearnedState, Lesson};
+use crane_core::registers::{ControllerOutputs, PlcInputs, SharedImage};
 
 /// What the loop reports when it ends.
 #[derive(Debug, Clone, Copy)]

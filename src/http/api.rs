@@ -6,7 +6,7 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use super::record::{FinishedMove, LiveSnapshot};
-use crate::planner::ProfileKind;
+use crane_core::planner::ProfileKind;
 
 /// What the console knows about an axis from the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -67,7 +67,8 @@ fn num(v: f64) -> Option<f64> {
 }
 
 pub fn stage_name(stage: u16) -> &'static str {
-    crate::contract::Stage::from_code(stage).map_or("unknown", crate::contract::Stage::name)
+    crane_core::contract::Stage::from_code(stage)
+        .map_or("unknown", crane_core::contract::Stage::name)
 }
 
 /// `/api/status`.

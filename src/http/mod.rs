@@ -36,9 +36,9 @@ use axum::Router;
 use tokio::net::TcpListener;
 use tokio::sync::mpsc;
 
-use crate::config::Config;
 use crate::server::ServerStats;
 use api::AxisInfo;
+use crane_core::config::Config;
 use publish::{LiveCell, Publisher, MOVE_CHANNEL};
 use record::{FinishedMove, LiveSnapshot};
 

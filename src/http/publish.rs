@@ -13,11 +13,11 @@ use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use tokio::sync::mpsc;
 
 use super::record::{AxisCycle, AxisEvent, FinishedMove, Learned, LiveSnapshot, Recorder};
-use crate::control::axis::{command, Event};
-use crate::control::cycle::status;
-use crate::control::ControlCycle;
-use crate::planner::Planner;
-use crate::registers::{ControllerOutputs, PlcInputs};
+use crane_core::control::axis::{command, Event};
+use crane_core::control::cycle::status;
+use crane_core::control::ControlCycle;
+use crane_core::planner::Planner;
+use crane_core::registers::{ControllerOutputs, PlcInputs};
 
 /// Finished moves in flight between the control thread and the console.
 pub const MOVE_CHANNEL: usize = 32;

@@ -15,8 +15,8 @@
 //! model sway estimate, `sqrt(θ² + (θ'/ω)²)`, at that instant. A new move
 //! accepted during the settle window finishes the previous record at once.
 
-use crate::control::FaultCode;
-use crate::planner::{ProfileKind, Stage, G_MPS2};
+use crane_core::control::FaultCode;
+use crane_core::planner::{ProfileKind, Stage, G_MPS2};
 
 /// Cycles of trace kept per move (5 min at 10 ms).
 pub const TRACE_CAPACITY: usize = 30_000;

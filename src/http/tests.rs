@@ -47,7 +47,7 @@ fn state() -> Arc<ConsoleState> {
         duration_s: 16.2,
         max_sway_deg: 2.8,
         residual_sway_deg: 0.15,
-        profile: Some(crate::planner::ProfileKind::Full),
+        profile: Some(crane_core::planner::ProfileKind::Full),
         result: MoveResult::Arrived,
         trace: (0..3)
             .map(|k| TraceSample {

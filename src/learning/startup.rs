@@ -9,8 +9,8 @@ use std::thread::JoinHandle;
 use super::file;
 use super::store::{AxisRestore, Fingerprint, StateFile};
 use super::writer::{self, StateWriter, WriterAxis, WriterSummary};
-use crate::config::{Config, StateDirSource};
-use crate::planner::learn::LearnedState;
+use crane_core::config::{Config, StateDirSource};
+use crane_core::planner::learn::LearnedState;
 
 /// What the control thread gets.
 pub struct Learning {

@@ -20,9 +20,9 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::AxisConfig;
-use crate::planner::learn::LearnedState;
-use crate::planner::PlannerParams;
+use crane_core::config::AxisConfig;
+use crane_core::planner::learn::LearnedState;
+use crane_core::planner::PlannerParams;
 
 /// The file's name inside `learning.state_dir`.
 pub const FILE_NAME: &str = "learned.json";

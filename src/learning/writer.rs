@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use super::file;
 use super::store::{Fingerprint, StateFile};
-use crate::planner::learn::LearnedState;
+use crane_core::planner::learn::LearnedState;
 
 /// Requests that may wait for the writer; moves take seconds, so a full
 /// queue means the disk has been stuck for a long time.
@@ -135,7 +135,7 @@ fn apply(axes: &mut [WriterAxis], r: PersistRequest) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
+    use crane_core::config::Config;
 
     fn state(moves: u16) -> LearnedState {
         LearnedState {

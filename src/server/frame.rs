@@ -2,14 +2,16 @@
 //!
 //! The guard parses every frame exactly once, here: this is the one place the
 //! protocol's quantities, byte counts and PDU lengths are checked (limits from
-//! [`crate::registers::protocol`]); the [`Request`] goes straight to the
+//! [`crane_core::registers::protocol`]); the [`Request`] goes straight to the
 //! register bank's handler ([`crate::server::BankService`]). Nothing here indexes out of bounds, overflows, or allocates more
 //! than the frame itself: it can be fed arbitrary bytes (see the proptest).
 
 use thiserror::Error;
 
-use crate::registers::protocol::{exception, READ_QUANTITY, READ_WRITE_QUANTITY, WRITE_QUANTITY};
-pub use crate::registers::protocol::{
+use crane_core::registers::protocol::{
+    exception, READ_QUANTITY, READ_WRITE_QUANTITY, WRITE_QUANTITY,
+};
+pub use crane_core::registers::protocol::{
     MAX_ADU_LEN, MAX_PDU_LEN, MAX_READ_QUANTITY, MAX_READ_WRITE_QUANTITY, MAX_WRITE_QUANTITY,
     MBAP_HEADER_LEN, MBAP_LENGTH_RANGE,
 };

@@ -26,7 +26,7 @@ use super::registry::Connection;
 use super::service::{BankService, PduBuf};
 use super::stats::bump;
 use super::Shared;
-use crate::registers::protocol::MAX_PDU_LEN;
+use crane_core::registers::protocol::MAX_PDU_LEN;
 
 /// Longest time the rest of a frame may take once its first byte arrived.
 const FRAME_TIMEOUT: Duration = Duration::from_secs(2);

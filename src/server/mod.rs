@@ -11,7 +11,7 @@
 //! [`guard`] task per connection. The guard owns the socket, cuts the stream
 //! into frames, parses each header and PDU exactly once ([`frame`]: the one
 //! place quantities, byte counts and lengths are checked, against
-//! [`crate::registers::protocol`]) and hands the parsed request to
+//! [`crane_core::registers::protocol`]) and hands the parsed request to
 //! [`BankService::answer`], a plain synchronous function (rodbus style) that
 //! checks the writer permission, calls the bank (which checks addresses) and
 //! encodes the reply into the guard's reusable buffer. Frames are answered in
@@ -84,8 +84,8 @@ pub use access::{Access, AccessPolicy};
 pub use service::BankService;
 pub use stats::{ServerStats, StatsSnapshot};
 
-use crate::config::ServerConfig;
-use crate::registers::RegisterBank;
+use crane_core::config::ServerConfig;
+use crane_core::registers::RegisterBank;
 use stats::{bump, RateLimit};
 
 /// Pause before serving again after an `accept()` error (EMFILE would spin).

@@ -12,8 +12,8 @@
 use std::sync::Arc;
 
 use super::frame::Request;
-use crate::registers::protocol::{MAX_PDU_LEN, MAX_READ_QUANTITY};
-use crate::registers::{RegisterBank, RequestError};
+use crane_core::registers::protocol::{MAX_PDU_LEN, MAX_READ_QUANTITY};
+use crane_core::registers::{RegisterBank, RequestError};
 
 /// One per connection: the bank plus what this peer may do.
 #[derive(Clone)]

@@ -18,7 +18,7 @@ pub const TROLLEY: usize = 1;
 /// cycle; with the PLC's own jitter a step above this is a jump, not a ramp.
 pub const MAX_RAMP_STEP_MPS: f32 = 0.03;
 /// `controller.status` bit 1.
-pub const STATUS_PLC_ALIVE: u16 = crane_planner::contract::status::PLC_ALIVE;
+pub const STATUS_PLC_ALIVE: u16 = crane_core::contract::status::PLC_ALIVE;
 
 /// A TCP connection to `addr` from `local` (any port); Linux routes all of
 /// 127/8 to loopback, so 127.0.0.2 is a second "host".

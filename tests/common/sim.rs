@@ -10,11 +10,50 @@ use std::ffi::OsStr;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
 
 use serde_json::Value;
 
-pub const SIM: &str = env!("CARGO_BIN_EXE_crane-sim");
+/// `Command::new(SIM)` runs the `crane-sim` binary.
+///
+/// Cargo gives a test only its own package's binaries (`CARGO_BIN_EXE_*`), and
+/// crane-sim is another member of the workspace (sim/). Cargo builds every
+/// member's binaries into the same target directory, so crane-sim is the
+/// daemon's sibling there: `cargo nextest run --workspace` (or plain `cargo
+/// nextest run` at the top level: every member is a default member) builds it
+/// before any test runs, because the crane-sim package has integration tests
+/// of its own (sim/tests). A run that built only this package finds it missing
+/// and fails with the command that builds it.
+pub const SIM: SimBinary = SimBinary;
 pub const DAEMON: &str = env!("CARGO_BIN_EXE_crane-planner");
+
+/// The crane-sim executable next to [`DAEMON`].
+pub struct SimBinary;
+
+impl SimBinary {
+    /// Its path, checked to exist (a clear failure instead of a spawn error).
+    pub fn path(&self) -> &'static Path {
+        static PATH: OnceLock<PathBuf> = OnceLock::new();
+        PATH.get_or_init(|| {
+            let exe = format!("crane-sim{}", std::env::consts::EXE_SUFFIX);
+            let sim = Path::new(DAEMON).with_file_name(exe);
+            assert!(
+                sim.is_file(),
+                "{} is missing: these tests run the crane-sim binary of the workspace's sim/ \
+                 package; build it with `cargo build -p crane-sim` (same profile), or run the \
+                 tests with `cargo nextest run --workspace`",
+                sim.display()
+            );
+            sim
+        })
+    }
+}
+
+impl AsRef<OsStr> for SimBinary {
+    fn as_ref(&self) -> &OsStr {
+        self.path().as_os_str()
+    }
+}
 
 /// `sim/scenarios/<name>.toml`.
 pub fn scenario(name: &str) -> PathBuf {

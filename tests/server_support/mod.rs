@@ -6,8 +6,8 @@ use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use crane_planner::config::ServerConfig;
-use crane_planner::registers::{RegisterBank, RequestError};
+use crane_core::config::ServerConfig;
+use crane_core::registers::{RegisterBank, RequestError};
 use crane_planner::server::{serve, ServerStats};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpSocket, TcpStream};

@@ -5,7 +5,7 @@
 //! optional viscous damping term `−2ζωθ'`). Eq. (1) then only tells which force the drive
 //! had to deliver, which [`drive_force_n`] reports as a diagnostic.
 
-use crate::planner::G_MPS2;
+use crane_core::planner::G_MPS2;
 
 /// Natural angular frequency ω = sqrt(g/l), rad/s.
 pub fn natural_frequency_radps(rope_length_m: f64) -> f64 {

@@ -1,7 +1,7 @@
 //! Plant behaviour tests: pendulum physics, drive properties, laser, determinism.
 
 use super::*;
-use crate::planner::G_MPS2;
+use crane_core::planner::G_MPS2;
 
 fn run_const(plant: &mut Plant, speed_ref_mps: f64, duration_s: f64, dt_s: f64) {
     let n = (duration_s / dt_s).round() as usize;

@@ -1,18 +1,16 @@
 //! Test harness for the closed-loop tests (pure, simulated time): a crane's
 //! drive, a planner commissioned on it as on site (braking table and drive
 //! delay measured by the commissioning helpers at the table rope length), and
-//! moves run through the one closed-loop runner, `crane_planner::runner`.
+//! moves run through the one closed-loop runner, `crane_sim::runner`.
 //!
 //! Included by path (`#[path = "common/closed_loop.rs"] mod closed_loop;`) by
 //! the closed-loop tests, which need neither the daemon nor Modbus.
 #![allow(dead_code)]
 
-use crane_planner::planner::{
-    BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController,
-};
-use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{run_move, RunOptions, RunResult};
+use crane_core::planner::{BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController};
+use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time};
+use crane_sim::plant::{Plant, PlantParams};
+use crane_sim::runner::{run_move, RunOptions, RunResult};
 
 /// Rope length the braking table is measured at, m.
 pub const TABLE_ROPE_M: f64 = 4.0;

@@ -1,5 +1,5 @@
 use super::*;
-use crate::config::Config;
+use crane_core::config::Config;
 
 fn state(delay_s: f64, moves: u16) -> LearnedState {
     LearnedState {
@@ -45,7 +45,7 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
 
     let mut changed = cfg.clone();
     changed.axes[1].planner.braking_table =
-        crate::planner::BrakingTable::new(vec![(0.08, 0.034), (0.15, 0.06)]).unwrap();
+        crane_core::planner::BrakingTable::new(vec![(0.08, 0.034), (0.15, 0.06)]).unwrap();
     let d = f.decide(&changed.axes);
     assert_eq!(d[0], AxisRestore::Restore(state(0.2, 1)));
     assert_eq!(
