@@ -22,6 +22,11 @@ if ! cargo deb --version >/dev/null 2>&1; then
 fi
 command -v dpkg-deb >/dev/null 2>&1 || { echo "build-deb: dpkg-deb not found" >&2; exit 2; }
 
+# cargo deb builds this package (the daemon); crane-sim, packaged beside it, is
+# another member of the workspace.
+echo "== cargo build --release -p crane-sim"
+cargo build --release --locked -p crane-sim
+
 echo "== cargo deb ($(cargo deb --version))"
 out="$(cargo deb "$@" | tee /dev/stderr)"
 deb="$(printf '%s\n' "$out" | grep -E '\.deb$' | tail -n 1)"

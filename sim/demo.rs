@@ -45,7 +45,7 @@ fn find_daemon() -> anyhow::Result<PathBuf> {
         } else {
             profile_dir
         };
-        eprintln!("crane-sim demo: {} is missing; building it (cargo build --profile {profile} --bin crane-planner)", daemon.display());
+        eprintln!("crane-sim demo: {} is missing; building it (cargo build --profile {profile} -p crane-planner)", daemon.display());
         let mut cmd = Command::new(cargo);
         cmd.args([
             "build",

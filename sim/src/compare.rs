@@ -495,7 +495,7 @@ mod tests {
     }
 }
 
-/// Regenerates the docs/RESULTS.md table: `cargo test --release --lib -- --ignored print_table2 --nocapture`.
+/// Regenerates the docs/RESULTS.md table: `cargo test --release -p crane-sim --lib -- --ignored print_table2 --nocapture`.
 #[cfg(test)]
 #[test]
 #[ignore = "prints the comparison for docs/RESULTS.md"]
