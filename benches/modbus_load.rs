@@ -220,6 +220,15 @@ fn listening_addr(
     }
 }
 
+/// The value of `key=` in the daemon's `stopped` log line ("?" when absent).
+fn log_field(line: &str, key: &str) -> String {
+    line.split(&format!("{key}="))
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .unwrap_or("?")
+        .to_string()
+}
+
 fn run(n: usize, config: &std::path::Path, variant: &Variant) {
     let mut cmd = daemon_command();
     let mut child = cmd
@@ -305,14 +314,7 @@ fn run(n: usize, config: &std::path::Path, variant: &Variant) {
         granted.join(", ")
     };
     let _ = child.wait();
-    let field = |k: &str| {
-        summary
-            .split(&format!("{k}="))
-            .nth(1)
-            .and_then(|s| s.split_whitespace().next())
-            .unwrap_or("?")
-            .to_string()
-    };
+    let field = |k: &str| log_field(&summary, k);
     let total = lat.len();
     println!(
         "| {} | {granted} | {n} | {total} | {:.0} | {errors} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:+.2} | {:.3} | {:.2} |",

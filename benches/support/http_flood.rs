@@ -155,14 +155,7 @@ fn one(rps: u32, config: &Path) {
         .last()
         .unwrap_or_default();
     let _ = child.wait();
-    let field = |k: &str| {
-        summary
-            .split(&format!("{k}="))
-            .nth(1)
-            .and_then(|s| s.split_whitespace().next())
-            .unwrap_or("?")
-            .to_string()
-    };
+    let field = |k: &str| log_field(&summary, k);
     let mut lat = std::mem::take(&mut *latencies.lock().expect("lock"));
     lat.sort_unstable();
     println!(
