@@ -45,9 +45,17 @@ fn find_daemon() -> anyhow::Result<PathBuf> {
         } else {
             profile_dir
         };
-        eprintln!("crane-sim demo: {} is missing; building it (cargo build --profile {profile} --bin crane-planner)", daemon.display());
+        eprintln!("crane-sim demo: {} is missing; building it (cargo build --profile {profile} -p crane-planner)", daemon.display());
         let mut cmd = Command::new(cargo);
-        cmd.args(["build", "--profile", &profile, "--bin", "crane-planner"]);
+        cmd.args([
+            "build",
+            "--profile",
+            &profile,
+            "-p",
+            "crane-planner",
+            "--bin",
+            "crane-planner",
+        ]);
         if let Ok(dir) = std::env::var("CARGO_MANIFEST_DIR") {
             cmd.current_dir(dir);
         }

@@ -1,23 +1,12 @@
-//! The control cycle: per-axis command handshake, supervision, fault latching
-//! and planner, run every `control.cycle_ms`.
+//! The control thread: the thin loop that runs the pure control cycle
+//! ([`crane_core::control`]) every `control.cycle_ms` on a dedicated OS thread,
+//! moving data between the register image and the cycle.
 //!
-//! [`cycle`], [`axis`], [`supervision`] and [`watchdog`] are pure and carry the
-//! tests; [`task`] is the thin loop that moves data between the register image
-//! and the cycle on a dedicated thread.
+//! - [`task`]: the loop (fixed time grid, lateness, learned-state persistence,
+//!   the console hook).
+//! - [`realtime`]: optional real-time scheduling (SCHED_FIFO, CPU pinning).
+//! - [`jitter`]: wake-up lateness as an allocation-free histogram.
 
-pub mod axis;
-pub mod cycle;
-pub mod fault;
 pub mod jitter;
 pub mod realtime;
-pub mod supervision;
 pub mod task;
-pub mod watchdog;
-
-pub use cycle::ControlCycle;
-pub use fault::{Fault, FaultCode};
-
-#[cfg(test)]
-mod learn_tests;
-#[cfg(test)]
-mod tests;
