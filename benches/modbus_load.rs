@@ -46,10 +46,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crane_planner::compare::commissioned_planner_params;
-use crane_planner::config::Config;
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::registers::RegisterMap;
+use crane_core::config::Config;
+use crane_core::registers::RegisterMap;
+use crane_sim::compare::commissioned_planner_params;
+use crane_sim::plant::{Plant, PlantParams};
 use tokio_modbus::prelude::*;
 
 const BIN: &str = env!("CARGO_BIN_EXE_crane-planner");
@@ -220,6 +220,15 @@ fn listening_addr(
     }
 }
 
+/// The value of `key=` in the daemon's `stopped` log line ("?" when absent).
+fn log_field(line: &str, key: &str) -> String {
+    line.split(&format!("{key}="))
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .unwrap_or("?")
+        .to_string()
+}
+
 fn run(n: usize, config: &std::path::Path, variant: &Variant) {
     let mut cmd = daemon_command();
     let mut child = cmd
@@ -305,14 +314,7 @@ fn run(n: usize, config: &std::path::Path, variant: &Variant) {
         granted.join(", ")
     };
     let _ = child.wait();
-    let field = |k: &str| {
-        summary
-            .split(&format!("{k}="))
-            .nth(1)
-            .and_then(|s| s.split_whitespace().next())
-            .unwrap_or("?")
-            .to_string()
-    };
+    let field = |k: &str| log_field(&summary, k);
     let total = lat.len();
     println!(
         "| {} | {granted} | {n} | {total} | {:.0} | {errors} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:+.2} | {:.3} | {:.2} |",

@@ -12,8 +12,8 @@ use common::rig::{Rig, MAX_RAMP_STEP_MPS, TROLLEY};
 use common::{rt, Daemon};
 use tokio_modbus::prelude::Writer;
 
-const STAGE_MANUAL: u16 = crane_planner::contract::Stage::Manual.code();
-const MANUAL: u16 = crane_planner::contract::Mode::Manual.code();
+const STAGE_MANUAL: u16 = crane_core::contract::Stage::Manual.code();
+const MANUAL: u16 = crane_core::contract::Mode::Manual.code();
 
 async fn set_mode(r: &mut Rig, mode: u16) {
     let a = r.map.addr("trolley.mode");

@@ -5,8 +5,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::{validate, Hoist, HoistStart, RunError, RunOptions};
-use crate::planner::manual::Joystick;
 use crate::plant::Plant;
+use crane_core::planner::manual::Joystick;
 
 /// A scripted joystick: `(from s, request m/s)` in time order, each held until the
 /// next; the request is 0 before the first and after `end_s`.

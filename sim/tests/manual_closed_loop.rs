@@ -2,11 +2,11 @@
 //! chatter, brake slide) in simulated time: a scripted joystick through the
 //! planner's joystick follower, 10 ms cycles with 1 ms jitter.
 
-use crane_planner::planner::manual::{Joystick, ManualParams, LIMIT_MARGIN_M};
-use crane_planner::planner::sway_period_s;
-use crane_planner::plant::commissioning::measure_dead_time;
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{
+use crane_core::planner::manual::{Joystick, ManualParams, LIMIT_MARGIN_M};
+use crane_core::planner::sway_period_s;
+use crane_sim::plant::commissioning::measure_dead_time;
+use crane_sim::plant::{Plant, PlantParams};
+use crane_sim::runner::{
     run_manual, Hoist, HoistStart, JoystickScript, ManualRunResult, RunOptions,
 };
 

@@ -2,10 +2,10 @@
 //! move; the plant has the `2 l' θ'` pendulum, the planner sees the live rope length.
 //! Commissioned as on a crane (braking table and delay measured at 4 m).
 
-use crane_planner::planner::{BrakingTable, MotionProfile, Planner, PlannerParams, Stage};
-use crane_planner::plant::commissioning::{measure_braking_table, measure_dead_time};
-use crane_planner::plant::{Plant, PlantParams};
-use crane_planner::runner::{run_move, Hoist, HoistStart, RunOptions, RunResult};
+use crane_core::planner::{BrakingTable, MotionProfile, Planner, PlannerParams, Stage};
+use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time};
+use crane_sim::plant::{Plant, PlantParams};
+use crane_sim::runner::{run_move, Hoist, HoistStart, RunOptions, RunResult};
 
 const TABLE_ROPE_M: f64 = 4.0;
 const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
