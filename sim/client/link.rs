@@ -38,6 +38,11 @@ pub(super) struct Link {
     down_until: Option<Instant>,
     connects: u32,
     exceptions: u32,
+    /// Per write block: sent at least once. A block that has only ever held zeros
+    /// (manual mode's block when no manual step ran) is not sent: the daemon's
+    /// registers start at 0, and one request less per cycle keeps the laser's
+    /// timing what it was before that block existed.
+    sent: Vec<bool>,
 }
 
 impl Link {
@@ -51,6 +56,7 @@ impl Link {
             down_until: None,
             connects: 0,
             exceptions: 0,
+            sent: Vec::new(),
         }
     }
 
@@ -150,7 +156,14 @@ impl Link {
 
     /// Write every block of `image` with one FC16 each.
     pub(super) async fn write(&mut self, image: &Image) -> Result<(), ExchangeError> {
-        for (b, words) in image.blocks() {
+        for (i, (b, words)) in image.blocks().enumerate() {
+            if self.sent.len() <= i {
+                self.sent.resize(i + 1, false);
+            }
+            if !self.sent[i] && words.iter().all(|w| *w == 0) {
+                continue;
+            }
+            self.sent[i] = true;
             let Some(ctx) = self.ctx.as_mut() else {
                 return Err(ExchangeError::Broken("not connected".into()));
             };
