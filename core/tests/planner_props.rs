@@ -48,12 +48,15 @@ fn drive(
     let (mut t, mut x, mut last) = (0.0, x0, 0.0f64);
     let v_max = p.params().v_max_mps;
     let a_max = p.max_accel_mps2();
+    // The move's rope every cycle (the planner follows a changing one:
+    // tests/hoist_closed_loop.rs).
+    let rope = p.plan().map_or(5.0, |plan| plan.rope_length_m);
     let mut k = 0;
     while t < limit_s {
         if stop_at_s.is_some_and(|s| t >= s) && p.stage() != Stage::Stopping {
             p.stop(t);
         }
-        let out = p.step(t, x, 5.0);
+        let out = p.step(t, x, rope);
         let v = out.speed_ref_mps;
         assert!(v.is_finite() && out.sway_rad.is_finite() && out.remaining_m.is_finite());
         assert!(v.abs() <= v_max + 1e-12, "|v| {v} > v_max");

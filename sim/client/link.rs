@@ -38,6 +38,11 @@ pub(super) struct Link {
     down_until: Option<Instant>,
     connects: u32,
     exceptions: u32,
+    /// Per write block: sent at least once. A block that has only ever held zeros
+    /// (manual mode's block when no manual step ran) is not sent: the daemon's
+    /// registers start at 0, and one request less per cycle keeps the laser's
+    /// timing what it was before that block existed.
+    sent: Vec<bool>,
 }
 
 impl Link {
@@ -51,6 +56,7 @@ impl Link {
             down_until: None,
             connects: 0,
             exceptions: 0,
+            sent: Vec::new(),
         }
     }
 
@@ -150,7 +156,14 @@ impl Link {
 
     /// Write every block of `image` with one FC16 each.
     pub(super) async fn write(&mut self, image: &Image) -> Result<(), ExchangeError> {
-        for (b, words) in image.blocks() {
+        for (i, (b, words)) in image.blocks().enumerate() {
+            if self.sent.len() <= i {
+                self.sent.resize(i + 1, false);
+            }
+            if !self.sent[i] && words.iter().all(|w| *w == 0) {
+                continue;
+            }
+            self.sent[i] = true;
             let Some(ctx) = self.ctx.as_mut() else {
                 return Err(ExchangeError::Broken("not connected".into()));
             };
@@ -234,8 +247,12 @@ impl Sim<'_> {
             self.plc_heartbeat = self.plc_heartbeat.wrapping_add(1);
         }
         self.write.set_u16(self.heartbeat, self.plc_heartbeat);
-        self.write
-            .set_f32(self.rope, self.scenario.rope_length_m as f32);
+        // The hoist is shared: every plant has the same rope (hoisting steps included).
+        let rope = self
+            .axes
+            .first()
+            .map_or(self.scenario.rope_length_m, |a| a.rope_length_m());
+        self.write.set_f32(self.rope, rope as f32);
         for a in &mut self.axes {
             a.compose(&mut self.write, t_s);
         }

@@ -44,6 +44,7 @@ impl Rig {
                     target_m: 1.0,
                     command: 0,
                     command_seq: 0,
+                    ..Default::default()
                 };
                 cfg.axes.len()
             ],

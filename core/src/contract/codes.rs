@@ -51,7 +51,7 @@ impl Command {
     pub const fn doc(self) -> &'static str {
         match self {
             Command::None => "nothing; the seq is acknowledged with result 0",
-            Command::Move => "plan and run a move to `target`; refused (result = fault code) while moving, faulted or shutting down, or when an input is bad",
+            Command::Move => "plan and run a move to `target`; refused (result = fault code) while moving, faulted or shutting down, in manual mode (6), or when an input is bad",
             Command::Stop => "always accepted: a moving axis ramps to 0 (stage 7), then stage 0; at standstill nothing happens",
             Command::Reset => "clears a latched fault at standstill once its cause is gone; refused with the fault code otherwise; without a fault accepted and does nothing",
             Command::Forget => "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving",
@@ -141,7 +141,7 @@ impl FaultCode {
             FaultCode::PositionStale => FaultInfo {
                 name: "position stale or out of range",
                 meaning: "position stale or out of range",
-                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; or a move commanded with such a position",
+                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; or a move commanded with such a position (or, in manual mode, the joystick deflected at standstill with it)",
                 crane_does: "ramp to 0, hold",
                 to_clear: "laser reading again and in range, command 3",
             },
@@ -155,14 +155,14 @@ impl FaultCode {
             FaultCode::RopeLength => FaultInfo {
                 name: "rope length",
                 meaning: "rope length missing or out of range",
-                raised_when: "while moving, `hoist.rope_length` outside `hoist.rope_length_limits` or NaN; or a move commanded then",
+                raised_when: "while moving, `hoist.rope_length` outside `hoist.rope_length_limits` or NaN; or a move commanded then (or, in manual mode, the joystick deflected at standstill then)",
                 crane_does: "ramp to 0, hold",
                 to_clear: "rope length in range, command 3",
             },
             FaultCode::NotAllowed => FaultInfo {
                 name: "command not allowed",
                 meaning: "command not allowed in this state",
-                raised_when: "a move while moving, faulted or shutting down; command 4 while moving; an unknown command number",
+                raised_when: "a move while moving, faulted or shutting down, or in manual mode; command 4 while moving; an unknown command number; an unknown `mode` value (fault_value = the mode); `manual_speed` not finite in manual mode",
                 crane_does: "nothing changes (a moving axis keeps moving)",
                 to_clear: "command 3 at standstill",
             },
@@ -228,11 +228,13 @@ pub enum Stage {
     Stopping = 7,
     /// A fault latched: the reference ramps to 0 and holds 0.
     Faulted = 8,
+    /// Manual mode: following `<axis>.manual_speed` (moving or at rest).
+    Manual = 9,
 }
 
 impl Stage {
     /// Every stage, in code order.
-    pub const ALL: [Stage; 9] = [
+    pub const ALL: [Stage; 10] = [
         Stage::Idle,
         Stage::Accelerate,
         Stage::Cruise,
@@ -242,6 +244,7 @@ impl Stage {
         Stage::Arrived,
         Stage::Stopping,
         Stage::Faulted,
+        Stage::Manual,
     ];
     /// Register value of the stage.
     pub const fn code(self) -> u16 {
@@ -275,6 +278,7 @@ impl Stage {
             Stage::Arrived => "arrived",
             Stage::Stopping => "stopping",
             Stage::Faulted => "faulted",
+            Stage::Manual => "manual",
         }
     }
     /// `(meaning, what the PLC should do)` (docs/PLC.md's stage table).
@@ -289,6 +293,38 @@ impl Stage {
             Stage::Arrived => ("standstill at the target, `speed_ref` = 0 (`remaining` = final error)", "apply the brake / next command"),
             Stage::Stopping => ("controlled stop after command 2 or daemon shutdown: ramp to 0", "forward `speed_ref`; then stage 0"),
             Stage::Faulted => ("a fault latched: the reference ramps to 0 (never a step) and holds 0", "forward `speed_ref` until it is 0; read `fault` and `fault_value`; fix the cause; send command 3 at standstill"),
+            Stage::Manual => ("manual mode (`mode` = 1): `speed_ref` follows `manual_speed`, shaped sway-free, within `v_max` and the soft limits; 0 when the joystick rests (a stop after command 2 or a fault shows 7 or 8)", "forward `speed_ref` every cycle; write `manual_speed` from the joystick"),
+        }
+    }
+}
+
+/// `<axis>.mode`: how the axis is driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(u16)]
+pub enum Mode {
+    /// Moves to `target` on command 1 (the default).
+    #[default]
+    Positioning = 0,
+    /// Assisted anti-sway manual mode: follows `manual_speed`.
+    Manual = 1,
+}
+
+impl Mode {
+    /// Every mode, in code order.
+    pub const ALL: [Mode; 2] = [Mode::Positioning, Mode::Manual];
+    /// Register value.
+    pub const fn code(self) -> u16 {
+        self as u16
+    }
+    /// The mode of a register value; `None` for unknown numbers.
+    pub fn from_code(code: u16) -> Option<Mode> {
+        Self::ALL.into_iter().find(|m| m.code() == code)
+    }
+    /// Short name as in the register map.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Mode::Positioning => "positioning",
+            Mode::Manual => "manual (assisted anti-sway)",
         }
     }
 }
@@ -380,7 +416,13 @@ mod tests {
         assert_eq!(Command::from_code(5), None);
         assert_eq!(FaultCode::from_code(0), None);
         assert_eq!(CommandResult::from_code(8), None);
-        assert_eq!(Stage::from_code(9), None);
+        assert_eq!(Stage::from_code(9), Some(Stage::Manual));
+        assert_eq!(Stage::from_code(10), None);
+        for (i, m) in Mode::ALL.into_iter().enumerate() {
+            assert_eq!(usize::from(m.code()), i);
+            assert_eq!(Mode::from_code(m.code()), Some(m));
+        }
+        assert_eq!(Mode::from_code(2), None);
         assert_eq!(status::SHUTTING_DOWN, 8);
     }
 }

@@ -10,7 +10,7 @@
 //! views' unit test fails until every field has them), then regenerate the
 //! docs (`UPDATE_DOCS=1 cargo test --test docs_register_table`).
 
-use super::codes::{Command, CommandResult, FaultCode, Stage, StatusBit};
+use super::codes::{Command, CommandResult, FaultCode, Mode, Stage, StatusBit};
 
 /// Wire type of a field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -86,6 +86,8 @@ pub enum FieldId {
     LearnedDelayS,
     LearnedSpeedRatio,
     LearnedMoves,
+    Mode,
+    ManualSpeed,
 }
 
 /// A field's description: plain text, or text built from the contract codes
@@ -219,7 +221,23 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::LearnedMoves, "learned_moves", U16, Controller, "", Codes(learned_moves_doc)),
         ],
     },
+    // Manual mode (issue 11), appended after every other field: a second PLC block.
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::Mode, "mode", U16, Plc, "", Codes(mode_doc)),
+            f(FieldId::ManualSpeed, "manual_speed", F32, Plc, "m/s", Text("the operator's speed request (joystick) in manual mode; signed: + towards larger positions")),
+        ],
+    },
 ];
+
+fn mode_doc() -> String {
+    let v: Vec<String> = Mode::ALL
+        .iter()
+        .map(|m| format!("{} {}", m.code(), m.name()))
+        .collect();
+    format!("{}; a change is taken at standstill", v.join(" / "))
+}
 
 fn plc_heartbeat_doc() -> String {
     format!(
@@ -329,8 +347,9 @@ mod tests {
 
     #[test]
     fn the_default_blocks_have_the_documented_sizes() {
-        // 0–14 PLC block and 15–57 controller block for two axes (docs/PLC.md).
-        assert_eq!(words(2, Access::Plc), 15);
+        // 0–14 PLC block, 15–57 controller block and 58–63 manual PLC block for two
+        // axes (docs/PLC.md).
+        assert_eq!(words(2, Access::Plc), 15 + 6);
         assert_eq!(words(2, Access::Controller), 43);
     }
 }

@@ -10,7 +10,9 @@ pub mod docs;
 pub mod fields;
 pub mod layout;
 
-pub use codes::{command, status, Command, CommandResult, FaultCode, FaultInfo, Stage, StatusBit};
+pub use codes::{
+    command, status, Command, CommandResult, FaultCode, FaultInfo, Mode, Stage, StatusBit,
+};
 pub use fields::{
     for_each_field, Access, Block, Doc, FieldId, FieldSpec, FieldType, Scope, BLOCKS,
 };

@@ -15,4 +15,6 @@ pub use cycle::ControlCycle;
 pub use fault::{Fault, FaultCode};
 
 #[cfg(test)]
+mod manual_tests;
+#[cfg(test)]
 mod tests;

@@ -25,6 +25,7 @@ pub(super) fn first_cycle(
                 target_m,
                 command: 0,
                 command_seq: 0,
+                ..Default::default()
             };
             cfg.axes.len()
         ],
@@ -131,6 +132,7 @@ fn a_command_left_in_the_registers_is_not_run_after_restart() {
                 target_m: 12.0,
                 command: command::MOVE,
                 command_seq: 41,
+                ..Default::default()
             };
             2
         ],
@@ -324,6 +326,7 @@ fn move_before_the_plc_heartbeat_is_refused_with_1() {
                 target_m: 10.0,
                 command: 0,
                 command_seq: 0,
+                ..Default::default()
             };
             2
         ],
@@ -357,6 +360,7 @@ fn stale_command_words_rewritten_with_the_first_heartbeat_are_not_run() {
         target_m: 0.0,
         command: 0,
         command_seq: 0,
+        ..Default::default()
     };
     let mut inputs = PlcInputs {
         heartbeat: 0,
@@ -379,6 +383,7 @@ fn stale_command_words_rewritten_with_the_first_heartbeat_are_not_run() {
         target_m: 12.0,
         command: command::MOVE,
         command_seq: 41,
+        ..Default::default()
     };
     for i in 10..110 {
         inputs.heartbeat = inputs.heartbeat.wrapping_add(1);

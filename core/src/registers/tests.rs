@@ -58,10 +58,15 @@ fn default_layout_golden() {
         ("trolley.learned_delay_s", 53),
         ("trolley.learned_speed_ratio", 55),
         ("trolley.learned_moves", 57),
+        // Appended with manual mode (a second PLC block): nothing above moved.
+        ("bridge.mode", 58),
+        ("bridge.manual_speed", 59),
+        ("trolley.mode", 61),
+        ("trolley.manual_speed", 62),
     ];
     let want: Vec<(String, u16)> = want.iter().map(|&(n, a)| (n.to_string(), a)).collect();
     assert_eq!(got, want);
-    assert_eq!(map.span(), 0..58);
+    assert_eq!(map.span(), 0..64);
     assert_eq!(map.word_order(), WordOrder::HighFirst);
     assert_eq!(map.axes(), ["bridge", "trolley"]);
 }
@@ -191,8 +196,8 @@ fn quantity_limits_answer_illegal_data_value() {
 #[test]
 fn addresses_outside_the_map_answer_illegal_data_address() {
     let img = default_image();
-    assert_eq!(img.read(58, 1), Err(RequestError::IllegalDataAddress));
-    assert_eq!(img.read(57, 2), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(64, 1), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(63, 2), Err(RequestError::IllegalDataAddress));
     assert_eq!(img.read(0, 125), Err(RequestError::IllegalDataAddress));
     assert_eq!(
         img.read(65535, 2),
@@ -252,7 +257,7 @@ fn write_read_writes_then_reads() {
     assert_eq!(img.snapshot_inputs().axes[1].command_seq, 42);
     // A bad read part refuses the whole request: the write is not applied.
     assert_eq!(
-        img.write_read(0, &[9], 60, 1),
+        img.write_read(0, &[9], 64, 1),
         Err(RequestError::IllegalDataAddress)
     );
     assert_eq!(img.read(0, 1).unwrap(), vec![0]);
@@ -300,8 +305,10 @@ fn multi_register_writes_are_never_seen_half_applied() {
         if distinct.len() >= 1000 {
             break;
         }
-        let words = img.snapshot_inputs().encode(WordOrder::HighFirst);
-        assert_eq!(words.len(), PlcInputs::packed_len(n));
+        let all = img.snapshot_inputs().encode(WordOrder::HighFirst);
+        assert_eq!(all.len(), PlcInputs::packed_len(n));
+        // The block at 0–14 (the manual-mode PLC block at 58–63 is another write).
+        let words = &all[..15];
         assert!(
             words.iter().all(|&w| w == words[0]),
             "mixed snapshot {words:?}"

@@ -28,6 +28,10 @@ pub struct AxisInputs {
     pub target_m: f32,
     pub command: u16,
     pub command_seq: u16,
+    /// `<axis>.mode` as written ([`crate::contract::Mode`] code; validate).
+    pub mode: u16,
+    /// `<axis>.manual_speed`, m/s (raw: NaN/inf possible).
+    pub manual_speed_mps: f32,
 }
 
 /// What the daemon publishes each cycle.
@@ -150,6 +154,8 @@ impl PlcInputs {
                     FieldId::Target => Some(Value::F32(a.target_m)),
                     FieldId::Command => Some(Value::U16(a.command)),
                     FieldId::CommandSeq => Some(Value::U16(a.command_seq)),
+                    FieldId::Mode => Some(Value::U16(a.mode)),
+                    FieldId::ManualSpeed => Some(Value::F32(a.manual_speed_mps)),
                     _ => None,
                 }
             }
@@ -173,6 +179,8 @@ impl PlcInputs {
                     FieldId::Target => a.target_m = v.f32_or_zero(),
                     FieldId::Command => a.command = v.u16_or_zero(),
                     FieldId::CommandSeq => a.command_seq = v.u16_or_zero(),
+                    FieldId::Mode => a.mode = v.u16_or_zero(),
+                    FieldId::ManualSpeed => a.manual_speed_mps = v.f32_or_zero(),
                     _ => return false,
                 }
             }
@@ -377,7 +385,9 @@ mod tests {
                     position_m: 1.5,
                     target_m: -2.0,
                     command: 1,
-                    command_seq: 9
+                    command_seq: 9,
+                    mode: 1,
+                    manual_speed_mps: -0.75,
                 };
                 3
             ],
