@@ -315,8 +315,8 @@ fn sigterm_mid_move_ramps_to_standstill_then_exits_0() {
             };
             let v = words_f32(&w);
             assert!(
-                (v - last_ref).abs() < 0.03,
-                "stepped from {last_ref} to {v}"
+                common::step_per_cycle(v - last_ref, dt) < 0.03,
+                "stepped from {last_ref} to {v} in {dt} s"
             );
             k.pos[1] += v * dt;
             last_ref = v;
