@@ -42,17 +42,7 @@ impl AxisController {
     /// Take a requested mode change (at standstill only); latch 6 on a bad value.
     pub(super) fn update_mode(&mut self, shared: &Shared, input: &AxisIn, events: &mut Vec<Event>) {
         let Some(requested) = Mode::from_code(input.mode) else {
-            if self.fault.is_none() {
-                let value = f64::from(input.mode);
-                self.latch(
-                    shared.now_s,
-                    Fault {
-                        code: FaultCode::NotAllowed,
-                        value,
-                    },
-                    events,
-                );
-            }
+            self.refuse_mode(shared.now_s, input.mode, events);
             return;
         };
         if requested == self.mode || self.is_moving() {
@@ -60,17 +50,7 @@ impl AxisController {
         }
         if requested == Mode::Manual && self.joystick.is_none() {
             // Cannot happen with a validated config; refuse rather than guess.
-            if self.fault.is_none() {
-                let value = f64::from(input.mode);
-                self.latch(
-                    shared.now_s,
-                    Fault {
-                        code: FaultCode::NotAllowed,
-                        value,
-                    },
-                    events,
-                );
-            }
+            self.refuse_mode(shared.now_s, input.mode, events);
             return;
         }
         // A finished positioning move's settle watch must not see manual motion.
@@ -79,6 +59,16 @@ impl AxisController {
             j.release();
         }
         self.mode = requested;
+    }
+
+    /// A mode that cannot be taken: fault 6 with the mode as its value (`latch` keeps
+    /// a fault already latched).
+    fn refuse_mode(&mut self, now_s: f64, mode: u16, events: &mut Vec<Event>) {
+        let fault = Fault {
+            code: FaultCode::NotAllowed,
+            value: f64::from(mode),
+        };
+        self.latch(now_s, fault, events);
     }
 
     /// One manual cycle (mode is manual): release when the axis may not follow the
