@@ -9,6 +9,7 @@
 //! - [`runner`]: closed-loop runs of a controller against the plant in simulated time.
 //! - [`compare`]: the paper's Table 2, online vs offline vs PID.
 //! - [`compare_profiles`]: `paper` vs `direct` vs the zero-sway time bound.
+//! - [`ramp_step`]: a reference step as a PLC reading it sees it.
 //!
 //! The binary (`sim/main.rs` and the files beside it) is the simulated PLC: a
 //! Modbus/TCP client playing scenarios against a real daemon, the `compare`
@@ -19,4 +20,5 @@
 pub mod compare;
 pub mod compare_profiles;
 pub mod plant;
+pub mod ramp_step;
 pub mod runner;

@@ -274,10 +274,8 @@ pub fn assert_control_cycles_run(addr: SocketAddr) {
 pub mod plc;
 pub mod rig;
 
-/// The change of a speed reference between two PLC reads `dt_s` apart, per 10 ms
-/// control cycle: under load one read can span several of the daemon's cycles, each
-/// allowed its own ramp step. Normalised over at most 10 cycles, so that a real step
-/// (a reference dropping from cruise to 0 at once) still shows far above any ramp limit.
+/// A reference change between two reads `dt_s` apart, per control cycle
+/// (`crane_sim::ramp_step::per_cycle`, in the f32 the registers carry).
 pub fn step_per_cycle(dv_mps: f32, dt_s: f32) -> f32 {
-    dv_mps.abs() / (dt_s / 0.01).clamp(1.0, 10.0)
+    crane_sim::ramp_step::per_cycle(f64::from(dv_mps), f64::from(dt_s)) as f32
 }
