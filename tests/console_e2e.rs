@@ -37,7 +37,16 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
     let config = commissioned_config(dir.path(), "paper_8m");
     let d = Daemon::start(Some(&config));
 
-    let before = scrape(&d);
+    // The per-axis families appear with the first snapshot the control cycle
+    // publishes (one cycle after start-up); wait for it, at most 2 s.
+    let deadline = Instant::now() + Duration::from_secs(2);
+    let mut before = scrape(&d);
+    while value(&before, "crane_moves_total", Some("trolley")).is_none()
+        && Instant::now() < deadline
+    {
+        std::thread::sleep(Duration::from_millis(20));
+        before = scrape(&d);
+    }
     assert_eq!(
         value(&before, "crane_moves_total", Some("trolley")),
         Some(0.0)
