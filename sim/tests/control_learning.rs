@@ -402,10 +402,10 @@ fn stage1_delay_is_learned_through_a_jittery_plc_link() {
 /// 10 ms clock is not the daemon's: a 0.1 % drift moves the value's age
 /// slowly across a control-cycle boundary during stage 1 (a one-cycle step
 /// in the age, not noise). Measured with learn-core 86c63d0: 0/10 (0.02 %:
-/// 10/10; 0.1 % with 5–25 ms random delivery: 10/10). This is what the
-/// crane-sim runs of learn_delay_8m hit (4/12 learned).
+/// 10/10; 0.1 % with 5–25 ms random delivery: 10/10; the stage-1 fit read
+/// 0.258 s). Since the lesson's delay comes from the stage-3 fit (session 4):
+/// 10/10 at 0.205 s.
 #[test]
-#[ignore = "fails until planner::learn's stage-1 fit tolerates a drifting PLC clock (issue 9 report)"]
 fn stage1_delay_is_learned_when_the_plc_clock_drifts() {
     let n = first_moves_learning_the_delay(Link {
         latency_s: 0.003,

@@ -301,7 +301,8 @@ fn persist(writer: Option<&StateWriter>, axis: &str, i: usize, state: LearnedSta
     }
 }
 
-/// `delay 0.150 → 0.198 s, speed ratio 1.0000 → 0.9850, braking distance 0.020 → 0.041 m (measured 0.043 m)`
+/// `delay 0.150 → 0.198 s, speed ratio 1.0000 → 0.9850, braking distance 0.020 → 0.041 m (measured 0.043 m); delay fits stage 1 0.214 s, stage 3 0.198 s`
+/// (`NaN` for a fit the move did not have)
 /// (formatted only when the log line is written; no allocation of its own).
 struct LessonLine<'a>(&'a Lesson);
 
@@ -321,6 +322,14 @@ impl std::fmt::Display for LessonLine<'_> {
         if let Some(m) = l.measured_braking_m {
             write!(f, " (measured {m:.3} m)")?;
         }
+        let fit = |d: Option<f64>| d.map_or(f64::NAN, |d| d);
+        let (d1, d3) = l.measured_delay_s;
+        write!(
+            f,
+            "; delay fits stage 1 {:.3} s, stage 3 {:.3} s",
+            fit(d1),
+            fit(d3)
+        )?;
         Ok(())
     }
 }

@@ -212,7 +212,7 @@ impl Planner {
                         }
                         ProfileKind::Full => {
                             self.learn_stage1_done();
-                            let threshold = self.switch_threshold(&plan);
+                            let threshold = self.switch_threshold(&plan, 0.0);
                             if remaining.is_some_and(|r| r <= threshold) {
                                 self.enter_decelerate(&plan, t);
                             } else {
@@ -223,14 +223,15 @@ impl Planner {
                     }
                 }
                 Stage::Cruise => match remaining {
-                    Some(r) if r <= self.switch_threshold(&plan) => {
-                        let threshold = self.switch_threshold(&plan);
+                    Some(r) if r <= self.switch_threshold(&plan, now_s - seg.t0_s) => {
+                        let threshold = self.switch_threshold(&plan, now_s - seg.t0_s);
                         let t = self.crossing_time(now_s, r, threshold, plan.cruise_mps);
                         self.enter_decelerate(&plan, t);
                     }
                     _ => return,
                 },
                 Stage::Decelerate if seg.is_done(now_s) => {
+                    self.learn_stage3_done();
                     self.stage = Stage::Creep;
                     self.seg = Segment::constant(seg.t_end_s, plan.v_min_mps);
                 }
@@ -265,29 +266,37 @@ impl Planner {
     }
 
     /// 2→3 threshold with the measured speed ratio k applied to the travelled parts:
-    /// k·(s3 + s4 + (v_c − v_min)·τ) + s5 (the table s5 already holds the real drive).
+    /// k·(s3 + s4 + (v_c − v_min)·τ − a·(τ − c)²/2) + s5 (the table s5 already holds
+    /// the real drive), `c` = `cruise_s`, the time the reference has cruised so far.
     ///
     /// τ is the effective delay in use ([`Self::effective_delay_s`]). The reference is
     /// held for a cycle, which delays every ramp by half a cycle on average: that is
-    /// added to it.
-    fn switch_threshold(&self, plan: &Plan) -> f64 {
+    /// added to it. The (v_c − v_min)·τ term assumes the trolley runs at v_c during
+    /// the τ after the switch; on a cruise shorter than τ (a shrunk profile: about
+    /// v_min·τ/v_c long) it is still on its delayed stage-1 ramp for τ − c of them,
+    /// which covers a·(τ − c)²/2 less (20 mm at rope 1 m and τ = 0.3 s: without it the
+    /// creep ran 0.2 s long).
+    fn switch_threshold(&self, plan: &Plan, cruise_s: f64) -> f64 {
         let k = self.speed_ratio.ratio();
         let tau = self.effective_delay_s() + 0.5 * self.cycle_s;
         let comp = (plan.cruise_mps - plan.v_min_mps).max(0.0) * tau;
-        k * (plan.decel_and_creep_m() + comp) + self.brake_threshold(plan)
+        let behind_s = (tau - cruise_s.max(0.0)).clamp(0.0, plan.t1_s);
+        let ramp_lag = 0.5 * plan.accel_mps2 * behind_s * behind_s;
+        k * (plan.decel_and_creep_m() + comp - ramp_lag) + self.brake_threshold(plan)
     }
 
     /// The drive delay the planner compensates (2→3 switch, short-move profile), s:
-    /// the config's `dead_time_s`, or with learning on what was learned — this move's
-    /// stage-1 fit from the 1→2 transition on, else the value learned before.
+    /// the config's `dead_time_s`, or with learning on what was learned — the value
+    /// learned from earlier moves' stage 3, else (nothing learned yet) this move's
+    /// stage-1 fit from the 1→2 transition on, else the config's.
     /// Excludes the half-cycle reference hold, which is added where it applies.
     pub(super) fn effective_delay_s(&self) -> f64 {
         if !self.learn.enabled {
             return self.params.dead_time_s;
         }
         self.learn
-            .move_delay_s()
-            .or(self.learn.delay_s)
+            .delay_s
+            .or(self.learn.move_delay_s())
             .unwrap_or(self.params.dead_time_s)
     }
 

@@ -29,6 +29,8 @@ const RATIO_RANGE: (f64, f64) = (0.85, 1.15);
 #[derive(Debug, Clone, Copy, Default)]
 struct Fit {
     t_ref: Option<f64>,
+    /// The first sample's x: subtracted from every x (conditioning far from the start).
+    x_ref: Option<f64>,
     n: f64,
     st: [f64; 5],
     sx: [f64; 3],
@@ -66,6 +68,7 @@ impl Fit {
     fn add(&mut self, t: f64, x: f64) {
         let t_ref = *self.t_ref.get_or_insert(t);
         let u = t - t_ref;
+        let x = x - *self.x_ref.get_or_insert(x);
         if self.n == 0.0 {
             self.t_min = t;
         }
@@ -155,14 +158,18 @@ const MAX_DELAY_SE_S: f64 = 0.02;
 /// Least travel inside the fitted window, m.
 const MIN_RAMP_TRAVEL_M: f64 = 0.05;
 
-/// The stage-1 ramp fit: position against time while the reference ramps at a known
-/// rate, gated against outliers.
+/// A ramp fit: position against time while the reference ramps at a known rate
+/// (stage 1 up from 0, stage 3 down from the cruise speed), gated against outliers.
 #[derive(Debug, Clone, Copy, Default)]
 struct RampFit {
     fit: Fit,
+    /// The ramp's signed acceleration, m/s².
     accel_mps2: f64,
-    t0_s: f64,
-    t1_s: f64,
+    /// When the ramp's reference line passes speed 0 (`t0 − v0/a`), s: the delay is
+    /// the fitted speed line's zero relative to it.
+    t_zero_s: f64,
+    /// The ramp's duration, s.
+    len_s: f64,
     /// The last accepted (t, x).
     last: Option<(f64, f64)>,
     outliers: u32,
@@ -173,18 +180,31 @@ struct RampFit {
 }
 
 impl RampFit {
+    /// Feed a sample of the ramp `seg` if it lies in the fitted window: from
+    /// [`ACCEL_FROM_FRACTION`] of the ramp to its end, at a reference ≥ `v_min_mps`.
+    fn observe(&mut self, seg: Segment, now_s: f64, v_min_mps: f64, x: f64) {
+        let len = seg.t_end_s - seg.t0_s;
+        if seg.accel_mps2 != 0.0
+            && now_s >= seg.t0_s + ACCEL_FROM_FRACTION * len
+            && now_s <= seg.t_end_s
+            && seg.speed_at(now_s) >= v_min_mps
+        {
+            self.add(seg, now_s, x);
+        }
+    }
+
     fn add(&mut self, seg: Segment, now_s: f64, x: f64) {
         if self.broken {
             return;
         }
         if self.fit.n == 0.0 {
-            let t1 = seg.t_end_s - seg.t0_s;
-            let from = seg.t0_s + ACCEL_FROM_FRACTION * t1;
+            let len = seg.t_end_s - seg.t0_s;
+            let from = seg.t0_s + ACCEL_FROM_FRACTION * len;
             let mid = 0.5 * (from + seg.t_end_s);
             self.fit = Fit::centred(mid);
             self.accel_mps2 = seg.accel_mps2;
-            self.t0_s = seg.t0_s;
-            self.t1_s = t1;
+            self.t_zero_s = seg.t0_s - seg.v0_mps / seg.accel_mps2;
+            self.len_s = len;
             self.x_min = x;
             self.x_max = x;
         }
@@ -217,14 +237,15 @@ impl RampFit {
 
     /// The parabola, when the fit is good enough to trust.
     fn usable(&self) -> Option<Parabola> {
-        let enough = self.accel_mps2 > 0.0
+        let enough = self.accel_mps2 != 0.0
             && !self.broken
             && self.fit.n >= 20.0
             && f64::from(self.outliers) <= 0.1 * self.fit.n
-            && self.fit.span_s() >= 0.5 * (1.0 - ACCEL_FROM_FRACTION) * self.t1_s
+            && self.fit.span_s() >= 0.5 * (1.0 - ACCEL_FROM_FRACTION) * self.len_s
             && self.x_max - self.x_min >= MIN_RAMP_TRAVEL_M;
         let p = enough.then(|| self.fit.parabola()).flatten()?;
-        (p.sigma_m <= MAX_RESIDUAL_M && p.c[2] > 0.0).then_some(p)
+        // The curvature has the ramp's sign.
+        (p.sigma_m <= MAX_RESIDUAL_M && p.c[2] * self.accel_mps2 > 0.0).then_some(p)
     }
 
     /// Measured / commanded speed from the curvature: x'' = k·a.
@@ -232,13 +253,14 @@ impl RampFit {
         self.usable().map(|p| 2.0 * p.c[2] / self.accel_mps2)
     }
 
-    /// Effective delay: the vertex of the parabola relative to the ramp start, s;
+    /// Effective delay: the zero of the fitted speed line relative to the reference
+    /// ramp's zero (for stage 1 the parabola's vertex relative to the ramp start), s;
     /// `None` when untrustworthy. (A check that the window's two halves agree was
     /// dropped: a PLC clock drifting against the controller's steps the values' age by
     /// one cycle somewhere in the window, which it refused in 3 of 10 first moves.)
     fn delay_s(&self) -> Option<f64> {
         let p = self.usable()?;
-        let (delay, se) = vertex(&p, self.t0_s)?;
+        let (delay, se) = vertex(&p, self.t_zero_s)?;
         if se > MAX_DELAY_SE_S {
             return None;
         }
@@ -249,7 +271,7 @@ impl RampFit {
 /// The vertex of `p` relative to `t0_s` and its standard error, s.
 fn vertex(p: &Parabola, t0_s: f64) -> Option<(f64, f64)> {
     let [_, b, a] = p.c;
-    if a <= 0.0 {
+    if a == 0.0 {
         return None;
     }
     let u_v = -b / (2.0 * a);
@@ -264,6 +286,7 @@ fn vertex(p: &Parabola, t0_s: f64) -> Option<(f64, f64)> {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SpeedRatio {
     accel: RampFit,
+    decel: RampFit,
     cruise: Fit,
     cruise_mps: f64,
     creep: Fit,
@@ -305,14 +328,11 @@ impl SpeedRatio {
             return;
         }
         match stage {
-            Stage::Accelerate => {
-                let t1 = seg.t_end_s - seg.t0_s;
-                if now_s >= seg.t0_s + ACCEL_FROM_FRACTION * t1
-                    && now_s <= seg.t_end_s
-                    && seg.speed_at(now_s) >= v_min_mps
-                {
-                    self.accel.add(seg, now_s, travelled_m);
-                }
+            Stage::Accelerate if seg.accel_mps2 > 0.0 => {
+                self.accel.observe(seg, now_s, v_min_mps, travelled_m);
+            }
+            Stage::Decelerate if seg.accel_mps2 < 0.0 => {
+                self.decel.observe(seg, now_s, v_min_mps, travelled_m);
             }
             Stage::Cruise if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
                 self.cruise.add(now_s, travelled_m);
@@ -349,6 +369,15 @@ impl SpeedRatio {
     /// a span or travel, outliers, residual or standard error too large).
     pub fn stage1_delay_s(&self) -> Option<f64> {
         self.accel.delay_s()
+    }
+
+    /// The effective delay of this move's stage-3 ramp (cruise speed down to v_min):
+    /// the zero of the fitted speed line `x' = k·(v_c − a·(t − t2 − D))` relative to
+    /// where the reference line `v_c − a·(t − t2)` reaches 0, s. This is the delay the
+    /// 2→3 switch compensates, on the very ramp it compensates it for. `None` without
+    /// a trustworthy fit (as [`Self::stage1_delay_s`]).
+    pub fn stage3_delay_s(&self) -> Option<f64> {
+        self.decel.delay_s()
     }
 
     /// Measured / commanded speed; the previous move's when this one has no fit yet,
@@ -438,6 +467,82 @@ mod tests {
         // Noise far beyond a laser's: refused, not guessed.
         let r = stage1(0.25, 1.0, |i, _, x| Some(x + 0.03 * noise(i)));
         assert_eq!(r.stage1_delay_s(), None);
+    }
+
+    /// Stage 3 of the paper's move: the reference ramps down from 1 m/s at
+    /// 0.25 m/s² to v_min = 0.1 over 3.6 s from t = 10 s; a drive of delay `d` and
+    /// ratio `k` (cruising at k·1 m/s before); `laser(i, t, x)` as in [`stage1`].
+    fn stage3(d: f64, k: f64, mut laser: impl FnMut(usize, f64, f64) -> Option<f64>) -> SpeedRatio {
+        let mut r = SpeedRatio::default();
+        let t2 = 10.0;
+        let dec = Segment::ramp(t2, 1.0, -0.25, 3.6);
+        for i in 0..=360 {
+            let t = t2 + i as f64 * 0.01;
+            let te = (t - t2 - d).max(0.0);
+            // 6 m travelled before the ramp, then the delayed ramp.
+            let x = 6.0 + k * ((t - t2) - 0.125 * te * te);
+            if let Some(x) = laser(i, t, x) {
+                r.observe(Stage::Decelerate, t, dec, 0.1, x);
+            }
+        }
+        r
+    }
+
+    #[test]
+    fn stage3_delay_is_the_zero_of_the_fitted_speed_line() {
+        let r = stage3(0.2, 0.985, |_, _, x| Some(x));
+        let d = r.stage3_delay_s().unwrap();
+        assert!((d - 0.2).abs() < 1e-6, "{d}");
+        assert_eq!(r.stage1_delay_s(), None, "stage 3 does not feed stage 1");
+        // Laser noise and quantisation, as for stage 1.
+        let r = stage3(0.2, 0.985, |i, _, x| {
+            Some(((x + 9e-4 * noise(i)) / 1e-4).round() * 1e-4)
+        });
+        let d = r.stage3_delay_s().unwrap();
+        assert!((d - 0.2).abs() < 0.005, "{d}");
+        // Stale values (a PLC link) and glitches are tolerated.
+        let mut prev = 0.0;
+        let r = stage3(0.25, 1.0, |i, _, x| {
+            let out = if i % 7 == 0 { prev } else { x };
+            prev = out;
+            Some(if i % 50 == 3 { out + 0.2 } else { out })
+        });
+        assert!((r.stage3_delay_s().unwrap() - 0.25).abs() < 0.005);
+        // No laser, far too much noise, a jump for good: nothing.
+        assert_eq!(stage3(0.2, 1.0, |_, _, _| None).stage3_delay_s(), None);
+        assert_eq!(
+            stage3(0.2, 1.0, |i, _, x| Some(x + 0.03 * noise(i))).stage3_delay_s(),
+            None
+        );
+        assert_eq!(
+            stage3(0.2, 1.0, |i, _, x| Some(if i > 250 { x + 0.5 } else { x })).stage3_delay_s(),
+            None
+        );
+        // A stage 3 too short to fit (a shrunk profile: 1.1 → 0.1 m/s in 0.2 s).
+        let mut r = SpeedRatio::default();
+        let dec = Segment::ramp(0.0, 0.11, -0.05, 0.2);
+        for i in 0..=20 {
+            let t = i as f64 * 0.01;
+            r.observe(Stage::Decelerate, t, dec, 0.1, 0.11 * t);
+        }
+        assert_eq!(r.stage3_delay_s(), None);
+    }
+
+    /// A drive at its ramp limit during stage 1: speed lost in the chatter band at the
+    /// start (here 12 mm/s) is not made up before the cruise, so stage 1 reads a delay
+    /// longer by lost/(k·a) — the delay of the acceleration, not of stage 3's ramp,
+    /// which the drive follows. The two fits tell them apart.
+    #[test]
+    fn a_saturated_stage1_reads_long_and_stage3_does_not() {
+        let (d, k, lost) = (0.2, 1.0, 0.012);
+        let r = stage1(d, k, |_, t, x| {
+            let te = (t - d).max(0.0);
+            Some(x - lost * (te - 0.2).max(0.0))
+        });
+        let d1 = r.stage1_delay_s().unwrap();
+        assert!((d1 - (d + lost / (k * 0.25))).abs() < 0.002, "{d1}");
+        let r = stage3(d, k, |_, _, x| Some(x));
+        assert!((r.stage3_delay_s().unwrap() - d).abs() < 1e-6);
     }
 
     #[test]

@@ -66,6 +66,9 @@ pub struct Lesson {
     pub braking_distance_m: (f64, f64),
     /// What this move measured (None: it did not teach braking), m.
     pub measured_braking_m: Option<f64>,
+    /// This move's stage-1 and stage-3 delay fits (None: no trustworthy fit), s;
+    /// stage 3's teaches when there is one.
+    pub measured_delay_s: (Option<f64>, Option<f64>),
     pub moves: u16,
 }
 
@@ -120,8 +123,11 @@ pub(super) struct InUse {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct MoveRecord {
     pub before: InUse,
-    /// The stage-1 delay accepted at the 1→2 transition (in use from then on).
+    /// The stage-1 delay accepted at the 1→2 transition (in use from then on when
+    /// nothing was learned before).
     pub stage1_delay_s: Option<f64>,
+    /// The stage-3 delay accepted at the 3→4 transition (what this move teaches).
+    pub stage3_delay_s: Option<f64>,
     pub disturbed: bool,
     pub brake: Option<BrakeStart>,
     pub settle: Option<StandstillDetector>,

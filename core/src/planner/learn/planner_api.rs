@@ -177,6 +177,7 @@ impl Planner {
                 speed_ratio: self.speed_ratio.ratio(),
             },
             stage1_delay_s: None,
+            stage3_delay_s: None,
             disturbed: false,
             brake: None,
             settle: None,
@@ -189,16 +190,32 @@ impl Planner {
         if !self.learn.enabled {
             return;
         }
-        let hold_s = 0.5 * self.cycle_s;
-        let (lo, hi) = delay_bounds_s(self.params.dead_time_s);
-        let delay = self
-            .speed_ratio
-            .stage1_delay_s()
-            .map(|d| d - hold_s)
-            .filter(|d| (lo..=hi).contains(d));
+        let delay = self.plausible_delay_s(self.speed_ratio.stage1_delay_s());
         if let Some(rec) = self.learn.current.as_mut() {
             rec.stage1_delay_s = delay;
         }
+    }
+
+    /// At the end of stage 3 (3→4): take this move's stage-3 delay when it is
+    /// trustworthy and plausible; the move teaches it.
+    pub(in crate::planner) fn learn_stage3_done(&mut self) {
+        if !self.learn.enabled {
+            return;
+        }
+        let delay = self.plausible_delay_s(self.speed_ratio.stage3_delay_s());
+        if let Some(rec) = self.learn.current.as_mut() {
+            rec.stage3_delay_s = delay;
+        }
+    }
+
+    /// A fitted ramp delay less the half-cycle reference hold (the switch adds it
+    /// itself), kept only inside [`delay_bounds_s`].
+    fn plausible_delay_s(&self, fitted_s: Option<f64>) -> Option<f64> {
+        let hold_s = 0.5 * self.cycle_s;
+        let (lo, hi) = delay_bounds_s(self.params.dead_time_s);
+        fitted_s
+            .map(|d| d - hold_s)
+            .filter(|d| (lo..=hi).contains(d))
     }
 
     /// The brake stage started at `t_s` (≤ `now_s`) from `v_b` with ramp `a`;
@@ -260,7 +277,11 @@ impl Planner {
         let rope_m = rec.brake.map_or(self.sway_rope_m, |b| b.rope_m);
         let braking_before = self.predicted_braking_m(rope_m);
         let mut taught = false;
-        if let Some(d) = rec.stage1_delay_s {
+        // Stage 3's delay is the one the 2→3 switch compensates. Stage 1's is the
+        // same on a drive that follows its reference, but reads long when the drive
+        // ramps at its own limit (see the module docs): it teaches only a move without
+        // a usable stage 3 (a shrunk profile, whose stage 1 ramps slowly).
+        if let Some(d) = rec.stage3_delay_s.or(rec.stage1_delay_s) {
             self.learn.teach_delay(d);
             taught = true;
         }
@@ -283,6 +304,7 @@ impl Planner {
             speed_ratio: (rec.before.speed_ratio, self.speed_ratio.ratio()),
             braking_distance_m: (braking_before, self.predicted_braking_m(rope_m)),
             measured_braking_m: measured,
+            measured_delay_s: (rec.stage1_delay_s, rec.stage3_delay_s),
             moves: self.learn.moves,
         });
     }
