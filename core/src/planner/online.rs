@@ -12,6 +12,7 @@ use super::{MotionProfile, PlanError, PlannerParams, SpeedController, Stage, Ste
 
 mod direct;
 mod rope;
+mod stale;
 mod stop;
 
 pub use rope::ROPE_CHANGE_DISTURBS_M;
@@ -74,6 +75,7 @@ pub struct Planner {
     /// The rope moved by more than `ROPE_CHANGE_DISTURBS_M` in this move.
     hoisted: bool,
     rope_track: rope::RopeTrack,
+    laser_age: stale::LaserAge,
 }
 
 impl Planner {
@@ -104,6 +106,7 @@ impl Planner {
             move_rope_m: rope,
             hoisted: false,
             rope_track: Default::default(),
+            laser_age: Default::default(),
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -307,6 +310,18 @@ impl Planner {
             .distance_with_ratio_m(plan.v_min_mps, plan.accel_mps2, k)
     }
 
+    /// How far the trolley has moved since a laser value read `stale_s` unchanged
+    /// first appeared, in the two constant-speed stages whose end is switched on the
+    /// laser (paper profile; see `online::stale`), m.
+    fn stale_travel_m(&self, stale_s: f64) -> f64 {
+        match self.stage {
+            Stage::Cruise | Stage::Creep if self.direct.is_none() && stale_s > 0.0 => {
+                self.speed_ratio.ratio() * self.seg.v0_mps * stale_s
+            }
+            _ => 0.0,
+        }
+    }
+
     fn enter_decelerate(&mut self, plan: &Plan, t_s: f64) {
         self.stage = Stage::Decelerate;
         self.seg = Segment::ramp(t_s, plan.cruise_mps, -plan.accel_mps2, plan.t3_s);
@@ -388,11 +403,12 @@ impl SpeedController for Planner {
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
         let last = self.last_now_s;
         let now_s = super::monotonic_now(last, now_s);
+        let stale_s = self.laser_age.observe(now_s, position_m);
         let remaining = match self.plan {
             Some(p) if position_m.is_finite() => {
                 self.position_lost_since_s = None;
                 self.last_remaining_m = p.target_m - position_m;
-                Some(p.direction * self.last_remaining_m)
+                Some(p.direction * self.last_remaining_m - self.stale_travel_m(stale_s))
             }
             _ => None,
         };

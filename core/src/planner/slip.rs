@@ -291,6 +291,8 @@ pub struct SpeedRatio {
     cruise_mps: f64,
     creep: Fit,
     creep_mps: f64,
+    /// The last reading fed to the cruise or creep fit.
+    last_plain_m: Option<f64>,
     prior: Option<f64>,
 }
 
@@ -334,13 +336,18 @@ impl SpeedRatio {
             Stage::Decelerate if seg.accel_mps2 < 0.0 => {
                 self.decel.observe(seg, now_s, v_min_mps, travelled_m);
             }
+            // A value read again is the same laser sample (a PLC link): it is taken
+            // at its first appearance only, as in the ramp fits.
+            Stage::Cruise | Stage::Creep if self.last_plain_m == Some(travelled_m) => {}
             Stage::Cruise if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
                 self.cruise.add(now_s, travelled_m);
                 self.cruise_mps = seg.v0_mps;
+                self.last_plain_m = Some(travelled_m);
             }
             Stage::Creep if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
                 self.creep.add(now_s, travelled_m);
                 self.creep_mps = seg.v0_mps;
+                self.last_plain_m = Some(travelled_m);
             }
             _ => {}
         }

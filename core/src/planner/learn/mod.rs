@@ -2,12 +2,33 @@
 //! already reads, used from the first move on and kept across restarts by the shell.
 //!
 //! - **Effective delay** (dead time + motor lag + reference hold + laser/PLC latency,
-//!   as the laser shows them): fitted during stage 1 of every move, where the
-//!   reference ramps at a known rate for one period ([`super::slip`]'s stage-1 fit:
-//!   the vertex of the laser's parabola). It is taken at the 1→2 transition and used
-//!   for the same move's 2→3 switch, which is placed during stage 2. Without a
-//!   trustworthy fit (short moves, outliers, noise) the last learned value is used,
-//!   else the config's `dead_time_s`.
+//!   as the laser shows them): fitted on the two ramps of every move where the
+//!   reference changes at a known rate for about one period ([`super::slip`]: a
+//!   parabola through the laser's positions; the delay is where its speed line
+//!   crosses the reference line's zero).
+//!   - **What a move teaches is stage 3's fit** (v_c down to v_min, taken at 3→4):
+//!     it is the very ramp whose delay the 2→3 switch compensates. Stage 1's fit
+//!     teaches only a move without a usable stage 3 (a shrunk profile, whose stage
+//!     1 ramps slowly and reads right).
+//!   - **The same move uses stage 1's fit only while nothing is learned yet**
+//!     (the first move after commissioning or command 4), from the 1→2 transition
+//!     on, for its own 2→3 switch; with a learned value that value is used (a mean
+//!     over up to [`DELAY_MEMORY_MOVES`] stage-3 fits: less noise than one move's
+//!     fit through a PLC link).
+//!   - Why not stage 1 throughout: on a drive whose ramp generator is at its limit
+//!     during stage 1 (a0 = v_max/t1 reaches a VFD's 0.5 m/s² ramp at rope 1 m),
+//!     speed lost in the low-speed chatter band is not made up before the cruise;
+//!     the acceleration then really is late by lost/a (20–45 ms measured), but the
+//!     drive follows stage 3's ramp with its plain delay, and at rope 1 m 10 ms of
+//!     error are 0.5° of sway. Stage 1's data cannot tell the two apart (a speed
+//!     offset on a ramp is a time shift); stage 3's shows the delay that matters.
+//!   - A first move can still catch it: once the cruise slope is measured (1.5 s
+//!     into the cruise, before the 2→3 switch), a stage-1 curvature ratio above
+//!     the cruise ratio (the drive accelerated faster than its reference × slip:
+//!     it was catching up) drops the stage-1 fit, and the move runs on the
+//!     configured delay, as without learning.
+//!   - Without a trustworthy fit (short moves, outliers, noise) the last learned
+//!     value is used, else the config's `dead_time_s`.
 //! - **Speed ratio** (slip): [`super::slip::SpeedRatio`], as before; what a
 //!   completed move fitted becomes the learned value (the prior of later moves).
 //! - **Braking distance**: measured after every completed move from the brake-stage
@@ -15,8 +36,9 @@
 //!   [`settle`]), fitted to a physically shaped model ([`braking`]).
 //!
 //! A learned value changes the plan only where the stage logic takes a decision
-//! (move start, the 1→2 transition for the delay, the next move for braking): it
-//! moves a switch point, never the reference, so the reference stays a ramp.
+//! (move start, the 1→2 transition and the cruise for the first move's delay, the
+//! next move for everything a move taught): it moves a switch point, never the
+//! reference, so the reference stays a ramp.
 //!
 //! Disturbed moves teach nothing: a stop (command, fault, lost laser, shutdown — all
 //! go through `stop()`), or what the shell reports with `mark_disturbed` (target
