@@ -160,9 +160,9 @@ fn commissioned_config() -> String {
         s += &format!(
             "[axes.{axis}]\nv_max = {:?}\nv_min = {:?}\ndead_time_s = {:?}\nbraking_table = [{}]\n\
              braking_table_rope_length = {ROPE_M:?}\nposition_limits = [0.0, 30.0]\n{noise}\n",
-            params.v_max_mps,
-            params.v_min_mps,
-            params.dead_time_s,
+            params.v_max_mps(),
+            params.v_min_mps(),
+            params.dead_time_s(),
             table.join(", ")
         );
     }

@@ -63,7 +63,7 @@ pub fn measure(
                 &params,
                 &SPEEDS_MPS,
                 scenario.rope_length_m,
-                a.planner.v_max_mps,
+                a.planner.v_max_mps(),
             )
             .map_err(|e| anyhow::anyhow!("commissioning {}: braking table: {e}", a.name))?;
             let dead_time_s = measure_dead_time(&params)
@@ -74,7 +74,7 @@ pub fn measure(
                 dead_time_s,
                 position_noise_m: jump_margin_m(
                     a.position_noise_m,
-                    a.planner.v_max_mps,
+                    a.planner.v_max_mps(),
                     plc_cycle_s,
                     params.laser_noise_sigma_m,
                     params.laser_resolution_m,
@@ -99,19 +99,19 @@ fn axes_table(
         let m = measured.iter().find(|m| m.axis == a.name);
         let table: Vec<(f64, f64)> = m
             .map(|m| m.braking_table.clone())
-            .unwrap_or_else(|| a.planner.braking_table.points().to_vec());
+            .unwrap_or_else(|| a.planner.braking_table().points().to_vec());
         let dead = m
             .filter(|_| !keep_dead_time)
             .map(|m| m.dead_time_s)
-            .unwrap_or(a.planner.dead_time_s);
+            .unwrap_or(a.planner.dead_time_s());
         let rope = if m.is_some() {
             rope_length_m
         } else {
-            a.planner.braking_table_rope_length_m
+            a.planner.braking_table_rope_length_m()
         };
         let round = |x: f64| (x * 1e5).round() / 1e5;
-        t.insert("v_max".into(), a.planner.v_max_mps.into());
-        t.insert("v_min".into(), a.planner.v_min_mps.into());
+        t.insert("v_max".into(), a.planner.v_max_mps().into());
+        t.insert("v_min".into(), a.planner.v_min_mps().into());
         t.insert("dead_time_s".into(), round(dead).into());
         t.insert(
             "braking_table".into(),
@@ -123,10 +123,10 @@ fn axes_table(
             ),
         );
         t.insert("braking_table_rope_length".into(), rope.into());
-        if a.planner.profile != crane_core::planner::MotionProfile::Paper {
-            t.insert("profile".into(), a.planner.profile.name().into());
+        if a.planner.profile() != crane_core::planner::MotionProfile::Paper {
+            t.insert("profile".into(), a.planner.profile().name().into());
         }
-        if let Some(a_max) = a.planner.a_max_mps2 {
+        if let Some(a_max) = a.planner.a_max_mps2() {
             t.insert("a_max".into(), a_max.into());
         }
         t.insert(
@@ -244,10 +244,10 @@ mod tests {
     fn commissioned_config_loads_and_carries_the_measured_table() {
         let (m, cfg) = commission_default_crane(false);
         assert_eq!(m.len(), 2);
-        let t = cfg.axes[1].planner.braking_table.points();
+        let t = cfg.axes[1].planner.braking_table().points();
         assert_eq!(t.len(), SPEEDS_MPS.len());
         // The simulated drive's delay and lag make braking longer than the paper's 20 mm.
-        let d_01 = cfg.axes[1].planner.braking_table.distance_m(0.1);
+        let d_01 = cfg.axes[1].planner.braking_table().distance_m(0.1);
         assert!(d_01 > 0.02 && d_01 < 0.2, "d_b(0.1) = {d_01}");
         assert!(m[1].dead_time_s > 0.05 && m[1].dead_time_s < 0.5);
         // One PLC cycle at v_max (10 mm) plus laser noise.
@@ -260,13 +260,14 @@ mod tests {
     fn keep_dead_time_writes_the_table_but_not_the_delay() {
         let (m, cfg) = commission_default_crane(true);
         assert_eq!(
-            cfg.axes[1].planner.dead_time_s, 0.15,
+            cfg.axes[1].planner.dead_time_s(),
+            0.15,
             "the default's dead time"
         );
         assert_ne!(m[1].dead_time_s, 0.15);
         for (got, want) in cfg.axes[1]
             .planner
-            .braking_table
+            .braking_table()
             .points()
             .iter()
             .zip(&m[1].braking_table)

@@ -2,7 +2,8 @@
 //! dead times, driven by an ideal kinematic integrator with 5–15 ms cycle jitter.
 
 use crane_core::planner::{
-    sway_period_s, BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController, Stage,
+    sway_period_s, BrakingTable, MotionProfile, Planner, PlannerParams, PlannerSettings,
+    SpeedController, Stage,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
@@ -25,15 +26,15 @@ fn params(v_max: f64, v_min: f64, tau: f64) -> PlannerParams {
             (v, v * (tau + 0.005) + v * v / (2.0 * a_t))
         })
         .to_vec();
-    PlannerParams {
+    let settings = PlannerSettings {
         v_max_mps: v_max,
         v_min_mps: v_min,
         dead_time_s: tau,
-        braking_table: BrakingTable::new(pts).unwrap(),
         braking_table_rope_length_m: 4.0,
         profile: MotionProfile::Paper,
         a_max_mps2: None,
-    }
+    };
+    PlannerParams::new(settings, BrakingTable::new(pts).unwrap()).unwrap()
 }
 
 /// Checks every cycle; returns the final stage and the time it took.
@@ -46,7 +47,7 @@ fn drive(
     stop_at_s: Option<f64>,
 ) -> (Stage, f64, f64) {
     let (mut t, mut x, mut last) = (0.0, x0, 0.0f64);
-    let v_max = p.params().v_max_mps;
+    let v_max = p.params().v_max_mps();
     let a_max = p.max_accel_mps2();
     // The move's rope every cycle (the planner follows a changing one:
     // tests/hoist_closed_loop.rs).
@@ -278,11 +279,13 @@ proptest! {
 }
 
 fn direct_params(v_max: f64, v_min: f64, tau: f64, a_max: Option<f64>) -> PlannerParams {
-    PlannerParams {
+    let paper = params(v_max, v_min, tau);
+    let settings = PlannerSettings {
         profile: MotionProfile::Direct,
         a_max_mps2: a_max,
-        ..params(v_max, v_min, tau)
-    }
+        ..paper.settings()
+    };
+    paper.with_settings(settings).unwrap()
 }
 
 proptest! {

@@ -76,10 +76,10 @@ fn benches(c: &mut Criterion) {
     let (params, _) = commissioned_planner_params(&nominal, 4.0, 1.0, 0.1).expect("commission");
     // The direct profile: cruise (the decelerate-now prediction every cycle) and
     // decelerate (the warp fit every cycle).
-    let direct = PlannerParams {
-        profile: MotionProfile::Direct,
-        ..params.clone()
-    };
+    let direct = params
+        .clone()
+        .with_profile(MotionProfile::Direct)
+        .expect("direct params");
 
     for (name, p, stage, learning) in [
         (

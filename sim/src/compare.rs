@@ -71,6 +71,8 @@ pub enum CompareError {
     Plant(#[from] PlantError),
     #[error("braking table: {0}")]
     Table(#[from] BrakingTableError),
+    #[error("planner parameters: {0}")]
+    Params(#[from] crane_core::planner::PlannerParamsError),
     #[error("run: {0}")]
     Run(#[from] RunError),
     #[error("invalid comparison setting `{0}`")]
@@ -188,15 +190,15 @@ pub fn commissioned_planner_params(
     let table =
         measure_braking_table(nominal, &COMMISSIONING_SPEEDS_MPS, rope_length_m, v_max_mps)?;
     let dead_time_s = measure_dead_time(nominal)?;
-    let params = PlannerParams {
+    let settings = crane_core::planner::PlannerSettings {
         v_max_mps,
         v_min_mps,
         dead_time_s,
-        braking_table: BrakingTable::new(table.clone())?,
         braking_table_rope_length_m: rope_length_m,
         profile: crane_core::planner::MotionProfile::Paper,
         a_max_mps2: None,
     };
+    let params = PlannerParams::new(settings, BrakingTable::new(table.clone())?)?;
     Ok((params, table))
 }
 
@@ -298,7 +300,7 @@ pub fn compare_with(cfg: &CompareConfig) -> Result<CompareReport, CompareError> 
         rope_length_m: cfg.rope_length_m,
         seeds: cfg.seeds,
         braking_table: table,
-        dead_time_s: params.dead_time_s,
+        dead_time_s: params.dead_time_s(),
         pid_gains,
         travels,
     })

@@ -165,13 +165,10 @@ fn commissioned_per_profile(
 ) -> Result<(PlantParams, [PlannerParams; 2]), CompareError> {
     let nominal = case_plant(template, case);
     let (params, _) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
-    let with = |profile| PlannerParams {
-        profile,
-        ..params.clone()
-    };
+    let with = |profile| params.clone().with_profile(profile);
     Ok((
         nominal,
-        [with(MotionProfile::Paper), with(MotionProfile::Direct)],
+        [with(MotionProfile::Paper)?, with(MotionProfile::Direct)?],
     ))
 }
 

@@ -56,7 +56,7 @@ fn grid(chatter: bool, max_error_m: f64) -> (f64, f64) {
         let (params, delay) = commission(&pp);
         eprintln!(
             "drive {i}: τ {dead} lag {lag} slip {slip} → measured delay {delay:.4} s, table {:?}",
-            params.braking_table.points()
+            params.braking_table().points()
         );
         // One planner per drive, as on the crane (it keeps its slip estimate between
         // moves). Every drive sees every rope length; the moves rotate over the grid.
@@ -103,10 +103,7 @@ fn dead_time_20_percent_off_stays_within_8mm() {
     let (params, delay) = commission(&pp);
     let (mut worst, mut worst_sway) = (0.0f64, 0.0f64);
     for factor in [0.8, 1.2] {
-        let mut planner = Planner::new(PlannerParams {
-            dead_time_s: delay * factor,
-            ..params.clone()
-        });
+        let mut planner = Planner::new(params.clone().with_dead_time_s(delay * factor).unwrap());
         let moves = [(0.0, 8.0), (25.0, 5.0), (3.0, 2.5), (1.0, 3.0)];
         for (m, &(from, to)) in moves.iter().enumerate() {
             for rope in [2.0, 10.0] {
@@ -181,7 +178,7 @@ fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool)
 fn paper_default_planner(learning: bool) -> Planner {
     let cfg = crane_core::config::Config::default();
     let axis = cfg.axes.iter().find(|a| a.name == "trolley").unwrap();
-    assert_eq!(axis.planner.profile, MotionProfile::Paper);
+    assert_eq!(axis.planner.profile(), MotionProfile::Paper);
     let mut p = Planner::new(axis.planner.clone());
     p.set_learning_enabled(learning);
     p

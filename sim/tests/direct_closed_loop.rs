@@ -83,10 +83,7 @@ fn direct_is_faster_than_paper_on_the_plant() {
     let pp = plant_params(0.15, 0.05, 0.015, 55);
     let params = commission(&pp);
     let mut direct = Planner::new(params.clone());
-    let mut paper = Planner::new(PlannerParams {
-        profile: MotionProfile::Paper,
-        ..params
-    });
+    let mut paper = Planner::new(params.with_profile(MotionProfile::Paper).unwrap());
     let d = one_move(&mut direct, &pp, 0.0, 8.0, 4.0, 5);
     let p = one_move(&mut paper, &pp, 0.0, 8.0, 4.0, 5);
     assert!(d.arrived && p.arrived);

@@ -2,7 +2,9 @@
 //! move; the plant has the `2 l' θ'` pendulum, the planner sees the live rope length.
 //! Commissioned as on a crane (braking table and delay measured at 4 m).
 
-use crane_core::planner::{BrakingTable, MotionProfile, Planner, PlannerParams, Stage};
+use crane_core::planner::{
+    BrakingTable, MotionProfile, Planner, PlannerParams, PlannerSettings, Stage,
+};
 use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time};
 use crane_sim::plant::{Plant, PlantParams};
 use crane_sim::runner::{run_move, Hoist, HoistStart, RunOptions, RunResult};
@@ -12,15 +14,15 @@ const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
 
 fn commission(pp: &PlantParams) -> PlannerParams {
     let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    PlannerParams {
+    let settings = PlannerSettings {
         v_max_mps: 1.0,
         v_min_mps: 0.1,
         dead_time_s: measure_dead_time(pp).unwrap(),
-        braking_table: BrakingTable::new(table).unwrap(),
         braking_table_rope_length_m: TABLE_ROPE_M,
         profile: MotionProfile::Paper,
         a_max_mps2: None,
-    }
+    };
+    PlannerParams::new(settings, BrakingTable::new(table).unwrap()).unwrap()
 }
 
 fn hoisting_move(
@@ -118,10 +120,8 @@ fn direct_profile_while_hoisting() {
                 to_m: 5.5,
                 speed_mps: 0.3,
             };
-            let mut planner = Planner::new(PlannerParams {
-                profile: MotionProfile::Direct,
-                ..commission(&pp)
-            });
+            let mut planner =
+                Planner::new(commission(&pp).with_profile(MotionProfile::Direct).unwrap());
             let mut plant = Plant::new(PlantParams { seed, ..pp.clone() }).unwrap();
             let opts = RunOptions {
                 cycle_jitter_s: 0.001,

@@ -157,7 +157,7 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
                 name: a.name.clone(),
                 position_min_m: a.position_min_m,
                 position_max_m: a.position_max_m,
-                v_max_mps: a.planner.v_max_mps,
+                v_max_mps: a.planner.v_max_mps(),
             })
             .collect(),
         names: cfg.axes.iter().map(|a| a.name.clone()).collect(),

@@ -47,9 +47,9 @@ pub struct Fingerprint {
 impl Fingerprint {
     pub fn of(p: &PlannerParams) -> Fingerprint {
         Fingerprint {
-            dead_time_s: p.dead_time_s,
-            braking_table_rope_length_m: p.braking_table_rope_length_m,
-            braking_table: p.braking_table.points().to_vec(),
+            dead_time_s: p.dead_time_s(),
+            braking_table_rope_length_m: p.braking_table_rope_length_m(),
+            braking_table: p.braking_table().points().to_vec(),
         }
     }
 

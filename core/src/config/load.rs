@@ -235,8 +235,8 @@ pub(super) mod tests {
         .unwrap();
         assert_eq!(c.control.cycle, Duration::from_millis(20));
         let t = c.axis("trolley").unwrap();
-        assert_eq!(t.planner.v_max_mps, 0.8);
-        assert_eq!(t.planner.dead_time_s, 0.2);
+        assert_eq!(t.planner.v_max_mps(), 0.8);
+        assert_eq!(t.planner.dead_time_s(), 0.2);
         let b = c.axis("bridge").unwrap();
         assert_eq!((b.position_min_m, b.position_max_m), (-5.0, 50.5));
         assert_eq!(c.server.writers.len(), 2);

@@ -61,12 +61,12 @@ fn embedded_default_is_valid_and_carries_the_papers_numbers() {
     let names: Vec<_> = c.axes.iter().map(|a| a.name.as_str()).collect();
     assert_eq!(names, ["bridge", "trolley"]);
     for a in &c.axes {
-        assert_eq!(a.planner.v_max_mps, 1.0);
-        assert_eq!(a.planner.v_min_mps, 0.1);
-        assert_eq!(a.planner.dead_time_s, 0.15);
-        assert_eq!(a.planner.braking_table_rope_length_m, 4.0);
+        assert_eq!(a.planner.v_max_mps(), 1.0);
+        assert_eq!(a.planner.v_min_mps(), 0.1);
+        assert_eq!(a.planner.dead_time_s(), 0.15);
+        assert_eq!(a.planner.braking_table_rope_length_m(), 4.0);
         assert_eq!(
-            a.planner.braking_table.points(),
+            a.planner.braking_table().points(),
             &[(0.08, 0.017), (0.10, 0.020), (0.12, 0.024), (0.15, 0.030)]
         );
         assert_eq!((a.position_min_m, a.position_max_m), (0.0, 30.0));
@@ -523,8 +523,8 @@ fn profile_and_a_max_rules() {
     assert!(c
         .axes
         .iter()
-        .all(|a| a.planner.profile == MotionProfile::Paper));
-    assert!(c.axes.iter().all(|a| a.planner.a_max_mps2.is_none()));
+        .all(|a| a.planner.profile() == MotionProfile::Paper));
+    assert!(c.axes.iter().all(|a| a.planner.a_max_mps2().is_none()));
     let direct = from_toml_str(&format!(
         "{}profile = \"direct\"\na_max = 0.4\n",
         axis_with("trolley", "profile", "\"direct\"")
@@ -535,15 +535,15 @@ fn profile_and_a_max_rules() {
     ))
     .unwrap();
     let t = direct.axis("trolley").unwrap();
-    assert_eq!(t.planner.profile, MotionProfile::Direct);
-    assert_eq!(t.planner.a_max_mps2, Some(0.4));
+    assert_eq!(t.planner.profile(), MotionProfile::Direct);
+    assert_eq!(t.planner.a_max_mps2(), Some(0.4));
     assert_eq!(
         from_toml_str(&axis_with("trolley", "profile", "\"paper\""))
             .unwrap()
             .axis("trolley")
             .unwrap()
             .planner
-            .profile,
+            .profile(),
         MotionProfile::Paper
     );
     refuses(
@@ -574,7 +574,7 @@ fn profile_and_a_max_rules() {
     .into();
     let c = load_with_env(None, env).unwrap();
     assert_eq!(
-        c.axis("trolley").unwrap().planner.profile,
+        c.axis("trolley").unwrap().planner.profile(),
         MotionProfile::Direct
     );
 }

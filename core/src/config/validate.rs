@@ -9,7 +9,10 @@ use super::error::{ConfigError, Problem};
 use super::raw::{RawAxis, RawConfig};
 use super::*;
 use crate::contract::layout;
-use crate::planner::{BrakingTable, MotionProfile, PlannerParams};
+use crate::planner::{
+    BrakingTable, MotionProfile, PlannerParams, PlannerParamsError, PlannerSettings,
+    DEAD_TIME_MAX_S,
+};
 
 /// Axis names become register names (`<axis>.position`): short and plain.
 pub const AXIS_NAME_MAX_LEN: usize = 16;
@@ -37,14 +40,6 @@ impl Problems {
             return None;
         }
         T::try_from(v).ok()
-    }
-    fn finite_positive(&mut self, key: &str, v: f64) -> Option<f64> {
-        if v.is_finite() && v > 0.0 {
-            Some(v)
-        } else {
-            self.push(key, format!("must be finite and > 0, got {v:?}"));
-            None
-        }
     }
     /// `[min, max]`, finite, min < max (and min > 0 if `positive`).
     fn limits(&mut self, key: &str, v: &[f64], positive: bool) -> Option<(f64, f64)> {
@@ -387,22 +382,6 @@ fn validate_axis(
             ),
         );
     }
-    let v_max = p.finite_positive(&k("v_max"), a.v_max);
-    let v_min = p.finite_positive(&k("v_min"), a.v_min);
-    if let (Some(hi), Some(lo)) = (v_max, v_min) {
-        if lo >= hi {
-            p.push(
-                k("v_min"),
-                format!("must be below v_max ({hi:?}), got {lo:?}"),
-            );
-        }
-    }
-    if !(a.dead_time_s.is_finite() && (0.0..=2.0).contains(&a.dead_time_s)) {
-        p.push(
-            k("dead_time_s"),
-            format!("must be in [0, 2] s, got {:?}", a.dead_time_s),
-        );
-    }
     let mut points = Vec::new();
     for (i, pt) in a.braking_table.iter().enumerate() {
         match pt.as_slice() {
@@ -420,7 +399,6 @@ fn validate_axis(
             None
         }
     };
-    p.finite_positive(&k("braking_table_rope_length"), a.braking_table_rope_length);
     let limits = p.limits(&k("position_limits"), &a.position_limits, false);
     if !(a.position_noise_m.is_finite() && a.position_noise_m >= 0.0) {
         p.push(
@@ -452,37 +430,67 @@ fn validate_axis(
             None
         }
     };
-    let a_max = match a.a_max {
-        None => None,
-        Some(v) => p.finite_positive(&k("a_max"), v),
+    let settings = PlannerSettings {
+        v_max_mps: a.v_max,
+        v_min_mps: a.v_min,
+        dead_time_s: a.dead_time_s,
+        braking_table_rope_length_m: a.braking_table_rope_length,
+        profile: profile.unwrap_or_default(),
+        a_max_mps2: a.a_max,
     };
-    if a.a_max.is_some() && profile == Some(MotionProfile::Paper) {
-        p.push(
-            k("a_max"),
-            "is used by profile = \"direct\" only (the paper's ramps are v_max/T); remove it or set the profile",
-        );
+    for e in settings.problems() {
+        // With the profile refused above, whether a_max fits it is unknown.
+        if profile.is_some() || e != PlannerParamsError::AMaxWithoutDirect {
+            let (field, msg) = planner_problem(e);
+            p.push(k(field), msg);
+        }
     }
-    match (v_max, v_min, table, limits, frozen, profile) {
-        (Some(v_max), Some(v_min), Some(table), Some((lo, hi)), Some(f), Some(profile))
-            if p.0.len() == before =>
-        {
-            Some(AxisConfig {
-                name: name.to_string(),
-                planner: PlannerParams {
-                    v_max_mps: v_max,
-                    v_min_mps: v_min,
-                    dead_time_s: a.dead_time_s,
-                    braking_table: table,
-                    braking_table_rope_length_m: a.braking_table_rope_length,
-                    profile,
-                    a_max_mps2: a_max,
-                },
-                position_min_m: lo,
-                position_max_m: hi,
-                position_noise_m: a.position_noise_m,
-                position_frozen_timeout: Duration::from_millis(f),
-            })
+    match (table, limits, frozen, profile) {
+        (Some(table), Some((lo, hi)), Some(f), Some(_)) if p.0.len() == before => {
+            match PlannerParams::new(settings, table) {
+                Ok(planner) => Some(AxisConfig {
+                    name: name.to_string(),
+                    planner,
+                    position_min_m: lo,
+                    position_max_m: hi,
+                    position_noise_m: a.position_noise_m,
+                    position_frozen_timeout: Duration::from_millis(f),
+                }),
+                // Not reached: every rule `new` checks was reported above.
+                Err(e) => {
+                    let (field, msg) = planner_problem(e);
+                    p.push(k(field), msg);
+                    None
+                }
+            }
         }
         _ => None,
+    }
+}
+
+/// A broken planner rule as this file's key (under `axes.<name>.`) and message.
+fn planner_problem(e: PlannerParamsError) -> (&'static str, String) {
+    use PlannerParamsError as E;
+    let positive = |v: f64| format!("must be finite and > 0, got {v:?}");
+    match e {
+        E::VMax(v) => ("v_max", positive(v)),
+        E::VMin(v) => ("v_min", positive(v)),
+        E::VMinNotBelowVMax {
+            v_min_mps,
+            v_max_mps,
+        } => (
+            "v_min",
+            format!("must be below v_max ({v_max_mps:?}), got {v_min_mps:?}"),
+        ),
+        E::DeadTime(v) => (
+            "dead_time_s",
+            format!("must be in [0, {DEAD_TIME_MAX_S}] s, got {v:?}"),
+        ),
+        E::BrakingTableRopeLength(v) => ("braking_table_rope_length", positive(v)),
+        E::AMax(v) => ("a_max", positive(v)),
+        E::AMaxWithoutDirect => (
+            "a_max",
+            "is used by profile = \"direct\" only (the paper's ramps are v_max/T); remove it or set the profile".to_string(),
+        ),
     }
 }

@@ -157,12 +157,12 @@ impl AxisController {
     ) -> Self {
         let p = &cfg.planner;
         let manual = ManualParams {
-            v_max_mps: p.v_max_mps,
+            v_max_mps: p.v_max_mps(),
             accel_mps2: p
-                .a_max_mps2
-                .unwrap_or(p.v_max_mps / sway_period_s(p.braking_table_rope_length_m)),
+                .a_max_mps2()
+                .unwrap_or(p.v_max_mps() / sway_period_s(p.braking_table_rope_length_m())),
             limits_m: (cfg.position_min_m, cfg.position_max_m),
-            delay_s: p.dead_time_s,
+            delay_s: p.dead_time_s(),
         };
         Self {
             name: cfg.name.clone(),
@@ -174,8 +174,8 @@ impl AxisController {
             },
             supervisor: PositionSupervisor::new(
                 (cfg.position_min_m, cfg.position_max_m),
-                p.v_max_mps,
-                p.v_min_mps,
+                p.v_max_mps(),
+                p.v_min_mps(),
                 cfg.position_noise_m,
                 cfg.position_frozen_timeout.as_secs_f64(),
                 (2.0 * cycle_s).max(super::supervision::MIN_SAMPLE_SLACK_S),

@@ -47,7 +47,7 @@ impl ControlCycle {
         let rope0 = cfg
             .axes
             .first()
-            .map_or(4.0, |a| a.planner.braking_table_rope_length_m);
+            .map_or(4.0, |a| a.planner.braking_table_rope_length_m());
         Self {
             axes: cfg
                 .axes

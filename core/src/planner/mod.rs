@@ -6,6 +6,7 @@
 //! cycles.
 //!
 //! - [`braking`]: the validated braking-distance table.
+//! - `params`: [`PlannerParams`], every planner rule checked once by [`PlannerParams::new`].
 //! - [`profile`]: the paper's stage arithmetic, the braking model at other
 //!   decelerations, the profile choice for short moves, ramp segments.
 //! - [`online`]: [`Planner`], the online state machine (stop logic in `online::stop`).
@@ -26,6 +27,7 @@ pub mod braking;
 pub mod learn;
 pub mod manual;
 pub mod online;
+mod params;
 pub mod profile;
 pub mod shaper;
 pub mod slip;
@@ -35,6 +37,7 @@ pub use baseline::{OfflinePlanner, PidController, PidGains};
 pub use braking::{BrakingTable, BrakingTableError};
 pub use learn::{BrakingFit, LearnError, LearnedState, Lesson};
 pub use online::Planner;
+pub use params::{PlannerParams, PlannerParamsError, PlannerSettings, DEAD_TIME_MAX_S};
 pub use profile::{sway_period_s, Plan, ProfileKind};
 pub use shaper::{Shaper, ShaperKind, StreamingShaper};
 
@@ -63,26 +66,6 @@ impl MotionProfile {
             MotionProfile::Direct => "direct",
         }
     }
-}
-
-/// Validated per-axis planner parameters.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannerParams {
-    /// Cruise speed, m/s (> v_min_mps).
-    pub v_max_mps: f64,
-    /// Creep speed, m/s (> 0, above the chatter band).
-    pub v_min_mps: f64,
-    /// Drive response delay compensated at the 2→3 switch, s (≥ 0).
-    pub dead_time_s: f64,
-    /// Measured braking distance table (paper Table 1).
-    pub braking_table: BrakingTable,
-    /// Rope length at which `braking_table` was measured, m.
-    pub braking_table_rope_length_m: f64,
-    /// Motion profile of every move.
-    pub profile: MotionProfile,
-    /// The drive's acceleration limit, m/s² (`None`: `v_max/T`); the `direct`
-    /// profile never exceeds it (config refuses it with `paper`, whose ramps are v_max/T).
-    pub a_max_mps2: Option<f64>,
 }
 
 /// What the planner decided this cycle.

@@ -37,7 +37,8 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   braking model is the learned one once a move has taught it.
 /// - Moves are accepted only from `Idle` or `Arrived`: a `start_move` while moving
 ///   returns [`PlanError::NotAllowed`] and changes nothing (the product refuses
-///   retargeting mid-move; stop first). Invalid parameters also give `NotAllowed`.
+///   retargeting mid-move; stop first). Parameters are always valid (only
+///   [`PlannerParams::new`] builds them), so no move is refused for them.
 /// - Bad inputs to `step`: a non-finite or backwards clock means no time passes
 ///   (the reference holds); a non-finite position skips the laser switches (time
 ///   ramps go on) and, after [`POSITION_LOSS_STOP_S`], starts a controlled stop; a
@@ -79,7 +80,8 @@ pub struct Planner {
 impl Planner {
     pub fn new(params: PlannerParams) -> Self {
         let brake_model = BrakingModel::from_params(&params);
-        let rope = params.braking_table_rope_length_m;
+        // Finite and > 0: `PlannerParams::new` checked it.
+        let rope = params.braking_table_rope_length_m();
         Self {
             params,
             brake_model,
@@ -92,11 +94,7 @@ impl Planner {
             last_remaining_m: 0.0,
             position_lost_since_s: None,
             sway: SwayModel::default(),
-            sway_rope_m: if rope > 0.0 && rope.is_finite() {
-                rope
-            } else {
-                1.0
-            },
+            sway_rope_m: rope,
             speed_ratio: Default::default(),
             cycle_s: 0.0,
             learn: Learner::default(),
@@ -146,21 +144,10 @@ impl Planner {
     pub fn speed_ratio(&self) -> f64 {
         self.speed_ratio.ratio()
     }
-    fn params_ok(&self) -> bool {
-        let p = &self.params;
-        p.v_min_mps > 0.0
-            && p.v_max_mps > p.v_min_mps
-            && p.v_max_mps.is_finite()
-            && p.dead_time_s >= 0.0
-            && p.dead_time_s.is_finite()
-            && p.braking_table_rope_length_m > 0.0
-            && p.braking_table_rope_length_m.is_finite()
-            && p.a_max_mps2.is_none_or(|a| a.is_finite() && a > 0.0)
-    }
 
     /// Nominal a0 = v_max/t1 for the move's rope: the bound on every ramp.
     fn a0_mps2(&self, plan: &Plan) -> f64 {
-        self.params.v_max_mps / plan.t1_s
+        self.params.v_max_mps() / plan.t1_s
     }
 
     /// The laser-based switch instant: back-dated from `now` by the time the
@@ -283,12 +270,12 @@ impl Planner {
     /// Excludes the half-cycle reference hold, which is added where it applies.
     pub(super) fn effective_delay_s(&self) -> f64 {
         if !self.learn.enabled {
-            return self.params.dead_time_s;
+            return self.params.dead_time_s();
         }
         self.learn
             .move_delay_s()
             .or(self.learn.delay_s)
-            .unwrap_or(self.params.dead_time_s)
+            .unwrap_or(self.params.dead_time_s())
     }
 
     /// 4→5 threshold: s5 = d_b(v_min, a) at the measured speed ratio.
@@ -312,11 +299,13 @@ impl SpeedController for Planner {
         target_m: f64,
         rope_length_m: f64,
     ) -> Result<(), PlanError> {
-        if !matches!(self.stage, Stage::Idle | Stage::Arrived) || !self.params_ok() {
+        // Invalid parameters, refused here with `NotAllowed` until `PlannerParams::new`
+        // validated every rule, can no longer reach a planner: that refusal is unreachable.
+        if !matches!(self.stage, Stage::Idle | Stage::Arrived) {
             return Err(PlanError::NotAllowed);
         }
         super::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
-        let direct = match self.params.profile {
+        let direct = match self.params.profile() {
             MotionProfile::Paper => None,
             MotionProfile::Direct => Some(
                 self.plan_direct(now_s, rope_length_m)
@@ -413,7 +402,7 @@ impl SpeedController for Planner {
         } else if self.stage == Stage::Arrived {
             self.learn_observe_arrived(now_s, position_m);
         }
-        let v_max = self.params.v_max_mps;
+        let v_max = self.params.v_max_mps();
         let speed = if self.stage.is_moving() {
             let dir = plan.map_or(0.0, |p| p.direction);
             let magnitude = match self.direct {

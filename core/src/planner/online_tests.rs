@@ -36,8 +36,9 @@ fn dead_time_compensation_keeps_the_creep_one_period() {
     for (configured, learning, expect_small) in
         [(0.15, false, true), (0.0, false, false), (0.0, true, true)]
     {
-        let mut params = commissioned_params(1.0, 0.1, 0.15, 1.0);
-        params.dead_time_s = configured;
+        let params = commissioned_params(1.0, 0.1, 0.15, 1.0)
+            .with_dead_time_s(configured)
+            .unwrap();
         let mut p = Planner::new(params);
         p.set_learning_enabled(learning);
         let mut plant = IdealPlant::new(4.0, 0.15, 1.0, 2.0);

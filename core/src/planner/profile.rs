@@ -52,8 +52,8 @@ pub struct BrakingModel {
 impl BrakingModel {
     pub fn from_params(p: &PlannerParams) -> Self {
         Self {
-            table: p.braking_table.clone(),
-            a_table_mps2: p.v_max_mps / sway_period_s(p.braking_table_rope_length_m),
+            table: p.braking_table().clone(),
+            a_table_mps2: p.v_max_mps() / sway_period_s(p.braking_table_rope_length_m()),
             learned: None,
         }
     }
@@ -182,8 +182,8 @@ impl Plan {
 /// which only leaves a little cruise on a delayed drive).
 fn full_distance_m(p: &PlannerParams, brake: &BrakingModel, t1_s: f64, v: f64) -> f64 {
     let a = v / t1_s;
-    let n = stage_numbers(v, p.v_min_mps, a);
-    0.5 * v * t1_s + n.s3_m + p.v_min_mps * t1_s + brake.distance_m(p.v_min_mps, a)
+    let n = stage_numbers(v, p.v_min_mps(), a);
+    0.5 * v * t1_s + n.s3_m + p.v_min_mps() * t1_s + brake.distance_m(p.v_min_mps(), a)
 }
 
 /// Distance of the short profile with peak `v`: stage 1 (measured lagging by `v·τ`)
@@ -220,7 +220,7 @@ pub fn plan_move(
     plan_move_with_delay(
         p,
         brake,
-        p.dead_time_s,
+        p.dead_time_s(),
         start_position_m,
         target_m,
         rope_length_m,
@@ -240,11 +240,11 @@ pub fn plan_move_with_delay(
     let delta = target_m - start_position_m;
     let distance_m = delta.abs();
     let t1_s = sway_period_s(rope_length_m);
-    let v_min = p.v_min_mps;
-    let (kind, v_c) = if full_distance_m(p, brake, t1_s, p.v_max_mps) <= distance_m {
-        (ProfileKind::Full, p.v_max_mps)
+    let v_min = p.v_min_mps();
+    let (kind, v_c) = if full_distance_m(p, brake, t1_s, p.v_max_mps()) <= distance_m {
+        (ProfileKind::Full, p.v_max_mps())
     } else if full_distance_m(p, brake, t1_s, v_min) <= distance_m {
-        let v = bisect(v_min, p.v_max_mps, distance_m, |v| {
+        let v = bisect(v_min, p.v_max_mps(), distance_m, |v| {
             full_distance_m(p, brake, t1_s, v)
         });
         (ProfileKind::Full, v)
@@ -341,21 +341,24 @@ mod tests {
     use super::*;
 
     fn paper_params() -> PlannerParams {
-        PlannerParams {
-            v_max_mps: 1.0,
-            v_min_mps: 0.1,
-            dead_time_s: 0.0,
-            braking_table: BrakingTable::new(vec![
+        PlannerParams::new(
+            crate::planner::PlannerSettings {
+                v_max_mps: 1.0,
+                v_min_mps: 0.1,
+                dead_time_s: 0.0,
+                braking_table_rope_length_m: 4.0,
+                profile: crate::planner::MotionProfile::Paper,
+                a_max_mps2: None,
+            },
+            BrakingTable::new(vec![
                 (0.08, 0.017),
                 (0.10, 0.020),
                 (0.12, 0.024),
                 (0.15, 0.030),
             ])
             .unwrap(),
-            braking_table_rope_length_m: 4.0,
-            profile: crate::planner::MotionProfile::Paper,
-            a_max_mps2: None,
-        }
+        )
+        .unwrap()
     }
 
     #[test]
@@ -385,7 +388,7 @@ mod tests {
         let s = n.s3_m + 0.1 * 4.0 + 0.02;
         assert!((s - 2.4).abs() < 1e-12);
         // The table at v_min is the paper's s5.
-        assert!((paper_params().braking_table.distance_m(0.1) - 0.02).abs() < 1e-12);
+        assert!((paper_params().braking_table().distance_m(0.1) - 0.02).abs() < 1e-12);
     }
 
     #[test]
@@ -405,10 +408,10 @@ mod tests {
 
     #[test]
     fn dead_time_moves_the_switch_point_earlier() {
-        let mut p = paper_params();
+        let p = paper_params();
         let m = BrakingModel::from_params(&p);
         let base = plan_move(&p, &m, 0.0, 8.0, 4.0).switch_distance_m;
-        p.dead_time_s = 0.15;
+        let p = p.with_dead_time_s(0.15).unwrap();
         let comp = plan_move(&p, &m, 0.0, 8.0, 4.0).switch_distance_m;
         assert!((comp - base - 0.9 * 0.15).abs() < 1e-12);
     }

@@ -7,7 +7,9 @@
 //! the closed-loop tests, which need neither the daemon nor Modbus.
 #![allow(dead_code)]
 
-use crane_core::planner::{BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController};
+use crane_core::planner::{
+    BrakingTable, MotionProfile, Planner, PlannerParams, PlannerSettings, SpeedController,
+};
 use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time};
 use crane_sim::plant::{Plant, PlantParams};
 use crane_sim::runner::{run_move, RunOptions, RunResult};
@@ -32,15 +34,15 @@ pub fn drive(dead_s: f64, lag_s: f64, slip: f64, seed: u64) -> PlantParams {
 /// dead time (v_max 1 m/s, v_min 0.1 m/s).
 pub fn table_params(pp: &PlantParams, dead_time_s: f64, profile: MotionProfile) -> PlannerParams {
     let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    PlannerParams {
+    let settings = PlannerSettings {
         v_max_mps: 1.0,
         v_min_mps: 0.1,
         dead_time_s,
-        braking_table: BrakingTable::new(table).unwrap(),
         braking_table_rope_length_m: TABLE_ROPE_M,
         profile,
         a_max_mps2: None,
-    }
+    };
+    PlannerParams::new(settings, BrakingTable::new(table).unwrap()).unwrap()
 }
 
 /// Commission the planner on the plant: measured table and equivalent delay

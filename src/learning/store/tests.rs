@@ -44,8 +44,9 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
     let f = StateFile::parse(&text).unwrap();
 
     let mut changed = cfg.clone();
-    changed.axes[1].planner.braking_table =
-        crane_core::planner::BrakingTable::new(vec![(0.08, 0.034), (0.15, 0.06)]).unwrap();
+    changed.axes[1].planner = changed.axes[1].planner.clone().with_braking_table(
+        crane_core::planner::BrakingTable::new(vec![(0.08, 0.034), (0.15, 0.06)]).unwrap(),
+    );
     let d = f.decide(&changed.axes);
     assert_eq!(d[0], AxisRestore::Restore(state(0.2, 1)));
     assert_eq!(
@@ -56,8 +57,16 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
     );
 
     let mut changed = cfg.clone();
-    changed.axes[0].planner.braking_table_rope_length_m = 5.0;
-    changed.axes[0].planner.dead_time_s = 0.2;
+    let settings = crane_core::planner::PlannerSettings {
+        braking_table_rope_length_m: 5.0,
+        dead_time_s: 0.2,
+        ..changed.axes[0].planner.settings()
+    };
+    changed.axes[0].planner = changed.axes[0]
+        .planner
+        .clone()
+        .with_settings(settings)
+        .unwrap();
     assert_eq!(
         f.decide(&changed.axes)[0],
         AxisRestore::Discard {
@@ -66,7 +75,15 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
     );
     // v_max is not part of what was learned against.
     let mut changed = cfg.clone();
-    changed.axes[0].planner.v_max_mps = 0.8;
+    let settings = crane_core::planner::PlannerSettings {
+        v_max_mps: 0.8,
+        ..changed.axes[0].planner.settings()
+    };
+    changed.axes[0].planner = changed.axes[0]
+        .planner
+        .clone()
+        .with_settings(settings)
+        .unwrap();
     assert_eq!(
         f.decide(&changed.axes)[0],
         AxisRestore::Restore(state(0.2, 1))

@@ -57,7 +57,7 @@ impl Planner {
         if self.stage.is_moving() {
             return Err(LearnError::Moving);
         }
-        let (lo, hi) = delay_bounds_s(self.params.dead_time_s);
+        let (lo, hi) = delay_bounds_s(self.params.dead_time_s());
         if let Some(d) = s.delay_s {
             if !(d.is_finite() && (lo..=hi).contains(&d)) {
                 return Err(LearnError::Delay(d, lo, hi));
@@ -80,7 +80,7 @@ impl Planner {
                     "learned against another braking table or v_min",
                 ));
             }
-            let (v, a) = (self.params.v_min_mps, self.brake_model.a_table_mps2);
+            let (v, a) = (self.params.v_min_mps(), self.brake_model.a_table_mps2);
             let table = self.table_prediction_m(v, a, 1.0);
             let (lo, hi) = braking_bounds_m(table);
             if !(lo..=hi).contains(&fit.distance_m(v, a, 1.0)) {
@@ -148,16 +148,19 @@ impl Planner {
 
     /// The configured table's (v_min, coast at v_min): the braking fit's prior point.
     fn table_coast(&self) -> (f64, f64) {
-        let v = self.params.v_min_mps;
+        let v = self.params.v_min_mps();
         let a = self.brake_model.a_table_mps2;
         (v, self.table_prediction_m(v, a, 1.0) - v * v / (2.0 * a))
     }
 
     /// Predicted d_b at v_min at the rope's nominal ramp a0 = v_max/t1, m.
     fn predicted_braking_m(&self, rope_m: f64) -> f64 {
-        let a0 = self.params.v_max_mps / sway_period_s(rope_m);
-        self.brake_model
-            .distance_with_ratio_m(self.params.v_min_mps, a0, self.speed_ratio.ratio())
+        let a0 = self.params.v_max_mps() / sway_period_s(rope_m);
+        self.brake_model.distance_with_ratio_m(
+            self.params.v_min_mps(),
+            a0,
+            self.speed_ratio.ratio(),
+        )
     }
 
     // ---- hooks called by the online state machine ----
@@ -190,7 +193,7 @@ impl Planner {
             return;
         }
         let hold_s = 0.5 * self.cycle_s;
-        let (lo, hi) = delay_bounds_s(self.params.dead_time_s);
+        let (lo, hi) = delay_bounds_s(self.params.dead_time_s());
         let delay = self
             .speed_ratio
             .stage1_delay_s()

@@ -11,8 +11,9 @@ fn fixed(dt: f64) -> impl Fn(usize) -> f64 {
 #[test]
 fn the_first_move_learns_the_delay_and_uses_it_for_its_own_switch() {
     // Configured 0.10 s, the drive has 0.20 s.
-    let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
-    params.dead_time_s = 0.10;
+    let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
+        .with_dead_time_s(0.10)
+        .unwrap();
     let mut p = Planner::new(params);
     let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
     let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
@@ -60,8 +61,9 @@ fn stand_still(p: &mut Planner, plant: &IdealPlant, from_s: f64, s: f64) {
 }
 
 fn taught_planner() -> (Planner, IdealPlant) {
-    let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
-    params.dead_time_s = 0.1;
+    let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
+        .with_dead_time_s(0.1)
+        .unwrap();
     let mut p = Planner::new(params);
     let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
     let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
@@ -89,8 +91,9 @@ fn one_lesson_per_move_with_the_braking_measured_at_standstill() {
 #[test]
 fn stopped_and_disturbed_moves_teach_nothing() {
     for disturb in [false, true] {
-        let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
-        params.dead_time_s = 0.1;
+        let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
+            .with_dead_time_s(0.1)
+            .unwrap();
         let mut p = Planner::new(params);
         let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
         let stop_at = (!disturb).then_some(6.0);
@@ -117,8 +120,9 @@ fn stopped_and_disturbed_moves_teach_nothing() {
 
 #[test]
 fn learning_off_uses_the_configured_values_only() {
-    let mut params = commissioned_params(1.0, 0.1, 0.2, 1.0);
-    params.dead_time_s = 0.1;
+    let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
+        .with_dead_time_s(0.1)
+        .unwrap();
     let mut p = Planner::new(params);
     p.set_learning_enabled(false);
     let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
@@ -154,8 +158,10 @@ fn restore_refuses_tampered_or_foreign_braking_fits_whole() {
     assert_eq!(q.learned_moves(), 0, "refused whole");
 
     // Learned against another table (the config changed): refused.
-    let mut other = p.params().clone();
-    other.braking_table = crate::planner::BrakingTable::new(vec![(0.1, 0.05)]).unwrap();
+    let other = p
+        .params()
+        .clone()
+        .with_braking_table(crate::planner::BrakingTable::new(vec![(0.1, 0.05)]).unwrap());
     let mut r = Planner::new(other);
     assert!(r.restore_learned(good).is_err());
 }

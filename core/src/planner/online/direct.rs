@@ -270,9 +270,9 @@ impl Planner {
     pub(super) fn plan_direct(&self, now_s: f64, rope_length_m: f64) -> Option<DirectMove> {
         let shaper = Shaper::for_rope(ShaperKind::Zv, rope_length_m)?;
         let period_s = 2.0 * shaper.duration_s();
-        let v_max = self.params.v_max_mps;
+        let v_max = self.params.v_max_mps();
         // Headroom for the warp when a_max is the drive's hard limit.
-        let a_lim = match self.params.a_max_mps2 {
+        let a_lim = match self.params.a_max_mps2() {
             Some(a) => a / (1.0 + WARP_MAX),
             None => v_max / period_s,
         };
@@ -332,7 +332,7 @@ impl Planner {
             .learn
             .delay_s
             .filter(|_| self.learn.enabled && self.learn.moves >= LEARNED_DELAY_MIN_MOVES);
-        learned.unwrap_or(self.params.dead_time_s) + 0.5 * self.cycle_s
+        learned.unwrap_or(self.params.dead_time_s()) + 0.5 * self.cycle_s
     }
 
     /// `(speed ratio, delay)` for the predictions: this move's fit once it has the data,
@@ -356,7 +356,7 @@ impl Planner {
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
     fn direct_predicted_m(&self, mv: &ShapedMove, s: f64, warp: f64) -> (f64, f64, Brake) {
         let (k, tau) = self.direct_drive();
-        let brake = mv.brake(self.params.v_min_mps);
+        let brake = mv.brake(self.params.v_min_mps());
         let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
         let end = self
@@ -380,10 +380,10 @@ impl Planner {
         {
             // A fixed delay for the whole fit (the learned one can change mid-move);
             // the fit's V regressor takes up its error.
-            let seen_s = d.s - d.warp * (self.params.dead_time_s + 0.5 * self.cycle_s);
+            let seen_s = d.s - d.warp * (self.params.dead_time_s() + 0.5 * self.cycle_s);
             let v_seen = d.mv.speed(seen_s);
             // Inside the chatter band the drive holds no ratio.
-            if v_seen == 0.0 || v_seen >= self.params.v_min_mps {
+            if v_seen == 0.0 || v_seen >= self.params.v_min_mps() {
                 d.fit.add(p.distance_m - r, d.mv.area(seen_s), v_seen);
             }
         }
@@ -403,7 +403,7 @@ impl Planner {
                     };
                     let back = (frac * (d.s - s_last)).clamp(0.0, d.s - s_last);
                     d.mv = d.mv.with_decel_at(d.s - back);
-                    d.brake = Some(d.mv.brake(self.params.v_min_mps));
+                    d.brake = Some(d.mv.brake(self.params.v_min_mps()));
                     d.warp_target = 1.0;
                 }
                 d.last_excess_m = Some(excess);

@@ -26,7 +26,7 @@ impl Planner {
                 .plan
                 .map_or(0.0, |p| p.direction * self.last_remaining_m);
             let accelerating = self.stage == Stage::Accelerate;
-            if accelerating && v >= self.params.v_min_mps && hold_mirror <= left {
+            if accelerating && v >= self.params.v_min_mps() && hold_mirror <= left {
                 d.stop = StopKind::Mirror {
                     from_s: d.s,
                     v_mps: v,
@@ -35,7 +35,7 @@ impl Planner {
             } else {
                 // The shaped deceleration from here: sway-free, short of the target.
                 d.mv = d.mv.with_decel_at(d.s);
-                d.brake = Some(d.mv.brake(self.params.v_min_mps));
+                d.brake = Some(d.mv.brake(self.params.v_min_mps()));
             }
         }
         d.stopping = true;

@@ -1,19 +1,20 @@
 //! The direct profile against the test-only ideal plant (delay + slip, exact pendulum).
 
 use crate::planner::testsim::{commissioned_params, run, IdealPlant};
-use crate::planner::{sway_period_s, MotionProfile, Planner, PlannerParams, SpeedController};
+use crate::planner::{
+    sway_period_s, MotionProfile, Planner, PlannerParams, PlannerSettings, SpeedController,
+};
 
 fn direct(dead_time_s: f64, ratio: f64) -> PlannerParams {
-    PlannerParams {
-        profile: MotionProfile::Direct,
-        ..commissioned_params(1.0, 0.1, dead_time_s, ratio)
-    }
+    commissioned_params(1.0, 0.1, dead_time_s, ratio)
+        .with_profile(MotionProfile::Direct)
+        .unwrap()
 }
 
 /// A planner that has already done one move on this drive (speed ratio learned).
 fn warmed(params: PlannerParams, rope: f64, ratio: f64) -> Planner {
     let mut p = Planner::new(params.clone());
-    let mut plant = IdealPlant::new(rope, params.dead_time_s, ratio, 0.0);
+    let mut plant = IdealPlant::new(rope, params.dead_time_s(), ratio, 0.0);
     run(&mut p, &mut plant, 12.0, &|_| 0.01, None);
     p
 }
@@ -75,10 +76,12 @@ fn a_max_is_never_exceeded_and_shortens_moves() {
         run(&mut p, &mut plant, 20.0, &|_| 0.01, None)
     };
     for a_max in [0.1, 0.5] {
-        let params = PlannerParams {
+        let base = direct(0.2, 1.0);
+        let settings = PlannerSettings {
             a_max_mps2: Some(a_max),
-            ..direct(0.2, 1.0)
+            ..base.settings()
         };
+        let params = base.with_settings(settings).unwrap();
         let mut p = warmed(params, 4.0, 1.0);
         let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 12.0);
         let r = run(&mut p, &mut plant, 20.0, &|_| 0.01, None);

@@ -163,7 +163,7 @@ impl Planner {
             k * ((v * v - v4 * v4) / (2.0 * a) + (v - v4).max(0.0) * tau + v4 * t_creep)
                 + self.brake_model.distance_with_ratio_m(v4, a, k)
         };
-        let v_min = self.params.v_min_mps;
+        let v_min = self.params.v_min_mps();
         let lo = CREEP_SPEED_RANGE.0 * v_min;
         let hi = (CREEP_SPEED_RANGE.1 * v_min).min(v);
         if hi <= lo || hi.is_nan() {
