@@ -441,11 +441,10 @@ fn learning_gets_the_first_move_right_through_a_jittery_plc_link() {
 /// value's age sweeps across a control-cycle boundary during stage 1, a one-cycle step.
 #[test]
 fn learning_gets_the_first_move_right_with_a_drifting_plc_clock() {
-    // Measured: 10/10 learned, worst 3.2 mm and 0.364° — short of the 0.3° goal (the
-    // age step biases the vertex by up to ~25 ms on one seed).
+    // The age step biases stage 1's vertex by up to ~25 ms (one seed); measured
+    // 10/10 learned, worst 0.22–0.36° over the session's changes: short of 0.3°.
     first_moves_through_a_link(0.01001, 0.003, 0.0, 0.4);
 }
-
 fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_sway: f64) {
     use crane_sim::runner::PlcLink;
     let pp = lagging_crane(93);

@@ -30,12 +30,15 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   the paper's with `v_c = v_max`, or shrunk for short moves (lower `v_c` with
 ///   `a = v_c/t1`; creep-only; or a peak below v_min braked at t1 with the brake
 ///   ramp chosen so the predicted distance equals the measured remaining).
-/// - Switches: 2→3 at remaining ≤ k·(s3 + s4 + (v_c − v_min)·(τ + cycle/2)) + s5,
-///   4→5 at remaining ≤ s5 = d_b(v_min, a) (table, ramp part exchanged for `a`,
-///   scaled by the measured speed ratio k, see [`super::slip`]).
-/// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) this move's
-///   stage-1 delay from the 1→2 transition on, else the learned or configured one; the
-///   braking model is the learned one once a move has taught it.
+/// - Switches: 2→3 at remaining ≤ k·(s3 + s4 + (v_c − v_min)·τ' − a·(τ' − c)₊²/2) + s5
+///   with τ' = τ + cycle/2 and c the cruise time so far, 4→5 at remaining ≤ s5 =
+///   d_b(v_min, a) (table, ramp part exchanged for `a`, scaled by the measured speed
+///   ratio k, see [`super::slip`]). A laser value read again unchanged is moved on by
+///   the stage speed for these two switches (`online::stale`).
+/// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) the learned
+///   one (stage-3 fits of earlier moves), else this move's stage-1 delay from the 1→2
+///   transition on, else the configured one; the braking model is the learned one once
+///   a move has taught it.
 /// - Moves are accepted only from `Idle` or `Arrived`: a `start_move` while moving
 ///   returns [`PlanError::NotAllowed`] and changes nothing (the product refuses
 ///   retargeting mid-move; stop first). Parameters are always valid (only

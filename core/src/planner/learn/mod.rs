@@ -22,11 +22,13 @@
 //!     drive follows stage 3's ramp with its plain delay, and at rope 1 m 10 ms of
 //!     error are 0.5° of sway. Stage 1's data cannot tell the two apart (a speed
 //!     offset on a ramp is a time shift); stage 3's shows the delay that matters.
-//!   - A first move can still catch it: once the cruise slope is measured (1.5 s
-//!     into the cruise, before the 2→3 switch), a stage-1 curvature ratio above
-//!     the cruise ratio (the drive accelerated faster than its reference × slip:
-//!     it was catching up) drops the stage-1 fit, and the move runs on the
-//!     configured delay, as without learning.
+//!   - So the one move that can still be biased is a first move (nothing learned)
+//!     whose a0 meets the drive's ramp limit. Detecting it on that move was tried
+//!     and dropped: stage 1's curvature then exceeds the cruise slope's ratio by
+//!     only 0.3–3 % (the drive catching up), while a PLC clock drifting 0.1 %
+//!     against the daemon's (one age step of a cycle in the window) moves either
+//!     by up to 1.7 %: 2 of 10 healthy first moves fell back to the config and
+//!     left 0.65–0.73°.
 //!   - Without a trustworthy fit (short moves, outliers, noise) the last learned
 //!     value is used, else the config's `dead_time_s`.
 //! - **Speed ratio** (slip): [`super::slip::SpeedRatio`], as before; what a
@@ -36,9 +38,9 @@
 //!   [`settle`]), fitted to a physically shaped model ([`braking`]).
 //!
 //! A learned value changes the plan only where the stage logic takes a decision
-//! (move start, the 1→2 transition and the cruise for the first move's delay, the
-//! next move for everything a move taught): it moves a switch point, never the
-//! reference, so the reference stays a ramp.
+//! (move start, the 1→2 transition for the first move's delay, the next move for
+//! everything a move taught): it moves a switch point, never the reference, so the
+//! reference stays a ramp.
 //!
 //! Disturbed moves teach nothing: a stop (command, fault, lost laser, shutdown — all
 //! go through `stop()`), or what the shell reports with `mark_disturbed` (target

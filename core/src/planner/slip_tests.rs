@@ -1,0 +1,179 @@
+//! Unit tests of the speed-ratio and ramp-delay fits ([`super`]).
+
+use super::*;
+
+#[test]
+fn fits_cruise_slope_and_accel_curvature() {
+    let mut r = SpeedRatio::default();
+    let acc = Segment::ramp(0.0, 0.0, 0.25, 4.0);
+    for i in 0..=400 {
+        let t = i as f64 * 0.01;
+        let te = (t - 0.3f64).max(0.0);
+        r.observe(Stage::Accelerate, t, acc, 0.1, 0.97 * 0.125 * te * te);
+    }
+    assert!((r.ratio() - 0.97).abs() < 1e-6, "{}", r.ratio());
+    let cru = Segment::constant(4.0, 1.0);
+    for i in 0..=300 {
+        let t = 4.0 + i as f64 * 0.01;
+        r.observe(Stage::Cruise, t, cru, 0.1, 2.0 + 0.98 * (t - 4.0));
+    }
+    assert!((r.ratio() - 0.98).abs() < 1e-6, "{}", r.ratio());
+    r.reset();
+    assert!((r.ratio() - 0.98).abs() < 1e-6, "the prior stays");
+    assert_eq!(SpeedRatio::default().ratio(), 1.0);
+}
+
+/// Stage 1 of the paper's move seen by a laser: ramp at 0.25 m/s² over 4 s, a drive
+/// of delay `d` and ratio `k`; `laser(i, t, x)` turns the true position into the
+/// reading (noise, glitches, staleness) or `None` (missing).
+fn stage1(d: f64, k: f64, mut laser: impl FnMut(usize, f64, f64) -> Option<f64>) -> SpeedRatio {
+    let mut r = SpeedRatio::default();
+    let acc = Segment::ramp(0.0, 0.0, 0.25, 4.0);
+    for i in 0..=400 {
+        let t = i as f64 * 0.01;
+        let te = (t - d).max(0.0);
+        if let Some(x) = laser(i, t, k * 0.125 * te * te) {
+            r.observe(Stage::Accelerate, t, acc, 0.1, x);
+        }
+    }
+    r
+}
+
+/// Deterministic noise in [−1, 1].
+fn noise(i: usize) -> f64 {
+    ((i as u64).wrapping_mul(2654435761) % 2001) as f64 / 1000.0 - 1.0
+}
+
+#[test]
+fn stage1_delay_is_the_parabola_vertex_under_noise() {
+    let r = stage1(0.2, 0.985, |_, _, x| Some(x));
+    assert!((r.stage1_delay_s().unwrap() - 0.2).abs() < 1e-6);
+    assert!((r.ratio() - 0.985).abs() < 1e-6);
+    // ±0.9 mm uniform noise (σ ≈ 0.5 mm), quantised to 0.1 mm.
+    let r = stage1(0.2, 0.985, |i, _, x| {
+        Some(((x + 9e-4 * noise(i)) / 1e-4).round() * 1e-4)
+    });
+    let d = r.stage1_delay_s().unwrap();
+    assert!((d - 0.2).abs() < 0.005, "{d}");
+}
+
+#[test]
+fn stage1_survives_stale_values_and_rejects_glitches() {
+    // Every 7th value is the previous one again (a PLC link's age jitter).
+    let mut prev = 0.0;
+    let r = stage1(0.25, 1.0, |i, _, x| {
+        let out = if i % 7 == 0 { prev } else { x };
+        prev = out;
+        Some(out)
+    });
+    assert!((r.stage1_delay_s().unwrap() - 0.25).abs() < 0.005);
+    // A few 0.2 m glitches are skipped as outliers.
+    let r = stage1(0.25, 1.0, |i, _, x| {
+        Some(if i % 50 == 0 { x + 0.2 } else { x })
+    });
+    assert!((r.stage1_delay_s().unwrap() - 0.25).abs() < 1e-3);
+    // A laser that jumps for good breaks the fit: no delay from this move.
+    let r = stage1(0.25, 1.0, |i, _, x| Some(if i > 250 { x + 0.5 } else { x }));
+    assert_eq!(r.stage1_delay_s(), None);
+    // Noise far beyond a laser's: refused, not guessed.
+    let r = stage1(0.25, 1.0, |i, _, x| Some(x + 0.03 * noise(i)));
+    assert_eq!(r.stage1_delay_s(), None);
+}
+
+/// Stage 3 of the paper's move: the reference ramps down from 1 m/s at
+/// 0.25 m/s² to v_min = 0.1 over 3.6 s from t = 10 s; a drive of delay `d` and
+/// ratio `k` (cruising at k·1 m/s before); `laser(i, t, x)` as in [`stage1`].
+fn stage3(d: f64, k: f64, mut laser: impl FnMut(usize, f64, f64) -> Option<f64>) -> SpeedRatio {
+    let mut r = SpeedRatio::default();
+    let t2 = 10.0;
+    let dec = Segment::ramp(t2, 1.0, -0.25, 3.6);
+    for i in 0..=360 {
+        let t = t2 + i as f64 * 0.01;
+        let te = (t - t2 - d).max(0.0);
+        // 6 m travelled before the ramp, then the delayed ramp.
+        let x = 6.0 + k * ((t - t2) - 0.125 * te * te);
+        if let Some(x) = laser(i, t, x) {
+            r.observe(Stage::Decelerate, t, dec, 0.1, x);
+        }
+    }
+    r
+}
+
+#[test]
+fn stage3_delay_is_the_zero_of_the_fitted_speed_line() {
+    let r = stage3(0.2, 0.985, |_, _, x| Some(x));
+    let d = r.stage3_delay_s().unwrap();
+    assert!((d - 0.2).abs() < 1e-6, "{d}");
+    assert_eq!(r.stage1_delay_s(), None, "stage 3 does not feed stage 1");
+    // Laser noise and quantisation, as for stage 1.
+    let r = stage3(0.2, 0.985, |i, _, x| {
+        Some(((x + 9e-4 * noise(i)) / 1e-4).round() * 1e-4)
+    });
+    let d = r.stage3_delay_s().unwrap();
+    assert!((d - 0.2).abs() < 0.005, "{d}");
+    // Stale values (a PLC link) and glitches are tolerated.
+    let mut prev = 0.0;
+    let r = stage3(0.25, 1.0, |i, _, x| {
+        let out = if i % 7 == 0 { prev } else { x };
+        prev = out;
+        Some(if i % 50 == 3 { out + 0.2 } else { out })
+    });
+    assert!((r.stage3_delay_s().unwrap() - 0.25).abs() < 0.005);
+    // No laser, far too much noise, a jump for good: nothing.
+    assert_eq!(stage3(0.2, 1.0, |_, _, _| None).stage3_delay_s(), None);
+    assert_eq!(
+        stage3(0.2, 1.0, |i, _, x| Some(x + 0.03 * noise(i))).stage3_delay_s(),
+        None
+    );
+    assert_eq!(
+        stage3(0.2, 1.0, |i, _, x| Some(if i > 250 { x + 0.5 } else { x })).stage3_delay_s(),
+        None
+    );
+    // A stage 3 too short to fit (a shrunk profile: 1.1 → 0.1 m/s in 0.2 s).
+    let mut r = SpeedRatio::default();
+    let dec = Segment::ramp(0.0, 0.11, -0.05, 0.2);
+    for i in 0..=20 {
+        let t = i as f64 * 0.01;
+        r.observe(Stage::Decelerate, t, dec, 0.1, 0.11 * t);
+    }
+    assert_eq!(r.stage3_delay_s(), None);
+}
+
+/// A drive at its ramp limit during stage 1: speed lost in the chatter band at the
+/// start (here 12 mm/s) is not made up before the cruise, so stage 1 reads a delay
+/// longer by lost/(k·a) — the delay of the acceleration, not of stage 3's ramp,
+/// which the drive follows. The two fits tell them apart.
+#[test]
+fn a_saturated_stage1_reads_long_and_stage3_does_not() {
+    let (d, k, lost) = (0.2, 1.0, 0.012);
+    let r = stage1(d, k, |_, t, x| {
+        let te = (t - d).max(0.0);
+        Some(x - lost * (te - 0.2).max(0.0))
+    });
+    let d1 = r.stage1_delay_s().unwrap();
+    assert!((d1 - (d + lost / (k * 0.25))).abs() < 0.002, "{d1}");
+    let r = stage3(d, k, |_, _, x| Some(x));
+    assert!((r.stage3_delay_s().unwrap() - d).abs() < 1e-6);
+}
+
+#[test]
+fn stage1_without_enough_signal_gives_nothing() {
+    // No laser at all.
+    assert_eq!(stage1(0.2, 1.0, |_, _, _| None).stage1_delay_s(), None);
+    assert_eq!(
+        stage1(0.2, 1.0, |_, _, _| Some(f64::NAN)).stage1_delay_s(),
+        None
+    );
+    // A short move: the ramp stays below v_min, nothing is fitted.
+    let mut r = SpeedRatio::default();
+    let acc = Segment::ramp(0.0, 0.0, 0.02, 4.0);
+    for i in 0..=400 {
+        let t = i as f64 * 0.01;
+        r.observe(Stage::Accelerate, t, acc, 0.1, 0.01 * t * t);
+    }
+    assert_eq!(r.stage1_delay_s(), None);
+    assert_eq!(r.fitted(), None);
+    // Only the first quarter of the window seen (the laser lost after 1.9 s).
+    let r = stage1(0.2, 1.0, |_, t, x| (t < 1.9).then_some(x));
+    assert_eq!(r.stage1_delay_s(), None);
+}
