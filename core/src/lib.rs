@@ -32,3 +32,5 @@ pub mod contract;
 pub mod control;
 pub mod planner;
 pub mod registers;
+#[cfg(any(test, feature = "test-support"))]
+pub mod test_support;

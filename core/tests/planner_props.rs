@@ -2,19 +2,14 @@
 //! dead times, driven by an ideal kinematic integrator with 5–15 ms cycle jitter.
 
 use crane_core::planner::{
-    sway_period_s, BrakingTable, MotionProfile, Planner, PlannerParams, SpeedController, Stage,
+    sway_period_s, BrakingTable, MotionProfile, MoveRequest, Planner, PlannerParams,
+    SpeedController, Stage,
 };
+use crane_core::test_support::{move_to, proptest_config};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 
-fn config() -> Config {
-    Config {
-        cases: 48,
-        rng_seed: RngSeed::Fixed(0x5eed_c4a1),
-        failure_persistence: None,
-        ..Config::default()
-    }
-}
+/// The properties' fixed seed.
+const SEED: u64 = 0x5eed_c4a1;
 
 /// A table as commissioning would measure it on a drive with delay `tau`.
 fn params(v_max: f64, v_min: f64, tau: f64) -> PlannerParams {
@@ -89,7 +84,11 @@ fn drive(
 /// sway period and a time limit generous for any such move.
 fn start_from_10m(p: &mut Planner, d: f64, dir: bool, rope: f64, v_min: f64) -> (f64, f64, f64) {
     let target = if dir { 10.0 + d } else { 10.0 - d };
-    p.start_move(0.0, 10.0, target, rope).unwrap();
+    p.start_move(MoveRequest {
+        position_m: 10.0,
+        ..move_to(target, rope)
+    })
+    .unwrap();
     let t1 = sway_period_s(rope);
     (target, t1, d / v_min + 6.0 * t1 + 5.0)
 }
@@ -115,7 +114,7 @@ fn speeds() -> impl Strategy<Value = (f64, f64)> {
 }
 
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(proptest_config(48, SEED))]
 
     #[test]
     fn every_move_arrives_with_ramps_only(
@@ -184,7 +183,7 @@ fn between() -> impl Strategy<Value = Between> {
 }
 
 proptest! {
-    #![proptest_config(Config { cases: 24, ..config() })]
+    #![proptest_config(proptest_config(24, SEED))]
 
     /// Whatever is learned, restored, forgotten or switched off between moves (and
     /// whatever the drive's real delay and slip), the reference stays a ramp: every
@@ -226,7 +225,7 @@ proptest! {
                 }
             }
             let target = if k % 2 == 0 { x + d } else { x - d };
-            p.start_move(t, x, target, rope).unwrap();
+            p.start_move(MoveRequest { now_s: t, position_m: x, target_m: target, rope_length_m: rope }).unwrap();
             let a_max = p.max_accel_mps2();
             let t_start = t;
             let limit = t + d / 0.1 + 6.0 * sway_period_s(rope) + 8.0;
@@ -286,7 +285,7 @@ fn direct_params(v_max: f64, v_min: f64, tau: f64, a_max: Option<f64>) -> Planne
 }
 
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(proptest_config(48, SEED))]
 
     #[test]
     fn direct_moves_arrive_with_ramps_only(
@@ -334,7 +333,7 @@ proptest! {
         rope in 0.5f64..15.0,
     ) {
         let mut p = Planner::new(direct_params(1.0, 0.1, 0.2, Some(0.4)));
-        p.start_move(0.0, 0.0, 5.0, rope).unwrap();
+        p.start_move(move_to(5.0, rope)).unwrap();
         let mut t = 0.0;
         let mut last = 0.0f64;
         let mut last_t = 0.0f64;

@@ -7,7 +7,9 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 
-use crane_core::planner::{MotionProfile, Planner, PlannerParams, SpeedController, Stage};
+use crane_core::planner::{
+    MotionProfile, MoveRequest, Planner, PlannerParams, SpeedController, Stage,
+};
 use crane_sim::compare::commissioned_planner_params;
 use crane_sim::plant::{Plant, PlantParams};
 use crane_sim::runner::{run_move, RunOptions, RunResult};
@@ -22,7 +24,12 @@ const CYCLE_S: f64 = 0.01;
 fn until_stage(planner: &mut Planner, plant: &mut Plant, stage: Stage) -> f64 {
     let rope = 4.0;
     planner
-        .start_move(plant.time_s(), plant.laser_position_m(), 8.0, rope)
+        .start_move(MoveRequest {
+            now_s: plant.time_s(),
+            position_m: plant.laser_position_m(),
+            target_m: 8.0,
+            rope_length_m: rope,
+        })
         .expect("start");
     let reached =
         |p: &Planner, t: f64| p.stage() == stage && (stage != Stage::Accelerate || t >= 3.0);

@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::plant::{Plant, PlantError};
-use crane_core::planner::{PlanError, SpeedController, Stage};
+use crane_core::planner::{MoveRequest, PlanError, SpeedController, Stage};
 
 mod link;
 mod manual;
@@ -177,7 +177,12 @@ pub fn run_move(
     plant.set_rope_length_m(rope_length_m)?;
     let mut rng = ChaCha8Rng::seed_from_u64(opts.jitter_seed);
     let t_start = plant.time_s();
-    controller.start_move(t_start, plant.laser_position_m(), target_m, rope_length_m)?;
+    controller.start_move(MoveRequest {
+        now_s: t_start,
+        position_m: plant.laser_position_m(),
+        target_m,
+        rope_length_m,
+    })?;
 
     let mut trace = opts.record_trace.then(Vec::new);
     let mut max_sway_rad = plant.sway_rad().abs();
@@ -329,17 +334,11 @@ mod tests {
     }
 
     impl SpeedController for ConstThenZero {
-        fn start_move(
-            &mut self,
-            _: f64,
-            _: f64,
-            target_m: f64,
-            rope: f64,
-        ) -> Result<(), PlanError> {
-            if rope <= 0.0 {
+        fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
+            if request.rope_length_m <= 0.0 {
                 return Err(PlanError::BadRopeLength);
             }
-            self.target_m = target_m;
+            self.target_m = request.target_m;
             self.stage = Stage::Cruise;
             Ok(())
         }

@@ -1,6 +1,6 @@
 use super::*;
+use crane_core::test_support::proptest_config;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 
 fn hdr(tid: u16, protocol: u16, length: u16, unit: u8) -> [u8; 7] {
     let [t0, t1] = tid.to_be_bytes();
@@ -149,17 +149,8 @@ fn valid_request() -> impl Strategy<Value = Request> {
     ]
 }
 
-fn config() -> Config {
-    Config {
-        cases: 2000,
-        rng_seed: RngSeed::Fixed(0x5EED_F00D),
-        failure_persistence: None,
-        ..Config::default()
-    }
-}
-
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(proptest_config(2000, 0x5EED_F00D))]
 
     #[test]
     fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..300)) {

@@ -32,7 +32,7 @@ use crate::config::AxisConfig;
 use crate::contract::CommandResult;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
-use crate::planner::{sway_period_s, Planner, SpeedController, Stage};
+use crate::planner::{sway_period_s, MoveRequest, Planner, SpeedController, Stage};
 
 mod manual;
 pub use crate::contract::Mode;
@@ -449,7 +449,12 @@ impl AxisController {
                     return Err(FaultCode::TargetOutOfLimits);
                 }
                 self.planner
-                    .start_move(now_s, input.position_m, t, shared.rope_length_m)
+                    .start_move(MoveRequest {
+                        now_s,
+                        position_m: input.position_m,
+                        target_m: t,
+                        rope_length_m: shared.rope_length_m,
+                    })
                     .map_err(|_| FaultCode::NotAllowed)?;
                 self.target_m = Some(t);
                 let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);

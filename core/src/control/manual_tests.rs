@@ -2,10 +2,10 @@
 
 use super::axis::command;
 use super::cycle::{ControlCycle, Diagnostics};
-use super::tests::first_cycle;
 use crate::config::Config;
 use crate::contract::{Mode, Stage};
 use crate::registers::{ControllerOutputs, PlcInputs};
+use crate::test_support::{first_cycle, SimulatedTime};
 
 const DT: f64 = 0.01;
 const T: usize = 1; // trolley
@@ -33,39 +33,20 @@ impl Rig {
             heartbeat: true,
             max_step: 0.0,
         };
-        r.run(0.1);
+        r.run_for(0.1);
         r
     }
-    fn step(&mut self) {
-        self.t += DT;
-        if self.heartbeat {
-            self.inputs.heartbeat = self.inputs.heartbeat.wrapping_add(1);
-        }
-        self.inputs.axes[T].position_m = self.x as f32;
-        let before = self.out.axes[T].speed_ref_mps;
-        self.out = self.cycle.run(
-            self.t,
-            &self.inputs,
-            Diagnostics::default(),
-            &mut Vec::new(),
-        );
-        let v = f64::from(self.out.axes[T].speed_ref_mps);
-        self.max_step = self.max_step.max((v - f64::from(before)).abs());
-        self.x += v * DT;
+    /// In manual mode at `x`, the joystick read released once (so a deflection is taken).
+    fn in_manual_at(x: f64) -> Self {
+        let mut r = Rig::at(x);
+        r.mode(MANUAL);
+        r.hold(0.0, 0.1);
+        r
     }
-    fn run(&mut self, s: f64) {
-        for _ in 0..(s / DT).round() as usize {
-            self.step();
-        }
-    }
-    fn run_until(&mut self, s: f64, pred: impl Fn(&Rig) -> bool) -> bool {
-        for _ in 0..(s / DT).round() as usize {
-            self.step();
-            if pred(self) {
-                return true;
-            }
-        }
-        false
+    /// Hold the joystick at `v` for `s` seconds.
+    fn hold(&mut self, v: f32, s: f64) {
+        self.joystick(v);
+        self.run_for(s);
     }
     fn o(&self) -> crate::registers::AxisOutputs {
         self.out.axes[T]
@@ -88,6 +69,28 @@ impl Rig {
     }
 }
 
+impl SimulatedTime for Rig {
+    const DT_S: f64 = DT;
+
+    fn step(&mut self) {
+        self.t += DT;
+        if self.heartbeat {
+            self.inputs.heartbeat = self.inputs.heartbeat.wrapping_add(1);
+        }
+        self.inputs.axes[T].position_m = self.x as f32;
+        let before = self.out.axes[T].speed_ref_mps;
+        self.out = self.cycle.run(
+            self.t,
+            &self.inputs,
+            Diagnostics::default(),
+            &mut Vec::new(),
+        );
+        let v = f64::from(self.out.axes[T].speed_ref_mps);
+        self.max_step = self.max_step.max((v - f64::from(before)).abs());
+        self.x += v * DT;
+    }
+}
+
 const MANUAL: u16 = Mode::Manual.code();
 const STAGE_MANUAL: u16 = Stage::Manual.code();
 
@@ -98,12 +101,10 @@ fn manual_mode_follows_the_joystick_with_ramps_and_stops_on_release() {
     r.mode(MANUAL);
     assert_eq!(r.o().stage, STAGE_MANUAL);
     // Deflected when the mode changed: nothing moves until it reads 0.
-    r.run(2.0);
+    r.run_for(2.0);
     assert_eq!(r.o().speed_ref_mps, 0.0);
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(0.5);
-    r.run(10.0);
+    r.hold(0.0, 0.1);
+    r.hold(0.5, 10.0);
     assert!(
         (f64::from(r.o().speed_ref_mps) - 0.5).abs() < 1e-6,
         "{}",
@@ -112,7 +113,7 @@ fn manual_mode_follows_the_joystick_with_ramps_and_stops_on_release() {
     assert_eq!(r.o().stage, STAGE_MANUAL);
     r.joystick(0.0);
     assert!(r.run_until(20.0, Rig::at_rest));
-    r.run(1.0);
+    r.run_for(1.0);
     assert!(r.at_rest());
     // The acceleration limit (v_max/T at 4 m) per 10 ms cycle, never a step.
     assert!(r.max_step <= 0.25 * DT + 1e-6, "{}", r.max_step);
@@ -130,10 +131,8 @@ fn command_1_is_refused_with_6_in_manual_mode() {
     r.command(command::RESET);
     assert_eq!(r.o().fault, 0);
     // While moving it is refused and the motion goes on.
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(0.6);
-    r.run(6.0);
+    r.hold(0.0, 0.1);
+    r.hold(0.6, 6.0);
     r.command(command::MOVE);
     assert_eq!(r.o().command_result, 6);
     assert_eq!(r.o().fault, 0);
@@ -142,14 +141,10 @@ fn command_1_is_refused_with_6_in_manual_mode() {
 
 #[test]
 fn a_mode_change_while_moving_waits_for_standstill() {
-    let mut r = Rig::at(5.0);
-    r.mode(MANUAL);
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(0.4);
-    r.run(5.0);
+    let mut r = Rig::in_manual_at(5.0);
+    r.hold(0.4, 5.0);
     r.mode(Mode::Positioning.code());
-    r.run(2.0);
+    r.run_for(2.0);
     assert_eq!(r.o().stage, STAGE_MANUAL, "not taken while moving");
     assert!(r.o().speed_ref_mps > 0.3, "still following the joystick");
     r.joystick(0.0);
@@ -164,12 +159,8 @@ fn a_mode_change_while_moving_waits_for_standstill() {
 
 #[test]
 fn heartbeat_loss_in_manual_is_fault_1_with_a_ramped_stop_and_no_restart_on_reset() {
-    let mut r = Rig::at(5.0);
-    r.mode(MANUAL);
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(0.8);
-    r.run(8.0);
+    let mut r = Rig::in_manual_at(5.0);
+    r.hold(0.8, 8.0);
     r.heartbeat = false;
     assert!(r.run_until(1.0, |r| r.o().fault == 1));
     assert_eq!(r.o().stage, Stage::Faulted.code());
@@ -177,34 +168,28 @@ fn heartbeat_loss_in_manual_is_fault_1_with_a_ramped_stop_and_no_restart_on_rese
     assert!(r.run_until(20.0, Rig::at_rest));
     assert!(r.max_step <= 0.25 * DT + 1e-6, "ramped: {}", r.max_step);
     r.heartbeat = true;
-    r.run(0.2);
+    r.run_for(0.2);
     r.command(command::RESET);
     assert_eq!(r.o().fault, 0);
     // The joystick is still held: nothing moves until it reads 0.
-    r.run(2.0);
+    r.run_for(2.0);
     assert!(r.at_rest());
     assert_eq!(r.o().stage, STAGE_MANUAL);
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(0.3);
-    r.run(3.0);
+    r.hold(0.0, 0.1);
+    r.hold(0.3, 3.0);
     assert!(r.o().speed_ref_mps > 0.1);
 }
 
 #[test]
 fn command_2_in_manual_stops_until_the_joystick_is_released() {
-    let mut r = Rig::at(5.0);
-    r.mode(MANUAL);
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(-0.5);
-    r.run(8.0);
+    let mut r = Rig::in_manual_at(5.0);
+    r.hold(-0.5, 8.0);
     r.command(command::STOP);
     assert_eq!(r.o().command_result, 0);
     assert_eq!(r.o().stage, Stage::Stopping.code());
     assert!(r.run_until(20.0, Rig::at_rest));
     assert_eq!(r.o().stage, STAGE_MANUAL);
-    r.run(2.0);
+    r.run_for(2.0);
     assert!(r.at_rest(), "held joystick ignored after the stop");
 }
 
@@ -222,32 +207,23 @@ fn bad_manual_inputs_latch_faults_and_never_move() {
     r.joystick(f32::NAN);
     r.step();
     assert_eq!(r.o().fault, 6);
-    r.run(1.0);
+    r.run_for(1.0);
     assert!(r.at_rest());
     // A deflected joystick with a bad rope: fault 5, nothing moves.
-    let mut r = Rig::at(5.0);
-    r.mode(MANUAL);
-    r.joystick(0.0);
-    r.run(0.1);
+    let mut r = Rig::in_manual_at(5.0);
     r.inputs.rope_length_m = f32::NAN;
-    r.joystick(0.5);
-    r.run(1.0);
+    r.hold(0.5, 1.0);
     assert_eq!(r.o().fault, 5);
     assert!(r.at_rest());
 }
 
 #[test]
 fn held_towards_a_limit_it_stops_inside_it() {
-    let mut r = Rig::at(25.0);
-    r.mode(MANUAL);
-    r.joystick(0.0);
-    r.run(0.1);
-    r.joystick(1.0);
-    r.run(30.0);
+    let mut r = Rig::in_manual_at(25.0);
+    r.hold(1.0, 30.0);
     assert!(r.at_rest());
     assert!(r.x <= 30.0 && r.x >= 29.5, "{}", r.x);
     assert_eq!(r.o().fault, 0);
-    r.joystick(-0.5);
-    r.run(8.0);
+    r.hold(-0.5, 8.0);
     assert!(r.x < 28.0, "moves away: {}", r.x);
 }

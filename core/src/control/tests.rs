@@ -5,34 +5,9 @@ use super::axis::command;
 use super::cycle::{status, ControlCycle, Diagnostics};
 use crate::config::Config;
 use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+use crate::test_support::first_cycle;
 
 const DT: f64 = 0.01;
-
-/// A control cycle on `cfg` after its first run, every axis at `position_m`
-/// with `target_m` and no command, rope 4 m: the cycle, the PLC inputs, the outputs.
-pub(super) fn first_cycle(
-    cfg: &Config,
-    position_m: f32,
-    target_m: f32,
-) -> (ControlCycle, PlcInputs, ControllerOutputs) {
-    let mut cycle = ControlCycle::new(cfg);
-    let inputs = PlcInputs {
-        heartbeat: 0,
-        rope_length_m: 4.0,
-        axes: vec![
-            AxisInputs {
-                position_m,
-                target_m,
-                command: 0,
-                command_seq: 0,
-                ..Default::default()
-            };
-            cfg.axes.len()
-        ],
-    };
-    let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
-    (cycle, inputs, out)
-}
 
 /// A PLC + ideal crane around the cycle.
 struct Rig {
@@ -119,6 +94,23 @@ impl Rig {
 
 const T: usize = 1; // trolley (axes sorted by name: bridge, trolley)
 
+/// The words a PLC left from before a restart: a move from 5 m to 12 m, seq 41.
+fn stale_move() -> AxisInputs {
+    AxisInputs {
+        position_m: 5.0,
+        target_m: 12.0,
+        command: command::MOVE,
+        command_seq: 41,
+        ..Default::default()
+    }
+}
+
+/// One control cycle at `t_s` with the next heartbeat.
+fn beat(cycle: &mut ControlCycle, inputs: &mut PlcInputs, t_s: f64) -> ControllerOutputs {
+    inputs.heartbeat = inputs.heartbeat.wrapping_add(1);
+    cycle.run(t_s, inputs, Diagnostics::default(), &mut Vec::new())
+}
+
 #[test]
 fn a_command_left_in_the_registers_is_not_run_after_restart() {
     let cfg = Config::default();
@@ -126,25 +118,10 @@ fn a_command_left_in_the_registers_is_not_run_after_restart() {
     let mut inputs = PlcInputs {
         heartbeat: 1,
         rope_length_m: 4.0,
-        axes: vec![
-            AxisInputs {
-                position_m: 5.0,
-                target_m: 12.0,
-                command: command::MOVE,
-                command_seq: 41,
-                ..Default::default()
-            };
-            2
-        ],
+        axes: vec![stale_move(); 2],
     };
     for i in 0..100 {
-        inputs.heartbeat = inputs.heartbeat.wrapping_add(1);
-        let out = cycle.run(
-            i as f64 * DT,
-            &inputs,
-            Diagnostics::default(),
-            &mut Vec::new(),
-        );
+        let out = beat(&mut cycle, &mut inputs, i as f64 * DT);
         for a in &out.axes {
             assert_eq!(a.command_ack, 41);
             assert_eq!(a.command_result, super::axis::RESULT_NOT_RUN_AFTER_RESTART);
@@ -378,21 +355,9 @@ fn stale_command_words_rewritten_with_the_first_heartbeat_are_not_run() {
     }
     // The PLC re-writes its whole block, stale command words included.
     inputs.rope_length_m = 4.0;
-    inputs.axes[T] = AxisInputs {
-        position_m: 5.0,
-        target_m: 12.0,
-        command: command::MOVE,
-        command_seq: 41,
-        ..Default::default()
-    };
+    inputs.axes[T] = stale_move();
     for i in 10..110 {
-        inputs.heartbeat = inputs.heartbeat.wrapping_add(1);
-        let o = cycle.run(
-            i as f64 * DT,
-            &inputs,
-            Diagnostics::default(),
-            &mut Vec::new(),
-        );
+        let o = beat(&mut cycle, &mut inputs, i as f64 * DT);
         assert_eq!(o.axes[T].command_ack, 41);
         assert_eq!(
             o.axes[T].command_result,
@@ -403,8 +368,7 @@ fn stale_command_words_rewritten_with_the_first_heartbeat_are_not_run() {
     }
     // A new seq is a new command and runs.
     inputs.axes[T].command_seq = 42;
-    inputs.heartbeat = inputs.heartbeat.wrapping_add(1);
-    let o = cycle.run(1.1, &inputs, Diagnostics::default(), &mut Vec::new());
+    let o = beat(&mut cycle, &mut inputs, 1.1);
     assert_eq!((o.axes[T].command_ack, o.axes[T].command_result), (42, 0));
     assert_eq!(o.axes[T].stage, 1);
 }

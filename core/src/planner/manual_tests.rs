@@ -1,8 +1,8 @@
 use super::*;
 use crate::planner::sway::SwayModel;
 use crate::planner::G_MPS2;
+use crate::test_support::proptest_config;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 
 const CYCLE_S: f64 = 0.01;
 
@@ -239,17 +239,8 @@ fn bad_inputs_never_move_the_axis() {
     .is_none());
 }
 
-fn config() -> Config {
-    Config {
-        cases: 32,
-        rng_seed: RngSeed::Fixed(0x6a09_e667),
-        failure_persistence: None,
-        ..Config::default()
-    }
-}
-
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(proptest_config(32, 0x6a09_e667))]
 
     /// Any joystick script (up to five speeds, 0.3–4 s each) on a pendulum whose period
     /// is up to 20 % off the shaper's: never beyond v_max or the acceleration limit,

@@ -108,17 +108,39 @@ pub enum PlanError {
     NotAllowed,
 }
 
+/// A move to start: the command's target with the time and measurements of the
+/// cycle that takes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveRequest {
+    /// When the move starts, s.
+    pub now_s: f64,
+    /// Where the load is (the laser), m.
+    pub position_m: f64,
+    /// Where to go, m.
+    pub target_m: f64,
+    /// The rope length at the start, m.
+    pub rope_length_m: f64,
+}
+
+impl MoveRequest {
+    /// The input checks every controller's `start_move` shares: finite time and
+    /// positions, a finite positive rope length.
+    pub fn check(&self) -> Result<(), PlanError> {
+        if !(self.now_s.is_finite() && self.position_m.is_finite() && self.target_m.is_finite()) {
+            return Err(PlanError::NonFinite);
+        }
+        if !(self.rope_length_m.is_finite() && self.rope_length_m > 0.0) {
+            return Err(PlanError::BadRopeLength);
+        }
+        Ok(())
+    }
+}
+
 /// What the closed-loop runner, the control cycle and the baselines share: a
 /// per-axis speed controller driven once per control cycle with time and measurements.
 pub trait SpeedController {
     /// Start a move from standstill. `Err` changes nothing.
-    fn start_move(
-        &mut self,
-        now_s: f64,
-        position_m: f64,
-        target_m: f64,
-        rope_length_m: f64,
-    ) -> Result<(), PlanError>;
+    fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError>;
     /// Controlled stop: ramp the reference to 0 (sway-free where possible). No-op at standstill.
     fn stop(&mut self, now_s: f64);
     /// One control cycle. Never returns a non-finite value.
@@ -131,22 +153,6 @@ mod online_tests;
 #[cfg(test)]
 mod testsim;
 
-/// The input checks every controller's `start_move` shares.
-pub(crate) fn check_move_inputs(
-    now_s: f64,
-    position_m: f64,
-    target_m: f64,
-    rope_length_m: f64,
-) -> Result<(), PlanError> {
-    if !(now_s.is_finite() && position_m.is_finite() && target_m.is_finite()) {
-        return Err(PlanError::NonFinite);
-    }
-    if !(rope_length_m.is_finite() && rope_length_m > 0.0) {
-        return Err(PlanError::BadRopeLength);
-    }
-    Ok(())
-}
-
 /// The clock as the controllers see it: time never runs backwards, and a
 /// non-finite reading means no time passes.
 pub(crate) fn monotonic_now(last_s: Option<f64>, now_s: f64) -> f64 {
@@ -157,11 +163,15 @@ pub(crate) fn monotonic_now(last_s: Option<f64>, now_s: f64) -> f64 {
     }
 }
 
-/// A baseline controller may start a move only at standstill and with a usable v_max.
-pub(crate) fn check_baseline_start(stage: Stage, v_max_mps: f64) -> Result<(), PlanError> {
-    if matches!(stage, Stage::Idle | Stage::Arrived) && v_max_mps > 0.0 {
-        Ok(())
-    } else {
-        Err(PlanError::NotAllowed)
+/// A baseline controller may start a move only at standstill and with a usable
+/// v_max, and only with inputs that pass [`MoveRequest::check`].
+pub(crate) fn check_baseline_start(
+    stage: Stage,
+    v_max_mps: f64,
+    request: &MoveRequest,
+) -> Result<(), PlanError> {
+    if !(matches!(stage, Stage::Idle | Stage::Arrived) && v_max_mps > 0.0) {
+        return Err(PlanError::NotAllowed);
     }
+    request.check()
 }

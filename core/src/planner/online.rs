@@ -8,7 +8,9 @@
 use super::learn::Learner;
 use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
-use super::{MotionProfile, PlanError, PlannerParams, SpeedController, Stage, StepOutput};
+use super::{
+    MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage, StepOutput,
+};
 
 mod direct;
 mod rope;
@@ -305,17 +307,17 @@ impl Planner {
 }
 
 impl SpeedController for Planner {
-    fn start_move(
-        &mut self,
-        now_s: f64,
-        position_m: f64,
-        target_m: f64,
-        rope_length_m: f64,
-    ) -> Result<(), PlanError> {
+    fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
         if !matches!(self.stage, Stage::Idle | Stage::Arrived) || !self.params_ok() {
             return Err(PlanError::NotAllowed);
         }
-        super::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
+        request.check()?;
+        let MoveRequest {
+            now_s,
+            position_m,
+            target_m,
+            rope_length_m,
+        } = request;
         let direct = match self.params.profile {
             MotionProfile::Paper => None,
             MotionProfile::Direct => Some(

@@ -2,6 +2,7 @@
 
 use super::testsim::{commissioned_params, run, IdealPlant};
 use super::*;
+use crate::test_support::move_to;
 
 fn fixed(dt: f64) -> impl Fn(usize) -> f64 {
     move |_| dt
@@ -103,7 +104,7 @@ fn slip_is_measured_and_compensated() {
 fn short_profiles_never_hold_below_v_min() {
     for d in [0.05, 0.2, 0.45, 0.7, 1.5, 4.0] {
         let mut p = Planner::new(commissioned_params(1.0, 0.1, 0.0, 1.0));
-        p.start_move(0.0, 0.0, d, 4.0).unwrap();
+        p.start_move(move_to(d, 4.0)).unwrap();
         let mut t = 0.0;
         let mut x = 0.0;
         let mut seen = vec![];
@@ -153,23 +154,30 @@ fn stop_from_every_stage_ramps_to_idle_sway_free() {
 fn refuses_moves_while_moving_and_bad_inputs() {
     let mut p = Planner::new(commissioned_params(1.0, 0.1, 0.0, 1.0));
     assert_eq!(
-        p.start_move(0.0, f64::NAN, 1.0, 4.0),
+        p.start_move(MoveRequest {
+            position_m: f64::NAN,
+            ..move_to(1.0, 4.0)
+        }),
         Err(PlanError::NonFinite)
     );
     assert_eq!(
-        p.start_move(0.0, 0.0, 1.0, 0.0),
+        p.start_move(move_to(1.0, 0.0)),
         Err(PlanError::BadRopeLength)
     );
     assert_eq!(
-        p.start_move(0.0, 0.0, 1.0, f64::NAN),
+        p.start_move(move_to(1.0, f64::NAN)),
         Err(PlanError::BadRopeLength)
     );
     assert_eq!(p.stage(), Stage::Idle);
-    p.start_move(0.0, 0.0, 5.0, 4.0).unwrap();
+    p.start_move(move_to(5.0, 4.0)).unwrap();
     p.step(1.0, 0.1, 4.0);
     let before = *p.plan().unwrap();
     assert_eq!(
-        p.start_move(1.0, 0.1, -5.0, 4.0),
+        p.start_move(MoveRequest {
+            now_s: 1.0,
+            position_m: 0.1,
+            ..move_to(-5.0, 4.0)
+        }),
         Err(PlanError::NotAllowed)
     );
     assert_eq!(*p.plan().unwrap(), before);
@@ -179,7 +187,7 @@ fn refuses_moves_while_moving_and_bad_inputs() {
 #[test]
 fn garbage_inputs_never_give_nan_and_a_lost_laser_stops() {
     let mut p = Planner::new(commissioned_params(1.0, 0.1, 0.0, 1.0));
-    p.start_move(0.0, 0.0, 20.0, 4.0).unwrap();
+    p.start_move(move_to(20.0, 4.0)).unwrap();
     let mut t = 0.0;
     let mut x = 0.0;
     let mut last = 0.0;
@@ -213,7 +221,7 @@ fn garbage_inputs_never_give_nan_and_a_lost_laser_stops() {
 /// Step the planner on a kinematic axis; returns the speed references.
 fn kinematic(p: &mut Planner, until_s: f64, mut at: impl FnMut(&mut Planner, f64)) -> Vec<f64> {
     let (mut x, mut t, mut refs) = (0.0, 0.0, Vec::new());
-    p.start_move(0.0, 0.0, 8.0, 4.0).unwrap();
+    p.start_move(move_to(8.0, 4.0)).unwrap();
     while t < until_s {
         at(p, t);
         let v = p.step(t, x, 4.0).speed_ref_mps;

@@ -3,7 +3,7 @@
 //! in closed form, with the speed steps as velocity impulses. Measures what the
 //! planner alone contributes, without the full plant.
 
-use super::{BrakingTable, PlannerParams, SpeedController, Stage, G_MPS2};
+use super::{BrakingTable, MoveRequest, PlannerParams, SpeedController, Stage, G_MPS2};
 
 #[derive(Debug, Clone, Copy)]
 pub struct IdealPlant {
@@ -66,7 +66,13 @@ pub fn run(
     stop_at_s: Option<f64>,
 ) -> RunStats {
     let mut t = 0.0;
-    c.start_move(t, plant.x_m, target, plant.rope_m).unwrap();
+    c.start_move(MoveRequest {
+        now_s: t,
+        position_m: plant.x_m,
+        target_m: target,
+        rope_length_m: plant.rope_m,
+    })
+    .unwrap();
     // Pending (apply time, speed) reference changes.
     let mut pending: std::collections::VecDeque<(f64, f64)> = Default::default();
     let (mut last_u, mut max_dv, mut max_deg) = (0.0f64, 0.0f64, 0.0f64);

@@ -168,19 +168,10 @@ impl WordReader<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::proptest_config;
     use proptest::prelude::*;
-    use proptest::test_runner::{Config as PtConfig, RngSeed};
 
     const ORDERS: [WordOrder; 2] = [WordOrder::HighFirst, WordOrder::LowFirst];
-
-    fn cfg() -> PtConfig {
-        PtConfig {
-            cases: 2000,
-            rng_seed: RngSeed::Fixed(0x5EED_C0DEC),
-            failure_persistence: None,
-            ..PtConfig::default()
-        }
-    }
 
     #[test]
     fn high_first_is_big_endian_like_s7() {
@@ -224,7 +215,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(cfg())]
+        #![proptest_config(proptest_config(2000, 0x5EED_C0DEC))]
         #[test]
         fn roundtrip_every_type_and_order(a: u16, b: i16, c: u32, d: i32, bits: u32, hi: bool) {
             let o = if hi { WordOrder::HighFirst } else { WordOrder::LowFirst };

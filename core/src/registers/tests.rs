@@ -326,21 +326,12 @@ fn multi_register_writes_are_never_seen_half_applied() {
 
 mod layout_props {
     use super::super::map::layout;
+    use crate::test_support::proptest_config;
     use proptest::prelude::*;
-    use proptest::test_runner::{Config as PtConfig, RngSeed};
     use std::collections::BTreeMap;
 
-    fn cfg() -> PtConfig {
-        PtConfig {
-            cases: 500,
-            rng_seed: RngSeed::Fixed(0x1A70_0017),
-            failure_persistence: None,
-            ..PtConfig::default()
-        }
-    }
-
     proptest! {
-        #![proptest_config(cfg())]
+        #![proptest_config(proptest_config(500, 0x1A70_0017))]
         /// Any base and explicit placement either fails with a reason or
         /// yields every field once, in u16 space, without overlaps, explicit
         /// fields where asked.

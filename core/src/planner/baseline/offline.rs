@@ -5,7 +5,7 @@
 
 use crate::planner::profile::{sway_period_s, Segment};
 use crate::planner::sway::SwayModel;
-use crate::planner::{PlanError, SpeedController, Stage, StepOutput};
+use crate::planner::{MoveRequest, PlanError, SpeedController, Stage, StepOutput};
 
 #[derive(Debug, Clone)]
 pub struct OfflinePlanner {
@@ -75,23 +75,18 @@ impl OfflinePlanner {
 }
 
 impl SpeedController for OfflinePlanner {
-    fn start_move(
-        &mut self,
-        now_s: f64,
-        position_m: f64,
-        target_m: f64,
-        rope_length_m: f64,
-    ) -> Result<(), PlanError> {
-        crate::planner::check_baseline_start(self.stage, self.v_max_mps)?;
-        crate::planner::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
-        let d = (target_m - position_m).abs();
-        let t1 = sway_period_s(rope_length_m);
+    fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
+        crate::planner::check_baseline_start(self.stage, self.v_max_mps, &request)?;
+        let (now_s, target_m) = (request.now_s, request.target_m);
+        let remaining_m = target_m - request.position_m;
+        let d = remaining_m.abs();
+        let t1 = sway_period_s(request.rope_length_m);
         let v = self.v_max_mps.min(d / t1);
-        self.direction = if target_m < position_m { -1.0 } else { 1.0 };
+        self.direction = if remaining_m < 0.0 { -1.0 } else { 1.0 };
         self.target_m = target_m;
         self.t1_s = t1;
-        self.rope_m = rope_length_m;
-        self.last_remaining_m = target_m - position_m;
+        self.rope_m = request.rope_length_m;
+        self.last_remaining_m = remaining_m;
         self.queued = None;
         self.last_now_s = Some(now_s);
         if v <= 0.0 {
@@ -173,11 +168,12 @@ impl SpeedController for OfflinePlanner {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::move_to;
 
     #[test]
     fn ideal_drive_lands_on_target_without_reading_the_laser() {
         let mut p = OfflinePlanner::new(1.0);
-        p.start_move(0.0, 0.0, 8.0, 4.0).unwrap();
+        p.start_move(move_to(8.0, 4.0)).unwrap();
         let (mut x, mut t) = (0.0, 0.0);
         let mut last = 0.0;
         while t < 30.0 && p.stage() != Stage::Arrived {

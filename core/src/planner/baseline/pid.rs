@@ -8,7 +8,7 @@
 
 use crate::planner::profile::sway_period_s;
 use crate::planner::sway::SwayModel;
-use crate::planner::{PlanError, SpeedController, Stage, StepOutput};
+use crate::planner::{MoveRequest, PlanError, SpeedController, Stage, StepOutput};
 
 /// Gains, tuned so a 4 m move at l = 4 m takes about as long as the online planner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,22 +76,15 @@ impl PidController {
 }
 
 impl SpeedController for PidController {
-    fn start_move(
-        &mut self,
-        now_s: f64,
-        position_m: f64,
-        target_m: f64,
-        rope_length_m: f64,
-    ) -> Result<(), PlanError> {
-        crate::planner::check_baseline_start(self.stage, self.v_max_mps)?;
-        crate::planner::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
-        self.target_m = target_m;
-        self.rope_m = rope_length_m;
-        self.a_limit_mps2 = self.v_max_mps / sway_period_s(rope_length_m);
+    fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
+        crate::planner::check_baseline_start(self.stage, self.v_max_mps, &request)?;
+        self.target_m = request.target_m;
+        self.rope_m = request.rope_length_m;
+        self.a_limit_mps2 = self.v_max_mps / sway_period_s(request.rope_length_m);
         self.integral_ms = 0.0;
         self.last_error_m = None;
         self.within_since_s = None;
-        self.last_now_s = Some(now_s);
+        self.last_now_s = Some(request.now_s);
         self.stage = Stage::Cruise;
         Ok(())
     }
@@ -177,25 +170,21 @@ mod tests {
     use super::*;
     use crate::planner::testsim::{commissioned_params, run, IdealPlant};
     use crate::planner::Planner;
+    use crate::test_support::move_to;
 
     #[test]
     fn four_metre_move_takes_about_as_long_as_the_online_planner() {
-        let mut online = Planner::new(commissioned_params(1.0, 0.1, 0.0, 1.0));
-        let on = run(
-            &mut online,
-            &mut IdealPlant::new(4.0, 0.0, 1.0, 0.0),
-            4.0,
-            &|_| 0.01,
-            None,
-        );
-        let mut pid = PidController::new(1.0, PidGains::default());
-        let p = run(
-            &mut pid,
-            &mut IdealPlant::new(4.0, 0.0, 1.0, 0.0),
-            4.0,
-            &|_| 0.01,
-            None,
-        );
+        let four_metres = |c: &mut dyn SpeedController| {
+            run(
+                c,
+                &mut IdealPlant::new(4.0, 0.0, 1.0, 0.0),
+                4.0,
+                &|_| 0.01,
+                None,
+            )
+        };
+        let on = four_metres(&mut Planner::new(commissioned_params(1.0, 0.1, 0.0, 1.0)));
+        let p = four_metres(&mut PidController::new(1.0, PidGains::default()));
         eprintln!(
             "4 m: online {:.2} s err {:.4} residual {:.3}° | PID {:.2} s err {:.4} residual {:.3}° max {:.2}°",
             on.move_time_s, on.error_m, on.residual_deg, p.move_time_s, p.error_m, p.residual_deg, p.max_deg
@@ -209,7 +198,7 @@ mod tests {
     #[test]
     fn stop_ramps_to_idle_and_garbage_is_safe() {
         let mut pid = PidController::new(1.0, PidGains::default());
-        pid.start_move(0.0, 0.0, 10.0, 4.0).unwrap();
+        pid.start_move(move_to(10.0, 4.0)).unwrap();
         let mut last = 0.0;
         for k in 1..2000 {
             let t = k as f64 * 0.01;

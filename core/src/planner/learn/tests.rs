@@ -2,7 +2,8 @@
 
 use super::*;
 use crate::planner::testsim::{commissioned_params, run, IdealPlant};
-use crate::planner::{PlanError, Planner, SpeedController, Stage};
+use crate::planner::{MoveRequest, PlanError, Planner, SpeedController, Stage};
+use crate::test_support::move_to;
 
 fn fixed(dt: f64) -> impl Fn(usize) -> f64 {
     move |_| dt
@@ -45,7 +46,7 @@ fn forget_and_restore() {
     p.forget_learned().unwrap();
     assert_eq!(p.delay_in_use_s(), 0.15);
     assert_eq!(p.learned_moves(), 0);
-    p.start_move(0.0, 0.0, 5.0, 4.0).unwrap();
+    p.start_move(move_to(5.0, 4.0)).unwrap();
     p.step(0.01, 0.0, 4.0);
     assert_eq!(p.forget_learned(), Err(PlanError::NotAllowed));
 }
@@ -96,7 +97,7 @@ fn stopped_and_disturbed_moves_teach_nothing() {
         let stop_at = (!disturb).then_some(6.0);
         if disturb {
             // Disturbed during the move (the shell saw a target change).
-            p.start_move(0.0, 0.0, 8.0, 4.0).unwrap();
+            p.start_move(move_to(8.0, 4.0)).unwrap();
             p.mark_disturbed();
             let mut x = 0.0;
             let mut t = 0.0;
@@ -170,6 +171,11 @@ fn forget_brings_the_speed_ratio_back_to_one() {
     p.forget_learned().unwrap();
     assert_eq!(p.speed_ratio_in_use(), 1.0);
     // And the next move starts from 1, not from the forgotten move's fit.
-    p.start_move(100.0, plant.x_m, 0.0, 4.0).unwrap();
+    p.start_move(MoveRequest {
+        now_s: 100.0,
+        position_m: plant.x_m,
+        ..move_to(0.0, 4.0)
+    })
+    .unwrap();
     assert_eq!(p.speed_ratio_in_use(), 1.0);
 }

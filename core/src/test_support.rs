@@ -1,0 +1,85 @@
+//! Fixtures the workspace's tests share: this crate's unit tests, its
+//! integration tests, the daemon's and crane-sim's tests. Compiled for tests
+//! only (`cfg(test)` here, the `test-support` feature for the other crates'
+//! dev-dependencies), never in the daemon's or crane-sim's build.
+
+use crate::config::Config;
+use crate::control::cycle::{ControlCycle, Diagnostics};
+use crate::planner::MoveRequest;
+use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+use proptest::test_runner::{Config as ProptestConfig, RngSeed};
+
+/// A property test's runner settings: `cases` cases from the fixed `seed` (the
+/// same cases every run) and no failure files written into the tree.
+pub fn proptest_config(cases: u32, seed: u64) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
+/// A move to `target_m` from standstill at 0 m, at time 0, on a `rope_length_m` rope
+/// (a test sets other fields with `MoveRequest { now_s: .., ..move_to(..) }`).
+pub fn move_to(target_m: f64, rope_length_m: f64) -> MoveRequest {
+    MoveRequest {
+        now_s: 0.0,
+        position_m: 0.0,
+        target_m,
+        rope_length_m,
+    }
+}
+
+/// A control cycle on `cfg` after its first run, every axis at `position_m`
+/// with `target_m` and no command, rope 4 m: the cycle, the PLC inputs, the outputs.
+pub fn first_cycle(
+    cfg: &Config,
+    position_m: f32,
+    target_m: f32,
+) -> (ControlCycle, PlcInputs, ControllerOutputs) {
+    let mut cycle = ControlCycle::new(cfg);
+    let inputs = PlcInputs {
+        heartbeat: 0,
+        rope_length_m: 4.0,
+        axes: vec![
+            AxisInputs {
+                position_m,
+                target_m,
+                command: 0,
+                command_seq: 0,
+                ..Default::default()
+            };
+            cfg.axes.len()
+        ],
+    };
+    let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+    (cycle, inputs, out)
+}
+
+/// A test rig that advances in simulated time, one control cycle of `DT_S` a step.
+pub trait SimulatedTime {
+    /// One step, s.
+    const DT_S: f64;
+
+    /// Advance one step.
+    fn step(&mut self);
+
+    /// Advance `s` seconds.
+    fn run_for(&mut self, s: f64) {
+        for _ in 0..(s / Self::DT_S).round() as usize {
+            self.step();
+        }
+    }
+
+    /// Advance until `pred` holds (true) or `s` seconds pass (false).
+    fn run_until(&mut self, s: f64, pred: impl Fn(&Self) -> bool) -> bool {
+        for _ in 0..(s / Self::DT_S).round() as usize {
+            self.step();
+            if pred(self) {
+                return true;
+            }
+        }
+        false
+    }
+}
