@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use crane_core::config::WordOrder;
 use crane_core::contract::for_each_field;
 use crane_core::registers::codec::{decode_u32, encode_u32};
-use crane_core::registers::{Access, FieldType, RegisterMap};
+use crane_core::registers::{Access, Field, FieldType, RegisterMap};
 
 /// Protocol limits of FC16 and FC3: the one definition in the core library.
 pub use crane_core::registers::protocol::{
@@ -24,6 +24,13 @@ pub struct Slot {
 }
 
 impl Slot {
+    /// The slot of a field of the daemon's map.
+    pub fn of(f: &Field) -> Slot {
+        Slot {
+            address: f.address,
+            ty: f.ty,
+        }
+    }
     pub fn words(self) -> u16 {
         self.ty.words()
     }
@@ -96,34 +103,17 @@ impl Layout {
         let slots: BTreeMap<String, Slot> = map
             .fields()
             .iter()
-            .map(|f| {
-                (
-                    f.name.clone(),
-                    Slot {
-                        address: f.address,
-                        ty: f.ty,
-                    },
-                )
-            })
+            .map(|f| (f.name.clone(), Slot::of(f)))
             .collect();
-        let plc: Vec<Slot> = map
-            .fields()
-            .iter()
-            .filter(|f| f.access == Access::Plc)
-            .map(|f| Slot {
-                address: f.address,
-                ty: f.ty,
-            })
-            .collect();
-        let ctl: Vec<Slot> = map
-            .fields()
-            .iter()
-            .filter(|f| f.access == Access::Controller)
-            .map(|f| Slot {
-                address: f.address,
-                ty: f.ty,
-            })
-            .collect();
+        let with_access = |access: Access| -> Vec<Slot> {
+            map.fields()
+                .iter()
+                .filter(|f| f.access == access)
+                .map(Slot::of)
+                .collect()
+        };
+        let plc = with_access(Access::Plc);
+        let ctl = with_access(Access::Controller);
         let layout = Layout {
             slots,
             word_order: map.word_order(),

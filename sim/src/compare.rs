@@ -312,6 +312,13 @@ fn first_three(runs: &[RunFigures]) -> String {
         .join(", ")
 }
 
+/// A blank line, then a Markdown table's header row and rule.
+fn table_head(f: &mut fmt::Formatter<'_>, columns: &[&str]) -> fmt::Result {
+    writeln!(f)?;
+    writeln!(f, "| {} |", columns.join(" | "))?;
+    writeln!(f, "|{}", "---|".repeat(columns.len()))
+}
+
 impl fmt::Display for CompareReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
@@ -331,12 +338,18 @@ impl fmt::Display for CompareReport {
             "Positioning error abs(e) (m), paper Table 2 beside ours (first 3 seeds; median / max over {} seeds):",
             self.seeds
         )?;
-        writeln!(f)?;
-        writeln!(
+        table_head(
             f,
-            "| travel | paper online e1 | ours online (first 3) | ours online median / max | paper offline e2 | ours offline (first 3) | ours offline median / max |"
+            &[
+                "travel",
+                "paper online e1",
+                "ours online (first 3)",
+                "ours online median / max",
+                "paper offline e2",
+                "ours offline (first 3)",
+                "ours offline median / max",
+            ],
         )?;
-        writeln!(f, "|---|---|---|---|---|---|---|")?;
         for t in &self.travels {
             let paper = PAPER_TABLE2
                 .iter()
@@ -368,12 +381,19 @@ impl fmt::Display for CompareReport {
             "Time and sway (means over seeds; PID kp {} ki {} kd {}):",
             g.kp, g.ki, g.kd
         )?;
-        writeln!(f)?;
-        writeln!(
+        table_head(
             f,
-            "| travel | controller | arrived | median abs(e) (m) | max abs(e) (m) | move time (s) | max sway (°) | residual sway (°) |"
+            &[
+                "travel",
+                "controller",
+                "arrived",
+                "median abs(e) (m)",
+                "max abs(e) (m)",
+                "move time (s)",
+                "max sway (°)",
+                "residual sway (°)",
+            ],
         )?;
-        writeln!(f, "|---|---|---|---|---|---|---|---|")?;
         for t in &self.travels {
             for (name, runs) in [
                 ("online", &t.online),

@@ -231,12 +231,15 @@ pub const BLOCKS: &[Block] = &[
     },
 ];
 
+/// `entry` of each of `items`, joined by `sep`: a code listing in a field's doc.
+fn joined<T: Copy>(items: &[T], sep: &str, entry: impl Fn(T) -> String) -> String {
+    let v: Vec<String> = items.iter().map(|&t| entry(t)).collect();
+    v.join(sep)
+}
+
 fn mode_doc() -> String {
-    let v: Vec<String> = Mode::ALL
-        .iter()
-        .map(|m| format!("{} {}", m.code(), m.name()))
-        .collect();
-    format!("{}; a change is taken at standstill", v.join(" / "))
+    let modes = joined(&Mode::ALL, " / ", |m| format!("{} {}", m.code(), m.name()));
+    format!("{modes}; a change is taken at standstill")
 }
 
 fn plc_heartbeat_doc() -> String {
@@ -247,19 +250,15 @@ fn plc_heartbeat_doc() -> String {
 }
 
 fn command_doc() -> String {
-    let v: Vec<String> = Command::ALL
-        .iter()
-        .map(|c| format!("{} {}", c.code(), c.name()))
-        .collect();
-    v.join(" / ")
+    joined(&Command::ALL, " / ", |c| {
+        format!("{} {}", c.code(), c.name())
+    })
 }
 
 fn status_doc() -> String {
-    let v: Vec<String> = StatusBit::ALL
-        .iter()
-        .map(|b| format!("bit {} {}", b.bit(), b.name()))
-        .collect();
-    v.join(" / ")
+    joined(&StatusBit::ALL, " / ", |b| {
+        format!("bit {} {}", b.bit(), b.name())
+    })
 }
 
 fn command_result_doc() -> String {
@@ -271,21 +270,17 @@ fn command_result_doc() -> String {
 }
 
 fn stage_doc() -> String {
-    let v: Vec<String> = Stage::ALL
-        .iter()
-        .map(|s| format!("{} {}", s.code(), s.name()))
-        .collect();
-    v.join(" ")
+    joined(&Stage::ALL, " ", |s| format!("{} {}", s.code(), s.name()))
 }
 
 fn fault_doc() -> String {
-    let v: Vec<String> = FaultCode::ALL
-        .iter()
-        .map(|c| format!("{} {}", c.code(), c.name()))
-        .collect();
     format!(
         "0 none; else the latched fault code ({}); cleared by command {}",
-        v.join(" "),
+        joined(&FaultCode::ALL, " ", |c| format!(
+            "{} {}",
+            c.code(),
+            c.name()
+        )),
         Command::Reset.code()
     )
 }

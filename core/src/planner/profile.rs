@@ -194,10 +194,10 @@ fn short_distance_m(delay_s: f64, brake: &BrakingModel, t1_s: f64, v: f64) -> f6
     0.5 * v * t1_s - v * tau + 0.5 * a * tau * tau + brake.distance_m(v, a)
 }
 
-/// Largest `v ∈ [lo, hi]` with `f(v) ≤ target` by bisection (f increasing).
-fn bisect(lo: f64, hi: f64, target: f64, f: impl Fn(f64) -> f64) -> f64 {
+/// Largest `v ∈ [lo, hi]` with `f(v) ≤ target` by `steps` bisection steps (f increasing).
+pub(crate) fn bisect(lo: f64, hi: f64, target: f64, steps: u32, f: impl Fn(f64) -> f64) -> f64 {
     let (mut lo, mut hi) = (lo, hi);
-    for _ in 0..60 {
+    for _ in 0..steps {
         let mid = 0.5 * (lo + hi);
         if f(mid) <= target {
             lo = mid;
@@ -244,14 +244,14 @@ pub fn plan_move_with_delay(
     let (kind, v_c) = if full_distance_m(p, brake, t1_s, p.v_max_mps) <= distance_m {
         (ProfileKind::Full, p.v_max_mps)
     } else if full_distance_m(p, brake, t1_s, v_min) <= distance_m {
-        let v = bisect(v_min, p.v_max_mps, distance_m, |v| {
+        let v = bisect(v_min, p.v_max_mps, distance_m, 60, |v| {
             full_distance_m(p, brake, t1_s, v)
         });
         (ProfileKind::Full, v)
     } else if 0.5 * v_min * t1_s + brake.distance_m(v_min, v_min / t1_s) <= distance_m {
         (ProfileKind::CreepOnly, v_min)
     } else {
-        let v = bisect(0.0, v_min, distance_m, |v| {
+        let v = bisect(0.0, v_min, distance_m, 60, |v| {
             short_distance_m(delay_s, brake, t1_s, v)
         });
         (ProfileKind::Short, v.max(1e-6))

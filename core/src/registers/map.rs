@@ -84,40 +84,49 @@ impl RegisterMap {
 
     /// `name,address,type,access,unit,description`, one row per field.
     pub fn to_csv(&self) -> String {
-        let mut s = String::from("name,address,type,access,unit,description\n");
+        let mut s = COLUMNS.join(",") + "\n";
         for f in &self.fields {
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{}",
-                f.name,
-                f.address,
-                f.ty.as_str(),
-                f.access.as_str(),
-                f.unit,
-                f.description.replace(',', ";")
-            );
+            let mut row = cells(f);
+            let [.., description] = &mut row;
+            *description = description.replace(',', ";");
+            let _ = writeln!(s, "{}", row.join(","));
         }
         s
     }
 
     /// The same columns as a Markdown table.
     pub fn to_markdown(&self) -> String {
-        let mut s = String::from(
-            "| name | address | type | access | unit | description |\n|---|---|---|---|---|---|\n",
+        let mut s = format!(
+            "| {} |\n|{}\n",
+            COLUMNS.join(" | "),
+            "---|".repeat(COLUMNS.len())
         );
         for f in &self.fields {
-            let unit = if f.unit.is_empty() { "—" } else { f.unit };
-            let _ = writeln!(
-                s,
-                "| `{}` | {} | {} | {} | {} | {} |",
-                f.name,
-                f.address,
-                f.ty.as_str(),
-                f.access.as_str(),
-                unit,
-                f.description.replace('|', "/")
-            );
+            let mut row = cells(f);
+            let [name, _, _, _, unit, description] = &mut row;
+            *name = format!("`{name}`");
+            if unit.is_empty() {
+                *unit = "—".into();
+            }
+            *description = description.replace('|', "/");
+            let _ = writeln!(s, "| {} |", row.join(" | "));
         }
         s
     }
+}
+
+/// The columns of the map's exports ([`RegisterMap::to_csv`],
+/// [`RegisterMap::to_markdown`]), in order.
+const COLUMNS: [&str; 6] = ["name", "address", "type", "access", "unit", "description"];
+
+/// A field's [`COLUMNS`], as plain text.
+fn cells(f: &Field) -> [String; 6] {
+    [
+        f.name.clone(),
+        f.address.to_string(),
+        f.ty.as_str().to_owned(),
+        f.access.as_str().to_owned(),
+        f.unit.to_owned(),
+        f.description.clone(),
+    ]
 }

@@ -30,7 +30,7 @@
 //! Such a move does not teach (the learning assumes one rope length per move).
 
 use super::{Planner, ProfileKind, Segment, Stage};
-use crate::planner::profile::{stage_numbers, sway_period_s};
+use crate::planner::profile::{bisect, stage_numbers, sway_period_s};
 
 /// A rope change beyond this during a move keeps the move from teaching, m.
 pub const ROPE_CHANGE_DISTURBS_M: f64 = 0.01;
@@ -174,16 +174,7 @@ impl Planner {
         } else if to_go(hi) <= remaining_m {
             hi
         } else {
-            let (mut l, mut h) = (lo, hi);
-            for _ in 0..40 {
-                let m = 0.5 * (l + h);
-                if to_go(m) <= remaining_m {
-                    l = m;
-                } else {
-                    h = m;
-                }
-            }
-            l
+            bisect(lo, hi, remaining_m, 40, to_go)
         };
         plan.v_min_mps = v4;
         self.plan = Some(plan);
