@@ -9,8 +9,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::rig::{Rig, MAX_RAMP_STEP_MPS, STATUS_PLC_ALIVE, TROLLEY};
-use common::{rt, Daemon};
+use common::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, STATUS_PLC_ALIVE, TROLLEY};
 
 /// Injected in cruise: t1 ≈ 4.0 s at 4 m rope, so 4.5 s into a 5 → 20 m move.
 const CRUISE_S: f64 = 4.5;
@@ -48,10 +47,8 @@ async fn arrives(r: &mut Rig, target_m: f32, label: &str) -> f32 {
 /// ramping (no step) and the move arrives.
 #[test]
 fn laser_stuck_for_0_3_s_in_cruise_is_ridden_through() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        into_the_move(&mut r, 20.0, CRUISE_S).await;
+    with_rig(&[], async |r: &mut Rig| {
+        into_the_move(r, 20.0, CRUISE_S).await;
         let v = r.refs[TROLLEY];
         assert!(v > 0.5, "not cruising: {v}");
         r.max_step = 0.0;
@@ -63,7 +60,7 @@ fn laser_stuck_for_0_3_s_in_cruise_is_ridden_through() {
         }
         let stuck_m = r.pos[TROLLEY] - r.trolley_position.unwrap();
         r.trolley_position = None;
-        let err = arrives(&mut r, 20.0, "laser stuck 0.3 s").await;
+        let err = arrives(r, 20.0, "laser stuck 0.3 s").await;
         eprintln!(
             "laser stuck 0.3 s at {v:.3} m/s: resumed {stuck_m:.3} m ahead, no fault, \
              max step {:.4} m/s, arrival error {err:+.4} m",
@@ -79,10 +76,8 @@ fn laser_stuck_for_0_3_s_in_cruise_is_ridden_through() {
 /// the value is good again a reset is accepted and a new move runs.
 #[test]
 fn rope_nan_for_one_cycle_in_cruise_is_fault_5_and_a_controlled_stop() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        into_the_move(&mut r, 20.0, CRUISE_S).await;
+    with_rig(&[], async |r: &mut Rig| {
+        into_the_move(r, 20.0, CRUISE_S).await;
         let v = r.refs[TROLLEY];
         r.max_step = 0.0;
         r.rope_m = f32::NAN;
@@ -113,7 +108,7 @@ fn rope_nan_for_one_cycle_in_cruise_is_fault_5_and_a_controlled_stop() {
         let target = r.pos[TROLLEY] - 2.0;
         let (result, _, _) = r.command(TROLLEY, 1, target).await;
         assert_eq!(result, 0, "new move refused after reset");
-        let err = arrives(&mut r, target, "move after reset").await;
+        let err = arrives(r, target, "move after reset").await;
         eprintln!(
             "rope NaN for one cycle at {v:.3} m/s: fault 5, stop distance {stop_m:.3} m, \
              max step {:.4} m/s; reset and a 2 m move back arrive ({err:+.4} m)",
@@ -128,10 +123,8 @@ fn rope_nan_for_one_cycle_in_cruise_is_fault_5_and_a_controlled_stop() {
 /// fault). Outcome: the move goes to the target it was started with.
 #[test]
 fn a_new_target_every_cycle_never_retargets_a_move() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        into_the_move(&mut r, 12.0, 1.0).await;
+    with_rig(&[], async |r: &mut Rig| {
+        into_the_move(r, 12.0, 1.0).await;
         r.max_step = 0.0;
         for k in 0..150u16 {
             let t = 20.0 + f32::from(k % 7);
@@ -155,7 +148,7 @@ fn a_new_target_every_cycle_never_retargets_a_move() {
                 break;
             }
         }
-        let err = arrives(&mut r, 12.0, "new target every cycle").await;
+        let err = arrives(r, 12.0, "new target every cycle").await;
         eprintln!(
             "new target every cycle: 150 target-only writes ignored, {refused} retargets refused (6), \
              arrived at 12 m ({err:+.4} m), max step {:.4} m/s",
@@ -172,9 +165,7 @@ fn a_new_target_every_cycle_never_retargets_a_move() {
 /// fault, the move arrives; the daemon holds one connection at a time.
 #[test]
 fn a_plc_reconnecting_every_second_during_a_move_changes_nothing() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         let (result, _, _) = r.command(TROLLEY, 1, 15.0).await;
         assert_eq!(result, 0);
         let (mut reconnects, mut last) = (0u32, Instant::now());
@@ -199,7 +190,7 @@ fn a_plc_reconnecting_every_second_during_a_move_changes_nothing() {
             );
             assert!(r.u16("controller.connections") <= 2);
         }
-        let err = arrives(&mut r, 15.0, "reconnecting PLC").await;
+        let err = arrives(r, 15.0, "reconnecting PLC").await;
         eprintln!(
             "PLC reconnecting every second: {reconnects} reconnects during the move, longest \
              reconnect+cycle {} ms, no fault, arrived ({err:+.4} m)",

@@ -22,12 +22,9 @@ fn inputs(dir: &Path) -> Vec<PathBuf> {
     v
 }
 
-fn replay(target: &str) -> usize {
+/// Run `body` on every kept input of `target`; how many there were.
+fn replay(target: &str, body: harness::Body) -> usize {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
-    let (_, body) = harness::TARGETS
-        .iter()
-        .find(|(n, _)| *n == target)
-        .expect("known target");
     let mut n = 0;
     for sub in ["corpus", "regressions"] {
         for path in inputs(&root.join(sub).join(target)) {
@@ -53,22 +50,10 @@ fn every_target_has_a_corpus() {
     }
 }
 
+/// Every target of `harness::TARGETS` (frame, request, codec, config).
 #[test]
-fn replay_frame() {
-    assert!(replay("frame") > 0);
-}
-
-#[test]
-fn replay_request() {
-    assert!(replay("request") > 0);
-}
-
-#[test]
-fn replay_codec() {
-    assert!(replay("codec") > 0);
-}
-
-#[test]
-fn replay_config() {
-    assert!(replay("config") > 0);
+fn every_target_replays_its_inputs_without_a_panic() {
+    for &(name, body) in harness::TARGETS {
+        assert!(replay(name, body) > 0, "{name}: no input replayed");
+    }
 }

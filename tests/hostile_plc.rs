@@ -12,7 +12,7 @@ mod common;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use common::rig::{Rig, MAX_RAMP_STEP_MPS, TROLLEY};
+use common::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
 use common::{f32_words, rt, Daemon};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_modbus::prelude::*;
@@ -22,9 +22,7 @@ use tokio_modbus::prelude::*;
 /// reset is refused while the value is bad.
 #[test]
 fn bad_positions_refuse_the_move_with_fault_3() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         for bad in [
             f32::NAN,
             f32::INFINITY,
@@ -60,9 +58,7 @@ fn bad_positions_refuse_the_move_with_fault_3() {
 /// Targets NaN/±inf/1e30 and just outside `position_limits` [0, 30]: fault 4.
 #[test]
 fn bad_targets_refuse_the_move_with_fault_4() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e30, -0.5, 30.5] {
             let what = format!("target {bad}");
             let (result, stage, fault) = r.command(TROLLEY, 1, bad).await;
@@ -81,9 +77,7 @@ fn bad_targets_refuse_the_move_with_fault_4() {
 /// fault 5; reset refused while the rope value is bad.
 #[test]
 fn bad_rope_lengths_refuse_the_move_with_fault_5() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         for bad in [f32::NAN, f32::INFINITY, -4.0, 0.0, 0.49, 30.5, 1e30] {
             let what = format!("rope {bad}");
             r.rope_m = bad;
@@ -105,9 +99,7 @@ fn bad_rope_lengths_refuse_the_move_with_fault_5() {
 /// Mid-move: result 6, no fault, the move goes on unchanged.
 #[test]
 fn unknown_commands_are_refused_with_6_and_never_move() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         // 4 is "forget what was learned" (issue 9): accepted at standstill, no motion.
         let (result, stage, fault) = r.command(TROLLEY, 4, 10.0).await;
         assert_eq!((result, stage, fault), (0, 0, 0), "command 4 at standstill");
@@ -173,9 +165,7 @@ enum Expect {
 /// fault code, stage 8, no step, the reference down to 0 and held there.
 /// Prints detection time and stop distance.
 fn mid_move_fault(inject: Inject, code: u16, after_s: f64, expect: Expect, label: &str) {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         let (result, _, _) = r.command(TROLLEY, 1, 20.0).await;
         assert_eq!(result, 0);
         let t0 = Instant::now();

@@ -8,8 +8,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::rig::{Rig, MAX_RAMP_STEP_MPS, TROLLEY};
-use common::{rt, Daemon};
+use common::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
 use tokio_modbus::prelude::Writer;
 
 const STAGE_MANUAL: u16 = crane_core::contract::Stage::Manual.code();
@@ -34,6 +33,12 @@ async fn run_for(r: &mut Rig, s: f64) {
     while Instant::now() < end {
         r.tick().await;
     }
+}
+
+/// Hold the joystick at `v` for `s` seconds (real time).
+async fn hold(r: &mut Rig, v: f32, s: f64) {
+    joystick(r, v).await;
+    run_for(r, s).await;
 }
 
 /// Tick until the trolley's reference is 0 and stays 0 for 20 cycles.
@@ -62,28 +67,26 @@ async fn enter_manual(r: &mut Rig) {
 
 #[test]
 fn joystick_followed_with_ramps_then_a_stop_and_command_1_refused() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         // A joystick deflected before the switch does not start the crane.
-        joystick(&mut r, 0.5).await;
-        set_mode(&mut r, MANUAL).await;
+        joystick(r, 0.5).await;
+        set_mode(r, MANUAL).await;
         assert!(r.until_stage(STAGE_MANUAL, Duration::from_secs(2)).await);
-        r.assert_still(50, "joystick held through the mode switch").await;
-        joystick(&mut r, 0.0).await;
+        r.assert_still(50, "joystick held through the mode switch")
+            .await;
+        joystick(r, 0.0).await;
         r.ticks(5).await;
         let x0 = r.pos[TROLLEY];
         r.max_step = 0.0;
-        joystick(&mut r, 0.8).await;
-        run_for(&mut r, 6.0).await;
+        hold(r, 0.8, 6.0).await;
         let moving = r.refs[TROLLEY];
         assert!(moving > 0.5, "following: {moving}");
         assert_eq!(r.stage(TROLLEY), STAGE_MANUAL);
         // Command 1 while moving in manual: refused with 6, the motion goes on.
         let (result, stage, fault) = r.command(TROLLEY, 1, 20.0).await;
         assert_eq!((result, stage, fault), (6, STAGE_MANUAL, 0));
-        joystick(&mut r, 0.0).await;
-        assert!(until_at_rest(&mut r, 20.0).await, "no stop after release");
+        joystick(r, 0.0).await;
+        assert!(until_at_rest(r, 20.0).await, "no stop after release");
         assert!(r.max_step <= MAX_RAMP_STEP_MPS, "stepped by {}", r.max_step);
         assert!(r.max_abs_ref <= 0.8 + 1e-6, "{}", r.max_abs_ref);
         let travelled = r.pos[TROLLEY] - x0;
@@ -101,41 +104,34 @@ fn joystick_followed_with_ramps_then_a_stop_and_command_1_refused() {
 
 #[test]
 fn held_towards_the_upper_limit_it_stops_inside_then_moves_away() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         r.pos[TROLLEY] = 25.0;
         r.ticks(5).await;
-        enter_manual(&mut r).await;
-        joystick(&mut r, 1.0).await;
-        run_for(&mut r, 15.0).await;
-        assert!(until_at_rest(&mut r, 15.0).await, "did not stop");
+        enter_manual(r).await;
+        hold(r, 1.0, 15.0).await;
+        assert!(until_at_rest(r, 15.0).await, "did not stop");
         let at = r.pos[TROLLEY];
         assert!((29.5..=30.0).contains(&at), "stopped at {at}");
         assert_eq!(r.fault(TROLLEY), 0);
         r.assert_still(50, "held at the soft limit").await;
-        joystick(&mut r, -0.5).await;
-        run_for(&mut r, 6.0).await;
+        hold(r, -0.5, 6.0).await;
         assert!(r.pos[TROLLEY] < at - 1.0, "moves away: {}", r.pos[TROLLEY]);
-        joystick(&mut r, 0.0).await;
-        assert!(until_at_rest(&mut r, 15.0).await);
+        joystick(r, 0.0).await;
+        assert!(until_at_rest(r, 15.0).await);
         eprintln!("soft limit over Modbus: held +1.0 m/s from 25 m, stopped at {at:.3} m");
     });
 }
 
 #[test]
 fn a_mode_change_while_moving_is_taken_at_standstill() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        enter_manual(&mut r).await;
-        joystick(&mut r, 0.5).await;
-        run_for(&mut r, 4.0).await;
-        set_mode(&mut r, 0).await;
-        run_for(&mut r, 1.0).await;
+    with_rig(&[], async |r: &mut Rig| {
+        enter_manual(r).await;
+        hold(r, 0.5, 4.0).await;
+        set_mode(r, 0).await;
+        run_for(r, 1.0).await;
         assert_eq!(r.stage(TROLLEY), STAGE_MANUAL, "taken while moving");
         assert!(r.refs[TROLLEY] > 0.3);
-        joystick(&mut r, 0.0).await;
+        joystick(r, 0.0).await;
         assert!(
             r.until_stage(0, Duration::from_secs(15)).await,
             "not back to 0"
@@ -149,12 +145,9 @@ fn a_mode_change_while_moving_is_taken_at_standstill() {
 
 #[test]
 fn heartbeat_lost_while_moving_in_manual_is_fault_1_and_a_ramped_stop() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        enter_manual(&mut r).await;
-        joystick(&mut r, 0.8).await;
-        run_for(&mut r, 7.0).await;
+    with_rig(&[], async |r: &mut Rig| {
+        enter_manual(r).await;
+        hold(r, 0.8, 7.0).await;
         assert!(r.refs[TROLLEY] > 0.5);
         r.max_step = 0.0;
         // The PLC stops beating (reads and position writes go on).
@@ -190,19 +183,17 @@ fn heartbeat_lost_while_moving_in_manual_is_fault_1_and_a_ramped_stop() {
 
 #[test]
 fn bad_mode_and_joystick_values_fault_and_never_move() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        set_mode(&mut r, 2).await;
+    with_rig(&[], async |r: &mut Rig| {
+        set_mode(r, 2).await;
         r.ticks(5).await;
         assert_eq!(r.fault(TROLLEY), 6);
         assert_eq!(r.f32("trolley.fault_value"), 2.0);
         r.assert_still(20, "mode 2").await;
-        set_mode(&mut r, MANUAL).await;
+        set_mode(r, MANUAL).await;
         r.ticks(3).await;
         r.reset_ok("mode valid again").await;
         assert!(r.until_stage(STAGE_MANUAL, Duration::from_secs(2)).await);
-        joystick(&mut r, f32::NAN).await;
+        joystick(r, f32::NAN).await;
         r.ticks(5).await;
         assert_eq!(r.fault(TROLLEY), 6);
         r.assert_still(20, "NaN joystick").await;

@@ -9,14 +9,14 @@ mod server_support;
 use std::time::{Duration, Instant};
 
 use rustix::process::{getrlimit, setrlimit, Resource, Rlimit};
-use server_support::{closed_within, config, read_pdu, request, TestServer};
+use server_support::{assert_reads, closed_within, config, TestServer};
 use tokio::net::TcpStream;
 
 #[tokio::test]
 async fn emfile_on_accept_restarts_the_listener_instead_of_ending_it() {
     let srv = TestServer::start(config()).await;
     let mut old = TcpStream::connect(srv.addr).await.unwrap();
-    assert_eq!(request(&mut old, 1, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    assert_reads(&mut old, 1, 1, 0, 0).await;
 
     // Exhaust the file descriptors, then free exactly one for the client socket:
     // the server's accept() of that connection fails with EMFILE.
@@ -49,15 +49,9 @@ async fn emfile_on_accept_restarts_the_listener_instead_of_ending_it() {
     // Free the descriptors: the connection waiting in the backlog is served.
     drop(hogs);
     setrlimit(Resource::Nofile, saved).unwrap();
-    assert_eq!(
-        request(&mut pending, 2, 1, &read_pdu(3, 1)).await,
-        [3, 2, 0, 3]
-    );
+    assert_reads(&mut pending, 2, 1, 3, 3).await;
     let mut fresh = TcpStream::connect(srv.addr).await.unwrap();
-    assert_eq!(
-        request(&mut fresh, 3, 1, &read_pdu(4, 1)).await,
-        [3, 2, 0, 4]
-    );
+    assert_reads(&mut fresh, 3, 1, 4, 4).await;
     // backoff keeps the retry rate low while EMFILE lasted (≤ ~10/s)
     let elapsed_s = t0.elapsed().as_secs_f64();
     let total = srv.stats.snapshot().accept_errors;

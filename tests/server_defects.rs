@@ -5,13 +5,15 @@ mod server_support;
 
 use std::time::{Duration, Instant};
 
-use server_support::{adu, closed_within, config, read_adu, read_pdu, request, TestServer};
+use server_support::{
+    adu, assert_reads, closed_within, config, read_adu, read_pdu, request, TestServer,
+};
 use tokio::io::AsyncWriteExt;
 use tokio::net::TcpStream;
 
 async fn still_serving(srv: &TestServer) {
     let mut s = TcpStream::connect(srv.addr).await.unwrap();
-    assert_eq!(request(&mut s, 1, 1, &read_pdu(4, 1)).await, [3, 2, 0, 4]);
+    assert_reads(&mut s, 1, 1, 4, 4).await;
 }
 
 #[tokio::test]
@@ -52,7 +54,7 @@ async fn fc16_and_fc23_quantity_0x8000_answer_03() {
     assert_eq!(request(&mut s, 6, 1, &fc16).await, [0x90, 0x03]);
     assert_eq!(srv.bank.get(0), 0);
     assert_eq!(srv.bank.get(1), 1);
-    assert_eq!(request(&mut s, 5, 1, &read_pdu(1, 1)).await, [3, 2, 0, 1]);
+    assert_reads(&mut s, 5, 1, 1, 1).await;
     srv.shutdown().await.unwrap();
 }
 
@@ -68,7 +70,7 @@ async fn truncated_pdu_inside_a_valid_frame_answers_03() {
     );
     // an unknown function code with arbitrary payload
     assert_eq!(request(&mut s, 12, 0, &[0x41, 1, 2, 3]).await, [0xC1, 0x01]);
-    assert_eq!(request(&mut s, 13, 0, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    assert_reads(&mut s, 13, 0, 0, 0).await;
     srv.shutdown().await.unwrap();
 }
 
@@ -119,7 +121,7 @@ async fn idle_connection_is_closed_after_idle_timeout() {
     cfg.idle_timeout = Duration::from_millis(300);
     let srv = TestServer::start(cfg).await;
     let mut s = TcpStream::connect(srv.addr).await.unwrap();
-    assert_eq!(request(&mut s, 1, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    assert_reads(&mut s, 1, 1, 0, 0).await;
     let t0 = Instant::now();
     assert!(closed_within(&mut s, Duration::from_secs(2)).await);
     let idle = t0.elapsed();
@@ -132,7 +134,7 @@ async fn idle_connection_is_closed_after_idle_timeout() {
     let mut s = TcpStream::connect(srv.addr).await.unwrap();
     for tid in 0..6 {
         tokio::time::sleep(Duration::from_millis(150)).await;
-        assert_eq!(request(&mut s, tid, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+        assert_reads(&mut s, tid, 1, 0, 0).await;
     }
     srv.shutdown().await.unwrap();
 }

@@ -12,9 +12,14 @@ use server_support::{connect_from, spawn_server};
 use tokio_modbus::client::tcp::attach_slave;
 use tokio_modbus::prelude::*;
 
-async fn start() -> (
+/// The server on the default image, and a client context from loopback source
+/// `src` for unit `unit`; the sender stops the server.
+async fn start(
+    src: [u8; 4],
+    unit: Slave,
+) -> (
     Arc<SharedImage>,
-    std::net::SocketAddr,
+    client::Context,
     tokio::sync::oneshot::Sender<()>,
 ) {
     let config = load_with_env(None, HashMap::new()).expect("embedded default is valid");
@@ -23,7 +28,8 @@ async fn start() -> (
     cfg.listen = "127.0.0.1:0".parse().unwrap();
     cfg.writers = vec!["127.0.0.1/32".parse().unwrap()];
     let (addr, _stats, stop, _task) = spawn_server(cfg, image.clone()).await;
-    (image, addr, stop)
+    let ctx = attach_slave(connect_from(src, addr).await, unit);
+    (image, ctx, stop)
 }
 
 fn addr_of(image: &SharedImage, name: &str) -> u16 {
@@ -32,9 +38,7 @@ fn addr_of(image: &SharedImage, name: &str) -> u16 {
 
 #[tokio::test]
 async fn plc_writes_reach_the_image_and_controller_registers_are_read_only() {
-    let (image, addr, stop) = start().await;
-    let stream = connect_from([127, 0, 0, 1], addr).await;
-    let mut ctx = attach_slave(stream, Slave(255));
+    let (image, mut ctx, stop) = start([127, 0, 0, 1], Slave(255)).await;
 
     let hb = addr_of(&image, "plc.heartbeat");
     ctx.write_single_register(hb, 4242).await.unwrap().unwrap();
@@ -93,9 +97,7 @@ async fn plc_writes_reach_the_image_and_controller_registers_are_read_only() {
 
 #[tokio::test]
 async fn a_client_outside_writers_cannot_change_the_image() {
-    let (image, addr, stop) = start().await;
-    let stream = connect_from([127, 0, 0, 2], addr).await;
-    let mut ctx = attach_slave(stream, Slave(1));
+    let (image, mut ctx, stop) = start([127, 0, 0, 2], Slave(1)).await;
     let hb = addr_of(&image, "plc.heartbeat");
     assert_eq!(
         ctx.write_single_register(hb, 99).await.unwrap(),

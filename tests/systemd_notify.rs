@@ -164,13 +164,19 @@ fn listen_addr(line: &str) -> String {
         .to_owned()
 }
 
-#[test]
-fn ready_after_listening_then_watchdog_pings_then_stopping_and_clean_exit() {
+/// A `NOTIFY_SOCKET` in a fresh directory (`notify.sock` in it), read with a 50 ms timeout.
+fn notify_socket() -> (tempfile::TempDir, UnixDatagram) {
     let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("notify.sock");
-    let sock = UnixDatagram::bind(&path).expect("bind notify socket");
+    let sock = UnixDatagram::bind(dir.path().join("notify.sock")).expect("bind notify socket");
     sock.set_read_timeout(Some(Duration::from_millis(50)))
         .expect("read timeout");
+    (dir, sock)
+}
+
+#[test]
+fn ready_after_listening_then_watchdog_pings_then_stopping_and_clean_exit() {
+    let (dir, sock) = notify_socket();
+    let path = dir.path().join("notify.sock");
 
     // WatchdogSec=200ms: the daemon must ping every 100 ms.
     let mut daemon = Daemon::start(&path, Some(200_000));
@@ -237,11 +243,8 @@ fn ready_after_listening_then_watchdog_pings_then_stopping_and_clean_exit() {
 
 #[test]
 fn no_watchdog_pings_when_systemd_asks_for_none() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let (dir, sock) = notify_socket();
     let path = dir.path().join("notify.sock");
-    let sock = UnixDatagram::bind(&path).expect("bind notify socket");
-    sock.set_read_timeout(Some(Duration::from_millis(50)))
-        .expect("read timeout");
 
     let mut daemon = Daemon::start(&path, None);
     let (ready, early_pings) = wait_for_state(&sock, "READY=1", Duration::from_secs(20));

@@ -60,6 +60,14 @@ fn hoisting_move(
     r
 }
 
+/// Arrived, within 5 mm and with at most 0.5° of residual sway.
+#[track_caller]
+fn assert_lands(r: &RunResult) {
+    assert!(r.arrived);
+    assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
+    assert!(r.residual_sway_deg <= 0.5, "{}", r.residual_sway_deg);
+}
+
 /// Issue 11's figure: today (fixed-rope plan) 0.2 mm but 1.9° residual on this plant.
 #[test]
 fn positioning_8m_while_paying_out_from_the_end_of_acceleration() {
@@ -71,9 +79,7 @@ fn positioning_8m_while_paying_out_from_the_end_of_acceleration() {
     };
     for seed in [1, 2, 3] {
         let r = hoisting_move(&pp, 0.0, 8.0, 4.0, hoist, seed);
-        assert!(r.arrived);
-        assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
-        assert!(r.residual_sway_deg <= 0.5, "{}", r.residual_sway_deg);
+        assert_lands(&r);
     }
 }
 
@@ -96,9 +102,7 @@ fn positioning_8m_while_hoisting_through_the_deceleration() {
             speed_mps: speed,
         };
         let r = hoisting_move(&pp, 0.0, 8.0, 4.0, hoist, 4);
-        assert!(r.arrived);
-        assert!(r.final_error_m.abs() <= 0.005, "{}", r.final_error_m);
-        assert!(r.residual_sway_deg <= 0.5, "{}", r.residual_sway_deg);
+        assert_lands(&r);
     }
 }
 

@@ -36,6 +36,16 @@ pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Con
     Ok(tokio_modbus::client::tcp::attach_slave(s, Slave(255)))
 }
 
+/// A test against the daemon started with `args`: a [`Rig`] from 127.0.0.1
+/// (after its 10 cycles) runs `test`; the daemon stops when it returns.
+pub fn with_rig(args: &[&str], test: impl AsyncFnOnce(&mut Rig)) {
+    let d = super::Daemon::start(args);
+    super::rt().block_on(async {
+        let mut r = Rig::new(d.addr).await;
+        test(&mut r).await;
+    });
+}
+
 /// The PLC ([`PlcBlock`], which it derefs to) and its ideal crane.
 pub struct Rig {
     pub plc: PlcBlock<Map>,

@@ -173,6 +173,17 @@ pub async fn request(s: &mut TcpStream, tid: u16, unit: u8, pdu: &[u8]) -> Vec<u
     r[7..].to_vec()
 }
 
+/// FC3 of one register at `address` over `s` answers `value` (the bank of a fresh
+/// [`TestServer`] holds each address's own number).
+pub async fn assert_reads(s: &mut TcpStream, tid: u16, unit: u8, address: u16, value: u16) {
+    let [hi, lo] = value.to_be_bytes();
+    assert_eq!(
+        request(s, tid, unit, &read_pdu(address, 1)).await,
+        [3, 2, hi, lo],
+        "FC3 of register {address}"
+    );
+}
+
 /// FC3 PDU.
 pub fn read_pdu(address: u16, quantity: u16) -> Vec<u8> {
     let mut v = vec![0x03];

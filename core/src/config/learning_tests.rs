@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use super::*;
 
-use super::load::tests::env;
+use super::load::tests::{config_file, env};
 
 #[test]
 fn default_is_enabled_in_memory() {
@@ -32,9 +32,7 @@ fn state_directory_env_is_the_default_state_dir() {
 
 #[test]
 fn the_file_wins_over_state_directory() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("c.toml");
-    std::fs::write(&p, "[learning]\nstate_dir = \"/srv/learned\"\n").unwrap();
+    let (_dir, p) = config_file("[learning]\nstate_dir = \"/srv/learned\"\n");
     let c = load_with_env(Some(&p), env(&[("STATE_DIRECTORY", "/var/lib/x")])).unwrap();
     assert_eq!(c.learning.state_dir, Some(PathBuf::from("/srv/learned")));
     assert_eq!(c.learning.state_dir_source, StateDirSource::Config);

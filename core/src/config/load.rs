@@ -193,6 +193,14 @@ pub(super) mod tests {
             .collect()
     }
 
+    /// `text` as the config file `c.toml` in a fresh directory (gone with the `TempDir`).
+    pub(in crate::config) fn config_file(text: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.toml");
+        std::fs::write(&p, text).unwrap();
+        (dir, p)
+    }
+
     #[test]
     fn list_env_values_split_on_commas() {
         let c = load_with_env(
@@ -247,9 +255,7 @@ pub(super) mod tests {
 
     #[test]
     fn env_wins_over_the_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("c.toml");
-        std::fs::write(&p, "[control]\ncycle_ms = 20\nheartbeat_timeout_ms = 400\n").unwrap();
+        let (_dir, p) = config_file("[control]\ncycle_ms = 20\nheartbeat_timeout_ms = 400\n");
         let c = load_with_env(Some(&p), env(&[("CRANE_PLANNER__CONTROL__CYCLE_MS", "5")])).unwrap();
         assert_eq!(c.control.cycle, Duration::from_millis(5));
         assert_eq!(c.control.heartbeat_timeout, Duration::from_millis(400));

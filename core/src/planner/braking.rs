@@ -119,23 +119,27 @@ mod tests {
         .unwrap()
     }
 
+    /// `t` gives `distance_m` at `speed_mps` (to 1e-12).
+    fn brakes_in(t: &BrakingTable, speed_mps: f64, distance_m: f64) -> bool {
+        (t.distance_m(speed_mps) - distance_m).abs() < 1e-12
+    }
+
     #[test]
     fn interpolates_and_hits_points() {
         let t = paper();
-        assert!((t.distance_m(0.10) - 0.020).abs() < 1e-12);
-        assert!((t.distance_m(0.15) - 0.030).abs() < 1e-12);
-        assert!((t.distance_m(0.11) - 0.022).abs() < 1e-12);
-        assert!((t.distance_m(-0.11) - 0.022).abs() < 1e-12);
+        for (v, d) in [(0.10, 0.020), (0.15, 0.030), (0.11, 0.022), (-0.11, 0.022)] {
+            assert!(brakes_in(&t, v, d), "at {v} m/s");
+        }
     }
 
     #[test]
     fn extrapolates_from_end_segments_clamped() {
         let t = paper();
         // Below: slope 0.15 from (0.08, 0.017).
-        assert!((t.distance_m(0.06) - 0.014).abs() < 1e-12);
-        assert!((t.distance_m(0.0) - 0.005).abs() < 1e-12);
+        assert!(brakes_in(&t, 0.06, 0.014));
+        assert!(brakes_in(&t, 0.0, 0.005));
         // Above: slope 0.2 from (0.15, 0.030).
-        assert!((t.distance_m(0.20) - 0.040).abs() < 1e-12);
+        assert!(brakes_in(&t, 0.20, 0.040));
         let steep = BrakingTable::new(vec![(0.1, 0.01), (0.2, 0.05)]).unwrap();
         assert_eq!(steep.distance_m(0.0), 0.0);
         assert!(t.distance_m(f64::NAN).is_finite());
@@ -144,7 +148,7 @@ mod tests {
     #[test]
     fn single_point_is_proportional() {
         let t = BrakingTable::new(vec![(0.1, 0.02)]).unwrap();
-        assert!((t.distance_m(0.05) - 0.01).abs() < 1e-12);
+        assert!(brakes_in(&t, 0.05, 0.01));
     }
 
     #[test]

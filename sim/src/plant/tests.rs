@@ -148,23 +148,21 @@ fn dead_time_delays_the_first_motion() {
 
 #[test]
 fn chatter_below_the_band_fluctuates_and_not_above() {
-    let mut plant = Plant::new(PlantParams::default()).expect("plant");
-    run_const(&mut plant, 0.05, 3.0, 0.01);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for _ in 0..300 {
-        plant.step(0.01, 0.05);
-        lo = lo.min(plant.trolley_speed_mps());
-        hi = hi.max(plant.trolley_speed_mps());
-    }
+    // The trolley speed's range over 3 s at `speed_ref_mps`, after 3 s to settle.
+    let speed_range = |speed_ref_mps: f64| {
+        let mut plant = Plant::new(PlantParams::default()).expect("plant");
+        run_const(&mut plant, speed_ref_mps, 3.0, 0.01);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for _ in 0..300 {
+            plant.step(0.01, speed_ref_mps);
+            lo = lo.min(plant.trolley_speed_mps());
+            hi = hi.max(plant.trolley_speed_mps());
+        }
+        (lo, hi)
+    };
+    let (lo, hi) = speed_range(0.05);
     assert!(hi - lo > 0.01, "no chatter: {lo}..{hi}");
-    let mut plant = Plant::new(PlantParams::default()).expect("plant");
-    run_const(&mut plant, 0.1, 3.0, 0.01);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for _ in 0..300 {
-        plant.step(0.01, 0.1);
-        lo = lo.min(plant.trolley_speed_mps());
-        hi = hi.max(plant.trolley_speed_mps());
-    }
+    let (lo, hi) = speed_range(0.1);
     assert!(hi - lo < 1e-6, "chatter above the band: {lo}..{hi}");
 }
 
