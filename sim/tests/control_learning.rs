@@ -7,7 +7,8 @@ use crane_core::config::Config;
 use crane_core::control::axis::{command, Event};
 use crane_core::control::cycle::{ControlCycle, Diagnostics};
 use crane_core::planner::learn::LearnedState;
-use crane_core::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+use crane_core::registers::{ControllerOutputs, PlcInputs};
+use crane_core::test_support::{first_cycle, SimulatedTime};
 use crane_sim::plant::{Plant, PlantParams};
 
 const DT: f64 = 0.01;
@@ -34,22 +35,7 @@ impl Rig {
             ..PlantParams::default()
         })
         .unwrap();
-        let mut cycle = ControlCycle::new(cfg);
-        let inputs = PlcInputs {
-            heartbeat: 0,
-            rope_length_m: 4.0,
-            axes: vec![
-                AxisInputs {
-                    position_m: 1.0,
-                    target_m: 1.0,
-                    command: 0,
-                    command_seq: 0,
-                    ..Default::default()
-                };
-                cfg.axes.len()
-            ],
-        };
-        let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
+        let (cycle, inputs, out) = first_cycle(cfg, 1.0, 1.0);
         let mut rig = Rig {
             cycle,
             inputs,
@@ -61,38 +47,6 @@ impl Rig {
         };
         rig.run_for(0.2);
         rig
-    }
-
-    fn step(&mut self) {
-        self.t += DT;
-        self.plant
-            .step(DT, f64::from(self.out.axes[T].speed_ref_mps));
-        self.inputs.heartbeat = self.inputs.heartbeat.wrapping_add(1);
-        self.inputs.axes[T].position_m = self
-            .laser_stuck
-            .unwrap_or(self.plant.laser_position_m() as f32);
-        self.out = self.cycle.run(
-            self.t,
-            &self.inputs,
-            Diagnostics::default(),
-            &mut self.events,
-        );
-    }
-
-    fn run_for(&mut self, s: f64) {
-        for _ in 0..(s / DT).round() as usize {
-            self.step();
-        }
-    }
-
-    fn run_until(&mut self, s: f64, pred: impl Fn(&Rig) -> bool) -> bool {
-        for _ in 0..(s / DT).round() as usize {
-            self.step();
-            if pred(self) {
-                return true;
-            }
-        }
-        false
     }
 
     fn command(&mut self, cmd: u16, target_m: f32) {
@@ -122,6 +76,26 @@ impl Rig {
                 _ => None,
             })
             .collect()
+    }
+}
+
+impl SimulatedTime for Rig {
+    const DT_S: f64 = DT;
+
+    fn step(&mut self) {
+        self.t += DT;
+        self.plant
+            .step(DT, f64::from(self.out.axes[T].speed_ref_mps));
+        self.inputs.heartbeat = self.inputs.heartbeat.wrapping_add(1);
+        self.inputs.axes[T].position_m = self
+            .laser_stuck
+            .unwrap_or(self.plant.laser_position_m() as f32);
+        self.out = self.cycle.run(
+            self.t,
+            &self.inputs,
+            Diagnostics::default(),
+            &mut self.events,
+        );
     }
 }
 

@@ -3,8 +3,8 @@
 //! never reads the laser after the start, which is why a real VFD drive misses
 //! the target by centimetres (paper Table 2).
 
+use super::LastCycle;
 use crate::planner::profile::{sway_period_s, Segment};
-use crate::planner::sway::SwayModel;
 use crate::planner::{MoveRequest, PlanError, SpeedController, Stage, StepOutput};
 
 #[derive(Debug, Clone)]
@@ -18,11 +18,9 @@ pub struct OfflinePlanner {
     /// End of the cruise (start of the deceleration), s.
     cruise_end_s: f64,
     queued: Option<Segment>,
-    last_now_s: Option<f64>,
-    last_speed_mps: f64,
+    last: LastCycle,
     last_remaining_m: f64,
     rope_m: f64,
-    sway: SwayModel,
 }
 
 impl OfflinePlanner {
@@ -36,11 +34,9 @@ impl OfflinePlanner {
             seg: Segment::constant(0.0, 0.0),
             cruise_end_s: 0.0,
             queued: None,
-            last_now_s: None,
-            last_speed_mps: 0.0,
+            last: LastCycle::default(),
             last_remaining_m: 0.0,
             rope_m: 1.0,
-            sway: SwayModel::default(),
         }
     }
 
@@ -88,7 +84,7 @@ impl SpeedController for OfflinePlanner {
         self.rope_m = request.rope_length_m;
         self.last_remaining_m = remaining_m;
         self.queued = None;
-        self.last_now_s = Some(now_s);
+        self.last.now_s = Some(now_s);
         if v <= 0.0 {
             self.stage = Stage::Arrived;
             return Ok(());
@@ -102,7 +98,8 @@ impl SpeedController for OfflinePlanner {
 
     fn stop(&mut self, now_s: f64) {
         let now_s = self
-            .last_now_s
+            .last
+            .now_s
             .map_or(now_s, |l| if now_s >= l { now_s } else { l });
         if !now_s.is_finite() {
             return;
@@ -125,8 +122,7 @@ impl SpeedController for OfflinePlanner {
     }
 
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
-        let last = self.last_now_s;
-        let now_s = crate::planner::monotonic_now(last, now_s);
+        let now_s = crate::planner::monotonic_now(self.last.now_s, now_s);
         if rope_length_m.is_finite() && rope_length_m > 0.0 {
             self.rope_m = rope_length_m;
         }
@@ -139,25 +135,13 @@ impl SpeedController for OfflinePlanner {
         } else {
             0.0
         };
-        if let Some(l) = last {
-            let dt = now_s - l;
-            if dt > 0.0 {
-                self.sway
-                    .step((speed - self.last_speed_mps) / dt, dt, self.rope_m);
-            }
-        }
-        self.last_now_s = Some(now_s);
-        self.last_speed_mps = speed;
-        StepOutput {
-            speed_ref_mps: speed,
-            stage: self.stage,
-            remaining_m: if self.stage == Stage::Idle {
-                0.0
-            } else {
-                self.last_remaining_m
-            },
-            sway_rad: self.sway.theta_rad(),
-        }
+        let remaining_m = if self.stage == Stage::Idle {
+            0.0
+        } else {
+            self.last_remaining_m
+        };
+        self.last
+            .publish(now_s, speed, self.rope_m, self.stage, remaining_m)
     }
 
     fn stage(&self) -> Stage {
@@ -185,6 +169,6 @@ mod tests {
         }
         assert_eq!(p.stage(), Stage::Arrived);
         assert!((x - 8.0).abs() < 2e-3, "x = {x}");
-        assert!(p.sway.amplitude_rad(4.0) < 1e-3);
+        assert!(p.last.sway.amplitude_rad(4.0) < 1e-3);
     }
 }

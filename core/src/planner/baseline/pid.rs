@@ -6,8 +6,8 @@
 //! [`PidGains::arrive_tolerance_m`] for [`PidGains::arrive_hold_s`] (output then 0),
 //! `Stopping` → `Idle` for a stop (ramp to 0 at a0).
 
+use super::LastCycle;
 use crate::planner::profile::sway_period_s;
-use crate::planner::sway::SwayModel;
 use crate::planner::{MoveRequest, PlanError, SpeedController, Stage, StepOutput};
 
 /// Gains, tuned so a 4 m move at l = 4 m takes about as long as the online planner.
@@ -46,11 +46,9 @@ pub struct PidController {
     a_limit_mps2: f64,
     integral_ms: f64,
     last_error_m: Option<f64>,
-    last_now_s: Option<f64>,
-    last_speed_mps: f64,
+    last: LastCycle,
     within_since_s: Option<f64>,
     rope_m: f64,
-    sway: SwayModel,
 }
 
 impl PidController {
@@ -63,11 +61,9 @@ impl PidController {
             a_limit_mps2: v_max_mps / sway_period_s(4.0),
             integral_ms: 0.0,
             last_error_m: None,
-            last_now_s: None,
-            last_speed_mps: 0.0,
+            last: LastCycle::default(),
             within_since_s: None,
             rope_m: 4.0,
-            sway: SwayModel::default(),
         }
     }
     pub fn gains(&self) -> PidGains {
@@ -84,7 +80,7 @@ impl SpeedController for PidController {
         self.integral_ms = 0.0;
         self.last_error_m = None;
         self.within_since_s = None;
-        self.last_now_s = Some(request.now_s);
+        self.last.now_s = Some(request.now_s);
         self.stage = Stage::Cruise;
         Ok(())
     }
@@ -96,7 +92,7 @@ impl SpeedController for PidController {
     }
 
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
-        let last = self.last_now_s;
+        let last = self.last.now_s;
         let now_s = crate::planner::monotonic_now(last, now_s);
         let dt = last.map_or(0.0, |l| now_s - l);
         if rope_length_m.is_finite() && rope_length_m > 0.0 {
@@ -122,13 +118,13 @@ impl SpeedController for PidController {
                 }
                 u
             }
-            (Stage::Cruise, _) => self.last_speed_mps,
+            (Stage::Cruise, _) => self.last.speed_mps,
             _ => 0.0,
         };
         let step_max = self.a_limit_mps2 * dt.max(0.0);
         let mut speed = demand.clamp(-self.v_max_mps, self.v_max_mps).clamp(
-            self.last_speed_mps - step_max,
-            self.last_speed_mps + step_max,
+            self.last.speed_mps - step_max,
+            self.last.speed_mps + step_max,
         );
         if !speed.is_finite() {
             speed = 0.0;
@@ -143,21 +139,12 @@ impl SpeedController for PidController {
         if self.stage == Stage::Stopping && speed == 0.0 {
             self.stage = Stage::Idle;
         }
-        if dt > 0.0 {
-            self.sway
-                .step((speed - self.last_speed_mps) / dt, dt, self.rope_m);
-        }
-        self.last_now_s = Some(now_s);
-        self.last_speed_mps = speed;
-        StepOutput {
-            speed_ref_mps: speed,
-            stage: self.stage,
-            remaining_m: match self.stage {
-                Stage::Idle => 0.0,
-                _ => error.unwrap_or(0.0),
-            },
-            sway_rad: self.sway.theta_rad(),
-        }
+        let remaining_m = match self.stage {
+            Stage::Idle => 0.0,
+            _ => error.unwrap_or(0.0),
+        };
+        self.last
+            .publish(now_s, speed, self.rope_m, self.stage, remaining_m)
     }
 
     fn stage(&self) -> Stage {
