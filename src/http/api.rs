@@ -104,25 +104,26 @@ pub fn status_json(
             .enumerate()
             .map(|(i, info)| {
                 let a = live.axes.get(i).copied().unwrap_or_default();
+                let v = a.values;
                 AxisStatus {
                     name: &info.name,
                     position_min_m: info.position_min_m,
                     position_max_m: info.position_max_m,
                     v_max_mps: info.v_max_mps,
-                    stage: a.stage,
-                    stage_name: stage_name(a.stage),
-                    position_m: num(a.position_m),
+                    stage: v.stage,
+                    stage_name: stage_name(v.stage),
+                    position_m: num(v.position_m),
                     target_m: num(a.target_m),
-                    remaining_m: num(a.remaining_m),
-                    speed_ref_mps: num(a.speed_ref_mps),
-                    sway_deg: num(a.sway_deg),
-                    fault: a.fault,
-                    fault_value: num(a.fault_value),
+                    remaining_m: num(v.remaining_m),
+                    speed_ref_mps: num(v.speed_ref_mps),
+                    sway_deg: num(v.sway_deg),
+                    fault: v.fault,
+                    fault_value: num(v.fault_value),
                     moves_total: a.moves_total,
                     learned: Learned {
-                        delay_s: num(a.learned.delay_s),
-                        speed_ratio: num(a.learned.speed_ratio),
-                        moves: a.learned.moves,
+                        delay_s: num(v.learned.delay_s),
+                        speed_ratio: num(v.learned.speed_ratio),
+                        moves: v.learned.moves,
                     },
                 }
             })
@@ -229,7 +230,7 @@ impl HistoryPoint {
             axes: live
                 .axes
                 .iter()
-                .map(|a| (a.speed_ref_mps, a.sway_deg))
+                .map(|a| (a.values.speed_ref_mps, a.values.sway_deg))
                 .collect(),
         }
     }

@@ -69,16 +69,18 @@ pub fn render(input: &MetricsInput<'_>) -> String {
             residual.get_or_create(&l).set(m.residual_sway_deg);
             max_sway.get_or_create(&l).set(m.max_sway_deg);
         }
-        position.get_or_create(&l).set(a.position_m);
-        speed_ref.get_or_create(&l).set(a.speed_ref_mps);
-        sway.get_or_create(&l).set(a.sway_deg);
-        stage.get_or_create(&l).set(i64::from(a.stage));
-        fault.get_or_create(&l).set(i64::from(a.fault));
-        speed_ratio.get_or_create(&l).set(a.learned.speed_ratio);
-        delay.get_or_create(&l).set(a.learned.delay_s);
+        position.get_or_create(&l).set(a.values.position_m);
+        speed_ref.get_or_create(&l).set(a.values.speed_ref_mps);
+        sway.get_or_create(&l).set(a.values.sway_deg);
+        stage.get_or_create(&l).set(i64::from(a.values.stage));
+        fault.get_or_create(&l).set(i64::from(a.values.fault));
+        speed_ratio
+            .get_or_create(&l)
+            .set(a.values.learned.speed_ratio);
+        delay.get_or_create(&l).set(a.values.learned.delay_s);
         learned_moves
             .get_or_create(&l)
-            .set(i64::from(a.learned.moves));
+            .set(i64::from(a.values.learned.moves));
     }
     let degrees = || Unit::Other("degrees".into());
     reg.register(

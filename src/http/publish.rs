@@ -12,7 +12,9 @@ use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 
 use tokio::sync::mpsc;
 
-use super::record::{AxisCycle, AxisEvent, FinishedMove, Learned, LiveSnapshot, Recorder};
+use super::record::{
+    AxisCycle, AxisEvent, AxisValues, FinishedMove, Learned, LiveSnapshot, Recorder,
+};
 use crane_core::control::axis::{command, Event};
 use crane_core::control::cycle::status;
 use crane_core::control::ControlCycle;
@@ -128,16 +130,18 @@ impl Publisher {
         for (i, (axis, out)) in cycle.axes().iter().zip(&outputs.axes).enumerate() {
             let position_m = inputs.axes.get(i).map_or(f64::NAN, |a| a.position_m.into());
             self.axes.push(AxisCycle {
-                position_m,
-                speed_ref_mps: out.speed_ref_mps.into(),
-                stage: out.stage,
-                fault: out.fault,
-                fault_value: out.fault_value.into(),
-                sway_deg: out.sway_deg.into(),
-                remaining_m: out.remaining_m.into(),
+                values: AxisValues {
+                    position_m,
+                    speed_ref_mps: out.speed_ref_mps.into(),
+                    stage: out.stage,
+                    fault: out.fault,
+                    fault_value: out.fault_value.into(),
+                    sway_deg: out.sway_deg.into(),
+                    remaining_m: out.remaining_m.into(),
+                    learned: learned(axis.planner()),
+                },
                 moving: axis.is_moving(),
                 profile: axis.planner().plan().map(|p| p.kind),
-                learned: learned(axis.planner()),
             });
         }
         let c = self.recorder.controller_mut();

@@ -108,22 +108,30 @@ pub struct Learned {
     pub moves: u16,
 }
 
-/// One axis, as of the last cycle.
+/// What the control cycle published for one axis: the registers' values as the
+/// console shows them.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct AxisLive {
+pub struct AxisValues {
     pub position_m: f64,
-    /// Target of the current or last move (NaN before the first).
-    pub target_m: f64,
     pub speed_ref_mps: f64,
     pub stage: u16,
     pub fault: u16,
     pub fault_value: f64,
     pub sway_deg: f64,
     pub remaining_m: f64,
+    pub learned: Learned,
+}
+
+/// One axis, as of the last cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AxisLive {
+    /// The last cycle's values.
+    pub values: AxisValues,
+    /// Target of the current or last move (NaN before the first).
+    pub target_m: f64,
     pub moves_total: u64,
     pub faults_total: [u64; FAULT_CODES],
     pub last_move: Option<LastMove>,
-    pub learned: Learned,
 }
 
 /// Cycle lateness as Prometheus buckets (counts per bucket, not cumulative).
@@ -190,18 +198,11 @@ impl LiveSnapshot {
 /// This cycle's values of one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisCycle {
-    pub position_m: f64,
-    pub speed_ref_mps: f64,
-    pub stage: u16,
-    pub fault: u16,
-    pub fault_value: f64,
-    pub sway_deg: f64,
-    pub remaining_m: f64,
+    pub values: AxisValues,
     /// The planner commands (or may command) motion.
     pub moving: bool,
     /// The plan of the current or last move.
     pub profile: Option<ProfileKind>,
-    pub learned: Learned,
 }
 
 /// What happened to one axis this cycle.
@@ -322,25 +323,18 @@ impl Recorder {
                 a.open = Some(Open {
                     id: self.next_id,
                     start_s: now_s,
-                    from_m: c.position_m,
+                    from_m: c.values.position_m,
                     to_m: target_m,
                     phase: Phase::Moving,
                     max_sway_deg: 0.0,
                     fault: None,
-                    end_stage: c.stage,
+                    end_stage: c.values.stage,
                     profile: c.profile,
                     truncated: false,
                 });
                 self.next_id += 1;
             }
-            a.live.position_m = c.position_m;
-            a.live.speed_ref_mps = c.speed_ref_mps;
-            a.live.stage = c.stage;
-            a.live.fault = c.fault;
-            a.live.fault_value = c.fault_value;
-            a.live.sway_deg = c.sway_deg;
-            a.live.remaining_m = c.remaining_m;
-            a.live.learned = c.learned;
+            a.live.values = c.values;
             if let Some(mut m) = a.step(now_s, c, omega) {
                 m.axis = i;
                 finished(m);
@@ -361,24 +355,24 @@ impl AxisRecorder {
         }
         let sample = TraceSample {
             t_s: (now_s - open.start_s) as f32,
-            position_m: c.position_m as f32,
-            speed_ref_mps: c.speed_ref_mps as f32,
-            sway_deg: c.sway_deg as f32,
-            stage: c.stage,
+            position_m: c.values.position_m as f32,
+            speed_ref_mps: c.values.speed_ref_mps as f32,
+            sway_deg: c.values.sway_deg as f32,
+            stage: c.values.stage,
         };
         if self.trace.len() < TRACE_CAPACITY {
             self.trace.push(sample);
         } else {
             open.truncated = true;
         }
-        if c.sway_deg.is_finite() {
-            open.max_sway_deg = open.max_sway_deg.max(c.sway_deg.abs());
+        if c.values.sway_deg.is_finite() {
+            open.max_sway_deg = open.max_sway_deg.max(c.values.sway_deg.abs());
         }
         let phase = open.phase;
         match phase {
             Phase::Moving if !c.moving => {
                 open.phase = Phase::Settling { end_s: now_s };
-                open.end_stage = c.stage;
+                open.end_stage = c.values.stage;
                 None
             }
             Phase::Settling { end_s } if now_s - end_s >= SETTLE_S => self.finish(now_s, omega),

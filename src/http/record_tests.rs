@@ -4,20 +4,22 @@ const CYCLE_S: f64 = 0.01;
 
 fn cycle(position_m: f64, speed_ref_mps: f64, stage: Stage, moving: bool) -> AxisCycle {
     AxisCycle {
-        position_m,
-        speed_ref_mps,
-        stage: stage.code(),
-        fault: 0,
-        fault_value: 0.0,
-        sway_deg: 0.5,
-        remaining_m: 0.0,
+        values: AxisValues {
+            position_m,
+            speed_ref_mps,
+            stage: stage.code(),
+            fault: 0,
+            fault_value: 0.0,
+            sway_deg: 0.5,
+            remaining_m: 0.0,
+            learned: Learned {
+                delay_s: 0.15,
+                speed_ratio: 1.0,
+                moves: 0,
+            },
+        },
         moving,
         profile: Some(ProfileKind::Full),
-        learned: Learned {
-            delay_s: 0.15,
-            speed_ratio: 1.0,
-            moves: 0,
-        },
     }
 }
 
@@ -80,93 +82,88 @@ fn ids_count_up_and_buffers_are_reused() {
     assert_eq!(r.axes[1].trace.capacity(), TRACE_CAPACITY);
 }
 
+/// A one-axis recorder and the moves it finished.
+struct OneAxis {
+    r: Recorder,
+    done: Vec<FinishedMove>,
+}
+
+impl OneAxis {
+    fn new() -> Self {
+        Self {
+            r: Recorder::new(1),
+            done: Vec::new(),
+        }
+    }
+
+    /// Record axis 0's cycle `c` at `t_s` (rope 4 m) with `events`.
+    fn record(&mut self, t_s: f64, c: AxisCycle, events: &[(usize, AxisEvent)]) {
+        let done = &mut self.done;
+        self.r
+            .record_cycle(t_s, 4.0, &[c], events, |m| done.push(m));
+    }
+}
+
 #[test]
 fn a_fault_during_the_move_is_its_result_and_is_counted() {
-    let mut r = Recorder::new(1);
-    let mut done = Vec::new();
+    let mut a = OneAxis::new();
     let accept = [(0, AxisEvent::MoveAccepted { target_m: 5.0 })];
-    let c = cycle(1.0, 0.2, Stage::Accelerate, true);
-    r.record_cycle(0.0, 4.0, &[c], &accept, |m| done.push(m));
+    a.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
     let fault = [(0, AxisEvent::Faulted(FaultCode::PositionImplausible))];
-    let c = cycle(1.1, 0.1, Stage::Faulted, true);
-    r.record_cycle(0.01, 4.0, &[c], &fault, |m| done.push(m));
+    a.record(0.01, cycle(1.1, 0.1, Stage::Faulted, true), &fault);
     let mut t = 0.02;
     while t < 3.0 {
-        let c = cycle(1.2, 0.0, Stage::Faulted, false);
-        r.record_cycle(t, 4.0, &[c], &[], |m| done.push(m));
+        a.record(t, cycle(1.2, 0.0, Stage::Faulted, false), &[]);
         t += CYCLE_S;
     }
-    assert_eq!(done.len(), 1);
+    assert_eq!(a.done.len(), 1);
     assert_eq!(
-        done[0].result,
+        a.done[0].result,
         MoveResult::Faulted(FaultCode::PositionImplausible)
     );
-    assert_eq!(done[0].result.label(), "fault 2");
-    assert_eq!(r.live().axes[0].faults_total[2], 1);
+    assert_eq!(a.done[0].result.label(), "fault 2");
+    assert_eq!(a.r.live().axes[0].faults_total[2], 1);
     // A fault at standstill (a refused command) is counted too, no move.
     let fault = [(0, AxisEvent::Faulted(FaultCode::TargetOutOfLimits))];
-    r.record_cycle(
-        4.0,
-        4.0,
-        &[cycle(1.2, 0.0, Stage::Faulted, false)],
-        &fault,
-        |m| done.push(m),
-    );
-    assert_eq!(r.live().axes[0].faults_total[4], 1);
-    assert_eq!(done.len(), 1);
+    a.record(4.0, cycle(1.2, 0.0, Stage::Faulted, false), &fault);
+    assert_eq!(a.r.live().axes[0].faults_total[4], 1);
+    assert_eq!(a.done.len(), 1);
 }
 
 #[test]
 fn a_new_move_during_settling_finishes_the_previous_one() {
-    let mut r = Recorder::new(1);
-    let mut done = Vec::new();
+    let mut a = OneAxis::new();
     let accept = [(0, AxisEvent::MoveAccepted { target_m: 2.0 })];
-    r.record_cycle(
-        0.0,
-        4.0,
-        &[cycle(1.0, 0.1, Stage::Creep, true)],
-        &accept,
-        |m| done.push(m),
-    );
-    r.record_cycle(
-        0.5,
-        4.0,
-        &[cycle(2.0, 0.0, Stage::Arrived, false)],
-        &[],
-        |m| done.push(m),
-    );
-    assert!(done.is_empty());
-    r.record_cycle(
-        0.6,
-        4.0,
-        &[cycle(2.0, 0.1, Stage::Accelerate, true)],
-        &accept,
-        |m| done.push(m),
-    );
-    assert_eq!(done.len(), 1);
-    assert_eq!(done[0].trace.len(), 2);
-    assert!((done[0].duration_s - 0.5).abs() < 1e-9);
+    a.record(0.0, cycle(1.0, 0.1, Stage::Creep, true), &accept);
+    a.record(0.5, cycle(2.0, 0.0, Stage::Arrived, false), &[]);
+    assert!(a.done.is_empty());
+    a.record(0.6, cycle(2.0, 0.1, Stage::Accelerate, true), &accept);
+    assert_eq!(a.done.len(), 1);
+    assert_eq!(a.done[0].trace.len(), 2);
+    assert!((a.done[0].duration_s - 0.5).abs() < 1e-9);
 }
 
 #[test]
 fn a_trace_longer_than_the_buffer_is_truncated_not_grown() {
-    let mut r = Recorder::new(1);
-    let mut done = Vec::new();
+    let mut a = OneAxis::new();
     let accept = [(0, AxisEvent::MoveAccepted { target_m: 2.0 })];
     let c = cycle(1.0, 0.1, Stage::Creep, true);
-    r.record_cycle(0.0, 4.0, &[c], &accept, |m| done.push(m));
+    a.record(0.0, c, &accept);
     for k in 1..TRACE_CAPACITY + 10 {
-        r.record_cycle(k as f64 * CYCLE_S, 4.0, &[c], &[], |m| done.push(m));
+        a.record(k as f64 * CYCLE_S, c, &[]);
     }
-    assert_eq!(r.axes[0].trace.capacity(), TRACE_CAPACITY);
+    assert_eq!(a.r.axes[0].trace.capacity(), TRACE_CAPACITY);
     let end = (TRACE_CAPACITY + 10) as f64 * CYCLE_S;
     for k in 0..200 {
-        let c = cycle(2.0, 0.0, Stage::Arrived, false);
-        r.record_cycle(end + k as f64 * CYCLE_S, 4.0, &[c], &[], |m| done.push(m));
+        a.record(
+            end + k as f64 * CYCLE_S,
+            cycle(2.0, 0.0, Stage::Arrived, false),
+            &[],
+        );
     }
-    assert_eq!(done.len(), 1);
-    assert!(done[0].trace_truncated);
-    assert_eq!(done[0].trace.len(), TRACE_CAPACITY);
+    assert_eq!(a.done.len(), 1);
+    assert!(a.done[0].trace_truncated);
+    assert_eq!(a.done[0].trace.len(), TRACE_CAPACITY);
 }
 
 #[test]

@@ -4,7 +4,7 @@ use axum::body::{to_bytes, Body};
 use axum::http::{Request, StatusCode};
 use tower::ServiceExt;
 
-use super::record::{AxisLive, LastMove, LiveSnapshot, MoveResult, TraceSample};
+use super::record::{AxisLive, AxisValues, LastMove, LiveSnapshot, MoveResult, TraceSample};
 use super::*;
 
 fn state() -> Arc<ConsoleState> {
@@ -18,9 +18,13 @@ fn state() -> Arc<ConsoleState> {
     live.axes = vec![
         AxisLive::default(),
         AxisLive {
-            position_m: 4.5,
+            values: AxisValues {
+                position_m: 4.5,
+                stage: 2,
+                sway_deg: f64::NAN,
+                ..AxisValues::default()
+            },
             target_m: 9.0,
-            stage: 2,
             moves_total: 1,
             last_move: Some(LastMove {
                 id: 7,
@@ -29,7 +33,6 @@ fn state() -> Arc<ConsoleState> {
                 max_sway_deg: 2.8,
                 residual_sway_deg: 0.15,
             }),
-            sway_deg: f64::NAN,
             ..AxisLive::default()
         },
     ];
@@ -226,7 +229,7 @@ async fn bodies_are_rendered_once_per_published_cycle() {
     let s = state();
     let (_, _, a) = call(&s, "GET", "/api/status").await;
     let mut live = s.live.read();
-    live.axes[1].position_m = 5.5;
+    live.axes[1].values.position_m = 5.5;
     s.live.try_publish(&live);
     let (_, _, b) = call(&s, "GET", "/api/status").await;
     assert_eq!(a, b, "same cycle: the cached body");
@@ -249,7 +252,7 @@ async fn live_history_is_sampled_once_per_new_snapshot() {
     let mut live = s.live.read();
     live.controller.cycles += 10;
     live.controller.uptime_s += 0.1;
-    live.axes[1].speed_ref_mps = 0.25;
+    live.axes[1].values.speed_ref_mps = 0.25;
     s.live.try_publish(&live);
     s.sample_history();
     let (st, _, body) = call(&s, "GET", "/api/live").await;

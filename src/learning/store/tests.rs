@@ -111,31 +111,29 @@ fn broken_files_are_typed_errors() {
         StateFile::parse(&format!("{{\"format\":\"{FORMAT}\",\"axes\":{{}}}}")),
         Err(StoreError::Content(_))
     ));
-    // `null` for an optional value reads as "not learned" (a NaN would render so).
     let cfg = Config::default();
-    let text = file_for(&cfg).render().unwrap().replace("0.985", "null");
+    // The file for `cfg` with `from` replaced by `to`.
+    let edited = |from: &str, to: &str| file_for(&cfg).render().unwrap().replace(from, to);
+    // `null` for an optional value reads as "not learned" (a NaN would render so).
     assert_eq!(
-        StateFile::parse(&text).unwrap().axes["bridge"]
+        StateFile::parse(&edited("0.985", "null")).unwrap().axes["bridge"]
             .state
             .speed_ratio,
         None
     );
-    let text = file_for(&cfg)
-        .render()
-        .unwrap()
-        .replace("\"moves\": 1", "\"moves\": -1");
-    assert!(matches!(
-        StateFile::parse(&text),
-        Err(StoreError::Content(_))
-    ));
-    let text = file_for(&cfg)
-        .render()
-        .unwrap()
-        .replace("\"moves\"", "\"mooves\"");
-    assert!(matches!(
-        StateFile::parse(&text),
-        Err(StoreError::Content(_))
-    ));
+    // A negative count and a misspelt key are content errors.
+    for (from, to) in [
+        ("\"moves\": 1", "\"moves\": -1"),
+        ("\"moves\"", "\"mooves\""),
+    ] {
+        assert!(
+            matches!(
+                StateFile::parse(&edited(from, to)),
+                Err(StoreError::Content(_))
+            ),
+            "{from} -> {to}"
+        );
+    }
 }
 
 #[test]
