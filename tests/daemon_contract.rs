@@ -138,6 +138,7 @@ struct KinematicPlc {
 }
 
 impl KinematicPlc {
+    /// Connected, rope 4 m, at `pos`, after 11 PLC cycles.
     async fn new(d: &Daemon, pos: [f32; 2]) -> Self {
         let mut k = KinematicPlc {
             plc: Plc::new(d.addr).await,
@@ -149,8 +150,18 @@ impl KinematicPlc {
             max_step: [0.0; 2],
         };
         k.plc.write_f32("hoist.rope_length", 4.0).await;
-        k.tick().await;
+        for _ in 0..11 {
+            k.tick().await;
+        }
         k
+    }
+
+    /// Run PLC cycles for `d` (real time).
+    async fn run_for(&mut self, d: Duration) {
+        let t0 = Instant::now();
+        while t0.elapsed() < d {
+            self.tick().await;
+        }
     }
 
     async fn tick(&mut self) {
@@ -210,9 +221,6 @@ fn handshake_and_move_on_both_axes_at_once() {
     let d = Daemon::start(&[]);
     rt().block_on(async {
         let mut k = KinematicPlc::new(&d, [3.0, 5.0]).await;
-        for _ in 0..10 {
-            k.tick().await;
-        }
         assert_ne!(
             k.plc.read_u16("controller.status").await & 0b10,
             0,
@@ -244,14 +252,8 @@ fn heartbeat_lost_mid_move_faults_every_axis_with_a_ramp_down() {
     let d = Daemon::start(&[]);
     rt().block_on(async {
         let mut k = KinematicPlc::new(&d, [3.0, 5.0]).await;
-        for _ in 0..10 {
-            k.tick().await;
-        }
         k.command("trolley", 1, 20.0).await;
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(5) {
-            k.tick().await;
-        }
+        k.run_for(Duration::from_secs(5)).await;
         assert!(k.refs[1] > 0.5);
         k.heartbeat_running = false;
         let t_lost = Instant::now();
@@ -287,14 +289,8 @@ fn sigterm_mid_move_ramps_to_standstill_then_exits_0() {
     let d = Daemon::start(&[]);
     let k_final = rt().block_on(async {
         let mut k = KinematicPlc::new(&d, [3.0, 5.0]).await;
-        for _ in 0..10 {
-            k.tick().await;
-        }
         k.command("trolley", 1, 25.0).await;
-        let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(5) {
-            k.tick().await;
-        }
+        k.run_for(Duration::from_secs(5)).await;
         let pid = d.child.id().to_string();
         std::process::Command::new("kill")
             .args(["-TERM", &pid])

@@ -48,8 +48,7 @@ fn bad_positions_refuse_the_move_with_fault_3() {
                 "{what}: reset with the cause present"
             );
             r.trolley_position = None;
-            r.ticks(2).await;
-            r.reset_ok(&what).await;
+            r.reset_once_cleared(&what).await;
         }
         assert_eq!(r.max_abs_ref, 0.0);
     });
@@ -88,8 +87,7 @@ fn bad_rope_lengths_refuse_the_move_with_fault_5() {
             let (result, _, _) = r.command(TROLLEY, 3, 0.0).await;
             assert_eq!(result, 5, "{what}: reset with the cause present");
             r.rope_m = 4.0;
-            r.ticks(2).await;
-            r.reset_ok(&what).await;
+            r.reset_once_cleared(&what).await;
         }
         assert_eq!(r.max_abs_ref, 0.0);
     });
@@ -399,9 +397,7 @@ fn alternating_move_stop_every_cycle_never_gets_going() {
 /// move arrives as planned.
 #[test]
 fn repeated_move_every_cycle_runs_one_move() {
-    let d = Daemon::start(&[]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    with_rig(&[], async |r: &mut Rig| {
         let (result, _, _) = r.command(TROLLEY, 1, 8.0).await;
         assert_eq!(result, 0);
         let end = Instant::now() + Duration::from_secs(40);
@@ -440,8 +436,11 @@ fn repeated_move_every_cycle_runs_one_move() {
     });
 }
 
-fn config_file(dir: &tempfile::TempDir, server: &str) -> std::path::PathBuf {
-    common::config_file(dir, &format!("[server]\n{server}\n"))
+/// [`with_rig`] on a daemon whose config file has `server` in its `[server]` table.
+fn with_rig_on(server: &str, test: impl AsyncFnOnce(&mut Rig)) -> Daemon {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = common::config_file(&dir, &format!("[server]\n{server}\n"));
+    with_rig(&["--config", cfg.to_str().unwrap()], test)
 }
 
 async fn connect_from(local: &str, addr: SocketAddr) -> std::io::Result<tokio::net::TcpStream> {
@@ -454,12 +453,8 @@ async fn connect_from(local: &str, addr: SocketAddr) -> std::io::Result<tokio::n
 /// 01 for FC6/FC16/FC23, nothing changes, its reads work, nothing moves.
 #[test]
 fn a_non_writer_gets_01_and_nothing_changes_or_moves() {
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = config_file(&dir, r#"writers = ["127.0.0.1/32"]"#);
-    let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
-        let stream = connect_from("127.0.0.2", d.addr).await.unwrap();
+    with_rig_on(r#"writers = ["127.0.0.1/32"]"#, async |r: &mut Rig| {
+        let stream = connect_from("127.0.0.2", r.addr).await.unwrap();
         assert_eq!(stream.local_addr().unwrap().ip().to_string(), "127.0.0.2");
         let mut evil = tokio_modbus::client::tcp::attach_slave(stream, Slave(255));
         let (lo, hi) = r.map.span();
@@ -518,15 +513,11 @@ fn a_non_writer_gets_01_and_nothing_changes_or_moves() {
 /// accept (no reply to its request), and the allowed PLC is unaffected.
 #[test]
 fn a_foreign_client_is_closed_at_accept() {
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = config_file(&dir, r#"clients = ["127.0.0.1/32"]"#);
-    let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
-    rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+    let d = with_rig_on(r#"clients = ["127.0.0.1/32"]"#, async |r: &mut Rig| {
         for _ in 0..5 {
             let t = Instant::now();
             // The kernel completes the handshake; the daemon closes at accept.
-            let Ok(mut s) = connect_from("127.0.0.3", d.addr).await else {
+            let Ok(mut s) = connect_from("127.0.0.3", r.addr).await else {
                 continue;
             };
             let read = [0, 1, 0, 0, 0, 6, 255, 3, 0, 0, 0, 1];

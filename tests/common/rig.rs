@@ -37,13 +37,15 @@ pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Con
 }
 
 /// A test against the daemon started with `args`: a [`Rig`] from 127.0.0.1
-/// (after its 10 cycles) runs `test`; the daemon stops when it returns.
-pub fn with_rig(args: &[&str], test: impl AsyncFnOnce(&mut Rig)) {
+/// (after its 10 cycles) runs `test`. Returns the daemon (for its log); it
+/// stops when dropped.
+pub fn with_rig(args: &[&str], test: impl AsyncFnOnce(&mut Rig)) -> super::Daemon {
     let d = super::Daemon::start(args);
     super::rt().block_on(async {
         let mut r = Rig::new(d.addr).await;
         test(&mut r).await;
     });
+    d
 }
 
 /// The PLC ([`PlcBlock`], which it derefs to) and its ideal crane.
@@ -182,6 +184,13 @@ impl Rig {
         let (result, stage, fault) = self.command(TROLLEY, 3, 0.0).await;
         assert_eq!((result, fault), (0, 0), "{what}: reset refused");
         assert_ne!(stage, 8, "{what}: still faulted after reset");
+    }
+
+    /// The fault's cause is gone: two cycles for the daemon to see it, then
+    /// [`Rig::reset_ok`].
+    pub async fn reset_once_cleared(&mut self, what: &str) {
+        self.ticks(2).await;
+        self.reset_ok(what).await;
     }
 
     /// Tick until the trolley reports `stage` (or `limit` passes).
