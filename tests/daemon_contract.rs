@@ -55,12 +55,7 @@ fn exceptions_are_answered_as_the_contract_says() {
         let (lo, hi) = plc.map.span();
         // Whole map readable with FC3 and FC4.
         let n = hi - lo;
-        let all = plc
-            .ctx
-            .read_holding_registers(lo, n)
-            .await
-            .unwrap()
-            .unwrap();
+        let all = plc.read_words(lo, n).await;
         assert_eq!(all.len(), n as usize);
         let inp = plc.ctx.read_input_registers(lo, n).await.unwrap().unwrap();
         assert_eq!(inp.len(), n as usize);
@@ -76,24 +71,14 @@ fn exceptions_are_answered_as_the_contract_says() {
         assert_eq!(plc.read_u16("trolley.stage").await, 0);
         // A multi-register write that touches one controller register: nothing written.
         let hb = plc.map.addr("controller.heartbeat");
-        let before = plc
-            .ctx
-            .read_holding_registers(hb - 1, 1)
-            .await
-            .unwrap()
-            .unwrap();
+        let before = plc.read_words(hb - 1, 1).await;
         let e = plc
             .ctx
             .write_multiple_registers(hb - 1, &[0x1234, 0x5678])
             .await
             .unwrap();
         assert_eq!(e, Err(ExceptionCode::IllegalDataAddress));
-        let after = plc
-            .ctx
-            .read_holding_registers(hb - 1, 1)
-            .await
-            .unwrap()
-            .unwrap();
+        let after = plc.read_words(hb - 1, 1).await;
         assert_eq!(before, after);
         // Over the protocol's quantity limit: 03.
         let e = plc.ctx.read_holding_registers(lo, 126).await.unwrap();

@@ -196,25 +196,24 @@ impl Plc {
         }
     }
 
-    pub async fn read_u16(&mut self, name: &str) -> u16 {
-        let a = self.map.addr(name);
+    /// FC3 of `quantity` registers from `address` (a link error or an
+    /// exception fails the test).
+    pub async fn read_words(&mut self, address: u16, quantity: u16) -> Vec<u16> {
         self.ctx
-            .read_holding_registers(a, 1)
+            .read_holding_registers(address, quantity)
             .await
             .unwrap()
-            .unwrap()[0]
+            .unwrap()
+    }
+
+    pub async fn read_u16(&mut self, name: &str) -> u16 {
+        let a = self.map.addr(name);
+        self.read_words(a, 1).await[0]
     }
 
     pub async fn read_f32(&mut self, name: &str) -> f32 {
         let a = self.map.addr(name);
-        words_f32(
-            &self
-                .ctx
-                .read_holding_registers(a, 2)
-                .await
-                .unwrap()
-                .unwrap(),
-        )
+        words_f32(&self.read_words(a, 2).await)
     }
 
     /// Wait (at most 2 s) until `controller.heartbeat` changes: a control
