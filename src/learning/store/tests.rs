@@ -56,17 +56,22 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
         }
     );
 
-    let mut changed = cfg.clone();
-    let settings = crane_core::planner::PlannerSettings {
-        braking_table_rope_length_m: 5.0,
-        dead_time_s: 0.2,
-        ..changed.axes[0].planner.settings()
+    // `cfg` with axis 0's planner settings changed by `change`.
+    let with_axis_0 = |change: &dyn Fn(&mut crane_core::planner::PlannerSettings)| {
+        let mut changed = cfg.clone();
+        let mut settings = changed.axes[0].planner.settings();
+        change(&mut settings);
+        changed.axes[0].planner = changed.axes[0]
+            .planner
+            .clone()
+            .with_settings(settings)
+            .unwrap();
+        changed
     };
-    changed.axes[0].planner = changed.axes[0]
-        .planner
-        .clone()
-        .with_settings(settings)
-        .unwrap();
+    let changed = with_axis_0(&|s| {
+        s.braking_table_rope_length_m = 5.0;
+        s.dead_time_s = 0.2;
+    });
     assert_eq!(
         f.decide(&changed.axes)[0],
         AxisRestore::Discard {
@@ -74,16 +79,7 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
         }
     );
     // v_max is not part of what was learned against.
-    let mut changed = cfg.clone();
-    let settings = crane_core::planner::PlannerSettings {
-        v_max_mps: 0.8,
-        ..changed.axes[0].planner.settings()
-    };
-    changed.axes[0].planner = changed.axes[0]
-        .planner
-        .clone()
-        .with_settings(settings)
-        .unwrap();
+    let changed = with_axis_0(&|s| s.v_max_mps = 0.8);
     assert_eq!(
         f.decide(&changed.axes)[0],
         AxisRestore::Restore(state(0.2, 1))
