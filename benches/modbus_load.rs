@@ -344,6 +344,25 @@ fn run(n: usize, config: &std::path::Path, variant: &Variant) {
     }
 }
 
+/// One FC3 of `quantity` registers from `start` within [`REQUEST_TIMEOUT`]: its
+/// latency in µs, and `Ok(whether all `quantity` words came back)` for an answer
+/// (an exception counts as not), `Err(())` for a transport error or a timeout.
+async fn timed_read(
+    ctx: &mut tokio_modbus::client::Context,
+    start: u16,
+    quantity: u16,
+) -> (u64, Result<bool, ()>) {
+    let t = Instant::now();
+    let r =
+        tokio::time::timeout(REQUEST_TIMEOUT, ctx.read_holding_registers(start, quantity)).await;
+    let us = t.elapsed().as_micros() as u64;
+    let reply = match r {
+        Ok(Ok(answer)) => Ok(matches!(answer, Ok(ref w) if w.len() == usize::from(quantity))),
+        _ => Err(()),
+    };
+    (us, reply)
+}
+
 /// `n` clients reading the whole map flat out until `stop`; each returns its
 /// request latencies (µs) and error count.
 fn spawn_modbus_readers(
@@ -363,16 +382,11 @@ fn spawn_modbus_readers(
                     return (lat, 1);
                 };
                 while !stop.load(Ordering::Relaxed) {
-                    let t = Instant::now();
-                    let r = tokio::time::timeout(
-                        REQUEST_TIMEOUT,
-                        ctx.read_holding_registers(span_lo, span_len),
-                    )
-                    .await;
-                    lat.push(t.elapsed().as_micros() as u64);
-                    if !matches!(r, Ok(Ok(Ok(ref w))) if w.len() == usize::from(span_len)) {
+                    let (us, reply) = timed_read(&mut ctx, span_lo, span_len).await;
+                    lat.push(us);
+                    if reply != Ok(true) {
                         errors += 1;
-                        if !matches!(r, Ok(Ok(_))) {
+                        if reply.is_err() {
                             // Transport error or timeout: reconnect.
                             match tcp::connect_slave(addr, Slave(255)).await {
                                 Ok(c) => ctx = c,

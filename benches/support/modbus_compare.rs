@@ -31,11 +31,13 @@ use crane_core::registers::RegisterMap;
 use tokio_modbus::prelude::*;
 use tokio_modbus::server::tcp::Server;
 
+// The same timed request as the daemon's load clients (2 s timeout).
+use super::timed_read;
+
 /// The argument that makes this binary the plain server (its port on stdout).
 pub const PLAIN_SERVER_ARG: &str = "--plain-tokio-modbus-server";
 /// Registers per FC3 request.
 const QUANTITY: u16 = 48;
-const REQUEST_TIMEOUT: Duration = Duration::from_secs(2);
 const WARM_UP: Duration = Duration::from_millis(300);
 
 /// The plain server's registers: the daemon's span, all readable.
@@ -201,15 +203,10 @@ fn round(rt: &tokio::runtime::Runtime, server: &Proc, n: usize, dur: Duration, t
                 let mut errors = 0u64;
                 let mut ctx = tcp::connect_slave(addr, Slave(1)).await.expect("connect");
                 while !stop.load(Ordering::Relaxed) {
-                    let t0 = Instant::now();
-                    let r = tokio::time::timeout(
-                        REQUEST_TIMEOUT,
-                        ctx.read_holding_registers(start, QUANTITY),
-                    )
-                    .await;
-                    let ok = matches!(r, Ok(Ok(Ok(ref w))) if w.len() == usize::from(QUANTITY));
+                    let (us, reply) = timed_read(&mut ctx, start, QUANTITY).await;
+                    let ok = reply == Ok(true);
                     if measuring.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
-                        lat.push(u32::try_from(t0.elapsed().as_micros()).unwrap_or(u32::MAX));
+                        lat.push(u32::try_from(us).unwrap_or(u32::MAX));
                         errors += u64::from(!ok);
                     }
                     if !ok {
