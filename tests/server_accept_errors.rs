@@ -14,8 +14,7 @@ use tokio::net::TcpStream;
 
 #[tokio::test]
 async fn emfile_on_accept_restarts_the_listener_instead_of_ending_it() {
-    let srv = TestServer::start(config()).await;
-    let mut old = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut old) = TestServer::connected(config()).await;
     assert_reads(&mut old, 1, 1, 0, 0).await;
 
     // Exhaust the file descriptors, then free exactly one for the client socket:

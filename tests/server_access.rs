@@ -97,8 +97,7 @@ async fn ninth_connection_displaces_the_least_recently_active() {
 
 #[tokio::test]
 async fn a_rebooted_plc_is_served_while_its_old_connection_is_still_open() {
-    let srv = TestServer::start(config()).await;
-    let mut old = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut old) = TestServer::connected(config()).await;
     assert_reads(&mut old, 1, 255, 0, 0).await;
     // the PLC reboots: the old socket stays open (half-open on the server)
     let mut new = TcpStream::connect(srv.addr).await.unwrap();
@@ -109,8 +108,7 @@ async fn a_rebooted_plc_is_served_while_its_old_connection_is_still_open() {
     // with max_connections = 1 the newcomer displaces the old connection
     let mut cfg = config();
     cfg.max_connections = 1;
-    let srv = TestServer::start(cfg).await;
-    let mut old = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut old) = TestServer::connected(cfg).await;
     assert_reads(&mut old, 1, 255, 0, 0).await;
     let mut new = TcpStream::connect(srv.addr).await.unwrap();
     assert_reads(&mut new, 2, 255, 2, 2).await;

@@ -9,8 +9,7 @@ use tokio_modbus::prelude::*;
 
 #[tokio::test]
 async fn fc3_fc4_fc6_fc16_fc23_round_trip() {
-    let srv = TestServer::start(config()).await;
-    let mut ctx = connect_slave(srv.addr, Slave(255)).await.unwrap();
+    let (srv, mut ctx) = TestServer::with_modbus_client(config(), Slave(255)).await;
 
     assert_eq!(
         ctx.read_holding_registers(3, 4).await.unwrap(),
@@ -59,8 +58,7 @@ async fn fc3_fc4_fc6_fc16_fc23_round_trip() {
 
 #[tokio::test]
 async fn exceptions_01_02_03() {
-    let srv = TestServer::start(config()).await;
-    let mut ctx = connect_slave(srv.addr, Slave(1)).await.unwrap();
+    let (srv, mut ctx) = TestServer::with_modbus_client(config(), Slave(1)).await;
 
     // 01: coils are not served, nor FC22
     assert_eq!(
@@ -135,8 +133,7 @@ async fn unit_ids_0_1_255_served_others_answer_gateway_exception() {
 
 #[tokio::test]
 async fn shutdown_closes_open_connections_and_returns_ok() {
-    let srv = TestServer::start(config()).await;
-    let mut ctx = connect_slave(srv.addr, Slave(1)).await.unwrap();
+    let (srv, mut ctx) = TestServer::with_modbus_client(config(), Slave(1)).await;
     assert!(ctx.read_holding_registers(0, 1).await.unwrap().is_ok());
     let stats = std::sync::Arc::clone(&srv.stats);
     srv.shutdown().await.unwrap();

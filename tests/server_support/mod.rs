@@ -94,6 +94,25 @@ impl TestServer {
         }
     }
 
+    /// A server on `cfg` and one client connection to it.
+    pub async fn connected(cfg: ServerConfig) -> (Self, TcpStream) {
+        let srv = Self::start(cfg).await;
+        let s = TcpStream::connect(srv.addr).await.unwrap();
+        (srv, s)
+    }
+
+    /// A server on `cfg` and a tokio-modbus client of it for `unit`.
+    pub async fn with_modbus_client(
+        cfg: ServerConfig,
+        unit: tokio_modbus::Slave,
+    ) -> (Self, tokio_modbus::client::Context) {
+        let srv = Self::start(cfg).await;
+        let ctx = tokio_modbus::client::tcp::connect_slave(srv.addr, unit)
+            .await
+            .unwrap();
+        (srv, ctx)
+    }
+
     pub async fn shutdown(mut self) -> std::io::Result<()> {
         if let Some(tx) = self.stop.take() {
             let _ = tx.send(());
