@@ -17,24 +17,31 @@ fn run(name: &str, extra: &[&str]) -> (i32, Value, String) {
     sim::run(name, extra, &[])
 }
 
+/// [`run`] of scenario `name` with no extra arguments, and its trolley axis's
+/// report (copied out): (exit code, report, trolley, description).
+fn run_trolley(name: &str) -> (i32, Value, Value, String) {
+    let (code, r, text) = run(name, &[]);
+    let t = axis(&r, "trolley").clone();
+    (code, r, t, text)
+}
+
 /// The axis ended in `fault` with a controlled stop: stage 8, drive at rest,
 /// the reference never jumped (a ramp at a0 changes it by ~0.0025 m/s per
 /// 10 ms cycle; a jump to 0 from cruise would be ~1 m/s).
 fn assert_fault_stop(name: &str, fault: u64) {
-    let (code, r, text) = run(name, &[]);
-    let t = axis(&r, "trolley");
-    assert_eq!(u(t, "final_fault"), fault, "{name}\n{text}");
-    assert_eq!(u(t, "final_stage"), 8, "{name}\n{text}");
+    let (code, _, t, text) = run_trolley(name);
+    assert_eq!(u(&t, "final_fault"), fault, "{name}\n{text}");
+    assert_eq!(u(&t, "final_stage"), 8, "{name}\n{text}");
     assert_eq!(t["stopped"], true, "{name}\n{text}");
     assert!(t["faults_seen"]
         .as_array()
         .is_some_and(|a| a.contains(&Value::from(fault))));
     assert!(
-        f(t, "max_ref_step_mps") < 0.05,
+        f(&t, "max_ref_step_mps") < 0.05,
         "{name}: reference jumped\n{text}"
     );
     assert!(
-        f(t, "max_speed_ref_mps") > 0.5,
+        f(&t, "max_speed_ref_mps") > 0.5,
         "{name}: the move never got going\n{text}"
     );
     assert_eq!(code, 0, "{name}: expectations\n{text}");
@@ -42,14 +49,13 @@ fn assert_fault_stop(name: &str, fault: u64) {
 
 #[test]
 fn paper_8m_move_stops_within_5_mm_and_half_a_degree() {
-    let (code, r, text) = run("paper_8m", &[]);
-    let t = axis(&r, "trolley");
-    assert!(f(t, "final_error_mm") <= 5.0, "{text}");
-    assert!(f(t, "residual_sway_deg") <= 0.5, "{text}");
-    assert_eq!(u(t, "final_stage"), 6, "{text}");
-    assert_eq!(u(t, "final_fault"), 0, "{text}");
+    let (code, r, t, text) = run_trolley("paper_8m");
+    assert!(f(&t, "final_error_mm") <= 5.0, "{text}");
+    assert!(f(&t, "residual_sway_deg") <= 0.5, "{text}");
+    assert_eq!(u(&t, "final_stage"), 6, "{text}");
+    assert_eq!(u(&t, "final_fault"), 0, "{text}");
     // The paper's profile: t1 ≈ 4 s, cruise, 3.6 s decel, ~4 s creep, brake.
-    let time = f(t, "move_time_s");
+    let time = f(&t, "move_time_s");
     assert!((13.0..22.0).contains(&time), "move time {time}\n{text}");
     assert_eq!(r["passed"], true, "{text}");
     assert_eq!(code, 0, "{text}");
@@ -59,14 +65,13 @@ fn paper_8m_move_stops_within_5_mm_and_half_a_degree() {
 
 #[test]
 fn controlled_stop_mid_move_ramps_to_standstill_without_fault() {
-    let (code, r, text) = run("stop_mid_move", &[]);
-    let t = axis(&r, "trolley");
-    assert_eq!(u(t, "final_fault"), 0, "{text}");
-    assert_eq!(u(t, "final_stage"), 0, "{text}");
-    assert!(f(t, "max_ref_step_mps") < 0.05, "{text}");
+    let (code, _, t, text) = run_trolley("stop_mid_move");
+    assert_eq!(u(&t, "final_fault"), 0, "{text}");
+    assert_eq!(u(&t, "final_stage"), 0, "{text}");
+    assert!(f(&t, "max_ref_step_mps") < 0.05, "{text}");
     // Stopped well short of the 9 m target, after reaching cruise.
-    assert!(f(t, "final_position_m") < 8.0, "{text}");
-    assert!(f(t, "max_speed_ref_mps") > 0.9, "{text}");
+    assert!(f(&t, "final_position_m") < 8.0, "{text}");
+    assert!(f(&t, "max_speed_ref_mps") > 0.9, "{text}");
     assert_eq!(code, 0, "{text}");
 }
 
@@ -87,21 +92,19 @@ fn laser_stuck_is_fault_3() {
 
 #[test]
 fn laser_dropout_is_fault_3_then_reset_and_a_new_move_arrives() {
-    let (code, r, text) = run("laser_dropout", &[]);
-    let t = axis(&r, "trolley");
+    let (code, _, t, text) = run_trolley("laser_dropout");
     assert_eq!(t["faults_seen"], serde_json::json!([3]), "{text}");
-    assert_eq!(u(t, "final_fault"), 0, "{text}");
-    assert_eq!(u(t, "final_stage"), 6, "{text}");
-    assert!(f(t, "final_error_mm") <= 5.0, "{text}");
-    assert!(f(t, "max_ref_step_mps") < 0.05, "{text}");
+    assert_eq!(u(&t, "final_fault"), 0, "{text}");
+    assert_eq!(u(&t, "final_stage"), 6, "{text}");
+    assert!(f(&t, "final_error_mm") <= 5.0, "{text}");
+    assert!(f(&t, "max_ref_step_mps") < 0.05, "{text}");
     assert_eq!(code, 0, "{text}");
 }
 
 #[test]
 fn dropped_connection_stops_the_axis_and_nothing_moves_after_reconnect() {
-    let (code, r, text) = run("connection_drop", &[]);
-    let t = axis(&r, "trolley");
-    assert_eq!(u(t, "final_fault"), 1, "{text}");
+    let (code, r, t, text) = run_trolley("connection_drop");
+    assert_eq!(u(&t, "final_fault"), 1, "{text}");
     assert_eq!(t["stopped"], true, "{text}");
     assert!(u(&r, "connects") >= 2, "never reconnected\n{text}");
     assert_eq!(r["daemon_lost"], true, "{text}");
@@ -111,26 +114,24 @@ fn dropped_connection_stops_the_axis_and_nothing_moves_after_reconnect() {
 
 #[test]
 fn short_connection_blip_is_ridden_through_and_the_move_arrives() {
-    let (code, r, text) = run("connection_blip", &[]);
-    let t = axis(&r, "trolley");
+    let (code, r, t, text) = run_trolley("connection_blip");
     assert!(u(&r, "connects") >= 2, "never reconnected\n{text}");
-    assert_eq!(u(t, "final_stage"), 6, "{text}");
-    assert!(f(t, "final_error_mm") <= 5.0, "{text}");
+    assert_eq!(u(&t, "final_stage"), 6, "{text}");
+    assert!(f(&t, "final_error_mm") <= 5.0, "{text}");
     assert_eq!(code, 0, "{text}");
 }
 
 #[test]
 fn restarted_daemon_comes_up_idle_and_never_runs_the_old_command() {
-    let (code, r, text) = run("daemon_restart", &[]);
-    let t = axis(&r, "trolley");
+    let (code, r, t, text) = run_trolley("daemon_restart");
     assert!(u(&r, "connects") >= 2, "never reconnected\n{text}");
     assert_eq!(
-        u(t, "final_stage"),
+        u(&t, "final_stage"),
         0,
         "the new daemon moved on a stale command\n{text}"
     );
     assert_eq!(t["stopped"], true, "{text}");
-    assert!(f(t, "final_position_m") < 6.0, "{text}");
+    assert!(f(&t, "final_position_m") < 6.0, "{text}");
     assert_eq!(code, 0, "{text}");
 }
 
@@ -293,14 +294,13 @@ fn unmet_expectations_exit_1_and_errors_exit_2() {
 #[test]
 fn manual_joystick_release_leaves_no_sway() {
     for name in ["manual_joystick", "manual_steps"] {
-        let (code, r, text) = run(name, &[]);
-        let t = axis(&r, "trolley");
-        assert!(f(t, "residual_sway_deg") <= 0.3, "{name}\n{text}");
+        let (code, _, t, text) = run_trolley(name);
+        assert!(f(&t, "residual_sway_deg") <= 0.3, "{name}\n{text}");
         assert!(
-            f(t, "max_speed_ref_mps") > 0.5,
+            f(&t, "max_speed_ref_mps") > 0.5,
             "{name}: never moved\n{text}"
         );
-        assert_eq!(u(t, "final_stage"), 9, "{name}\n{text}");
+        assert_eq!(u(&t, "final_stage"), 9, "{name}\n{text}");
         assert_eq!(code, 0, "{name}: expectations\n{text}");
     }
 }
@@ -309,9 +309,8 @@ fn manual_joystick_release_leaves_no_sway() {
 /// while moving is fault 1 and a ramped stop.
 #[test]
 fn manual_soft_limit_and_heartbeat_loss() {
-    let (code, r, text) = run("manual_soft_limit", &[]);
-    let t = axis(&r, "trolley");
-    let at = f(t, "final_position_m");
+    let (code, _, t, text) = run_trolley("manual_soft_limit");
+    let at = f(&t, "final_position_m");
     assert!((29.5..=30.0).contains(&at), "stopped at {at}\n{text}");
     assert_eq!(code, 0, "{text}");
     assert_fault_stop("manual_heartbeat_lost", 1);
@@ -321,10 +320,9 @@ fn manual_soft_limit_and_heartbeat_loss() {
 #[test]
 fn hoisting_while_travelling_keeps_5_mm_and_half_a_degree() {
     for name in ["hoist_8m", "hoist_8m_decel"] {
-        let (code, r, text) = run(name, &[]);
-        let t = axis(&r, "trolley");
-        assert!(f(t, "final_error_mm") <= 5.0, "{name}\n{text}");
-        assert!(f(t, "residual_sway_deg") <= 0.5, "{name}\n{text}");
+        let (code, _, t, text) = run_trolley(name);
+        assert!(f(&t, "final_error_mm") <= 5.0, "{name}\n{text}");
+        assert!(f(&t, "residual_sway_deg") <= 0.5, "{name}\n{text}");
         assert_eq!(code, 0, "{name}\n{text}");
     }
 }
