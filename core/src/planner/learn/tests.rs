@@ -9,14 +9,19 @@ fn fixed(dt: f64) -> impl Fn(usize) -> f64 {
     move |_| dt
 }
 
-#[test]
-fn the_first_move_learns_the_delay_and_uses_it_for_its_own_switch() {
-    // Configured 0.10 s, the drive has 0.20 s.
+/// A planner configured with 0.10 s of dead time (its table commissioned on the
+/// drive's 0.20 s), and that drive: the 0.10 s it does not know is what it learns.
+fn configured_short_of_the_drive() -> (Planner, IdealPlant) {
     let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
         .with_dead_time_s(0.10)
         .unwrap();
-    let mut p = Planner::new(params);
-    let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+    (Planner::new(params), IdealPlant::new(4.0, 0.2, 1.0, 0.0))
+}
+
+#[test]
+fn the_first_move_learns_the_delay_and_uses_it_for_its_own_switch() {
+    // Configured 0.10 s, the drive has 0.20 s.
+    let (mut p, mut plant) = configured_short_of_the_drive();
     let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
     assert!(r.arrived);
     assert!(r.residual_deg < 0.1, "{}°", r.residual_deg);
@@ -62,11 +67,7 @@ fn stand_still(p: &mut Planner, plant: &IdealPlant, from_s: f64, s: f64) {
 }
 
 fn taught_planner() -> (Planner, IdealPlant) {
-    let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
-        .with_dead_time_s(0.1)
-        .unwrap();
-    let mut p = Planner::new(params);
-    let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+    let (mut p, mut plant) = configured_short_of_the_drive();
     let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
     stand_still(&mut p, &plant, r.move_time_s + 1.0, 2.0);
     (p, plant)
@@ -92,11 +93,7 @@ fn one_lesson_per_move_with_the_braking_measured_at_standstill() {
 #[test]
 fn stopped_and_disturbed_moves_teach_nothing() {
     for disturb in [false, true] {
-        let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
-            .with_dead_time_s(0.1)
-            .unwrap();
-        let mut p = Planner::new(params);
-        let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+        let (mut p, mut plant) = configured_short_of_the_drive();
         let stop_at = (!disturb).then_some(6.0);
         if disturb {
             // Disturbed during the move (the shell saw a target change).
@@ -121,12 +118,8 @@ fn stopped_and_disturbed_moves_teach_nothing() {
 
 #[test]
 fn learning_off_uses_the_configured_values_only() {
-    let params = commissioned_params(1.0, 0.1, 0.2, 1.0)
-        .with_dead_time_s(0.1)
-        .unwrap();
-    let mut p = Planner::new(params);
+    let (mut p, mut plant) = configured_short_of_the_drive();
     p.set_learning_enabled(false);
-    let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
     let r = run(&mut p, &mut plant, 8.0, &fixed(0.01), None);
     stand_still(&mut p, &plant, r.move_time_s + 1.0, 2.0);
     assert_eq!(p.delay_in_use_s(), 0.1);
