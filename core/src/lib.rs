@@ -17,6 +17,8 @@
 //! - [`control`]: per-axis command handshake, supervision, heartbeat watchdog,
 //!   faults and the control cycle. The thread that runs it every
 //!   `control.cycle_ms` is the daemon's (`crane_planner::control`).
+//! - `test_support` (tests only: `cfg(test)` or the `test-support` feature the
+//!   workspace's dev-dependencies turn on): fixtures the tests share.
 //!
 //! Why a crate of its own: the daemon's shell (Modbus server, console,
 //! learned-state file, systemd) and the simulator's plant and plots both depend
