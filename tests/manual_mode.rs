@@ -153,10 +153,17 @@ fn heartbeat_lost_while_moving_in_manual_is_fault_1_and_a_ramped_stop() {
         // The PLC stops beating (reads and position writes go on).
         let end = Instant::now() + Duration::from_secs(15);
         let mut faulted = None;
+        let mut last_read = Instant::now();
         while Instant::now() < end {
             r.read_all().await;
+            // Per control cycle, as the rig's tick measures it: a read that lands
+            // late under load spans several of the daemon's cycles.
+            let dt = last_read.elapsed().as_secs_f32();
+            last_read = Instant::now();
             let v = r.f32("trolley.speed_ref");
-            r.max_step = r.max_step.max((v - r.refs[TROLLEY]).abs());
+            r.max_step = r
+                .max_step
+                .max(common::step_per_cycle(v - r.refs[TROLLEY], dt));
             r.refs[TROLLEY] = v;
             r.pos[TROLLEY] += v * 0.01;
             let p = r.pos[TROLLEY];
