@@ -5,19 +5,20 @@ mod server_support;
 
 use std::time::{Duration, Instant};
 
-use server_support::{adu, closed_within, config, read_adu, read_pdu, request, TestServer};
+use server_support::{
+    adu, assert_reads, closed_within, config, read_adu, read_pdu, request, TestServer,
+};
 use tokio::io::AsyncWriteExt;
 use tokio::net::TcpStream;
 
 async fn still_serving(srv: &TestServer) {
     let mut s = TcpStream::connect(srv.addr).await.unwrap();
-    assert_eq!(request(&mut s, 1, 1, &read_pdu(4, 1)).await, [3, 2, 0, 4]);
+    assert_reads(&mut s, 1, 1, 4, 4).await;
 }
 
 #[tokio::test]
 async fn malformed_fc15_answers_01_and_the_connection_stays_usable() {
-    let srv = TestServer::start(config()).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut s) = TestServer::connected(config()).await;
     // quantity 0xFFFF with one data byte: panics tokio-modbus's decoder
     let fc15 = [0x0F, 0, 0, 0xFF, 0xFF, 1, 0xFF];
     assert_eq!(request(&mut s, 0x0101, 255, &fc15).await, [0x8F, 0x01]);
@@ -31,8 +32,7 @@ async fn malformed_fc15_answers_01_and_the_connection_stays_usable() {
 
 #[tokio::test]
 async fn fc16_and_fc23_quantity_0x8000_answer_03() {
-    let srv = TestServer::start(config()).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut s) = TestServer::connected(config()).await;
     let fc16 = [0x10, 0, 0, 0x80, 0x00, 0x00];
     assert_eq!(request(&mut s, 1, 1, &fc16).await, [0x90, 0x03]);
     let fc23 = [0x17, 0, 0, 0, 1, 0, 0, 0x80, 0x00, 0x00];
@@ -52,14 +52,13 @@ async fn fc16_and_fc23_quantity_0x8000_answer_03() {
     assert_eq!(request(&mut s, 6, 1, &fc16).await, [0x90, 0x03]);
     assert_eq!(srv.bank.get(0), 0);
     assert_eq!(srv.bank.get(1), 1);
-    assert_eq!(request(&mut s, 5, 1, &read_pdu(1, 1)).await, [3, 2, 0, 1]);
+    assert_reads(&mut s, 5, 1, 1, 1).await;
     srv.shutdown().await.unwrap();
 }
 
 #[tokio::test]
 async fn truncated_pdu_inside_a_valid_frame_answers_03() {
-    let srv = TestServer::start(config()).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut s) = TestServer::connected(config()).await;
     assert_eq!(request(&mut s, 9, 0, &[0x03, 0, 0]).await, [0x83, 0x03]);
     assert_eq!(request(&mut s, 10, 0, &[0x06, 0, 0, 0]).await, [0x86, 0x03]);
     assert_eq!(
@@ -68,14 +67,13 @@ async fn truncated_pdu_inside_a_valid_frame_answers_03() {
     );
     // an unknown function code with arbitrary payload
     assert_eq!(request(&mut s, 12, 0, &[0x41, 1, 2, 3]).await, [0xC1, 0x01]);
-    assert_eq!(request(&mut s, 13, 0, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    assert_reads(&mut s, 13, 0, 0, 0).await;
     srv.shutdown().await.unwrap();
 }
 
 #[tokio::test]
 async fn garbage_header_closes_and_the_server_keeps_accepting() {
-    let srv = TestServer::start(config()).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut s) = TestServer::connected(config()).await;
     // protocol id 1 is not Modbus
     s.write_all(&[0, 1, 0, 1, 0, 6, 1, 3, 0, 0, 0, 1])
         .await
@@ -96,8 +94,7 @@ async fn garbage_header_closes_and_the_server_keeps_accepting() {
 
 #[tokio::test]
 async fn mbap_length_0xffff_closes_without_buffering() {
-    let srv = TestServer::start(config()).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut s) = TestServer::connected(config()).await;
     let t0 = Instant::now();
     // only the header and a few bytes: tokio-modbus alone would wait for 64 KiB
     s.write_all(&[0, 1, 0, 0, 0xFF, 0xFF, 1, 3, 0, 0])
@@ -117,9 +114,8 @@ async fn mbap_length_0xffff_closes_without_buffering() {
 async fn idle_connection_is_closed_after_idle_timeout() {
     let mut cfg = config();
     cfg.idle_timeout = Duration::from_millis(300);
-    let srv = TestServer::start(cfg).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
-    assert_eq!(request(&mut s, 1, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+    let (srv, mut s) = TestServer::connected(cfg).await;
+    assert_reads(&mut s, 1, 1, 0, 0).await;
     let t0 = Instant::now();
     assert!(closed_within(&mut s, Duration::from_secs(2)).await);
     let idle = t0.elapsed();
@@ -132,15 +128,14 @@ async fn idle_connection_is_closed_after_idle_timeout() {
     let mut s = TcpStream::connect(srv.addr).await.unwrap();
     for tid in 0..6 {
         tokio::time::sleep(Duration::from_millis(150)).await;
-        assert_eq!(request(&mut s, tid, 1, &read_pdu(0, 1)).await, [3, 2, 0, 0]);
+        assert_reads(&mut s, tid, 1, 0, 0).await;
     }
     srv.shutdown().await.unwrap();
 }
 
 #[tokio::test]
 async fn pipelined_requests_are_answered_one_at_a_time_in_order() {
-    let srv = TestServer::start(config()).await;
-    let mut s = TcpStream::connect(srv.addr).await.unwrap();
+    let (srv, mut s) = TestServer::connected(config()).await;
     let mut burst = Vec::new();
     for tid in 0..5u16 {
         burst.extend(adu(tid, 1, &read_pdu(tid, 1)));

@@ -94,6 +94,25 @@ impl TestServer {
         }
     }
 
+    /// A server on `cfg` and one client connection to it.
+    pub async fn connected(cfg: ServerConfig) -> (Self, TcpStream) {
+        let srv = Self::start(cfg).await;
+        let s = TcpStream::connect(srv.addr).await.unwrap();
+        (srv, s)
+    }
+
+    /// A server on `cfg` and a tokio-modbus client of it for `unit`.
+    pub async fn with_modbus_client(
+        cfg: ServerConfig,
+        unit: tokio_modbus::Slave,
+    ) -> (Self, tokio_modbus::client::Context) {
+        let srv = Self::start(cfg).await;
+        let ctx = tokio_modbus::client::tcp::connect_slave(srv.addr, unit)
+            .await
+            .unwrap();
+        (srv, ctx)
+    }
+
     pub async fn shutdown(mut self) -> std::io::Result<()> {
         if let Some(tx) = self.stop.take() {
             let _ = tx.send(());
@@ -171,6 +190,17 @@ pub async fn request(s: &mut TcpStream, tid: u16, unit: u8, pdu: &[u8]) -> Vec<u
     );
     assert_eq!(r[6], unit, "unit id echoed");
     r[7..].to_vec()
+}
+
+/// FC3 of one register at `address` over `s` answers `value` (the bank of a fresh
+/// [`TestServer`] holds each address's own number).
+pub async fn assert_reads(s: &mut TcpStream, tid: u16, unit: u8, address: u16, value: u16) {
+    let [hi, lo] = value.to_be_bytes();
+    assert_eq!(
+        request(s, tid, unit, &read_pdu(address, 1)).await,
+        [3, 2, hi, lo],
+        "FC3 of register {address}"
+    );
 }
 
 /// FC3 PDU.

@@ -56,17 +56,22 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
         }
     );
 
-    let mut changed = cfg.clone();
-    let settings = crane_core::planner::PlannerSettings {
-        braking_table_rope_length_m: 5.0,
-        dead_time_s: 0.2,
-        ..changed.axes[0].planner.settings()
+    // `cfg` with axis 0's planner settings changed by `change`.
+    let with_axis_0 = |change: &dyn Fn(&mut crane_core::planner::PlannerSettings)| {
+        let mut changed = cfg.clone();
+        let mut settings = changed.axes[0].planner.settings();
+        change(&mut settings);
+        changed.axes[0].planner = changed.axes[0]
+            .planner
+            .clone()
+            .with_settings(settings)
+            .unwrap();
+        changed
     };
-    changed.axes[0].planner = changed.axes[0]
-        .planner
-        .clone()
-        .with_settings(settings)
-        .unwrap();
+    let changed = with_axis_0(&|s| {
+        s.braking_table_rope_length_m = 5.0;
+        s.dead_time_s = 0.2;
+    });
     assert_eq!(
         f.decide(&changed.axes)[0],
         AxisRestore::Discard {
@@ -74,16 +79,7 @@ fn a_changed_table_rope_or_dead_time_discards_only_that_axis() {
         }
     );
     // v_max is not part of what was learned against.
-    let mut changed = cfg.clone();
-    let settings = crane_core::planner::PlannerSettings {
-        v_max_mps: 0.8,
-        ..changed.axes[0].planner.settings()
-    };
-    changed.axes[0].planner = changed.axes[0]
-        .planner
-        .clone()
-        .with_settings(settings)
-        .unwrap();
+    let changed = with_axis_0(&|s| s.v_max_mps = 0.8);
     assert_eq!(
         f.decide(&changed.axes)[0],
         AxisRestore::Restore(state(0.2, 1))
@@ -128,31 +124,29 @@ fn broken_files_are_typed_errors() {
         StateFile::parse(&format!("{{\"format\":\"{FORMAT}\",\"axes\":{{}}}}")),
         Err(StoreError::Content(_))
     ));
-    // `null` for an optional value reads as "not learned" (a NaN would render so).
     let cfg = Config::default();
-    let text = file_for(&cfg).render().unwrap().replace("0.985", "null");
+    // The file for `cfg` with `from` replaced by `to`.
+    let edited = |from: &str, to: &str| file_for(&cfg).render().unwrap().replace(from, to);
+    // `null` for an optional value reads as "not learned" (a NaN would render so).
     assert_eq!(
-        StateFile::parse(&text).unwrap().axes["bridge"]
+        StateFile::parse(&edited("0.985", "null")).unwrap().axes["bridge"]
             .state
             .speed_ratio,
         None
     );
-    let text = file_for(&cfg)
-        .render()
-        .unwrap()
-        .replace("\"moves\": 1", "\"moves\": -1");
-    assert!(matches!(
-        StateFile::parse(&text),
-        Err(StoreError::Content(_))
-    ));
-    let text = file_for(&cfg)
-        .render()
-        .unwrap()
-        .replace("\"moves\"", "\"mooves\"");
-    assert!(matches!(
-        StateFile::parse(&text),
-        Err(StoreError::Content(_))
-    ));
+    // A negative count and a misspelt key are content errors.
+    for (from, to) in [
+        ("\"moves\": 1", "\"moves\": -1"),
+        ("\"moves\"", "\"mooves\""),
+    ] {
+        assert!(
+            matches!(
+                StateFile::parse(&edited(from, to)),
+                Err(StoreError::Content(_))
+            ),
+            "{from} -> {to}"
+        );
+    }
 }
 
 #[test]
