@@ -14,7 +14,10 @@
 //! Reported per server and connection count, over all rounds: requests/s,
 //! server CPU per request (utime + stime of the server process from
 //! /proc/<pid>/stat, so the daemon's control thread is included: its idle
-//! rate is printed too), latency p50/p99, and the daemon / plain ratio.
+//! rate is printed too), latency p50/p99, and the daemon / plain ratio: of the
+//! totals, and the median and range of the per-round-pair ratios (a pair runs
+//! back to back, so both see the same machine load). The header gives the load
+//! average before and after.
 //!
 //! Env: `COMPARE_CONNECTIONS=1,4,16`, `COMPARE_ROUNDS=5`, `COMPARE_ROUND_S=2`.
 
@@ -171,6 +174,8 @@ struct Tally {
     cpu_us: u64,
     errors: u64,
     lat_us: Vec<u32>,
+    /// requests/s of each round, in order (paired with the other server's).
+    round_rps: Vec<f64>,
 }
 
 impl Tally {
@@ -226,6 +231,7 @@ fn round(rt: &tokio::runtime::Runtime, server: &Proc, n: usize, dur: Duration, t
     std::thread::sleep(dur);
     stop.store(true, Ordering::Relaxed);
     let (cpu1, t1) = (server.cpu_us(), Instant::now());
+    let before = t.requests;
     for task in tasks {
         let (lat, errors) = rt.block_on(task).expect("client task");
         t.requests += lat.len() as u64;
@@ -233,6 +239,8 @@ fn round(rt: &tokio::runtime::Runtime, server: &Proc, n: usize, dur: Duration, t
         t.lat_us.extend(lat);
     }
     t.seconds += (t1 - t0).as_secs_f64();
+    t.round_rps
+        .push((t.requests - before) as f64 / (t1 - t0).as_secs_f64().max(1e-9));
     t.cpu_us += cpu1.saturating_sub(cpu0);
 }
 
@@ -270,6 +278,7 @@ pub fn section(daemon_bin: &str) {
         .build()
         .expect("client runtime");
     let mut tallies: Vec<[Tally; 2]> = conns.iter().map(|_| Default::default()).collect();
+    let load_before = load_average();
     for r in 0..rounds {
         for (i, &n) in conns.iter().enumerate() {
             // Alternate which server goes first, so neither always follows the other.
@@ -281,23 +290,25 @@ pub fn section(daemon_bin: &str) {
         }
     }
     println!(
-        "\n## Daemon vs plain tokio-modbus (FC3 × {QUANTITY} registers, {rounds} interleaved rounds × {:.1} s; daemon idle CPU {idle_us_per_s} µs/s)\n",
-        dur.as_secs_f64()
+        "\n## Daemon vs plain tokio-modbus (FC3 × {QUANTITY} registers, {rounds} interleaved rounds × {:.1} s; daemon idle CPU {idle_us_per_s} µs/s; load average {load_before} before, {} after)\n",
+        dur.as_secs_f64(),
+        load_average()
     );
-    println!("| connections | server | requests | req/s | CPU µs/request | p50 µs | p99 µs | errors | req/s ratio daemon/plain |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| connections | server | requests | req/s | CPU µs/request | p50 µs | p99 µs | errors | req/s ratio daemon/plain | per-round ratios: median (min–max) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (i, &n) in conns.iter().enumerate() {
         let ratio = tallies[i][0].rps() / tallies[i][1].rps().max(1e-9);
+        let per_round = round_ratios(&tallies[i][0].round_rps, &tallies[i][1].round_rps);
         for (s, name) in ["daemon", "plain tokio-modbus"].iter().enumerate() {
             let t = &mut tallies[i][s];
             let (p50, p99) = (t.quantile(0.5), t.quantile(0.99));
-            let ratio = if s == 0 {
-                format!("**{ratio:.2}×**")
+            let (ratio, per_round) = if s == 0 {
+                (format!("**{ratio:.2}×**"), per_round.clone())
             } else {
-                String::new()
+                (String::new(), String::new())
             };
             println!(
-                "| {n} | {name} | {} | {:.0} | {:.1} | {p50} | {p99} | {} | {ratio} |",
+                "| {n} | {name} | {} | {:.0} | {:.1} | {p50} | {p99} | {} | {ratio} | {per_round} |",
                 t.requests,
                 t.rps(),
                 t.cpu_per_request(),
@@ -305,4 +316,34 @@ pub fn section(daemon_bin: &str) {
             );
         }
     }
+}
+
+/// Daemon/plain ratio of each round pair (run back to back, so under the
+/// same machine load): median and range. Load that drifts between pairs moves
+/// the ratio of the totals; a disturbed pair moves the median little.
+fn round_ratios(daemon: &[f64], plain: &[f64]) -> String {
+    let mut r: Vec<f64> = daemon
+        .iter()
+        .zip(plain)
+        .map(|(d, p)| d / p.max(1e-9))
+        .collect();
+    if r.is_empty() {
+        return String::new();
+    }
+    r.sort_by(f64::total_cmp);
+    let n = r.len();
+    let median = if n % 2 == 1 {
+        r[n / 2]
+    } else {
+        0.5 * (r[n / 2 - 1] + r[n / 2])
+    };
+    format!("{median:.2}× ({:.2}–{:.2})", r[0], r[n - 1])
+}
+
+/// The 1-minute load average (`/proc/loadavg`), for the record.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(String::from))
+        .unwrap_or_else(|| "?".into())
 }
