@@ -3,9 +3,9 @@
 //! never reads the laser after the start, which is why a real VFD drive misses
 //! the target by centimetres (paper Table 2).
 
+use super::LastCycle;
 use crate::planner::profile::{sway_period_s, Segment};
-use crate::planner::sway::SwayModel;
-use crate::planner::{PlanError, SpeedController, Stage, StepOutput};
+use crate::planner::{MoveRequest, PlanError, SpeedController, Stage, StepOutput};
 
 #[derive(Debug, Clone)]
 pub struct OfflinePlanner {
@@ -18,11 +18,9 @@ pub struct OfflinePlanner {
     /// End of the cruise (start of the deceleration), s.
     cruise_end_s: f64,
     queued: Option<Segment>,
-    last_now_s: Option<f64>,
-    last_speed_mps: f64,
+    last: LastCycle,
     last_remaining_m: f64,
     rope_m: f64,
-    sway: SwayModel,
 }
 
 impl OfflinePlanner {
@@ -36,11 +34,9 @@ impl OfflinePlanner {
             seg: Segment::constant(0.0, 0.0),
             cruise_end_s: 0.0,
             queued: None,
-            last_now_s: None,
-            last_speed_mps: 0.0,
+            last: LastCycle::default(),
             last_remaining_m: 0.0,
             rope_m: 1.0,
-            sway: SwayModel::default(),
         }
     }
 
@@ -75,25 +71,20 @@ impl OfflinePlanner {
 }
 
 impl SpeedController for OfflinePlanner {
-    fn start_move(
-        &mut self,
-        now_s: f64,
-        position_m: f64,
-        target_m: f64,
-        rope_length_m: f64,
-    ) -> Result<(), PlanError> {
-        crate::planner::check_baseline_start(self.stage, self.v_max_mps)?;
-        crate::planner::check_move_inputs(now_s, position_m, target_m, rope_length_m)?;
-        let d = (target_m - position_m).abs();
-        let t1 = sway_period_s(rope_length_m);
+    fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
+        crate::planner::check_baseline_start(self.stage, self.v_max_mps, &request)?;
+        let (now_s, target_m) = (request.now_s, request.target_m);
+        let remaining_m = target_m - request.position_m;
+        let d = remaining_m.abs();
+        let t1 = sway_period_s(request.rope_length_m);
         let v = self.v_max_mps.min(d / t1);
-        self.direction = if target_m < position_m { -1.0 } else { 1.0 };
+        self.direction = if remaining_m < 0.0 { -1.0 } else { 1.0 };
         self.target_m = target_m;
         self.t1_s = t1;
-        self.rope_m = rope_length_m;
-        self.last_remaining_m = target_m - position_m;
+        self.rope_m = request.rope_length_m;
+        self.last_remaining_m = remaining_m;
         self.queued = None;
-        self.last_now_s = Some(now_s);
+        self.last.now_s = Some(now_s);
         if v <= 0.0 {
             self.stage = Stage::Arrived;
             return Ok(());
@@ -107,7 +98,8 @@ impl SpeedController for OfflinePlanner {
 
     fn stop(&mut self, now_s: f64) {
         let now_s = self
-            .last_now_s
+            .last
+            .now_s
             .map_or(now_s, |l| if now_s >= l { now_s } else { l });
         if !now_s.is_finite() {
             return;
@@ -130,8 +122,7 @@ impl SpeedController for OfflinePlanner {
     }
 
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
-        let last = self.last_now_s;
-        let now_s = crate::planner::monotonic_now(last, now_s);
+        let now_s = crate::planner::monotonic_now(self.last.now_s, now_s);
         if rope_length_m.is_finite() && rope_length_m > 0.0 {
             self.rope_m = rope_length_m;
         }
@@ -144,25 +135,13 @@ impl SpeedController for OfflinePlanner {
         } else {
             0.0
         };
-        if let Some(l) = last {
-            let dt = now_s - l;
-            if dt > 0.0 {
-                self.sway
-                    .step((speed - self.last_speed_mps) / dt, dt, self.rope_m);
-            }
-        }
-        self.last_now_s = Some(now_s);
-        self.last_speed_mps = speed;
-        StepOutput {
-            speed_ref_mps: speed,
-            stage: self.stage,
-            remaining_m: if self.stage == Stage::Idle {
-                0.0
-            } else {
-                self.last_remaining_m
-            },
-            sway_rad: self.sway.theta_rad(),
-        }
+        let remaining_m = if self.stage == Stage::Idle {
+            0.0
+        } else {
+            self.last_remaining_m
+        };
+        self.last
+            .publish(now_s, speed, self.rope_m, self.stage, remaining_m)
     }
 
     fn stage(&self) -> Stage {
@@ -173,11 +152,12 @@ impl SpeedController for OfflinePlanner {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_support::move_to;
 
     #[test]
     fn ideal_drive_lands_on_target_without_reading_the_laser() {
         let mut p = OfflinePlanner::new(1.0);
-        p.start_move(0.0, 0.0, 8.0, 4.0).unwrap();
+        p.start_move(move_to(8.0, 4.0)).unwrap();
         let (mut x, mut t) = (0.0, 0.0);
         let mut last = 0.0;
         while t < 30.0 && p.stage() != Stage::Arrived {
@@ -189,6 +169,6 @@ mod tests {
         }
         assert_eq!(p.stage(), Stage::Arrived);
         assert!((x - 8.0).abs() < 2e-3, "x = {x}");
-        assert!(p.sway.amplitude_rad(4.0) < 1e-3);
+        assert!(p.last.sway.amplitude_rad(4.0) < 1e-3);
     }
 }
