@@ -8,12 +8,22 @@
 //! centimetres. When the sim starts the daemon itself it therefore
 //! commissions first (unless `--no-commission`); with `--connect` the
 //! operator's config is used as it is.
+//!
+//! The daemon sees the drive through the PLC: the laser value it reads was sampled at
+//! the PLC's last exchange, and the reference it answers with reaches the drive at the
+//! next one. Whatever the phase between the two cycles, that is one PLC cycle more
+//! between a reference and the laser's answer than at the PLC itself
+//! ([`through_plc_link`]).
+//! The delay and the braking distances are therefore written as the daemon sees them:
+//! measured on the plant, plus that one PLC cycle (docs/PLC.md, "Commissioning", steps
+//! 4–5). Left out, the `direct` profile (no creep to absorb it) overshot by 3 mm on
+//! average and up to 8 mm at a 10 ms PLC cycle.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use crane_core::config::Config;
-use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time};
+use crane_sim::plant::commissioning::{measure_braking_table, measure_dead_time, through_plc_link};
 
 use crate::scenario::Scenario;
 
@@ -48,7 +58,8 @@ pub fn jump_margin_m(
     configured_m.max(needed)
 }
 
-/// Measure every axis of `cfg` on the scenario's plants.
+/// Measure every axis of `cfg` on the scenario's plants, as the daemon sees them
+/// through a PLC exchanging every `plc_cycle_s` ([`through_plc_link`]).
 pub fn measure(
     cfg: &Config,
     scenario: &Scenario,
@@ -68,6 +79,7 @@ pub fn measure(
             .map_err(|e| anyhow::anyhow!("commissioning {}: braking table: {e}", a.name))?;
             let dead_time_s = measure_dead_time(&params)
                 .map_err(|e| anyhow::anyhow!("commissioning {}: dead time: {e}", a.name))?;
+            let (table, dead_time_s) = through_plc_link(&table, dead_time_s, plc_cycle_s);
             Ok(AxisCommissioning {
                 axis: a.name.clone(),
                 braking_table: table,

@@ -6,13 +6,34 @@
 //! brake slides. Every measured move follows a 6 m warm-up move of the same planner
 //! (a crane that has been working: the speed ratio of the last move is known), the
 //! measured one starting with the load at rest.
+//!
+//! The planner sees the crane through a PLC link as over Modbus ([`PLC_CYCLE_S`]: the
+//! laser sampled at the PLC's scans, at a phase that varies with the seed, the
+//! reference taken at the next scan), and is commissioned as the daemon sees the crane
+//! through it ([`through_plc_link`]).
 
 use std::fmt;
 
 use crate::compare::{commissioned_planner_params, CompareError};
+use crate::plant::commissioning::through_plc_link;
 use crate::plant::{Plant, PlantParams};
-use crate::runner::{run_move, RunOptions};
-use crane_core::planner::{sway_period_s, MotionProfile, Planner, PlannerParams};
+use crate::runner::{run_move, PlcLink, RunOptions};
+use crane_core::planner::{sway_period_s, BrakingTable, MotionProfile, Planner, PlannerParams};
+
+/// The PLC's exchange cycle between the simulated crane and the planner, s.
+pub const PLC_CYCLE_S: f64 = 0.01;
+
+/// The PLC link of run `seed`: 10 ms scans at a phase that varies with the seed.
+fn plc_link(seed: u64) -> PlcLink {
+    PlcLink {
+        period_s: PLC_CYCLE_S,
+        phase_s: (0.0037 * seed as f64) % PLC_CYCLE_S,
+        latency_s: 0.0,
+        jitter_s: 0.0,
+        seed,
+        reference_at_scan: true,
+    }
+}
 
 /// One point of the envelope.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -127,6 +148,11 @@ pub fn compare_profiles(
         let mut figures = [ProfileFigures::default(); 2];
         for (fig, params) in figures.iter_mut().zip(&per_profile) {
             for seed in 0..seeds {
+                let opts = RunOptions {
+                    plc_link: Some(plc_link(seed)),
+                    jitter_seed: seed,
+                    ..opts.clone()
+                };
                 let r = one_case_run(params, &nominal, case, seed, &opts)?;
                 fig.runs += 1;
                 fig.arrived += usize::from(r.arrived);
@@ -164,9 +190,13 @@ fn commissioned_per_profile(
     v_min_mps: f64,
 ) -> Result<(PlantParams, [PlannerParams; 2]), CompareError> {
     let nominal = case_plant(template, case);
-    let (params, _) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
+    let (params, table) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
+    let (table, dead_time_s) = through_plc_link(&table, params.dead_time_s, PLC_CYCLE_S);
+    let braking_table = BrakingTable::new(table)?;
     let with = |profile| PlannerParams {
         profile,
+        dead_time_s,
+        braking_table: braking_table.clone(),
         ..params.clone()
     };
     Ok((
@@ -219,6 +249,7 @@ pub fn profile_traces(
     let opts = RunOptions {
         record_trace: true,
         timeout_s: 200.0,
+        plc_link: Some(plc_link(0)),
         ..RunOptions::default()
     };
     let mut out = [Vec::new(), Vec::new()];

@@ -510,6 +510,7 @@ mod tests {
             latency_s: 0.05,
             jitter_s: 0.0,
             seed: 1,
+            reference_at_scan: false,
         };
         let mut plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
         let mut c = ConstThenZero::new(0.2, 0.04);

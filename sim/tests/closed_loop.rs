@@ -448,6 +448,7 @@ fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_
                 latency_s,
                 jitter_s,
                 seed,
+                reference_at_scan: false,
             }),
             ..jittered(seed)
         };

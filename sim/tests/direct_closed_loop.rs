@@ -98,3 +98,63 @@ fn direct_is_faster_than_paper_on_the_plant() {
     );
     assert!(d.final_error_m.abs() <= 0.005 && d.residual_sway_deg <= 0.3);
 }
+
+/// Through a PLC link as over Modbus (10 ms scans at varied phases, the laser sampled
+/// at a scan, the reference taken at the next), commissioned as the daemon sees the
+/// crane through it (`through_plc_link`: delay and braking distances plus one PLC
+/// cycle): the headline moves of issue 10 within 5 mm and 0.3°, after a 6 m warm-up.
+/// Without the link in the commissioning, issue 10's headline moves through this link
+/// overshot by 3 mm on average and up to 7.9 mm in-process: the cause of the real-time
+/// misses over Modbus (docs/RESULTS.md, "Motion profiles").
+#[test]
+fn direct_through_a_plc_link_stops_within_5mm() {
+    use crane_core::planner::BrakingTable;
+    use crane_sim::plant::commissioning::through_plc_link;
+    use crane_sim::runner::{PlcLink, RunOptions};
+    let pp = plant_params(0.15, 0.05, 0.015, 66);
+    let params = commission(&pp);
+    let (table, dead_time_s) =
+        through_plc_link(params.braking_table.points(), params.dead_time_s, 0.01);
+    let params = PlannerParams {
+        dead_time_s,
+        braking_table: BrakingTable::new(table).unwrap(),
+        ..params
+    };
+    let mut worst = 0.0f64;
+    for (to, rope) in [(8.0, 4.0), (8.0, 8.0), (0.5, 4.0), (0.2, 4.0)] {
+        for seed in 0..3u64 {
+            let opts = RunOptions {
+                plc_link: Some(PlcLink {
+                    period_s: 0.01,
+                    phase_s: 0.0033 * seed as f64,
+                    latency_s: 0.0,
+                    jitter_s: 0.0,
+                    seed,
+                    reference_at_scan: true,
+                }),
+                ..closed_loop::jittered(seed)
+            };
+            let mut planner = Planner::new(params.clone());
+            closed_loop::run_with(&mut planner, &pp, (4.0, 10.0), rope, seed, &opts);
+            let r = closed_loop::run_with(&mut planner, &pp, (10.0, 10.0 + to), rope, seed, &opts);
+            let case = format!("{to} m at rope {rope}, seed {seed}");
+            eprintln!(
+                "{case}: error {:+.4} m, residual {:.3}°, {:.2} s",
+                r.final_error_m, r.residual_sway_deg, r.move_time_s
+            );
+            assert!(r.arrived, "not arrived: {case}");
+            assert!(
+                r.final_error_m.abs() <= 0.005,
+                "{case}: {}",
+                r.final_error_m
+            );
+            assert!(
+                r.residual_sway_deg <= 0.3,
+                "{case}: {}",
+                r.residual_sway_deg
+            );
+            worst = worst.max(r.final_error_m.abs());
+        }
+    }
+    eprintln!("worst {worst:.4} m");
+}

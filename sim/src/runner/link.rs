@@ -8,7 +8,9 @@ use crate::plant::Plant;
 /// A PLC between the laser and the controller, as over Modbus: the PLC samples the
 /// laser every `period_s` at its own phase and the value reaches the controller
 /// `latency_s + U(0, jitter_s)` later, in order (a late value holds back the ones
-/// behind it), so the controller sometimes sees a value twice or skips one.
+/// behind it), so the controller sometimes sees a value twice or skips one. With
+/// `reference_at_scan` the drive also gets the controller's reference only at the PLC's
+/// scans (the PLC reads it in the same exchange, as over Modbus), held between them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlcLink {
     pub period_s: f64,
@@ -17,6 +19,9 @@ pub struct PlcLink {
     pub latency_s: f64,
     pub jitter_s: f64,
     pub seed: u64,
+    /// The drive follows the reference the PLC read at its last scan (else the
+    /// controller's reference directly).
+    pub reference_at_scan: bool,
 }
 
 /// The PLC link's samples in flight.
@@ -26,6 +31,8 @@ pub(super) struct LinkState {
     next_sample_s: f64,
     in_flight: std::collections::VecDeque<(f64, f64)>,
     seen_m: f64,
+    /// The reference the PLC read at its last scan.
+    held_ref_mps: f64,
 }
 
 impl LinkState {
@@ -36,6 +43,7 @@ impl LinkState {
             next_sample_s: t_start + link.phase_s,
             in_flight: Default::default(),
             seen_m: laser_m,
+            held_ref_mps: 0.0,
         }
     }
     /// Advance the plant by `dt_s`, sampling the laser at the PLC's instants.
@@ -43,10 +51,16 @@ impl LinkState {
         let end_s = plant.time_s() + dt_s;
         while end_s - plant.time_s() > 1e-12 {
             let h = (end_s - plant.time_s()).min((self.next_sample_s - plant.time_s()).max(0.0));
+            let drive_ref = if self.link.reference_at_scan {
+                self.held_ref_mps
+            } else {
+                ref_mps
+            };
             if h > 1e-12 {
-                plant.step(h, ref_mps);
+                plant.step(h, drive_ref);
             }
             if self.next_sample_s - plant.time_s() <= 1e-12 {
+                self.held_ref_mps = ref_mps;
                 let jitter = if self.link.jitter_s > 0.0 {
                     self.rng.random_range(0.0..self.link.jitter_s)
                 } else {
