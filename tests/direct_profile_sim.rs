@@ -17,11 +17,12 @@ fn run(name: &str, profile: &str) -> (i32, Value, String) {
     (code, axis(&report, "trolley").clone(), text)
 }
 
-/// Checks accuracy, sway, final stage and the move time. `max_error_mm`: the
-/// direct profile has no creep to absorb a delay error, and over a real PLC link it
-/// stops within 5 mm in about 14 of 15 runs (worst seen 7.7 mm, an overshoot); that
-/// is why `paper` stays the default (docs/RESULTS.md, "Motion profiles").
-fn assert_direct(name: &str, max_time_s: f64, max_error_mm: f64) {
+/// Checks accuracy (issue 10's 5 mm), sway, final stage and the move time. The direct
+/// profile has no creep to absorb a delay error: crane-sim commissions the delay and
+/// the braking table as the daemon sees them through the PLC link (one PLC cycle more
+/// than at the drive, `sim/commission.rs`); without that it overshot by up to 7.7 mm.
+fn assert_direct(name: &str, max_time_s: f64) {
+    let max_error_mm = 5.0;
     let (code, t, text) = run(name, "direct");
     // crane-sim's own expectation (5 mm) may miss; a fault or a wrong stage may not.
     assert!(code == 0 || code == 1, "{text}");
@@ -35,14 +36,14 @@ fn assert_direct(name: &str, max_time_s: f64, max_error_mm: f64) {
 
 #[test]
 fn direct_8m_at_rope_4m_over_modbus() {
-    // Goal 12.8 s (1.05 × the 12.2 s bound); measured 12.37 s.
-    assert_direct("direct_8m_rope4", 13.3, 10.0);
+    // Goal 12.8 s (1.05 × the 12.2 s bound), 5 mm; measured 12.3–12.7 s, 0.0–3.6 mm.
+    assert_direct("direct_8m_rope4", 13.3);
 }
 
 #[test]
 fn direct_short_move_over_modbus() {
-    // Goal 5.5 s; measured 4.31 s.
-    assert_direct("direct_short_0p5m", 5.5, 5.0);
+    // Goal 5.5 s, 5 mm; measured 4.31 s.
+    assert_direct("direct_short_0p5m", 5.5);
 }
 
 #[test]

@@ -31,9 +31,10 @@ fn commission(pp: &PlantParams) -> PlannerParams {
 
 /// A 6 m move first (the crane has been working), then moves 0.2–25 m at ropes
 /// 3–12 m on every drive: within 0.3°, and within 5 mm on drives whose lag is at most
-/// 0.08 s. Known limit: the prediction treats the lag as part of a pure delay, so a
-/// long lag (0.12–0.15 s) leaves up to 8 mm (measured; the paper profile, which brakes
-/// from a steady creep, holds 5 mm there), asserted at 10 mm.
+/// 0.12 s (measured: 4.0 mm worst). Known limit: the prediction treats the lag as part
+/// of a pure delay, so the longest lag (0.15 s) leaves up to 7.1 mm (measured; the
+/// paper profile, which brakes from a steady creep, holds 5 mm there), asserted at
+/// 10 mm.
 #[test]
 fn direct_stops_within_5mm_and_0_3_degrees_on_every_drive() {
     let moves = [
@@ -58,7 +59,7 @@ fn direct_stops_within_5mm_and_0_3_degrees_on_every_drive() {
                 let r = one_move(&mut planner, &pp, from, to, rope, seed + m as u64);
                 let case = format!("drive {dead}+{lag} slip {slip} rope {rope} {from}->{to}");
                 assert!(r.arrived, "not arrived: {case}");
-                let limit = if lag <= 0.08 { 0.005 } else { 0.010 };
+                let limit = if lag <= 0.12 { 0.005 } else { 0.010 };
                 assert!(
                     r.final_error_m.abs() <= limit,
                     "{case}: error {}",

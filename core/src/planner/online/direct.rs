@@ -9,7 +9,8 @@
 //! ramp is at most `a_lim`.
 //!
 //! Closed on the laser, with the speed ratio `k`, the effective delay `τ` (+ half a
-//! cycle for the held reference) and the braking model `d_b`, the predicted travel
+//! cycle for the held reference) and the braking model `d_b` (the learned one once it
+//! was taught [`LEARNED_BRAKING_MIN_MEASUREMENTS`] brakes), the predicted travel
 //! from now is `k·(in-flight + ∫ref to the brake point) − k·v_b·τ + d_b(v_b, a_f)`:
 //! - **decelerate start**: the base deceleration starts (back-dated within the cycle)
 //!   when the laser remaining falls to the travel predicted for "decelerate now";
@@ -50,6 +51,14 @@ const WARP_FILTER_S: f64 = 0.3;
 const WARP_SLEW_S: f64 = 0.5;
 /// The learned delay is used once this many moves taught it.
 pub const LEARNED_DELAY_MIN_MOVES: u16 = 3;
+/// The learned braking model is used once this many brakes taught it; before, the
+/// configured table (averaged over the commissioning's runs). One brake measurement
+/// carries the laser noise at the brake start, the chatter and that brake's slide, and
+/// the learned fit gives it most of the weight: a direct stop, with no creep to absorb
+/// it, scattered by ±2 mm more after one taught brake (measured through a 10 ms PLC
+/// link, 8 m at rope 4 m: worst 2.2 → 1.6 mm over 10 seeds). Same rule as the delay
+/// ([`LEARNED_DELAY_MIN_MOVES`]).
+pub const LEARNED_BRAKING_MIN_MEASUREMENTS: u32 = 3;
 /// Warp corrections stop this long (profile time) before the brake point, s.
 const WARP_HOLD_S: f64 = 0.3;
 
@@ -353,16 +362,25 @@ impl Planner {
         }
     }
 
+    /// Braking distance from `v_mps` at `decel_mps2`, ratio `k`: the learned model once
+    /// [`LEARNED_BRAKING_MIN_MEASUREMENTS`] brakes taught it, else the configured table.
+    fn direct_braking_m(&self, v_mps: f64, decel_mps2: f64, k: f64) -> f64 {
+        let taught = self.learn.braking.map_or(0, |b| b.measurements);
+        if taught >= LEARNED_BRAKING_MIN_MEASUREMENTS {
+            self.brake_model.distance_with_ratio_m(v_mps, decel_mps2, k)
+        } else {
+            self.brake_model
+                .table_distance_with_ratio_m(v_mps, decel_mps2, k)
+        }
+    }
+
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
     fn direct_predicted_m(&self, mv: &ShapedMove, s: f64, warp: f64) -> (f64, f64, Brake) {
         let (k, tau) = self.direct_drive();
         let brake = mv.brake(self.params.v_min_mps);
         let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
-        let end = self
-            .brake_model
-            .distance_with_ratio_m(brake.v_mps, brake.decel_mps2, k)
-            - k * brake.v_mps * tau;
+        let end = self.direct_braking_m(brake.v_mps, brake.decel_mps2, k) - k * brake.v_mps * tau;
         (k * (inflight + to_brake / warp) + end, to_brake, brake)
     }
 
