@@ -191,17 +191,14 @@ fn commissioned_per_profile(
 ) -> Result<(PlantParams, [PlannerParams; 2]), CompareError> {
     let nominal = case_plant(template, case);
     let (params, table) = commissioned_planner_params(&nominal, 4.0, v_max_mps, v_min_mps)?;
-    let (table, dead_time_s) = through_plc_link(&table, params.dead_time_s, PLC_CYCLE_S);
-    let braking_table = BrakingTable::new(table)?;
-    let with = |profile| PlannerParams {
-        profile,
-        dead_time_s,
-        braking_table: braking_table.clone(),
-        ..params.clone()
-    };
+    let (table, dead_time_s) = through_plc_link(&table, params.dead_time_s(), PLC_CYCLE_S);
+    let params = params
+        .with_dead_time_s(dead_time_s)?
+        .with_braking_table(BrakingTable::new(table)?);
+    let with = |profile| params.clone().with_profile(profile);
     Ok((
         nominal,
-        [with(MotionProfile::Paper), with(MotionProfile::Direct)],
+        [with(MotionProfile::Paper)?, with(MotionProfile::Direct)?],
     ))
 }
 

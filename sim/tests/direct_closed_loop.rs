@@ -84,10 +84,7 @@ fn direct_is_faster_than_paper_on_the_plant() {
     let pp = plant_params(0.15, 0.05, 0.015, 55);
     let params = commission(&pp);
     let mut direct = Planner::new(params.clone());
-    let mut paper = Planner::new(PlannerParams {
-        profile: MotionProfile::Paper,
-        ..params
-    });
+    let mut paper = Planner::new(params.with_profile(MotionProfile::Paper).unwrap());
     let d = one_move(&mut direct, &pp, 0.0, 8.0, 4.0, 5);
     let p = one_move(&mut paper, &pp, 0.0, 8.0, 4.0, 5);
     assert!(d.arrived && p.arrived);
@@ -115,12 +112,11 @@ fn direct_through_a_plc_link_stops_within_5mm() {
     let pp = plant_params(0.15, 0.05, 0.015, 66);
     let params = commission(&pp);
     let (table, dead_time_s) =
-        through_plc_link(params.braking_table.points(), params.dead_time_s, 0.01);
-    let params = PlannerParams {
-        dead_time_s,
-        braking_table: BrakingTable::new(table).unwrap(),
-        ..params
-    };
+        through_plc_link(params.braking_table().points(), params.dead_time_s(), 0.01);
+    let params = params
+        .with_dead_time_s(dead_time_s)
+        .unwrap()
+        .with_braking_table(BrakingTable::new(table).unwrap());
     let mut worst = 0.0f64;
     for (to, rope) in [(8.0, 4.0), (8.0, 8.0), (0.5, 4.0), (0.2, 4.0)] {
         for seed in 0..3u64 {
