@@ -31,9 +31,10 @@ fn commission(pp: &PlantParams) -> PlannerParams {
 
 /// A 6 m move first (the crane has been working), then moves 0.2–25 m at ropes
 /// 3–12 m on every drive: within 0.3°, and within 5 mm on drives whose lag is at most
-/// 0.08 s. Known limit: the prediction treats the lag as part of a pure delay, so a
-/// long lag (0.12–0.15 s) leaves up to 8 mm (measured; the paper profile, which brakes
-/// from a steady creep, holds 5 mm there), asserted at 10 mm.
+/// 0.12 s (measured: 4.0 mm worst). Known limit: the prediction treats the lag as part
+/// of a pure delay, so the longest lag (0.15 s) leaves up to 7.1 mm (measured; the
+/// paper profile, which brakes from a steady creep, holds 5 mm there), asserted at
+/// 10 mm.
 #[test]
 fn direct_stops_within_5mm_and_0_3_degrees_on_every_drive() {
     let moves = [
@@ -58,7 +59,7 @@ fn direct_stops_within_5mm_and_0_3_degrees_on_every_drive() {
                 let r = one_move(&mut planner, &pp, from, to, rope, seed + m as u64);
                 let case = format!("drive {dead}+{lag} slip {slip} rope {rope} {from}->{to}");
                 assert!(r.arrived, "not arrived: {case}");
-                let limit = if lag <= 0.08 { 0.005 } else { 0.010 };
+                let limit = if lag <= 0.12 { 0.005 } else { 0.010 };
                 assert!(
                     r.final_error_m.abs() <= limit,
                     "{case}: error {}",
@@ -94,4 +95,63 @@ fn direct_is_faster_than_paper_on_the_plant() {
         p.move_time_s
     );
     assert!(d.final_error_m.abs() <= 0.005 && d.residual_sway_deg <= 0.3);
+}
+
+/// Through a PLC link as over Modbus (10 ms scans at varied phases, the laser sampled
+/// at a scan, the reference taken at the next), commissioned as the daemon sees the
+/// crane through it (`through_plc_link`: delay and braking distances plus one PLC
+/// cycle): the headline moves of issue 10 within 5 mm and 0.3°, after a 6 m warm-up.
+/// Without the link in the commissioning, issue 10's headline moves through this link
+/// overshot by 3 mm on average and up to 7.9 mm in-process: the cause of the real-time
+/// misses over Modbus (docs/RESULTS.md, "Motion profiles").
+#[test]
+fn direct_through_a_plc_link_stops_within_5mm() {
+    use crane_core::planner::BrakingTable;
+    use crane_sim::plant::commissioning::through_plc_link;
+    use crane_sim::runner::{PlcLink, RunOptions};
+    let pp = plant_params(0.15, 0.05, 0.015, 66);
+    let params = commission(&pp);
+    let (table, dead_time_s) =
+        through_plc_link(params.braking_table().points(), params.dead_time_s(), 0.01);
+    let params = params
+        .with_dead_time_s(dead_time_s)
+        .unwrap()
+        .with_braking_table(BrakingTable::new(table).unwrap());
+    let mut worst = 0.0f64;
+    for (to, rope) in [(8.0, 4.0), (8.0, 8.0), (0.5, 4.0), (0.2, 4.0)] {
+        for seed in 0..3u64 {
+            let opts = RunOptions {
+                plc_link: Some(PlcLink {
+                    period_s: 0.01,
+                    phase_s: 0.0033 * seed as f64,
+                    latency_s: 0.0,
+                    jitter_s: 0.0,
+                    seed,
+                    reference_at_scan: true,
+                }),
+                ..closed_loop::jittered(seed)
+            };
+            let mut planner = Planner::new(params.clone());
+            closed_loop::run_with(&mut planner, &pp, (4.0, 10.0), rope, seed, &opts);
+            let r = closed_loop::run_with(&mut planner, &pp, (10.0, 10.0 + to), rope, seed, &opts);
+            let case = format!("{to} m at rope {rope}, seed {seed}");
+            eprintln!(
+                "{case}: error {:+.4} m, residual {:.3}°, {:.2} s",
+                r.final_error_m, r.residual_sway_deg, r.move_time_s
+            );
+            assert!(r.arrived, "not arrived: {case}");
+            assert!(
+                r.final_error_m.abs() <= 0.005,
+                "{case}: {}",
+                r.final_error_m
+            );
+            assert!(
+                r.residual_sway_deg <= 0.3,
+                "{case}: {}",
+                r.residual_sway_deg
+            );
+            worst = worst.max(r.final_error_m.abs());
+        }
+    }
+    eprintln!("worst {worst:.4} m");
 }
