@@ -83,13 +83,14 @@ fn assert_direct(name: &str, max_time_s: f64) {
 
 #[test]
 fn direct_8m_at_rope_4m_over_modbus() {
-    // Goal 12.8 s (1.05 × the 12.2 s bound), 5 mm; measured 12.3–12.7 s, 0.0–3.6 mm.
+    // Goal 12.8 s (1.05 × the 12.2 s bound), 5 mm; measured 12.41–12.76 s, worst 2.1 mm
+    // over 15 runs (docs/RESULTS.md).
     assert_direct("direct_8m_rope4", 13.3);
 }
 
 #[test]
 fn direct_short_move_over_modbus() {
-    // Goal 5.5 s, 5 mm; measured 4.31 s.
+    // Goal 5.5 s, 5 mm; measured 4.23–4.48 s, worst 3.0 mm over 5 runs.
     assert_direct("direct_short_0p5m", 5.5);
 }
 
