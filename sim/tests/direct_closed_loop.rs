@@ -3,6 +3,7 @@
 
 use crane_core::planner::{MotionProfile, Planner, PlannerParams};
 use crane_sim::plant::PlantParams;
+use crane_sim::runner::RunResult;
 
 #[path = "common/closed_loop.rs"]
 mod closed_loop;
@@ -22,6 +23,22 @@ fn plant_params(dead_s: f64, lag_s: f64, slip: f64, seed: u64) -> PlantParams {
         brake_slide_max_m: 0.0015,
         ..drive(dead_s, lag_s, slip, seed)
     }
+}
+
+/// `r` arrived within `max_error_m` and 0.3° of residual sway (`case` names it).
+#[track_caller]
+fn assert_lands(r: &RunResult, case: &str, max_error_m: f64) {
+    assert!(r.arrived, "not arrived: {case}");
+    assert!(
+        r.final_error_m.abs() <= max_error_m,
+        "{case}: error {}",
+        r.final_error_m
+    );
+    assert!(
+        r.residual_sway_deg <= 0.3,
+        "{case}: sway {}",
+        r.residual_sway_deg
+    );
 }
 
 /// Commission the planner (direct profile) on the plant.
@@ -58,18 +75,8 @@ fn direct_stops_within_5mm_and_0_3_degrees_on_every_drive() {
                 }
                 let r = one_move(&mut planner, &pp, from, to, rope, seed + m as u64);
                 let case = format!("drive {dead}+{lag} slip {slip} rope {rope} {from}->{to}");
-                assert!(r.arrived, "not arrived: {case}");
                 let limit = if lag <= 0.12 { 0.005 } else { 0.010 };
-                assert!(
-                    r.final_error_m.abs() <= limit,
-                    "{case}: error {}",
-                    r.final_error_m
-                );
-                assert!(
-                    r.residual_sway_deg <= 0.3,
-                    "{case}: sway {}",
-                    r.residual_sway_deg
-                );
+                assert_lands(&r, &case, limit);
                 worst_err = worst_err.max(r.final_error_m.abs());
                 worst_sway = worst_sway.max(r.residual_sway_deg);
             }
@@ -139,17 +146,7 @@ fn direct_through_a_plc_link_stops_within_5mm() {
                 "{case}: error {:+.4} m, residual {:.3}°, {:.2} s",
                 r.final_error_m, r.residual_sway_deg, r.move_time_s
             );
-            assert!(r.arrived, "not arrived: {case}");
-            assert!(
-                r.final_error_m.abs() <= 0.005,
-                "{case}: {}",
-                r.final_error_m
-            );
-            assert!(
-                r.residual_sway_deg <= 0.3,
-                "{case}: {}",
-                r.residual_sway_deg
-            );
+            assert_lands(&r, &case, 0.005);
             worst = worst.max(r.final_error_m.abs());
         }
     }
