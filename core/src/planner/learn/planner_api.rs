@@ -190,11 +190,8 @@ impl Planner {
     /// At the end of stage 1 of a full profile (1→2 or 1→3): take this move's stage-1
     /// delay when it is trustworthy and plausible; it is in use from now on.
     pub(in crate::planner) fn learn_stage1_done(&mut self) {
-        if !self.learn.enabled {
-            return;
-        }
         let delay = self.plausible_delay_s(self.speed_ratio.stage1_delay_s());
-        if let Some(rec) = self.learn.current.as_mut() {
+        if let Some(rec) = self.move_being_learned() {
             rec.stage1_delay_s = delay;
         }
     }
@@ -202,12 +199,18 @@ impl Planner {
     /// At the end of stage 3 (3→4): take this move's stage-3 delay when it is
     /// trustworthy and plausible; the move teaches it.
     pub(in crate::planner) fn learn_stage3_done(&mut self) {
-        if !self.learn.enabled {
-            return;
-        }
         let delay = self.plausible_delay_s(self.speed_ratio.stage3_delay_s());
-        if let Some(rec) = self.learn.current.as_mut() {
+        if let Some(rec) = self.move_being_learned() {
             rec.stage3_delay_s = delay;
+        }
+    }
+
+    /// The record of the move in progress, while learning is on.
+    fn move_being_learned(&mut self) -> Option<&mut MoveRecord> {
+        if self.learn.enabled {
+            self.learn.current.as_mut()
+        } else {
+            None
         }
     }
 
