@@ -302,7 +302,7 @@ fn persist(writer: Option<&StateWriter>, axis: &str, i: usize, state: LearnedSta
 }
 
 /// `delay 0.150 → 0.198 s, speed ratio 1.0000 → 0.9850, braking distance 0.020 → 0.041 m (measured 0.043 m); delay fits stage 1 0.214 s, stage 3 0.198 s`
-/// (`NaN` for a fit the move did not have)
+/// (`none` for a fit the move did not have)
 /// (formatted only when the log line is written; no allocation of its own).
 struct LessonLine<'a>(&'a Lesson);
 
@@ -322,15 +322,26 @@ impl std::fmt::Display for LessonLine<'_> {
         if let Some(m) = l.measured_braking_m {
             write!(f, " (measured {m:.3} m)")?;
         }
-        let fit = |d: Option<f64>| d.map_or(f64::NAN, |d| d);
         let (d1, d3) = l.measured_delay_s;
         write!(
             f,
-            "; delay fits stage 1 {:.3} s, stage 3 {:.3} s",
-            fit(d1),
-            fit(d3)
-        )?;
-        Ok(())
+            "; delay fits stage 1 {}, stage 3 {}",
+            DelayFit(d1),
+            DelayFit(d3)
+        )
+    }
+}
+
+/// One delay fit of a [`LessonLine`]: `0.214 s`, or `none` (the move had no
+/// trustworthy fit) rather than a `NaN` the commissioning engineer must decode.
+struct DelayFit(Option<f64>);
+
+impl std::fmt::Display for DelayFit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(d) => write!(f, "{d:.3} s"),
+            None => f.write_str("none"),
+        }
     }
 }
 
@@ -371,5 +382,27 @@ fn log_event(axis: &str, e: &Event) {
                 "command 4: learned state forgotten, back to the config"
             )
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lesson_line_names_a_missing_delay_fit_none() {
+        let lesson = Lesson {
+            delay_s: (0.15, 0.213),
+            speed_ratio: (1.0, 0.9851),
+            braking_distance_m: (0.020, 0.039),
+            measured_braking_m: Some(0.041),
+            measured_delay_s: (None, Some(0.2134)),
+            moves: 1,
+        };
+        assert_eq!(
+            LessonLine(&lesson).to_string(),
+            "delay 0.150 → 0.213 s, speed ratio 1.0000 → 0.9851, braking distance 0.020 → 0.039 m \
+             (measured 0.041 m); delay fits stage 1 none, stage 3 0.213 s"
+        );
     }
 }
