@@ -103,29 +103,23 @@ pub fn measure_braking_table(
     Ok(table)
 }
 
-/// What a PLC exchanging every `plc_cycle_s` adds between the controller's reference
-/// and the laser value that answers it, s: one PLC cycle. The value the controller
-/// reads is up to one cycle old, and the reference it answers with waits for the rest
-/// of that cycle until the PLC takes it, whatever the phase between the two cycles.
-pub fn plc_link_delay_s(plc_cycle_s: f64) -> f64 {
-    plc_cycle_s
-}
-
 /// A braking table and drive delay measured on the plant, as the controller sees them
-/// through a PLC exchanging every `plc_cycle_s` ([`plc_link_delay_s`]): the delay plus
-/// the link, each `d_b` plus `v_b`·link (the brake command reaches the drive that much
-/// later than the reading it was decided on).
+/// through a PLC exchanging every `plc_cycle_s`. The link adds one PLC cycle between
+/// the controller's reference and the laser value that answers it: the value the
+/// controller reads is up to one cycle old, and the reference it answers with waits
+/// for the rest of that cycle until the PLC takes it, whatever the phase between the
+/// two cycles. So: the delay plus one cycle, each `d_b` plus `v_b`·cycle (the brake
+/// command reaches the drive that much later than the reading it was decided on).
 pub fn through_plc_link(
     table: &[(f64, f64)],
     dead_time_s: f64,
     plc_cycle_s: f64,
 ) -> (Vec<(f64, f64)>, f64) {
-    let link_s = plc_link_delay_s(plc_cycle_s);
     let table = table
         .iter()
-        .map(|&(v, d)| (v, d + v.abs() * link_s))
+        .map(|&(v, d)| (v, d + v.abs() * plc_cycle_s))
         .collect();
-    (table, dead_time_s + link_s)
+    (table, dead_time_s + plc_cycle_s)
 }
 
 /// Equivalent drive delay for ramp references, s: what the planner must compensate.
