@@ -115,6 +115,7 @@ pub struct Sim<'a> {
     trace: Trace,
     cycles: u64,
     late_cycles: u64,
+    longest_cycle: Duration,
     /// The command words were initialised from the daemon's acks.
     synced: bool,
     /// The scenario started (the daemon answered and took the baseline).
@@ -175,6 +176,7 @@ impl<'a> Sim<'a> {
             failures: Vec::new(),
             cycles: 0,
             late_cycles: 0,
+            longest_cycle: Duration::ZERO,
             synced: false,
             started: false,
             last_exception: None,
@@ -241,6 +243,9 @@ impl<'a> Sim<'a> {
         self.cycles += 1;
         if self.cycles > 1 && dt > self.opts.cycle * 2 {
             self.late_cycles += 1;
+        }
+        if self.started {
+            self.longest_cycle = self.longest_cycle.max(dt);
         }
         (now, dt)
     }

@@ -97,6 +97,10 @@ pub struct Report {
     pub cycles: u64,
     /// PLC cycles that started more than one cycle late.
     pub late_cycles: u64,
+    /// The longest PLC cycle once the scenario started, s: far above the configured cycle, crane-sim
+    /// itself was starved of CPU (its crane ran on with the reference held and the
+    /// laser unread, which no real PLC does).
+    pub longest_cycle_s: f64,
     pub connects: u32,
     pub modbus_exceptions: u32,
     /// The PLC-side watchdog saw `controller.heartbeat` stop for 500 ms.
@@ -299,11 +303,12 @@ impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "scenario {}: {:.1} s, {} PLC cycles ({} late), {} connect(s), {} Modbus exception(s){}",
+            "scenario {}: {:.1} s, {} PLC cycles ({} late, longest {:.0} ms), {} connect(s), {} Modbus exception(s){}",
             self.scenario,
             self.duration_s,
             self.cycles,
             self.late_cycles,
+            1e3 * self.longest_cycle_s,
             self.connects,
             self.modbus_exceptions,
             if self.daemon_lost { ", daemon lost at least once" } else { "" }
@@ -426,6 +431,7 @@ mod tests {
             duration_s: 1.0,
             cycles: 100,
             late_cycles: 0,
+            longest_cycle_s: 0.01,
             connects: 1,
             modbus_exceptions: 0,
             daemon_lost: false,

@@ -3,8 +3,6 @@
 //! `crane-sim` on issue 10's crane (0.15 s dead + 0.05 s lag, 1.5 % slip, chatter
 //! below 0.08 m/s, brake slide ≤ 1.5 mm, laser noise 0.5 mm).
 
-use std::path::Path;
-
 use serde_json::Value;
 
 #[path = "common/sim.rs"]
@@ -13,12 +11,12 @@ use sim::{axis, f, run_json, scenario};
 
 const PROFILE_ENV: &str = "CRANE_PLANNER__AXES__TROLLEY__PROFILE";
 
-/// Run `sim/scenarios/<name>.toml` with the trolley on `profile`, writing the trace to
-/// `trace`; the trolley's report.
-fn run(name: &str, profile: &str, trace: &Path) -> (i32, Value, String) {
-    let trace = trace.to_str().expect("temp path is UTF-8");
-    let (code, report, text) = sim::run(name, &["--trace", trace], &[(PROFILE_ENV, profile)]);
-    (code, axis(&report, "trolley").clone(), text)
+/// Run `sim/scenarios/<name>.toml` with the trolley on `profile`: the trolley's
+/// report and the run's longest PLC cycle (crane-sim's `longest_cycle_s`), s.
+fn run(name: &str, profile: &str) -> (i32, Value, f64, String) {
+    let (code, report, text) = sim::run(name, &[], &[(PROFILE_ENV, profile)]);
+    let longest = f(&report, "longest_cycle_s");
+    (code, axis(&report, "trolley").clone(), longest, text)
 }
 
 /// A PLC cycle longer than this means crane-sim itself was starved of CPU: its crane ran
@@ -29,18 +27,6 @@ fn run(name: &str, profile: &str, trace: &Path) -> (i32, Value, String) {
 const STARVED_CYCLE_S: f64 = 0.05;
 /// Runs tried before giving up on an unstarved one.
 const ATTEMPTS: usize = 3;
-
-/// The longest PLC cycle of a crane-sim trace (`t_s` of the trolley's rows), s.
-fn longest_cycle_s(trace: &Path) -> f64 {
-    let text = std::fs::read_to_string(trace).expect("trace written");
-    let t: Vec<f64> = text
-        .lines()
-        .skip(1)
-        .filter(|l| l.split(',').nth(1) == Some("trolley"))
-        .filter_map(|l| l.split(',').next()?.parse().ok())
-        .collect();
-    t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max)
-}
 
 /// Checks accuracy (issue 10's 5 mm), sway, final stage and the move time. The direct
 /// profile has no creep to absorb a delay error: crane-sim commissions the delay and
@@ -53,14 +39,11 @@ fn longest_cycle_s(trace: &Path) -> f64 {
 fn assert_direct(name: &str, max_time_s: f64) {
     let max_error_mm = 5.0;
     for attempt in 1..=ATTEMPTS {
-        let dir = tempfile::tempdir().expect("temp dir");
-        let trace = dir.path().join("trace.csv");
-        let (code, t, text) = run(name, "direct", &trace);
+        let (code, t, longest, text) = run(name, "direct");
         // crane-sim's own expectation (5 mm) may miss; a fault or a wrong stage may not.
         assert!(code == 0 || code == 1, "{text}");
         assert_eq!(t["final_stage"], 6, "{text}");
         assert_eq!(t["final_fault"], 0, "{text}");
-        let longest = longest_cycle_s(&trace);
         if longest > STARVED_CYCLE_S {
             eprintln!(
                 "{name}, run {attempt}: crane-sim starved (a {:.0} ms PLC cycle), \

@@ -11,6 +11,7 @@ impl Sim<'_> {
             duration_s,
             cycles: self.cycles,
             late_cycles: self.late_cycles,
+            longest_cycle_s: self.longest_cycle.as_secs_f64(),
             connects: self.link.connects(),
             modbus_exceptions: self.link.exceptions(),
             daemon_lost: self.watch.ever_lost(),
