@@ -78,7 +78,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
         .unwrap_or_else(|e| panic!("no state file after run 1 ({e})\n{text1}"));
     let json: Value = serde_json::from_str(&file).expect("the state file is JSON");
     assert_eq!(json["format"], "crane-planner learned state");
-    assert_eq!(json["version"], 1);
+    assert_eq!(json["version"], 2);
     let saved = &json["axes"]["trolley"];
     assert_eq!(
         saved["state"]["moves"].as_u64(),
@@ -157,7 +157,7 @@ fn a_changed_braking_table_discards_only_that_axis_and_the_registers_show_it() {
     std::fs::write(
         dir.path().join("learned.json"),
         format!(
-            "{{\"format\": \"crane-planner learned state\", \"version\": 1, \"axes\": {{\
+            "{{\"format\": \"crane-planner learned state\", \"version\": 2, \"axes\": {{\
              \"bridge\": {}, \"trolley\": {}}}}}",
             entry(other),
             entry(paper)
@@ -185,6 +185,48 @@ fn a_changed_braking_table_discards_only_that_axis_and_the_registers_show_it() {
         let a = plc.map.addr("trolley.learned_moves");
         let w = plc.ctx.write_single_register(a, 0).await.unwrap();
         assert!(w.is_err(), "a write to a controller field must be refused");
+    });
+    d.terminate();
+}
+
+/// A file of format version 1 (a braking model without the ramp term): the daemon
+/// starts, keeps the delay, speed ratio and moves, logs that the braking model was
+/// discarded, and does not set the file aside.
+#[test]
+fn a_version_1_state_file_keeps_the_delay_and_drops_its_braking_model() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("learned.json"),
+        r#"{"format": "crane-planner learned state", "version": 1, "axes": {"trolley": {
+          "learned_against": {"dead_time_s": 0.15, "braking_table_rope_length_m": 4.0,
+            "braking_table": [[0.08, 0.017], [0.10, 0.020], [0.12, 0.024], [0.15, 0.030]]},
+          "state": {"delay_s": 0.2, "speed_ratio": 0.985, "moves": 3, "braking": {
+            "delay_s": 0.21, "slide_m": 0.001, "prior_delay_s": 0.2, "table_coast": [0.1, 0.0],
+            "sums": [1.0, 0.1, 0.01, 0.02, 0.002], "measurements": 3}}}}}"#,
+    )
+    .unwrap();
+    let d = Daemon::start(&["--state-dir", dir.path().to_str().unwrap()]);
+    let mut seen = Vec::new();
+    let line = wait_log(
+        &d,
+        &mut seen,
+        &["learned braking model discarded", "trolley"],
+        10,
+    );
+    assert!(
+        line.contains("WARN") && line.contains("version 1"),
+        "{line}"
+    );
+    let loaded = wait_log(&d, &mut seen, &["learned state loaded", "trolley"], 10);
+    assert!(loaded.contains("braking_learned=false"), "{loaded}");
+    wait_log(&d, &mut seen, &["ready"], 10);
+    assert!(!dir.path().join("learned.json.rejected").exists());
+    rt().block_on(async {
+        let mut plc = Plc::new(d.addr).await;
+        plc.next_cycle().await;
+        assert_eq!(plc.read_f32("trolley.learned_delay_s").await, 0.2);
+        assert_eq!(plc.read_f32("trolley.learned_speed_ratio").await, 0.985);
+        assert_eq!(plc.read_u16("trolley.learned_moves").await, 3);
     });
     d.terminate();
 }

@@ -393,23 +393,24 @@ fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize,
 }
 
 /// A sample of the envelope (every 7th crane, four ropes, four moves), learning on
-/// against learning off (today's planner) on the same plants. The goal "no move worse"
-/// is short (docs/RESULTS.md): at 1 m (a0 = v_max/t1 ≈ the drive's 0.5 m/s² ramp
-/// limit, where 5 ms of delay error are 0.25° of sway) single moves are worse by
-/// sway, and 0.3 m moves at 2 m (braked from v_min over a whole period, through the
-/// chatter band) miss the 5 mm bar by up to 1 mm where today's planner does not.
-/// Asserted, so that neither grows: no move at ropes ≥ 2 m worse by sway, none worse
-/// by error beyond 6 mm, and a lower mean sway at 1 m.
+/// against learning off (today's planner) on the same plants. Asserted: every move
+/// arrives and none is worse by error (beyond today's by more than 1 mm and beyond
+/// the 5 mm bar) at any rope; none is worse by sway (beyond today's by more than
+/// 0.05° and beyond 0.3°) at ropes ≥ 2 m; at rope 1 m the mean residual sway is
+/// lower. Single moves at 1 m may still be worse by sway (a0 = v_max/t1 ≈ the
+/// drive's 0.5 m/s² ramp limit, where 5 ms of delay error are 0.25°: the delay
+/// estimate's part of issue 9, docs/RESULTS.md).
 #[test]
 fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
     let cases = envelope(7, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
     let (_, _, m_on, m_off) = print_envelope(&cases);
     for (c, rows) in &cases {
-        for (rope, d, on, off) in rows.iter().filter(|r| r.0 >= 2.0) {
-            let sway_worse =
-                on.residual_sway_deg > off.residual_sway_deg + 0.05 && on.residual_sway_deg > 0.3;
+        for (rope, d, on, off) in rows {
+            let sway_worse = *rope >= 2.0
+                && on.residual_sway_deg > off.residual_sway_deg + 0.05
+                && on.residual_sway_deg > 0.3;
             let err_worse = on.final_error_m.abs() > off.final_error_m.abs() + 0.001
-                && on.final_error_m.abs() > 0.006;
+                && on.final_error_m.abs() > 0.005;
             assert!(
                 on.arrived && !sway_worse && !err_worse,
                 "{c:?} rope {rope} d {d}: on {on:?} off {off:?}"

@@ -111,6 +111,14 @@ fn load(dir: &Path, cfg: &Config) -> Vec<Option<LearnedState>> {
         .zip(file.decide(&cfg.axes))
         .map(|(a, d)| match d {
             AxisRestore::Restore(s) => {
+                let entry = file.axes.get(&a.name);
+                if let Some(v) = entry.and_then(|e| e.braking_dropped_from_version) {
+                    tracing::warn!(
+                        axis = a.name.as_str(),
+                        from_version = v,
+                        "learned braking model discarded: it was written in format version {v},                          whose braking model has no ramp term; braking starts from the configured                          table (delay, speed ratio and moves are kept)"
+                    );
+                }
                 tracing::info!(
                     axis = a.name.as_str(),
                     delay_s = s.delay_s,

@@ -3,7 +3,7 @@
 //! ```json
 //! {
 //!   "format": "crane-planner learned state",
-//!   "version": 1,
+//!   "version": 2,
 //!   "axes": {
 //!     "trolley": {
 //!       "learned_against": { "dead_time_s": 0.15, "braking_table_rope_length_m": 4.0,
@@ -15,6 +15,13 @@
 //! ```
 //! `state` is the planner's own [`LearnedState`]. The fingerprint holds the
 //! configured values themselves (not a hash), so the log can say which one changed.
+//!
+//! Versions: 2 (this build) holds the braking model whose coast depends on the brake
+//! ramp (`crane_core::planner::learn::braking`). A version-1 file is migrated where
+//! that is clean ([`v1`]): its delay, speed ratio and move count are kept, its braking
+//! fit (a coast without the ramp term, fitted from sums the new model cannot use) is
+//! dropped, so that axis's braking starts from the configured table again; the
+//! start-up log says so per axis.
 
 use std::collections::BTreeMap;
 
@@ -29,7 +36,7 @@ pub const FILE_NAME: &str = "learned.json";
 /// The `format` tag: refuses a JSON file that is something else.
 pub const FORMAT: &str = "crane-planner learned state";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// The configured values a state was learned against. Any change discards
 /// that axis's state: the braking table and its rope length describe the
@@ -75,6 +82,10 @@ impl Fingerprint {
 pub struct AxisEntry {
     pub learned_against: Fingerprint,
     pub state: LearnedState,
+    /// Read from an older version whose braking fit could not be carried over
+    /// (dropped: braking starts from the configured table). Never written.
+    #[serde(skip)]
+    pub braking_dropped_from_version: Option<u32>,
 }
 
 /// The whole file.
@@ -93,7 +104,10 @@ pub enum StoreError {
     Json(String),
     #[error("not a crane-planner learned-state file (format {0:?})")]
     Format(String),
-    #[error("format version {found} is not supported (this build reads version {VERSION})")]
+    #[error(
+        "format version {found} is not supported (this build reads versions {} and {VERSION})",
+        v1::VERSION
+    )]
     Version { found: u64 },
     #[error("malformed content: {0}")]
     Content(String),
@@ -124,6 +138,7 @@ impl StateFile {
                         AxisEntry {
                             learned_against,
                             state,
+                            braking_dropped_from_version: None,
                         },
                     )
                 })
@@ -142,6 +157,7 @@ impl StateFile {
         }
         match v.get("version").and_then(|n| n.as_u64()) {
             Some(n) if n == u64::from(VERSION) => {}
+            Some(n) if n == u64::from(v1::VERSION) => return v1::migrate(v),
             Some(n) => return Err(StoreError::Version { found: n }),
             None => return Err(StoreError::Content("`version` missing".into())),
         }
@@ -182,6 +198,8 @@ impl StateFile {
             .map(String::as_str)
     }
 }
+
+mod v1;
 
 #[cfg(test)]
 mod tests;

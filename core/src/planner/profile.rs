@@ -39,7 +39,10 @@ pub fn stage_numbers(v_c_mps: f64, v_min_mps: f64, a_mps2: f64) -> StageNumbers 
 /// `d_b(v, a) = table(v) − v²/(2·a_table) + v²/(2·a)`, clamped at ≥ 0.
 ///
 /// Once the crane has taught a braking measurement, the learned model
-/// ([`BrakingFit`], `k·v²/(2a) + τ_b·v + s_b`) replaces the table everywhere.
+/// ([`BrakingFit`], `k·v²/(2a) + v·(τ_b + γ_b·a) + s_b`) replaces the table everywhere.
+///
+/// Both predict a brake from steady speed (the creep); a brake commanded at the end
+/// of an up-ramp (the short profile's peak) travels [`ramp_in_m`] less.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BrakingModel {
     pub table: BrakingTable,
@@ -72,18 +75,10 @@ impl BrakingModel {
         }
     }
 
-    /// The table's part beyond the ramp (delay, lag, brake slide): `table(v) −
-    /// v²/(2·a_table)`. Below the first table point it scales with v (a delay
-    /// travels v·τ), which extrapolates better than the table's end segment.
-    pub fn coast_m(&self, v_mps: f64) -> f64 {
-        match &self.learned {
-            Some(fit) => fit.coast_m(v_mps),
-            None => self.table_coast_m(v_mps),
-        }
-    }
-
-    /// [`Self::coast_m`] of the configured table (ignoring what was learned).
-    fn table_coast_m(&self, v_mps: f64) -> f64 {
+    /// The configured table's part beyond the ramp (delay, lag, brake slide):
+    /// `table(v) − v²/(2·a_table)`. Below the first table point it scales with v (a
+    /// delay travels v·τ), which extrapolates better than the table's end segment.
+    pub fn table_coast_m(&self, v_mps: f64) -> f64 {
         let v = v_mps.abs();
         let part = |v: f64| self.table.distance_m(v) - v * v / (2.0 * self.a_table_mps2);
         match self.table.points().first() {
@@ -120,9 +115,17 @@ impl BrakingModel {
     pub fn decel_for_distance(&self, v_mps: f64, distance_m: f64, ratio: f64) -> Option<f64> {
         let v2 = v_mps * v_mps;
         if let Some(fit) = &self.learned {
-            let ramp_m = (distance_m - fit.coast_m(v_mps)) / ratio;
-            let a = v2 / (2.0 * ramp_m);
-            return (ramp_m > 0.0 && a.is_finite() && a > 0.0).then_some(a);
+            // The coast depends on `a` only through γ_b·a·v (a few mm at most): a
+            // fixed-point iteration from the table's ramp converges in a few steps.
+            let mut a = self.a_table_mps2;
+            for _ in 0..4 {
+                let ramp_m = (distance_m - fit.coast_m(v_mps, a)) / ratio;
+                a = v2 / (2.0 * ramp_m);
+                if !(ramp_m > 0.0 && a.is_finite() && a > 0.0) {
+                    return None;
+                }
+            }
+            return Some(a);
         }
         let table_ramp = v2 / (2.0 * self.a_table_mps2);
         let ramp_m = (distance_m - self.table_coast_m(v_mps) - table_ramp) / ratio + table_ramp;
@@ -186,12 +189,28 @@ fn full_distance_m(p: &PlannerParams, brake: &BrakingModel, t1_s: f64, v: f64) -
     0.5 * v * t1_s + n.s3_m + p.v_min_mps() * t1_s + brake.distance_m(p.v_min_mps(), a)
 }
 
-/// Distance of the short profile with peak `v`: stage 1 (measured lagging by `v·τ`)
-/// plus the predicted brake distance.
+/// Distance of the short profile with peak `v`: stage 1 (measured lagging by
+/// `v·τ − a·τ²/2`) plus the predicted brake distance, which starts off the up-ramp.
 fn short_distance_m(delay_s: f64, brake: &BrakingModel, t1_s: f64, v: f64) -> f64 {
     let a = v / t1_s;
     let tau = delay_s.min(t1_s);
-    0.5 * v * t1_s - v * tau + 0.5 * a * tau * tau + brake.distance_m(v, a)
+    0.5 * v * t1_s - v * tau + 0.5 * a * tau * tau + brake.distance_m(v, a) - ramp_in_m(1.0, a, tau)
+}
+
+/// How much less a brake travels when it is commanded at the end of an up-ramp of
+/// rate `a_in_mps2` than from steady speed, on a drive of effective delay `delay_s`
+/// running at `ratio` × its reference: `ratio·a_in·τ²/2`, m. During the delay the
+/// trolley still follows the up-ramp, on average `a_in·τ/2` below the peak (a
+/// down-ramp, `a_in` < 0, makes it travel more).
+/// (A first-order lag τ_l adds `a_in·τ_l²/2` more, which the laser's delay fits cannot
+/// separate; it is below 0.2 mm for the short profile's ramps.)
+pub fn ramp_in_m(ratio: f64, a_in_mps2: f64, delay_s: f64) -> f64 {
+    let d = 0.5 * ratio * a_in_mps2 * delay_s * delay_s;
+    if d.is_finite() {
+        d
+    } else {
+        0.0
+    }
 }
 
 /// Largest `v ∈ [lo, hi]` with `f(v) ≤ target` by `steps` bisection steps (f increasing).

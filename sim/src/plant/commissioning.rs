@@ -64,43 +64,68 @@ pub fn measure_braking_table(
         });
     }
     let a0_mps2 = v_max_mps / pendulum::period_s(rope_length_m);
-    let mut table = Vec::with_capacity(speeds_mps.len());
-    for &v in speeds_mps {
-        let v_b = v.abs();
-        if !v_b.is_finite() || v_b == 0.0 {
-            return Err(PlantError::InvalidParam {
-                name: "speeds_mps",
-                why: "braking speeds must be finite and non-zero",
-            });
-        }
-        let mut sum_m = 0.0;
-        for run in 0..COMMISSIONING_RUNS {
-            let mut plant = plant_for_run(params, run, rope_length_m)?;
-            let dt = COMMISSIONING_CYCLE_S;
-            // Ramp up, then hold until the drive and the sway have settled enough.
-            let mut t = 0.0;
-            let t_ramp = v_b / a0_mps2;
-            let hold_s = t_ramp + 2.0 * pendulum::period_s(rope_length_m) + 1.0;
-            while t < hold_s {
-                plant.step(dt, (a0_mps2 * t).min(v_b));
-                t += dt;
-            }
-            let start_m = plant.laser_position_m();
-            let mut k = 0u32;
-            loop {
-                let r = (v_b - a0_mps2 * f64::from(k) * dt).max(0.0);
-                plant.step(dt, r);
-                k += 1;
-                if (r == 0.0 && plant.brake_held()) || plant.time_s() > RUN_LIMIT_S {
-                    break;
-                }
-            }
-            let end_m = laser_mean_m(&mut plant, 0.0, 0.2);
-            sum_m += end_m - start_m;
-        }
-        table.push((v_b, sum_m / COMMISSIONING_RUNS as f64));
+    speeds_mps
+        .iter()
+        .map(|&v| {
+            Ok((
+                v.abs(),
+                measure_braking_m(params, v, a0_mps2, rope_length_m)?,
+            ))
+        })
+        .collect()
+}
+
+/// Braking distance of this plant from `v_b_mps` (sign ignored) with the reference
+/// ramped down at `decel_mps2` once per control cycle, at `rope_length_m`, m: ramp up
+/// at the same rate, hold `v_b` until steady, brake, and measure the laser from the
+/// brake start (one reading, as the planner sees it) to standstill (averaged laser
+/// after the brake holds); the mean over [`COMMISSIONING_RUNS`] seeds.
+pub fn measure_braking_m(
+    params: &PlantParams,
+    v_b_mps: f64,
+    decel_mps2: f64,
+    rope_length_m: f64,
+) -> Result<f64, PlantError> {
+    params.validate()?;
+    let v_b = v_b_mps.abs();
+    if !v_b.is_finite() || v_b == 0.0 {
+        return Err(PlantError::InvalidParam {
+            name: "speeds_mps",
+            why: "braking speeds must be finite and non-zero",
+        });
     }
-    Ok(table)
+    if !(decel_mps2.is_finite() && decel_mps2 > 0.0) {
+        return Err(PlantError::InvalidParam {
+            name: "decel_mps2",
+            why: "must be finite and > 0",
+        });
+    }
+    let mut sum_m = 0.0;
+    for run in 0..COMMISSIONING_RUNS {
+        let mut plant = plant_for_run(params, run, rope_length_m)?;
+        let dt = COMMISSIONING_CYCLE_S;
+        // Ramp up, then hold until the drive and the sway have settled enough.
+        let mut t = 0.0;
+        let t_ramp = v_b / decel_mps2;
+        let hold_s = t_ramp + 2.0 * pendulum::period_s(rope_length_m) + 1.0;
+        while t < hold_s {
+            plant.step(dt, (decel_mps2 * t).min(v_b));
+            t += dt;
+        }
+        let start_m = plant.laser_position_m();
+        let mut k = 0u32;
+        loop {
+            let r = (v_b - decel_mps2 * f64::from(k) * dt).max(0.0);
+            plant.step(dt, r);
+            k += 1;
+            if (r == 0.0 && plant.brake_held()) || plant.time_s() > RUN_LIMIT_S {
+                break;
+            }
+        }
+        let end_m = laser_mean_m(&mut plant, 0.0, 0.2);
+        sum_m += end_m - start_m;
+    }
+    Ok(sum_m / COMMISSIONING_RUNS as f64)
 }
 
 /// A braking table and drive delay measured on the plant, as the controller sees them

@@ -116,9 +116,9 @@ fn broken_files_are_typed_errors() {
     ));
     assert!(matches!(
         StateFile::parse(&format!(
-            "{{\"format\":\"{FORMAT}\",\"version\":2,\"axes\":{{}}}}"
+            "{{\"format\":\"{FORMAT}\",\"version\":3,\"axes\":{{}}}}"
         )),
-        Err(StoreError::Version { found: 2 })
+        Err(StoreError::Version { found: 3 })
     ));
     assert!(matches!(
         StateFile::parse(&format!("{{\"format\":\"{FORMAT}\",\"axes\":{{}}}}")),
@@ -158,4 +158,54 @@ fn an_empty_file_of_the_right_format_restores_nothing() {
         .decide(&cfg.axes)
         .iter()
         .all(|d| *d == AxisRestore::Missing));
+}
+
+/// A version-1 file (braking model without the ramp term): delay, ratio and moves
+/// are kept, the braking fit is dropped and marked so the start-up log says so; a
+/// malformed version-1 braking entry is a content error.
+#[test]
+fn a_version_1_file_keeps_delay_and_ratio_and_drops_its_braking_fit() {
+    let fp = r#"{"dead_time_s": 0.15, "braking_table_rope_length_m": 4.0,
+        "braking_table": [[0.08, 0.017], [0.10, 0.020], [0.12, 0.024], [0.15, 0.030]]}"#;
+    let v1_fit = r#"{"delay_s": 0.21, "slide_m": 0.001, "prior_delay_s": 0.2,
+        "table_coast": [0.1, 0.0], "sums": [1.0, 0.1, 0.01, 0.02, 0.002], "measurements": 3}"#;
+    let file = |braking: &str| {
+        format!(
+            r#"{{"format": "{FORMAT}", "version": 1, "axes": {{
+              "trolley": {{"learned_against": {fp}, "state": {{"delay_s": 0.2,
+                 "speed_ratio": 0.985, "braking": {braking}, "moves": 3}}}},
+              "bridge": {{"learned_against": {fp}, "state": {{"delay_s": 0.18,
+                 "speed_ratio": null, "braking": null, "moves": 1}}}}}}}}"#
+        )
+    };
+    let f = StateFile::parse(&file(v1_fit)).unwrap();
+    assert_eq!(f.version, VERSION);
+    let t = &f.axes["trolley"];
+    assert_eq!(t.braking_dropped_from_version, Some(1));
+    assert_eq!(
+        t.state,
+        LearnedState {
+            delay_s: Some(0.2),
+            speed_ratio: Some(0.985),
+            braking: None,
+            moves: 3
+        }
+    );
+    assert_eq!(f.axes["bridge"].braking_dropped_from_version, None);
+    assert_eq!(f.axes["bridge"].state.delay_s, Some(0.18));
+    let cfg = Config::default();
+    assert!(matches!(
+        f.decide(&cfg.axes)[1],
+        AxisRestore::Restore(LearnedState { moves: 3, .. })
+    ));
+    // Written again, it is a version-2 file without the marker.
+    let again = StateFile::parse(&f.render().unwrap()).unwrap();
+    assert_eq!(again.version, VERSION);
+    assert_eq!(again.axes["trolley"].braking_dropped_from_version, None);
+    // A version-1 braking entry of the wrong shape (here the version-2 one).
+    let v2_fit = v1_fit.replace("\"sums\"", "\"rhs\"");
+    assert!(matches!(
+        StateFile::parse(&file(&v2_fit)),
+        Err(StoreError::Content(_))
+    ));
 }

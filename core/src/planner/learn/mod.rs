@@ -52,6 +52,7 @@
 //!   [`braking::SLIDE_RANGE_M`], and one measured distance within
 //!   [`braking_bounds_m`] of the configured table's prediction (¼× to 4× + 5 cm).
 
+mod brake_lesson;
 pub mod braking;
 mod planner_api;
 pub mod settle;
@@ -131,6 +132,12 @@ pub(super) struct BrakeStart {
     pub a_mps2: f64,
     /// Speed ratio in use then.
     pub ratio: f64,
+    /// That ratio was measured (this move's fit or a learned one), not the default 1:
+    /// without it a measured distance cannot tell the coast from the ramp part.
+    pub ratio_measured: bool,
+    /// What this brake travels less than one from steady speed (a brake off an
+    /// up-ramp), m: added to the measurement before it is fitted.
+    pub ramp_in_m: f64,
     pub rope_m: f64,
     pub target_m: f64,
     pub direction: f64,
@@ -169,6 +176,8 @@ pub(super) struct Learner {
     pub delay_count: u16,
     pub speed_ratio: Option<f64>,
     pub braking: Option<BrakingFit>,
+    /// A brake measured (m) before any speed ratio was known, taught once one is.
+    pub pending_brake: Option<(BrakeStart, f64)>,
     pub moves: u16,
     pub current: Option<MoveRecord>,
     pub lesson: Option<Lesson>,
@@ -183,6 +192,7 @@ impl Default for Learner {
             delay_count: 0,
             speed_ratio: None,
             braking: None,
+            pending_brake: None,
             moves: 0,
             current: None,
             lesson: None,

@@ -1,10 +1,11 @@
 //! The learning API of [`Planner`] and the hooks the online state machine calls at
 //! its decision points (move start, 1→2, 4→5 / 1→5, 5→6, while arrived, stops).
 
+use super::braking::TableCoast;
 use super::settle::{Settle, StandstillDetector};
 use super::{
-    braking_bounds_m, delay_bounds_s, BrakeStart, BrakingFit, InUse, LearnError, LearnedState,
-    Lesson, MoveRecord, DELAY_MEMORY_MOVES,
+    braking_bounds_m, delay_bounds_s, BrakeStart, InUse, LearnError, LearnedState, Lesson,
+    MoveRecord, DELAY_MEMORY_MOVES,
 };
 use crate::planner::profile::sway_period_s;
 use crate::planner::slip::SpeedRatio;
@@ -74,8 +75,12 @@ impl Planner {
                     "parameters do not follow from the sums",
                 ));
             }
-            let (tv, tc) = self.table_coast();
-            if (fit.table_coast.0 - tv).abs() > 1e-9 || (fit.table_coast.1 - tc).abs() > 1e-9 {
+            let (now, was) = (self.table_coast(), fit.table_coast);
+            let differs = |x: f64, y: f64| (x - y).abs() > 1e-9;
+            if differs(was.v_mps, now.v_mps)
+                || differs(was.a_mps2, now.a_mps2)
+                || differs(was.coast_m, now.coast_m)
+            {
                 return Err(LearnError::Braking(
                     "learned against another braking table or v_min",
                 ));
@@ -141,16 +146,21 @@ impl Planner {
     }
 
     /// What the configured table alone predicts (learning off), m.
-    fn table_prediction_m(&self, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
+    pub(super) fn table_prediction_m(&self, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
         self.brake_model
             .table_distance_with_ratio_m(v_mps, a_mps2, ratio)
     }
 
-    /// The configured table's (v_min, coast at v_min): the braking fit's prior point.
-    fn table_coast(&self) -> (f64, f64) {
+    /// The configured table's coast at v_min and its own ramp: the braking fit's
+    /// pseudo-measurement.
+    pub(super) fn table_coast(&self) -> TableCoast {
         let v = self.params.v_min_mps();
         let a = self.brake_model.a_table_mps2;
-        (v, self.table_prediction_m(v, a, 1.0) - v * v / (2.0 * a))
+        TableCoast {
+            v_mps: v,
+            a_mps2: a,
+            coast_m: self.table_prediction_m(v, a, 1.0) - v * v / (2.0 * a),
+        }
     }
 
     /// Predicted d_b at v_min at the rope's nominal ramp a0 = v_max/t1, m.
@@ -225,25 +235,29 @@ impl Planner {
     }
 
     /// The brake stage started at `t_s` (≤ `now_s`) from `v_b` with ramp `a`;
-    /// `remaining` is the laser's remaining distance at `now_s`.
+    /// `remaining` is the laser's remaining distance at `now_s`; `ramp_in_m` is what
+    /// this brake travels less than one from steady speed
+    /// ([`crate::planner::profile::ramp_in_m`]).
     pub(in crate::planner) fn learn_brake_started(
         &mut self,
-        now_s: f64,
-        t_s: f64,
-        remaining: Option<f64>,
-        v_b_mps: f64,
-        a_mps2: f64,
+        (now_s, t_s, remaining): (f64, f64, Option<f64>),
+        (v_b_mps, a_mps2): (f64, f64),
+        ramp_in_m: f64,
     ) {
         let (Some(plan), Some(r)) = (self.plan, remaining) else {
             return;
         };
         let ratio = self.speed_ratio.ratio();
+        let ratio_measured =
+            self.speed_ratio.fitted().is_some() || self.learn.speed_ratio.is_some();
         if let Some(rec) = self.learn.current.as_mut() {
             rec.brake = Some(BrakeStart {
                 remaining_m: r + ratio * v_b_mps * (now_s - t_s).max(0.0),
                 v_b_mps,
                 a_mps2,
                 ratio,
+                ratio_measured,
+                ramp_in_m,
                 rope_m: plan.rope_length_m,
                 target_m: plan.target_m,
                 direction: plan.direction,
@@ -313,26 +327,6 @@ impl Planner {
             measured_delay_s: (rec.stage1_delay_s, rec.stage3_delay_s),
             moves: self.learn.moves,
         });
-    }
-
-    /// One braking measurement, from the brake start to the standstill at `rest_m`;
-    /// returns the measured distance when it was taught.
-    fn teach_braking(&mut self, b: &BrakeStart, rest_m: f64) -> Option<f64> {
-        let remaining_end = b.direction * (b.target_m - rest_m);
-        let measured = b.remaining_m - remaining_end;
-        let (lo, hi) = braking_bounds_m(self.table_prediction_m(b.v_b_mps, b.a_mps2, b.ratio));
-        if !(measured.is_finite() && (lo..=hi).contains(&measured)) {
-            return None;
-        }
-        let prior_delay_s = self.effective_delay_s() + 0.5 * self.cycle_s;
-        let fit = BrakingFit::learn(
-            self.learn.braking.as_ref(),
-            (b.v_b_mps, b.a_mps2, b.ratio, measured),
-            prior_delay_s,
-            self.table_coast(),
-        )?;
-        self.learn.braking = Some(fit);
-        Some(measured)
     }
 
     /// True while arrived and still watching for the standstill that ends the braking

@@ -488,7 +488,7 @@ impl Planner {
             let excess = k * (inflight - b.v_mps * tau);
             let t_b = now_s - (d.s - b.at_s).max(0.0) / d.warp;
             let r = remaining.map(|r| r - excess);
-            self.learn_brake_started(now_s, t_b, r, b.v_mps, b.decel_mps2 * d.warp);
+            self.learn_brake_started((now_s, t_b, r), (b.v_mps, b.decel_mps2 * d.warp), 0.0);
         }
         self.stage = stage;
     }

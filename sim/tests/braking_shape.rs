@@ -1,0 +1,129 @@
+//! The simulated plant's braking distance over (v_b, ramp rate): the shape the
+//! learned braking model (crane_core::planner::learn::braking) must follow.
+
+use crane_sim::plant::commissioning::measure_braking_m;
+
+#[path = "common/closed_loop.rs"]
+mod closed_loop;
+use closed_loop::drive;
+
+#[test]
+#[ignore]
+fn print_braking_coast_over_speed_and_ramp() {
+    let rates = [0.006, 0.015, 0.035, 0.07, 0.14, 0.25, 0.5];
+    for (dead, lag, slip) in [
+        (0.10, 0.0, 0.0),
+        (0.10, 0.1, 0.0),
+        (0.175, 0.05, 0.015),
+        (0.25, 0.1, 0.03),
+        (0.25, 0.0, 0.03),
+    ] {
+        let pp = drive(dead, lag, slip, 7);
+        eprintln!(
+            "dead {dead} lag {lag} slip {slip}: coast d - k v²/2a, mm (v rows, a cols {rates:?})"
+        );
+        for v in [0.04, 0.07, 0.1, 0.15] {
+            let k = 1.0 - slip;
+            let row: Vec<String> = rates
+                .iter()
+                .map(|&a| {
+                    let d = measure_braking_m(&pp, v, a, 2.0).unwrap();
+                    format!("{:6.2}", 1e3 * (d - k * v * v / (2.0 * a)))
+                })
+                .collect();
+            eprintln!(
+                "  v {v:.2}: {}   [k·v·(τ+lag) = {:.2}]",
+                row.join(" "),
+                1e3 * k * v * (dead + lag)
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn print_braking_coast_scatter_near_the_ramp_limit() {
+    let rates = [0.02, 0.035, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5];
+    for (dead, lag, slip) in [(0.10, 0.0, 0.0), (0.175, 0.05, 0.015), (0.25, 0.1, 0.03)] {
+        let k = 1.0 - slip;
+        eprintln!("dead {dead} lag {lag} slip {slip}: coast − k·v·(τ+lag) mean±sd mm over 8 seeds, a {rates:?}");
+        for v in [0.06, 0.1] {
+            let row: Vec<String> = rates
+                .iter()
+                .map(|&a| {
+                    let c: Vec<f64> = (0..8)
+                        .map(|s| {
+                            let pp = drive(dead, lag, slip, 100 + s);
+                            let d = measure_braking_m(&pp, v, a, 2.0).unwrap();
+                            1e3 * (d - k * v * v / (2.0 * a) - k * v * (dead + lag))
+                        })
+                        .collect();
+                    let m = c.iter().sum::<f64>() / 8.0;
+                    let sd = (c.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 7.0).sqrt();
+                    format!("{m:5.2}±{sd:4.2}")
+                })
+                .collect();
+            eprintln!("  v {v:.2}: {}", row.join(" "));
+        }
+    }
+}
+
+/// Braking right at the end of an up-ramp at the same rate (the short profile: no
+/// steady speed before the brake), mean over 8 seeds, from the brake command's laser
+/// reading to standstill, m.
+fn brake_off_a_ramp_m(pp: &crane_sim::plant::PlantParams, v: f64, a: f64) -> f64 {
+    let mut sum = 0.0;
+    for s in 0..8 {
+        let mut plant = crane_sim::plant::Plant::new(crane_sim::plant::PlantParams {
+            seed: 500 + s,
+            rope_length_m: 2.0,
+            ..pp.clone()
+        })
+        .unwrap();
+        let dt = 0.01;
+        let n_up = (v / a / dt).round() as u32;
+        for k in 0..n_up {
+            plant.step(dt, a * f64::from(k) * dt);
+        }
+        let start = plant.laser_position_m();
+        let mut k = 0u32;
+        loop {
+            let r = (v - a * f64::from(k) * dt).max(0.0);
+            plant.step(dt, r);
+            k += 1;
+            if r == 0.0 && plant.brake_held() {
+                break;
+            }
+        }
+        for _ in 0..100 {
+            plant.step(0.002, 0.0);
+        }
+        sum += plant.laser_position_m() - start;
+    }
+    sum / 8.0
+}
+
+#[test]
+#[ignore]
+fn print_braking_off_a_ramp_against_from_steady_speed() {
+    for (dead, lag, slip) in [
+        (0.10, 0.0, 0.0),
+        (0.10, 0.1, 0.0),
+        (0.25, 0.0, 0.03),
+        (0.25, 0.1, 0.0),
+    ] {
+        let pp = drive(dead, lag, slip, 7);
+        let k = 1.0 - slip;
+        for (v, a) in [(0.1, 0.035), (0.07, 0.025), (0.1, 0.1)] {
+            let steady = measure_braking_m(&pp, v, a, 2.0).unwrap();
+            let ramp = brake_off_a_ramp_m(&pp, v, a);
+            let tau = dead + lag + 0.005;
+            eprintln!(
+                "dead {dead} lag {lag} slip {slip} v {v} a {a}: steady − off-ramp {:.2} mm; k·a·τ²/2 {:.2} mm, + k·a·lag²/2 {:.2} mm",
+                1e3 * (steady - ramp),
+                1e3 * k * a * tau * tau / 2.0,
+                1e3 * k * a * (tau * tau + lag * lag) / 2.0
+            );
+        }
+    }
+}

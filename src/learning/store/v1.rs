@@ -1,0 +1,86 @@
+//! Reading a version-1 file (written before the braking model's ramp term).
+//!
+//! Version 1 holds the same file shape with a braking fit of a coast `τ_b·v + s_b`
+//! and its sums over `(v, c)`; the new model's sums over `(v, v·a, 1)` cannot be
+//! rebuilt from them (the ramps were not kept). The migration keeps what is the
+//! same quantity in both (delay, speed ratio, moves) and drops the braking fit, which
+//! the next moves learn again from the configured table. A version-1 braking entry
+//! must still be well-formed JSON of that old shape: anything else is a content
+//! error, as for a current file.
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+use super::{AxisEntry, Fingerprint, StateFile, StoreError, FORMAT, VERSION as CURRENT};
+use crane_core::planner::learn::LearnedState;
+
+/// The version this module reads.
+pub const VERSION: u32 = 1;
+
+/// Version 1's braking fit (checked for shape, then dropped).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+struct BrakingFitV1 {
+    delay_s: f64,
+    slide_m: f64,
+    prior_delay_s: f64,
+    table_coast: (f64, f64),
+    sums: [f64; 5],
+    measurements: u32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StateV1 {
+    delay_s: Option<f64>,
+    speed_ratio: Option<f64>,
+    braking: Option<BrakingFitV1>,
+    moves: u16,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EntryV1 {
+    learned_against: Fingerprint,
+    state: StateV1,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileV1 {
+    #[allow(dead_code)]
+    format: String,
+    #[allow(dead_code)]
+    version: u32,
+    axes: BTreeMap<String, EntryV1>,
+}
+
+/// A version-1 file (format and version already checked) as the current version.
+pub fn migrate(v: serde_json::Value) -> Result<StateFile, StoreError> {
+    let old: FileV1 = serde_json::from_value(v).map_err(|e| StoreError::Content(e.to_string()))?;
+    let axes = old
+        .axes
+        .into_iter()
+        .map(|(name, e)| {
+            let dropped = e.state.braking.is_some().then_some(VERSION);
+            let entry = AxisEntry {
+                learned_against: e.learned_against,
+                state: LearnedState {
+                    delay_s: e.state.delay_s,
+                    speed_ratio: e.state.speed_ratio,
+                    braking: None,
+                    moves: e.state.moves,
+                },
+                braking_dropped_from_version: dropped,
+            };
+            (name, entry)
+        })
+        .collect();
+    Ok(StateFile {
+        format: FORMAT.to_string(),
+        version: CURRENT,
+        axes,
+    })
+}
