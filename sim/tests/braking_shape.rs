@@ -127,3 +127,32 @@ fn print_braking_off_a_ramp_against_from_steady_speed() {
         }
     }
 }
+
+#[test]
+#[ignore]
+fn print_single_brakes_at_the_ramp_limit() {
+    for (dead, lag) in [(0.25, 0.0), (0.1, 0.0), (0.25, 0.1)] {
+        for a in [0.3, 0.44, 0.47, 0.4985] {
+            let c: Vec<f64> = (0..40)
+                .map(|s| {
+                    let pp = crane_sim::plant::PlantParams {
+                        dead_time_s: dead,
+                        lag_time_constant_s: lag,
+                        load_slip_fraction: 0.0,
+                        seed: 1000 + s,
+                        ..Default::default()
+                    };
+                    // One brake: the commissioning mean over 5 runs is of 5 seeds; use it /5-free by
+                    // measuring with COMMISSIONING_RUNS seeds derived from this one.
+                    1e3 * (measure_braking_m(&pp, 0.1, a, 1.0).unwrap()
+                        - 0.01 / (2.0 * a)
+                        - 0.1 * dead)
+                })
+                .collect();
+            let m = c.iter().sum::<f64>() / c.len() as f64;
+            let sd = (c.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (c.len() - 1) as f64).sqrt();
+            let max = c.iter().cloned().fold(f64::MIN, f64::max);
+            eprintln!("dead {dead} lag {lag} a {a}: excess coast (5-brake means) {m:.2} ± {sd:.2} mm, max {max:.2}; single-brake sd ≈ {:.2}", sd * 5f64.sqrt());
+        }
+    }
+}

@@ -6,16 +6,18 @@
 //! previous cycle) so the 10 ms cycle does not quantise the switch point.
 
 use super::learn::Learner;
-use super::profile::{plan_move_with_delay, ramp_in_m, BrakingModel, Plan, ProfileKind, Segment};
+use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
 use super::{
     MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage, StepOutput,
 };
 
+mod brake;
 mod direct;
 mod rope;
 mod stale;
 mod stop;
+mod travel_ratio;
 
 pub use rope::ROPE_CHANGE_DISTURBS_M;
 
@@ -184,36 +186,7 @@ impl Planner {
                 Stage::Accelerate if seg.is_done(now_s) => {
                     let t = seg.t_end_s;
                     match plan.kind {
-                        ProfileKind::Short => {
-                            // Close the loop on the stop: the brake ramp whose predicted
-                            // distance equals the measured remaining, within ±20 %/a0.
-                            // The brake starts at `t` (the laser was read at `now`, the
-                            // trolley a little further) off the stage-1 ramp, which
-                            // travels `ramp_in` less than the model's steady-speed brake.
-                            let k = self.speed_ratio.ratio();
-                            let ramp_in = ramp_in_m(k, plan.accel_mps2, self.switch_delay_s());
-                            let a = remaining
-                                .and_then(|r| {
-                                    let from_t = r + k * plan.cruise_mps * (now_s - t).max(0.0);
-                                    self.brake_model.decel_for_distance(
-                                        plan.cruise_mps,
-                                        from_t + ramp_in,
-                                        k,
-                                    )
-                                })
-                                .unwrap_or(plan.accel_mps2)
-                                .clamp(
-                                    0.8 * plan.accel_mps2,
-                                    (1.25 * plan.accel_mps2).min(self.a0_mps2(&plan)),
-                                );
-                            self.stage = Stage::Brake;
-                            self.seg = Segment::ramp(t, plan.cruise_mps, -a, plan.cruise_mps / a);
-                            self.learn_brake_started(
-                                (now_s, t, remaining),
-                                (plan.cruise_mps, a),
-                                ramp_in,
-                            );
-                        }
+                        ProfileKind::Short => self.brake_at_the_peak(&plan, now_s, t, remaining),
                         ProfileKind::CreepOnly => {
                             self.stage = Stage::Creep;
                             self.seg = Segment::constant(t, plan.v_min_mps);
@@ -243,22 +216,13 @@ impl Planner {
                     self.stage = Stage::Creep;
                     self.seg = Segment::constant(seg.t_end_s, plan.v_min_mps);
                 }
-                Stage::Creep => match remaining {
-                    Some(r) if r <= self.creep_brake_threshold(&plan, now_s - seg.t0_s) => {
-                        let threshold = self.creep_brake_threshold(&plan, now_s - seg.t0_s);
-                        let t = self.crossing_time(now_s, r, threshold, plan.v_min_mps);
-                        let a = plan.accel_mps2;
-                        let ramp_in = self.creep_ramp_in_m(&plan, t - seg.t0_s);
-                        self.stage = Stage::Brake;
-                        self.seg = Segment::ramp(t, plan.v_min_mps, -a, plan.v_min_mps / a);
-                        self.learn_brake_started(
-                            (now_s, t, remaining),
-                            (plan.v_min_mps, a),
-                            ramp_in,
-                        );
+                Stage::Creep => {
+                    let braked =
+                        remaining.is_some_and(|r| self.brake_from_the_creep(&plan, seg, now_s, r));
+                    if !braked {
+                        return;
                     }
-                    _ => return,
-                },
+                }
                 Stage::Brake if seg.is_done(now_s) => {
                     self.stage = Stage::Arrived;
                     self.seg = Segment::constant(seg.t_end_s, 0.0);
@@ -311,32 +275,6 @@ impl Planner {
             .delay_s
             .or(self.learn.move_delay_s())
             .unwrap_or(self.params.dead_time_s())
-    }
-
-    /// The delay a switch compensates: the effective delay plus the half-cycle
-    /// reference hold, s.
-    fn switch_delay_s(&self) -> f64 {
-        self.effective_delay_s() + 0.5 * self.cycle_s
-    }
-
-    /// The 4→5 threshold `creep_s` into the creep: [`Self::brake_threshold`] less
-    /// what a brake travels less while the trolley is still on the ramp before the
-    /// creep (a creep shorter than the delay: [`Self::creep_ramp_in_m`]).
-    fn creep_brake_threshold(&self, plan: &Plan, creep_s: f64) -> f64 {
-        self.brake_threshold(plan) - self.creep_ramp_in_m(plan, creep_s)
-    }
-
-    /// [`ramp_in_m`] for a brake `creep_s` into the creep: the trolley follows the ramp
-    /// before it (stage 1 up in the creep-only profile, stage 3 down in the full one)
-    /// for the delay less the creep so far, m (0 once the creep is longer than the
-    /// delay, the usual case).
-    fn creep_ramp_in_m(&self, plan: &Plan, creep_s: f64) -> f64 {
-        let behind_s = (self.switch_delay_s() - creep_s.max(0.0)).clamp(0.0, plan.t1_s);
-        let a_in = match plan.kind {
-            ProfileKind::CreepOnly => plan.accel_mps2,
-            _ => -plan.accel_mps2,
-        };
-        ramp_in_m(self.speed_ratio.ratio(), a_in, behind_s)
     }
 
     /// 4→5 threshold: s5 = d_b(v_min, a) at the measured speed ratio.

@@ -301,9 +301,15 @@ impl SpeedRatio {
     /// (slip is a property of the drive and load, so the previous move is the best
     /// guess until this one has data).
     pub fn reset(&mut self) {
-        let prior = self.ratio();
+        let prior = self.fitted().or(self.prior);
         *self = Self::default();
-        self.prior = Some(prior);
+        self.prior = prior;
+    }
+
+    /// True when [`Self::ratio`] is a measured value (this move's fit or a prior),
+    /// not the default 1.
+    pub fn measured(&self) -> bool {
+        self.fitted().or(self.prior).is_some()
     }
 
     /// Replace the prior (a restored or forgotten learned state); `None` = 1.

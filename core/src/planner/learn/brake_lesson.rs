@@ -45,18 +45,12 @@ impl Planner {
     /// the fit refused it.
     fn fit_brake(&mut self, b: &BrakeStart, measured_m: f64, ratio: f64) -> bool {
         let prior_delay_s = self.effective_delay_s() + 0.5 * self.cycle_s;
-        // `ramp_in_m` is proportional to the ratio it was computed with.
-        let ramp_in_m = if b.ratio > 0.0 {
-            b.ramp_in_m * ratio / b.ratio
-        } else {
-            b.ramp_in_m
-        };
         // Taught as a brake from steady speed (the model's; see `braking`).
         let m = BrakeMeasurement {
             v_b_mps: b.v_b_mps,
             a_mps2: b.a_mps2,
             ratio,
-            distance_m: measured_m + ramp_in_m,
+            distance_m: measured_m + ratio * b.ramp_in_per_ratio_m,
         };
         let table = self.table_coast();
         match BrakingFit::learn(self.learn.braking.as_ref(), m, prior_delay_s, table) {

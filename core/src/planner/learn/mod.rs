@@ -136,8 +136,9 @@ pub(super) struct BrakeStart {
     /// without it a measured distance cannot tell the coast from the ramp part.
     pub ratio_measured: bool,
     /// What this brake travels less than one from steady speed (a brake off an
-    /// up-ramp), m: added to the measurement before it is fitted.
-    pub ramp_in_m: f64,
+    /// up-ramp), per unit speed ratio, m: added (× the ratio) to the measurement
+    /// before it is fitted.
+    pub ramp_in_per_ratio_m: f64,
     pub rope_m: f64,
     pub target_m: f64,
     pub direction: f64,

@@ -235,14 +235,14 @@ impl Planner {
     }
 
     /// The brake stage started at `t_s` (≤ `now_s`) from `v_b` with ramp `a`;
-    /// `remaining` is the laser's remaining distance at `now_s`; `ramp_in_m` is what
-    /// this brake travels less than one from steady speed
-    /// ([`crate::planner::profile::ramp_in_m`]).
+    /// `remaining` is the laser's remaining distance at `now_s`; `ramp_in_per_ratio_m`
+    /// is what this brake travels less than one from steady speed, per unit speed
+    /// ratio ([`crate::planner::profile::ramp_in_m`]).
     pub(in crate::planner) fn learn_brake_started(
         &mut self,
         (now_s, t_s, remaining): (f64, f64, Option<f64>),
         (v_b_mps, a_mps2): (f64, f64),
-        ramp_in_m: f64,
+        ramp_in_per_ratio_m: f64,
     ) {
         let (Some(plan), Some(r)) = (self.plan, remaining) else {
             return;
@@ -257,7 +257,7 @@ impl Planner {
                 a_mps2,
                 ratio,
                 ratio_measured,
-                ramp_in_m,
+                ramp_in_per_ratio_m,
                 rope_m: plan.rope_length_m,
                 target_m: plan.target_m,
                 direction: plan.direction,

@@ -1,0 +1,118 @@
+//! The brake decision of the paper profile: stage 5 from the short profile's peak
+//! (at the end of stage 1) and from the creep (the 4→5 switch on the laser).
+//!
+//! Both predict the brake with the braking model ([`BrakingModel`], a brake from
+//! steady speed), corrected for what the brake they start is not:
+//! - **off an up-ramp** (the short profile's peak; a creep shorter than the delay):
+//!   the trolley is still on the ramp during the delay and travels
+//!   [`ramp_in_m`] = k·a·τ²/2 less (1–2 mm at the short profile's period-long ramps,
+//!   which made them stop short);
+//! - **the speed ratio** k: the measured one; on a move that has none yet (a first
+//!   short or creep-only move: no cruise or creep long enough to fit one) this
+//!   move's travel ratio ([`super::travel_ratio`]) rather than 1, since 2 % of slip
+//!   is 4 mm of a period-long brake's ramp part at rope 4 m.
+//!
+//! [`BrakingModel`]: crate::planner::profile::BrakingModel
+
+use super::travel_ratio::travel_ratio;
+use super::{Plan, Planner, ProfileKind, Segment, Stage};
+use crate::planner::profile::ramp_in_m;
+
+impl Planner {
+    /// The delay a switch compensates: the effective delay plus the half-cycle
+    /// reference hold, s.
+    fn switch_delay_s(&self) -> f64 {
+        self.effective_delay_s() + 0.5 * self.cycle_s
+    }
+
+    /// The speed ratio for a brake decision `now_s` with `remaining_m` to go: the
+    /// measured one, else (nothing measured yet) the ratio of this move's travel to
+    /// its delayed reference — for profiles that start with stage 1 ending at
+    /// `ramp_end_s` and then hold its speed — else 1.
+    fn brake_ratio(&self, plan: &Plan, ramp_end_s: f64, now_s: f64, remaining_m: f64) -> f64 {
+        if self.speed_ratio.measured() || plan.kind == ProfileKind::Full {
+            return self.speed_ratio.ratio();
+        }
+        let travelled = plan.distance_m - remaining_m;
+        travel_ratio(plan, ramp_end_s, now_s, self.switch_delay_s(), travelled)
+            .unwrap_or_else(|| self.speed_ratio.ratio())
+    }
+
+    /// The short profile at its peak (end of stage 1 at `t_s`): close the loop on the
+    /// stop with the brake ramp whose predicted distance equals the measured
+    /// remaining, within ±20 % of the plan's ramp and at most a0.
+    pub(super) fn brake_at_the_peak(
+        &mut self,
+        plan: &Plan,
+        now_s: f64,
+        t_s: f64,
+        remaining: Option<f64>,
+    ) {
+        let tau = self.switch_delay_s();
+        let a = remaining
+            .and_then(|r| {
+                let k = self.brake_ratio(plan, t_s, now_s, r);
+                // The brake starts at `t_s`; the laser was read at `now_s`, the
+                // trolley that much further on.
+                let from_t = r + k * plan.cruise_mps * (now_s - t_s).max(0.0);
+                let steady = from_t + ramp_in_m(k, plan.accel_mps2, tau);
+                self.brake_model
+                    .decel_for_distance(plan.cruise_mps, steady, k)
+            })
+            .unwrap_or(plan.accel_mps2)
+            .clamp(
+                0.8 * plan.accel_mps2,
+                (1.25 * plan.accel_mps2).min(self.a0_mps2(plan)),
+            );
+        self.stage = Stage::Brake;
+        self.seg = Segment::ramp(t_s, plan.cruise_mps, -a, plan.cruise_mps / a);
+        let ramp_in_per_ratio = ramp_in_m(1.0, plan.accel_mps2, tau);
+        self.learn_brake_started(
+            (now_s, t_s, remaining),
+            (plan.cruise_mps, a),
+            ramp_in_per_ratio,
+        );
+    }
+
+    /// The 4→5 switch `now_s` into the creep `creep` with `remaining_m` to go: brake
+    /// when the remaining is at most the predicted brake distance (back-dated to the
+    /// crossing). True when the brake started.
+    pub(super) fn brake_from_the_creep(
+        &mut self,
+        plan: &Plan,
+        creep: Segment,
+        now_s: f64,
+        remaining_m: f64,
+    ) -> bool {
+        let k = self.brake_ratio(plan, creep.t0_s, now_s, remaining_m);
+        let a = plan.accel_mps2;
+        let steady = self.brake_model.distance_with_ratio_m(plan.v_min_mps, a, k);
+        let threshold = steady - k * self.creep_ramp_in_per_ratio_m(plan, now_s - creep.t0_s);
+        if remaining_m > threshold {
+            return false;
+        }
+        let t = self.crossing_time(now_s, remaining_m, threshold, plan.v_min_mps);
+        let ramp_in_per_ratio = self.creep_ramp_in_per_ratio_m(plan, t - creep.t0_s);
+        self.stage = Stage::Brake;
+        self.seg = Segment::ramp(t, plan.v_min_mps, -a, plan.v_min_mps / a);
+        self.learn_brake_started(
+            (now_s, t, Some(remaining_m)),
+            (plan.v_min_mps, a),
+            ramp_in_per_ratio,
+        );
+        true
+    }
+
+    /// [`ramp_in_m`] per unit ratio for a brake `creep_s` into the creep: the trolley
+    /// follows the ramp before it (stage 1 up in the creep-only profile, stage 3 down
+    /// in the full one) for the delay less the creep so far, m (0 once the creep is
+    /// longer than the delay, the usual case).
+    fn creep_ramp_in_per_ratio_m(&self, plan: &Plan, creep_s: f64) -> f64 {
+        let behind_s = (self.switch_delay_s() - creep_s.max(0.0)).clamp(0.0, plan.t1_s);
+        let a_in = match plan.kind {
+            ProfileKind::CreepOnly => plan.accel_mps2,
+            _ => -plan.accel_mps2,
+        };
+        ramp_in_m(1.0, a_in, behind_s)
+    }
+}
