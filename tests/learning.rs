@@ -61,6 +61,14 @@ fn wait_log(d: &Daemon, seen: &mut Vec<String>, needles: &[&str], secs: u64) -> 
     }
 }
 
+/// The axis's learning registers read (delay s, speed ratio, moves).
+async fn assert_learned(plc: &mut Plc, axis: &str, (delay_s, ratio, moves): (f32, f32, u16)) {
+    let f = |name: &str| format!("{axis}.{name}");
+    assert_eq!(plc.read_f32(&f("learned_delay_s")).await, delay_s);
+    assert_eq!(plc.read_f32(&f("learned_speed_ratio")).await, ratio);
+    assert_eq!(plc.read_u16(&f("learned_moves")).await, moves);
+}
+
 #[test]
 fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_mm() {
     let dir = tempfile::tempdir().unwrap();
@@ -175,12 +183,8 @@ fn a_changed_braking_table_discards_only_that_axis_and_the_registers_show_it() {
         // The log line comes as the state is loaded; the registers show it
         // from the next control cycle on (it may not have run yet on a busy machine).
         plc.next_cycle().await;
-        assert_eq!(plc.read_f32("trolley.learned_delay_s").await, 0.2);
-        assert_eq!(plc.read_f32("trolley.learned_speed_ratio").await, 0.985);
-        assert_eq!(plc.read_u16("trolley.learned_moves").await, 3);
-        assert_eq!(plc.read_f32("bridge.learned_delay_s").await, 0.15);
-        assert_eq!(plc.read_f32("bridge.learned_speed_ratio").await, 1.0);
-        assert_eq!(plc.read_u16("bridge.learned_moves").await, 0);
+        assert_learned(&mut plc, "trolley", (0.2, 0.985, 3)).await;
+        assert_learned(&mut plc, "bridge", (0.15, 1.0, 0)).await;
         // Read-only to the PLC, like every controller field.
         let a = plc.map.addr("trolley.learned_moves");
         let w = plc.ctx.write_single_register(a, 0).await.unwrap();
@@ -224,9 +228,7 @@ fn a_version_1_state_file_keeps_the_delay_and_drops_its_braking_model() {
     rt().block_on(async {
         let mut plc = Plc::new(d.addr).await;
         plc.next_cycle().await;
-        assert_eq!(plc.read_f32("trolley.learned_delay_s").await, 0.2);
-        assert_eq!(plc.read_f32("trolley.learned_speed_ratio").await, 0.985);
-        assert_eq!(plc.read_u16("trolley.learned_moves").await, 3);
+        assert_learned(&mut plc, "trolley", (0.2, 0.985, 3)).await;
     });
     d.terminate();
 }

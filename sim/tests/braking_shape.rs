@@ -1,7 +1,7 @@
 //! The simulated plant's braking distance over (v_b, ramp rate): the shape the
 //! learned braking model (crane_core::planner::learn::braking) must follow.
 
-use crane_sim::plant::commissioning::measure_braking_m;
+use crane_sim::plant::commissioning::{brake_to_standstill_m, measure_braking_m};
 
 #[path = "common/closed_loop.rs"]
 mod closed_loop;
@@ -85,20 +85,7 @@ fn brake_off_a_ramp_m(pp: &crane_sim::plant::PlantParams, v: f64, a: f64) -> f64
         for k in 0..n_up {
             plant.step(dt, a * f64::from(k) * dt);
         }
-        let start = plant.laser_position_m();
-        let mut k = 0u32;
-        loop {
-            let r = (v - a * f64::from(k) * dt).max(0.0);
-            plant.step(dt, r);
-            k += 1;
-            if r == 0.0 && plant.brake_held() {
-                break;
-            }
-        }
-        for _ in 0..100 {
-            plant.step(0.002, 0.0);
-        }
-        sum += plant.laser_position_m() - start;
+        sum += brake_to_standstill_m(&mut plant, v, a);
     }
     sum / 8.0
 }

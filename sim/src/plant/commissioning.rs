@@ -51,18 +51,8 @@ pub fn measure_braking_table(
     v_max_mps: f64,
 ) -> Result<Vec<(f64, f64)>, PlantError> {
     params.validate()?;
-    if !(rope_length_m.is_finite() && rope_length_m > 0.0) {
-        return Err(PlantError::InvalidParam {
-            name: "rope_length_m",
-            why: "must be finite and > 0",
-        });
-    }
-    if !(v_max_mps.is_finite() && v_max_mps > 0.0) {
-        return Err(PlantError::InvalidParam {
-            name: "v_max_mps",
-            why: "must be finite and > 0",
-        });
-    }
+    positive("rope_length_m", rope_length_m)?;
+    positive("v_max_mps", v_max_mps)?;
     let a0_mps2 = v_max_mps / pendulum::period_s(rope_length_m);
     speeds_mps
         .iter()
@@ -94,12 +84,7 @@ pub fn measure_braking_m(
             why: "braking speeds must be finite and non-zero",
         });
     }
-    if !(decel_mps2.is_finite() && decel_mps2 > 0.0) {
-        return Err(PlantError::InvalidParam {
-            name: "decel_mps2",
-            why: "must be finite and > 0",
-        });
-    }
+    positive("decel_mps2", decel_mps2)?;
     let mut sum_m = 0.0;
     for run in 0..COMMISSIONING_RUNS {
         let mut plant = plant_for_run(params, run, rope_length_m)?;
@@ -112,20 +97,39 @@ pub fn measure_braking_m(
             plant.step(dt, (decel_mps2 * t).min(v_b));
             t += dt;
         }
-        let start_m = plant.laser_position_m();
-        let mut k = 0u32;
-        loop {
-            let r = (v_b - decel_mps2 * f64::from(k) * dt).max(0.0);
-            plant.step(dt, r);
-            k += 1;
-            if (r == 0.0 && plant.brake_held()) || plant.time_s() > RUN_LIMIT_S {
-                break;
-            }
-        }
-        let end_m = laser_mean_m(&mut plant, 0.0, 0.2);
-        sum_m += end_m - start_m;
+        sum_m += brake_to_standstill_m(&mut plant, v_b, decel_mps2);
     }
     Ok(sum_m / COMMISSIONING_RUNS as f64)
+}
+
+/// Brake `plant` from the reference `v_b_mps` down at `decel_mps2` (one step per
+/// [`COMMISSIONING_CYCLE_S`] cycle) and return the laser distance from the brake
+/// start (one reading) to standstill (averaged laser after the brake holds), m.
+pub fn brake_to_standstill_m(plant: &mut Plant, v_b_mps: f64, decel_mps2: f64) -> f64 {
+    let dt = COMMISSIONING_CYCLE_S;
+    let start_m = plant.laser_position_m();
+    let mut k = 0u32;
+    loop {
+        let r = (v_b_mps - decel_mps2 * f64::from(k) * dt).max(0.0);
+        plant.step(dt, r);
+        k += 1;
+        if (r == 0.0 && plant.brake_held()) || plant.time_s() > RUN_LIMIT_S {
+            break;
+        }
+    }
+    laser_mean_m(plant, 0.0, 0.2) - start_m
+}
+
+/// `Ok` for a finite, positive `value`, else the error naming it.
+fn positive(name: &'static str, value: f64) -> Result<(), PlantError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(PlantError::InvalidParam {
+            name,
+            why: "must be finite and > 0",
+        })
+    }
 }
 
 /// A braking table and drive delay measured on the plant, as the controller sees them

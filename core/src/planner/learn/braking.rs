@@ -39,9 +39,10 @@
 //! speeds and ramps (short moves brake from below `v_min` at slow ramps).
 //!
 //! The configured table stays in the fit as one pseudo-measurement of the coast at
-//! `v_min` (weight of a measurement with [`TABLE_SIGMA_M`]): a right table keeps the
-//! model right against noisy measurements, a wrong one is outvoted after one or two
-//! moves. It is placed at the measurements' mean ramp, so that only measurements at
+//! `v_min` (weight of a measurement with [`TABLE_SIGMA_M`], less the more it disagrees
+//! with the measurements: σ² = [`TABLE_SIGMA_M`]² + disagreement²): a right table
+//! keeps the model right against noisy measurements, a wrong one is outvoted by the
+//! first move (the paper's table 2× off pulled a first lesson 1.7 mm towards it). It is placed at the measurements' mean ramp, so that only measurements at
 //! different ramps decide `γ_b` (placed at its own ramp, the paper's table 2× off
 //! would read as a coast that shrinks steeply with the ramp). Every measurement has the same weight: on the
 //! simulated plant the scatter of slow ramps (5 s in the chatter band) is no larger
@@ -203,7 +204,6 @@ impl BrakingFit {
     /// pseudo-measurement included.
     fn solve(mut self) -> Option<Self> {
         let t = self.table_coast;
-        let wt = 1.0 / (TABLE_SIGMA_M * TABLE_SIGMA_M);
         // The table is a coast at one ramp: taken as ramp-independent, it is placed at
         // the measurements' mean ramp (v²-weighted), so that it never decides γ_b (a
         // wrong table would otherwise read as a steep ramp dependence).
@@ -223,11 +223,22 @@ impl BrakingFit {
         let mut m = self.normal;
         let mut r = self.rhs;
         for i in 0..3 {
+            m[i][i] += lambda[i];
+            r[i] += lambda[i] * prior[i];
+        }
+        // The table's weight falls with its disagreement `e` with what the
+        // measurements say there (σ² = TABLE_SIGMA² + e²): a right table steadies
+        // noisy measurements, one that is centimetres off (the paper's table on
+        // another crane) no longer pulls the first lessons a few mm towards it.
+        let e = solve3(m, r).map_or(0.0, |th| {
+            t.coast_m - (0..3).map(|i| th[i] * phi_t[i]).sum::<f64>()
+        });
+        let wt = 1.0 / (TABLE_SIGMA_M * TABLE_SIGMA_M + e * e);
+        for i in 0..3 {
             for j in 0..3 {
                 m[i][j] += wt * phi_t[i] * phi_t[j];
             }
-            m[i][i] += lambda[i];
-            r[i] += wt * phi_t[i] * t.coast_m + lambda[i] * prior[i];
+            r[i] += wt * phi_t[i] * t.coast_m;
         }
         let [tau, gamma, slide] = solve3(m, r)?;
         self.delay_s = tau;
@@ -275,26 +286,35 @@ impl BrakingFit {
     }
 }
 
-/// Solve `m·x = r` (3×3, Cramer's rule); `None` when `m` is singular or not finite.
+/// Solve `m·x = r` for a symmetric positive definite 3×3 `m` (Cholesky: the normal
+/// matrix plus the priors always is); `None` when it is not (or not finite).
 fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(m);
-    if !(d.is_finite() && d > 0.0) {
-        return None;
-    }
-    let mut out = [0.0; 3];
-    for (col, o) in out.iter_mut().enumerate() {
-        let mut mc = m;
-        for (row, rr) in r.iter().enumerate() {
-            mc[row][col] = *rr;
+    // m = L·Lᵀ, L lower triangular.
+    let mut l = [[0.0f64; 3]; 3];
+    for i in 0..3 {
+        for j in 0..=i {
+            let dot: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+            if i == j {
+                let d = m[i][i] - dot;
+                if !(d.is_finite() && d > 0.0) {
+                    return None;
+                }
+                l[i][i] = d.sqrt();
+            } else {
+                l[i][j] = (m[i][j] - dot) / l[j][j];
+            }
         }
-        *o = det(mc) / d;
     }
-    out.iter().all(|x| x.is_finite()).then_some(out)
+    // L·y = r, then Lᵀ·x = y.
+    let mut y = [0.0f64; 3];
+    for i in 0..3 {
+        y[i] = (r[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+    }
+    let mut x = [0.0f64; 3];
+    for i in (0..3).rev() {
+        x[i] = (y[i] - (i + 1..3).map(|k| l[k][i] * x[k]).sum::<f64>()) / l[i][i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 #[cfg(test)]

@@ -114,8 +114,8 @@ fn noisy_measurements_average_and_other_speeds_refine_the_slope() {
     let f = fit.unwrap();
     for (v, a) in [(0.1, 0.25), (0.05, 0.03), (0.1, 0.035)] {
         let e = f.distance_m(v, a, 1.0) - crane(v, a, tau, gamma, slide, 1.0);
-        // The priors, a table 3 cm off and the forgotten outlier still pull a little.
-        assert!(e.abs() < 2.5e-3, "at ({v}, {a}): {e} {f:?}");
+        // The priors and the outlier (8 mm, weighted 0.8⁴ by now) still pull a little.
+        assert!(e.abs() < 3e-3, "at ({v}, {a}): {e} {f:?}");
     }
     assert_eq!(f.measurements, 8);
 }
