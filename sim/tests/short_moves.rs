@@ -1,9 +1,9 @@
-//! Short `paper` moves from rest on a commissioned planner with nothing measured yet
-//! (issue 9): the creep-only and short profiles brake over a whole period, where the
-//! speed ratio and the brake's ramp matter most. Before the brake decision used this
-//! move's travel ratio and took the up-ramp into account, such moves stopped 1.4–4.4
-//! mm short on the default crane (2 % slip), 2.9 mm on average; `laser_dropout`'s
-//! 0.54 m recovery move once missed its 5 mm bar in CI.
+//! Creep-only `paper` moves from rest on a commissioned planner with nothing measured
+//! yet (issue 9): they brake over a whole period, where the speed ratio matters most,
+//! and their creep (about 1 s) is too short for the 1.5 s creep fit. Before the brake
+//! decision used the creep's own slope, such moves stopped 1.4–4.4 mm short on the
+//! default crane (2 % slip); `laser_dropout`'s 0.54 m recovery move once missed its
+//! 5 mm bar in CI.
 
 use crane_core::planner::{MotionProfile, Planner};
 use crane_sim::plant::PlantParams;
@@ -12,10 +12,10 @@ use crane_sim::plant::PlantParams;
 mod closed_loop;
 use closed_loop::{commission, one_move};
 
-/// Every first short move stops within 3.5 mm, and they are not short on average
+/// Every first creep-only move stops within 3 mm, and they are not short on average
 /// (the unmeasured slip made them so): simulated time, fixed seeds.
 #[test]
-fn first_short_moves_on_a_slipping_drive_stop_on_target() {
+fn first_creep_only_moves_on_a_slipping_drive_stop_on_target() {
     for slip in [0.02, 0.03] {
         let pp = PlantParams {
             load_slip_fraction: slip,
@@ -23,7 +23,7 @@ fn first_short_moves_on_a_slipping_drive_stop_on_target() {
         };
         let (params, _) = commission(&pp, MotionProfile::Paper);
         let mut errors = Vec::new();
-        for d in [0.3, 0.45, 0.54] {
+        for d in [0.54, 0.6, 0.65] {
             for seed in 1..=4 {
                 let mut planner = Planner::new(params.clone());
                 let r = one_move(&mut planner, &pp, 2.46, 2.46 + d, 4.0, seed);

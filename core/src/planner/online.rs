@@ -13,11 +13,11 @@ use super::{
 };
 
 mod brake;
+mod creep_slope;
 mod direct;
 mod rope;
 mod stale;
 mod stop;
-mod travel_ratio;
 
 pub use rope::ROPE_CHANGE_DISTURBS_M;
 
@@ -58,6 +58,8 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 pub struct Planner {
     pub(super) params: PlannerParams,
     pub(super) brake_model: BrakingModel,
+    /// The creep's own speed fit for the 4→5 switch of a creep-only move.
+    creep_slope: creep_slope::CreepSlope,
     pub(super) stage: Stage,
     pub(super) plan: Option<Plan>,
     /// The current piece of the speed magnitude (along `plan.direction`).
@@ -94,6 +96,7 @@ impl Planner {
         Self {
             params,
             brake_model,
+            creep_slope: creep_slope::CreepSlope::default(),
             stage: Stage::Idle,
             plan: None,
             seg: Segment::constant(0.0, 0.0),

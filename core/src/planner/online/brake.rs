@@ -7,14 +7,14 @@
 //!   the trolley is still on the ramp during the delay and travels
 //!   [`ramp_in_m`] = k·a·τ²/2 less (1–2 mm at the short profile's period-long ramps,
 //!   which made them stop short);
-//! - **the speed ratio** k: the measured one; on a move that has none yet (a first
-//!   short or creep-only move: no cruise or creep long enough to fit one) this
-//!   move's travel ratio ([`super::travel_ratio`]) rather than 1, since 2 % of slip
-//!   is 4 mm of a period-long brake's ramp part at rope 4 m.
+//! - **the speed ratio** k: the measured one; on a creep-only move that has none yet
+//!   (a first move: its creep is too short for the 1.5 s creep fit) the creep's own
+//!   slope from its settled part ([`super::creep_slope`]) rather than 1, since 2 % of
+//!   slip is 4 mm of a period-long brake's ramp part at rope 4 m.
 //!
 //! [`BrakingModel`]: crate::planner::profile::BrakingModel
 
-use super::travel_ratio::travel_ratio;
+use super::creep_slope::CREEP_SETTLE_S;
 use super::{Plan, Planner, ProfileKind, Segment, Stage};
 use crate::planner::profile::ramp_in_m;
 
@@ -25,16 +25,15 @@ impl Planner {
         self.effective_delay_s() + 0.5 * self.cycle_s
     }
 
-    /// The speed ratio for a brake decision `now_s` with `remaining_m` to go: the
-    /// measured one, else (nothing measured yet) the ratio of this move's travel to
-    /// its delayed reference — for profiles that start with stage 1 ending at
-    /// `ramp_end_s` and then hold its speed — else 1.
-    fn brake_ratio(&self, plan: &Plan, ramp_end_s: f64, now_s: f64, remaining_m: f64) -> f64 {
-        if self.speed_ratio.measured() || plan.kind == ProfileKind::Full {
+    /// The speed ratio for a brake decision of the creep that began at `creep_t0_s`:
+    /// the measured one, else (nothing measured yet) a creep-only move's own creep
+    /// slope ([`super::creep_slope`]), else 1.
+    fn brake_ratio(&self, plan: &Plan, creep_t0_s: f64) -> f64 {
+        if self.speed_ratio.measured() || plan.kind != ProfileKind::CreepOnly {
             return self.speed_ratio.ratio();
         }
-        let travelled = plan.distance_m - remaining_m;
-        travel_ratio(plan, ramp_end_s, now_s, self.switch_delay_s(), travelled)
+        self.creep_slope
+            .ratio(creep_t0_s, plan.v_min_mps)
             .unwrap_or_else(|| self.speed_ratio.ratio())
     }
 
@@ -51,7 +50,7 @@ impl Planner {
         let tau = self.switch_delay_s();
         let a = remaining
             .and_then(|r| {
-                let k = self.brake_ratio(plan, t_s, now_s, r);
+                let k = self.speed_ratio.ratio();
                 // The brake starts at `t_s`; the laser was read at `now_s`, the
                 // trolley that much further on.
                 let from_t = r + k * plan.cruise_mps * (now_s - t_s).max(0.0);
@@ -84,7 +83,13 @@ impl Planner {
         now_s: f64,
         remaining_m: f64,
     ) -> bool {
-        let k = self.brake_ratio(plan, creep.t0_s, now_s, remaining_m);
+        if plan.kind == ProfileKind::CreepOnly
+            && now_s >= creep.t0_s + self.switch_delay_s() + CREEP_SETTLE_S
+        {
+            let travelled = plan.distance_m - remaining_m;
+            self.creep_slope.observe(creep.t0_s, now_s, travelled);
+        }
+        let k = self.brake_ratio(plan, creep.t0_s);
         let a = plan.accel_mps2;
         let steady = self.brake_model.distance_with_ratio_m(plan.v_min_mps, a, k);
         let threshold = steady - k * self.creep_ramp_in_per_ratio_m(plan, now_s - creep.t0_s);
