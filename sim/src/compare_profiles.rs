@@ -32,6 +32,7 @@ fn plc_link(seed: u64) -> PlcLink {
         jitter_s: 0.0,
         seed,
         reference_at_scan: true,
+        stall: None,
     }
 }
 

@@ -14,7 +14,7 @@ use crane_core::planner::{MoveRequest, PlanError, SpeedController, Stage};
 mod link;
 mod manual;
 use link::LinkState;
-pub use link::PlcLink;
+pub use link::{PlcLink, PlcStall};
 pub use manual::{run_manual, JoystickScript, ManualRunResult, ManualTraceRow};
 
 /// How a closed-loop run is driven and measured.
@@ -145,6 +145,9 @@ fn validate(opts: &RunOptions) -> Result<(), RunError> {
         }
         if !(ok(l.phase_s) && ok(l.latency_s) && ok(l.jitter_s)) {
             return Err(RunError::BadOption("plc_link"));
+        }
+        if l.stall.is_some_and(|st| !(ok(st.at_s) && ok(st.len_s))) {
+            return Err(RunError::BadOption("plc_link.stall"));
         }
     }
     if let Some(h) = opts.hoist {
@@ -510,6 +513,7 @@ mod tests {
             jitter_s: 0.0,
             seed: 1,
             reference_at_scan: false,
+            stall: None,
         };
         let mut plant = Plant::new(PlantParams::ideal(4.0)).expect("plant");
         let mut c = ConstThenZero::new(0.2, 0.04);

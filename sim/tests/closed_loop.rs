@@ -460,6 +460,7 @@ fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_
                 jitter_s,
                 seed,
                 reference_at_scan: false,
+                stall: None,
             }),
             ..jittered(seed)
         };

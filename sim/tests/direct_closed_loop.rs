@@ -135,6 +135,7 @@ fn direct_through_a_plc_link_stops_within_5mm() {
                     jitter_s: 0.0,
                     seed,
                     reference_at_scan: true,
+                    stall: None,
                 }),
                 ..closed_loop::jittered(seed)
             };

@@ -15,6 +15,8 @@
 use super::profile::Segment;
 use super::Stage;
 
+mod age_step;
+
 /// Cruise samples are used from this long after the cruise starts, s.
 const CRUISE_SETTLE_S: f64 = 1.0;
 /// Minimum cruise fitting span, s.
@@ -177,6 +179,8 @@ struct RampFit {
     broken: bool,
     x_min: f64,
     x_max: f64,
+    /// The sums across the window, for a fit that allows one age step.
+    checkpoints: age_step::Checkpoints,
 }
 
 impl RampFit {
@@ -207,6 +211,7 @@ impl RampFit {
             self.len_s = len;
             self.x_min = x;
             self.x_max = x;
+            self.checkpoints = age_step::Checkpoints::over(from, seg.t_end_s);
         }
         if let Some((tb, xb)) = self.last {
             // The same value again while moving is the same PLC sample seen twice
@@ -232,54 +237,47 @@ impl RampFit {
         self.last = Some((now_s, x));
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
+        self.checkpoints.before_add(&self.fit, now_s);
         self.fit.add(now_s, x);
     }
 
-    /// The parabola, when the fit is good enough to trust.
-    fn usable(&self) -> Option<Parabola> {
-        let enough = self.accel_mps2 != 0.0
+    /// Whether the window holds enough clean samples to fit.
+    fn enough(&self) -> bool {
+        self.accel_mps2 != 0.0
             && !self.broken
             && self.fit.n >= 20.0
             && f64::from(self.outliers) <= 0.1 * self.fit.n
             && self.fit.span_s() >= 0.5 * (1.0 - ACCEL_FROM_FRACTION) * self.len_s
-            && self.x_max - self.x_min >= MIN_RAMP_TRAVEL_M;
-        let p = enough.then(|| self.fit.parabola()).flatten()?;
-        // The curvature has the ramp's sign.
+            && self.x_max - self.x_min >= MIN_RAMP_TRAVEL_M
+    }
+
+    /// `p` when it is good enough to trust: a small residual and the ramp's sign of
+    /// curvature.
+    fn trusted(&self, p: Parabola) -> Option<Parabola> {
         (p.sigma_m <= MAX_RESIDUAL_M && p.c[2] * self.accel_mps2 > 0.0).then_some(p)
     }
 
     /// Measured / commanded speed from the curvature: x'' = k·a.
     fn ratio(&self) -> Option<f64> {
-        self.usable().map(|p| 2.0 * p.c[2] / self.accel_mps2)
+        let p = self.enough().then(|| self.fit.parabola()).flatten()?;
+        self.trusted(p).map(|p| 2.0 * p.c[2] / self.accel_mps2)
     }
 
     /// Effective delay: the zero of the fitted speed line relative to the reference
     /// ramp's zero (for stage 1 the parabola's vertex relative to the ramp start), s;
-    /// `None` when untrustworthy. (A check that the window's two halves agree was
-    /// dropped: a PLC clock drifting against the controller's steps the values' age by
-    /// one cycle somewhere in the window, which it refused in 3 of 10 first moves.)
+    /// `None` when untrustworthy (the parabola's residual and curvature sign, the
+    /// vertex's standard error). The fit allows one step in the laser value's age ([`age_step`]; called once, at the ramp's
+    /// end). (A check that the window's
+    /// two halves agree was dropped: a PLC clock drifting against the controller's
+    /// steps the values' age by one cycle somewhere in the window, which it refused
+    /// in 3 of 10 first moves.)
     fn delay_s(&self) -> Option<f64> {
-        let p = self.usable()?;
-        let (delay, se) = vertex(&p, self.t_zero_s)?;
-        if se > MAX_DELAY_SE_S {
-            return None;
-        }
-        Some(delay)
+        let p = self.enough().then(|| self.fit.parabola()).flatten()?;
+        self.trusted(p)?;
+        let (vertex_s, se) = self.checkpoints.vertex_s(&self.fit)?;
+        let delay = vertex_s - self.t_zero_s;
+        (delay.is_finite() && se <= MAX_DELAY_SE_S).then_some(delay)
     }
-}
-
-/// The vertex of `p` relative to `t0_s` and its standard error, s.
-fn vertex(p: &Parabola, t0_s: f64) -> Option<(f64, f64)> {
-    let [_, b, a] = p.c;
-    if a == 0.0 {
-        return None;
-    }
-    let u_v = -b / (2.0 * a);
-    // Gradient of u_v with respect to (c1, c2), then its standard error.
-    let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
-    let var = g1 * g1 * p.cov[1][1] + g2 * g2 * p.cov[2][2] + 2.0 * g1 * g2 * p.cov[1][2];
-    let delay = p.t_ref + u_v - t0_s;
-    (var.is_finite() && var >= 0.0 && delay.is_finite()).then(|| (delay, var.sqrt()))
 }
 
 /// The estimator; reset at every move start.

@@ -177,3 +177,52 @@ fn stage1_without_enough_signal_gives_nothing() {
     let r = stage1(0.2, 1.0, |_, t, x| (t < 1.9).then_some(x));
     assert_eq!(r.stage1_delay_s(), None);
 }
+
+/// Stage 1 (delay 0.2 s, ratio 0.985) read through a link whose value age is 5 ms
+/// until `at_s` and 5 ms + `step_s` after, with `noise_m` of laser noise.
+fn stage1_age_step(at_s: f64, step_s: f64, noise_m: f64) -> Option<f64> {
+    let r = stage1(0.2, 0.985, |i, t, _| {
+        let age = if t >= at_s { 0.005 + step_s } else { 0.005 };
+        let te = (t - 0.2 - age).max(0.0);
+        Some(0.985 * 0.125 * te * te + noise_m * noise(i))
+    });
+    r.stage1_delay_s()
+}
+
+/// A PLC stall resumes its cycle at a new phase: the age steps by up to a cycle. One
+/// parabola across it read the vertex 3–17 times the step off (a 10 ms step at 1.6 s:
+/// +59 ms); the fit with the step reads the age in effect at the window's end, or,
+/// for a step in the last third, the one before it, within a few ms.
+#[test]
+fn an_age_step_in_stage1_moves_the_delay_by_the_step_at_most() {
+    for at in [1.603, 2.0, 2.7] {
+        for step in [-0.01, -0.005, 0.005, 0.01] {
+            for noise_m in [0.0, 5e-4] {
+                let d = stage1_age_step(at, step, noise_m).expect("a delay");
+                let want = 0.205 + step;
+                assert!(
+                    (d - want).abs() < 0.003,
+                    "step {step} at {at}, noise {noise_m}: {d}"
+                );
+            }
+        }
+    }
+    for at in [3.3, 3.5, 3.8] {
+        for step in [-0.01, 0.01] {
+            let d = stage1_age_step(at, step, 5e-4).expect("a delay");
+            assert!((d - 0.205).abs() < 0.008, "step {step} at {at}: {d}");
+        }
+    }
+}
+
+/// Without a step, noise does not make one up: the delay stays the plain vertex.
+#[test]
+fn noise_alone_does_not_look_like_an_age_step() {
+    for scale in [2e-4, 5e-4, 1e-3, 2e-3] {
+        let d = stage1_age_step(0.0, 0.0, scale).expect("a delay");
+        assert!(
+            (d - 0.205).abs() < 0.004 * scale / 5e-4 + 1e-3,
+            "noise {scale}: {d}"
+        );
+    }
+}

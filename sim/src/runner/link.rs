@@ -11,6 +11,9 @@ use crate::plant::Plant;
 /// behind it), so the controller sometimes sees a value twice or skips one. With
 /// `reference_at_scan` the drive also gets the controller's reference only at the PLC's
 /// scans (the PLC reads it in the same exchange, as over Modbus), held between them.
+/// With `stall` the PLC stops scanning once, as a PLC (or crane-sim under load) whose
+/// cycle runs late: no laser value is taken and no reference read meanwhile, and its
+/// cycle then resumes from the stall's end, at a new phase against the controller's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlcLink {
     pub period_s: f64,
@@ -22,6 +25,16 @@ pub struct PlcLink {
     /// The drive follows the reference the PLC read at its last scan (else the
     /// controller's reference directly).
     pub reference_at_scan: bool,
+    pub stall: Option<PlcStall>,
+}
+
+/// One stall of the PLC's cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlcStall {
+    /// When it starts, after the move command, s.
+    pub at_s: f64,
+    /// How long it lasts, s.
+    pub len_s: f64,
 }
 
 /// The PLC link's samples in flight.
@@ -33,6 +46,8 @@ pub(super) struct LinkState {
     seen_m: f64,
     /// The reference the PLC read at its last scan.
     held_ref_mps: f64,
+    /// The stall still to come: (start, end), s.
+    stall: Option<(f64, f64)>,
 }
 
 impl LinkState {
@@ -44,12 +59,21 @@ impl LinkState {
             in_flight: Default::default(),
             seen_m: laser_m,
             held_ref_mps: 0.0,
+            stall: link
+                .stall
+                .map(|s| (t_start + s.at_s, t_start + s.at_s + s.len_s)),
         }
     }
     /// Advance the plant by `dt_s`, sampling the laser at the PLC's instants.
     pub(super) fn step(&mut self, plant: &mut Plant, dt_s: f64, ref_mps: f64) {
         let end_s = plant.time_s() + dt_s;
         while end_s - plant.time_s() > 1e-12 {
+            if let Some((from_s, to_s)) = self.stall {
+                if self.next_sample_s >= from_s {
+                    self.next_sample_s = self.next_sample_s.max(to_s);
+                    self.stall = None;
+                }
+            }
             let h = (end_s - plant.time_s()).min((self.next_sample_s - plant.time_s()).max(0.0));
             let drive_ref = if self.link.reference_at_scan {
                 self.held_ref_mps
