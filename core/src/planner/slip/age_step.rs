@@ -212,7 +212,8 @@ fn invert<const N: usize>(mut m: [[f64; N]; N]) -> Option<[[f64; N]; N]> {
     let scale = m.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
     for col in 0..N {
         let pivot = (col..N).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
-        if !(m[pivot][col].abs() > 1e-12 * scale) {
+        let p = m[pivot][col];
+        if p.is_nan() || p.abs() <= 1e-12 * scale {
             return None;
         }
         m.swap(col, pivot);
