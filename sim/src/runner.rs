@@ -146,7 +146,9 @@ fn validate(opts: &RunOptions) -> Result<(), RunError> {
         if !(ok(l.phase_s) && ok(l.latency_s) && ok(l.jitter_s)) {
             return Err(RunError::BadOption("plc_link"));
         }
-        if l.stall.is_some_and(|st| !(ok(st.at_s) && ok(st.len_s))) {
+        if l.stall
+            .is_some_and(|st| !(ok(st.at_s) && ok(st.len_s) && ok(st.every_s)))
+        {
             return Err(RunError::BadOption("plc_link.stall"));
         }
     }

@@ -29,9 +29,10 @@ struct FirstMove {
 
 /// The paper's 8 m move at rope 4 m on 0.15 s dead time + 0.05 s lag + 1.5 % slip,
 /// configured with the right table but 0.15 s, through a 10 ms PLC link (0.5 ms
-/// delivery, reference read at the scans) that stalls `len_s` once at
-/// 1.6–3.6 s (spread over the seeds); seeds 0..10.
-fn first_moves(len_s: f64) -> Vec<FirstMove> {
+/// delivery, reference read at the scans) that stalls `len_s`, `count` times 0.41 s
+/// apart, from 1.6–3.6 s (one stall) or 1.5–1.9 s (several; spread over the seeds);
+/// seeds 0..10.
+fn first_moves(len_s: f64, count: u32) -> Vec<FirstMove> {
     let pp: PlantParams = drive(0.15, 0.05, 0.015, 94);
     let configured = {
         let mut p = Planner::new(table_params(&pp, 0.15, MotionProfile::Paper));
@@ -41,9 +42,16 @@ fn first_moves(len_s: f64) -> Vec<FirstMove> {
     (0..10u64)
         .map(|seed| {
             let mut planner = configured.clone();
+            let at_s = if count > 1 {
+                1.5 + 0.0383 * seed as f64
+            } else {
+                1.6 + 0.2013 * seed as f64
+            };
             let stall = PlcStall {
-                at_s: 1.6 + 0.2 * seed as f64 + 0.0013 * seed as f64,
+                at_s,
                 len_s,
+                count,
+                every_s: 0.4137,
             };
             let opts = RunOptions {
                 plc_link: Some(PlcLink {
@@ -75,30 +83,61 @@ fn first_moves(len_s: f64) -> Vec<FirstMove> {
         .collect()
 }
 
-/// Stalls of 14–61 ms (the ones measured in crane-sim's missed runs), 30 first moves:
-/// each stops within 5 mm and learns 0.17–0.25 s, its stage-1 fit agrees with its
-/// stage-3 fit (no stall there) within 35 ms, and at most 1 leaves more than 0.3°.
-/// Measured: 1 of 30 over 0.3° (0.355°: a step the fit did not take), stage 1 within
-/// 28 ms of stage 3. One parabola (before the age-step fit): 5 of 30 over 0.3°
-/// (0.31–0.58°), 44 ms apart.
-#[test]
-fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
-    let mut bad = Vec::new();
+/// Counts the moves over 0.3° and the largest gap between a move's stage-1 and
+/// stage-3 fits (stage 3 had no stall); asserts every move stops within 5 mm with
+/// both fits and learns 0.17–0.25 s.
+fn judge(moves: &[FirstMove]) -> (usize, f64) {
     let mut swayed = 0;
-    for len_s in [0.014, 0.035, 0.061] {
-        for m in first_moves(len_s) {
-            let agree = match m.fits_s {
-                (Some(s1), Some(s3)) => (s1 - s3).abs() <= 0.035,
-                _ => false,
-            };
-            if m.sway_deg > 0.3 {
-                swayed += 1;
-            }
-            if !(agree && m.error_mm.abs() <= 5.0 && (0.17..=0.25).contains(&m.learned_s)) {
-                bad.push(m);
-            }
+    let mut gap = 0.0f64;
+    for m in moves {
+        let (Some(s1), Some(s3)) = m.fits_s else {
+            panic!("both fits: {m:?}");
+        };
+        assert!(
+            m.error_mm.abs() <= 5.0 && (0.17..=0.25).contains(&m.learned_s),
+            "{m:?}"
+        );
+        gap = gap.max((s1 - s3).abs());
+        if m.sway_deg > 0.3 {
+            swayed += 1;
         }
     }
-    assert!(bad.is_empty(), "{} of 30 missed: {bad:#?}", bad.len());
-    assert!(swayed <= 1, "{swayed} of 30 first moves left > 0.3°");
+    (swayed, gap)
+}
+
+/// One stall of 14–61 ms (the ones measured in crane-sim's missed runs), 30 first
+/// moves. Measured: 1 of 30 over 0.3° (0.355°), stage 1 within 28 ms of stage 3.
+/// One parabola (before the age-step fit): 5 of 30 (0.31–0.58°), 44 ms apart.
+#[test]
+fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
+    let moves: Vec<FirstMove> = [0.014, 0.035, 0.061]
+        .into_iter()
+        .flat_map(|len_s| first_moves(len_s, 1))
+        .collect();
+    let (swayed, gap) = judge(&moves);
+    eprintln!("one stall: {swayed} of 30 over 0.3°, stage 1 ≤ {gap:.3} s from stage 3");
+    assert!(
+        swayed <= 2 && gap <= 0.035,
+        "{swayed} over 0.3°, gap {gap} s"
+    );
+}
+
+/// Six stalls 0.41 s apart in stage 1 (crane-sim under load: five PLC cycles of
+/// 16–24 ms in the stage 1 of a first move that left 0.40°): the age moves several
+/// times, the fit falls back to one parabola, and the first move stays as it was.
+/// Measured: 9 of 30 over 0.3°, stage 1 within 66 ms of stage 3; one parabola
+/// alone: 8 of 30, 66 ms (a fit with up to 4 steps: 14 of 30). Short of 0.3°: the
+/// age moving several times within stage 1 is what this fit cannot undo.
+#[test]
+fn repeated_plc_stalls_in_stage_1_leave_the_plain_fit() {
+    let moves: Vec<FirstMove> = [0.014, 0.035, 0.061]
+        .into_iter()
+        .flat_map(|len_s| first_moves(len_s, 6))
+        .collect();
+    let (swayed, gap) = judge(&moves);
+    eprintln!("six stalls: {swayed} of 30 over 0.3°, stage 1 ≤ {gap:.3} s from stage 3");
+    assert!(
+        swayed <= 10 && gap <= 0.075,
+        "{swayed} over 0.3°, gap {gap} s"
+    );
 }

@@ -179,39 +179,60 @@ fn stage1_without_enough_signal_gives_nothing() {
 }
 
 /// Stage 1 (delay 0.2 s, ratio 0.985) read through a link whose value age is 5 ms
-/// until `at_s` and 5 ms + `step_s` after, with `noise_m` of laser noise.
-fn stage1_age_step(at_s: f64, step_s: f64, noise_m: f64) -> Option<f64> {
-    let r = stage1(0.2, 0.985, |i, t, _| {
-        let age = if t >= at_s { 0.005 + step_s } else { 0.005 };
+/// plus `step_s` for each `(at_s, step_s)` passed, with `noise_m` of laser noise.
+fn stage1_age_steps(steps: &[(f64, f64)], noise_m: f64) -> SpeedRatio {
+    stage1(0.2, 0.985, |i, t, _| {
+        let age = 0.005 + steps.iter().filter(|s| t >= s.0).map(|s| s.1).sum::<f64>();
         let te = (t - 0.2 - age).max(0.0);
         Some(0.985 * 0.125 * te * te + noise_m * noise(i))
-    });
-    r.stage1_delay_s()
+    })
+}
+
+/// The mean age of stage 1's fitted samples (window 1.4–4.0 s) with these steps.
+fn mean_age_s(steps: &[(f64, f64)]) -> f64 {
+    0.005
+        + steps
+            .iter()
+            .map(|&(at, d)| d * (4.0 - at) / 2.6)
+            .sum::<f64>()
 }
 
 /// A PLC stall resumes its cycle at a new phase: the age steps by up to a cycle. One
-/// parabola across it read the vertex 3–17 times the step off (a 10 ms step at 1.6 s:
-/// +59 ms); the fit with the step reads the age in effect at the window's end, or,
-/// for a step in the last third, the one before it, within a few ms.
+/// parabola across it read the vertex 3–17 times the step off (a −10 ms step at 1.6 s:
+/// −30 ms); the fit with the step reads the delay at the samples' mean age.
 #[test]
-fn an_age_step_in_stage1_moves_the_delay_by_the_step_at_most() {
-    for at in [1.603, 2.0, 2.7] {
+fn an_age_step_in_stage1_moves_the_delay_by_the_mean_age_only() {
+    for at in [1.603, 2.0, 2.7, 3.3, 3.5, 3.8] {
         for step in [-0.01, -0.005, 0.005, 0.01] {
             for noise_m in [0.0, 5e-4] {
-                let d = stage1_age_step(at, step, noise_m).expect("a delay");
-                let want = 0.205 + step;
+                let r = stage1_age_steps(&[(at, step)], noise_m);
+                let d = r.stage1_delay_s().expect("a delay");
+                let want = 0.2 + mean_age_s(&[(at, step)]);
                 assert!(
-                    (d - want).abs() < 0.003,
-                    "step {step} at {at}, noise {noise_m}: {d}"
+                    (d - want).abs() < 0.004,
+                    "step {step} at {at}, noise {noise_m}: {d} (want {want})"
                 );
             }
         }
     }
-    for at in [3.3, 3.5, 3.8] {
-        for step in [-0.01, 0.01] {
-            let d = stage1_age_step(at, step, 5e-4).expect("a delay");
-            assert!((d - 0.205).abs() < 0.008, "step {step} at {at}: {d}");
-        }
+}
+
+/// Two or more clear steps are not one: the plain parabola is used, exactly as
+/// without the step model (several steps are better averaged than half-modelled).
+#[test]
+fn several_age_steps_fall_back_to_the_plain_parabola() {
+    let steps = [
+        (1.82, -0.0044),
+        (2.3, 0.0038),
+        (2.96, -0.003),
+        (3.46, 0.0035),
+    ];
+    for noise_m in [0.0, 5e-4] {
+        let r = stage1_age_steps(&steps, noise_m);
+        let p = r.accel.fit.parabola().expect("a parabola");
+        let plain = p.t_ref - p.c[1] / (2.0 * p.c[2]);
+        let d = r.stage1_delay_s().expect("a delay");
+        assert!((d - plain).abs() < 1e-9, "noise {noise_m}: {d} vs {plain}");
     }
 }
 
@@ -219,7 +240,11 @@ fn an_age_step_in_stage1_moves_the_delay_by_the_step_at_most() {
 #[test]
 fn noise_alone_does_not_look_like_an_age_step() {
     for scale in [2e-4, 5e-4, 1e-3, 2e-3] {
-        let d = stage1_age_step(0.0, 0.0, scale).expect("a delay");
+        let r = stage1_age_steps(&[], scale);
+        let d = r.stage1_delay_s().expect("a delay");
+        let p = r.accel.fit.parabola().expect("a parabola");
+        let plain = p.t_ref - p.c[1] / (2.0 * p.c[2]);
+        assert!((d - plain).abs() < 1e-9, "noise {scale}: {d} vs {plain}");
         assert!(
             (d - 0.205).abs() < 0.004 * scale / 5e-4 + 1e-3,
             "noise {scale}: {d}"

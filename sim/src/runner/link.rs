@@ -11,9 +11,10 @@ use crate::plant::Plant;
 /// behind it), so the controller sometimes sees a value twice or skips one. With
 /// `reference_at_scan` the drive also gets the controller's reference only at the PLC's
 /// scans (the PLC reads it in the same exchange, as over Modbus), held between them.
-/// With `stall` the PLC stops scanning once, as a PLC (or crane-sim under load) whose
-/// cycle runs late: no laser value is taken and no reference read meanwhile, and its
-/// cycle then resumes from the stall's end, at a new phase against the controller's.
+/// With `stall` the PLC stops scanning (once, or `count` times `every_s` apart), as a
+/// PLC (or crane-sim under load) whose cycle runs late: no laser value is taken and no
+/// reference read meanwhile, and its cycle then resumes from the stall's end, at a new
+/// phase against the controller's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlcLink {
     pub period_s: f64,
@@ -28,13 +29,17 @@ pub struct PlcLink {
     pub stall: Option<PlcStall>,
 }
 
-/// One stall of the PLC's cycle.
+/// Stalls of the PLC's cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlcStall {
-    /// When it starts, after the move command, s.
+    /// When the first starts, after the move command, s.
     pub at_s: f64,
-    /// How long it lasts, s.
+    /// How long each lasts, s.
     pub len_s: f64,
+    /// How many (0 or 1: one).
+    pub count: u32,
+    /// From one stall's start to the next's, s.
+    pub every_s: f64,
 }
 
 /// The PLC link's samples in flight.
@@ -46,8 +51,10 @@ pub(super) struct LinkState {
     seen_m: f64,
     /// The reference the PLC read at its last scan.
     held_ref_mps: f64,
-    /// The stall still to come: (start, end), s.
+    /// The next stall still to come: (start, end), s, and how many follow it.
     stall: Option<(f64, f64)>,
+    stalls_left: u32,
+    stall_every_s: f64,
 }
 
 impl LinkState {
@@ -62,6 +69,8 @@ impl LinkState {
             stall: link
                 .stall
                 .map(|s| (t_start + s.at_s, t_start + s.at_s + s.len_s)),
+            stalls_left: link.stall.map_or(0, |s| s.count.saturating_sub(1)),
+            stall_every_s: link.stall.map_or(0.0, |s| s.every_s),
         }
     }
     /// Advance the plant by `dt_s`, sampling the laser at the PLC's instants.
@@ -71,7 +80,9 @@ impl LinkState {
             if let Some((from_s, to_s)) = self.stall {
                 if self.next_sample_s >= from_s {
                     self.next_sample_s = self.next_sample_s.max(to_s);
-                    self.stall = None;
+                    self.stall = (self.stalls_left > 0)
+                        .then_some((from_s + self.stall_every_s, to_s + self.stall_every_s));
+                    self.stalls_left = self.stalls_left.saturating_sub(1);
                 }
             }
             let h = (end_s - plant.time_s()).min((self.next_sample_s - plant.time_s()).max(0.0));
