@@ -83,13 +83,18 @@ fn first_moves(len_s: f64, count: u32) -> Vec<FirstMove> {
         .collect()
 }
 
-/// Counts the moves over 0.3° and the largest gap between a move's stage-1 and
-/// stage-3 fits (stage 3 had no stall); asserts every move stops within 5 mm with
-/// both fits and learns 0.17–0.25 s.
-fn judge(moves: &[FirstMove]) -> (usize, f64) {
+/// The first moves with `count` stalls of 14, 35 and 61 ms (30 moves): how many
+/// left more than 0.3° and the largest gap between a move's stage-1 and stage-3 fits
+/// (stage 3 had no stall); asserts every move stops within 5 mm with both fits and
+/// learns 0.17–0.25 s.
+fn judged(count: u32) -> (usize, f64) {
+    let moves: Vec<FirstMove> = [0.014, 0.035, 0.061]
+        .into_iter()
+        .flat_map(|len_s| first_moves(len_s, count))
+        .collect();
     let mut swayed = 0;
     let mut gap = 0.0f64;
-    for m in moves {
+    for m in &moves {
         let (Some(s1), Some(s3)) = m.fits_s else {
             panic!("both fits: {m:?}");
         };
@@ -102,6 +107,7 @@ fn judge(moves: &[FirstMove]) -> (usize, f64) {
             swayed += 1;
         }
     }
+    eprintln!("{count} stall(s): {swayed} of 30 over 0.3°, stage 1 ≤ {gap:.3} s from stage 3");
     (swayed, gap)
 }
 
@@ -110,12 +116,7 @@ fn judge(moves: &[FirstMove]) -> (usize, f64) {
 /// One parabola (before the age-step fit): 5 of 30 (0.31–0.58°), 44 ms apart.
 #[test]
 fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
-    let moves: Vec<FirstMove> = [0.014, 0.035, 0.061]
-        .into_iter()
-        .flat_map(|len_s| first_moves(len_s, 1))
-        .collect();
-    let (swayed, gap) = judge(&moves);
-    eprintln!("one stall: {swayed} of 30 over 0.3°, stage 1 ≤ {gap:.3} s from stage 3");
+    let (swayed, gap) = judged(1);
     assert!(
         swayed <= 2 && gap <= 0.035,
         "{swayed} over 0.3°, gap {gap} s"
@@ -130,12 +131,7 @@ fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
 /// age moving several times within stage 1 is what this fit cannot undo.
 #[test]
 fn repeated_plc_stalls_in_stage_1_leave_the_plain_fit() {
-    let moves: Vec<FirstMove> = [0.014, 0.035, 0.061]
-        .into_iter()
-        .flat_map(|len_s| first_moves(len_s, 6))
-        .collect();
-    let (swayed, gap) = judge(&moves);
-    eprintln!("six stalls: {swayed} of 30 over 0.3°, stage 1 ≤ {gap:.3} s from stage 3");
+    let (swayed, gap) = judged(6);
     assert!(
         swayed <= 10 && gap <= 0.075,
         "{swayed} over 0.3°, gap {gap} s"
