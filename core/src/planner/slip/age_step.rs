@@ -34,6 +34,10 @@
 //! grid as the daemon is: 5 → 1; six stalls: 8 → 9; with controller cycles whose jitter
 //! accumulates (the runner's model): 4 → 4 and 5 → 5. The stage-3 fits, with no stall,
 //! show F ≤ 12: noise does not make a step up.
+//!
+//! Cost: about 1 500 solves of a 5×5 system (≈ 0.5 ms, release build, 2 shared
+//! cores at load 3), once at the end of each ramp (twice per move), in the control
+//! cycle; nothing is allocated.
 
 use super::{Fit, Parabola};
 
