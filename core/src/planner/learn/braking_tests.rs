@@ -155,3 +155,16 @@ fn implausible_and_non_finite_measurements_are_refused() {
     f.normal[2][2] = f64::NAN;
     assert!(!f.plausible());
 }
+
+/// No signal: a fit that never had a measurement is not a state to restore.
+#[test]
+fn a_fit_without_measurements_is_refused() {
+    let empty = BrakingFit::empty(0.2, paper_table_coast());
+    assert!(!empty.consistent());
+    // Nor one whose count says it had one but whose sums are empty.
+    let claimed = BrakingFit {
+        measurements: 1,
+        ..empty
+    };
+    assert!(!claimed.consistent());
+}

@@ -178,3 +178,42 @@ fn forget_brings_the_speed_ratio_back_to_one() {
     .unwrap();
     assert_eq!(p.speed_ratio_in_use(), 1.0);
 }
+
+/// A brake measured before any speed ratio was known (a first creep-only move) is not
+/// taught with ratio 1: it waits and is taught with the first ratio measured later.
+#[test]
+fn a_brake_measured_before_any_speed_ratio_waits_for_one() {
+    let mut p = Planner::new(commissioned_params(1.0, 0.1, 0.15, 1.0));
+    // The real crane: 3 % slow, coast 0.1 m/s × 0.2 s + 1 mm.
+    let (k, coast) = (0.97, 0.021);
+    let brake = |a: f64, ratio: f64, ratio_measured: bool| BrakeStart {
+        remaining_m: 0.5,
+        v_b_mps: 0.1,
+        a_mps2: a,
+        ratio,
+        ratio_measured,
+        ramp_in_per_ratio_m: 0.0,
+        rope_m: 4.0,
+        target_m: 10.0,
+        direction: 1.0,
+    };
+    // The standstill that makes the measured distance `d`.
+    let rest_for = |d: f64| 10.0 - (0.5 - d);
+    let slow = brake(0.025, 1.0, false);
+    let d_slow = k * 0.01 / (2.0 * 0.025) + coast;
+    assert_eq!(p.teach_braking(&slow, rest_for(d_slow)), None);
+    assert!(p.learn.braking.is_none() && p.learn.pending_brake.is_some());
+    // A later move measured the ratio and brakes at the table's ramp.
+    p.learn.speed_ratio = Some(k);
+    let fast = brake(0.25, k, true);
+    let d_fast = k * 0.01 / (2.0 * 0.25) + coast;
+    let got = p.teach_braking(&fast, rest_for(d_fast)).expect("taught");
+    assert!((got - d_fast).abs() < 1e-9);
+    let fit = p.learn.braking.expect("fitted");
+    assert_eq!(fit.measurements, 2, "the waiting brake was taught first");
+    assert!(p.learn.pending_brake.is_none());
+    // Both taught with k: the coast is right at the slow ramp (with ratio 1 it would
+    // have read 6 mm short).
+    let e = fit.distance_m(0.1, 0.025, k) - d_slow;
+    assert!(e.abs() < 0.001, "{e} {fit:?}");
+}
