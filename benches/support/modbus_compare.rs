@@ -6,20 +6,36 @@
 //! re-run as `--plain-tokio-modbus-server`, the shape of tokio-modbus's own
 //! `tcp-server` example (`Server::serve`, a `Service` answering from an
 //! `Arc<Mutex<…>>` of registers; no guard, no access list, no timeouts) with
-//! the same register count as the daemon's map. One load client (tokio-modbus's
-//! TCP client, one task per connection, each request after the previous reply)
-//! reads FC3 48 registers flat out, in rounds interleaved daemon/plain per
-//! connection count, so machine load drifts over both alike.
+//! the same register count as the daemon's map. One load client reads FC3 48
+//! registers flat out (each request after the previous reply), in rounds
+//! interleaved daemon/plain per connection count, so machine load drifts over
+//! both alike.
+//!
+//! # Method (issue 14, session 5)
+//! On a 2-core machine an unpinned client and server share both CPUs and the
+//! client, the costlier of the two, sets the pace for either server alike. So
+//! by default:
+//! - the client runs on CPU 0 and each server on CPU 1 (`taskset`; a server
+//!   started on one CPU sizes its tokio runtime to one worker, both alike);
+//! - the client is [`crate::raw_fc3`]: pre-encoded FC3 frames, replies checked
+//!   (transaction id, length, byte count), every connection a task of one
+//!   current-thread runtime;
+//! - the headline is the median of the per-round-pair ratios (a pair runs
+//!   back to back under the same machine load), over 7 rounds.
+//!
+//! `COMPARE_CLIENT=tokio-modbus COMPARE_PIN=none COMPARE_ROUNDS=5` is the
+//! method of the runs before (tokio-modbus's client, unpinned).
 //!
 //! Reported per server and connection count, over all rounds: requests/s,
 //! server CPU per request (utime + stime of the server process from
 //! /proc/<pid>/stat, so the daemon's control thread is included: its idle
-//! rate is printed too), latency p50/p99, and the daemon / plain ratio: of the
-//! totals, and the median and range of the per-round-pair ratios (a pair runs
-//! back to back, so both see the same machine load). The header gives the load
-//! average before and after.
+//! rate is printed too), latency p50/p99, and the daemon / plain ratio: the
+//! median and range of the per-round-pair ratios, and the ratio of the
+//! totals. The header gives the client, the pinning and the load average
+//! before and after.
 //!
-//! Env: `COMPARE_CONNECTIONS=1,4,16`, `COMPARE_ROUNDS=5`, `COMPARE_ROUND_S=2`.
+//! Env: `COMPARE_CONNECTIONS=1,4,16`, `COMPARE_ROUNDS=7`, `COMPARE_ROUND_S=2`,
+//! `COMPARE_CLIENT=raw|tokio-modbus`, `COMPARE_PIN=0:1|none`.
 
 use std::future::{ready, Ready};
 use std::io::{BufRead, BufReader};
@@ -36,12 +52,15 @@ use tokio_modbus::server::tcp::Server;
 
 // The same timed request as the daemon's load clients (2 s timeout).
 use super::timed_read;
+use crate::raw_fc3;
 
 /// The argument that makes this binary the plain server (its port on stdout).
 pub const PLAIN_SERVER_ARG: &str = "--plain-tokio-modbus-server";
 /// Registers per FC3 request.
 const QUANTITY: u16 = 48;
 const WARM_UP: Duration = Duration::from_millis(300);
+/// How long a connection may take to finish once its round ended.
+const JOIN_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// The plain server's registers: the daemon's span, all readable.
 struct Plain {
@@ -194,8 +213,70 @@ impl Tally {
     }
 }
 
+/// The load client of the rounds (`COMPARE_CLIENT`).
+#[derive(Clone, Copy, PartialEq)]
+enum Client {
+    /// [`raw_fc3`]: pre-encoded frames, all connections on one current-thread runtime.
+    Raw,
+    /// tokio-modbus's TCP client, one task per connection on a multi-threaded
+    /// runtime (the client of the runs before issue 14's session 5).
+    TokioModbus,
+}
+
+impl Client {
+    fn from_env() -> Client {
+        match std::env::var("COMPARE_CLIENT").as_deref().map(str::trim) {
+            Ok("tokio-modbus") => Client::TokioModbus,
+            Ok("raw") | Err(_) => Client::Raw,
+            Ok(other) => panic!("COMPARE_CLIENT={other}: expected raw or tokio-modbus"),
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Client::Raw => "raw FC3 frames, one current-thread runtime",
+            Client::TokioModbus => "tokio-modbus client, multi-threaded runtime",
+        }
+    }
+    fn runtime(self) -> tokio::runtime::Runtime {
+        match self {
+            Client::Raw => tokio::runtime::Builder::new_current_thread(),
+            Client::TokioModbus => tokio::runtime::Builder::new_multi_thread(),
+        }
+        .enable_all()
+        .build()
+        .expect("client runtime")
+    }
+}
+
+/// One tokio-modbus client connection reading flat out until `stop`: its
+/// latencies while `measuring`, and its errors then.
+async fn tokio_modbus_connection(
+    addr: SocketAddr,
+    start: u16,
+    measuring: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
+) -> (Vec<u32>, u64) {
+    let mut lat = Vec::with_capacity(100_000);
+    let mut errors = 0u64;
+    let Ok(mut ctx) = tcp::connect_slave(addr, Slave(1)).await else {
+        return (lat, 1);
+    };
+    while !stop.load(Ordering::Relaxed) {
+        let (us, reply) = timed_read(&mut ctx, start, QUANTITY).await;
+        let ok = reply == Ok(true);
+        if measuring.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
+            lat.push(u32::try_from(us).unwrap_or(u32::MAX));
+            errors += u64::from(!ok);
+        }
+        if !ok {
+            break;
+        }
+    }
+    (lat, errors)
+}
+
 /// One round: `n` connections reading flat out for `dur` (after a warm-up).
-fn round(rt: &tokio::runtime::Runtime, server: &Proc, n: usize, dur: Duration, t: &mut Tally) {
+async fn round(server: &Proc, client: Client, n: usize, dur: Duration, t: &mut Tally) {
     let (start, _) = span();
     let addr = server.addr;
     let measuring = Arc::new(AtomicBool::new(false));
@@ -203,34 +284,28 @@ fn round(rt: &tokio::runtime::Runtime, server: &Proc, n: usize, dur: Duration, t
     let tasks: Vec<_> = (0..n)
         .map(|_| {
             let (measuring, stop) = (measuring.clone(), stop.clone());
-            rt.spawn(async move {
-                let mut lat = Vec::with_capacity(100_000);
-                let mut errors = 0u64;
-                let mut ctx = tcp::connect_slave(addr, Slave(1)).await.expect("connect");
-                while !stop.load(Ordering::Relaxed) {
-                    let (us, reply) = timed_read(&mut ctx, start, QUANTITY).await;
-                    let ok = reply == Ok(true);
-                    if measuring.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
-                        lat.push(u32::try_from(us).unwrap_or(u32::MAX));
-                        errors += u64::from(!ok);
-                    }
-                    if !ok {
-                        break;
-                    }
+            match client {
+                Client::Raw => tokio::spawn(raw_fc3::connection(
+                    addr, start, QUANTITY, measuring, stop,
+                )),
+                Client::TokioModbus => {
+                    tokio::spawn(tokio_modbus_connection(addr, start, measuring, stop))
                 }
-                (lat, errors)
-            })
+            }
         })
         .collect();
-    std::thread::sleep(WARM_UP);
+    tokio::time::sleep(WARM_UP).await;
     let (cpu0, t0) = (server.cpu_us(), Instant::now());
     measuring.store(true, Ordering::Relaxed);
-    std::thread::sleep(dur);
+    tokio::time::sleep(dur).await;
     stop.store(true, Ordering::Relaxed);
     let (cpu1, t1) = (server.cpu_us(), Instant::now());
     let before = t.requests;
     for task in tasks {
-        let (lat, errors) = rt.block_on(task).expect("client task");
+        // A connection stuck on an unanswered request is an error.
+        let (lat, errors) = tokio::time::timeout(JOIN_TIMEOUT, task)
+            .await
+            .map_or((Vec::new(), 1), |r| r.expect("client task"));
         t.requests += lat.len() as u64;
         t.errors += errors;
         t.lat_us.extend(lat);
@@ -248,6 +323,80 @@ fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
         .unwrap_or(default)
 }
 
+/// Where the load client and the servers run (`COMPARE_PIN`): `C:S` = the
+/// client's threads on CPU C, each server's on CPU S (with `taskset`), or
+/// `none`. The default is `0:1` when the machine has ≥ 2 CPUs and `taskset`
+/// works, so the client and the server under test never take each other's CPU.
+struct Pinning {
+    client: Option<usize>,
+    server: Option<usize>,
+}
+
+impl Pinning {
+    fn from_env() -> Pinning {
+        let none = Pinning {
+            client: None,
+            server: None,
+        };
+        let spec = std::env::var("COMPARE_PIN").unwrap_or_else(|_| "0:1".into());
+        if spec.trim() == "none" {
+            return none;
+        }
+        let (c, s) = spec
+            .split_once(':')
+            .and_then(|(c, s)| Some((c.trim().parse().ok()?, s.trim().parse().ok()?)))
+            .unwrap_or_else(|| panic!("COMPARE_PIN={spec}: expected C:S (CPU numbers) or none"));
+        let cpus = std::thread::available_parallelism().map_or(1, usize::from);
+        let taskset = Command::new("taskset")
+            .args(["-c", "0", "true"])
+            .status()
+            .is_ok_and(|s| s.success());
+        if cpus < 2 || !taskset || c == s {
+            eprintln!("compare: not pinned ({cpus} CPUs, taskset works: {taskset})");
+            return none;
+        }
+        Pinning {
+            client: Some(c),
+            server: Some(s),
+        }
+    }
+
+    fn describe(&self) -> String {
+        match (self.client, self.server) {
+            (Some(c), Some(s)) => format!("client pinned to CPU {c}, servers to CPU {s}"),
+            _ => "not pinned".into(),
+        }
+    }
+
+    /// `program` as a command, started on the server CPU if pinned.
+    fn server_command(&self, program: &str) -> Command {
+        match self.server {
+            Some(cpu) => {
+                let mut c = Command::new("taskset");
+                c.args(["-c", &cpu.to_string(), program]);
+                c
+            }
+            None => Command::new(program),
+        }
+    }
+
+    /// Pin the calling thread (threads it starts inherit it) to the client CPU.
+    fn pin_client_thread(&self) {
+        let Some(cpu) = self.client else { return };
+        let tid = std::fs::read_link("/proc/thread-self")
+            .ok()
+            .and_then(|l| l.file_name()?.to_str()?.parse::<u32>().ok());
+        let pinned = tid.is_some_and(|tid| {
+            Command::new("taskset")
+                .args(["-p", "-c", &cpu.to_string(), &tid.to_string()])
+                .stdout(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        });
+        assert!(pinned, "could not pin the load client to CPU {cpu}");
+    }
+}
+
 /// The section: both servers, interleaved rounds, one table.
 pub fn section(daemon_bin: &str) {
     let conns: Vec<usize> = std::env::var("COMPARE_CONNECTIONS")
@@ -255,57 +404,72 @@ pub fn section(daemon_bin: &str) {
         .split(',')
         .filter_map(|s| s.trim().parse().ok())
         .collect();
-    let rounds: usize = env_or("COMPARE_ROUNDS", 5);
+    let rounds: usize = env_or("COMPARE_ROUNDS", 7);
     let dur = Duration::from_secs_f64(env_or("COMPARE_ROUND_S", 2.0));
-    let mut daemon_cmd = Command::new(daemon_bin);
+    let client = Client::from_env();
+    let pinning = Pinning::from_env();
+    let mut daemon_cmd = pinning.server_command(daemon_bin);
     daemon_cmd
         .args(["run", "--listen", "127.0.0.1:0"])
         .env("RUST_LOG", "warn,crane_planner::daemon=info")
         .env("CRANE_PLANNER__SERVER__MAX_CONNECTIONS", "64");
     let daemon = Proc::spawn(daemon_cmd, true);
-    let mut plain_cmd = Command::new(std::env::current_exe().expect("bench binary"));
+    let me = std::env::current_exe().expect("bench binary");
+    let mut plain_cmd = pinning.server_command(me.to_str().expect("bench path"));
     plain_cmd.arg(PLAIN_SERVER_ARG);
     let plain = Proc::spawn(plain_cmd, false);
     // The daemon's own background CPU (control thread at 10 ms), for reference.
     let idle0 = daemon.cpu_us();
     std::thread::sleep(Duration::from_secs(1));
     let idle_us_per_s = daemon.cpu_us().saturating_sub(idle0);
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .expect("client runtime");
-    let mut tallies: Vec<[Tally; 2]> = conns.iter().map(|_| Default::default()).collect();
     let load_before = load_average();
-    for r in 0..rounds {
-        for (i, &n) in conns.iter().enumerate() {
-            // Alternate which server goes first, so neither always follows the other.
-            let order = if r % 2 == 0 { [0, 1] } else { [1, 0] };
-            for s in order {
-                let server = if s == 0 { &daemon } else { &plain };
-                round(&rt, server, n, dur, &mut tallies[i][s]);
-            }
-        }
-    }
+    // The client runs on its own thread, pinned; this thread only waits.
+    let mut tallies: Vec<[Tally; 2]> = std::thread::scope(|scope| {
+        scope
+            .spawn(|| {
+                pinning.pin_client_thread();
+                let rt = client.runtime();
+                let mut tallies: Vec<[Tally; 2]> =
+                    conns.iter().map(|_| Default::default()).collect();
+                for r in 0..rounds {
+                    for (i, &n) in conns.iter().enumerate() {
+                        // Alternate which server goes first, so neither always follows the other.
+                        let order = if r % 2 == 0 { [0, 1] } else { [1, 0] };
+                        for s in order {
+                            let server = if s == 0 { &daemon } else { &plain };
+                            rt.block_on(round(server, client, n, dur, &mut tallies[i][s]));
+                        }
+                    }
+                }
+                tallies
+            })
+            .join()
+            .expect("load client thread")
+    });
     println!(
-        "\n## Daemon vs plain tokio-modbus (FC3 × {QUANTITY} registers, {rounds} interleaved rounds × {:.1} s; daemon idle CPU {idle_us_per_s} µs/s; load average {load_before} before, {} after)\n",
+        "\n## Daemon vs plain tokio-modbus (FC3 × {QUANTITY} registers, {rounds} interleaved rounds × {:.1} s; load client: {}; {}; daemon idle CPU {idle_us_per_s} µs/s; load average {load_before} before, {} after)\n",
         dur.as_secs_f64(),
+        client.name(),
+        pinning.describe(),
         load_average()
     );
-    println!("| connections | server | requests | req/s | CPU µs/request | p50 µs | p99 µs | errors | req/s ratio daemon/plain | per-round ratios: median (min–max) |");
+    println!("| connections | server | requests | req/s | CPU µs/request | p50 µs | p99 µs | errors | daemon/plain req/s: median of round pairs (min–max) | ratio of totals |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut headline = Vec::new();
     for (i, &n) in conns.iter().enumerate() {
         let ratio = tallies[i][0].rps() / tallies[i][1].rps().max(1e-9);
-        let per_round = round_ratios(&tallies[i][0].round_rps, &tallies[i][1].round_rps);
+        let (median, range) = round_ratios(&tallies[i][0].round_rps, &tallies[i][1].round_rps);
+        headline.push(format!("{n} conn {median:.2}×"));
         for (s, name) in ["daemon", "plain tokio-modbus"].iter().enumerate() {
             let t = &mut tallies[i][s];
             let (p50, p99) = (t.quantile(0.5), t.quantile(0.99));
-            let (ratio, per_round) = if s == 0 {
-                (format!("**{ratio:.2}×**"), per_round.clone())
+            let (per_round, ratio) = if s == 0 {
+                (format!("**{median:.2}×** {range}"), format!("{ratio:.2}×"))
             } else {
                 (String::new(), String::new())
             };
             println!(
-                "| {n} | {name} | {} | {:.0} | {:.1} | {p50} | {p99} | {} | {ratio} | {per_round} |",
+                "| {n} | {name} | {} | {:.0} | {:.1} | {p50} | {p99} | {} | {per_round} | {ratio} |",
                 t.requests,
                 t.rps(),
                 t.cpu_per_request(),
@@ -313,19 +477,21 @@ pub fn section(daemon_bin: &str) {
             );
         }
     }
+    println!("\nheadline (median of round-pair ratios): {}", headline.join(", "));
 }
 
 /// Daemon/plain ratio of each round pair (run back to back, so under the
-/// same machine load): median and range. Load that drifts between pairs moves
-/// the ratio of the totals; a disturbed pair moves the median little.
-fn round_ratios(daemon: &[f64], plain: &[f64]) -> String {
+/// same machine load): the median, and the range as "(min–max)". Load that
+/// drifts between pairs moves the ratio of the totals; a disturbed pair moves
+/// the median little.
+fn round_ratios(daemon: &[f64], plain: &[f64]) -> (f64, String) {
     let mut r: Vec<f64> = daemon
         .iter()
         .zip(plain)
         .map(|(d, p)| d / p.max(1e-9))
         .collect();
     if r.is_empty() {
-        return String::new();
+        return (f64::NAN, String::new());
     }
     r.sort_by(f64::total_cmp);
     let n = r.len();
@@ -334,7 +500,7 @@ fn round_ratios(daemon: &[f64], plain: &[f64]) -> String {
     } else {
         0.5 * (r[n / 2 - 1] + r[n / 2])
     };
-    format!("{median:.2}× ({:.2}–{:.2})", r[0], r[n - 1])
+    (median, format!("({:.2}–{:.2})", r[0], r[n - 1]))
 }
 
 /// The 1-minute load average (`/proc/loadavg`), for the record.
