@@ -103,17 +103,10 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         .map_err(|e| DaemonError::Control(e.to_string()))?;
 
     let (stop_server_tx, stop_server_rx) = tokio::sync::oneshot::channel::<()>();
-    let server_cfg = cfg.server.clone();
     let bank: Arc<dyn crane_core::registers::RegisterBank> = image.clone();
-    let server = tokio::spawn(server::serve(
-        listener,
-        server_cfg,
-        bank,
-        stats.clone(),
-        async move {
-            let _ = stop_server_rx.await;
-        },
-    ));
+    let server = spawn_modbus_thread(listener, cfg.server.clone(), bank, stats.clone(), async move {
+        let _ = stop_server_rx.await;
+    })?;
 
     let (stop_console_tx, stop_console_rx) = tokio::sync::oneshot::channel::<()>();
     let console = console.map(|(listener, console)| {
@@ -163,11 +156,12 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
             Err(_) => tracing::warn!("console: connections still open at shutdown, closed"),
         }
     }
-    match server.await {
+    match server.done.await {
         Ok(Ok(())) => {}
         Ok(Err(e)) => return Err(DaemonError::Server(e)),
-        Err(e) => return Err(DaemonError::Control(e.to_string())),
+        Err(_) => return Err(DaemonError::Control("modbus thread ended unexpectedly".into())),
     }
+    let _ = server.thread.join();
     tracing::info!(
         cycles = summary.cycles,
         overruns = summary.overruns,
@@ -179,6 +173,43 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
         "stopped"
     );
     Ok(summary)
+}
+
+/// The Modbus server's own thread and its outcome.
+struct ModbusThread {
+    thread: std::thread::JoinHandle<()>,
+    done: tokio::sync::oneshot::Receiver<std::io::Result<()>>,
+}
+
+/// Serve Modbus on a thread of its own with a current-thread tokio runtime:
+/// every connection task on one thread (no work stealing, no cross-thread
+/// wake-ups per request) and no other timer on it (the console's sampler and
+/// the signals stay on the main runtime).
+fn spawn_modbus_thread(
+    listener: TcpListener,
+    cfg: crane_core::config::ServerConfig,
+    bank: Arc<dyn crane_core::registers::RegisterBank>,
+    stats: Arc<ServerStats>,
+    shutdown: impl std::future::Future<Output = ()> + Send + Sync + 'static,
+) -> Result<ModbusThread, DaemonError> {
+    let listener = listener.into_std().map_err(DaemonError::Server)?;
+    let (done_tx, done) = tokio::sync::oneshot::channel();
+    let thread = std::thread::Builder::new()
+        .name("modbus".into())
+        .spawn(move || {
+            let served = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .and_then(|rt| {
+                    rt.block_on(async {
+                        let listener = TcpListener::from_std(listener)?;
+                        server::serve(listener, cfg, bank, stats, shutdown).await
+                    })
+                });
+            let _ = done_tx.send(served);
+        })
+        .map_err(DaemonError::Server)?;
+    Ok(ModbusThread { thread, done })
 }
 
 /// Bind the console if enabled. Failure is logged, never fatal.
