@@ -37,6 +37,8 @@
 mod http_flood;
 #[path = "support/modbus_compare.rs"]
 mod modbus_compare;
+#[path = "support/pinning.rs"]
+mod pinning;
 #[path = "support/raw_fc3.rs"]
 mod raw_fc3;
 #[path = "../tests/common/plc.rs"]

@@ -52,6 +52,7 @@ use tokio_modbus::server::tcp::Server;
 
 // The same timed request as the daemon's load clients (2 s timeout).
 use super::timed_read;
+use crate::pinning::Pinning;
 use crate::raw_fc3;
 
 /// The argument that makes this binary the plain server (its port on stdout).
@@ -321,80 +322,6 @@ fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
         .ok()
         .and_then(|s| s.trim().parse().ok())
         .unwrap_or(default)
-}
-
-/// Where the load client and the servers run (`COMPARE_PIN`): `C:S` = the
-/// client's threads on CPU C, each server's on CPU S (with `taskset`), or
-/// `none`. The default is `0:1` when the machine has ≥ 2 CPUs and `taskset`
-/// works, so the client and the server under test never take each other's CPU.
-struct Pinning {
-    client: Option<usize>,
-    server: Option<usize>,
-}
-
-impl Pinning {
-    fn from_env() -> Pinning {
-        let none = Pinning {
-            client: None,
-            server: None,
-        };
-        let spec = std::env::var("COMPARE_PIN").unwrap_or_else(|_| "0:1".into());
-        if spec.trim() == "none" {
-            return none;
-        }
-        let (c, s) = spec
-            .split_once(':')
-            .and_then(|(c, s)| Some((c.trim().parse().ok()?, s.trim().parse().ok()?)))
-            .unwrap_or_else(|| panic!("COMPARE_PIN={spec}: expected C:S (CPU numbers) or none"));
-        let cpus = std::thread::available_parallelism().map_or(1, usize::from);
-        let taskset = Command::new("taskset")
-            .args(["-c", "0", "true"])
-            .status()
-            .is_ok_and(|s| s.success());
-        if cpus < 2 || !taskset || c == s {
-            eprintln!("compare: not pinned ({cpus} CPUs, taskset works: {taskset})");
-            return none;
-        }
-        Pinning {
-            client: Some(c),
-            server: Some(s),
-        }
-    }
-
-    fn describe(&self) -> String {
-        match (self.client, self.server) {
-            (Some(c), Some(s)) => format!("client pinned to CPU {c}, servers to CPU {s}"),
-            _ => "not pinned".into(),
-        }
-    }
-
-    /// `program` as a command, started on the server CPU if pinned.
-    fn server_command(&self, program: &str) -> Command {
-        match self.server {
-            Some(cpu) => {
-                let mut c = Command::new("taskset");
-                c.args(["-c", &cpu.to_string(), program]);
-                c
-            }
-            None => Command::new(program),
-        }
-    }
-
-    /// Pin the calling thread (threads it starts inherit it) to the client CPU.
-    fn pin_client_thread(&self) {
-        let Some(cpu) = self.client else { return };
-        let tid = std::fs::read_link("/proc/thread-self")
-            .ok()
-            .and_then(|l| l.file_name()?.to_str()?.parse::<u32>().ok());
-        let pinned = tid.is_some_and(|tid| {
-            Command::new("taskset")
-                .args(["-p", "-c", &cpu.to_string(), &tid.to_string()])
-                .stdout(Stdio::null())
-                .status()
-                .is_ok_and(|s| s.success())
-        });
-        assert!(pinned, "could not pin the load client to CPU {cpu}");
-    }
 }
 
 /// The section: both servers, interleaved rounds, one table.
