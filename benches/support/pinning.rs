@@ -30,7 +30,7 @@ impl Pinning {
         if spec.trim() == "none" {
             return none;
         }
-        let (c, s) = spec
+        let (c, s): (usize, usize) = spec
             .split_once(':')
             .and_then(|(c, s)| Some((c.trim().parse().ok()?, s.trim().parse().ok()?)))
             .unwrap_or_else(|| panic!("COMPARE_PIN={spec}: expected C:S (CPU numbers) or none"));
