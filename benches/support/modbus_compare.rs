@@ -35,7 +35,8 @@
 //! before and after.
 //!
 //! Env: `COMPARE_CONNECTIONS=1,4,16`, `COMPARE_ROUNDS=7`, `COMPARE_ROUND_S=2`,
-//! `COMPARE_CLIENT=raw|tokio-modbus`, `COMPARE_PIN=0:1|none`.
+//! `COMPARE_CLIENT=raw|tokio-modbus`, `COMPARE_PIN=0:1|0:0|none`,
+//! `COMPARE_DAEMON_BIN` (another daemon binary in place of this build's).
 
 use std::future::{ready, Ready};
 use std::io::{BufRead, BufReader};
@@ -335,7 +336,9 @@ pub fn section(daemon_bin: &str) {
     let dur = Duration::from_secs_f64(env_or("COMPARE_ROUND_S", 2.0));
     let client = Client::from_env();
     let pinning = Pinning::from_env();
-    let mut daemon_cmd = pinning.server_command(daemon_bin);
+    // Another build of the daemon may stand in (A/B of a change against the same plain server).
+    let daemon_bin = std::env::var("COMPARE_DAEMON_BIN").unwrap_or_else(|_| daemon_bin.into());
+    let mut daemon_cmd = pinning.server_command(&daemon_bin);
     daemon_cmd
         .args(["run", "--listen", "127.0.0.1:0"])
         .env("RUST_LOG", "warn,crane_planner::daemon=info")
