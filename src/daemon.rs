@@ -104,9 +104,15 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
 
     let (stop_server_tx, stop_server_rx) = tokio::sync::oneshot::channel::<()>();
     let bank: Arc<dyn crane_core::registers::RegisterBank> = image.clone();
-    let server = spawn_modbus_thread(listener, cfg.server.clone(), bank, stats.clone(), async move {
-        let _ = stop_server_rx.await;
-    })?;
+    let server = spawn_modbus_thread(
+        listener,
+        cfg.server.clone(),
+        bank,
+        stats.clone(),
+        async move {
+            let _ = stop_server_rx.await;
+        },
+    )?;
 
     let (stop_console_tx, stop_console_rx) = tokio::sync::oneshot::channel::<()>();
     let console = console.map(|(listener, console)| {
@@ -159,7 +165,11 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     match server.done.await {
         Ok(Ok(())) => {}
         Ok(Err(e)) => return Err(DaemonError::Server(e)),
-        Err(_) => return Err(DaemonError::Control("modbus thread ended unexpectedly".into())),
+        Err(_) => {
+            return Err(DaemonError::Control(
+                "modbus thread ended unexpectedly".into(),
+            ))
+        }
     }
     let _ = server.thread.join();
     tracing::info!(

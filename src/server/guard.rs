@@ -6,9 +6,9 @@
 //! pipelines gets several frames per read), one parse, one bank call (one
 //! short lock), the reply encoded in place into a reusable buffer, one
 //! `write` (replies to frames that arrived together go out in one write).
-//! No allocation except for the words of FC16/FC23 writes, no timer set per
-//! request (one sleep per connection is re-armed only when it expires or a
-//! frame is left half read).
+//! No allocation except for the words of FC16/FC23 writes, no timer: the
+//! idle/frame deadline is published to the registry (one atomic store) and
+//! checked off the runtime by [`super::sweeper`], which signals `kill`.
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -163,12 +163,11 @@ impl Guard {
         let mut out: Vec<u8> = Vec::with_capacity(WRITE_BUF + MAX_ADU_LEN);
         // The deadline the connection must see its next byte by: `idle` after
         // the last answered frame, or `frame_timeout` after a frame's first
-        // byte while it is incomplete. `timer` lags behind it (re-armed only
-        // when it fires early or must fire sooner), so a request costs no
-        // timer operation.
+        // byte while it is incomplete. Published to the registry whenever it
+        // moves; the sweeper signals `kill` (flagged timed out) once it passed.
         let mut deadline = Instant::now() + idle;
-        let timer = tokio::time::sleep_until(deadline);
-        tokio::pin!(timer);
+        let mut published = deadline;
+        self.conn.publish_deadline(deadline.into_std());
         let kill_signal = Arc::clone(&self.conn.kill);
         let kill = kill_signal.notified();
         tokio::pin!(kill);
@@ -211,20 +210,25 @@ impl Guard {
                 deadline = now + frame_timeout; // a frame's first bytes arrived
             }
             inbox.compact();
-            if deadline < timer.deadline() {
-                timer.as_mut().reset(deadline);
+            if deadline != published {
+                self.conn.publish_deadline(deadline.into_std());
+                published = deadline;
             }
             let read = tokio::select! {
                 biased;
                 () = &mut kill => {
-                    return if self.conn.server_gone() { Close::ServerGone } else { Close::Displaced };
-                }
-                () = &mut timer => {
-                    if Instant::now() < deadline {
-                        timer.as_mut().reset(deadline);
-                        continue;
+                    if self.conn.server_gone() {
+                        return Close::ServerGone;
                     }
-                    return if inbox.pending().is_empty() { Close::Idle } else { Close::FrameTimeout };
+                    if !self.conn.take_timed_out() {
+                        return Close::Displaced;
+                    }
+                    if Instant::now() >= deadline {
+                        return if inbox.pending().is_empty() { Close::Idle } else { Close::FrameTimeout };
+                    }
+                    // A frame came as the sweeper looked: the deadline moved on.
+                    kill.set(kill_signal.notified());
+                    continue;
                 }
                 r = self.stream.read(inbox.free()) => r,
             };

@@ -33,7 +33,9 @@
 //! - **MBAP length capped**: the header is checked before its PDU is waited
 //!   for; at most a few ADUs (4 × 260 bytes) are ever buffered per connection.
 //! - **Idle/frame timeouts**: the first byte of a frame must come within
-//!   `idle_timeout`, the rest within min(2 s, `idle_timeout`).
+//!   `idle_timeout`, the rest within min(2 s, `idle_timeout`). Checked off the
+//!   request path by one thread per server ([`sweeper`]), not by a timer per
+//!   connection on the Modbus runtime.
 //! - **An `accept()` error** (EMFILE, ENFILE, ENOBUFS, and the network errors
 //!   Linux reports through accept) does not end [`serve`]: it logs
 //!   (rate-limited), counts `accept_errors`, closes every open connection (as
@@ -71,6 +73,7 @@ mod guard;
 mod registry;
 pub mod service;
 pub mod stats;
+mod sweeper;
 
 use std::future::Future;
 use std::io;
@@ -231,6 +234,7 @@ pub async fn serve(
         reader_log: RateLimit::new(LOG_INTERVAL),
         accept_log: RateLimit::new(LOG_INTERVAL),
     });
+    sweeper::spawn(&shared.registry)?;
     tracing::info!(%local, ?nofile, "Modbus/TCP server listening");
     let accept_loop = async {
         loop {
@@ -256,5 +260,6 @@ pub async fn serve(
     }
     shared.registry.close_all();
     shared.registry.wait_empty(SHUTDOWN_GRACE).await;
+    shared.registry.stop_sweeper();
     Ok(())
 }

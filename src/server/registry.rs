@@ -1,7 +1,8 @@
-//! The table of open connections: last activity per connection, and a way
-//! to close one (displacement) or all (shutdown, listener restart). One short
-//! std lock, never held across an await, taken only to admit, close or
-//! unregister a connection: recording activity is one atomic store.
+//! The table of open connections: last activity and timeout deadline per
+//! connection, and a way to close one (displacement, timeout) or all
+//! (shutdown, listener restart). One short std lock, never held across an
+//! await, taken only to admit, close, unregister or sweep: recording activity
+//! or a deadline is one atomic store each.
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -12,6 +13,7 @@ use tokio::sync::Notify;
 
 use super::access::{admission, Admission, Slot};
 use super::stats::ServerStats;
+use super::sweeper::SweepSignal;
 
 #[derive(Debug)]
 struct Entry {
@@ -30,6 +32,11 @@ struct LinkState {
     /// Set before `kill` fires when the whole server closes its connections
     /// (shutdown or listener restart), not this one being displaced.
     server_gone: AtomicBool,
+    /// Milliseconds since the epoch (rounded up) by which the connection must
+    /// see its next byte; `u64::MAX` = none published (or already signalled).
+    deadline_ms: AtomicU64,
+    /// Set by the sweeper before `kill` fires for a deadline that passed.
+    timed_out: AtomicBool,
 }
 
 #[derive(Debug, Default)]
@@ -50,6 +57,7 @@ pub(crate) struct Registry {
     epoch: Instant,
     inner: Mutex<Inner>,
     stats: Arc<ServerStats>,
+    sweep: Arc<SweepSignal>,
 }
 
 /// A registered connection; dropping it unregisters it.
@@ -68,6 +76,7 @@ impl Registry {
             epoch: Instant::now(),
             inner: Mutex::new(Inner::default()),
             stats,
+            sweep: Arc::default(),
         }
     }
 
@@ -117,6 +126,8 @@ impl Registry {
         let state = Arc::new(LinkState {
             last_active_ms: AtomicU64::new(now),
             server_gone: AtomicBool::new(false),
+            deadline_ms: AtomicU64::new(u64::MAX),
+            timed_out: AtomicBool::new(false),
         });
         inner.conns.push(Entry {
             id,
@@ -142,6 +153,51 @@ impl Registry {
             e.state.server_gone.store(true, Ordering::Relaxed);
             e.kill.notify_one();
         }
+    }
+
+    pub(crate) fn sweep_signal(&self) -> Arc<SweepSignal> {
+        Arc::clone(&self.sweep)
+    }
+
+    /// End the timeout sweeper ([`super::sweeper`]).
+    pub(crate) fn stop_sweeper(&self) {
+        self.sweep.stop();
+    }
+
+    /// Signal every connection whose deadline has passed (`timed_out`, then
+    /// `kill`; its deadline is cleared so it is signalled once); the time to
+    /// the earliest deadline still ahead, if any.
+    pub(crate) fn sweep(&self) -> Option<Duration> {
+        let now = self.now_ms();
+        let mut next: Option<u64> = None;
+        for e in &self.lock().conns {
+            let d = e.state.deadline_ms.load(Ordering::Acquire);
+            if d == u64::MAX {
+                continue;
+            }
+            if d > now {
+                next = Some(next.map_or(d, |n| n.min(d)));
+                continue;
+            }
+            // Only if the guard did not move it meanwhile (it then is ahead).
+            let cleared = e.state.deadline_ms.compare_exchange(
+                d,
+                u64::MAX,
+                Ordering::AcqRel,
+                Ordering::Acquire,
+            );
+            match cleared {
+                Ok(_) => {
+                    e.state.timed_out.store(true, Ordering::Release);
+                    e.kill.notify_one();
+                }
+                Err(moved) if moved != u64::MAX => {
+                    next = Some(next.map_or(moved, |n| n.min(moved)));
+                }
+                Err(_) => {}
+            }
+        }
+        next.map(|d| Duration::from_millis(d.saturating_sub(now)))
     }
 
     /// Wait (polling, shutdown only) until no connection is open, at most `limit`.
@@ -173,6 +229,27 @@ impl Connection {
             .as_millis();
         let ms = u64::try_from(ms).unwrap_or(u64::MAX);
         self.state.last_active_ms.store(ms, Ordering::Relaxed);
+    }
+
+    /// Publish the time by which the next byte must come (the sweeper
+    /// signals `kill` once it passed); wakes the sweeper only when the
+    /// deadline moved earlier, which answering a request never does.
+    pub(crate) fn publish_deadline(&self, deadline: Instant) {
+        let after = deadline.saturating_duration_since(self.registry.epoch);
+        // Rounded up: a deadline the sweeper sees as passed has passed.
+        let ms = u64::try_from(after.as_millis())
+            .unwrap_or(u64::MAX - 1)
+            .saturating_add(u64::from(after.subsec_nanos() % 1_000_000 != 0))
+            .min(u64::MAX - 1);
+        let old = self.state.deadline_ms.swap(ms, Ordering::AcqRel);
+        if ms < old {
+            self.registry.sweep.poke();
+        }
+    }
+
+    /// Whether `kill` fired for a passed deadline (and clear that).
+    pub(crate) fn take_timed_out(&self) -> bool {
+        self.state.timed_out.swap(false, Ordering::AcqRel)
     }
 
     /// Whether `kill` fired because the server closes every connection
@@ -230,6 +307,43 @@ mod tests {
         assert_eq!(stats.snapshot().connections, 2);
         drop(a);
         reg.close_all();
+    }
+
+    #[tokio::test]
+    async fn sweep_signals_a_passed_deadline_once_and_reports_the_next() {
+        let stats = Arc::new(ServerStats::default());
+        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (late, _) = reg.admit(addr(1), true, TWO).unwrap();
+        let (early, _) = reg.admit(addr(2), true, TWO).unwrap();
+        assert_eq!(reg.sweep(), None, "nothing published");
+        late.publish_deadline(Instant::now() + Duration::from_secs(30));
+        early.publish_deadline(Instant::now());
+        tokio::time::sleep(Duration::from_millis(2)).await;
+        let next = reg.sweep().expect("the late deadline is still ahead");
+        assert!(next > Duration::from_secs(29) && next <= Duration::from_secs(30));
+        assert!(early.take_timed_out(), "the passed deadline was flagged");
+        assert!(!early.take_timed_out(), "the flag is taken once");
+        tokio::time::timeout(Duration::from_secs(1), early.kill.notified())
+            .await
+            .expect("and kill was signalled");
+        assert!(!late.take_timed_out());
+        reg.sweep();
+        assert!(
+            !early.take_timed_out(),
+            "signalled once, not at every sweep"
+        );
+    }
+
+    #[tokio::test]
+    async fn a_deadline_moved_on_is_not_a_timeout() {
+        let stats = Arc::new(ServerStats::default());
+        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (c, _) = reg.admit(addr(1), true, TWO).unwrap();
+        c.publish_deadline(Instant::now());
+        c.publish_deadline(Instant::now() + Duration::from_secs(5));
+        tokio::time::sleep(Duration::from_millis(2)).await;
+        assert!(reg.sweep().is_some());
+        assert!(!c.take_timed_out());
     }
 
     #[tokio::test]
