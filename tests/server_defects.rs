@@ -134,6 +134,29 @@ async fn idle_connection_is_closed_after_idle_timeout() {
 }
 
 #[tokio::test]
+async fn a_frame_left_half_sent_closes_after_the_2_s_frame_timeout_not_the_idle_one() {
+    let mut cfg = config();
+    cfg.idle_timeout = Duration::from_secs(60);
+    let (srv, mut s) = TestServer::connected(cfg).await;
+    assert_reads(&mut s, 1, 1, 0, 0).await;
+    // the first bytes of a frame, then nothing (slow loris)
+    s.write_all(&[0, 2, 0]).await.unwrap();
+    let t0 = Instant::now();
+    assert!(closed_within(&mut s, Duration::from_secs(30)).await);
+    let waited = t0.elapsed();
+    assert!(
+        waited >= Duration::from_millis(1900),
+        "closed after {waited:?}"
+    );
+    // an idle connection beside it stays open (its deadline is 60 s away)
+    let mut idle = TcpStream::connect(srv.addr).await.unwrap();
+    assert!(!closed_within(&mut idle, Duration::from_millis(300)).await);
+    assert_reads(&mut idle, 2, 1, 0, 0).await;
+    still_serving(&srv).await;
+    srv.shutdown().await.unwrap();
+}
+
+#[tokio::test]
 async fn pipelined_requests_are_answered_one_at_a_time_in_order() {
     let (srv, mut s) = TestServer::connected(config()).await;
     let mut burst = Vec::new();
