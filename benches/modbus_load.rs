@@ -39,10 +39,10 @@ mod http_flood;
 mod modbus_compare;
 #[path = "support/pinning.rs"]
 mod pinning;
-#[path = "support/raw_fc3.rs"]
-mod raw_fc3;
 #[path = "../tests/common/plc.rs"]
 mod plc_block;
+#[path = "support/raw_fc3.rs"]
+mod raw_fc3;
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::net::SocketAddr;

@@ -287,9 +287,9 @@ async fn round(server: &Proc, client: Client, n: usize, dur: Duration, t: &mut T
         .map(|_| {
             let (measuring, stop) = (measuring.clone(), stop.clone());
             match client {
-                Client::Raw => tokio::spawn(raw_fc3::connection(
-                    addr, start, QUANTITY, measuring, stop,
-                )),
+                Client::Raw => {
+                    tokio::spawn(raw_fc3::connection(addr, start, QUANTITY, measuring, stop))
+                }
                 Client::TokioModbus => {
                     tokio::spawn(tokio_modbus_connection(addr, start, measuring, stop))
                 }
@@ -407,7 +407,10 @@ pub fn section(daemon_bin: &str) {
             );
         }
     }
-    println!("\nheadline (median of round-pair ratios): {}", headline.join(", "));
+    println!(
+        "\nheadline (median of round-pair ratios): {}",
+        headline.join(", ")
+    );
 }
 
 /// Daemon/plain ratio of each round pair (run back to back, so under the

@@ -85,4 +85,3 @@ impl Pinning {
         assert!(pinned, "could not pin the load client to CPU {cpu}");
     }
 }
-
