@@ -29,8 +29,8 @@
 //! move (env `LOAD_HTTP_RPS=0,1000`, `LOAD_HTTP_RUNS=3`).
 //!
 //! First section ([`modbus_compare`]): the daemon beside a plain tokio-modbus
-//! server, same load client (by default the lean [`raw_fc3`] one, pinned to
-//! another CPU than the servers), interleaved rounds at 1, 4 and 16 connections.
+//! server, same load client (by default the lean [`raw_fc3`] one, pinned
+//! with [`pinning`]), interleaved rounds at 1, 4 and 16 connections.
 //! `LOAD_SECTIONS=compare,move,http` (the default: all three) picks sections.
 
 #[path = "support/http_flood.rs"]

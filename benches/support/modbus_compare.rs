@@ -1,9 +1,10 @@
 //! The daemon beside a plain tokio-modbus server (issue 14's speed figure).
 //!
-//! Both servers run as child processes at the same nice level, each with a
-//! default multi-threaded tokio runtime: the real `crane-planner` binary
-//! (default config, its control thread running at 10 ms) and this bench binary
-//! re-run as `--plain-tokio-modbus-server`, the shape of tokio-modbus's own
+//! Both servers run as child processes at the same nice level: the real
+//! `crane-planner` binary (default config, its control thread running at
+//! 10 ms; its Modbus server on a current-thread runtime of its own thread)
+//! and this bench binary re-run as `--plain-tokio-modbus-server` (a default
+//! multi-threaded runtime), the shape of tokio-modbus's own
 //! `tcp-server` example (`Server::serve`, a `Service` answering from an
 //! `Arc<Mutex<…>>` of registers; no guard, no access list, no timeouts) with
 //! the same register count as the daemon's map. One load client reads FC3 48
@@ -15,8 +16,9 @@
 //! On a 2-core machine an unpinned client and server share both CPUs and the
 //! client, the costlier of the two, sets the pace for either server alike. So
 //! by default:
-//! - the client runs on CPU 0 and each server on CPU 1 (`taskset`; a server
-//!   started on one CPU sizes its tokio runtime to one worker, both alike);
+//! - one table with the client and each server on CPU 0, one with the client
+//!   on CPU 0 and each server on CPU 1 ([`crate::pinning`], `taskset`; a
+//!   server started on one CPU sizes a multi-threaded runtime to one worker);
 //! - the client is [`crate::raw_fc3`]: pre-encoded FC3 frames, replies checked
 //!   (transaction id, length, byte count), every connection a task of one
 //!   current-thread runtime;
@@ -35,7 +37,8 @@
 //! before and after.
 //!
 //! Env: `COMPARE_CONNECTIONS=1,4,16`, `COMPARE_ROUNDS=7`, `COMPARE_ROUND_S=2`,
-//! `COMPARE_CLIENT=raw|tokio-modbus`, `COMPARE_PIN=0:1|0:0|none`,
+//! `COMPARE_CLIENT=raw|tokio-modbus`, `COMPARE_PIN=0:0,0:1` (a list of `C:S`
+//! or `none`),
 //! `COMPARE_DAEMON_BIN` (another daemon binary in place of this build's).
 
 use std::future::{ready, Ready};
@@ -325,8 +328,15 @@ fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
         .unwrap_or(default)
 }
 
-/// The section: both servers, interleaved rounds, one table.
+/// The section: one table per placement in `COMPARE_PIN`.
 pub fn section(daemon_bin: &str) {
+    for pinning in Pinning::all_from_env() {
+        table(daemon_bin, &pinning);
+    }
+}
+
+/// Both servers placed as `pinning` says, interleaved rounds, one table.
+fn table(daemon_bin: &str, pinning: &Pinning) {
     let conns: Vec<usize> = std::env::var("COMPARE_CONNECTIONS")
         .unwrap_or_else(|_| "1,4,16".into())
         .split(',')
@@ -335,7 +345,6 @@ pub fn section(daemon_bin: &str) {
     let rounds: usize = env_or("COMPARE_ROUNDS", 7);
     let dur = Duration::from_secs_f64(env_or("COMPARE_ROUND_S", 2.0));
     let client = Client::from_env();
-    let pinning = Pinning::from_env();
     // Another build of the daemon may stand in (A/B of a change against the same plain server).
     let daemon_bin = std::env::var("COMPARE_DAEMON_BIN").unwrap_or_else(|_| daemon_bin.into());
     let mut daemon_cmd = pinning.server_command(&daemon_bin);

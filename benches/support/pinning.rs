@@ -1,46 +1,58 @@
-//! Where the compare section's load client and servers run (`COMPARE_PIN`).
+//! Where the compare section's load client and servers run (`COMPARE_PIN`,
+//! default `0:0,0:1`: a table for each).
 //!
 //! `C:S` puts the client's threads on CPU C and each server's on CPU S, with
 //! `taskset` (a process started on one CPU sizes its tokio runtime to one
-//! worker); `none` leaves both to the scheduler. The default `0:1` keeps the
-//! client and the server under test off each other's CPU, so that at 16
-//! connections the server's own work sets the pace. `0:0` puts them on one
-//! CPU: a single connection's ping-pong is then two context switches on one
-//! CPU instead of two cross-CPU wake-ups, and the rate is set by the client's
-//! and the server's CPU per request.
+//! worker); `none` leaves both to the scheduler.
+//! - `0:0`, client and server on one CPU: a request is two context switches
+//!   on that CPU, so the rate is set by the client's and the server's CPU per
+//!   request (the server's share is about half), at every connection count.
+//! - `0:1`, on two CPUs: with many connections the server's CPU is the
+//!   bottleneck; with one, each request is two cross-CPU wake-ups of an idle
+//!   (on a VM: halted) CPU, about 80 µs against 7 µs on one CPU, the same for
+//!   any server, so the figure there says little about the server.
+//! - `none`: the scheduler moves both over both CPUs; a server's share of CPU
+//!   then also depends on how many threads it has against the client's.
 
 use std::process::{Command, Stdio};
 
-/// Where the load client and the servers run (`COMPARE_PIN`): `C:S` = the
-/// client's threads on CPU C, each server's on CPU S (with `taskset`), or
-/// `none`. The default is `0:1` when the machine has ≥ 2 CPUs and `taskset`
-/// works, so the client and the server under test never take each other's CPU.
+/// Where the load client and the servers run: the client's threads on CPU
+/// `client`, each server's on CPU `server` (with `taskset`), or unpinned.
 pub struct Pinning {
     client: Option<usize>,
     server: Option<usize>,
 }
 
 impl Pinning {
-    pub fn from_env() -> Pinning {
+    /// The placements of `COMPARE_PIN`, a comma-separated list of `C:S` or
+    /// `none` (default `0:0,0:1`: one table each). A placement the machine
+    /// cannot give (too few CPUs, no `taskset`) runs unpinned, and says so.
+    pub fn all_from_env() -> Vec<Pinning> {
+        let specs = std::env::var("COMPARE_PIN").unwrap_or_else(|_| "0:0,0:1".into());
+        specs.split(',').map(|s| Pinning::parse(s.trim())).collect()
+    }
+
+    fn parse(spec: &str) -> Pinning {
         let none = Pinning {
             client: None,
             server: None,
         };
-        let spec = std::env::var("COMPARE_PIN").unwrap_or_else(|_| "0:1".into());
-        if spec.trim() == "none" {
+        if spec == "none" {
             return none;
         }
         let (c, s): (usize, usize) = spec
             .split_once(':')
             .and_then(|(c, s)| Some((c.trim().parse().ok()?, s.trim().parse().ok()?)))
-            .unwrap_or_else(|| panic!("COMPARE_PIN={spec}: expected C:S (CPU numbers) or none"));
+            .unwrap_or_else(|| panic!("COMPARE_PIN: {spec}: expected C:S (CPU numbers) or none"));
         let cpus = std::thread::available_parallelism().map_or(1, usize::from);
         let taskset = Command::new("taskset")
             .args(["-c", "0", "true"])
             .status()
             .is_ok_and(|s| s.success());
         if cpus <= c.max(s) || !taskset {
-            eprintln!("compare: not pinned ({cpus} CPUs, taskset works: {taskset})");
+            eprintln!(
+                "compare: {spec} not possible, unpinned ({cpus} CPUs, taskset works: {taskset})"
+            );
             return none;
         }
         Pinning {
