@@ -23,7 +23,8 @@
 //! `stop` is set and return their latencies and errors.
 //!
 //! `cargo bench --bench modbus_load` (env `LOAD_CLIENTS=0,4,16,32`,
-//! `LOAD_VARIANTS=normal,fifo,fifo_cpu1`).
+//! `LOAD_VARIANTS=normal,fifo,fifo_cpu1`, `LOAD_DAEMON_BIN`: another daemon
+//! binary in place of this build's, for an A/B).
 //!
 //! Second section ([`http_flood`]): the console's HTTP flood during the same
 //! move (env `LOAD_HTTP_RPS=0,1000`, `LOAD_HTTP_RUNS=3`).
@@ -82,7 +83,7 @@ fn main() {
     let sections = std::env::var("LOAD_SECTIONS").unwrap_or_else(|_| "compare,move,http".into());
     let section = |name: &str| sections.split(',').any(|s| s.trim() == name);
     if section("compare") {
-        modbus_compare::section(BIN);
+        modbus_compare::section(&daemon_bin());
     }
     if !section("move") && !section("http") {
         return;
@@ -193,15 +194,21 @@ fn quantile(sorted: &[u64], p: f64) -> u64 {
         .unwrap_or(0)
 }
 
+/// The daemon under test: this build's, or `LOAD_DAEMON_BIN` (another build,
+/// for an A/B of a change under the same bench).
+fn daemon_bin() -> String {
+    std::env::var("LOAD_DAEMON_BIN").unwrap_or_else(|_| BIN.into())
+}
+
 /// The daemon binary as deployed: deploy/crane-planner.service runs it at
 /// Nice=-5 (needs root here; without it the daemon runs at the bench's level).
 fn daemon_command() -> Command {
     if daemon_nice_allowed() {
         let mut c = Command::new("nice");
-        c.args(["-n", DAEMON_NICE, BIN]);
+        c.args(["-n", DAEMON_NICE, &daemon_bin()]);
         c
     } else {
-        Command::new(BIN)
+        Command::new(daemon_bin())
     }
 }
 

@@ -38,8 +38,7 @@
 //!
 //! Env: `COMPARE_CONNECTIONS=1,4,16`, `COMPARE_ROUNDS=7`, `COMPARE_ROUND_S=2`,
 //! `COMPARE_CLIENT=raw|tokio-modbus`, `COMPARE_PIN=0:0,0:1` (a list of `C:S`
-//! or `none`),
-//! `COMPARE_DAEMON_BIN` (another daemon binary in place of this build's).
+//! or `none`); `LOAD_DAEMON_BIN` (another daemon binary, for an A/B).
 
 use std::future::{ready, Ready};
 use std::io::{BufRead, BufReader};
@@ -345,9 +344,7 @@ fn table(daemon_bin: &str, pinning: &Pinning) {
     let rounds: usize = env_or("COMPARE_ROUNDS", 7);
     let dur = Duration::from_secs_f64(env_or("COMPARE_ROUND_S", 2.0));
     let client = Client::from_env();
-    // Another build of the daemon may stand in (A/B of a change against the same plain server).
-    let daemon_bin = std::env::var("COMPARE_DAEMON_BIN").unwrap_or_else(|_| daemon_bin.into());
-    let mut daemon_cmd = pinning.server_command(&daemon_bin);
+    let mut daemon_cmd = pinning.server_command(daemon_bin);
     daemon_cmd
         .args(["run", "--listen", "127.0.0.1:0"])
         .env("RUST_LOG", "warn,crane_planner::daemon=info")
