@@ -1,6 +1,10 @@
 //! `crane-planner run`: wires the register image, the Modbus server, the
 //! control thread, the console, signals and systemd together. Only moves data.
 //!
+//! Threads: `control` (the cycle), `modbus` (the Modbus server on a
+//! current-thread runtime of its own), `modbus-timeouts` (its sweeper), the
+//! learned-state writer, and the main runtime's (`daemon`: console, signals).
+//!
 //! The console (`[http] listen`) is optional for the crane: a console address
 //! that cannot be bound is logged as an error and the daemon runs without it
 //! (Modbus and control are unaffected); only the Modbus port is fatal.

@@ -8,7 +8,8 @@
 //! map and codecs, control cycle, validated config: no tokio, no clock, no
 //! sockets). This crate is the thin shell around it:
 //! - [`server`]: the guarded Modbus/TCP server (frames parsed once, answered
-//!   by a synchronous register-bank handler).
+//!   by a synchronous register-bank handler; on a thread of its own with a
+//!   current-thread runtime, its timeouts checked by a sweeper thread).
 //! - [`control`]: the control thread that runs the core's cycle every
 //!   `control.cycle_ms` ([`control::task`]), its optional real-time scheduling
 //!   ([`control::realtime`]) and wake-up lateness histogram.

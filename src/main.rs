@@ -142,7 +142,7 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             init_tracing(&cfg.log.level);
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
-                .thread_name("modbus")
+                .thread_name("daemon")
                 .build()
                 .context("starting the tokio runtime")?;
             rt.block_on(crane_planner::daemon::run(cfg))?;

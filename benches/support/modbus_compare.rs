@@ -395,7 +395,7 @@ fn table(daemon_bin: &str, pinning: &Pinning) {
     for (i, &n) in conns.iter().enumerate() {
         let ratio = tallies[i][0].rps() / tallies[i][1].rps().max(1e-9);
         let (median, range) = round_ratios(&tallies[i][0].round_rps, &tallies[i][1].round_rps);
-        headline.push(format!("{n} conn {median:.2}×"));
+        headline.push(format!("{n} conn {median:.3}×"));
         for (s, name) in ["daemon", "plain tokio-modbus"].iter().enumerate() {
             let t = &mut tallies[i][s];
             let (p50, p99) = (t.quantile(0.5), t.quantile(0.99));

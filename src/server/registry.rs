@@ -2,7 +2,7 @@
 //! connection, and a way to close one (displacement, timeout) or all
 //! (shutdown, listener restart). One short std lock, never held across an
 //! await, taken only to admit, close, unregister or sweep: recording activity
-//! or a deadline is one atomic store each.
+//! or a deadline is one atomic operation each.
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

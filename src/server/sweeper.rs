@@ -6,10 +6,13 @@
 //! reason (idle or frame timeout).
 //!
 //! Why a thread: a timer per connection on the Modbus runtime costs every
-//! request a timer poll and every wait a finite `epoll_wait` (measured in
-//! issue 14: 3–5 % of the server's CPU per request). Publishing a deadline is
-//! one atomic store; the sweeper is woken only when a deadline moves earlier
-//! (a new connection, a frame's first bytes), which a request never does.
+//! request a timer poll and every wait a finite `epoll_wait`; without it the
+//! daemon used 5–10 % less CPU per request at 4 and 16 connections (issue 14,
+//! docs/RESULTS.md). Publishing a deadline is one atomic swap; the sweeper is
+//! woken early only when a deadline moves earlier (a new connection, a
+//! frame's first bytes), which answering a request does not do. If `serve`
+//! is dropped without stopping it, the thread ends within a second of the
+//! registry's last user.
 
 use std::sync::{Arc, Condvar, Mutex, PoisonError, Weak};
 use std::time::Duration;
