@@ -110,12 +110,18 @@ async fn mbap_length_0xffff_closes_without_buffering() {
     srv.shutdown().await.unwrap();
 }
 
-#[tokio::test]
-async fn idle_connection_is_closed_after_idle_timeout() {
+/// A server with `idle_timeout` = `idle` and a connection that was answered once.
+async fn served_once(idle: Duration) -> (TestServer, TcpStream) {
     let mut cfg = config();
-    cfg.idle_timeout = Duration::from_millis(300);
+    cfg.idle_timeout = idle;
     let (srv, mut s) = TestServer::connected(cfg).await;
     assert_reads(&mut s, 1, 1, 0, 0).await;
+    (srv, s)
+}
+
+#[tokio::test]
+async fn idle_connection_is_closed_after_idle_timeout() {
+    let (srv, mut s) = served_once(Duration::from_millis(300)).await;
     let t0 = Instant::now();
     assert!(closed_within(&mut s, Duration::from_secs(2)).await);
     let idle = t0.elapsed();
@@ -135,10 +141,7 @@ async fn idle_connection_is_closed_after_idle_timeout() {
 
 #[tokio::test]
 async fn a_frame_left_half_sent_closes_after_the_2_s_frame_timeout_not_the_idle_one() {
-    let mut cfg = config();
-    cfg.idle_timeout = Duration::from_secs(60);
-    let (srv, mut s) = TestServer::connected(cfg).await;
-    assert_reads(&mut s, 1, 1, 0, 0).await;
+    let (srv, mut s) = served_once(Duration::from_secs(60)).await;
     // the first bytes of a frame, then nothing (slow loris)
     s.write_all(&[0, 2, 0]).await.unwrap();
     let t0 = Instant::now();

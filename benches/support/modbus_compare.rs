@@ -260,11 +260,11 @@ async fn tokio_modbus_connection(
     measuring: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
 ) -> (Vec<u32>, u64) {
-    let mut lat = Vec::with_capacity(100_000);
-    let mut errors = 0u64;
-    let Ok(mut ctx) = tcp::connect_slave(addr, Slave(1)).await else {
-        return (lat, 1);
+    let mut ctx = match tcp::connect_slave(addr, Slave(1)).await {
+        Ok(ctx) => ctx,
+        Err(_) => return (Vec::new(), 1),
     };
+    let (mut lat, mut errors) = (Vec::with_capacity(100_000), 0u64);
     while !stop.load(Ordering::Relaxed) {
         let (us, reply) = timed_read(&mut ctx, start, QUANTITY).await;
         let ok = reply == Ok(true);

@@ -281,6 +281,12 @@ mod tests {
         SocketAddr::from(([127, 0, 0, 1], port))
     }
 
+    fn registry() -> (Arc<ServerStats>, Arc<Registry>) {
+        let stats = Arc::new(ServerStats::default());
+        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        (stats, reg)
+    }
+
     const TWO: Limits = Limits {
         max: 2,
         reserved_for_writers: 1,
@@ -288,8 +294,7 @@ mod tests {
 
     #[tokio::test]
     async fn displaces_least_recently_active_and_counts_open_connections() {
-        let stats = Arc::new(ServerStats::default());
-        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (stats, reg) = registry();
         let (a, d) = reg.admit(addr(1), true, TWO).unwrap();
         assert_eq!(d, None);
         let (b, d) = reg.admit(addr(2), true, TWO).unwrap();
@@ -311,8 +316,7 @@ mod tests {
 
     #[tokio::test]
     async fn sweep_signals_a_passed_deadline_once_and_reports_the_next() {
-        let stats = Arc::new(ServerStats::default());
-        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (_, reg) = registry();
         let (late, _) = reg.admit(addr(1), true, TWO).unwrap();
         let (early, _) = reg.admit(addr(2), true, TWO).unwrap();
         assert_eq!(reg.sweep(), None, "nothing published");
@@ -336,8 +340,7 @@ mod tests {
 
     #[tokio::test]
     async fn a_deadline_moved_on_is_not_a_timeout() {
-        let stats = Arc::new(ServerStats::default());
-        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (_, reg) = registry();
         let (c, _) = reg.admit(addr(1), true, TWO).unwrap();
         c.publish_deadline(Instant::now());
         c.publish_deadline(Instant::now() + Duration::from_secs(5));
@@ -348,8 +351,7 @@ mod tests {
 
     #[tokio::test]
     async fn a_reader_displaces_only_readers_and_is_refused_among_writers() {
-        let stats = Arc::new(ServerStats::default());
-        let reg = Arc::new(Registry::new(Arc::clone(&stats)));
+        let (stats, reg) = registry();
         let (_plc, _) = reg.admit(addr(1), true, TWO).unwrap();
         let (r1, d) = reg.admit(addr(2), false, TWO).unwrap();
         assert_eq!(d, None);
