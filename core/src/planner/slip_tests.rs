@@ -177,3 +177,77 @@ fn stage1_without_enough_signal_gives_nothing() {
     let r = stage1(0.2, 1.0, |_, t, x| (t < 1.9).then_some(x));
     assert_eq!(r.stage1_delay_s(), None);
 }
+
+/// Stage 1 (delay 0.2 s, ratio 0.985) read through a link whose value age is 5 ms
+/// plus `step_s` for each `(at_s, step_s)` passed, with `noise_m` of laser noise.
+fn stage1_age_steps(steps: &[(f64, f64)], noise_m: f64) -> SpeedRatio {
+    stage1(0.2, 0.985, |i, t, _| {
+        let age = 0.005 + steps.iter().filter(|s| t >= s.0).map(|s| s.1).sum::<f64>();
+        let te = (t - 0.2 - age).max(0.0);
+        Some(0.985 * 0.125 * te * te + noise_m * noise(i))
+    })
+}
+
+/// The mean age of stage 1's fitted samples (window 1.4–4.0 s) with these steps.
+fn mean_age_s(steps: &[(f64, f64)]) -> f64 {
+    0.005
+        + steps
+            .iter()
+            .map(|&(at, d)| d * (4.0 - at) / 2.6)
+            .sum::<f64>()
+}
+
+/// A PLC stall resumes its cycle at a new phase: the age steps by up to a cycle. One
+/// parabola across it read the vertex 3–17 times the step off (a −10 ms step at 1.6 s:
+/// −30 ms); the fit with the step reads the delay at the samples' mean age.
+#[test]
+fn an_age_step_in_stage1_moves_the_delay_by_the_mean_age_only() {
+    for at in [1.603, 2.0, 2.7, 3.3, 3.5, 3.8] {
+        for step in [-0.01, -0.005, 0.005, 0.01] {
+            for noise_m in [0.0, 5e-4] {
+                let r = stage1_age_steps(&[(at, step)], noise_m);
+                let d = r.stage1_delay_s().expect("a delay");
+                let want = 0.2 + mean_age_s(&[(at, step)]);
+                assert!(
+                    (d - want).abs() < 0.004,
+                    "step {step} at {at}, noise {noise_m}: {d} (want {want})"
+                );
+            }
+        }
+    }
+}
+
+/// Two or more clear steps are not one: the plain parabola is used, exactly as
+/// without the step model (several steps are better averaged than half-modelled).
+#[test]
+fn several_age_steps_fall_back_to_the_plain_parabola() {
+    let steps = [
+        (1.82, -0.0044),
+        (2.3, 0.0038),
+        (2.96, -0.003),
+        (3.46, 0.0035),
+    ];
+    for noise_m in [0.0, 5e-4] {
+        let r = stage1_age_steps(&steps, noise_m);
+        let p = r.accel.fit.parabola().expect("a parabola");
+        let plain = p.t_ref - p.c[1] / (2.0 * p.c[2]);
+        let d = r.stage1_delay_s().expect("a delay");
+        assert!((d - plain).abs() < 1e-9, "noise {noise_m}: {d} vs {plain}");
+    }
+}
+
+/// Without a step, noise does not make one up: the delay stays the plain vertex.
+#[test]
+fn noise_alone_does_not_look_like_an_age_step() {
+    for scale in [2e-4, 5e-4, 1e-3, 2e-3] {
+        let r = stage1_age_steps(&[], scale);
+        let d = r.stage1_delay_s().expect("a delay");
+        let p = r.accel.fit.parabola().expect("a parabola");
+        let plain = p.t_ref - p.c[1] / (2.0 * p.c[2]);
+        assert!((d - plain).abs() < 1e-9, "noise {scale}: {d} vs {plain}");
+        assert!(
+            (d - 0.205).abs() < 0.004 * scale / 5e-4 + 1e-3,
+            "noise {scale}: {d}"
+        );
+    }
+}
