@@ -221,6 +221,11 @@ fn a_version_1_state_file_keeps_the_delay_and_drops_its_braking_model() {
         line.contains("WARN") && line.contains("version 1"),
         "{line}"
     );
+    // One sentence, not the source's indentation inside it.
+    assert!(
+        line.contains("version 1, whose braking model has no ramp term; braking starts"),
+        "{line}"
+    );
     let loaded = wait_log(&d, &mut seen, &["learned state loaded", "trolley"], 10);
     assert!(loaded.contains("braking_learned=false"), "{loaded}");
     wait_log(&d, &mut seen, &["ready"], 10);

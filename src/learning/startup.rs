@@ -116,7 +116,9 @@ fn load(dir: &Path, cfg: &Config) -> Vec<Option<LearnedState>> {
                     tracing::warn!(
                         axis = a.name.as_str(),
                         from_version = v,
-                        "learned braking model discarded: it was written in format version {v},                          whose braking model has no ramp term; braking starts from the configured                          table (delay, speed ratio and moves are kept)"
+                        "learned braking model discarded: it was written in format version {v}, \
+                         whose braking model has no ramp term; braking starts from the configured \
+                         table (delay, speed ratio and moves are kept)"
                     );
                 }
                 tracing::info!(
