@@ -131,10 +131,25 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     }
 
     let mut done_rx = done_rx;
+    let mut server_done = server.done;
+    // The Modbus thread's outcome when it ended before the control thread did.
+    let mut served_early = None;
     let summary = loop {
         tokio::select! {
             _ = sigterm.recv() => request_stop(&shutdown, "SIGTERM"),
             _ = sigint.recv() => request_stop(&shutdown, "SIGINT"),
+            served = &mut server_done, if served_early.is_none() => {
+                // Without its server the PLC cannot reach the crane: stop (a
+                // controlled stop) and exit with the error, so that systemd
+                // restarts the daemon instead of it running unreachable.
+                match &served {
+                    Ok(Ok(())) => tracing::error!("Modbus server ended while running"),
+                    Ok(Err(e)) => tracing::error!(error = %e, "Modbus server failed"),
+                    Err(_) => tracing::error!("Modbus thread ended unexpectedly"),
+                }
+                request_stop(&shutdown, "Modbus server ended");
+                served_early = Some(served);
+            }
             _ = sighup.recv() => tracing::warn!(
                 "SIGHUP: configuration reload is not supported while running; \
                  restart the service to apply a changed config (check it first with \
@@ -166,8 +181,18 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
             Err(_) => tracing::warn!("console: connections still open at shutdown, closed"),
         }
     }
-    match server.done.await {
-        Ok(Ok(())) => {}
+    let ended_early = served_early.is_some();
+    let served = match served_early {
+        Some(served) => served,
+        None => server_done.await,
+    };
+    match served {
+        Ok(Ok(())) if !ended_early => {}
+        Ok(Ok(())) => {
+            return Err(DaemonError::Server(std::io::Error::other(
+                "Modbus server ended while running",
+            )))
+        }
         Ok(Err(e)) => return Err(DaemonError::Server(e)),
         Err(_) => {
             return Err(DaemonError::Control(
