@@ -113,9 +113,16 @@ impl Checkpoints {
             self.at[self.len] = *fit;
             self.len += 1;
         }
-        while self.next_s <= now_s {
+        // Past every checkpoint `now_s` has reached (at most the window's 64 in a
+        // window's samples). Bounded: a step too small to move `next_s` on (a
+        // window of a few ulps) ends the snapshots instead of spinning in the cycle.
+        for _ in 0..2 * CHECKPOINTS + 2 {
+            if self.next_s > now_s {
+                return;
+            }
             self.next_s += self.step_s;
         }
+        self.step_s = 0.0;
     }
 
     /// The vertex of the laser's parabola over `total` (all samples), in the fit's
@@ -340,4 +347,28 @@ fn invert(mut m: [[f64; DIM]; DIM], dim: usize) -> Option<[[f64; DIM]; DIM]> {
         }
     }
     Some(inv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A window too short for its checkpoints to be told apart (`next_s + step_s ==
+    /// next_s`) ends the snapshots; it must not spin in the control cycle.
+    #[test]
+    fn a_window_of_a_few_ulps_does_not_spin() {
+        let mut c = Checkpoints::over(100.0, 100.0 + 1e-13);
+        let mut fit = Fit::default();
+        fit.add(100.0, 0.0);
+        c.before_add(&fit, 100.0 + 1e-13);
+        c.before_add(&fit, 100.0 + 1e-13);
+        assert!(c.len <= 1);
+        // A normal window still takes a snapshot per checkpoint passed.
+        let mut c = Checkpoints::over(0.0, 0.64);
+        for i in 0..=64 {
+            let t = 0.01 * f64::from(i) + 0.005;
+            c.before_add(&fit, t);
+        }
+        assert_eq!(c.len, CHECKPOINTS);
+    }
 }
