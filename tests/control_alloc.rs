@@ -22,7 +22,7 @@ fn f32_words(v: f32) -> [u16; 2] {
     [(b >> 16) as u16, b as u16]
 }
 
-/// What one simulated 6000-cycle run with a trolley move 3 → 12 m measured.
+/// What one simulated 6000-cycle run with a trolley move from 5 m to `target_m` measured.
 struct Run {
     /// Per cycle 2..=6000 that allocated: (cycle, what it allocated).
     allocating: Vec<(u32, AllocationInfo)>,
@@ -32,7 +32,7 @@ struct Run {
 }
 
 /// Drives the real loop body as an ideal PLC + crane would, counting each cycle.
-fn run_move(console: Option<crane_planner::http::publish::Publisher>) -> Run {
+fn run_move(console: Option<crane_planner::http::publish::Publisher>, target_m: f32) -> Run {
     let cfg = Config::default();
     let image = SharedImage::new(RegisterMap::from_config(&cfg));
     let addr = |name: &str| image.map().field(name).unwrap().address;
@@ -68,7 +68,7 @@ fn run_move(console: Option<crane_planner::http::publish::Publisher>) -> Run {
         }
         if k == 50 {
             image
-                .write(addr("trolley.target"), &f32_words(12.0))
+                .write(addr("trolley.target"), &f32_words(target_m))
                 .unwrap();
             image.write(addr("trolley.command"), &[1, 1]).unwrap();
         }
@@ -102,7 +102,7 @@ fn run_move(console: Option<crane_planner::http::publish::Publisher>) -> Run {
 
 #[test]
 fn a_whole_move_allocates_nothing_on_the_control_thread() {
-    let run = run_move(None);
+    let run = run_move(None, 12.0);
     let mut measured = AllocationInfo::default();
     for (_, info) in &run.allocating {
         measured += *info;
@@ -120,11 +120,49 @@ fn a_whole_move_allocates_nothing_on_the_control_thread() {
     assert_eq!(measured.count_total, 0, "{measured:?}");
 }
 
+/// The short moves' own paths allocate nothing either: 0.3 m (the short profile:
+/// the brake decision at its peak) and 0.6 m (creep-only: the creep slope fit for
+/// its 4→5 switch), each a first move (its brake lesson waits for a speed ratio).
+#[test]
+fn short_and_creep_only_moves_allocate_nothing_on_the_control_thread() {
+    for target_m in [5.3f32, 5.6] {
+        let run = run_move(None, target_m);
+        let mut measured = AllocationInfo::default();
+        for (_, info) in &run.allocating {
+            measured += *info;
+        }
+        eprintln!(
+            "5 → {target_m} m: {} allocations (arrived at cycle {}, stages seen {:#b})",
+            measured.count_total, run.arrived_at, run.stages_seen
+        );
+        assert!(
+            (run.trolley_m - target_m).abs() < 0.03,
+            "at {}",
+            run.trolley_m
+        );
+        // 0.3 m: accelerate, brake, arrive; 0.6 m: its creep too.
+        let creep = target_m > 5.5;
+        for s in [1u32, 5, 6] {
+            assert_ne!(
+                run.stages_seen & (1 << s),
+                0,
+                "{target_m} m: stage {s} not seen"
+            );
+        }
+        assert_eq!(
+            run.stages_seen & 0b1_1100,
+            if creep { 0b1_0000 } else { 0 },
+            "{target_m} m"
+        );
+        assert_eq!(measured.count_total, 0, "{target_m} m: {measured:?}");
+    }
+}
+
 #[test]
 fn the_console_feed_allocates_only_once_per_finished_move() {
     let cfg = Config::default();
     let (console, publisher) = crane_planner::http::console(&cfg, Arc::new(ServerStats::default()));
-    let run = run_move(Some(publisher));
+    let run = run_move(Some(publisher), 12.0);
     let (allocating, arrived_at) = (&run.allocating, run.arrived_at);
     eprintln!(
         "with the console: allocating cycles {:?} of 2..=6000 (arrived at cycle {arrived_at})",
