@@ -338,6 +338,19 @@ mod tests {
         );
     }
 
+    /// The first deadline and one that moves earlier wake the sweeper (a lost
+    /// wake-up would block in `sleep` for the hour).
+    #[tokio::test]
+    async fn a_deadline_that_moves_earlier_wakes_the_sweeper() {
+        let (_, reg) = registry();
+        let (c, _) = reg.admit(addr(1), true, TWO).unwrap();
+        let signal = reg.sweep_signal();
+        c.publish_deadline(Instant::now() + Duration::from_secs(30));
+        assert!(signal.sleep(Duration::from_secs(3600)));
+        c.publish_deadline(Instant::now() + Duration::from_secs(1));
+        assert!(signal.sleep(Duration::from_secs(3600)));
+    }
+
     #[tokio::test]
     async fn a_deadline_moved_on_is_not_a_timeout() {
         let (_, reg) = registry();

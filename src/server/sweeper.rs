@@ -53,7 +53,7 @@ impl SweepSignal {
     }
 
     /// Sleep up to `limit` or until poked; `false` once stopped.
-    fn sleep(&self, limit: Duration) -> bool {
+    pub(super) fn sleep(&self, limit: Duration) -> bool {
         let mut s = self.lock();
         if !s.poked && !s.stopped {
             s = self
@@ -85,4 +85,40 @@ pub(crate) fn spawn(registry: &Arc<Registry>) -> std::io::Result<()> {
             }
         })
         .map(drop)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deadline published while the sweeper is between two sleeps is not lost:
+    /// the poke is kept until the next sleep, which then returns at once (a lost
+    /// wake-up would block here for the hour).
+    #[test]
+    fn a_poke_before_the_sleep_is_not_lost_and_stop_ends_it() {
+        let s = SweepSignal::default();
+        s.poke();
+        assert!(s.sleep(Duration::from_secs(3600)), "poked: sweep again");
+        s.poke();
+        s.stop();
+        assert!(!s.sleep(Duration::from_secs(3600)), "stopped wins");
+        assert!(!s.sleep(Duration::from_secs(3600)), "and stays stopped");
+    }
+
+    /// A poke from another thread ends a sleep already under way.
+    #[test]
+    fn a_poke_wakes_a_sleeping_sweeper() {
+        let s = Arc::new(SweepSignal::default());
+        let sleeper = {
+            let s = Arc::clone(&s);
+            std::thread::spawn(move || s.sleep(Duration::from_secs(3600)))
+        };
+        // Poke until the sleeper returns: a poke that lands before it sleeps is
+        // kept (above), one that lands during the sleep wakes it.
+        while !sleeper.is_finished() {
+            s.poke();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(sleeper.join().unwrap());
+    }
 }
