@@ -93,7 +93,10 @@ impl Planner {
         let a = plan.accel_mps2;
         let steady = self.brake_model.distance_with_ratio_m(plan.v_min_mps, a, k);
         let threshold = steady - k * self.creep_ramp_in_per_ratio_m(plan, now_s - creep.t0_s);
-        if remaining_m > threshold {
+        // As the old `r <= threshold` guard: a NaN on either side keeps the creep
+        // (the caller filters a non-finite laser; this keeps it so).
+        let due = remaining_m <= threshold;
+        if !due {
             return false;
         }
         let t = self.crossing_time(now_s, remaining_m, threshold, plan.v_min_mps);
