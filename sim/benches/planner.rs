@@ -1,5 +1,6 @@
-//! Benchmarks: ns per planner step (stage 1 with the delay fit, cruise, creep, arrived
-//! with the standstill watch of the braking measurement), ns per 10 ms plant step, and the
+//! Benchmarks: ns per planner step (stage 1 with the delay fit, the step that ends
+//! stage 1 and solves that fit, cruise, creep, arrived with the standstill watch of the
+//! braking measurement), ns per 10 ms plant step, and the
 //! closed-loop 8 m move of the paper (simulated seconds per wall second = simulated
 //! move time / time per iteration; the simulated time is printed once).
 
@@ -53,15 +54,50 @@ fn bench_step(c: &mut Criterion, name: &str, params: &PlannerParams, stage: Stag
     let x = plant.laser_position_m();
     let v = plant.trolley_speed_mps();
     c.bench_function(name, |b| {
-        b.iter_batched(
+        b.iter_batched_ref(
             || planner.clone(),
-            |mut p| {
+            |p| {
                 black_box(p.step(
                     black_box(t + CYCLE_S),
                     black_box(x + v * CYCLE_S),
                     black_box(4.0),
                 ))
             },
+            BatchSize::SmallInput,
+        )
+    });
+}
+
+/// ns for the one step that ends stage 1 (the 1→2 switch, where the stage-1 delay fit
+/// with its age-step search runs, [`crane_core::planner`]'s `slip::age_step`): the
+/// planner as it stood one cycle before, stepped across the ramp's end.
+fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams) {
+    let rope = 4.0;
+    let mut planner = Planner::new(params.clone());
+    let mut plant = Plant::new(PlantParams::default()).expect("plant");
+    planner
+        .start_move(MoveRequest {
+            now_s: plant.time_s(),
+            position_m: plant.laser_position_m(),
+            target_m: 8.0,
+            rope_length_m: rope,
+        })
+        .expect("start");
+    let before = loop {
+        let (t, x) = (plant.time_s(), plant.laser_position_m());
+        let was = planner.clone();
+        let out = planner.step(t, x, rope);
+        if planner.stage() != Stage::Accelerate {
+            break (was, t, x);
+        }
+        assert!(t < 60.0, "stage 1 never ended");
+        plant.step(CYCLE_S, out.speed_ref_mps);
+    };
+    let (planner, t, x) = before;
+    c.bench_function("planner_step_stage_1_end", |b| {
+        b.iter_batched_ref(
+            || planner.clone(),
+            |p| black_box(p.step(black_box(t), black_box(x), black_box(rope))),
             BatchSize::SmallInput,
         )
     });
@@ -125,6 +161,7 @@ fn benches(c: &mut Criterion) {
     ] {
         bench_step(c, name, p, stage, learning);
     }
+    bench_ramp_end(c, &params);
 
     let mut plant = Plant::new(nominal.clone()).expect("plant");
     for _ in 0..500 {
