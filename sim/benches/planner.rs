@@ -17,6 +17,18 @@ use crane_sim::runner::{run_move, RunOptions, RunResult};
 
 const CYCLE_S: f64 = 0.01;
 
+/// Start the benches' move: from the plant's laser position to 8 m.
+fn start_8m(planner: &mut Planner, plant: &Plant, rope_m: f64) {
+    planner
+        .start_move(MoveRequest {
+            now_s: plant.time_s(),
+            position_m: plant.laser_position_m(),
+            target_m: 8.0,
+            rope_length_m: rope_m,
+        })
+        .expect("start");
+}
+
 /// Drive planner + plant in closed loop from standstill towards 8 m until the planner
 /// reaches `stage`; returns both and the time.
 /// `Accelerate` is taken 3 s into stage 1 (inside the delay fit's window), `Arrived`
@@ -24,14 +36,7 @@ const CYCLE_S: f64 = 0.01;
 /// measurement running).
 fn until_stage(planner: &mut Planner, plant: &mut Plant, stage: Stage) -> f64 {
     let rope = 4.0;
-    planner
-        .start_move(MoveRequest {
-            now_s: plant.time_s(),
-            position_m: plant.laser_position_m(),
-            target_m: 8.0,
-            rope_length_m: rope,
-        })
-        .expect("start");
+    start_8m(planner, plant, rope);
     let reached =
         |p: &Planner, t: f64| p.stage() == stage && (stage != Stage::Accelerate || t >= 3.0);
     while !reached(planner, plant.time_s()) && plant.time_s() < 60.0 {
@@ -75,14 +80,7 @@ fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams) {
     let rope = 4.0;
     let mut planner = Planner::new(params.clone());
     let mut plant = Plant::new(PlantParams::default()).expect("plant");
-    planner
-        .start_move(MoveRequest {
-            now_s: plant.time_s(),
-            position_m: plant.laser_position_m(),
-            target_m: 8.0,
-            rope_length_m: rope,
-        })
-        .expect("start");
+    start_8m(&mut planner, &plant, rope);
     let before = loop {
         let (t, x) = (plant.time_s(), plant.laser_position_m());
         let was = planner.clone();
