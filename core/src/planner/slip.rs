@@ -28,8 +28,8 @@ const RATIO_RANGE: (f64, f64) = (0.85, 1.15);
 
 /// Least-squares sums of x against powers of (t − t_ref), with `t_ref` near the middle
 /// of the fitted span (time-centred, for conditioning).
-#[derive(Debug, Clone, Copy, Default)]
-struct Fit {
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Fit {
     t_ref: Option<f64>,
     /// The first sample's x: subtracted from every x (conditioning far from the start).
     x_ref: Option<f64>,
@@ -67,7 +67,7 @@ impl Fit {
             ..Self::default()
         }
     }
-    fn add(&mut self, t: f64, x: f64) {
+    pub(crate) fn add(&mut self, t: f64, x: f64) {
         let t_ref = *self.t_ref.get_or_insert(t);
         let u = t - t_ref;
         let x = x - *self.x_ref.get_or_insert(x);
@@ -93,8 +93,23 @@ impl Fit {
             0.0
         }
     }
+    /// Samples added.
+    pub(crate) fn samples(&self) -> f64 {
+        self.n
+    }
+    /// The span of evenly spaced samples with the same spread in time, √12·σ_t, s:
+    /// unlike [`Self::span_s`], a few stray samples at either end do not stretch it.
+    pub(crate) fn spread_span_s(&self) -> f64 {
+        let [n, s1, s2, ..] = self.st;
+        let var = n * s2 - s1 * s1;
+        if n > 0.0 && var > 0.0 {
+            (12.0 * var).sqrt() / n
+        } else {
+            0.0
+        }
+    }
     /// Slope of the straight-line fit.
-    fn slope(&self) -> Option<f64> {
+    pub(crate) fn slope(&self) -> Option<f64> {
         let [n, s1, s2, ..] = self.st;
         let det = n * s2 - s1 * s1;
         (det.abs() > 1e-12).then(|| (n * self.sx[1] - s1 * self.sx[0]) / det)

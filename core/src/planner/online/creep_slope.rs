@@ -16,25 +16,23 @@
 //! configured delay 0.15 s off, 0.05 s wrong and 0.1 s of unlisted lag, it was 7–9 %
 //! off at rope 1 m, worse than the slip it replaces.)
 
-use crate::planner::slip::SpeedRatio;
+use crate::planner::slip::{Fit, SpeedRatio};
 
 /// The creep slope is fitted from this long after the delay in use, s.
 pub(super) const CREEP_SETTLE_S: f64 = 0.2;
 /// Least span of the creep slope fit, s.
 const CREEP_MIN_SPAN_S: f64 = 0.3;
 /// Least samples of the creep slope fit.
-const CREEP_MIN_SAMPLES: u32 = 20;
+const CREEP_MIN_SAMPLES: f64 = 20.0;
 
-/// Least-squares line through (t, travelled) over one creep (O(1) sums, time
-/// relative to the creep's start; a value read again unchanged is taken once).
+/// Least-squares line through (t, travelled) over one creep ([`Fit`]'s sums, the
+/// same as the cruise and creep slopes of [`SpeedRatio`], over a window that starts
+/// earlier; a value read again unchanged is taken once).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(super) struct CreepSlope {
     /// The creep the sums belong to (its start), s.
     creep_t0_s: f64,
-    n: u32,
-    /// Σt, Σt², Σx, Σt·x (t from the creep start, x from the first sample).
-    sums: [f64; 4],
-    first: Option<(f64, f64)>,
+    fit: Fit,
     last_x: Option<f64>,
 }
 
@@ -52,24 +50,18 @@ impl CreepSlope {
             return;
         }
         self.last_x = Some(travelled_m);
-        let (t_first, x_first) = *self.first.get_or_insert((now_s, travelled_m));
-        let (t, x) = (now_s - t_first, travelled_m - x_first);
-        self.n += 1;
-        for (s, add) in self.sums.iter_mut().zip([t, t * t, x, t * x]) {
-            *s += add;
-        }
+        self.fit.add(now_s, travelled_m);
     }
 
     /// The fitted speed over `v_mps`, when the fit spans enough and is plausible.
     pub(super) fn ratio(&self, creep_t0_s: f64, v_mps: f64) -> Option<f64> {
-        let n = f64::from(self.n);
-        let [st, stt, sx, stx] = self.sums;
-        let var = n * stt - st * st;
-        let span_ok = var > 0.0 && (12.0 * var).sqrt() / n >= CREEP_MIN_SPAN_S;
-        if self.creep_t0_s != creep_t0_s || self.n < CREEP_MIN_SAMPLES || !span_ok {
+        if self.creep_t0_s != creep_t0_s
+            || self.fit.samples() < CREEP_MIN_SAMPLES
+            || self.fit.spread_span_s() < CREEP_MIN_SPAN_S
+        {
             return None;
         }
-        let k = (n * stx - st * sx) / var / v_mps;
+        let k = self.fit.slope()? / v_mps;
         SpeedRatio::plausible(k).then_some(k)
     }
 }
