@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::plant::{Plant, PlantError};
-use crane_core::planner::{MoveRequest, PlanError, SpeedController, Stage};
+use crane_core::planner::{LaserSample, MoveRequest, PlanError, SpeedController, Stage};
 
 mod link;
 mod manual;
@@ -221,11 +221,14 @@ pub fn run_move(
                 hoist = None;
             }
         }
-        let laser_m = match link.as_mut() {
+        // Through a PLC link a value is stamped with when it landed; read directly,
+        // with the reading cycle.
+        let laser = match link.as_mut() {
             Some(l) => l.seen_at(now_s),
-            None => plant.laser_position_m(),
+            None => LaserSample::read_at(plant.laser_position_m(), now_s),
         };
-        let out = controller.step(now_s, laser_m, plant.rope_length_m());
+        let laser_m = laser.position_m;
+        let out = controller.step_sampled(now_s, laser, plant.rope_length_m());
         last_stage = out.stage;
         if let Some(rows) = trace.as_mut() {
             rows.push(TraceRow {
@@ -348,7 +351,8 @@ mod tests {
             Ok(())
         }
         fn stop(&mut self, _: f64) {}
-        fn step(&mut self, now_s: f64, position_m: f64, _: f64) -> StepOutput {
+        fn step_sampled(&mut self, now_s: f64, laser: LaserSample, _: f64) -> StepOutput {
+            let position_m = laser.position_m;
             self.seen_positions.push(position_m);
             let remaining_m = self.target_m - position_m;
             let dir = remaining_m.signum();

@@ -11,6 +11,13 @@
 //! and each counts as an overrun. `controller.overruns` shows the total; the
 //! log says so at most once every 10 s.
 //!
+//! Laser stamps: the snapshot hands out when each `<axis>.position` value
+//! arrived at the server (the Modbus write's instant, recorded by the image);
+//! the loop puts it on the cycle's clock (`now_s`, seconds since the same
+//! `start`), and the cycle falls back to its own time for a value never
+//! stamped, stamped after `now_s` or older than
+//! [`crane_core::control::cycle::POSITION_STAMP_MAX_AGE_S`].
+//!
 //! Per cycle nothing allocates (every buffer lives in [`ControlLoop`] and is
 //! reused; tests/control_alloc.rs counts with a counting allocator) and
 //! nothing blocks but the two short register-image locks; logging happens
@@ -99,6 +106,8 @@ pub struct ControlLoop {
     inputs: PlcInputs,
     outputs: ControllerOutputs,
     packed_in: Vec<u16>,
+    /// Per axis: when the image's `<axis>.position` value arrived.
+    arrived: Vec<Option<Instant>>,
     packed_out: Vec<u16>,
     cycles: u64,
     first: Option<Box<dyn FnOnce() + Send>>,
@@ -147,6 +156,7 @@ impl ControlLoop {
             },
             outputs: ControllerOutputs::zeroed(axes),
             packed_in: Vec::with_capacity(PlcInputs::packed_len(axes)),
+            arrived: Vec::with_capacity(axes),
             packed_out: Vec::with_capacity(ControllerOutputs::packed_len(axes)),
             cycles: 0,
             first,
@@ -186,9 +196,17 @@ impl ControlLoop {
         let now_s = woke.duration_since(self.start).as_secs_f64();
         self.diag.connections = (self.ctx.connections)();
         self.diag.uptime_s = woke.duration_since(self.start).as_secs() as u32;
-        self.ctx
-            .image
-            .snapshot_inputs_into(&mut self.packed_in, &mut self.inputs);
+        self.ctx.image.snapshot_inputs_stamped_into(
+            &mut self.packed_in,
+            &mut self.inputs,
+            &mut self.arrived,
+        );
+        // On the cycle's clock; the cycle checks it (not after `now_s`, not too old).
+        for (a, at) in self.inputs.axes.iter_mut().zip(&self.arrived) {
+            a.position_stamp_s = at
+                .and_then(|t| t.checked_duration_since(self.start))
+                .map(|d| d.as_secs_f64());
+        }
         self.cycle.run_into(
             now_s,
             &self.inputs,

@@ -172,6 +172,9 @@ impl Guard {
         let kill = kill_signal.notified();
         tokio::pin!(kill);
         let mut replies = 0u64;
+        // When the bytes that completed the frames now in the inbox arrived
+        // (taken once per read; the frames' writes carry it to the bank).
+        let mut arrived = std::time::Instant::now();
         loop {
             // Answer every whole frame received, gathering the replies.
             let mut answered_any = false;
@@ -186,7 +189,7 @@ impl Guard {
                         return Close::Garbage(e);
                     }
                 };
-                self.answer(&header, inbox.pdu(&header), &mut out);
+                self.answer(&header, inbox.pdu(&header), arrived, &mut out);
                 inbox.consume(&header);
                 replies += 1;
                 answered_any = true;
@@ -235,7 +238,10 @@ impl Guard {
             match read {
                 Ok(0) if inbox.pending().is_empty() => return Close::PeerClosed,
                 Ok(0) => return Close::Truncated,
-                Ok(n) => inbox.end += n,
+                Ok(n) => {
+                    arrived = std::time::Instant::now();
+                    inbox.end += n;
+                }
                 Err(e) => return e.into(),
             }
         }
@@ -243,7 +249,13 @@ impl Guard {
 
     /// Append the reply to one frame to `out`: the guard's own exception for
     /// a unit id not served or an invalid PDU, else the bank's answer.
-    fn answer(&self, header: &MbapHeader, pdu: &[u8], out: &mut Vec<u8>) {
+    fn answer(
+        &self,
+        header: &MbapHeader,
+        pdu: &[u8],
+        arrived: std::time::Instant,
+        out: &mut Vec<u8>,
+    ) {
         let function = pdu.first().copied().unwrap_or(0);
         let reply_start = out.len();
         if !self.shared.unit_ids.contains(&header.unit_id) {
@@ -253,7 +265,7 @@ impl Guard {
             match parse_pdu(pdu) {
                 Ok(request) => {
                     let mut body: PduBuf = [0; MAX_PDU_LEN];
-                    match self.service.answer(&request, &mut body) {
+                    match self.service.answer(&request, arrived, &mut body) {
                         Ok(len) => push_adu(out, header, body.get(..len).unwrap_or_default()),
                         Err(e) => out.extend_from_slice(&exception_adu(
                             header,

@@ -10,6 +10,7 @@
 //! request (reads copy at most 125 words through a stack buffer).
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use super::frame::Request;
 use crane_core::registers::protocol::{MAX_PDU_LEN, MAX_READ_QUANTITY};
@@ -39,10 +40,17 @@ impl BankService {
         Self { bank, may_write }
     }
 
-    /// Answer `request`: the response PDU is written to the start of `pdu`
-    /// and its length returned; a refusal is the exception to send
-    /// ([`RequestError::exception_code`]), and then nothing changed.
-    pub fn answer(&self, request: &Request, pdu: &mut PduBuf) -> Result<usize, RequestError> {
+    /// Answer `request`, whose frame was complete at `arrived`: the response PDU
+    /// is written to the start of `pdu` and its length returned; a refusal is the
+    /// exception to send ([`RequestError::exception_code`]), and then nothing
+    /// changed. Writes reach the bank with `arrived` (FC16 and FC23, the ones that
+    /// can carry a REAL: the image stamps `<axis>.position` with it).
+    pub fn answer(
+        &self,
+        request: &Request,
+        arrived: Instant,
+        pdu: &mut PduBuf,
+    ) -> Result<usize, RequestError> {
         if request.is_write() && !self.may_write {
             return Err(RequestError::IllegalFunction);
         }
@@ -64,7 +72,7 @@ impl BankService {
             Request::WriteMultiple { address, words } => {
                 let quantity =
                     u16::try_from(words.len()).map_err(|_| RequestError::IllegalDataValue)?;
-                self.bank.write(*address, words)?;
+                self.bank.write_stamped(*address, words, arrived)?;
                 Ok(encode_echo(pdu, function, *address, quantity))
             }
             Request::ReadWrite {
@@ -76,8 +84,13 @@ impl BankService {
                 let out = words
                     .get_mut(..usize::from(*read_quantity))
                     .ok_or(RequestError::IllegalDataValue)?;
-                self.bank
-                    .write_read_into(*write_address, written, *read_address, out)?;
+                self.bank.write_read_into_stamped(
+                    *write_address,
+                    written,
+                    *read_address,
+                    out,
+                    arrived,
+                )?;
                 encode_words(pdu, function, out)
             }
         }
@@ -172,7 +185,7 @@ mod tests {
 
     fn answer(s: &BankService, r: Request) -> Result<Vec<u8>, RequestError> {
         let mut pdu = [0; MAX_PDU_LEN];
-        let n = s.answer(&r, &mut pdu)?;
+        let n = s.answer(&r, Instant::now(), &mut pdu)?;
         Ok(pdu[..n].to_vec())
     }
 

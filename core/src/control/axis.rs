@@ -32,7 +32,9 @@ use crate::config::AxisConfig;
 use crate::contract::CommandResult;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
-use crate::planner::{sway_period_s, MoveRequest, Planner, SpeedController, Stage};
+use crate::planner::{
+    sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage,
+};
 
 mod manual;
 pub use crate::contract::Mode;
@@ -51,6 +53,9 @@ pub use crate::contract::command;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisIn {
     pub position_m: f64,
+    /// When `position_m` arrived, s on `now_s`'s clock, checked by the cycle
+    /// ([`super::cycle::position_stamp_s`]): the planner's time sample.
+    pub position_stamp_s: f64,
     pub target_m: f64,
     pub command: u16,
     pub command_seq: u16,
@@ -136,6 +141,8 @@ pub struct AxisController {
     fault: Option<Fault>,
     target_m: Option<f64>,
     last_good_position_m: f64,
+    /// The stamp of `last_good_position_m`, s.
+    last_good_stamp_s: f64,
     last_good_rope_m: f64,
     last_ref_mps: f64,
     last_stage: Stage,
@@ -186,6 +193,7 @@ impl AxisController {
             fault: None,
             target_m: None,
             last_good_position_m: 0.0,
+            last_good_stamp_s: 0.0,
             last_good_rope_m: initial_rope_length_m,
             last_ref_mps: 0.0,
             last_stage: Stage::Idle,
@@ -269,6 +277,7 @@ impl AxisController {
         }
         if self.supervisor.in_range(input.position_m) {
             self.last_good_position_m = input.position_m;
+            self.last_good_stamp_s = input.position_stamp_s;
         }
         if shared.rope_ok {
             self.last_good_rope_m = shared.rope_length_m;
@@ -286,9 +295,13 @@ impl AxisController {
             }
         }
 
+        let laser = LaserSample {
+            position_m: self.last_good_position_m,
+            stamp_s: self.last_good_stamp_s,
+        };
         let mut out = self
             .planner
-            .step(now_s, self.last_good_position_m, self.last_good_rope_m);
+            .step_sampled(now_s, laser, self.last_good_rope_m);
         if self.mode == Mode::Manual {
             if let Some(m) = self.manual_step(shared, input, events) {
                 out.speed_ref_mps = m.speed_ref_mps;

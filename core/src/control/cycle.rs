@@ -20,6 +20,19 @@ pub enum RestoreError {
 /// `controller.status` bits ([`crate::contract::StatusBit`]).
 pub use crate::contract::status;
 
+/// A position stamp older than this is not trusted: the cycle's time is used, s.
+pub const POSITION_STAMP_MAX_AGE_S: f64 = 1.0;
+
+/// The time sample of a position value stamped `stamp_s` (its arrival; `None`:
+/// unknown) read at `now_s`: the stamp when it is finite, not after `now_s` and
+/// at most [`POSITION_STAMP_MAX_AGE_S`] old, else `now_s` (docs/PLC.md).
+pub fn position_stamp_s(stamp_s: Option<f64>, now_s: f64) -> f64 {
+    match stamp_s {
+        Some(s) if s.is_finite() && s <= now_s && now_s - s <= POSITION_STAMP_MAX_AGE_S => s,
+        _ => now_s,
+    }
+}
+
 /// Figures the shell measures and the cycle only publishes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Diagnostics {
@@ -151,6 +164,7 @@ impl ControlCycle {
             let input = inputs.axes.get(i).map_or(
                 AxisIn {
                     position_m: f64::NAN,
+                    position_stamp_s: now_s,
                     target_m: f64::NAN,
                     command: 0,
                     command_seq: 0,
@@ -159,6 +173,7 @@ impl ControlCycle {
                 },
                 |a| AxisIn {
                     position_m: f64::from(a.position_m),
+                    position_stamp_s: position_stamp_s(a.position_stamp_s, now_s),
                     target_m: f64::from(a.target_m),
                     command: a.command,
                     command_seq: a.command_seq,

@@ -119,6 +119,31 @@ impl MoveRequest {
     }
 }
 
+/// One laser value as the controller has it: the position and when it arrived, s on
+/// the controller's clock (the clock of `now_s`).
+///
+/// The daemon stamps `<axis>.position` with the arrival of the Modbus write that
+/// brought it (docs/PLC.md, "Laser value stamps"), an in-process runner with the
+/// instant its simulated PLC link delivers it; without either it is the reading
+/// cycle's `now_s` ([`Self::read_at`]). The planner keeps a value's *first* stamp
+/// when it is read again unchanged (a repeat is not a new sample) and treats a
+/// non-finite stamp or one after `now_s` as `now_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaserSample {
+    pub position_m: f64,
+    pub stamp_s: f64,
+}
+
+impl LaserSample {
+    /// A value stamped with the cycle that reads it.
+    pub fn read_at(position_m: f64, now_s: f64) -> Self {
+        Self {
+            position_m,
+            stamp_s: now_s,
+        }
+    }
+}
+
 /// What the closed-loop runner, the control cycle and the baselines share: a
 /// per-axis speed controller driven once per control cycle with time and measurements.
 pub trait SpeedController {
@@ -126,8 +151,14 @@ pub trait SpeedController {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError>;
     /// Controlled stop: ramp the reference to 0 (sway-free where possible). No-op at standstill.
     fn stop(&mut self, now_s: f64);
-    /// One control cycle. Never returns a non-finite value.
-    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput;
+    /// One control cycle with a laser value stamped when it arrived. Never returns a
+    /// non-finite value.
+    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64)
+        -> StepOutput;
+    /// One control cycle with the laser value read now ([`LaserSample::read_at`]).
+    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
+        self.step_sampled(now_s, LaserSample::read_at(position_m, now_s), rope_length_m)
+    }
     /// The current stage.
     fn stage(&self) -> Stage;
 }

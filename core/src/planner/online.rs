@@ -9,7 +9,8 @@ use super::learn::Learner;
 use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
 use super::{
-    MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage, StepOutput,
+    LaserSample, MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage,
+    StepOutput,
 };
 
 mod brake;
@@ -86,6 +87,9 @@ pub struct Planner {
     hoisted: bool,
     rope_track: rope::RopeTrack,
     laser_age: stale::LaserAge,
+    /// This cycle's laser value as a time sample: (its stamp, travelled along the
+    /// move), s and m; `None` without a finite value or a plan.
+    laser_sample: Option<(f64, f64)>,
 }
 
 impl Planner {
@@ -115,6 +119,7 @@ impl Planner {
             hoisted: false,
             rope_track: Default::default(),
             laser_age: Default::default(),
+            laser_sample: None,
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -287,9 +292,9 @@ impl Planner {
             .distance_with_ratio_m(plan.v_min_mps, plan.accel_mps2, k)
     }
 
-    /// How far the trolley has moved since a laser value read `stale_s` unchanged
-    /// first appeared, in the two constant-speed stages whose end is switched on the
-    /// laser (paper profile; see `online::stale`), m.
+    /// How far the trolley has moved since a laser value `stale_s` old arrived, in
+    /// the two constant-speed stages whose end is switched on the laser (paper
+    /// profile; see `online::stale`), m.
     fn stale_travel_m(&self, stale_s: f64) -> f64 {
         match self.stage {
             Stage::Cruise | Stage::Creep if self.direct.is_none() && stale_s > 0.0 => {
@@ -379,15 +384,19 @@ impl SpeedController for Planner {
         self.begin_stop(now_s);
     }
 
-    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
+    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput {
         let last = self.last_now_s;
         let now_s = super::monotonic_now(last, now_s);
-        let stale_s = self.laser_age.observe(now_s, position_m);
+        let position_m = laser.position_m;
+        let seen = self.laser_age.observe(now_s, laser);
+        self.laser_sample = None;
         let remaining = match self.plan {
             Some(p) if position_m.is_finite() => {
                 self.position_lost_since_s = None;
                 self.last_remaining_m = p.target_m - position_m;
-                Some(p.direction * self.last_remaining_m - self.stale_travel_m(stale_s))
+                let travelled = p.direction * (position_m - p.start_position_m);
+                self.laser_sample = Some((seen.stamp_s, travelled));
+                Some(p.direction * self.last_remaining_m - self.stale_travel_m(seen.age_s))
             }
             _ => None,
         };
@@ -397,11 +406,10 @@ impl SpeedController for Planner {
         }
         let plan = self.plan;
         if self.stage.is_moving() {
-            if let (Some(p), true) = (plan, position_m.is_finite()) {
-                let travelled = p.direction * (position_m - p.start_position_m);
+            if let (Some(p), Some((stamp_s, travelled))) = (plan, self.laser_sample) {
                 let v_min = p.v_min_mps;
                 self.speed_ratio
-                    .observe(self.stage, now_s, self.seg, v_min, travelled);
+                    .observe(self.stage, stamp_s, self.seg, v_min, travelled);
             }
             if remaining.is_none() {
                 let since = *self.position_lost_since_s.get_or_insert(now_s);

@@ -335,8 +335,10 @@ impl SpeedRatio {
         k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
     }
 
-    /// Feed one laser reading: `travelled_m` along the move direction at `now_s`.
-    /// Samples below `v_min_mps` (the chatter band) are not used.
+    /// Feed one laser value: `travelled_m` along the move direction, stamped `now_s`
+    /// (its first arrival, [`crate::planner::LaserSample`]; the fits' time axis, so the
+    /// delays they read run from the reference to the value's arrival). Samples below
+    /// `v_min_mps` (the chatter band) are not used.
     pub fn observe(
         &mut self,
         stage: Stage,

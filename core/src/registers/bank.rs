@@ -48,6 +48,33 @@ pub trait RegisterBank: Send + Sync + 'static {
         read_quantity: u16,
     ) -> Result<Vec<u16>, RequestError>;
 
+    /// As [`write`](Self::write), the request having arrived (its frame complete)
+    /// at `arrived`. A bank that stamps values (the register image: when each
+    /// `<axis>.position` arrived) overrides it; the default ignores the instant.
+    fn write_stamped(
+        &self,
+        address: u16,
+        words: &[u16],
+        arrived: std::time::Instant,
+    ) -> Result<(), RequestError> {
+        let _ = arrived;
+        self.write(address, words)
+    }
+
+    /// As [`write_read_into`](Self::write_read_into), the request having arrived
+    /// at `arrived` (see [`write_stamped`](Self::write_stamped)).
+    fn write_read_into_stamped(
+        &self,
+        write_address: u16,
+        words: &[u16],
+        read_address: u16,
+        out: &mut [u16],
+        arrived: std::time::Instant,
+    ) -> Result<(), RequestError> {
+        let _ = arrived;
+        self.write_read_into(write_address, words, read_address, out)
+    }
+
     /// As [`read`](Self::read) into `out` (`out.len()` registers): the
     /// server's path. Override it to avoid the allocation of the default.
     fn read_into(&self, address: u16, out: &mut [u16]) -> Result<(), RequestError> {

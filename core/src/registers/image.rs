@@ -15,8 +15,19 @@
 //!   only 16-bit fields). Reading part of a 32-bit field is harmless and allowed.
 //!
 //! Who may write at all is the server's business, not the image's.
+//!
+//! Arrival stamps: a write handed in with its arrival instant
+//! ([`RegisterBank::write_stamped`], FC16; [`RegisterBank::write_read_into_stamped`],
+//! FC23) that covers an axis's `<axis>.position` records that instant for the axis,
+//! under the same lock as the words, unless it leaves the value's words as they were
+//! (the PLC rewrote the laser's last value: the same sample, which keeps the stamp of
+//! its first arrival). A refused write records nothing, a read nothing. The image only
+//! carries the instants it is given; it never reads a clock. The snapshot hands them
+//! out with the inputs ([`SharedImage::snapshot_inputs_stamped_into`]).
 
+use std::ops::Range;
 use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
 
 use super::bank::{RegisterBank, RequestError};
 use super::codec::Value;
@@ -49,7 +60,50 @@ pub struct SharedImage {
     kinds: Vec<WordKind>,
     input_idx: Vec<usize>,
     output_idx: Vec<usize>,
-    words: Mutex<Vec<u16>>,
+    /// Per axis (map order): the indices in `words` of `<axis>.position`.
+    position_idx: Vec<Range<usize>>,
+    words: Mutex<Words>,
+}
+
+/// What the lock guards: the words and, per axis, when its `<axis>.position` value
+/// arrived (`None`: never written with a stamp).
+#[derive(Debug)]
+struct Words {
+    words: Vec<u16>,
+    position_arrived: Vec<Option<Instant>>,
+}
+
+impl Words {
+    /// Copy `src` to the word indices `dst` (checked by `check_write`), stamping
+    /// `arrived` on each axis whose position it covers and changes (or that has no
+    /// stamp yet).
+    fn write(
+        &mut self,
+        dst: Range<usize>,
+        src: &[u16],
+        arrived: Option<Instant>,
+        position_idx: &[Range<usize>],
+    ) -> Result<(), RequestError> {
+        if dst.len() != src.len() || dst.end > self.words.len() {
+            return Err(RequestError::IllegalDataAddress);
+        }
+        if let Some(at) = arrived {
+            for (p, stamp) in position_idx.iter().zip(self.position_arrived.iter_mut()) {
+                // A write covers a 32-bit field whole or was refused before this.
+                if p.is_empty() || p.start < dst.start || p.end > dst.end {
+                    continue;
+                }
+                let new = src.get(p.start - dst.start..p.end - dst.start);
+                if stamp.is_none() || new != self.words.get(p.clone()) {
+                    *stamp = Some(at);
+                }
+            }
+        }
+        if let Some(d) = self.words.get_mut(dst) {
+            d.copy_from_slice(src);
+        }
+        Ok(())
+    }
 }
 
 impl SharedImage {
@@ -78,12 +132,26 @@ impl SharedImage {
         };
         let input_idx = idx(&InputSlots::of(&map).0);
         let output_idx = idx(&OutputSlots::of(&map).0);
+        let position_idx: Vec<Range<usize>> = map
+            .axes()
+            .iter()
+            .map(|a| {
+                map.field(&format!("{a}.position")).map_or(0..0, |f| {
+                    let r = f.range();
+                    (r.start - span.start) as usize..(r.end - span.start) as usize
+                })
+            })
+            .collect();
         Arc::new(SharedImage {
             base: span.start,
             kinds,
             input_idx,
             output_idx,
-            words: Mutex::new(vec![0; len]),
+            words: Mutex::new(Words {
+                words: vec![0; len],
+                position_arrived: vec![None; position_idx.len()],
+            }),
+            position_idx,
             map,
         })
     }
@@ -94,7 +162,7 @@ impl SharedImage {
 
     /// Poisoning cannot leave the words inconsistent (every update is a plain
     /// copy of checked words), so a poisoned lock is simply taken over.
-    fn lock(&self) -> MutexGuard<'_, Vec<u16>> {
+    fn lock(&self) -> MutexGuard<'_, Words> {
         self.words.lock().unwrap_or_else(|e| e.into_inner())
     }
 
@@ -108,14 +176,39 @@ impl SharedImage {
     /// As [`snapshot_inputs`](Self::snapshot_inputs), reusing `packed` and
     /// `out`: no allocation once they have grown (the control cycle's way).
     pub fn snapshot_inputs_into(&self, packed: &mut Vec<u16>, out: &mut PlcInputs) {
+        self.snapshot(packed, out, None);
+    }
+
+    /// As [`snapshot_inputs_into`](Self::snapshot_inputs_into), and per axis (map
+    /// order) when its `<axis>.position` value arrived, as of the same lock
+    /// (`arrived` is cleared first; no allocation once it has grown).
+    pub fn snapshot_inputs_stamped_into(
+        &self,
+        packed: &mut Vec<u16>,
+        out: &mut PlcInputs,
+        arrived: &mut Vec<Option<Instant>>,
+    ) {
+        self.snapshot(packed, out, Some(arrived));
+    }
+
+    fn snapshot(
+        &self,
+        packed: &mut Vec<u16>,
+        out: &mut PlcInputs,
+        arrived: Option<&mut Vec<Option<Instant>>>,
+    ) {
         packed.clear();
         {
             let w = self.lock();
             packed.extend(
                 self.input_idx
                     .iter()
-                    .map(|&i| w.get(i).copied().unwrap_or(0)),
+                    .map(|&i| w.words.get(i).copied().unwrap_or(0)),
             );
+            if let Some(a) = arrived {
+                a.clear();
+                a.extend_from_slice(&w.position_arrived);
+            }
         }
         out.decode_into(packed, self.map.axes().len(), self.map.word_order());
     }
@@ -131,7 +224,7 @@ impl SharedImage {
         outputs.encode_into(self.map.axes().len(), self.map.word_order(), packed);
         let mut w = self.lock();
         for (&i, &v) in self.output_idx.iter().zip(packed.iter()) {
-            if let Some(slot) = w.get_mut(i) {
+            if let Some(slot) = w.words.get_mut(i) {
                 *slot = v;
             }
         }
@@ -143,7 +236,7 @@ impl SharedImage {
             let w = self.lock();
             self.output_idx
                 .iter()
-                .map(|&i| w.get(i).copied().unwrap_or(0))
+                .map(|&i| w.words.get(i).copied().unwrap_or(0))
                 .collect()
         };
         ControllerOutputs::decode(&packed, self.map.axes().len(), self.map.word_order())
@@ -213,17 +306,23 @@ impl RegisterBank for SharedImage {
     fn read(&self, address: u16, quantity: u16) -> Result<Vec<u16>, RequestError> {
         let r = self.check_read(address, quantity)?;
         let w = self.lock();
-        w.get(r)
+        w.words
+            .get(r)
             .map(<[u16]>::to_vec)
             .ok_or(RequestError::IllegalDataAddress)
     }
 
     fn write(&self, address: u16, words: &[u16]) -> Result<(), RequestError> {
-        let r = self.check_write(address, words.len(), WRITE_QUANTITY)?;
-        let mut w = self.lock();
-        let dst = w.get_mut(r).ok_or(RequestError::IllegalDataAddress)?;
-        dst.copy_from_slice(words);
-        Ok(())
+        self.write_arrived(address, words, None)
+    }
+
+    fn write_stamped(
+        &self,
+        address: u16,
+        words: &[u16],
+        arrived: Instant,
+    ) -> Result<(), RequestError> {
+        self.write_arrived(address, words, Some(arrived))
     }
 
     fn write_read(
@@ -242,7 +341,7 @@ impl RegisterBank for SharedImage {
         let quantity = u16::try_from(out.len()).map_err(|_| RequestError::IllegalDataValue)?;
         let r = self.check_read(address, quantity)?;
         let w = self.lock();
-        out.copy_from_slice(w.get(r).ok_or(RequestError::IllegalDataAddress)?);
+        out.copy_from_slice(w.words.get(r).ok_or(RequestError::IllegalDataAddress)?);
         Ok(())
     }
 
@@ -253,6 +352,40 @@ impl RegisterBank for SharedImage {
         read_address: u16,
         out: &mut [u16],
     ) -> Result<(), RequestError> {
+        self.write_read_arrived(write_address, words, read_address, out, None)
+    }
+
+    fn write_read_into_stamped(
+        &self,
+        write_address: u16,
+        words: &[u16],
+        read_address: u16,
+        out: &mut [u16],
+        arrived: Instant,
+    ) -> Result<(), RequestError> {
+        self.write_read_arrived(write_address, words, read_address, out, Some(arrived))
+    }
+}
+
+impl SharedImage {
+    fn write_arrived(
+        &self,
+        address: u16,
+        words: &[u16],
+        arrived: Option<Instant>,
+    ) -> Result<(), RequestError> {
+        let r = self.check_write(address, words.len(), WRITE_QUANTITY)?;
+        self.lock().write(r, words, arrived, &self.position_idx)
+    }
+
+    fn write_read_arrived(
+        &self,
+        write_address: u16,
+        words: &[u16],
+        read_address: u16,
+        out: &mut [u16],
+        arrived: Option<Instant>,
+    ) -> Result<(), RequestError> {
         // Quantities first (exception 03 outranks 02, as the spec orders them).
         let read_quantity = u16::try_from(out.len())
             .ok()
@@ -261,10 +394,8 @@ impl RegisterBank for SharedImage {
         let wr = self.check_write(write_address, words.len(), READ_WRITE_QUANTITY)?;
         let rr = self.check_read(read_address, read_quantity)?;
         let mut w = self.lock();
-        w.get_mut(wr)
-            .ok_or(RequestError::IllegalDataAddress)?
-            .copy_from_slice(words);
-        out.copy_from_slice(w.get(rr).ok_or(RequestError::IllegalDataAddress)?);
+        w.write(wr, words, arrived, &self.position_idx)?;
+        out.copy_from_slice(w.words.get(rr).ok_or(RequestError::IllegalDataAddress)?);
         Ok(())
     }
 }

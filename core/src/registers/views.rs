@@ -32,6 +32,10 @@ pub struct AxisInputs {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (raw: NaN/inf possible).
     pub manual_speed_mps: f32,
+    /// Not a register: when `position_m` arrived, s on the control cycle's clock
+    /// (the shell converts the image's arrival instant; `None`: unknown, the cycle
+    /// then takes its own time). Decoding leaves it `None`.
+    pub position_stamp_s: Option<f64>,
 }
 
 /// What the daemon publishes each cycle.
@@ -388,6 +392,7 @@ mod tests {
                     command_seq: 9,
                     mode: 1,
                     manual_speed_mps: -0.75,
+                    position_stamp_s: None,
                 };
                 3
             ],

@@ -3,6 +3,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crane_core::planner::LaserSample;
+
 use crate::plant::Plant;
 
 /// A PLC between the laser and the controller, as over Modbus: the PLC samples the
@@ -11,6 +13,9 @@ use crate::plant::Plant;
 /// behind it), so the controller sometimes sees a value twice or skips one. With
 /// `reference_at_scan` the drive also gets the controller's reference only at the PLC's
 /// scans (the PLC reads it in the same exchange, as over Modbus), held between them.
+/// Each value the controller reads is stamped with the instant it landed (as the
+/// daemon stamps a value with the arrival of its Modbus write); a value that lands
+/// unchanged keeps the stamp of its first landing (the same sample rewritten).
 /// With `stall` the PLC stops scanning (once, or `count` times `every_s` apart), as a
 /// PLC (or crane-sim under load) whose cycle runs late: no laser value is taken and no
 /// reference read meanwhile, and its cycle then resumes from the stall's end, at a new
@@ -49,6 +54,8 @@ pub(super) struct LinkState {
     next_sample_s: f64,
     in_flight: std::collections::VecDeque<(f64, f64)>,
     seen_m: f64,
+    /// When `seen_m` first landed, s.
+    seen_stamp_s: f64,
     /// The reference the PLC read at its last scan.
     held_ref_mps: f64,
     /// The next stall still to come: (start, end), s, and how many follow it.
@@ -65,6 +72,7 @@ impl LinkState {
             next_sample_s: t_start + link.phase_s,
             in_flight: Default::default(),
             seen_m: laser_m,
+            seen_stamp_s: t_start,
             held_ref_mps: 0.0,
             stall: link
                 .stall
@@ -107,15 +115,21 @@ impl LinkState {
             }
         }
     }
-    /// The newest value delivered by `now_s`.
-    pub(super) fn seen_at(&mut self, now_s: f64) -> f64 {
+    /// The newest value delivered by `now_s`, stamped with its first landing.
+    pub(super) fn seen_at(&mut self, now_s: f64) -> LaserSample {
         while let Some(&(at, x)) = self.in_flight.front() {
             if at > now_s {
                 break;
             }
+            if x != self.seen_m {
+                self.seen_stamp_s = at;
+            }
             self.seen_m = x;
             self.in_flight.pop_front();
         }
-        self.seen_m
+        LaserSample {
+            position_m: self.seen_m,
+            stamp_s: self.seen_stamp_s,
+        }
     }
 }

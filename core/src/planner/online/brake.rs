@@ -83,11 +83,11 @@ impl Planner {
         now_s: f64,
         remaining_m: f64,
     ) -> bool {
-        if plan.kind == ProfileKind::CreepOnly
-            && now_s >= creep.t0_s + self.switch_delay_s() + CREEP_SETTLE_S
+        if let (ProfileKind::CreepOnly, Some((stamp_s, travelled))) = (plan.kind, self.laser_sample)
         {
-            let travelled = plan.distance_m - remaining_m;
-            self.creep_slope.observe(creep.t0_s, now_s, travelled);
+            if stamp_s >= creep.t0_s + self.switch_delay_s() + CREEP_SETTLE_S {
+                self.creep_slope.observe(creep.t0_s, stamp_s, travelled);
+            }
         }
         let k = self.brake_ratio(plan, creep.t0_s);
         let a = plan.accel_mps2;

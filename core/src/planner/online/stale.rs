@@ -1,39 +1,71 @@
-//! The laser value's staleness, for the laser switches (2→3 in the cruise, 4→5 in
-//! the creep).
+//! The laser value's age, for the laser switches (2→3 in the cruise, 4→5 in the
+//! creep), and the stamp every time sample of the move uses.
 //!
-//! A PLC forwards the laser on its own cycle, and a PLC or a loopback link under
-//! load delivers late now and then: the planner then reads the same value for
-//! several cycles while the trolley moves on. Taken as it is, a value that is one
-//! cycle staler than usual at the crossing delays the switch by that cycle (10 mm
-//! at 1 m/s before the 2→3 switch, which shortens the creep by 0.1 s and leaves
-//! ≈ 0.15° at rope 4 m); a PLC cycle 100 ms late, 1 s of creep. So during the two
-//! constant-speed stages whose end is taken from the laser, a repeated value is
-//! moved on by the trolley's speed (the stage's reference × the measured speed
-//! ratio) for the time since it first appeared, for at most
-//! [`MAX_EXTRAPOLATION_S`]: beyond that the value is held (a stuck laser is the
-//! shell's to fault). The position a value stands for is then the one at its first
-//! appearance, which is also how the delay fits take it (they skip repeats), so
-//! the learned delay and the switch agree on the laser's age.
+//! A value stands for where the trolley was when it arrived: its stamp
+//! ([`crate::planner::LaserSample`]; the daemon stamps it with the arrival of the
+//! Modbus write that brought it). A PLC forwards the laser on its own cycle, and a PLC
+//! or a loopback link under load delivers late now and then: the planner then reads
+//! the same value for several cycles while the trolley moves on. A value read again
+//! unchanged is the same sample and keeps the stamp of its *first* arrival (a PLC that
+//! rewrites the laser's last value because the laser is slower than its scan sends no
+//! new sample either).
+//!
+//! The delay fits ([`crate::planner::slip`]) take (stamp, value) samples, so the delay
+//! they learn runs from a reference change to the laser value *arriving* (the drive's
+//! delay plus the laser's and the PLC's scan-to-write latency), however the PLC's clock
+//! and the controller's are phased. The switches compensate that delay from `now_s`,
+//! so they must take the position extrapolated to `now_s`: during the two
+//! constant-speed stages whose end is taken from the laser, a value is moved on by the
+//! trolley's speed (the stage's reference × the measured speed ratio) for its age
+//! `now_s − stamp`, for at most [`MAX_EXTRAPOLATION_S`]: beyond that the value is held
+//! (a stuck laser is the shell's to fault). Taken as it is, a value one cycle staler
+//! than usual at the crossing would delay the switch by that cycle (10 mm at 1 m/s
+//! before the 2→3 switch, which shortens the creep by 0.1 s and leaves ≈ 0.15° at rope
+//! 4 m). Stamped with the reading cycle (no arrival stamp), a new value's age is 0 and
+//! only a repeat is moved on, by the time since it was first read.
 
-/// Longest a repeated laser value is moved on, s.
+use crate::planner::LaserSample;
+
+/// Longest a laser value is moved on, s.
 pub const MAX_EXTRAPOLATION_S: f64 = 0.1;
 
-/// The last distinct laser value and when it first appeared.
+/// The last distinct laser value and the stamp of its first arrival.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct LaserAge {
     last: Option<(f64, f64)>,
 }
 
+/// This cycle's laser value as the planner takes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct SeenLaser {
+    /// The value's stamp: its first arrival, never after `now_s`, never before the
+    /// previous value's, s.
+    pub(super) stamp_s: f64,
+    /// `now_s − stamp_s`, capped at [`MAX_EXTRAPOLATION_S`], s.
+    pub(super) age_s: f64,
+}
+
 impl LaserAge {
-    /// Feed this cycle's reading; returns how long it has been read unchanged, s
-    /// (0 for a new value), capped at [`MAX_EXTRAPOLATION_S`].
-    pub(super) fn observe(&mut self, now_s: f64, position_m: f64) -> f64 {
-        match self.last {
-            Some((x, t)) if x == position_m => (now_s - t).clamp(0.0, MAX_EXTRAPOLATION_S),
-            _ => {
-                self.last = position_m.is_finite().then_some((position_m, now_s));
-                0.0
+    /// Feed this cycle's reading (`now_s` monotonic). A non-finite or future stamp
+    /// counts as `now_s`; a missing (non-finite) value is no value: the next one is new.
+    pub(super) fn observe(&mut self, now_s: f64, laser: LaserSample) -> SeenLaser {
+        let x = laser.position_m;
+        let stamp_s = match self.last {
+            Some((last_x, t)) if last_x == x => t,
+            last => {
+                let floor = last.map_or(f64::NEG_INFINITY, |(_, t)| t);
+                let s = if laser.stamp_s.is_finite() {
+                    laser.stamp_s.clamp(floor.min(now_s), now_s)
+                } else {
+                    now_s
+                };
+                self.last = x.is_finite().then_some((x, s));
+                s
             }
+        };
+        SeenLaser {
+            stamp_s,
+            age_s: (now_s - stamp_s).clamp(0.0, MAX_EXTRAPOLATION_S),
         }
     }
 }
@@ -42,16 +74,42 @@ impl LaserAge {
 mod tests {
     use super::*;
 
+    fn read(a: &mut LaserAge, now_s: f64, x: f64) -> f64 {
+        a.observe(now_s, LaserSample::read_at(x, now_s)).age_s
+    }
+
     #[test]
     fn a_repeated_value_ages_until_a_new_one_comes_and_the_age_is_capped() {
         let mut a = LaserAge::default();
-        assert_eq!(a.observe(0.0, 1.0), 0.0);
-        assert!((a.observe(0.01, 1.0) - 0.01).abs() < 1e-12);
-        assert!((a.observe(0.03, 1.0) - 0.03).abs() < 1e-12);
-        assert_eq!(a.observe(0.04, 1.001), 0.0);
-        assert_eq!(a.observe(5.0, 1.001), MAX_EXTRAPOLATION_S);
+        assert_eq!(read(&mut a, 0.0, 1.0), 0.0);
+        assert!((read(&mut a, 0.01, 1.0) - 0.01).abs() < 1e-12);
+        assert!((read(&mut a, 0.03, 1.0) - 0.03).abs() < 1e-12);
+        assert_eq!(read(&mut a, 0.04, 1.001), 0.0);
+        assert_eq!(read(&mut a, 5.0, 1.001), MAX_EXTRAPOLATION_S);
         // A missing value is no value: the next one counts as new.
-        assert_eq!(a.observe(5.01, f64::NAN), 0.0);
-        assert_eq!(a.observe(5.02, 1.001), 0.0);
+        assert_eq!(read(&mut a, 5.01, f64::NAN), 0.0);
+        assert_eq!(read(&mut a, 5.02, 1.001), 0.0);
+    }
+
+    #[test]
+    fn a_repeated_value_keeps_its_first_stamp_and_bad_stamps_are_now() {
+        let mut a = LaserAge::default();
+        let s = |x, stamp_s| LaserSample {
+            position_m: x,
+            stamp_s,
+        };
+        let seen = a.observe(1.0, s(2.0, 0.994));
+        assert!((seen.stamp_s - 0.994).abs() < 1e-12);
+        assert!((seen.age_s - 0.006).abs() < 1e-12);
+        // Rewritten later (a newer stamp), the same value is the same sample.
+        let seen = a.observe(1.01, s(2.0, 1.004));
+        assert!((seen.stamp_s - 0.994).abs() < 1e-12);
+        assert!((seen.age_s - 0.016).abs() < 1e-12);
+        // A stamp in the future, or none, is the reading cycle's.
+        assert_eq!(a.observe(1.02, s(2.01, 1.5)).stamp_s, 1.02);
+        assert_eq!(a.observe(1.03, s(2.02, f64::NAN)).stamp_s, 1.03);
+        // Never before the previous value's stamp (stamps only move forward).
+        assert_eq!(a.observe(1.04, s(2.03, 0.5)).stamp_s, 1.03);
+        assert_eq!(a.observe(1.05, s(2.04, 1.045)).stamp_s, 1.045);
     }
 }
