@@ -404,3 +404,55 @@ fn command_words_changed_while_the_link_is_lost_never_run() {
     assert_eq!(o.speed_ref_mps, 0.0);
     assert_eq!(o.stage, 8);
 }
+
+/// An 8 m trolley move through the cycle on a kinematic axis whose laser reports the
+/// position `lag_steps` cycles late, each value stamped `stamp_of(t)` (`None`: no
+/// arrival stamp): the delay it learns, s.
+fn learned_through_the_cycle(lag_steps: usize, stamp_of: impl Fn(f64) -> Option<f64>) -> f32 {
+    let cfg = Config::default();
+    let (mut cycle, mut inputs, _) = first_cycle(&cfg, 5.0, 0.0);
+    let mut history = vec![5.0f64; lag_steps + 1];
+    let mut t = 0.0;
+    let mut out = ControllerOutputs::default();
+    for k in 0..4000 {
+        t += DT;
+        inputs.heartbeat = inputs.heartbeat.wrapping_add(1);
+        if k == 10 {
+            let a = &mut inputs.axes[T];
+            (a.command, a.target_m, a.command_seq) = (command::MOVE, 13.0, 1);
+        }
+        for (i, a) in inputs.axes.iter_mut().enumerate() {
+            a.position_m = if i == T { history[0] as f32 } else { 5.0 };
+            a.position_stamp_s = stamp_of(t);
+        }
+        out = cycle.run(t, &inputs, Diagnostics::default(), &mut Vec::new());
+        let x = history[lag_steps] + f64::from(out.axes[T].speed_ref_mps) * DT;
+        history.rotate_left(1);
+        history[lag_steps] = x;
+        if out.axes[T].learned_moves > 0 {
+            break;
+        }
+    }
+    assert_eq!(out.axes[T].learned_moves, 1, "the move taught");
+    out.axes[T].learned_delay_s
+}
+
+/// The cycle hands the planner each value's arrival stamp: a laser 200 ms late whose
+/// values are stamped 50 ms before they are read teaches a delay 50 ms shorter (the
+/// delay runs to the value's arrival). A stamp after the cycle's time, too old, or
+/// not finite is not trusted: the cycle's own time is used, as without a stamp.
+#[test]
+fn the_cycle_times_laser_values_by_their_arrival_stamp() {
+    let unstamped = learned_through_the_cycle(20, |_| None);
+    let stamped = learned_through_the_cycle(20, |t| Some(t - 0.05));
+    eprintln!("unstamped {unstamped} s, stamped 50 ms early {stamped} s");
+    assert!((unstamped - stamped - 0.05).abs() < 0.003, "{unstamped} vs {stamped}");
+    for bad in [|t: f64| Some(t + 0.001), |t| Some(t - 1.5), |_| Some(f64::NAN)] {
+        assert_eq!(learned_through_the_cycle(20, bad), unstamped);
+    }
+    assert_eq!(super::cycle::position_stamp_s(Some(0.5), 1.0), 0.5);
+    assert_eq!(super::cycle::position_stamp_s(Some(1.0), 1.0), 1.0);
+    assert_eq!(super::cycle::position_stamp_s(Some(1.01), 1.0), 1.0);
+    assert_eq!(super::cycle::position_stamp_s(Some(-0.5), 1.0), 1.0);
+    assert_eq!(super::cycle::position_stamp_s(None, 1.0), 1.0);
+}

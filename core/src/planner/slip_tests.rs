@@ -251,3 +251,66 @@ fn noise_alone_does_not_look_like_an_age_step() {
         );
     }
 }
+
+/// Stage 1 (delay 0.2 s, ratio 0.985) through a 10 ms PLC that stalls `stalls`
+/// `(at_s, len_s)` (its cycle resumes at the stall's end, at a new phase), each value
+/// landing 0.5 ms after its scan, read by a controller on a fixed 10 ms grid (phase
+/// 3.7 ms). `stamped`: each value is timed by its first landing (the daemon's arrival
+/// stamp); else by the cycle that first reads it (the age moves with every stall).
+fn stage1_through_a_stalling_plc(stalls: &[(f64, f64)], stamped: bool) -> SpeedRatio {
+    let (d, k, latency) = (0.2, 0.985, 0.0005);
+    let x_at = |t: f64| k * 0.125 * (t - d).max(0.0).powi(2);
+    let mut landings = Vec::new();
+    let mut scan = 0.0;
+    while scan <= 4.1 {
+        landings.push((scan + latency, x_at(scan)));
+        scan += 0.01;
+        if let Some(&(at, len)) = stalls.iter().find(|s| scan > s.0 && scan - 0.01 <= s.0) {
+            scan = at + len;
+        }
+    }
+    let mut r = SpeedRatio::default();
+    let acc = Segment::ramp(0.0, 0.0, 0.25, 4.0);
+    let mut seen: Option<(f64, f64)> = None;
+    for i in 0..=410 {
+        let now = 0.0037 + 0.01 * i as f64;
+        let newest = landings.iter().rev().find(|l| l.0 <= now);
+        if let Some(&(at, x)) = newest {
+            if seen.is_none_or(|s| s.1 != x) {
+                seen = Some((if stamped { at } else { now }, x));
+            }
+        }
+        if let Some((t, x)) = seen {
+            r.observe(Stage::Accelerate, t, acc, 0.1, x);
+        }
+    }
+    r
+}
+
+/// The age steps a stalling PLC gives the reading cycle's time do not reach a fit
+/// that takes each value at its arrival: the delay is the drive's plus the PLC's
+/// scan-to-arrival latency, one stall or six (crane-sim under load), where the
+/// reading cycle's times move it by several milliseconds.
+#[test]
+fn arrival_stamps_take_the_age_steps_out_of_the_stage1_fit() {
+    let one = [(2.1, 0.035)];
+    let six: Vec<(f64, f64)> = (0..6)
+        .map(|j| (1.5 + 0.4137 * f64::from(j), [0.014, 0.035, 0.061][j as usize % 3]))
+        .collect();
+    for stalls in [&one[..], &six[..]] {
+        let want = 0.2 + 0.0005;
+        let d = stage1_through_a_stalling_plc(stalls, true)
+            .stage1_delay_s()
+            .expect("a delay");
+        assert!((d - want).abs() < 5e-4, "{} stall(s): {d}", stalls.len());
+        let read = stage1_through_a_stalling_plc(stalls, false)
+            .stage1_delay_s()
+            .expect("a delay");
+        eprintln!("{} stall(s): stamped {d:.4} s, read {read:.4} s", stalls.len());
+    }
+    // What the test guards: timed by the reading cycle, six stalls move the delay.
+    let read = stage1_through_a_stalling_plc(&six, false)
+        .stage1_delay_s()
+        .expect("a delay");
+    assert!((read - 0.2005).abs() > 0.008, "{read}");
+}

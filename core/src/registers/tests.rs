@@ -367,3 +367,57 @@ mod layout_props {
         }
     }
 }
+
+/// The arrival stamps of `<axis>.position` as the snapshot hands them out.
+fn arrivals(img: &SharedImage) -> Vec<Option<std::time::Instant>> {
+    let (mut packed, mut out, mut arrived) = (Vec::new(), PlcInputs::default(), Vec::new());
+    img.snapshot_inputs_stamped_into(&mut packed, &mut out, &mut arrived);
+    arrived
+}
+
+#[test]
+fn a_position_write_records_its_arrival_and_nothing_else_does() {
+    use std::time::{Duration, Instant};
+    let img = default_image();
+    let t0 = Instant::now();
+    let at = |ms| t0 + Duration::from_millis(ms);
+    let real = |v| super::codec::encode_f32(v, WordOrder::HighFirst);
+    assert_eq!(arrivals(&img), vec![None, None], "never written");
+    // FC16 over heartbeat + rope + bridge.position: the bridge's stamp only.
+    let mut words = vec![1, 0, 0];
+    words.extend(real(2.5));
+    img.write_stamped(0, &words, at(1)).unwrap();
+    assert_eq!(arrivals(&img), vec![Some(at(1)), None]);
+    // A read, an unstamped write and a refused write stamp nothing.
+    img.read(0, 15).unwrap();
+    img.write(9, &real(4.0)).unwrap();
+    assert_eq!(
+        img.write_stamped(10, &real(5.0), at(2)),
+        Err(RequestError::IllegalDataAddress),
+        "half a REAL"
+    );
+    assert_eq!(
+        img.write_stamped(9, &[0; 7], at(2)),
+        Err(RequestError::IllegalDataAddress),
+        "into the controller's registers"
+    );
+    assert_eq!(arrivals(&img), vec![Some(at(1)), None]);
+    assert_eq!(img.snapshot_inputs().axes[1].position_m, 4.0);
+    // FC23 stamps as FC16; a write of other fields leaves the stamp.
+    let mut out = [0u16; 2];
+    img.write_read_into_stamped(9, &real(4.5), 9, &mut out, at(3))
+        .unwrap();
+    img.write_stamped(11, &real(7.0), at(4)).unwrap();
+    assert_eq!(arrivals(&img), vec![Some(at(1)), Some(at(3))]);
+    // The same value written again is the same sample: its first arrival stays.
+    img.write_stamped(9, &real(4.5), at(5)).unwrap();
+    assert_eq!(arrivals(&img), vec![Some(at(1)), Some(at(3))]);
+    img.write_stamped(9, &real(4.6), at(6)).unwrap();
+    assert_eq!(arrivals(&img), vec![Some(at(1)), Some(at(6))]);
+    // FC6 cannot write a REAL, so it never stamps.
+    assert_eq!(
+        img.write_stamped(9, &[0], at(7)),
+        Err(RequestError::IllegalDataAddress)
+    );
+    assert_eq!(arrivals(&img), vec![Some(at(1)), Some(at(6))]);
+}
