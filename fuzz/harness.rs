@@ -144,7 +144,9 @@ pub fn request(data: &[u8]) {
         let Some(req) = check_pdu(pdu) else { continue };
         let before = dump(&image);
         let mut body = [0u8; MAX_PDU_LEN];
-        let result = svc.answer(&req, std::time::Instant::now(), &mut body).map(|n| &body[..n]);
+        let result = svc
+            .answer(&req, std::time::Instant::now(), &mut body)
+            .map(|n| &body[..n]);
         let after = dump(&image);
         let function = req.function_code();
         match (&req, result) {

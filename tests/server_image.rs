@@ -114,3 +114,70 @@ async fn a_client_outside_writers_cannot_change_the_image() {
     );
     let _ = stop.send(());
 }
+
+/// When each axis's `<axis>.position` value arrived, as the control cycle gets it.
+fn arrivals(image: &SharedImage) -> Vec<Option<std::time::Instant>> {
+    let (mut packed, mut inputs, mut arrived) = (Vec::new(), Default::default(), Vec::new());
+    image.snapshot_inputs_stamped_into(&mut packed, &mut inputs, &mut arrived);
+    arrived
+}
+
+fn real(v: f32) -> [u16; 2] {
+    let bits = v.to_bits();
+    [(bits >> 16) as u16, bits as u16]
+}
+
+#[tokio::test]
+async fn a_position_written_over_tcp_is_stamped_with_its_arrival() {
+    use std::time::Instant;
+    let (image, mut ctx, stop) = start([127, 0, 0, 1], Slave(255)).await;
+    let pos = addr_of(&image, "trolley.position");
+    let t = image
+        .map()
+        .axes()
+        .iter()
+        .position(|a| a == "trolley")
+        .unwrap();
+    assert!(arrivals(&image).iter().all(Option::is_none));
+
+    let before = Instant::now();
+    ctx.write_multiple_registers(pos, &real(3.25))
+        .await
+        .unwrap()
+        .unwrap();
+    let after = Instant::now();
+    let first = arrivals(&image)[t].expect("FC16 stamps the position");
+    assert!(before <= first && first <= after);
+
+    // A read, a write of the target only and a refused write leave the stamp.
+    ctx.read_holding_registers(pos, 2).await.unwrap().unwrap();
+    ctx.write_multiple_registers(addr_of(&image, "trolley.target"), &real(8.0))
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        ctx.write_single_register(pos, 0).await.unwrap(),
+        Err(ExceptionCode::IllegalDataAddress)
+    );
+    assert_eq!(arrivals(&image)[t], Some(first));
+
+    // FC23 stamps as FC16 does.
+    let before = Instant::now();
+    ctx.read_write_multiple_registers(pos, 2, pos, &real(3.5))
+        .await
+        .unwrap()
+        .unwrap();
+    let second = arrivals(&image)[t].expect("FC23 stamps the position");
+    assert!(second >= before && second > first);
+    let _ = stop.send(());
+
+    // A client outside `writers` stamps nothing.
+    let (image, mut ctx, stop) = start([127, 0, 0, 2], Slave(1)).await;
+    let pos = addr_of(&image, "trolley.position");
+    assert_eq!(
+        ctx.write_multiple_registers(pos, &real(1.0)).await.unwrap(),
+        Err(ExceptionCode::IllegalFunction)
+    );
+    assert!(arrivals(&image).iter().all(Option::is_none));
+    let _ = stop.send(());
+}

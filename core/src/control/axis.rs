@@ -32,9 +32,7 @@ use crate::config::AxisConfig;
 use crate::contract::CommandResult;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
-use crate::planner::{
-    sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage,
-};
+use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
 mod manual;
 pub use crate::contract::Mode;

@@ -446,8 +446,15 @@ fn the_cycle_times_laser_values_by_their_arrival_stamp() {
     let unstamped = learned_through_the_cycle(20, |_| None);
     let stamped = learned_through_the_cycle(20, |t| Some(t - 0.05));
     eprintln!("unstamped {unstamped} s, stamped 50 ms early {stamped} s");
-    assert!((unstamped - stamped - 0.05).abs() < 0.003, "{unstamped} vs {stamped}");
-    for bad in [|t: f64| Some(t + 0.001), |t| Some(t - 1.5), |_| Some(f64::NAN)] {
+    assert!(
+        (unstamped - stamped - 0.05).abs() < 0.003,
+        "{unstamped} vs {stamped}"
+    );
+    for bad in [
+        |t: f64| Some(t + 0.001),
+        |t| Some(t - 1.5),
+        |_| Some(f64::NAN),
+    ] {
         assert_eq!(learned_through_the_cycle(20, bad), unstamped);
     }
     assert_eq!(super::cycle::position_stamp_s(Some(0.5), 1.0), 0.5);

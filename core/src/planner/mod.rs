@@ -153,11 +153,14 @@ pub trait SpeedController {
     fn stop(&mut self, now_s: f64);
     /// One control cycle with a laser value stamped when it arrived. Never returns a
     /// non-finite value.
-    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64)
-        -> StepOutput;
+    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput;
     /// One control cycle with the laser value read now ([`LaserSample::read_at`]).
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
-        self.step_sampled(now_s, LaserSample::read_at(position_m, now_s), rope_length_m)
+        self.step_sampled(
+            now_s,
+            LaserSample::read_at(position_m, now_s),
+            rope_length_m,
+        )
     }
     /// The current stage.
     fn stage(&self) -> Stage;

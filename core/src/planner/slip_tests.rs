@@ -295,7 +295,12 @@ fn stage1_through_a_stalling_plc(stalls: &[(f64, f64)], stamped: bool) -> SpeedR
 fn arrival_stamps_take_the_age_steps_out_of_the_stage1_fit() {
     let one = [(2.1, 0.035)];
     let six: Vec<(f64, f64)> = (0..6)
-        .map(|j| (1.5 + 0.4137 * f64::from(j), [0.014, 0.035, 0.061][j as usize % 3]))
+        .map(|j| {
+            (
+                1.5 + 0.4137 * f64::from(j),
+                [0.014, 0.035, 0.061][j as usize % 3],
+            )
+        })
         .collect();
     for stalls in [&one[..], &six[..]] {
         let want = 0.2 + 0.0005;
@@ -306,7 +311,10 @@ fn arrival_stamps_take_the_age_steps_out_of_the_stage1_fit() {
         let read = stage1_through_a_stalling_plc(stalls, false)
             .stage1_delay_s()
             .expect("a delay");
-        eprintln!("{} stall(s): stamped {d:.4} s, read {read:.4} s", stalls.len());
+        eprintln!(
+            "{} stall(s): stamped {d:.4} s, read {read:.4} s",
+            stalls.len()
+        );
     }
     // What the test guards: timed by the reading cycle, six stalls move the delay.
     let read = stage1_through_a_stalling_plc(&six, false)

@@ -379,6 +379,8 @@ fn arrivals(img: &SharedImage) -> Vec<Option<std::time::Instant>> {
 fn a_position_write_records_its_arrival_and_nothing_else_does() {
     use std::time::{Duration, Instant};
     let img = default_image();
+    // Any instant will do: the image only carries the ones it is handed.
+    #[allow(clippy::disallowed_methods)]
     let t0 = Instant::now();
     let at = |ms| t0 + Duration::from_millis(ms);
     let real = |v| super::codec::encode_f32(v, WordOrder::HighFirst);

@@ -137,6 +137,9 @@ impl Checkpoints {
         let n = total.n;
         let rss_single = single.sigma_m * single.sigma_m * (n - 3.0);
         let plain = || vertex(&single);
+        if std::env::var_os("NO_AGE_STEP").is_some() {
+            return plain();
+        }
         // The steps' shape needs the vertex, which the steps bias: refine it from
         // the stepped fit's (the age before the first step) a few times.
         let mut u_v = -c1 / (2.0 * c2);
