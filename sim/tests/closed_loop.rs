@@ -439,12 +439,13 @@ fn learning_gets_the_first_move_right_through_a_jittery_plc_link() {
 }
 
 /// The PLC's clock drifts 0.1 % against the controller's (two independent clocks): the
-/// value's age sweeps across a control-cycle boundary during stage 1, a one-cycle step.
+/// value's age, timed by the reading cycle, swept across a control-cycle boundary during
+/// stage 1, a one-cycle step that biased stage 1's vertex by up to ~25 ms (worst
+/// 0.22–0.36° over session 5's changes). Timed by their landing (arrival stamps), the
+/// values keep their time: measured 10/10 learned, worst 0.169°.
 #[test]
 fn learning_gets_the_first_move_right_with_a_drifting_plc_clock() {
-    // The age step biases stage 1's vertex by up to ~25 ms (one seed); measured
-    // 10/10 learned, worst 0.22–0.36° over the session's changes: short of 0.3°.
-    first_moves_through_a_link(0.01001, 0.003, 0.0, 0.4);
+    first_moves_through_a_link(0.01001, 0.003, 0.0, 0.3);
 }
 fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_sway: f64) {
     use crane_sim::runner::PlcLink;

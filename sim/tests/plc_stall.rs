@@ -1,9 +1,11 @@
 //! The first move's delay estimate when the PLC's cycle stalls (issue 9): a stall
-//! resumes the PLC's cycle at a new phase against the controller's, so the laser
-//! value's age, as the controller stamps it, steps by up to a cycle in the middle of
-//! stage 1's fit window. One parabola fitted across that step reads the vertex 20–60 ms
-//! off (crane-sim's first moves that missed 0.3° each had such a stall). In-process,
-//! simulated time, fixed seeds: deterministic.
+//! resumes the PLC's cycle at a new phase against the controller's. Timed by the
+//! cycle that read it, the laser value's age stepped by up to a cycle in the middle of
+//! stage 1's fit window, and one parabola fitted across that step read the vertex
+//! 20–60 ms off (crane-sim's first moves that missed 0.3° each had such a stall). Each
+//! value is now stamped with when it landed (the runner's PLC link, as the daemon
+//! stamps a Modbus write's arrival), so a stall leaves the fit's time axis as it was.
+//! In-process, simulated time, fixed seeds: deterministic.
 
 use crane_core::planner::{MotionProfile, Planner};
 use crane_sim::plant::PlantParams;
@@ -112,28 +114,28 @@ fn judged(count: u32) -> (usize, f64) {
 }
 
 /// One stall of 14–61 ms (the ones measured in crane-sim's missed runs), 30 first
-/// moves. Measured: 1 of 30 over 0.3° (0.355°), stage 1 within 28 ms of stage 3.
-/// One parabola (before the age-step fit): 5 of 30 (0.31–0.58°), 44 ms apart.
+/// moves. Measured with arrival stamps: 0 of 30 over 0.3°, stage 1 within 19 ms of
+/// stage 3. Timed by the reading cycle: one parabola 5 of 30 (0.31–0.58°, 44 ms
+/// apart), with the one-age-step fit 1 of 30 (0.355°, 28 ms).
 #[test]
 fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
     let (swayed, gap) = judged(1);
     assert!(
-        swayed <= 2 && gap <= 0.035,
+        swayed == 0 && gap <= 0.025,
         "{swayed} over 0.3°, gap {gap} s"
     );
 }
 
 /// Six stalls 0.41 s apart in stage 1 (crane-sim under load: five PLC cycles of
-/// 16–24 ms in the stage 1 of a first move that left 0.40°): the age moves several
-/// times, the fit falls back to one parabola, and the first move stays as it was.
-/// Measured: 9 of 30 over 0.3°, stage 1 within 66 ms of stage 3; one parabola
-/// alone: 8 of 30, 66 ms (a fit with up to 4 steps: 14 of 30). Short of 0.3°: the
-/// age moving several times within stage 1 is what this fit cannot undo.
+/// 16–24 ms in the stage 1 of a first move that left 0.40°). Measured with arrival
+/// stamps: 0 of 30 over 0.3°, stage 1 within 16 ms of stage 3, as good as one stall.
+/// Timed by the reading cycle the age moved several times: 8 of 30 with one
+/// parabola (66 ms apart), 9 with the one-age-step fit, 14 with up to 4 steps.
 #[test]
-fn repeated_plc_stalls_in_stage_1_leave_the_plain_fit() {
+fn repeated_plc_stalls_in_stage_1_do_not_spoil_the_first_move() {
     let (swayed, gap) = judged(6);
     assert!(
-        swayed <= 10 && gap <= 0.075,
+        swayed == 0 && gap <= 0.025,
         "{swayed} over 0.3°, gap {gap} s"
     );
 }

@@ -38,8 +38,9 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 /// - Switches: 2→3 at remaining ≤ k·(s3 + s4 + (v_c − v_min)·τ' − a·(τ' − c)₊²/2) + s5
 ///   with τ' = τ + cycle/2 and c the cruise time so far, 4→5 at remaining ≤ s5 =
 ///   d_b(v_min, a) (table, ramp part exchanged for `a`, scaled by the measured speed
-///   ratio k, see [`super::slip`]). A laser value read again unchanged is moved on by
-///   the stage speed for these two switches (`online::stale`).
+///   ratio k, see [`super::slip`]). For these two switches a laser value is moved on
+///   by the stage speed for its age, `now_s` less its stamp (its first arrival:
+///   [`LaserSample`], `online::stale`); the fits take (stamp, value) samples.
 /// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) the learned
 ///   one (stage-3 fits of earlier moves), else this move's stage-1 delay from the 1→2
 ///   transition on, else the configured one; the braking model is the learned one once

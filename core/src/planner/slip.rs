@@ -15,8 +15,6 @@
 use super::profile::Segment;
 use super::Stage;
 
-mod age_step;
-
 /// Cruise samples are used from this long after the cruise starts, s.
 const CRUISE_SETTLE_S: f64 = 1.0;
 /// Minimum cruise fitting span, s.
@@ -194,8 +192,6 @@ struct RampFit {
     broken: bool,
     x_min: f64,
     x_max: f64,
-    /// The sums across the window, for a fit that allows one age step.
-    checkpoints: age_step::Checkpoints,
 }
 
 impl RampFit {
@@ -226,7 +222,6 @@ impl RampFit {
             self.len_s = len;
             self.x_min = x;
             self.x_max = x;
-            self.checkpoints = age_step::Checkpoints::over(from, seg.t_end_s);
         }
         if let Some((tb, xb)) = self.last {
             // The same value again while moving is the same PLC sample seen twice
@@ -252,7 +247,6 @@ impl RampFit {
         self.last = Some((now_s, x));
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
-        self.checkpoints.before_add(&self.fit, now_s);
         self.fit.add(now_s, x);
     }
 
@@ -281,18 +275,32 @@ impl RampFit {
     /// Effective delay: the zero of the fitted speed line relative to the reference
     /// ramp's zero (for stage 1 the parabola's vertex relative to the ramp start), s;
     /// `None` when untrustworthy (the parabola's residual and curvature sign, the
-    /// vertex's standard error). The fit allows one step in the laser value's age ([`age_step`]; called once, at the ramp's
-    /// end). (A check that the window's
-    /// two halves agree was dropped: a PLC clock drifting against the controller's
-    /// steps the values' age by one cycle somewhere in the window, which it refused
-    /// in 3 of 10 first moves.)
+    /// vertex's standard error). The samples are timed by their arrival
+    /// ([`crate::planner::LaserSample`]), so a PLC whose cycle stalls or drifts
+    /// against the controller's no longer steps their age inside the window (the
+    /// one-age-step fit that once made up for it, `slip/age_step.rs`, was dropped
+    /// with the stamps: see docs/PLC.md). (A check that the window's two halves
+    /// agree was dropped too: the age steps made it refuse 3 of 10 first moves.)
     fn delay_s(&self) -> Option<f64> {
         let p = self.enough().then(|| self.fit.parabola()).flatten()?;
-        self.trusted(p)?;
-        let (vertex_s, se) = self.checkpoints.vertex_s(&self.fit)?;
+        let (vertex_s, se) = vertex(&self.trusted(p)?)?;
         let delay = vertex_s - self.t_zero_s;
         (delay.is_finite() && se <= MAX_DELAY_SE_S).then_some(delay)
     }
+}
+
+/// The parabola's vertex and its standard error, in the fit's time, s.
+fn vertex(p: &Parabola) -> Option<(f64, f64)> {
+    let [_, b, a] = p.c;
+    if a == 0.0 {
+        return None;
+    }
+    let u_v = -b / (2.0 * a);
+    // Gradient of u_v with respect to (c1, c2), then its standard error.
+    let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
+    let var = g1 * g1 * p.cov[1][1] + g2 * g2 * p.cov[2][2] + 2.0 * g1 * g2 * p.cov[1][2];
+    let t = p.t_ref + u_v;
+    (var.is_finite() && var >= 0.0 && t.is_finite()).then(|| (t, var.sqrt()))
 }
 
 /// The estimator; reset at every move start.
