@@ -351,8 +351,7 @@ mod tests {
             Ok(())
         }
         fn stop(&mut self, _: f64) {}
-        fn step_sampled(&mut self, now_s: f64, laser: LaserSample, _: f64) -> StepOutput {
-            let position_m = laser.position_m;
+        fn step(&mut self, now_s: f64, position_m: f64, _: f64) -> StepOutput {
             self.seen_positions.push(position_m);
             let remaining_m = self.target_m - position_m;
             let dir = remaining_m.signum();

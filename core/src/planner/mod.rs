@@ -151,16 +151,12 @@ pub trait SpeedController {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError>;
     /// Controlled stop: ramp the reference to 0 (sway-free where possible). No-op at standstill.
     fn stop(&mut self, now_s: f64);
-    /// One control cycle with a laser value stamped when it arrived. Never returns a
-    /// non-finite value.
-    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput;
-    /// One control cycle with the laser value read now ([`LaserSample::read_at`]).
-    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
-        self.step_sampled(
-            now_s,
-            LaserSample::read_at(position_m, now_s),
-            rope_length_m,
-        )
+    /// One control cycle with the laser value read now. Never returns a non-finite value.
+    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput;
+    /// One control cycle with a laser value stamped when it arrived. A controller that
+    /// fits nothing over time (the baselines) takes the value as read: the default.
+    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput {
+        self.step(now_s, laser.position_m, rope_length_m)
     }
     /// The current stage.
     fn stage(&self) -> Stage;

@@ -385,6 +385,14 @@ impl SpeedController for Planner {
         self.begin_stop(now_s);
     }
 
+    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
+        self.step_sampled(
+            now_s,
+            LaserSample::read_at(position_m, now_s),
+            rope_length_m,
+        )
+    }
+
     fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput {
         let last = self.last_now_s;
         let now_s = super::monotonic_now(last, now_s);

@@ -121,14 +121,7 @@ impl SpeedController for OfflinePlanner {
         self.stage = Stage::Stopping;
     }
 
-    /// The baselines fit nothing: the value is taken as read, its stamp unused.
-    fn step_sampled(
-        &mut self,
-        now_s: f64,
-        laser: crate::planner::LaserSample,
-        rope_length_m: f64,
-    ) -> StepOutput {
-        let position_m = laser.position_m;
+    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
         let now_s = crate::planner::monotonic_now(self.last.now_s, now_s);
         if rope_length_m.is_finite() && rope_length_m > 0.0 {
             self.rope_m = rope_length_m;

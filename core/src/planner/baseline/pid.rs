@@ -91,14 +91,7 @@ impl SpeedController for PidController {
         }
     }
 
-    /// The baselines fit nothing: the value is taken as read, its stamp unused.
-    fn step_sampled(
-        &mut self,
-        now_s: f64,
-        laser: crate::planner::LaserSample,
-        rope_length_m: f64,
-    ) -> StepOutput {
-        let position_m = laser.position_m;
+    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
         let last = self.last.now_s;
         let now_s = crate::planner::monotonic_now(last, now_s);
         let dt = last.map_or(0.0, |l| now_s - l);
