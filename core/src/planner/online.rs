@@ -15,6 +15,7 @@ use super::{
 mod brake;
 mod creep_slope;
 mod direct;
+mod ramp_ratio;
 mod rope;
 mod stale;
 mod stop;
@@ -60,6 +61,8 @@ pub struct Planner {
     pub(super) brake_model: BrakingModel,
     /// The creep's own speed fit for the 4→5 switch of a creep-only move.
     creep_slope: creep_slope::CreepSlope,
+    /// Stage 1's own ratio fit for the brake of a short or creep-only move.
+    ramp_ratio: ramp_ratio::RampRatio,
     pub(super) stage: Stage,
     pub(super) plan: Option<Plan>,
     /// The current piece of the speed magnitude (along `plan.direction`).
@@ -97,6 +100,7 @@ impl Planner {
             params,
             brake_model,
             creep_slope: creep_slope::CreepSlope::default(),
+            ramp_ratio: ramp_ratio::RampRatio::default(),
             stage: Stage::Idle,
             plan: None,
             seg: Segment::constant(0.0, 0.0),
@@ -183,6 +187,7 @@ impl Planner {
     /// Take every stage transition due at `now` (several can fall in one cycle).
     fn advance(&mut self, now_s: f64, remaining: Option<f64>) {
         let Some(plan) = self.plan else { return };
+        self.observe_stage1_ratio(&plan, now_s, remaining);
         for _ in 0..8 {
             let seg = self.seg;
             match self.stage {

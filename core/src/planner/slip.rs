@@ -61,7 +61,7 @@ fn det3(a: [[f64; 3]; 3]) -> f64 {
 impl Fit {
     /// Start the sums at `t_ref` (the middle of the expected span); without it the
     /// first sample's time is used.
-    fn centred(t_ref: f64) -> Self {
+    pub(crate) fn centred(t_ref: f64) -> Self {
         Self {
             t_ref: Some(t_ref),
             ..Self::default()
@@ -113,6 +113,13 @@ impl Fit {
         let [n, s1, s2, ..] = self.st;
         let det = n * s2 - s1 * s1;
         (det.abs() > 1e-12).then(|| (n * self.sx[1] - s1 * self.sx[0]) / det)
+    }
+    /// The least-squares parabola's second derivative `x''` (twice its curvature
+    /// coefficient), with its standard error and the residual standard deviation:
+    /// (m/s², m/s², m). `None` when the samples cannot determine a parabola.
+    pub(crate) fn second_derivative(&self) -> Option<(f64, f64, f64)> {
+        let p = self.parabola()?;
+        Some((2.0 * p.c[2], 2.0 * p.cov[2][2].max(0.0).sqrt(), p.sigma_m))
     }
     /// The least-squares parabola (Cramer's rule and the adjugate), `None` when the
     /// samples cannot determine one.

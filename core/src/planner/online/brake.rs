@@ -15,6 +15,7 @@
 //! [`BrakingModel`]: crate::planner::profile::BrakingModel
 
 use super::creep_slope::CREEP_SETTLE_S;
+use super::ramp_ratio::{RAMP_SETTLE_S, RAMP_UNTIL_V_MIN};
 use super::{Plan, Planner, ProfileKind, Segment, Stage};
 use crate::planner::profile::ramp_in_m;
 
@@ -34,7 +35,40 @@ impl Planner {
         }
         self.creep_slope
             .ratio(creep_t0_s, plan.v_min_mps)
+            .unwrap_or_else(|| self.stage1_ratio(plan, creep_t0_s))
+    }
+
+    /// The speed ratio of a short or creep-only move's stage 1 that ended at
+    /// `ramp_end_s`: the measured one, else (nothing measured yet) the ramp's own
+    /// curvature ([`super::ramp_ratio`]), else 1.
+    fn stage1_ratio(&self, plan: &Plan, ramp_end_s: f64) -> f64 {
+        if self.speed_ratio.measured() {
+            return self.speed_ratio.ratio();
+        }
+        self.ramp_ratio
+            .ratio(ramp_end_s, plan.accel_mps2)
             .unwrap_or_else(|| self.speed_ratio.ratio())
+    }
+
+    /// Feed stage 1 of a short or creep-only move, before any ratio is measured, to
+    /// its ramp fit: from the delay in use + [`RAMP_SETTLE_S`] on, to the ramp's end
+    /// (a creep-only ramp: while the reference is at most [`RAMP_UNTIL_V_MIN`] × v_min,
+    /// see [`super::ramp_ratio`]).
+    pub(super) fn observe_stage1_ratio(&mut self, plan: &Plan, now_s: f64, remaining: Option<f64>) {
+        let seg = self.seg;
+        let (Stage::Accelerate, Some(r)) = (self.stage, remaining) else {
+            return;
+        };
+        if plan.kind == ProfileKind::Full || self.speed_ratio.measured() {
+            return;
+        }
+        let from_s = seg.t0_s + self.effective_delay_s() + RAMP_SETTLE_S;
+        let in_band = plan.kind == ProfileKind::Short
+            || seg.speed_at(now_s) <= RAMP_UNTIL_V_MIN * plan.v_min_mps;
+        if in_band && (from_s..=seg.t_end_s).contains(&now_s) {
+            self.ramp_ratio
+                .observe(seg.t_end_s, now_s, plan.distance_m - r);
+        }
     }
 
     /// The short profile at its peak (end of stage 1 at `t_s`): close the loop on the
@@ -48,9 +82,9 @@ impl Planner {
         remaining: Option<f64>,
     ) {
         let tau = self.switch_delay_s();
+        let k = self.stage1_ratio(plan, t_s);
         let a = remaining
             .and_then(|r| {
-                let k = self.speed_ratio.ratio();
                 // The brake starts at `t_s`; the laser was read at `now_s`, the
                 // trolley that much further on.
                 let from_t = r + k * plan.cruise_mps * (now_s - t_s).max(0.0);
