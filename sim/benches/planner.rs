@@ -1,5 +1,5 @@
 //! Benchmarks: ns per planner step (stage 1 with the delay fit, the step that ends
-//! stage 1 and solves that fit, cruise, creep, arrived with the standstill watch of the
+//! stage 1 and solves that fit, without and with PLC stalls in the ramp, cruise, creep, arrived with the standstill watch of the
 //! braking measurement), ns per 10 ms plant step, and the
 //! closed-loop 8 m move of the paper (simulated seconds per wall second = simulated
 //! move time / time per iteration; the simulated time is printed once).
@@ -73,16 +73,60 @@ fn bench_step(c: &mut Criterion, name: &str, params: &PlannerParams, stage: Stag
     });
 }
 
+/// The laser value a controller reads from a PLC whose cycle stalls for
+/// [`STALL_S`] at each of `stalls_s` (s after the move start), as `PlcLink.stall`
+/// makes it: frozen during the stall, then one cycle older for the rest of the ramp
+/// (the PLC resumes at a new phase: the value's age steps, `slip::age_step`).
+struct StallingLaser {
+    stalls_s: &'static [f64],
+    /// The plant's laser values of the last cycles, newest last.
+    history: Vec<f64>,
+    held: f64,
+}
+
+/// How long each stall of [`StallingLaser`] lasts, s.
+const STALL_S: f64 = 0.03;
+
+impl StallingLaser {
+    fn read(&mut self, since_start_s: f64, plant_x: f64) -> f64 {
+        self.history.push(plant_x);
+        let stalled = self
+            .stalls_s
+            .iter()
+            .any(|&at| (at..at + STALL_S).contains(&since_start_s));
+        if !stalled {
+            let past = self
+                .stalls_s
+                .iter()
+                .filter(|&&at| since_start_s >= at)
+                .count();
+            let i = self.history.len().saturating_sub(1 + past);
+            self.held = self.history[i];
+        }
+        self.held
+    }
+}
+
 /// ns for the one step that ends stage 1 (the 1→2 switch, where the stage-1 delay fit
 /// with its age-step search runs, [`crane_core::planner`]'s `slip::age_step`): the
-/// planner as it stood one cycle before, stepped across the ramp's end.
-fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams) {
+/// planner as it stood one cycle before, stepped across the ramp's end. With
+/// `stalls_s`, the laser comes through a PLC that stalls inside the ramp
+/// ([`StallingLaser`]): one stall is one age step, the search's usual hard case;
+/// two take it down its longest path (a second step tried and refined, then refused).
+fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams, name: &str, stalls_s: &'static [f64]) {
     let rope = 4.0;
     let mut planner = Planner::new(params.clone());
     let mut plant = Plant::new(PlantParams::default()).expect("plant");
     start_8m(&mut planner, &plant, rope);
+    let t0 = plant.time_s();
+    let mut laser = StallingLaser {
+        stalls_s,
+        history: Vec::new(),
+        held: plant.laser_position_m(),
+    };
     let before = loop {
-        let (t, x) = (plant.time_s(), plant.laser_position_m());
+        let t = plant.time_s();
+        let x = laser.read(t - t0, plant.laser_position_m());
         let was = planner.clone();
         let out = planner.step(t, x, rope);
         if planner.stage() != Stage::Accelerate {
@@ -92,7 +136,7 @@ fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams) {
         plant.step(CYCLE_S, out.speed_ref_mps);
     };
     let (planner, t, x) = before;
-    c.bench_function("planner_step_stage_1_end", |b| {
+    c.bench_function(name, |b| {
         b.iter_batched_ref(
             || planner.clone(),
             |p| black_box(p.step(black_box(t), black_box(x), black_box(rope))),
@@ -159,7 +203,13 @@ fn benches(c: &mut Criterion) {
     ] {
         bench_step(c, name, p, stage, learning);
     }
-    bench_ramp_end(c, &params);
+    for (name, stalls_s) in [
+        ("planner_step_stage_1_end", &[][..]),
+        ("planner_step_stage_1_end_one_stall", &[2.6][..]),
+        ("planner_step_stage_1_end_two_stalls", &[2.0, 3.1][..]),
+    ] {
+        bench_ramp_end(c, &params, name, stalls_s);
+    }
 
     let mut plant = Plant::new(nominal.clone()).expect("plant");
     for _ in 0..500 {
