@@ -111,13 +111,35 @@ fn unit_ids_0_1_and_255_are_served() {
     });
 }
 
+/// A reference change between two reads per control period of the daemon's that
+/// separates the two values: the ramp measure of these tests. Unlike
+/// [`common::step_per_cycle`] (client-timed, normalised over at most 10 cycles) it
+/// needs no cap: the count is the daemon's own, so a read late by a second spreads
+/// its change over the 100 periods it spans (with the cap, a 0.0025 ramp read that late
+/// showed 0.025), and a real step still shows whole between two reads a period apart.
+fn step_per_period(dv_mps: f32, periods: u32) -> f32 {
+    dv_mps.abs() / periods.max(1) as f32
+}
+
 /// A PLC with an ideal crane: position integrates the speed reference.
+///
+/// `max_step` is the largest change of an axis's reference per control cycle of the
+/// daemon's: between two reads, divided by the daemon's periods between the two values
+/// (`controller.heartbeat`, +1 per cycle run, plus `controller.overruns`, +1 per period
+/// skipped or late; read in the same request as the references, one snapshot). It
+/// measures the daemon's ramp, not the client's scheduling: timed by the client, one
+/// late round trip in a tick (the other axis's read and write) made a read span more
+/// of the daemon's cycles than the ticks' start times said (0.031 against the 0.03
+/// bound on a 0.0025 ramp, at load 10), and so would a daemon cycle woken late (its
+/// reference follows the clock).
 struct KinematicPlc {
     plc: Plc,
     heartbeat: u16,
     pos: [f32; 2],
     pub heartbeat_running: bool,
     last: Instant,
+    /// `controller.heartbeat` and `controller.overruns` at the last read.
+    counts: Option<(u16, u32)>,
     pub refs: [f32; 2],
     pub max_step: [f32; 2],
 }
@@ -131,6 +153,7 @@ impl KinematicPlc {
             pos,
             heartbeat_running: true,
             last: Instant::now(),
+            counts: None,
             refs: [0.0; 2],
             max_step: [0.0; 2],
         };
@@ -149,13 +172,45 @@ impl KinematicPlc {
         }
     }
 
+    /// One read from `controller.heartbeat` to the last `speed_ref` (the references
+    /// and the daemon's period count from one cycle); `None` once the daemon is gone.
+    async fn read_block(&mut self) -> Option<Vec<u16>> {
+        let lo = self.plc.map.addr("controller.heartbeat");
+        let hi = self.plc.map.addr("trolley.speed_ref") + 2;
+        match self.plc.ctx.read_holding_registers(lo, hi - lo).await {
+            Ok(Ok(w)) => Some(w),
+            _ => None,
+        }
+    }
+
+    /// `name`'s words in a block from [`Self::read_block`].
+    fn in_block<'w>(&self, block: &'w [u16], name: &str) -> &'w [u16] {
+        let lo = self.plc.map.addr("controller.heartbeat");
+        &block[usize::from(self.plc.map.addr(name) - lo)..]
+    }
+
+    /// The daemon's periods since the previous block (heartbeat + overruns; 1 for the
+    /// first block).
+    fn periods_since_last(&mut self, block: &[u16]) -> u32 {
+        let beats = self.in_block(block, "controller.heartbeat")[0];
+        let o = self.in_block(block, "controller.overruns");
+        let overruns = (u32::from(o[0]) << 16) | u32::from(o[1]);
+        let periods = self.counts.map_or(1, |(b, o)| {
+            u32::from(beats.wrapping_sub(b)) + overruns.wrapping_sub(o)
+        });
+        self.counts = Some((beats, overruns));
+        periods
+    }
+
     async fn tick(&mut self) {
         let dt = self.last.elapsed().as_secs_f32();
         self.last = Instant::now();
+        let w = self.read_block().await.expect("the daemon answers");
+        let periods = self.periods_since_last(&w);
         for (i, axis) in AXES.iter().enumerate() {
-            let v = self.plc.read_f32(&format!("{axis}.speed_ref")).await;
+            let v = words_f32(self.in_block(&w, &format!("{axis}.speed_ref")));
             self.pos[i] += v * dt;
-            self.max_step[i] = self.max_step[i].max(common::step_per_cycle(v - self.refs[i], dt));
+            self.max_step[i] = self.max_step[i].max(step_per_period(v - self.refs[i], periods));
             self.refs[i] = v;
             let p = self.pos[i];
             self.plc.write_f32(&format!("{axis}.position"), p).await;
@@ -259,6 +314,10 @@ fn heartbeat_lost_mid_move_faults_every_axis_with_a_ramp_down() {
             k.tick().await;
             assert_eq!(k.refs[1], 0.0, "holds zero");
         }
+        eprintln!(
+            "max reference step per daemon cycle {:.4} m/s",
+            k.max_step[1]
+        );
         assert!(
             k.max_step[1] < 0.03,
             "the stop was a ramp, max step {}",
@@ -286,18 +345,14 @@ fn sigterm_mid_move_ramps_to_standstill_then_exits_0() {
         loop {
             let dt = k.last.elapsed().as_secs_f32();
             k.last = Instant::now();
-            let Ok(Ok(w)) = k
-                .plc
-                .ctx
-                .read_holding_registers(k.plc.map.addr("trolley.speed_ref"), 2)
-                .await
-            else {
+            let Some(w) = k.read_block().await else {
                 break;
             };
-            let v = words_f32(&w);
+            let periods = k.periods_since_last(&w);
+            let v = words_f32(k.in_block(&w, "trolley.speed_ref"));
             assert!(
-                common::step_per_cycle(v - last_ref, dt) < 0.03,
-                "stepped from {last_ref} to {v} in {dt} s"
+                step_per_period(v - last_ref, periods) < 0.03,
+                "stepped from {last_ref} to {v} in {periods} control periods"
             );
             k.pos[1] += v * dt;
             last_ref = v;
