@@ -82,13 +82,13 @@ impl RampRatio {
     /// good enough (see the module docs).
     pub(super) fn ratio(&self, ramp_end_s: f64, a_mps2: f64) -> Option<f64> {
         if self.ramp_end_s != ramp_end_s
-            || !(a_mps2 > 0.0)
             || self.fit.samples() < MIN_SAMPLES
             || self.fit.spread_span_s() < MIN_SPAN_S
         {
             return None;
         }
         let (x2, se, sigma_m) = self.fit.second_derivative()?;
+        // A ramp rate of 0 or below gives no plausible ratio (nor does NaN).
         let k = x2 / a_mps2;
         (sigma_m <= MAX_RESIDUAL_M && se / a_mps2 <= MAX_RATIO_SE && SpeedRatio::plausible(k))
             .then_some(k)
