@@ -17,6 +17,7 @@ mod creep_slope;
 mod direct;
 mod ramp_ratio;
 mod rope;
+mod segment_fit;
 mod stale;
 mod stop;
 

@@ -16,7 +16,8 @@
 //! configured delay 0.15 s off, 0.05 s wrong and 0.1 s of unlisted lag, it was 7–9 %
 //! off at rope 1 m, worse than the slip it replaces.)
 
-use crate::planner::slip::{Fit, SpeedRatio};
+use super::segment_fit::SegmentFit;
+use crate::planner::slip::SpeedRatio;
 
 /// The creep slope is fitted from this long after the delay in use, s.
 pub(super) const CREEP_SETTLE_S: f64 = 0.2;
@@ -25,43 +26,29 @@ const CREEP_MIN_SPAN_S: f64 = 0.3;
 /// Least samples of the creep slope fit.
 const CREEP_MIN_SAMPLES: f64 = 20.0;
 
-/// Least-squares line through (t, travelled) over one creep ([`Fit`]'s sums, the
-/// same as the cruise and creep slopes of [`SpeedRatio`], over a window that starts
-/// earlier; a value read again unchanged is taken once).
+/// Least-squares line through (t, travelled) over one creep
+/// ([`Fit`](crate::planner::slip::Fit)'s sums, the same as the cruise and creep slopes
+/// of [`SpeedRatio`], over a window that starts earlier; a value read again unchanged
+/// is taken once).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(super) struct CreepSlope {
-    /// The creep the sums belong to (its start), s.
-    creep_t0_s: f64,
-    fit: Fit,
-    last_x: Option<f64>,
+    /// Keyed by the creep's start, s.
+    creep: SegmentFit,
 }
 
 impl CreepSlope {
     /// Feed a reading of the creep that began at `creep_t0_s` (a new creep restarts
     /// the sums).
     pub(super) fn observe(&mut self, creep_t0_s: f64, now_s: f64, travelled_m: f64) {
-        if self.creep_t0_s != creep_t0_s {
-            *self = Self {
-                creep_t0_s,
-                ..Self::default()
-            };
-        }
-        if !(now_s.is_finite() && travelled_m.is_finite()) || self.last_x == Some(travelled_m) {
-            return;
-        }
-        self.last_x = Some(travelled_m);
-        self.fit.add(now_s, travelled_m);
+        self.creep.observe(creep_t0_s, None, now_s, travelled_m);
     }
 
     /// The fitted speed over `v_mps`, when the fit spans enough and is plausible.
     pub(super) fn ratio(&self, creep_t0_s: f64, v_mps: f64) -> Option<f64> {
-        if self.creep_t0_s != creep_t0_s
-            || self.fit.samples() < CREEP_MIN_SAMPLES
-            || self.fit.spread_span_s() < CREEP_MIN_SPAN_S
-        {
-            return None;
-        }
-        let k = self.fit.slope()? / v_mps;
+        let fit = self
+            .creep
+            .fit(creep_t0_s, CREEP_MIN_SAMPLES, CREEP_MIN_SPAN_S)?;
+        let k = fit.slope()? / v_mps;
         SpeedRatio::plausible(k).then_some(k)
     }
 }

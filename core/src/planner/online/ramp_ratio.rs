@@ -34,7 +34,8 @@
 //! ramps are 2 s long and the standard error is 1–4 %: k = 1 there, where 2 % of slip
 //! is 1–2 mm). A value read again unchanged (the same PLC sample) is taken once.
 
-use crate::planner::slip::{Fit, SpeedRatio};
+use super::segment_fit::SegmentFit;
+use crate::planner::slip::SpeedRatio;
 
 /// The window starts this long after the delay in use (the lag's transient), s.
 pub(super) const RAMP_SETTLE_S: f64 = 0.3;
@@ -42,7 +43,8 @@ pub(super) const RAMP_SETTLE_S: f64 = 0.3;
 pub(super) const RAMP_UNTIL_V_MIN: f64 = 0.75;
 /// Least samples of the fit.
 const MIN_SAMPLES: f64 = 40.0;
-/// Least spread span of the fit ([`Fit::spread_span_s`]), s.
+/// Least spread span of the fit
+/// ([`Fit::spread_span_s`](crate::planner::slip::Fit::spread_span_s)), s.
 const MIN_SPAN_S: f64 = 0.8;
 /// Largest residual standard deviation, m: laser noise (≈ 0.5 mm), chatter in the
 /// low-speed band (≈ 1 mm) and a PLC link's age jitter (≈ 1 mm at 0.1 m/s).
@@ -53,41 +55,24 @@ const MAX_RATIO_SE: f64 = 0.008;
 /// Least-squares parabola through (t, travelled) over one stage-1 ramp.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(super) struct RampRatio {
-    /// The ramp the sums belong to (its end: the short profile's brake, the
-    /// creep-only profile's creep start), s.
-    ramp_end_s: f64,
-    fit: Fit,
-    last_x: Option<f64>,
+    /// Keyed by the ramp's end (the short profile's brake, the creep-only profile's
+    /// creep start), s.
+    ramp: SegmentFit,
 }
 
 impl RampRatio {
     /// Feed a reading of the ramp that ends at `ramp_end_s` (a new ramp restarts the
     /// sums, centred on the window's expected middle).
     pub(super) fn observe(&mut self, ramp_end_s: f64, now_s: f64, x_m: f64) {
-        if self.ramp_end_s != ramp_end_s {
-            *self = Self {
-                ramp_end_s,
-                fit: Fit::centred(0.5 * (now_s + ramp_end_s)),
-                last_x: None,
-            };
-        }
-        if !(now_s.is_finite() && x_m.is_finite()) || self.last_x == Some(x_m) {
-            return;
-        }
-        self.last_x = Some(x_m);
-        self.fit.add(now_s, x_m);
+        let centre_s = 0.5 * (now_s + ramp_end_s);
+        self.ramp.observe(ramp_end_s, Some(centre_s), now_s, x_m);
     }
 
     /// The ratio `x''/a_mps2` of the ramp that ended at `ramp_end_s`, when the fit is
     /// good enough (see the module docs).
     pub(super) fn ratio(&self, ramp_end_s: f64, a_mps2: f64) -> Option<f64> {
-        if self.ramp_end_s != ramp_end_s
-            || self.fit.samples() < MIN_SAMPLES
-            || self.fit.spread_span_s() < MIN_SPAN_S
-        {
-            return None;
-        }
-        let (x2, se, sigma_m) = self.fit.second_derivative()?;
+        let fit = self.ramp.fit(ramp_end_s, MIN_SAMPLES, MIN_SPAN_S)?;
+        let (x2, se, sigma_m) = fit.second_derivative()?;
         // A ramp rate of 0 or below gives no plausible ratio (nor does NaN).
         let k = x2 / a_mps2;
         (sigma_m <= MAX_RESIDUAL_M && se / a_mps2 <= MAX_RATIO_SE && SpeedRatio::plausible(k))
