@@ -77,3 +77,44 @@ fn first_short_moves_on_a_slipping_drive_stop_on_target() {
         assert_on_target(slip, &first_moves(slip, &moves), 0.003);
     }
 }
+
+/// The first 0.3 / 0.45 m move on every crane of the closed-loop envelope (dead time
+/// 0.10–0.25 s configured ±0.05 s wrong, lag 0–0.1 s, slip 0–3 %) at ropes 1–12 m, one
+/// seed: prints the worst and mean error and how many exceed 3 and 5 mm (docs/RESULTS.md
+/// gives the figures with the stage-1 ratio and without it).
+/// `cargo test --release -p crane-sim --test short_moves -- --ignored --nocapture`
+#[test]
+#[ignore = "prints a table; run by hand"]
+fn first_short_moves_across_the_envelope() {
+    use closed_loop::{drive, table_params};
+    let mut errors = Vec::new();
+    for dead in [0.10, 0.175, 0.25] {
+        for offset in [-0.05, 0.05] {
+            for lag in [0.0, 0.05, 0.1] {
+                for slip in [0.0, 0.015, 0.03] {
+                    let pp = drive(dead, lag, slip, 7);
+                    let configured = (dead + offset).max(0.0);
+                    let params = table_params(&pp, configured, MotionProfile::Paper);
+                    for rope in [1.0, 2.0, 4.0, 8.0, 12.0] {
+                        for d in [0.3, 0.45] {
+                            let mut planner = Planner::new(params.clone());
+                            let r = one_move(&mut planner, &pp, 1.0, 1.0 + d, rope, 11);
+                            errors.push(r.final_error_m);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let worst = errors.iter().fold(0.0f64, |w, e| w.max(e.abs()));
+    let over = |mm: f64| errors.iter().filter(|e| e.abs() > 1e-3 * mm).count();
+    eprintln!(
+        "{} first moves: worst {:.2} mm, mean {:+.2} mm, over 3 mm {}, over 5 mm {}",
+        errors.len(),
+        1e3 * worst,
+        1e3 * mean,
+        over(3.0),
+        over(5.0)
+    );
+}
