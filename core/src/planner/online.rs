@@ -16,7 +16,9 @@ use super::{
 mod brake;
 mod creep_slope;
 mod direct;
+mod ramp_ratio;
 mod rope;
+mod segment_fit;
 mod stale;
 mod stop;
 
@@ -62,6 +64,8 @@ pub struct Planner {
     pub(super) brake_model: BrakingModel,
     /// The creep's own speed fit for the 4→5 switch of a creep-only move.
     creep_slope: creep_slope::CreepSlope,
+    /// Stage 1's own ratio fit for the brake of a short or creep-only move.
+    ramp_ratio: ramp_ratio::RampRatio,
     pub(super) stage: Stage,
     pub(super) plan: Option<Plan>,
     /// The current piece of the speed magnitude (along `plan.direction`).
@@ -102,6 +106,7 @@ impl Planner {
             params,
             brake_model,
             creep_slope: creep_slope::CreepSlope::default(),
+            ramp_ratio: ramp_ratio::RampRatio::default(),
             stage: Stage::Idle,
             plan: None,
             seg: Segment::constant(0.0, 0.0),
@@ -189,6 +194,7 @@ impl Planner {
     /// Take every stage transition due at `now` (several can fall in one cycle).
     fn advance(&mut self, now_s: f64, remaining: Option<f64>) {
         let Some(plan) = self.plan else { return };
+        self.observe_stage1_ratio(&plan, now_s, remaining);
         for _ in 0..8 {
             let seg = self.seg;
             match self.stage {
