@@ -76,7 +76,7 @@ fn bench_step(c: &mut Criterion, name: &str, params: &PlannerParams, stage: Stag
 /// The laser value a controller reads from a PLC whose cycle stalls for
 /// [`STALL_S`] at each of `stalls_s` (s after the move start), as `PlcLink.stall`
 /// makes it: frozen during the stall, then one cycle older for the rest of the ramp
-/// (the PLC resumes at a new phase: the value's age steps, `slip::age_step`).
+/// (the PLC resumes at a new phase: timed by the reading cycle, the value's age steps).
 struct StallingLaser {
     stalls_s: &'static [f64],
     /// The plant's laser values of the last cycles, newest last.
@@ -108,11 +108,11 @@ impl StallingLaser {
 }
 
 /// ns for the one step that ends stage 1 (the 1→2 switch, where the stage-1 delay fit
-/// with its age-step search runs, [`crane_core::planner`]'s `slip::age_step`): the
+/// runs; until session 6 with an age-step search, gone with the arrival stamps): the
 /// planner as it stood one cycle before, stepped across the ramp's end. With
 /// `stalls_s`, the laser comes through a PLC that stalls inside the ramp
-/// ([`StallingLaser`]): one stall is one age step, the search's usual hard case;
-/// two take it down its longest path (a second step tried and refined, then refused).
+/// ([`StallingLaser`]): one stall was one age step, the search's usual hard case, and
+/// two its longest path; the cases are kept to show the fit's cost does not depend on it.
 fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams, name: &str, stalls_s: &'static [f64]) {
     let rope = 4.0;
     let mut planner = Planner::new(params.clone());
