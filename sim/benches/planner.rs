@@ -1,6 +1,7 @@
 //! Benchmarks: ns per planner step (stage 1 with the delay fit, the step that ends
-//! stage 1 and solves that fit, without and with PLC stalls in the ramp, cruise, creep, arrived with the standstill watch of the
-//! braking measurement), ns per 10 ms plant step, and the
+//! stage 1 and solves that fit, without and with PLC stalls in the ramp, cruise,
+//! creep, arrived with the standstill watch of the braking measurement), ns per 10 ms
+//! plant step, and the
 //! closed-loop 8 m move of the paper (simulated seconds per wall second = simulated
 //! move time / time per iteration; the simulated time is printed once).
 
@@ -75,8 +76,8 @@ fn bench_step(c: &mut Criterion, name: &str, params: &PlannerParams, stage: Stag
 
 /// The laser value a controller reads from a PLC whose cycle stalls for
 /// [`STALL_S`] at each of `stalls_s` (s after the move start), as `PlcLink.stall`
-/// makes it: frozen during the stall, then one cycle older for the rest of the ramp
-/// (the PLC resumes at a new phase: the value's age steps, `slip::age_step`).
+/// makes it: frozen during the stall (read again unchanged, it keeps its first stamp),
+/// then one cycle older for the rest of the ramp (the PLC resumes at a new phase).
 struct StallingLaser {
     stalls_s: &'static [f64],
     /// The plant's laser values of the last cycles, newest last.
@@ -108,11 +109,11 @@ impl StallingLaser {
 }
 
 /// ns for the one step that ends stage 1 (the 1→2 switch, where the stage-1 delay fit
-/// with its age-step search runs, [`crane_core::planner`]'s `slip::age_step`): the
-/// planner as it stood one cycle before, stepped across the ramp's end. With
-/// `stalls_s`, the laser comes through a PLC that stalls inside the ramp
-/// ([`StallingLaser`]): one stall is one age step, the search's usual hard case;
-/// two take it down its longest path (a second step tried and refined, then refused).
+/// is solved): the planner as it stood one cycle before, stepped across the ramp's end.
+/// With `stalls_s`, the laser comes through a PLC that stalls inside the ramp
+/// ([`StallingLaser`]). (Until the laser values were stamped with their arrival, the
+/// fit searched for the age step a stall made, up to about 1 500 5×5 solves: these
+/// cases measured that search's worst case.)
 fn bench_ramp_end(c: &mut Criterion, params: &PlannerParams, name: &str, stalls_s: &'static [f64]) {
     let rope = 4.0;
     let mut planner = Planner::new(params.clone());

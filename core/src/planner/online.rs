@@ -194,7 +194,7 @@ impl Planner {
     /// Take every stage transition due at `now` (several can fall in one cycle).
     fn advance(&mut self, now_s: f64, remaining: Option<f64>) {
         let Some(plan) = self.plan else { return };
-        self.observe_stage1_ratio(&plan, now_s, remaining);
+        self.observe_stage1_ratio(&plan);
         for _ in 0..8 {
             let seg = self.seg;
             match self.stage {

@@ -50,13 +50,14 @@ impl Planner {
             .unwrap_or_else(|| self.speed_ratio.ratio())
     }
 
-    /// Feed stage 1 of a short or creep-only move, before any ratio is measured, to
-    /// its ramp fit: from the delay in use + [`RAMP_SETTLE_S`] on, to the ramp's end
+    /// Feed this cycle's laser sample (its stamp and travel) of stage 1 of a short or
+    /// creep-only move, before any ratio is measured, to its ramp fit: from the delay in use + [`RAMP_SETTLE_S`] on, to the ramp's end
     /// (a creep-only ramp: while the reference is at most [`RAMP_UNTIL_V_MIN`] × v_min,
     /// see [`super::ramp_ratio`]).
-    pub(super) fn observe_stage1_ratio(&mut self, plan: &Plan, now_s: f64, remaining: Option<f64>) {
+    pub(super) fn observe_stage1_ratio(&mut self, plan: &Plan) {
         let seg = self.seg;
-        let (Stage::Accelerate, Some(r)) = (self.stage, remaining) else {
+        let (Stage::Accelerate, Some((stamp_s, travelled))) = (self.stage, self.laser_sample)
+        else {
             return;
         };
         if plan.kind == ProfileKind::Full || self.speed_ratio.measured() {
@@ -64,10 +65,9 @@ impl Planner {
         }
         let from_s = seg.t0_s + self.effective_delay_s() + RAMP_SETTLE_S;
         let in_band = plan.kind == ProfileKind::Short
-            || seg.speed_at(now_s) <= RAMP_UNTIL_V_MIN * plan.v_min_mps;
-        if in_band && (from_s..=seg.t_end_s).contains(&now_s) {
-            self.ramp_ratio
-                .observe(seg.t_end_s, now_s, plan.distance_m - r);
+            || seg.speed_at(stamp_s) <= RAMP_UNTIL_V_MIN * plan.v_min_mps;
+        if in_band && (from_s..=seg.t_end_s).contains(&stamp_s) {
+            self.ramp_ratio.observe(seg.t_end_s, stamp_s, travelled);
         }
     }
 
