@@ -1,6 +1,7 @@
 //! Benchmarks: ns per planner step (stage 1 with the delay fit, the step that ends
-//! stage 1 and solves that fit, without and with PLC stalls in the ramp, cruise, creep, arrived with the standstill watch of the
-//! braking measurement), ns per 10 ms plant step, and the
+//! stage 1 and solves that fit, without and with PLC stalls in the ramp, cruise,
+//! creep, arrived with the standstill watch of the braking measurement), ns per 10 ms
+//! plant step, and the
 //! closed-loop 8 m move of the paper (simulated seconds per wall second = simulated
 //! move time / time per iteration; the simulated time is printed once).
 

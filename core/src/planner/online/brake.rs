@@ -50,11 +50,11 @@ impl Planner {
             .unwrap_or_else(|| self.speed_ratio.ratio())
     }
 
-    /// Feed stage 1 of a short or creep-only move, before any ratio is measured, to
-    /// its ramp fit: from the delay in use + [`RAMP_SETTLE_S`] on, to the ramp's end
-    /// (a creep-only ramp: while the reference is at most [`RAMP_UNTIL_V_MIN`] × v_min,
-    /// see [`super::ramp_ratio`]).
-    /// Each laser value is taken at its stamp (`online::stale`).
+    /// Feed this cycle's laser sample (its stamp and travel, `online::stale`) of stage 1
+    /// of a short or creep-only move, before any ratio is measured, to its ramp fit:
+    /// from the delay in use + [`RAMP_SETTLE_S`] on, to the ramp's end (a creep-only
+    /// ramp: while the reference is at most [`RAMP_UNTIL_V_MIN`] × v_min, see
+    /// [`super::ramp_ratio`]).
     pub(super) fn observe_stage1_ratio(&mut self, plan: &Plan, remaining: Option<f64>) {
         let seg = self.seg;
         let (Stage::Accelerate, Some(_), Some((stamp_s, travelled))) =
