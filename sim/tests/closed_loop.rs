@@ -314,8 +314,10 @@ fn envelope(sample: usize, ropes: &[f64], moves: &[f64]) -> Vec<(EnvelopeCrane, 
     out
 }
 
-/// "Worse than today's": beyond today's error by more than 1 mm and beyond the 5 mm
-/// bar, or beyond today's residual sway by more than 0.05° and beyond the 0.3° bar.
+/// "Worse than today's", numerically: beyond the issue's bar and beyond today's by
+/// more than the figure's resolution: the error beyond 5 mm and beyond today's
+/// |error| + 1 mm, or the residual sway beyond 0.3° and beyond today's + 0.05°, or
+/// not arriving where today's planner arrives.
 fn worse(on: &RunResult, off: &RunResult) -> bool {
     let e = on.final_error_m.abs();
     let s = on.residual_sway_deg;
@@ -394,25 +396,19 @@ fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize,
 
 /// A sample of the envelope (every 7th crane, four ropes, four moves), learning on
 /// against learning off (today's planner) on the same plants. Asserted: every move
-/// arrives and none is worse by error (beyond today's by more than 1 mm and beyond
-/// the 5 mm bar) at any rope; none is worse by sway (beyond today's by more than
-/// 0.05° and beyond 0.3°) at ropes ≥ 2 m; at rope 1 m the mean residual sway is
-/// lower. Single moves at 1 m may still be worse by sway (a0 = v_max/t1 ≈ the
-/// drive's 0.5 m/s² ramp limit, where 5 ms of delay error are 0.25°: the delay
-/// estimate's part of issue 9, docs/RESULTS.md).
+/// arrives and **no move is worse than today's** ([`worse`]: by error beyond 5 mm and
+/// today's + 1 mm, or by sway beyond 0.3° and today's + 0.05°), at every rope,
+/// including 1 m, where a0 = v_max/t1 meets the drive's 0.5 m/s² ramp limit and 5 ms
+/// of delay error are 0.15° (the delay weighting of `learn::delay` keeps a right
+/// config there); and the mean sway at 1 m is lower with learning.
 #[test]
 fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
     let cases = envelope(7, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
     let (_, _, m_on, m_off) = print_envelope(&cases);
     for (c, rows) in &cases {
         for (rope, d, on, off) in rows {
-            let sway_worse = *rope >= 2.0
-                && on.residual_sway_deg > off.residual_sway_deg + 0.05
-                && on.residual_sway_deg > 0.3;
-            let err_worse = on.final_error_m.abs() > off.final_error_m.abs() + 0.001
-                && on.final_error_m.abs() > 0.005;
             assert!(
-                on.arrived && !sway_worse && !err_worse,
+                on.arrived && !worse(on, off),
                 "{c:?} rope {rope} d {d}: on {on:?} off {off:?}"
             );
         }

@@ -397,6 +397,7 @@ mod tests {
             braking_distance_m: (0.020, 0.039),
             measured_braking_m: Some(0.041),
             measured_delay_s: (None, Some(0.2134)),
+            delay_fits: (None, None),
             moves: 1,
         };
         assert_eq!(

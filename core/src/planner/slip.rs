@@ -287,12 +287,39 @@ impl RampFit {
     /// steps the values' age by one cycle somewhere in the window, which it refused
     /// in 3 of 10 first moves.)
     fn delay_s(&self) -> Option<f64> {
+        self.delay_fit().map(|f| f.delay_s)
+    }
+
+    /// [`Self::delay_s`] with the fit's quality (see [`DelayFit`]).
+    fn delay_fit(&self) -> Option<DelayFit> {
         let p = self.enough().then(|| self.fit.parabola()).flatten()?;
         self.trusted(p)?;
         let (vertex_s, se) = self.checkpoints.vertex_s(&self.fit)?;
         let delay = vertex_s - self.t_zero_s;
-        (delay.is_finite() && se <= MAX_DELAY_SE_S).then_some(delay)
+        (delay.is_finite() && se <= MAX_DELAY_SE_S).then_some(DelayFit {
+            delay_s: delay,
+            se_s: se,
+            residual_m: p.sigma_m,
+            ramp_ratio: 2.0 * p.c[2] / self.accel_mps2,
+            span_s: self.fit.spread_span_s(),
+        })
     }
+}
+
+/// One ramp's trusted delay fit with its quality: what a lesson weighs it by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DelayFit {
+    /// The effective delay (as [`SpeedRatio::stage1_delay_s`]), s.
+    pub delay_s: f64,
+    /// Its standard error from the fit's residual and span (the vertex's, with an age
+    /// step when one was fitted), s.
+    pub se_s: f64,
+    /// The parabola's residual standard deviation, m.
+    pub residual_m: f64,
+    /// Measured / commanded speed from the ramp's curvature, `2·c2/a`.
+    pub ramp_ratio: f64,
+    /// The fitted samples' spread in time ([`Fit::spread_span_s`]), s.
+    pub span_s: f64,
 }
 
 /// The estimator; reset at every move start.
@@ -375,17 +402,30 @@ impl SpeedRatio {
     /// This move's fitted ratio (cruise slope, else creep slope, else stage-1
     /// curvature), `None` without a usable fit.
     pub fn fitted(&self) -> Option<f64> {
+        self.fitted_slope()
+            .or_else(|| self.accel.ratio())
+            .filter(|k| Self::plausible(*k))
+    }
+
+    /// This move's ratio from a speed slope (cruise, else creep), not from a ramp's
+    /// curvature; `None` without one.
+    fn fitted_slope(&self) -> Option<f64> {
         let slope = |fit: &Fit, v: f64| {
             (fit.span_s() >= CRUISE_MIN_SPAN_S && v > 0.0)
                 .then(|| fit.slope().map(|s| s / v))
                 .flatten()
         };
         let cruise = slope(&self.cruise, self.cruise_mps);
-        let creep = slope(&self.creep, self.creep_mps);
-        cruise
-            .or(creep)
-            .or_else(|| self.accel.ratio())
+        cruise.or_else(|| slope(&self.creep, self.creep_mps))
+    }
+
+    /// A ratio measured without any ramp's curvature: this move's cruise or creep
+    /// slope, else the prior (earlier moves'); what a ramp fit's curvature is checked
+    /// against ([`DelayFit::ramp_ratio`]). `None` when there is none.
+    pub fn slope_ratio(&self) -> Option<f64> {
+        self.fitted_slope()
             .filter(|k| Self::plausible(*k))
+            .or(self.prior)
     }
 
     /// The effective delay of this move's stage-1 ramp: the vertex of the laser's
@@ -404,6 +444,16 @@ impl SpeedRatio {
     /// a trustworthy fit (as [`Self::stage1_delay_s`]).
     pub fn stage3_delay_s(&self) -> Option<f64> {
         self.decel.delay_s()
+    }
+
+    /// [`Self::stage1_delay_s`] with its fit's quality.
+    pub fn stage1_delay_fit(&self) -> Option<DelayFit> {
+        self.accel.delay_fit()
+    }
+
+    /// [`Self::stage3_delay_s`] with its fit's quality.
+    pub fn stage3_delay_fit(&self) -> Option<DelayFit> {
+        self.decel.delay_fit()
     }
 
     /// Measured / commanded speed; the previous move's when this one has no fit yet,

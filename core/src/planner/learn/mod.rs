@@ -54,6 +54,7 @@
 
 mod brake_lesson;
 pub mod braking;
+pub mod delay;
 mod planner_api;
 pub mod settle;
 
@@ -61,11 +62,10 @@ pub use braking::BrakingFit;
 
 use serde::{Deserialize, Serialize};
 
-use settle::{Settle, StandstillDetector};
+use super::slip::DelayFit;
 
-/// At most this many moves are averaged into the learned delay (a running mean that
-/// then becomes an exponential one, so it follows a slowly changing drive).
-pub const DELAY_MEMORY_MOVES: u16 = 5;
+use delay::DelayFits;
+use settle::{Settle, StandstillDetector};
 
 /// What one axis has learned about its crane; persisted by the shell (serde).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,6 +94,8 @@ pub struct Lesson {
     /// This move's stage-1 and stage-3 delay fits (None: no trustworthy fit), s;
     /// stage 3's teaches when there is one.
     pub measured_delay_s: (Option<f64>, Option<f64>),
+    /// The same two fits with their quality (the delay less the half-cycle hold).
+    pub delay_fits: (Option<DelayFit>, Option<DelayFit>),
     pub moves: u16,
 }
 
@@ -155,11 +157,13 @@ pub(super) struct InUse {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct MoveRecord {
     pub before: InUse,
-    /// The stage-1 delay accepted at the 1→2 transition (in use from then on when
-    /// nothing was learned before).
-    pub stage1_delay_s: Option<f64>,
-    /// The stage-3 delay accepted at the 3→4 transition (what this move teaches).
-    pub stage3_delay_s: Option<f64>,
+    /// The stage-1 delay fit accepted at the 1→2 transition.
+    pub stage1_fit: Option<DelayFit>,
+    /// The delay it puts in use from then on when nothing was learned before (the
+    /// config weighed against it, [`delay::delay_in_use_s`]), s.
+    pub stage1_in_use_s: Option<f64>,
+    /// The stage-3 delay fit accepted at the 3→4 transition (what this move teaches).
+    pub stage3_fit: Option<DelayFit>,
     pub disturbed: bool,
     pub brake: Option<BrakeStart>,
     pub settle: Option<StandstillDetector>,
@@ -172,9 +176,10 @@ pub(super) struct Learner {
     pub enabled: bool,
     /// What `set_learning_enabled` asked for.
     pub requested: bool,
+    /// The learned delay in use (the config weighed against `delay_fits`), s.
     pub delay_s: Option<f64>,
-    /// Moves averaged into `delay_s` (capped at [`DELAY_MEMORY_MOVES`]).
-    pub delay_count: u16,
+    /// Every delay fit learned from, summarised ([`delay`]).
+    pub delay_fits: Option<DelayFits>,
     pub speed_ratio: Option<f64>,
     pub braking: Option<BrakingFit>,
     /// A brake measured (m) before any speed ratio was known, taught once one is.
@@ -190,7 +195,7 @@ impl Default for Learner {
             enabled: true,
             requested: true,
             delay_s: None,
-            delay_count: 0,
+            delay_fits: None,
             speed_ratio: None,
             braking: None,
             pending_brake: None,
@@ -204,7 +209,7 @@ impl Default for Learner {
 impl Learner {
     /// The stage-1 delay of the move in progress, when accepted.
     pub fn move_delay_s(&self) -> Option<f64> {
-        self.current.and_then(|m| m.stage1_delay_s)
+        self.current.and_then(|m| m.stage1_in_use_s)
     }
 
     /// Forget everything learned (the move record too: it cannot teach any more).
@@ -216,14 +221,25 @@ impl Learner {
         };
     }
 
-    /// Fold one move's stage-1 delay into the learned delay.
-    pub fn teach_delay(&mut self, delay_s: f64) {
-        let n = self.delay_count.saturating_add(1).min(DELAY_MEMORY_MOVES);
-        self.delay_s = Some(match self.delay_s {
-            Some(old) => old + (delay_s - old) / f64::from(n),
-            None => delay_s,
-        });
-        self.delay_count = n;
+    /// Fold one move's delay fits (each with its variance, s²) into the summary and
+    /// weigh it against the configured `config_s`; false when there was none.
+    pub fn teach_delay(&mut self, config_s: f64, fits: &[Option<(f64, f64)>]) -> bool {
+        let mut summary = self.delay_fits.map(DelayFits::next_move);
+        let mut taught = false;
+        for &(delay_s, var_s2) in fits.iter().flatten() {
+            summary = Some(DelayFits::fold(summary, delay_s, var_s2));
+            taught = true;
+        }
+        if taught {
+            self.set_delay_fits(config_s, summary);
+        }
+        taught
+    }
+
+    /// Replace the summary and the delay in use that follows from it.
+    pub fn set_delay_fits(&mut self, config_s: f64, fits: Option<DelayFits>) {
+        self.delay_fits = fits;
+        self.delay_s = fits.map(|f| delay::delay_in_use_s(config_s, f));
     }
 
     /// Feed a reading while arrived; `Some` once the standstill watch has ended.

@@ -2,13 +2,14 @@
 //! its decision points (move start, 1→2, 4→5 / 1→5, 5→6, while arrived, stops).
 
 use super::braking::TableCoast;
+use super::delay::{self, DelayFits, Ramp};
 use super::settle::{Settle, StandstillDetector};
 use super::{
     braking_bounds_m, delay_bounds_s, BrakeStart, InUse, LearnError, LearnedState, Lesson,
-    MoveRecord, DELAY_MEMORY_MOVES,
+    MoveRecord,
 };
 use crate::planner::profile::sway_period_s;
-use crate::planner::slip::SpeedRatio;
+use crate::planner::slip::{DelayFit, SpeedRatio};
 use crate::planner::{PlanError, Planner, Stage};
 
 impl Planner {
@@ -45,7 +46,7 @@ impl Planner {
     /// Snapshot to persist.
     pub fn learned_state(&self) -> LearnedState {
         LearnedState {
-            delay_s: self.learn.delay_s,
+            delay_s: self.learn.delay_fits.map(|f| f.mean_s),
             speed_ratio: self.learn.speed_ratio,
             braking: self.learn.braking,
             moves: self.learn.moves,
@@ -95,12 +96,8 @@ impl Planner {
             }
         }
         self.learn.forget();
-        self.learn.delay_s = s.delay_s;
-        self.learn.delay_count = if s.delay_s.is_some() {
-            s.moves.clamp(1, DELAY_MEMORY_MOVES)
-        } else {
-            0
-        };
+        let fits = s.delay_s.map(|d| DelayFits::restored(d, s.moves));
+        self.learn.set_delay_fits(self.params.dead_time_s(), fits);
         self.learn.speed_ratio = s.speed_ratio;
         self.learn.braking = s.braking;
         self.learn.moves = s.moves;
@@ -189,8 +186,9 @@ impl Planner {
                 delay_s: self.effective_delay_s(),
                 speed_ratio: self.speed_ratio.ratio(),
             },
-            stage1_delay_s: None,
-            stage3_delay_s: None,
+            stage1_fit: None,
+            stage1_in_use_s: None,
+            stage3_fit: None,
             disturbed: false,
             brake: None,
             settle: None,
@@ -200,18 +198,25 @@ impl Planner {
     /// At the end of stage 1 of a full profile (1→2 or 1→3): take this move's stage-1
     /// delay when it is trustworthy and plausible; it is in use from now on.
     pub(in crate::planner) fn learn_stage1_done(&mut self) {
-        let delay = self.plausible_delay_s(self.speed_ratio.stage1_delay_s());
+        let fit = self.plausible_fit(self.speed_ratio.stage1_delay_fit());
+        // Weighed against the config (used only while nothing is learned).
+        let config_s = self.params.dead_time_s();
+        let in_use = fit.map(|f| {
+            let var = delay::fit_variance_s2(&f, Ramp::Stage1, self.speed_ratio.slope_ratio());
+            delay::delay_in_use_s(config_s, DelayFits::fold(None, f.delay_s, var))
+        });
         if let Some(rec) = self.move_being_learned() {
-            rec.stage1_delay_s = delay;
+            rec.stage1_fit = fit;
+            rec.stage1_in_use_s = in_use;
         }
     }
 
     /// At the end of stage 3 (3→4): take this move's stage-3 delay when it is
     /// trustworthy and plausible; the move teaches it.
     pub(in crate::planner) fn learn_stage3_done(&mut self) {
-        let delay = self.plausible_delay_s(self.speed_ratio.stage3_delay_s());
+        let fit = self.plausible_fit(self.speed_ratio.stage3_delay_fit());
         if let Some(rec) = self.move_being_learned() {
-            rec.stage3_delay_s = delay;
+            rec.stage3_fit = fit;
         }
     }
 
@@ -226,12 +231,14 @@ impl Planner {
 
     /// A fitted ramp delay less the half-cycle reference hold (the switch adds it
     /// itself), kept only inside [`delay_bounds_s`].
-    fn plausible_delay_s(&self, fitted_s: Option<f64>) -> Option<f64> {
+    fn plausible_fit(&self, fit: Option<DelayFit>) -> Option<DelayFit> {
         let hold_s = 0.5 * self.cycle_s;
         let (lo, hi) = delay_bounds_s(self.params.dead_time_s());
-        fitted_s
-            .map(|d| d - hold_s)
-            .filter(|d| (lo..=hi).contains(d))
+        fit.map(|f| DelayFit {
+            delay_s: f.delay_s - hold_s,
+            ..f
+        })
+        .filter(|f| (lo..=hi).contains(&f.delay_s))
     }
 
     /// The brake stage started at `t_s` (≤ `now_s`) from `v_b` with ramp `a`;
@@ -297,14 +304,18 @@ impl Planner {
         let rope_m = rec.brake.map_or(self.sway_rope_m, |b| b.rope_m);
         let braking_before = self.predicted_braking_m(rope_m);
         let mut taught = false;
-        // Stage 3's delay is the one the 2→3 switch compensates. Stage 1's is the
-        // same on a drive that follows its reference, but reads long when the drive
-        // ramps at its own limit (see the module docs): it teaches only a move without
-        // a usable stage 3 (a shrunk profile, whose stage 1 ramps slowly).
-        if let Some(d) = rec.stage3_delay_s.or(rec.stage1_delay_s) {
-            self.learn.teach_delay(d);
-            taught = true;
-        }
+        // Both ramps' fits teach, each by its variance: stage 3's is the ramp whose
+        // delay the 2→3 switch compensates; stage 1's counts for less when its
+        // curvature shows a ramp at the drive's limit (see `delay`). Stage 3 first:
+        // the outlier bound then applies to stage 1 on a first lesson.
+        let k = self.speed_ratio.slope_ratio();
+        let weighed =
+            |f: Option<DelayFit>, ramp| f.map(|f| (f.delay_s, delay::fit_variance_s2(&f, ramp, k)));
+        let fits = [
+            weighed(rec.stage3_fit, Ramp::Stage3),
+            weighed(rec.stage1_fit, Ramp::Stage1),
+        ];
+        taught |= self.learn.teach_delay(self.params.dead_time_s(), &fits);
         if let Some(k) = self.speed_ratio.fitted() {
             self.learn.speed_ratio = Some(k);
             taught = true;
@@ -324,7 +335,11 @@ impl Planner {
             speed_ratio: (rec.before.speed_ratio, self.speed_ratio.ratio()),
             braking_distance_m: (braking_before, self.predicted_braking_m(rope_m)),
             measured_braking_m: measured,
-            measured_delay_s: (rec.stage1_delay_s, rec.stage3_delay_s),
+            measured_delay_s: (
+                rec.stage1_fit.map(|f| f.delay_s),
+                rec.stage3_fit.map(|f| f.delay_s),
+            ),
+            delay_fits: (rec.stage1_fit, rec.stage3_fit),
             moves: self.learn.moves,
         });
     }
