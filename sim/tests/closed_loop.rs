@@ -524,3 +524,89 @@ fn at_the_drive_ramp_limit_the_delay_comes_from_stage_3() {
         "stage 1 never read long: the case is not covered"
     );
 }
+
+/// The default-config chain through a jittery PLC link (10 ms cycle, 5–25 ms delivery)
+/// whose cycle stalls 35 ms twice in move 1's stage 3: the stage-3 fit there reads off
+/// (the laser value's age steps), as 2 of 4 real-time runs read move 1's stage 3 at
+/// 0.227–0.229 s against 0.212–0.215 s. The lesson weighs it with stage 1's fit of the
+/// same move by their standard errors: the learned delay lies between the two (a
+/// scattered fit does not move it by its whole error; measured: 0.2291 s from fits
+/// of 0.2171 and 0.2330 s, whose stalled stage 3 had the smaller standard error),
+/// move 2 on it adds < 0.4° (measured worst 0.286°), and moves 3–5 meet the issue's
+/// ≤ 5 mm and ≤ 0.3°.
+#[test]
+fn a_scattered_first_lesson_does_not_carry_its_whole_error_into_move_2() {
+    use crane_sim::runner::{PlcLink, PlcStall};
+    let pp = lagging_crane(95);
+    let (mut worst_gap, mut worst_move2) = (0.0f64, 0.0f64);
+    for seed in 0..6u64 {
+        let mut planner = paper_default_planner(true);
+        let mut from = 0.5;
+        for m in 0..5u64 {
+            let to = if from == 0.5 { 8.5 } else { 0.5 };
+            let stall = (m == 0).then_some(PlcStall {
+                at_s: 8.6 + 0.37 * seed as f64,
+                len_s: 0.035,
+                count: 2,
+                every_s: 0.83,
+            });
+            let opts = RunOptions {
+                plc_link: Some(PlcLink {
+                    period_s: 0.01,
+                    phase_s: 0.0037 * seed as f64 % 0.01,
+                    latency_s: 0.005,
+                    jitter_s: 0.02,
+                    seed: seed * 10 + m,
+                    reference_at_scan: false,
+                    stall,
+                }),
+                ..jittered(seed * 10 + m)
+            };
+            let r = run_with(
+                &mut planner,
+                &pp,
+                (from, to),
+                4.0,
+                500 + seed * 10 + m,
+                &opts,
+            );
+            let lesson = planner.take_lesson();
+            assert!(r.arrived, "seed {seed} move {}", m + 1);
+            if m == 0 {
+                let l = lesson.expect("move 1 taught");
+                let (Some(s1), Some(s3)) = l.measured_delay_s else {
+                    panic!("seed {seed}: move 1 without both fits: {l:?}");
+                };
+                let learned = planner.delay_in_use_s();
+                eprintln!("seed {seed}: move 1 fits {s1:.4} / {s3:.4} s → learned {learned:.4} s");
+                let (lo, hi) = (s1.min(s3), s1.max(s3));
+                assert!(
+                    (lo - 0.001..=hi + 0.001).contains(&learned),
+                    "seed {seed}: {learned} outside the fits {s1} / {s3}"
+                );
+                worst_gap = worst_gap.max(hi - lo);
+            }
+            let added = r.residual_sway_deg;
+            eprintln!(
+                "seed {seed} move {}: {:+.4} m, {:.3}°, delay in use after {:.4} s",
+                m + 1,
+                r.final_error_m,
+                added,
+                planner.delay_in_use_s()
+            );
+            if m == 1 {
+                worst_move2 = worst_move2.max(added);
+                assert!(added < 0.4, "seed {seed} move 2: {added}°");
+            }
+            if m >= 2 {
+                assert!(r.final_error_m.abs() <= 0.005, "seed {seed} move {}", m + 1);
+                assert!(added <= 0.3, "seed {seed} move {}: {added}°", m + 1);
+            }
+            from = to;
+        }
+    }
+    eprintln!(
+        "move 1's fits up to {:.1} ms apart; move 2 worst {worst_move2:.3}°",
+        1e3 * worst_gap
+    );
+}

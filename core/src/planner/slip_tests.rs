@@ -251,3 +251,36 @@ fn noise_alone_does_not_look_like_an_age_step() {
         );
     }
 }
+
+#[test]
+fn a_delay_fit_reports_its_quality_and_the_slope_ratio_checks_its_curvature() {
+    // Noise-free: the delay exactly, a tiny standard error, the curvature's ratio.
+    let clean = stage1(0.2, 0.985, |_, _, x| Some(x));
+    let f = clean.stage1_delay_fit().expect("a fit");
+    assert!((f.delay_s - 0.2).abs() < 1e-6 && f.se_s < 1e-4, "{f:?}");
+    assert!(
+        (f.ramp_ratio - 0.985).abs() < 1e-6 && f.span_s > 1.0,
+        "{f:?}"
+    );
+    // Noisy (σ ≈ 0.5 mm): the same delay as before, with its standard error.
+    let noisy = stage1(0.2, 0.985, |i, _, x| Some(x + 9e-4 * noise(i)));
+    let f = noisy.stage1_delay_fit().expect("a fit");
+    assert_eq!(Some(f.delay_s), noisy.stage1_delay_s());
+    assert!(
+        f.se_s > 1e-4 && f.se_s < 0.005 && f.residual_m > 1e-4,
+        "{f:?}"
+    );
+    assert!((f.delay_s - 0.2).abs() < 3.0 * f.se_s + 1e-3, "{f:?}");
+    // No slope ratio from stage 1 alone (its curvature is what it would check) ...
+    assert_eq!(noisy.slope_ratio(), None);
+    // ... a cruise gives one, and the next move keeps it as the prior.
+    let mut r = noisy;
+    let cru = Segment::constant(4.0, 1.0);
+    for i in 0..=300 {
+        let t = 4.0 + i as f64 * 0.01;
+        r.observe(Stage::Cruise, t, cru, 0.1, 2.0 + 0.98 * (t - 4.0));
+    }
+    assert!((r.slope_ratio().unwrap() - 0.98).abs() < 1e-6);
+    r.reset();
+    assert!((r.slope_ratio().unwrap() - 0.98).abs() < 1e-6);
+}
