@@ -31,7 +31,8 @@
 //! whose disagreement exceeds [`OUTLIER_SIGMAS`] of its expected spread is taken at
 //! that spread only (Huber): one outlying fit moves the summary by at most
 //! `K·OUTLIER_SIGMAS·√S` (K its gain, S the expected spread's variance), for fits of
-//! 2 ms standard error after five agreeing moves ≈ 2.7 ms, whatever its error.
+//! 2 ms standard error after five agreeing moves ≈ 2.5 ms (a gain of 0.39), whatever
+//! its error.
 //!
 //! **The delay in use** ([`delay_in_use_s`]): the posterior mean of a two-component
 //! prior on the configured value `c` (right: N(c, [`CONFIG_RIGHT_SD_S`]²), or wrong by

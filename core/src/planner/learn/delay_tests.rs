@@ -75,7 +75,7 @@ fn one_outlying_fit_moves_the_learned_delay_by_a_bounded_fraction() {
     let var = fit_variance_s2(&fit(0.26, 0.002, 1.0), Ramp::Stage3, Some(1.0));
     l.teach_delay(0.15, &[Some((0.26, var)), None]);
     let moved = l.delay_fits.unwrap().mean_s - mean_before;
-    // The module docs' bound: K·2.5·√S ≈ 2.7 ms, 5 % of the outlier's 60 ms.
+    // The module docs' bound: K·2.5·√S ≈ 2.5 ms, 5 % of the outlier's 60 ms.
     assert!(moved > 0.0 && moved <= 0.05 * 0.06, "moved {moved}");
     assert!(l.delay_s.unwrap() - before <= 0.003);
     // A second fit of the first lesson is bounded the same way relative to the first.
