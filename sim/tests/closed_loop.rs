@@ -6,7 +6,7 @@
 use crane_core::planner::{MotionProfile, Planner, PlannerParams};
 use crane_sim::plant::commissioning::measure_braking_table;
 use crane_sim::plant::PlantParams;
-use crane_sim::runner::{RunOptions, RunResult};
+use crane_sim::runner::{PlcLink, RunOptions, RunResult};
 
 #[path = "common/closed_loop.rs"]
 mod closed_loop;
@@ -442,23 +442,28 @@ fn learning_gets_the_first_move_right_with_a_drifting_plc_clock() {
     // 10/10 learned, worst 0.22–0.36° over the session's changes: short of 0.3°.
     first_moves_through_a_link(0.01001, 0.003, 0.0, 0.4);
 }
+/// A PLC link sampling every `period_s` at a seeded phase, each value `latency_s` +
+/// U(0, `jitter_s`) late, the reference taken at once, no stall.
+fn plc_link(period_s: f64, latency_s: f64, jitter_s: f64, seed: u64) -> PlcLink {
+    PlcLink {
+        period_s,
+        phase_s: 0.0037 * seed as f64 % 0.01,
+        latency_s,
+        jitter_s,
+        seed,
+        reference_at_scan: false,
+        stall: None,
+    }
+}
+
 fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_sway: f64) {
-    use crane_sim::runner::PlcLink;
     let pp = lagging_crane(93);
     let table = planner_with_table(&pp, 0.15, true);
     let (mut learned, mut worst_err, mut worst_sway) = (0, 0.0f64, 0.0f64);
     for seed in 0..10u64 {
         let mut planner = table.clone();
         let opts = RunOptions {
-            plc_link: Some(PlcLink {
-                period_s,
-                phase_s: 0.0037 * seed as f64 % 0.01,
-                latency_s,
-                jitter_s,
-                seed,
-                reference_at_scan: false,
-                stall: None,
-            }),
+            plc_link: Some(plc_link(period_s, latency_s, jitter_s, seed)),
             ..jittered(seed)
         };
         let r = run_with(&mut planner, &pp, (0.0, 8.0), 4.0, 300 + seed, &opts);
@@ -536,7 +541,7 @@ fn at_the_drive_ramp_limit_the_delay_comes_from_stage_3() {
 /// ≤ 5 mm and ≤ 0.3°.
 #[test]
 fn a_scattered_first_lesson_does_not_carry_its_whole_error_into_move_2() {
-    use crane_sim::runner::{PlcLink, PlcStall};
+    use crane_sim::runner::PlcStall;
     let pp = lagging_crane(95);
     let (mut worst_gap, mut worst_move2) = (0.0f64, 0.0f64);
     for seed in 0..6u64 {
@@ -552,13 +557,9 @@ fn a_scattered_first_lesson_does_not_carry_its_whole_error_into_move_2() {
             });
             let opts = RunOptions {
                 plc_link: Some(PlcLink {
-                    period_s: 0.01,
-                    phase_s: 0.0037 * seed as f64 % 0.01,
-                    latency_s: 0.005,
-                    jitter_s: 0.02,
-                    seed: seed * 10 + m,
-                    reference_at_scan: false,
                     stall,
+                    seed: seed * 10 + m,
+                    ..plc_link(0.01, 0.005, 0.02, seed)
                 }),
                 ..jittered(seed * 10 + m)
             };
