@@ -40,7 +40,7 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   ratio k, see [`super::slip`]). A laser value read again unchanged is moved on by
 ///   the stage speed for these two switches (`online::stale`).
 /// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) the learned
-///   one (stage-3 fits of earlier moves), else this move's stage-1 delay from the 1→2
+///   one (earlier moves' fits weighed against the config), else this move's stage-1 delay from the 1→2
 ///   transition on, else the configured one; the braking model is the learned one once
 ///   a move has taught it.
 /// - Moves are accepted only from `Idle` or `Arrived`: a `start_move` while moving

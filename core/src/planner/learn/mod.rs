@@ -6,15 +6,15 @@
 //!   reference changes at a known rate for about one period ([`super::slip`]: a
 //!   parabola through the laser's positions; the delay is where its speed line
 //!   crosses the reference line's zero).
-//!   - **What a move teaches is stage 3's fit** (v_c down to v_min, taken at 3→4):
-//!     it is the very ramp whose delay the 2→3 switch compensates. Stage 1's fit
-//!     teaches only a move without a usable stage 3 (a shrunk profile, whose stage
-//!     1 ramps slowly and reads right).
+//!   - **A move teaches both ramps' fits, each weighted by its variance, and the
+//!     delay in use weighs what all moves taught against the config** ([`delay`]):
+//!     stage 3's fit (v_c down to v_min, taken at 3→4) is the very ramp whose delay
+//!     the 2→3 switch compensates; stage 1's counts for less when its curvature
+//!     shows a ramp at the drive's limit (below).
 //!   - **The same move uses stage 1's fit only while nothing is learned yet**
-//!     (the first move after commissioning or command 4), from the 1→2 transition
-//!     on, for its own 2→3 switch; with a learned value that value is used (a mean
-//!     over up to [`DELAY_MEMORY_MOVES`] stage-3 fits: less noise than one move's
-//!     fit through a PLC link).
+//!     (the first move after commissioning or command 4), weighed against the
+//!     config, from the 1→2 transition on, for its own 2→3 switch; with a learned
+//!     value that value is used.
 //!   - Why not stage 1 throughout: on a drive whose ramp generator is at its limit
 //!     during stage 1 (a0 = v_max/t1 reaches a VFD's 0.5 m/s² ramp at rope 1 m),
 //!     speed lost in the low-speed chatter band is not made up before the cruise;
@@ -22,13 +22,15 @@
 //!     drive follows stage 3's ramp with its plain delay, and at rope 1 m 10 ms of
 //!     error are 0.5° of sway. Stage 1's data cannot tell the two apart (a speed
 //!     offset on a ramp is a time shift); stage 3's shows the delay that matters.
-//!   - So the one move that can still be biased is a first move (nothing learned)
-//!     whose a0 meets the drive's ramp limit. Detecting it on that move was tried
+//!   - Detecting it on the first move as a hard fallback to the config was tried
 //!     and dropped: stage 1's curvature then exceeds the cruise slope's ratio by
-//!     only 0.3–3 % (the drive catching up), while a PLC clock drifting 0.1 %
-//!     against the daemon's (one age step of a cycle in the window) moves either
-//!     by up to 1.7 %: 2 of 10 healthy first moves fell back to the config and
-//!     left 0.65–0.73°.
+//!     0.2–3 % (the drive catching up), while a PLC clock drifting 0.1 % against
+//!     the daemon's moved it by up to 1.7 % (then: the age steps that arrival
+//!     stamps now remove): 2 of 10 healthy first moves fell back to the config and
+//!     left 0.65–0.73°. The excess now only weighs stage 1 down in a lesson (where
+//!     stage 3 is there too), and a first move without a slope-measured ratio
+//!     weighs its stage 1 against the config ([`delay`]): a stage 1 that reads
+//!     15 ms or more long on a right config can still bias that first move.
 //!   - Without a trustworthy fit (short moves, outliers, noise) the last learned
 //!     value is used, else the config's `dead_time_s`.
 //! - **Speed ratio** (slip): [`super::slip::SpeedRatio`], as before; what a
