@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::plant::{Plant, PlantError};
-use crane_core::planner::{MoveRequest, PlanError, SpeedController, Stage};
+use crane_core::planner::{LaserSample, MoveRequest, PlanError, SpeedController, Stage};
 
 mod link;
 mod manual;
@@ -221,11 +221,14 @@ pub fn run_move(
                 hoist = None;
             }
         }
-        let laser_m = match link.as_mut() {
+        // Through a PLC link a value is stamped with when it landed; read directly,
+        // with the reading cycle.
+        let laser = match link.as_mut() {
             Some(l) => l.seen_at(now_s),
-            None => plant.laser_position_m(),
+            None => LaserSample::read_at(plant.laser_position_m(), now_s),
         };
-        let out = controller.step(now_s, laser_m, plant.rope_length_m());
+        let laser_m = laser.position_m;
+        let out = controller.step_sampled(now_s, laser, plant.rope_length_m());
         last_stage = out.stage;
         if let Some(rows) = trace.as_mut() {
             rows.push(TraceRow {

@@ -435,12 +435,13 @@ fn learning_gets_the_first_move_right_through_a_jittery_plc_link() {
 }
 
 /// The PLC's clock drifts 0.1 % against the controller's (two independent clocks): the
-/// value's age sweeps across a control-cycle boundary during stage 1, a one-cycle step.
+/// value's age, timed by the reading cycle, swept across a control-cycle boundary during
+/// stage 1, a one-cycle step that biased stage 1's vertex by up to ~25 ms (worst
+/// 0.22–0.36° over session 5's changes). Timed by their landing (arrival stamps), the
+/// values keep their time: measured 10/10 learned, worst 0.169°.
 #[test]
 fn learning_gets_the_first_move_right_with_a_drifting_plc_clock() {
-    // The age step biases stage 1's vertex by up to ~25 ms (one seed); measured
-    // 10/10 learned, worst 0.22–0.36° over the session's changes: short of 0.3°.
-    first_moves_through_a_link(0.01001, 0.003, 0.0, 0.4);
+    first_moves_through_a_link(0.01001, 0.003, 0.0, 0.3);
 }
 /// A PLC link sampling every `period_s` at a seeded phase, each value `latency_s` +
 /// U(0, `jitter_s`) late, the reference taken at once, no stall.
@@ -531,13 +532,14 @@ fn at_the_drive_ramp_limit_the_delay_comes_from_stage_3() {
 }
 
 /// The default-config chain through a jittery PLC link (10 ms cycle, 5–25 ms delivery)
-/// whose cycle stalls 35 ms twice in move 1's stage 3: the stage-3 fit there reads off
-/// (the laser value's age steps), as 2 of 4 real-time runs read move 1's stage 3 at
-/// 0.227–0.229 s against 0.212–0.215 s. The lesson weighs it with stage 1's fit of the
-/// same move by their standard errors: the learned delay lies between the two (a
-/// scattered fit does not move it by its whole error; measured: 0.2291 s from fits
-/// of 0.2171 and 0.2330 s, whose stalled stage 3 had the smaller standard error),
-/// move 2 on it adds < 0.4° (measured worst 0.286°), and moves 3–5 meet the issue's
+/// whose cycle stalls 35 ms twice in move 1's stage 3: move 1's two fits scatter (in
+/// real time, before arrival stamps, 2 of 4 runs read move 1's stage 3 at
+/// 0.227–0.229 s against 0.212–0.215 s; with arrival stamps the stalls no longer step
+/// the values' age, and the fits here scatter by the link's jitter, up to 10.5 ms
+/// apart). The lesson weighs the two by their standard errors: the learned delay lies
+/// between them (a scattered fit does not move it by its whole error; measured:
+/// 0.2323 s from 0.2250 / 0.2336 s, whose stage 3 had the smaller standard error),
+/// move 2 on it adds < 0.4° (measured worst 0.307°), and moves 3–5 meet the issue's
 /// ≤ 5 mm and ≤ 0.3°.
 #[test]
 fn a_scattered_first_lesson_does_not_carry_its_whole_error_into_move_2() {

@@ -9,13 +9,16 @@ use super::learn::Learner;
 use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
 use super::{
-    MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage, StepOutput,
+    LaserSample, MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage,
+    StepOutput,
 };
 
 mod brake;
 mod creep_slope;
 mod direct;
+mod ramp_ratio;
 mod rope;
+mod segment_fit;
 mod stale;
 mod stop;
 
@@ -37,8 +40,9 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 /// - Switches: 2→3 at remaining ≤ k·(s3 + s4 + (v_c − v_min)·τ' − a·(τ' − c)₊²/2) + s5
 ///   with τ' = τ + cycle/2 and c the cruise time so far, 4→5 at remaining ≤ s5 =
 ///   d_b(v_min, a) (table, ramp part exchanged for `a`, scaled by the measured speed
-///   ratio k, see [`super::slip`]). A laser value read again unchanged is moved on by
-///   the stage speed for these two switches (`online::stale`).
+///   ratio k, see [`super::slip`]). For these two switches a laser value is moved on
+///   by the stage speed for its age, `now_s` less its stamp (its first arrival:
+///   [`LaserSample`], `online::stale`); the fits take (stamp, value) samples.
 /// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) the learned
 ///   one (earlier moves' fits weighed against the config), else this move's stage-1 delay from the 1→2
 ///   transition on, else the configured one; the braking model is the learned one once
@@ -60,6 +64,8 @@ pub struct Planner {
     pub(super) brake_model: BrakingModel,
     /// The creep's own speed fit for the 4→5 switch of a creep-only move.
     creep_slope: creep_slope::CreepSlope,
+    /// Stage 1's own ratio fit for the brake of a short or creep-only move.
+    ramp_ratio: ramp_ratio::RampRatio,
     pub(super) stage: Stage,
     pub(super) plan: Option<Plan>,
     /// The current piece of the speed magnitude (along `plan.direction`).
@@ -86,6 +92,9 @@ pub struct Planner {
     hoisted: bool,
     rope_track: rope::RopeTrack,
     laser_age: stale::LaserAge,
+    /// This cycle's laser value as a time sample: (its stamp, travelled along the
+    /// move), s and m; `None` without a finite value or a plan.
+    laser_sample: Option<(f64, f64)>,
 }
 
 impl Planner {
@@ -97,6 +106,7 @@ impl Planner {
             params,
             brake_model,
             creep_slope: creep_slope::CreepSlope::default(),
+            ramp_ratio: ramp_ratio::RampRatio::default(),
             stage: Stage::Idle,
             plan: None,
             seg: Segment::constant(0.0, 0.0),
@@ -115,6 +125,7 @@ impl Planner {
             hoisted: false,
             rope_track: Default::default(),
             laser_age: Default::default(),
+            laser_sample: None,
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
@@ -183,6 +194,7 @@ impl Planner {
     /// Take every stage transition due at `now` (several can fall in one cycle).
     fn advance(&mut self, now_s: f64, remaining: Option<f64>) {
         let Some(plan) = self.plan else { return };
+        self.observe_stage1_ratio(&plan, now_s, remaining);
         for _ in 0..8 {
             let seg = self.seg;
             match self.stage {
@@ -287,9 +299,9 @@ impl Planner {
             .distance_with_ratio_m(plan.v_min_mps, plan.accel_mps2, k)
     }
 
-    /// How far the trolley has moved since a laser value read `stale_s` unchanged
-    /// first appeared, in the two constant-speed stages whose end is switched on the
-    /// laser (paper profile; see `online::stale`), m.
+    /// How far the trolley has moved since a laser value `stale_s` old arrived, in
+    /// the two constant-speed stages whose end is switched on the laser (paper
+    /// profile; see `online::stale`), m.
     fn stale_travel_m(&self, stale_s: f64) -> f64 {
         match self.stage {
             Stage::Cruise | Stage::Creep if self.direct.is_none() && stale_s > 0.0 => {
@@ -380,14 +392,26 @@ impl SpeedController for Planner {
     }
 
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
+        self.step_sampled(
+            now_s,
+            LaserSample::read_at(position_m, now_s),
+            rope_length_m,
+        )
+    }
+
+    fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput {
         let last = self.last_now_s;
         let now_s = super::monotonic_now(last, now_s);
-        let stale_s = self.laser_age.observe(now_s, position_m);
+        let position_m = laser.position_m;
+        let seen = self.laser_age.observe(now_s, laser);
+        self.laser_sample = None;
         let remaining = match self.plan {
             Some(p) if position_m.is_finite() => {
                 self.position_lost_since_s = None;
                 self.last_remaining_m = p.target_m - position_m;
-                Some(p.direction * self.last_remaining_m - self.stale_travel_m(stale_s))
+                let travelled = p.direction * (position_m - p.start_position_m);
+                self.laser_sample = Some((seen.stamp_s, travelled));
+                Some(p.direction * self.last_remaining_m - self.stale_travel_m(seen.age_s))
             }
             _ => None,
         };
@@ -397,11 +421,10 @@ impl SpeedController for Planner {
         }
         let plan = self.plan;
         if self.stage.is_moving() {
-            if let (Some(p), true) = (plan, position_m.is_finite()) {
-                let travelled = p.direction * (position_m - p.start_position_m);
+            if let (Some(p), Some((stamp_s, travelled))) = (plan, self.laser_sample) {
                 let v_min = p.v_min_mps;
                 self.speed_ratio
-                    .observe(self.stage, now_s, self.seg, v_min, travelled);
+                    .observe(self.stage, stamp_s, self.seg, v_min, travelled);
             }
             if remaining.is_none() {
                 let since = *self.position_lost_since_s.get_or_insert(now_s);

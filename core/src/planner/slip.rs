@@ -15,8 +15,6 @@
 use super::profile::Segment;
 use super::Stage;
 
-mod age_step;
-
 /// Cruise samples are used from this long after the cruise starts, s.
 const CRUISE_SETTLE_S: f64 = 1.0;
 /// Minimum cruise fitting span, s.
@@ -61,7 +59,7 @@ fn det3(a: [[f64; 3]; 3]) -> f64 {
 impl Fit {
     /// Start the sums at `t_ref` (the middle of the expected span); without it the
     /// first sample's time is used.
-    fn centred(t_ref: f64) -> Self {
+    pub(crate) fn centred(t_ref: f64) -> Self {
         Self {
             t_ref: Some(t_ref),
             ..Self::default()
@@ -113,6 +111,13 @@ impl Fit {
         let [n, s1, s2, ..] = self.st;
         let det = n * s2 - s1 * s1;
         (det.abs() > 1e-12).then(|| (n * self.sx[1] - s1 * self.sx[0]) / det)
+    }
+    /// The least-squares parabola's second derivative `x''` (twice its curvature
+    /// coefficient), with its standard error and the residual standard deviation:
+    /// (m/s², m/s², m). `None` when the samples cannot determine a parabola.
+    pub(crate) fn second_derivative(&self) -> Option<(f64, f64, f64)> {
+        let p = self.parabola()?;
+        Some((2.0 * p.c[2], 2.0 * p.cov[2][2].max(0.0).sqrt(), p.sigma_m))
     }
     /// The least-squares parabola (Cramer's rule and the adjugate), `None` when the
     /// samples cannot determine one.
@@ -194,8 +199,6 @@ struct RampFit {
     broken: bool,
     x_min: f64,
     x_max: f64,
-    /// The sums across the window, for a fit that allows one age step.
-    checkpoints: age_step::Checkpoints,
 }
 
 impl RampFit {
@@ -226,7 +229,6 @@ impl RampFit {
             self.len_s = len;
             self.x_min = x;
             self.x_max = x;
-            self.checkpoints = age_step::Checkpoints::over(from, seg.t_end_s);
         }
         if let Some((tb, xb)) = self.last {
             // The same value again while moving is the same PLC sample seen twice
@@ -252,7 +254,6 @@ impl RampFit {
         self.last = Some((now_s, x));
         self.x_min = self.x_min.min(x);
         self.x_max = self.x_max.max(x);
-        self.checkpoints.before_add(&self.fit, now_s);
         self.fit.add(now_s, x);
     }
 
@@ -281,11 +282,12 @@ impl RampFit {
     /// Effective delay: the zero of the fitted speed line relative to the reference
     /// ramp's zero (for stage 1 the parabola's vertex relative to the ramp start), s;
     /// `None` when untrustworthy (the parabola's residual and curvature sign, the
-    /// vertex's standard error). The fit allows one step in the laser value's age ([`age_step`]; called once, at the ramp's
-    /// end). (A check that the window's
-    /// two halves agree was dropped: a PLC clock drifting against the controller's
-    /// steps the values' age by one cycle somewhere in the window, which it refused
-    /// in 3 of 10 first moves.)
+    /// vertex's standard error). The samples are timed by their arrival
+    /// ([`crate::planner::LaserSample`]), so a PLC whose cycle stalls or drifts
+    /// against the controller's no longer steps their age inside the window (the
+    /// one-age-step fit that once made up for it, `slip/age_step.rs`, was dropped
+    /// with the stamps: see docs/PLC.md). (A check that the window's two halves
+    /// agree was dropped too: the age steps made it refuse 3 of 10 first moves.)
     fn delay_s(&self) -> Option<f64> {
         self.delay_fit().map(|f| f.delay_s)
     }
@@ -293,8 +295,7 @@ impl RampFit {
     /// [`Self::delay_s`] with the fit's quality (see [`DelayFit`]).
     fn delay_fit(&self) -> Option<DelayFit> {
         let p = self.enough().then(|| self.fit.parabola()).flatten()?;
-        self.trusted(p)?;
-        let (vertex_s, se) = self.checkpoints.vertex_s(&self.fit)?;
+        let (vertex_s, se) = vertex(&self.trusted(p)?)?;
         let delay = vertex_s - self.t_zero_s;
         (delay.is_finite() && se <= MAX_DELAY_SE_S).then_some(DelayFit {
             delay_s: delay,
@@ -306,13 +307,26 @@ impl RampFit {
     }
 }
 
+/// The parabola's vertex and its standard error, in the fit's time, s.
+fn vertex(p: &Parabola) -> Option<(f64, f64)> {
+    let [_, b, a] = p.c;
+    if a == 0.0 {
+        return None;
+    }
+    let u_v = -b / (2.0 * a);
+    // Gradient of u_v with respect to (c1, c2), then its standard error.
+    let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
+    let var = g1 * g1 * p.cov[1][1] + g2 * g2 * p.cov[2][2] + 2.0 * g1 * g2 * p.cov[1][2];
+    let t = p.t_ref + u_v;
+    (var.is_finite() && var >= 0.0 && t.is_finite()).then(|| (t, var.sqrt()))
+}
+
 /// One ramp's trusted delay fit with its quality: what a lesson weighs it by.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DelayFit {
     /// The effective delay (as [`SpeedRatio::stage1_delay_s`]), s.
     pub delay_s: f64,
-    /// Its standard error from the fit's residual and span (the vertex's, with an age
-    /// step when one was fitted), s.
+    /// Its standard error from the fit's residual and span (the vertex's), s.
     pub se_s: f64,
     /// The parabola's residual standard deviation, m.
     pub residual_m: f64,
@@ -362,8 +376,10 @@ impl SpeedRatio {
         k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
     }
 
-    /// Feed one laser reading: `travelled_m` along the move direction at `now_s`.
-    /// Samples below `v_min_mps` (the chatter band) are not used.
+    /// Feed one laser value: `travelled_m` along the move direction, stamped `now_s`
+    /// (its first arrival, [`crate::planner::LaserSample`]; the fits' time axis, so the
+    /// delays they read run from the reference to the value's arrival). Samples below
+    /// `v_min_mps` (the chatter band) are not used.
     pub fn observe(
         &mut self,
         stage: Stage,

@@ -178,78 +178,75 @@ fn stage1_without_enough_signal_gives_nothing() {
     assert_eq!(r.stage1_delay_s(), None);
 }
 
-/// Stage 1 (delay 0.2 s, ratio 0.985) read through a link whose value age is 5 ms
-/// plus `step_s` for each `(at_s, step_s)` passed, with `noise_m` of laser noise.
-fn stage1_age_steps(steps: &[(f64, f64)], noise_m: f64) -> SpeedRatio {
-    stage1(0.2, 0.985, |i, t, _| {
-        let age = 0.005 + steps.iter().filter(|s| t >= s.0).map(|s| s.1).sum::<f64>();
-        let te = (t - 0.2 - age).max(0.0);
-        Some(0.985 * 0.125 * te * te + noise_m * noise(i))
-    })
-}
-
-/// The mean age of stage 1's fitted samples (window 1.4–4.0 s) with these steps.
-fn mean_age_s(steps: &[(f64, f64)]) -> f64 {
-    0.005
-        + steps
-            .iter()
-            .map(|&(at, d)| d * (4.0 - at) / 2.6)
-            .sum::<f64>()
-}
-
-/// A PLC stall resumes its cycle at a new phase: the age steps by up to a cycle. One
-/// parabola across it read the vertex 3–17 times the step off (a −10 ms step at 1.6 s:
-/// −30 ms); the fit with the step reads the delay at the samples' mean age.
-#[test]
-fn an_age_step_in_stage1_moves_the_delay_by_the_mean_age_only() {
-    for at in [1.603, 2.0, 2.7, 3.3, 3.5, 3.8] {
-        for step in [-0.01, -0.005, 0.005, 0.01] {
-            for noise_m in [0.0, 5e-4] {
-                let r = stage1_age_steps(&[(at, step)], noise_m);
-                let d = r.stage1_delay_s().expect("a delay");
-                let want = 0.2 + mean_age_s(&[(at, step)]);
-                assert!(
-                    (d - want).abs() < 0.004,
-                    "step {step} at {at}, noise {noise_m}: {d} (want {want})"
-                );
-            }
+/// Stage 1 (delay 0.2 s, ratio 0.985) through a 10 ms PLC that stalls `stalls`
+/// `(at_s, len_s)` (its cycle resumes at the stall's end, at a new phase), each value
+/// landing 0.5 ms after its scan, read by a controller on a fixed 10 ms grid (phase
+/// 3.7 ms). `stamped`: each value is timed by its first landing (the daemon's arrival
+/// stamp); else by the cycle that first reads it (the age moves with every stall).
+fn stage1_through_a_stalling_plc(stalls: &[(f64, f64)], stamped: bool) -> SpeedRatio {
+    let (d, k, latency) = (0.2, 0.985, 0.0005);
+    let x_at = |t: f64| k * 0.125 * (t - d).max(0.0).powi(2);
+    let mut landings = Vec::new();
+    let mut scan = 0.0;
+    while scan <= 4.1 {
+        landings.push((scan + latency, x_at(scan)));
+        scan += 0.01;
+        if let Some(&(at, len)) = stalls.iter().find(|s| scan > s.0 && scan - 0.01 <= s.0) {
+            scan = at + len;
         }
     }
-}
-
-/// Two or more clear steps are not one: the plain parabola is used, exactly as
-/// without the step model (several steps are better averaged than half-modelled).
-#[test]
-fn several_age_steps_fall_back_to_the_plain_parabola() {
-    let steps = [
-        (1.82, -0.0044),
-        (2.3, 0.0038),
-        (2.96, -0.003),
-        (3.46, 0.0035),
-    ];
-    for noise_m in [0.0, 5e-4] {
-        let r = stage1_age_steps(&steps, noise_m);
-        let p = r.accel.fit.parabola().expect("a parabola");
-        let plain = p.t_ref - p.c[1] / (2.0 * p.c[2]);
-        let d = r.stage1_delay_s().expect("a delay");
-        assert!((d - plain).abs() < 1e-9, "noise {noise_m}: {d} vs {plain}");
+    let mut r = SpeedRatio::default();
+    let acc = Segment::ramp(0.0, 0.0, 0.25, 4.0);
+    let mut seen: Option<(f64, f64)> = None;
+    for i in 0..=410 {
+        let now = 0.0037 + 0.01 * i as f64;
+        let newest = landings.iter().rev().find(|l| l.0 <= now);
+        if let Some(&(at, x)) = newest {
+            if seen.is_none_or(|s| s.1 != x) {
+                seen = Some((if stamped { at } else { now }, x));
+            }
+        }
+        if let Some((t, x)) = seen {
+            r.observe(Stage::Accelerate, t, acc, 0.1, x);
+        }
     }
+    r
 }
 
-/// Without a step, noise does not make one up: the delay stays the plain vertex.
+/// The age steps a stalling PLC gives the reading cycle's time do not reach a fit
+/// that takes each value at its arrival: the delay is the drive's plus the PLC's
+/// scan-to-arrival latency, one stall or six (crane-sim under load), where the
+/// reading cycle's times move it by several milliseconds.
 #[test]
-fn noise_alone_does_not_look_like_an_age_step() {
-    for scale in [2e-4, 5e-4, 1e-3, 2e-3] {
-        let r = stage1_age_steps(&[], scale);
-        let d = r.stage1_delay_s().expect("a delay");
-        let p = r.accel.fit.parabola().expect("a parabola");
-        let plain = p.t_ref - p.c[1] / (2.0 * p.c[2]);
-        assert!((d - plain).abs() < 1e-9, "noise {scale}: {d} vs {plain}");
-        assert!(
-            (d - 0.205).abs() < 0.004 * scale / 5e-4 + 1e-3,
-            "noise {scale}: {d}"
+fn arrival_stamps_take_the_age_steps_out_of_the_stage1_fit() {
+    let one = [(2.1, 0.035)];
+    let six: Vec<(f64, f64)> = (0..6)
+        .map(|j| {
+            (
+                1.5 + 0.4137 * f64::from(j),
+                [0.014, 0.035, 0.061][j as usize % 3],
+            )
+        })
+        .collect();
+    for stalls in [&one[..], &six[..]] {
+        let want = 0.2 + 0.0005;
+        let d = stage1_through_a_stalling_plc(stalls, true)
+            .stage1_delay_s()
+            .expect("a delay");
+        assert!((d - want).abs() < 5e-4, "{} stall(s): {d}", stalls.len());
+        let read = stage1_through_a_stalling_plc(stalls, false)
+            .stage1_delay_s()
+            .expect("a delay");
+        eprintln!(
+            "{} stall(s): stamped {d:.4} s, read {read:.4} s",
+            stalls.len()
         );
     }
+    // What the test guards: timed by the reading cycle, six stalls move the delay.
+    let read = stage1_through_a_stalling_plc(&six, false)
+        .stage1_delay_s()
+        .expect("a delay");
+    assert!((read - 0.2005).abs() > 0.008, "{read}");
 }
 
 #[test]
