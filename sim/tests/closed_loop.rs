@@ -6,7 +6,7 @@
 use crane_core::planner::{MotionProfile, Planner, PlannerParams};
 use crane_sim::plant::commissioning::measure_braking_table;
 use crane_sim::plant::PlantParams;
-use crane_sim::runner::{RunOptions, RunResult};
+use crane_sim::runner::{PlcLink, RunOptions, RunResult};
 
 #[path = "common/closed_loop.rs"]
 mod closed_loop;
@@ -314,8 +314,10 @@ fn envelope(sample: usize, ropes: &[f64], moves: &[f64]) -> Vec<(EnvelopeCrane, 
     out
 }
 
-/// "Worse than today's": beyond today's error by more than 1 mm and beyond the 5 mm
-/// bar, or beyond today's residual sway by more than 0.05° and beyond the 0.3° bar.
+/// "Worse than today's", numerically: beyond the issue's bar and beyond today's by
+/// more than the figure's resolution: the error beyond 5 mm and beyond today's
+/// |error| + 1 mm, or the residual sway beyond 0.3° and beyond today's + 0.05°, or
+/// not arriving where today's planner arrives.
 fn worse(on: &RunResult, off: &RunResult) -> bool {
     let e = on.final_error_m.abs();
     let s = on.residual_sway_deg;
@@ -394,25 +396,19 @@ fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize,
 
 /// A sample of the envelope (every 7th crane, four ropes, four moves), learning on
 /// against learning off (today's planner) on the same plants. Asserted: every move
-/// arrives and none is worse by error (beyond today's by more than 1 mm and beyond
-/// the 5 mm bar) at any rope; none is worse by sway (beyond today's by more than
-/// 0.05° and beyond 0.3°) at ropes ≥ 2 m; at rope 1 m the mean residual sway is
-/// lower. Single moves at 1 m may still be worse by sway (a0 = v_max/t1 ≈ the
-/// drive's 0.5 m/s² ramp limit, where 5 ms of delay error are 0.25°: the delay
-/// estimate's part of issue 9, docs/RESULTS.md).
+/// arrives and **no move is worse than today's** ([`worse`]: by error beyond 5 mm and
+/// today's + 1 mm, or by sway beyond 0.3° and today's + 0.05°), at every rope,
+/// including 1 m, where a0 = v_max/t1 meets the drive's 0.5 m/s² ramp limit and 5 ms
+/// of delay error are 0.15° (the delay weighting of `learn::delay` keeps a right
+/// config there); and the mean sway at 1 m is lower with learning.
 #[test]
 fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
     let cases = envelope(7, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
     let (_, _, m_on, m_off) = print_envelope(&cases);
     for (c, rows) in &cases {
         for (rope, d, on, off) in rows {
-            let sway_worse = *rope >= 2.0
-                && on.residual_sway_deg > off.residual_sway_deg + 0.05
-                && on.residual_sway_deg > 0.3;
-            let err_worse = on.final_error_m.abs() > off.final_error_m.abs() + 0.001
-                && on.final_error_m.abs() > 0.005;
             assert!(
-                on.arrived && !sway_worse && !err_worse,
+                on.arrived && !worse(on, off),
                 "{c:?} rope {rope} d {d}: on {on:?} off {off:?}"
             );
         }
@@ -447,23 +443,28 @@ fn learning_gets_the_first_move_right_through_a_jittery_plc_link() {
 fn learning_gets_the_first_move_right_with_a_drifting_plc_clock() {
     first_moves_through_a_link(0.01001, 0.003, 0.0, 0.3);
 }
+/// A PLC link sampling every `period_s` at a seeded phase, each value `latency_s` +
+/// U(0, `jitter_s`) late, the reference taken at once, no stall.
+fn plc_link(period_s: f64, latency_s: f64, jitter_s: f64, seed: u64) -> PlcLink {
+    PlcLink {
+        period_s,
+        phase_s: 0.0037 * seed as f64 % 0.01,
+        latency_s,
+        jitter_s,
+        seed,
+        reference_at_scan: false,
+        stall: None,
+    }
+}
+
 fn first_moves_through_a_link(period_s: f64, latency_s: f64, jitter_s: f64, max_sway: f64) {
-    use crane_sim::runner::PlcLink;
     let pp = lagging_crane(93);
     let table = planner_with_table(&pp, 0.15, true);
     let (mut learned, mut worst_err, mut worst_sway) = (0, 0.0f64, 0.0f64);
     for seed in 0..10u64 {
         let mut planner = table.clone();
         let opts = RunOptions {
-            plc_link: Some(PlcLink {
-                period_s,
-                phase_s: 0.0037 * seed as f64 % 0.01,
-                latency_s,
-                jitter_s,
-                seed,
-                reference_at_scan: false,
-                stall: None,
-            }),
+            plc_link: Some(plc_link(period_s, latency_s, jitter_s, seed)),
             ..jittered(seed)
         };
         let r = run_with(&mut planner, &pp, (0.0, 8.0), 4.0, 300 + seed, &opts);
@@ -527,5 +528,88 @@ fn at_the_drive_ramp_limit_the_delay_comes_from_stage_3() {
     assert!(
         stage1_long > 0,
         "stage 1 never read long: the case is not covered"
+    );
+}
+
+/// The default-config chain through a jittery PLC link (10 ms cycle, 5–25 ms delivery)
+/// whose cycle stalls 35 ms twice in move 1's stage 3: move 1's two fits scatter (in
+/// real time, before arrival stamps, 2 of 4 runs read move 1's stage 3 at
+/// 0.227–0.229 s against 0.212–0.215 s; with arrival stamps the stalls no longer step
+/// the values' age, and the fits here scatter by the link's jitter, up to 10.5 ms
+/// apart). The lesson weighs the two by their standard errors: the learned delay lies
+/// between them (a scattered fit does not move it by its whole error; measured:
+/// 0.2323 s from 0.2250 / 0.2336 s, whose stage 3 had the smaller standard error),
+/// move 2 on it adds < 0.4° (measured worst 0.307°), and moves 3–5 meet the issue's
+/// ≤ 5 mm and ≤ 0.3°.
+#[test]
+fn a_scattered_first_lesson_does_not_carry_its_whole_error_into_move_2() {
+    use crane_sim::runner::PlcStall;
+    let pp = lagging_crane(95);
+    let (mut worst_gap, mut worst_move2) = (0.0f64, 0.0f64);
+    for seed in 0..6u64 {
+        let mut planner = paper_default_planner(true);
+        let mut from = 0.5;
+        for m in 0..5u64 {
+            let to = if from == 0.5 { 8.5 } else { 0.5 };
+            let stall = (m == 0).then_some(PlcStall {
+                at_s: 8.6 + 0.37 * seed as f64,
+                len_s: 0.035,
+                count: 2,
+                every_s: 0.83,
+            });
+            let opts = RunOptions {
+                plc_link: Some(PlcLink {
+                    stall,
+                    seed: seed * 10 + m,
+                    ..plc_link(0.01, 0.005, 0.02, seed)
+                }),
+                ..jittered(seed * 10 + m)
+            };
+            let r = run_with(
+                &mut planner,
+                &pp,
+                (from, to),
+                4.0,
+                500 + seed * 10 + m,
+                &opts,
+            );
+            let lesson = planner.take_lesson();
+            assert!(r.arrived, "seed {seed} move {}", m + 1);
+            if m == 0 {
+                let l = lesson.expect("move 1 taught");
+                let (Some(s1), Some(s3)) = l.measured_delay_s else {
+                    panic!("seed {seed}: move 1 without both fits: {l:?}");
+                };
+                let learned = planner.delay_in_use_s();
+                eprintln!("seed {seed}: move 1 fits {s1:.4} / {s3:.4} s → learned {learned:.4} s");
+                let (lo, hi) = (s1.min(s3), s1.max(s3));
+                assert!(
+                    (lo - 0.001..=hi + 0.001).contains(&learned),
+                    "seed {seed}: {learned} outside the fits {s1} / {s3}"
+                );
+                worst_gap = worst_gap.max(hi - lo);
+            }
+            let added = r.residual_sway_deg;
+            eprintln!(
+                "seed {seed} move {}: {:+.4} m, {:.3}°, delay in use after {:.4} s",
+                m + 1,
+                r.final_error_m,
+                added,
+                planner.delay_in_use_s()
+            );
+            if m == 1 {
+                worst_move2 = worst_move2.max(added);
+                assert!(added < 0.4, "seed {seed} move 2: {added}°");
+            }
+            if m >= 2 {
+                assert!(r.final_error_m.abs() <= 0.005, "seed {seed} move {}", m + 1);
+                assert!(added <= 0.3, "seed {seed} move {}: {added}°", m + 1);
+            }
+            from = to;
+        }
+    }
+    eprintln!(
+        "move 1's fits up to {:.1} ms apart; move 2 worst {worst_move2:.3}°",
+        1e3 * worst_gap
     );
 }

@@ -6,15 +6,15 @@
 //!   reference changes at a known rate for about one period ([`super::slip`]: a
 //!   parabola through the laser's positions; the delay is where its speed line
 //!   crosses the reference line's zero).
-//!   - **What a move teaches is stage 3's fit** (v_c down to v_min, taken at 3→4):
-//!     it is the very ramp whose delay the 2→3 switch compensates. Stage 1's fit
-//!     teaches only a move without a usable stage 3 (a shrunk profile, whose stage
-//!     1 ramps slowly and reads right).
+//!   - **A move teaches both ramps' fits, each weighted by its variance, and the
+//!     delay in use weighs what all moves taught against the config** ([`delay`]):
+//!     stage 3's fit (v_c down to v_min, taken at 3→4) is the very ramp whose delay
+//!     the 2→3 switch compensates; stage 1's counts for less when its curvature
+//!     shows a ramp at the drive's limit (below).
 //!   - **The same move uses stage 1's fit only while nothing is learned yet**
-//!     (the first move after commissioning or command 4), from the 1→2 transition
-//!     on, for its own 2→3 switch; with a learned value that value is used (a mean
-//!     over up to [`DELAY_MEMORY_MOVES`] stage-3 fits: less noise than one move's
-//!     fit through a PLC link).
+//!     (the first move after commissioning or command 4), weighed against the
+//!     config, from the 1→2 transition on, for its own 2→3 switch; with a learned
+//!     value that value is used.
 //!   - Why not stage 1 throughout: on a drive whose ramp generator is at its limit
 //!     during stage 1 (a0 = v_max/t1 reaches a VFD's 0.5 m/s² ramp at rope 1 m),
 //!     speed lost in the low-speed chatter band is not made up before the cruise;
@@ -22,13 +22,15 @@
 //!     drive follows stage 3's ramp with its plain delay, and at rope 1 m 10 ms of
 //!     error are 0.5° of sway. Stage 1's data cannot tell the two apart (a speed
 //!     offset on a ramp is a time shift); stage 3's shows the delay that matters.
-//!   - So the one move that can still be biased is a first move (nothing learned)
-//!     whose a0 meets the drive's ramp limit. Detecting it on that move was tried
+//!   - Detecting it on the first move as a hard fallback to the config was tried
 //!     and dropped: stage 1's curvature then exceeds the cruise slope's ratio by
-//!     only 0.3–3 % (the drive catching up), while a PLC clock drifting 0.1 %
-//!     against the daemon's (one age step of a cycle in the window) moves either
-//!     by up to 1.7 %: 2 of 10 healthy first moves fell back to the config and
-//!     left 0.65–0.73°.
+//!     0.2–3 % (the drive catching up), while a PLC clock drifting 0.1 % against
+//!     the daemon's moved it by up to 1.7 % (then: the age steps that arrival
+//!     stamps now remove): 2 of 10 healthy first moves fell back to the config and
+//!     left 0.65–0.73°. The excess now only weighs stage 1 down in a lesson (where
+//!     stage 3 is there too), and a first move without a slope-measured ratio
+//!     weighs its stage 1 against the config ([`delay`]): a stage 1 that reads
+//!     15 ms or more long on a right config can still bias that first move.
 //!   - Without a trustworthy fit (short moves, outliers, noise) the last learned
 //!     value is used, else the config's `dead_time_s`.
 //! - **Speed ratio** (slip): [`super::slip::SpeedRatio`], as before; what a
@@ -54,6 +56,7 @@
 
 mod brake_lesson;
 pub mod braking;
+pub mod delay;
 mod planner_api;
 pub mod settle;
 
@@ -61,11 +64,10 @@ pub use braking::BrakingFit;
 
 use serde::{Deserialize, Serialize};
 
-use settle::{Settle, StandstillDetector};
+use super::slip::DelayFit;
 
-/// At most this many moves are averaged into the learned delay (a running mean that
-/// then becomes an exponential one, so it follows a slowly changing drive).
-pub const DELAY_MEMORY_MOVES: u16 = 5;
+use delay::DelayFits;
+use settle::{Settle, StandstillDetector};
 
 /// What one axis has learned about its crane; persisted by the shell (serde).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,6 +96,8 @@ pub struct Lesson {
     /// This move's stage-1 and stage-3 delay fits (None: no trustworthy fit), s;
     /// stage 3's teaches when there is one.
     pub measured_delay_s: (Option<f64>, Option<f64>),
+    /// The same two fits with their quality (the delay less the half-cycle hold).
+    pub delay_fits: (Option<DelayFit>, Option<DelayFit>),
     pub moves: u16,
 }
 
@@ -155,11 +159,13 @@ pub(super) struct InUse {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct MoveRecord {
     pub before: InUse,
-    /// The stage-1 delay accepted at the 1→2 transition (in use from then on when
-    /// nothing was learned before).
-    pub stage1_delay_s: Option<f64>,
-    /// The stage-3 delay accepted at the 3→4 transition (what this move teaches).
-    pub stage3_delay_s: Option<f64>,
+    /// The stage-1 delay fit accepted at the 1→2 transition.
+    pub stage1_fit: Option<DelayFit>,
+    /// The delay it puts in use from then on when nothing was learned before (the
+    /// config weighed against it, [`delay::delay_in_use_s`]), s.
+    pub stage1_in_use_s: Option<f64>,
+    /// The stage-3 delay fit accepted at the 3→4 transition (what this move teaches).
+    pub stage3_fit: Option<DelayFit>,
     pub disturbed: bool,
     pub brake: Option<BrakeStart>,
     pub settle: Option<StandstillDetector>,
@@ -172,9 +178,10 @@ pub(super) struct Learner {
     pub enabled: bool,
     /// What `set_learning_enabled` asked for.
     pub requested: bool,
+    /// The learned delay in use (the config weighed against `delay_fits`), s.
     pub delay_s: Option<f64>,
-    /// Moves averaged into `delay_s` (capped at [`DELAY_MEMORY_MOVES`]).
-    pub delay_count: u16,
+    /// Every delay fit learned from, summarised ([`delay`]).
+    pub delay_fits: Option<DelayFits>,
     pub speed_ratio: Option<f64>,
     pub braking: Option<BrakingFit>,
     /// A brake measured (m) before any speed ratio was known, taught once one is.
@@ -190,7 +197,7 @@ impl Default for Learner {
             enabled: true,
             requested: true,
             delay_s: None,
-            delay_count: 0,
+            delay_fits: None,
             speed_ratio: None,
             braking: None,
             pending_brake: None,
@@ -204,7 +211,7 @@ impl Default for Learner {
 impl Learner {
     /// The stage-1 delay of the move in progress, when accepted.
     pub fn move_delay_s(&self) -> Option<f64> {
-        self.current.and_then(|m| m.stage1_delay_s)
+        self.current.and_then(|m| m.stage1_in_use_s)
     }
 
     /// Forget everything learned (the move record too: it cannot teach any more).
@@ -216,14 +223,25 @@ impl Learner {
         };
     }
 
-    /// Fold one move's stage-1 delay into the learned delay.
-    pub fn teach_delay(&mut self, delay_s: f64) {
-        let n = self.delay_count.saturating_add(1).min(DELAY_MEMORY_MOVES);
-        self.delay_s = Some(match self.delay_s {
-            Some(old) => old + (delay_s - old) / f64::from(n),
-            None => delay_s,
-        });
-        self.delay_count = n;
+    /// Fold one move's delay fits (each with its variance, s²) into the summary and
+    /// weigh it against the configured `config_s`; false when there was none.
+    pub fn teach_delay(&mut self, config_s: f64, fits: &[Option<(f64, f64)>]) -> bool {
+        let mut summary = self.delay_fits.map(DelayFits::next_move);
+        let mut taught = false;
+        for &(delay_s, var_s2) in fits.iter().flatten() {
+            summary = Some(DelayFits::fold(summary, delay_s, var_s2));
+            taught = true;
+        }
+        if taught {
+            self.set_delay_fits(config_s, summary);
+        }
+        taught
+    }
+
+    /// Replace the summary and the delay in use that follows from it.
+    pub fn set_delay_fits(&mut self, config_s: f64, fits: Option<DelayFits>) {
+        self.delay_fits = fits;
+        self.delay_s = fits.map(|f| delay::delay_in_use_s(config_s, f));
     }
 
     /// Feed a reading while arrived; `Some` once the standstill watch has ended.
