@@ -139,13 +139,15 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
                 cfg.learning.state_dir = Some(dir);
                 cfg.learning.state_dir_source = config::StateDirSource::CommandLine;
             }
-            init_tracing(&cfg.log.level);
+            let log = init_tracing(&cfg.log.level);
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
                 .thread_name("daemon")
                 .build()
                 .context("starting the tokio runtime")?;
-            rt.block_on(crane_planner::daemon::run(cfg))?;
+            let result = rt.block_on(crane_planner::daemon::run(cfg));
+            log.report_dropped();
+            result?;
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -153,12 +155,19 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
 
 /// Logs go to stderr (journald under systemd); colours only on a terminal;
 /// no timestamps of our own when journald (`JOURNAL_STREAM`) adds them.
-fn init_tracing(default_level: &str) {
+///
+/// Through a non-blocking writer: the control thread logs (arrivals, faults,
+/// lessons), and a blocked stderr (journald throttling, a full pipe, a reader
+/// that stopped reading) must never hold up a control cycle. A line that does
+/// not fit the writer's queue is dropped and counted, not waited for.
+fn init_tracing(default_level: &str) -> LogWriter {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level));
+    let (writer, guard) = tracing_appender::non_blocking(std::io::stderr());
+    let dropped = writer.error_counter();
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+        .with_writer(writer)
         .with_ansi(std::io::stderr().is_terminal())
         // A closed stderr (a reader that went away) must never stop the crane:
         // tracing-subscriber would otherwise report the failed write with
@@ -168,5 +177,28 @@ fn init_tracing(default_level: &str) {
         builder.without_time().init();
     } else {
         builder.init();
+    }
+    LogWriter {
+        dropped,
+        _flush_on_drop: guard,
+    }
+}
+
+/// The log writer's thread: flushes what is queued when dropped (at exit).
+struct LogWriter {
+    dropped: tracing_appender::non_blocking::ErrorCounter,
+    _flush_on_drop: tracing_appender::non_blocking::WorkerGuard,
+}
+
+impl LogWriter {
+    /// One line at exit if the queue ever overflowed.
+    fn report_dropped(&self) {
+        let n = self.dropped.dropped_lines();
+        if n > 0 {
+            tracing::warn!(
+                dropped_lines = n,
+                "log lines dropped: stderr could not keep up"
+            );
+        }
     }
 }
