@@ -289,7 +289,13 @@ fn envelope_runs(c: EnvelopeCrane, ropes: &[f64], moves: &[f64], seed: u64) -> V
 
 /// The envelope grid (dead time 0.10–0.25 s configured ±0.05 s wrong, lag 0–0.1 s,
 /// slip 0–3 %), every crane over every rope and move; `sample` keeps every n-th crane.
-fn envelope(sample: usize, ropes: &[f64], moves: &[f64]) -> Vec<(EnvelopeCrane, Vec<EnvelopeRow>)> {
+/// Crane n's plant and moves are seeded from `seed_base + n` (the recorded table: 0).
+fn envelope(
+    sample: usize,
+    ropes: &[f64],
+    moves: &[f64],
+    seed_base: u64,
+) -> Vec<(EnvelopeCrane, Vec<EnvelopeRow>)> {
     let mut out = Vec::new();
     let mut i = 0;
     for dead_s in [0.10, 0.175, 0.25] {
@@ -306,7 +312,7 @@ fn envelope(sample: usize, ropes: &[f64], moves: &[f64]) -> Vec<(EnvelopeCrane, 
                         slip,
                         config_offset_s,
                     };
-                    out.push((c, envelope_runs(c, ropes, moves, i as u64)));
+                    out.push((c, envelope_runs(c, ropes, moves, seed_base + i as u64)));
                 }
             }
         }
@@ -391,6 +397,16 @@ fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize,
     eprintln!(
         "worse than today's: {worse_long} moves at ropes ≥ 2 m, {worse_short} at 1 m; mean residual sway at 1 m: on {m_on:.3}°, off {m_off:.3}°"
     );
+    let all = || cases.iter().flat_map(|(_, rows)| rows);
+    let over_5mm = |r: &RunResult| usize::from(r.final_error_m.abs() > 0.005);
+    let n = all().count().max(1) as f64;
+    eprintln!(
+        "moves beyond 5 mm: on {}, off {}; mean |error|: on {:.2} mm, off {:.2} mm",
+        all().map(|r| over_5mm(&r.2)).sum::<usize>(),
+        all().map(|r| over_5mm(&r.3)).sum::<usize>(),
+        1e3 * all().map(|r| r.2.final_error_m.abs()).sum::<f64>() / n,
+        1e3 * all().map(|r| r.3.final_error_m.abs()).sum::<f64>() / n,
+    );
     (worse_long, worse_short, m_on, m_off)
 }
 
@@ -403,7 +419,7 @@ fn print_envelope(cases: &[(EnvelopeCrane, Vec<EnvelopeRow>)]) -> (usize, usize,
 /// config there); and the mean sway at 1 m is lower with learning.
 #[test]
 fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
-    let cases = envelope(7, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
+    let cases = envelope(7, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0], 0);
     let (_, _, m_on, m_off) = print_envelope(&cases);
     for (c, rows) in &cases {
         for (rope, d, on, off) in rows {
@@ -418,11 +434,21 @@ fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
 
 /// The whole envelope grid for docs/RESULTS.md (run once:
 /// `cargo test --test closed_loop learning_envelope_table -- --ignored --nocapture`).
+/// `ENVELOPE_SEEDS=0,100,200,300,400` runs it once per seed base (default `0`, the
+/// recorded table) and prints each one's table and totals.
 #[test]
 #[ignore]
 fn learning_envelope_table() {
-    let cases = envelope(1, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0]);
-    print_envelope(&cases);
+    let bases = std::env::var("ENVELOPE_SEEDS").unwrap_or_else(|_| "0".into());
+    for base in bases.split(',') {
+        let base: u64 = base
+            .trim()
+            .parse()
+            .expect("ENVELOPE_SEEDS: comma-separated integers");
+        eprintln!("seed base {base}:");
+        let cases = envelope(1, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0], base);
+        print_envelope(&cases);
+    }
 }
 
 /// The first-move figure with the laser delivered as over Modbus: a PLC sampling every

@@ -24,7 +24,10 @@
 //! ropes (a0 = v_max/t1 meets the drive's limit at rope 1 m) is 2–3 mm too long for
 //! a short move braked over a whole period (a ≈ 0.03 m/s²); the first-order term
 //! `γ_b·a` of the coast time carries it. Where all measurements share one ramp, the
-//! prior `γ_b` = 0 keeps today's behaviour.
+//! prior `γ_b` = 0 keeps today's behaviour. Every effect it carries lengthens the
+//! coast at a faster ramp, so the fit holds `γ_b ≥ 0`: a short brake at the ramp
+//! limit next to one slow brake is scatter, not a coast that shrinks with the ramp
+//! (free, it made the next fast brake's prediction fall below the short one).
 //!
 //! **A brake commanded while the reference still ramps up** (the short profile
 //! brakes at its peak) travels `k·a_in·τ²/2` less than from steady speed: during the
@@ -201,8 +204,20 @@ impl BrakingFit {
     }
 
     /// Solve the regularised normal equations for (τ_b, γ_b, s_b), the table's
-    /// pseudo-measurement included.
-    fn solve(mut self) -> Option<Self> {
+    /// pseudo-measurement included, with `γ_b ≥ 0`: every effect the ramp term
+    /// carries lengthens the coast at a faster ramp (module docs), so a fit that
+    /// reads a shorter coast at the faster ramp has read scatter (a fast brake 1.5 mm
+    /// short of its mean, next to one slow one) and is solved again with `γ_b` = 0.
+    fn solve(self) -> Option<Self> {
+        let free = self.solve_with(false)?;
+        if free.ramp_delay_s_per_mps2 >= 0.0 {
+            return Some(free);
+        }
+        self.solve_with(true)
+    }
+
+    /// [`Self::solve`] with `γ_b` free or held at 0 (`pin_ramp`).
+    fn solve_with(mut self, pin_ramp: bool) -> Option<Self> {
         let t = self.table_coast;
         // The table is a coast at one ramp: taken as ramp-independent, it is placed at
         // the measurements' mean ramp (v²-weighted), so that it never decides γ_b (a
@@ -226,6 +241,15 @@ impl BrakingFit {
             m[i][i] += lambda[i];
             r[i] += lambda[i] * prior[i];
         }
+        let pin = |m: &mut [[f64; 3]; 3], r: &mut [f64; 3]| {
+            if pin_ramp {
+                m[1] = [0.0, 1.0, 0.0];
+                m[0][1] = 0.0;
+                m[2][1] = 0.0;
+                r[1] = 0.0;
+            }
+        };
+        pin(&mut m, &mut r);
         // The table's weight falls with its disagreement `e` with what the
         // measurements say there (σ² = TABLE_SIGMA² + e²): a right table steadies
         // noisy measurements, one that is centimetres off (the paper's table on
@@ -240,6 +264,7 @@ impl BrakingFit {
             }
             r[i] += wt * phi_t[i] * t.coast_m;
         }
+        pin(&mut m, &mut r);
         let [tau, gamma, slide] = solve3(m, r)?;
         self.delay_s = tau;
         self.ramp_delay_s_per_mps2 = gamma;

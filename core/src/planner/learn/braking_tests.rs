@@ -168,3 +168,34 @@ fn a_fit_without_measurements_is_refused() {
     };
     assert!(!claimed.consistent());
 }
+
+/// The envelope's worse 8 m moves at rope 1 m (issue 9, seed sets 0 and 100): a
+/// crane's first two lessons are the short profile's slow brake and one brake at the
+/// drive's ramp limit (a = 0.5) that ran short of its mean (single brakes there
+/// scatter by 1.3–1.6 mm). Free, γ_b read that as a coast that shrinks with the ramp
+/// (−0.042 and −0.021 s per m/s² there), and the next fast brake was predicted below
+/// even that short measurement (18.6 mm against 19.8 mm measured, 23.2 mm on the
+/// crane). Held at γ_b ≥ 0 the prediction stays between the measurement and the crane.
+#[test]
+fn one_short_fast_brake_beside_a_slow_one_does_not_read_as_a_shrinking_coast() {
+    let (tau, gamma, k) = (0.105, 0.05, 0.97);
+    let a_table = 0.249;
+    let table = TableCoast {
+        v_mps: 0.1,
+        a_mps2: a_table,
+        coast_m: crane(0.1, a_table, tau, gamma, 0.0, k) - 0.01 / (2.0 * a_table),
+    };
+    let slow = brake(0.07, 0.06, k, crane(0.07, 0.06, tau, gamma, 0.0, k));
+    let one = BrakingFit::learn(None, slow, tau, table).unwrap();
+    let fast_true = crane(0.1, 0.4985, tau, gamma, 0.0, k);
+    let fast = brake(0.1, 0.4985, k, fast_true - 0.0025);
+    let two = BrakingFit::learn(Some(&one), fast, tau, table).unwrap();
+    let predicted = two.distance_m(0.1, 0.4985, k);
+    assert!(two.ramp_delay_s_per_mps2 >= 0.0, "{two:?}");
+    assert!(
+        predicted >= fast.distance_m - 1e-4 && predicted <= fast_true,
+        "predicted {predicted}, measured {}, crane {fast_true}: {two:?}",
+        fast.distance_m
+    );
+    assert!(two.consistent());
+}
