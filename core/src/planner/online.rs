@@ -410,7 +410,15 @@ impl SpeedController for Planner {
                 self.position_lost_since_s = None;
                 self.last_remaining_m = p.target_m - position_m;
                 let travelled = p.direction * (position_m - p.start_position_m);
-                self.laser_sample = Some((seen.stamp_s, travelled));
+                // The direct profile takes values as read (`online::stale`): its fits
+                // and the delay it learns are timed by the reading cycle, as its
+                // switch, which does not move values on by their age.
+                let stamp_s = if self.direct.is_some() {
+                    now_s
+                } else {
+                    seen.stamp_s
+                };
+                self.laser_sample = Some((stamp_s, travelled));
                 Some(p.direction * self.last_remaining_m - self.stale_travel_m(seen.age_s))
             }
             _ => None,

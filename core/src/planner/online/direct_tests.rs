@@ -2,7 +2,8 @@
 
 use crate::planner::testsim::{commissioned_params, run, IdealPlant};
 use crate::planner::{
-    sway_period_s, MotionProfile, Planner, PlannerParams, PlannerSettings, SpeedController,
+    sway_period_s, LaserSample, MotionProfile, MoveRequest, Planner, PlannerParams,
+    PlannerSettings, SpeedController, Stage, StepOutput,
 };
 
 fn direct(dead_time_s: f64, ratio: f64) -> PlannerParams {
@@ -134,4 +135,66 @@ fn paper_profile_is_untouched_by_the_direct_code() {
     let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
     let r = run(&mut paper, &mut plant, 8.0, &|_| 0.01, None);
     assert!(r.arrived && r.move_time_s > 14.0, "{}", r.move_time_s);
+}
+
+/// A planner whose laser values arrived `age_s` before each cycle reads them.
+struct ArrivedEarly<'a>(&'a mut Planner, f64);
+
+impl SpeedController for ArrivedEarly<'_> {
+    fn start_move(&mut self, request: MoveRequest) -> Result<(), crate::planner::PlanError> {
+        self.0.start_move(request)
+    }
+    fn stop(&mut self, now_s: f64) {
+        self.0.stop(now_s);
+    }
+    fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
+        let laser = LaserSample {
+            position_m,
+            stamp_s: now_s - self.1,
+        };
+        self.0.step_sampled(now_s, laser, rope_length_m)
+    }
+    fn stage(&self) -> Stage {
+        self.0.stage()
+    }
+}
+
+/// The stage-1 and stage-3 delay fits of one 8 m move at rope 4 m, its values stamped
+/// `age_s` before they are read, s.
+fn delays_with_stamps(params: PlannerParams, age_s: f64) -> (Option<f64>, Option<f64>) {
+    let mut p = Planner::new(params);
+    let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 0.0);
+    let r = run(
+        &mut ArrivedEarly(&mut p, age_s),
+        &mut plant,
+        8.0,
+        &|_| 0.01,
+        None,
+    );
+    assert!(r.arrived);
+    (
+        p.speed_ratio.stage1_delay_s(),
+        p.speed_ratio.stage3_delay_s(),
+    )
+}
+
+/// The direct profile's switch takes laser values as read (it does not move them on
+/// by their age), so its delay fits are timed by the reading cycle too: an arrival
+/// stamp does not change what it learns. The paper profile's fits take the stamp (its
+/// switches move values on by their age): stamped 30 ms early, they read 30 ms less.
+#[test]
+fn the_direct_profile_times_its_delay_fits_by_the_reading_cycle() {
+    let direct = direct(0.2, 1.0);
+    let read = delays_with_stamps(direct.clone(), 0.0);
+    assert!(read.0.is_some(), "the direct move's stage-1 fit");
+    assert_eq!(delays_with_stamps(direct, 0.03), read);
+    let paper = commissioned_params(1.0, 0.1, 0.2, 1.0);
+    let delays = |age_s| {
+        let (d1, d3) = delays_with_stamps(paper.clone(), age_s);
+        [d1.expect("stage 1's fit"), d3.expect("stage 3's fit")]
+    };
+    let (read, early) = (delays(0.0), delays(0.03));
+    for (r, e) in read.iter().zip(&early) {
+        assert!((r - e - 0.03).abs() < 0.002, "{read:?} vs {early:?}");
+    }
 }

@@ -23,6 +23,11 @@
 //! before the 2→3 switch, which shortens the creep by 0.1 s and leaves ≈ 0.15° at rope
 //! 4 m). Stamped with the reading cycle (no arrival stamp), a new value's age is 0 and
 //! only a repeat is moved on, by the time since it was first read.
+//!
+//! The `direct` profile is left on the reading cycle's time: its switch and warp take
+//! the value as it is (no age compensation), so its samples reach the fits stamped
+//! with the reading cycle too ([`crate::planner::Planner`]'s step), and the delay it
+//! learns runs to the value being read, the frame its predictions use.
 
 use crate::planner::LaserSample;
 
