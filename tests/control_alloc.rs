@@ -1,14 +1,15 @@
 //! The control thread allocates nothing per cycle: the real loop body
 //! ([`ControlLoop::cycle`]) over the real register image, through a whole move
 //! (command accepted, every stage, arrival) and with the PLC writing every
-//! cycle, counted by a counting allocator (`allocation-counter`, per thread).
+//! cycle (positions stamped with their arrival, as the server writes them), counted
+//! by a counting allocator (`allocation-counter`, per thread).
 //! Time is simulated (no sleeping), so the tests are fast and deterministic.
 //! With the console attached, the one allowed allocation is the hand-over of
 //! the finished move (its trace copy), once, in the cycle the record closes.
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use allocation_counter::AllocationInfo;
 use crane_core::config::Config;
@@ -61,9 +62,17 @@ fn run_move(console: Option<crane_planner::http::publish::Publisher>, target_m: 
         image
             .write(addr("hoist.rope_length"), &f32_words(4.0))
             .unwrap();
+        // The positions as the server writes them: stamped with their arrival, a
+        // little before the cycle wakes (the stamped path the daemon takes).
+        let woke = t0 + period * k;
         for (i, a) in cfg.axes.iter().enumerate() {
+            let arrived = woke - Duration::from_millis(3);
             image
-                .write(addr(&format!("{}.position", a.name)), &f32_words(pos[i]))
+                .write_stamped(
+                    addr(&format!("{}.position", a.name)),
+                    &f32_words(pos[i]),
+                    arrived,
+                )
                 .unwrap();
         }
         if k == 50 {
@@ -72,7 +81,6 @@ fn run_move(console: Option<crane_planner::http::publish::Publisher>, target_m: 
                 .unwrap();
             image.write(addr("trolley.command"), &[1, 1]).unwrap();
         }
-        let woke = t0 + period * k;
         let info = allocation_counter::measure(|| {
             assert!(l.cycle(woke).is_none());
         });
