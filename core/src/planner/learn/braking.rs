@@ -298,16 +298,26 @@ impl BrakingFit {
     }
 
     /// The fit re-solved from its own sums matches its stored parameters (a restored
-    /// state whose numbers were edited or corrupted does not).
+    /// state whose numbers were edited or corrupted does not). A state saved before
+    /// `γ_b ≥ 0` was enforced (its parameters follow the free solve) is consistent
+    /// too: [`Self::resolved`] brings it under today's rule.
     pub fn consistent(&self) -> bool {
         let close = |a: f64, b: f64, abs: f64| (a - b).abs() <= abs + 1e-6 * b.abs();
+        let matches = |s: Self| {
+            close(s.delay_s, self.delay_s, 1e-6)
+                && close(s.ramp_delay_s_per_mps2, self.ramp_delay_s_per_mps2, 1e-6)
+                && close(s.slide_m, self.slide_m, 1e-7)
+        };
         self.measurements > 0
             && self.plausible()
-            && self.solve().is_some_and(|s| {
-                close(s.delay_s, self.delay_s, 1e-6)
-                    && close(s.ramp_delay_s_per_mps2, self.ramp_delay_s_per_mps2, 1e-6)
-                    && close(s.slide_m, self.slide_m, 1e-7)
-            })
+            && (self.solve().is_some_and(matches) || self.solve_with(false).is_some_and(matches))
+    }
+
+    /// The parameters today's solve gives from the stored sums (the same fit for a
+    /// state saved by this build; `γ_b` held at 0 for an older one that read it
+    /// negative). `None` when they are not plausible.
+    pub fn resolved(self) -> Option<Self> {
+        self.solve().filter(Self::plausible)
     }
 }
 

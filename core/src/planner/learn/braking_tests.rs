@@ -198,4 +198,12 @@ fn one_short_fast_brake_beside_a_slow_one_does_not_read_as_a_shrinking_coast() {
         fast.distance_m
     );
     assert!(two.consistent());
+    // The same sums as an older build saved them, solved with γ_b free (negative
+    // here): still consistent, and brought under today's rule on restore.
+    let old = two.solve_with(false).unwrap();
+    assert!(old.ramp_delay_s_per_mps2 < 0.0, "{old:?}");
+    assert!(old.consistent());
+    let migrated = old.resolved().unwrap();
+    assert_eq!(migrated.ramp_delay_s_per_mps2, two.ramp_delay_s_per_mps2);
+    assert_eq!(migrated.delay_s, two.delay_s);
 }

@@ -70,12 +70,17 @@ impl Planner {
                 return Err(LearnError::SpeedRatio(k));
             }
         }
-        if let Some(fit) = &s.braking {
-            if !fit.consistent() {
-                return Err(LearnError::Braking(
-                    "parameters do not follow from the sums",
-                ));
-            }
+        let braking = match s.braking {
+            Some(fit) if fit.consistent() => fit.resolved(),
+            Some(_) => None,
+            None => None,
+        };
+        if s.braking.is_some() && braking.is_none() {
+            return Err(LearnError::Braking(
+                "parameters do not follow from the sums",
+            ));
+        }
+        if let Some(fit) = &braking {
             let (now, was) = (self.table_coast(), fit.table_coast);
             let differs = |x: f64, y: f64| (x - y).abs() > 1e-9;
             if differs(was.v_mps, now.v_mps)
@@ -99,7 +104,7 @@ impl Planner {
         let fits = s.delay_s.map(|d| DelayFits::restored(d, s.moves));
         self.learn.set_delay_fits(self.params.dead_time_s(), fits);
         self.learn.speed_ratio = s.speed_ratio;
-        self.learn.braking = s.braking;
+        self.learn.braking = braking;
         self.learn.moves = s.moves;
         self.speed_ratio = SpeedRatio::default();
         self.apply_learning_switch();
