@@ -68,6 +68,13 @@ pub struct AxisReport {
     pub move_time_s: Option<f64>,
     /// Every non-zero `<axis>.fault` value seen, in order of appearance.
     pub faults_seen: Vec<u16>,
+    /// The plant's true position and speed when the first fault was read (the
+    /// run-on after it is `final_position_m` − this), m and m/s.
+    pub position_at_first_fault_m: Option<f64>,
+    pub speed_at_first_fault_mps: Option<f64>,
+    /// The plant's true position's extremes over the run, m.
+    pub min_position_m: f64,
+    pub max_position_m: f64,
     pub final_fault: u16,
     pub final_stage: u16,
     /// Largest change of the speed reference between two reads, per 10 ms control
@@ -410,6 +417,10 @@ mod tests {
             max_sway_deg: 2.9,
             move_time_s: Some(20.0),
             faults_seen: vec![],
+            position_at_first_fault_m: None,
+            speed_at_first_fault_mps: None,
+            min_position_m: 0.0,
+            max_position_m: 0.0,
             final_fault: 0,
             final_stage: 6,
             max_ref_step_mps: 0.005,

@@ -107,6 +107,10 @@ pub(super) struct AxisSim {
     max_speed_ref_mps: f64,
     max_sway_rad: f64,
     faults_seen: Vec<u16>,
+    /// The plant's true position and speed when the first fault appeared, (m, m/s).
+    at_first_fault: Option<(f64, f64)>,
+    /// The plant's true position's extremes over the run, (min m, max m).
+    position_range_m: (f64, f64),
     move_target_m: Option<f64>,
     move_started_s: Option<f64>,
     move_time_s: Option<f64>,
@@ -160,6 +164,8 @@ impl AxisSim {
             max_speed_ref_mps: 0.0,
             max_sway_rad: 0.0,
             faults_seen: Vec::new(),
+            at_first_fault: None,
+            position_range_m: (initial_position_m, initial_position_m),
             move_target_m: None,
             move_started_s: None,
             move_time_s: None,
@@ -353,6 +359,8 @@ impl AxisSim {
             if !self.faults_seen.contains(&fault) {
                 self.faults_seen.push(fault);
             }
+            self.at_first_fault
+                .get_or_insert((self.plant.true_position_m(), self.plant.trolley_speed_mps()));
         }
         self.stage = stage;
         self.fault = fault;
@@ -490,6 +498,11 @@ impl AxisSim {
     /// This cycle's trace row (and the sway statistics).
     pub(super) fn trace_row(&mut self, axis: usize, t_s: f64) -> TraceRow {
         self.max_sway_rad = self.max_sway_rad.max(self.plant.sway_rad().abs());
+        let x = self.plant.true_position_m();
+        self.position_range_m = (
+            self.position_range_m.0.min(x),
+            self.position_range_m.1.max(x),
+        );
         TraceRow {
             t_s,
             axis,
@@ -532,6 +545,10 @@ impl AxisSim {
             max_sway_deg: self.max_sway_rad.to_degrees(),
             move_time_s: self.move_time_s,
             faults_seen: self.faults_seen.clone(),
+            position_at_first_fault_m: self.at_first_fault.map(|f| f.0),
+            speed_at_first_fault_mps: self.at_first_fault.map(|f| f.1),
+            min_position_m: self.position_range_m.0,
+            max_position_m: self.position_range_m.1,
             final_fault: self.fault,
             final_stage: self.stage,
             max_ref_step_mps: self.max_ref_step_mps,

@@ -147,6 +147,10 @@ pub struct AxisConfig {
     /// A position that does not change for this long while the axis is
     /// commanded above v_min/2 is stale (fault 3).
     pub position_frozen_timeout: Duration,
+    /// `fault_decel_mps2`: the ramp to 0 after a fault, m/s²; `None` = the
+    /// planner's own ramp at the rope length of the moment
+    /// ([`crate::control::stopping::fault_decel_mps2`]).
+    pub fault_decel_mps2: Option<f64>,
 }
 
 impl Default for Config {
@@ -166,6 +170,8 @@ impl Config {
     }
 }
 
+#[cfg(test)]
+mod fault_decel_tests;
 #[cfg(test)]
 mod learning_tests;
 #[cfg(test)]

@@ -141,6 +141,10 @@ pub struct RawAxis {
     /// The drive's acceleration limit, m/s² (direct profile only).
     #[serde(default)]
     pub a_max: Option<f64>,
+    /// Deceleration of the ramp to 0 after a fault, m/s² (default: the planner's
+    /// own ramp at the rope length of the moment).
+    #[serde(default)]
+    pub fault_decel_mps2: Option<f64>,
 }
 
 fn default_true() -> bool {

@@ -226,7 +226,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
     }
     let mut axes = Vec::new();
     for (name, a) in &raw.axes {
-        if let Some(axis) = validate_axis(&mut p, name, a, cycle_ms) {
+        if let Some(axis) = validate_axis(&mut p, name, a, cycle_ms, rope.map(|r| r.0)) {
             axes.push(axis);
         }
     }
@@ -371,6 +371,7 @@ fn validate_axis(
     name: &str,
     a: &RawAxis,
     cycle_ms: Option<u64>,
+    shortest_rope_m: Option<f64>,
 ) -> Option<AxisConfig> {
     let k = |field: &str| format!("axes.{name}.{field}");
     let before = p.0.len();
@@ -445,6 +446,9 @@ fn validate_axis(
             p.push(k(field), msg);
         }
     }
+    if let Some(d) = a.fault_decel_mps2 {
+        validate_fault_decel(p, &k("fault_decel_mps2"), d, &settings, shortest_rope_m);
+    }
     match (table, limits, frozen, profile) {
         (Some(table), Some((lo, hi)), Some(f), Some(_)) if p.0.len() == before => {
             match PlannerParams::new(settings, table) {
@@ -455,6 +459,7 @@ fn validate_axis(
                     position_max_m: hi,
                     position_noise_m: a.position_noise_m,
                     position_frozen_timeout: Duration::from_millis(f),
+                    fault_decel_mps2: a.fault_decel_mps2,
                 }),
                 // Not reached: every rule `new` checks was reported above.
                 Err(e) => {
@@ -467,6 +472,47 @@ fn validate_axis(
         _ => None,
     }
 }
+
+/// `fault_decel_mps2`: finite, at most [`FAULT_DECEL_MAX_MPS2`], and at least the
+/// planner's own steepest ramp (v_max/T at the shortest rope, `a_max`): a fault
+/// ramp gentler than the planned ones would make the limit guard, which predicts
+/// stops at this rate, stop normal moves that end near a position limit.
+fn validate_fault_decel(
+    p: &mut Problems,
+    key: &str,
+    d: f64,
+    s: &PlannerSettings,
+    shortest_rope_m: Option<f64>,
+) {
+    if !(d.is_finite() && d > 0.0 && d <= FAULT_DECEL_MAX_MPS2) {
+        p.push(
+            key,
+            format!("must be finite, > 0 and <= {FAULT_DECEL_MAX_MPS2} m/s², got {d:?}"),
+        );
+        return;
+    }
+    let Some(rope_m) = shortest_rope_m else {
+        return;
+    };
+    if !(s.v_max_mps.is_finite() && s.v_max_mps > 0.0) {
+        return;
+    }
+    let ramp = s.v_max_mps / crate::planner::sway_period_s(rope_m);
+    let steepest = s.a_max_mps2.map_or(ramp, |a| a.max(ramp));
+    if d < steepest {
+        p.push(
+            key,
+            format!(
+                "must be at least the planner's steepest ramp, {steepest:.3} m/s² (v_max / sway period at the shortest rope {rope_m} m{}), got {d:?}; remove the key to use the planner's ramp",
+                if s.a_max_mps2.is_some() { ", or a_max" } else { "" }
+            ),
+        );
+    }
+}
+
+/// The steepest `fault_decel_mps2` accepted, m/s² (a crane drive's quick stop is
+/// well below it; above it the value is surely a typo).
+pub const FAULT_DECEL_MAX_MPS2: f64 = 10.0;
 
 /// A broken planner rule as this file's key (under `axes.<name>.`) and message.
 fn planner_problem(e: PlannerParamsError) -> (&'static str, String) {

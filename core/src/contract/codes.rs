@@ -86,6 +86,10 @@ pub enum FaultCode {
     RopeLength = 5,
     /// Command unknown or not allowed in this state.
     NotAllowed = 6,
+    /// The laser moves against the speed reference (a drive or laser wired with
+    /// the wrong sign) or faster than the reference allows (setpoint scaling,
+    /// a runaway drive). 7–10 are command results, not faults.
+    MotionAgainstReference = 11,
 }
 
 /// docs/PLC.md's row of one fault code.
@@ -101,13 +105,14 @@ pub struct FaultInfo {
 
 impl FaultCode {
     /// Every fault code, in code order.
-    pub const ALL: [FaultCode; 6] = [
+    pub const ALL: [FaultCode; 7] = [
         FaultCode::HeartbeatLost,
         FaultCode::PositionImplausible,
         FaultCode::PositionStale,
         FaultCode::TargetOutOfLimits,
         FaultCode::RopeLength,
         FaultCode::NotAllowed,
+        FaultCode::MotionAgainstReference,
     ];
     /// Register value.
     pub const fn code(self) -> u16 {
@@ -141,7 +146,7 @@ impl FaultCode {
             FaultCode::PositionStale => FaultInfo {
                 name: "position stale or out of range",
                 meaning: "position stale or out of range",
-                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; or a move commanded with such a position (or, in manual mode, the joystick deflected at standstill with it)",
+                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; the stopping point predicted at `fault_decel_mps2` beyond `position_limits` (fault_value = that point, m; this one ramps straight to 0 at `fault_decel_mps2`: docs/PLC.md \"Stopping after a fault\"); or a move commanded with such a position (or, in manual mode, the joystick deflected at standstill with it)",
                 crane_does: "ramp to 0, hold",
                 to_clear: "laser reading again and in range, command 3",
             },
@@ -165,6 +170,13 @@ impl FaultCode {
                 raised_when: "a move while moving, faulted or shutting down, or in manual mode; command 4 while moving; an unknown command number; an unknown `mode` value (fault_value = the mode); `manual_speed` not finite in manual mode",
                 crane_does: "nothing changes (a moving axis keeps moving)",
                 to_clear: "command 3 at standstill",
+            },
+            FaultCode::MotionAgainstReference => FaultInfo {
+                name: "motion against reference",
+                meaning: "the axis moves against its speed reference or faster than it allows",
+                raised_when: "while the daemon commands the axis (any mode, any profile): the laser moves more than 0.1 m against the sign of `speed_ref` (drive or laser wired with the wrong sign), or its speed over 0.2 s exceeds 1.25 × the largest |speed_ref| of the last second + 0.05 m/s (setpoint scaling, runaway); fault_value = the laser's measured speed, m/s, signed",
+                crane_does: "ramp straight to 0 at `fault_decel_mps2` (the shortest stop, not sway-free), hold",
+                to_clear: "at standstill, command 3; fix the drive's or the laser's sign (or the setpoint scaling) first",
             },
         }
     }

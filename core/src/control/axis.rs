@@ -16,9 +16,16 @@
 //!   move also latches its code in `fault` (the PLC must see and reset it).
 //! - Supervision (positions, rope length) runs while the axis moves; at
 //!   standstill inputs are checked when a move is commanded.
-//! - Any fault latches, starts the planner's controlled stop (a ramp, never a
-//!   step) and shows stage 8 until command 3 resets it; a reset is refused
-//!   (result = the fault code) while the axis still moves or the cause persists.
+//! - Any fault latches, starts a stop (a ramp, never a step) and shows stage 8
+//!   until command 3 resets it; a reset is refused (result = the fault code)
+//!   while the axis still moves or the cause persists. A fault about an input
+//!   (1, 2, 3, 5, 6) starts the planner's sway-free controlled stop, as command
+//!   2 does; a fault about the motion itself (11, or a stop predicted past a
+//!   limit) ramps straight to 0 at the fault deceleration ([`super::stopping`]).
+//! - While the daemon commands the axis (any mode), the laser must follow the
+//!   reference's sign and speed ([`super::motion`], fault 11), and the stop
+//!   predicted at the fault deceleration must lie within `position_limits`
+//!   ([`LimitGuard`], fault 3 with the predicted point as its value).
 //! - Command 4 forgets what the planner learned about this axis (at
 //!   standstill; refused with 6 while moving). A move that is disturbed — a
 //!   stop, a fault, a refused command or a changed `target` while it runs, a
@@ -27,6 +34,8 @@
 //!   through the joystick follower; mode changes at standstill only.
 
 use super::fault::{Fault, FaultCode};
+use super::motion::MotionCheck;
+use super::stopping::FaultRamp;
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
 use crate::contract::CommandResult;
@@ -34,8 +43,10 @@ use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
+mod guard;
 mod manual;
 pub use crate::contract::Mode;
+use guard::StoppingParams;
 
 /// A laser unchanged this long while the reference asks for motion is taken
 /// as stuck for learning (the move will not teach), well before fault 3.
@@ -147,6 +158,12 @@ pub struct AxisController {
     mode: Mode,
     /// The manual-mode follower (`None` only if the config could not build one).
     joystick: Option<Joystick>,
+    /// Direction and runaway supervision.
+    motion: MotionCheck,
+    /// The ramp to 0 after a fault, while it runs.
+    fault_ramp: Option<FaultRamp>,
+    /// What the fault ramp and the limit guard need of the config.
+    stopping: StoppingParams,
 }
 
 impl AxisController {
@@ -197,6 +214,14 @@ impl AxisController {
             last_stage: Stage::Idle,
             mode: Mode::default(),
             joystick: Joystick::new(manual, initial_rope_length_m, max_rope_m, 0.5 * cycle_s),
+            motion: MotionCheck::new(p.v_min_mps(), p.dead_time_s(), cfg.position_noise_m),
+            fault_ramp: None,
+            stopping: StoppingParams {
+                decel_mps2: cfg.fault_decel_mps2,
+                v_max_mps: p.v_max_mps(),
+                v_min_mps: p.v_min_mps(),
+                a_max_mps2: p.a_max_mps2(),
+            },
         }
     }
 
@@ -215,7 +240,7 @@ impl AxisController {
 
     /// True while the reference is (or may become) non-zero.
     pub fn is_moving(&self) -> bool {
-        self.planner.stage().is_moving() || self.manual_moving()
+        self.planner.stage().is_moving() || self.manual_moving() || self.fault_ramp.is_some()
     }
 
     /// What the planner has learned (to persist).
@@ -306,6 +331,17 @@ impl AxisController {
                 out.stage = m.stage;
                 out.sway_rad = m.sway_rad;
                 out.remaining_m = 0.0;
+            }
+        }
+        if self.fault.is_none() && self.is_moving() {
+            self.supervise_motion(now_s, input, out.speed_ref_mps, events);
+        } else if !self.is_moving() {
+            self.motion.reset();
+        }
+        if let Some(ramp) = self.fault_ramp {
+            out.speed_ref_mps = ramp.speed_at(now_s);
+            if ramp.is_done(now_s) {
+                self.fault_ramp = None;
             }
         }
         if let Some(lesson) = self.planner.take_lesson() {
@@ -485,9 +521,9 @@ impl AxisController {
         let cause_present = match fault.code {
             FaultCode::HeartbeatLost => !shared.plc_alive,
             FaultCode::RopeLength => !shared.rope_ok,
-            FaultCode::PositionImplausible | FaultCode::PositionStale => {
-                !self.supervisor.in_range(input.position_m)
-            }
+            FaultCode::PositionImplausible
+            | FaultCode::PositionStale
+            | FaultCode::MotionAgainstReference => !self.supervisor.in_range(input.position_m),
             FaultCode::TargetOutOfLimits | FaultCode::NotAllowed => false,
         };
         if cause_present {

@@ -8,6 +8,8 @@
 pub mod axis;
 pub mod cycle;
 pub mod fault;
+pub mod motion;
+pub mod stopping;
 pub mod supervision;
 pub mod watchdog;
 

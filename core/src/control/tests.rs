@@ -19,6 +19,9 @@ struct Rig {
     heartbeat_running: bool,
     /// Position the laser reports instead of the true one.
     laser_override: Vec<Option<f32>>,
+    /// Drive speed per unit reference: −1 a drive wired with the wrong sign, > 1 a
+    /// setpoint scaled too high.
+    drive_gain: Vec<f64>,
 }
 
 impl Rig {
@@ -34,6 +37,7 @@ impl Rig {
             out,
             heartbeat_running: true,
             laser_override: vec![None; n],
+            drive_gain: vec![1.0; n],
         };
         rig.run_for(0.1);
         rig
@@ -54,7 +58,7 @@ impl Rig {
             &mut Vec::new(),
         );
         for (i, o) in self.out.axes.iter().enumerate() {
-            self.pos[i] += f64::from(o.speed_ref_mps) * DT;
+            self.pos[i] += self.drive_gain[i] * f64::from(o.speed_ref_mps) * DT;
         }
     }
 
@@ -462,4 +466,91 @@ fn the_cycle_times_laser_values_by_their_arrival_stamp() {
     assert_eq!(super::cycle::position_stamp_s(Some(1.01), 1.0), 1.0);
     assert_eq!(super::cycle::position_stamp_s(Some(-0.5), 1.0), 1.0);
     assert_eq!(super::cycle::position_stamp_s(None, 1.0), 1.0);
+}
+
+#[test]
+fn a_drive_with_the_wrong_sign_faults_11_within_0p1_m_and_ramps_down() {
+    let mut rig = Rig::new();
+    rig.drive_gain[T] = -1.0;
+    rig.command(T, command::MOVE, 9.0);
+    assert!(rig.run_until(10.0, |r| r.out.axes[T].fault != 0));
+    let o = rig.out.axes[T];
+    assert_eq!(o.fault, 11);
+    assert_eq!(o.stage, 8);
+    assert!(
+        o.fault_value < 0.0,
+        "the laser's speed, signed: {}",
+        o.fault_value
+    );
+    let against_m = 5.0 - rig.pos[T];
+    assert!((0.09..0.12).contains(&against_m), "{against_m}");
+    // Reset is refused while the fault ramp runs; the ramp ends at rest.
+    rig.command(T, command::RESET, 9.0);
+    assert_eq!(rig.out.axes[T].command_result, 11);
+    assert!(rig.run_until(10.0, |r| r.out.axes[T].speed_ref_mps == 0.0));
+    assert!(
+        5.0 - rig.pos[T] < 0.3,
+        "ran {} m the wrong way",
+        5.0 - rig.pos[T]
+    );
+    rig.run_for(0.1);
+    rig.command(T, command::RESET, 9.0);
+    assert_eq!(rig.out.axes[T].command_result, 0);
+    assert_eq!(rig.out.axes[T].fault, 0);
+}
+
+#[test]
+fn a_runaway_at_cruise_ramps_straight_down_at_the_fault_deceleration() {
+    let mut rig = Rig::new();
+    rig.command(T, command::MOVE, 25.0);
+    assert!(rig.run_until(12.0, |r| r.out.axes[T].speed_ref_mps >= 0.999));
+    // The drive suddenly runs 60 % faster than asked.
+    rig.drive_gain[T] = 1.6;
+    assert!(rig.run_until(1.0, |r| r.out.axes[T].fault != 0));
+    assert_eq!(rig.out.axes[T].fault, 11);
+    assert!(
+        rig.out.axes[T].fault_value > 1.3,
+        "{}",
+        rig.out.axes[T].fault_value
+    );
+    let (v0, x0) = (f64::from(rig.out.axes[T].speed_ref_mps), rig.pos[T]);
+    rig.step();
+    // Straight down at v_max/T: no holding of the speed for a sway period.
+    let a = 1.0 / crate::planner::sway_period_s(4.0);
+    let dv = v0 - f64::from(rig.out.axes[T].speed_ref_mps);
+    assert!(
+        (dv - a * DT).abs() < 2e-4,
+        "{dv} per cycle, expected {}",
+        a * DT
+    );
+    assert!(rig.run_until(10.0, |r| r.out.axes[T].speed_ref_mps == 0.0));
+    // A kinematic axis has no delay: it runs on gain·v²/(2a).
+    let run_on = rig.pos[T] - x0;
+    let expected = 1.6 * v0 * v0 / (2.0 * a);
+    assert!((run_on - expected).abs() < 0.03, "{run_on} vs {expected}");
+}
+
+#[test]
+fn a_wrong_sign_drive_near_a_limit_is_stopped_before_it() {
+    let cfg = Config::default();
+    let (cycle, inputs, out) = first_cycle(&cfg, 0.15, 0.0);
+    let n = cfg.axes.len();
+    let mut rig = Rig {
+        cycle,
+        inputs,
+        t: 0.0,
+        pos: vec![0.15; n],
+        out,
+        heartbeat_running: true,
+        laser_override: vec![None; n],
+        drive_gain: vec![-1.0; n],
+    };
+    rig.run_for(0.1);
+    rig.command(T, command::MOVE, 5.0);
+    assert!(rig.run_until(10.0, |r| r.out.axes[T].fault != 0));
+    assert!(rig.run_until(10.0, |r| r.out.axes[T].speed_ref_mps == 0.0));
+    let fault = rig.out.axes[T].fault;
+    assert!(fault == 3 || fault == 11, "{fault}");
+    // The limit is 0 m; the guard's tolerance is the creep speed's stop (0.035 m).
+    assert!(rig.pos[T] > -0.035, "stopped at {}", rig.pos[T]);
 }

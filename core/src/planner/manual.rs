@@ -149,6 +149,18 @@ impl Joystick {
         self.held_off = true;
     }
 
+    /// Stop following at once (a latched fault): the reference the axis gets is
+    /// the control cycle's fault ramp from now on; this follower is at rest and
+    /// released (the joystick must read 0 before it moves the axis again).
+    pub fn halt(&mut self) {
+        self.held_off = true;
+        self.ramp_mps = 0.0;
+        self.out_mps = 0.0;
+        self.shaper.reset();
+        self.last_active_s = f64::NEG_INFINITY;
+        self.limit_cut = 0.0;
+    }
+
     /// True while the request is ignored after a release.
     pub fn is_held_off(&self) -> bool {
         self.held_off

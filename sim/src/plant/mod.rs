@@ -108,7 +108,7 @@ impl Plant {
             return;
         }
         let speed_ref = if speed_ref_mps.is_finite() {
-            speed_ref_mps
+            speed_ref_mps * self.params().drive_sign
         } else {
             0.0
         };

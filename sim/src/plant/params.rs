@@ -60,6 +60,9 @@ pub struct PlantParams {
     pub initial_sway_rad: f64,
     /// Pendulum damping ratio ζ (air drag, rope); 0 = undamped.
     pub pendulum_damping_ratio: f64,
+    /// +1, or −1 for a drive wired with the wrong sign (it runs against the
+    /// reference): the commissioning mistake the daemon's fault 11 catches.
+    pub drive_sign: f64,
 }
 
 impl Default for PlantParams {
@@ -87,6 +90,7 @@ impl Default for PlantParams {
             initial_position_m: 0.0,
             initial_sway_rad: 0.0,
             pendulum_damping_ratio: 0.0,
+            drive_sign: 1.0,
         }
     }
 }
@@ -149,6 +153,11 @@ impl PlantParams {
             check(v.is_finite(), name, "must be finite")?;
         }
         check(self.rope_length_m > 0.0, "rope_length_m", "must be > 0")?;
+        check(
+            self.drive_sign == 1.0 || self.drive_sign == -1.0,
+            "drive_sign",
+            "must be 1 or -1",
+        )?;
         check(self.trolley_mass_kg > 0.0, "trolley_mass_kg", "must be > 0")?;
         check(self.load_mass_kg >= 0.0, "load_mass_kg", "must be ≥ 0")?;
         check(

@@ -16,6 +16,22 @@
 use super::{Planner, ProfileKind, Segment, Stage};
 
 impl Planner {
+    /// Abort the move at once (a latched fault): the reference the axis gets from
+    /// now on is the control cycle's fault ramp, not this planner's. The move
+    /// teaches nothing; the planner is at rest (`Idle`) and takes the next move
+    /// as from standstill. The sway model goes on freely from its state.
+    pub fn halt(&mut self, now_s: f64) {
+        if !self.stage.is_moving() {
+            return;
+        }
+        self.learn_disturbed();
+        let t = self.stop_time(now_s).unwrap_or(self.seg.t0_s);
+        self.stage = Stage::Idle;
+        self.seg = Segment::constant(t, 0.0);
+        self.queued = None;
+        self.last_speed_mps = 0.0;
+    }
+
     pub(super) fn begin_stop(&mut self, now_s: f64) {
         self.learn_disturbed();
         if self.direct.is_some() {
