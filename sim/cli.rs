@@ -87,16 +87,22 @@ pub struct RunArgs {
     /// The daemon's config: the register layout is read from it (default: the embedded one).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Print the report as JSON on stdout (progress goes to stderr).
+    /// Print the report as JSON (stdout carries only the report; progress,
+    /// files written and the daemon's warnings go to stderr).
     #[arg(long)]
     pub json: bool,
     /// Write the per-cycle trace as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trace: Option<PathBuf>,
-    /// Write speed_sway.svg and speed_sway.png into DIR.
+    /// Write speed_sway.svg and speed_sway.png into DIR (with --spawn-daemon
+    /// also the daemon's log, DIR/daemon.log, unless --daemon-log says otherwise).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
-    /// No live progress.
+    /// With --spawn-daemon: write the daemon's whole log to FILE (its
+    /// warnings and errors are shown on stderr in any case).
+    #[arg(long, value_name = "FILE")]
+    pub daemon_log: Option<PathBuf>,
+    /// No live progress (the daemon's warnings are still shown on stderr).
     #[arg(long, short)]
     pub quiet: bool,
     /// With --spawn-daemon: start the daemon with the config as given, without
@@ -123,7 +129,7 @@ pub struct RunArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct DemoArgs {
-    /// Output folder for trace.csv, speed_sway.svg and speed_sway.png.
+    /// Output folder for trace.csv, speed_sway.svg/.png, commissioned.toml and daemon.log.
     #[arg(long, default_value = "crane-sim-demo")]
     pub out: PathBuf,
     /// Another scenario instead of the built-in paper_8m.

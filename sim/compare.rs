@@ -35,7 +35,7 @@ pub fn run(seeds: u32, plot: Option<&Path>) -> anyhow::Result<ExitCode> {
             case.distance_m, case.rope_length_m
         );
         for f in crate::profile_plot::write_profile_plot(&paper, &direct, dir, &title)? {
-            println!("wrote {}", f.display());
+            eprintln!("wrote {}", f.display());
         }
     }
     Ok(ExitCode::SUCCESS)

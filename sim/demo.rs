@@ -80,7 +80,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         Some(p) => p.clone(),
         None => find_daemon()?,
     };
-    println!(
+    // stderr: what crane-sim does (progress, files, the daemon's warnings);
+    // stdout: the report, at the end.
+    eprintln!(
         "crane-sim demo: {} — {}",
         scenario.name,
         scenario.description.trim()
@@ -100,7 +102,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             &path,
             false,
         )?;
-        println!(
+        eprintln!(
             "commissioned the simulated crane ({}):\n{}",
             path.display(),
             crate::commission::describe(&m)
@@ -108,22 +110,39 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         Some(path)
     };
     let layout = crate::load_layout(config.as_deref())?;
+    let log = args.out.join("daemon.log");
     let daemon = DaemonProcess::spawn(
         &exe,
         config.as_deref(),
         None,
         SocketAddr::from(([127, 0, 0, 1], 0)),
+        Some(&log),
     )?;
-    println!(
-        "started {} run, listening on {}",
+    eprintln!(
+        "started {} run, listening on {}, its log in {}",
         exe.display(),
-        daemon.addr()
+        daemon.addr(),
+        log.display()
     );
     let opts = crate::run_options(daemon.addr(), &args.link);
-    let mut progress = Progress::new(true, false);
-    let (report, trace, back) =
+    let mut progress = Progress::new(true);
+    let (mut report, trace, back) =
         crate::run_scenario(layout, &scenario, opts, Some(daemon), &mut progress)?;
-    println!("{report}");
+    match back {
+        Some(mut d) => {
+            crate::stop_daemon(&mut d, &mut report);
+            progress.flush_feed();
+            if report.passed {
+                eprintln!("daemon stopped with SIGTERM: exit status 0");
+            }
+        }
+        None => {
+            report
+                .failures
+                .push("the daemon process was lost during the run".into());
+            report.passed = false;
+        }
+    }
 
     let csv = args.out.join("trace.csv");
     trace
@@ -136,28 +155,10 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         &format!("crane-sim demo: {}", scenario.name),
     )?);
     for f in &files {
-        println!("wrote {}", f.display());
+        eprintln!("wrote {}", f.display());
     }
-
-    let mut ok = report.passed;
-    match back {
-        Some(mut d) => match d.terminate(crate::STOP_TIMEOUT) {
-            Ok(s) if s.success() => println!("daemon stopped with SIGTERM: {s}"),
-            Ok(s) => {
-                println!("daemon exited with {s} after SIGTERM (expected 0)");
-                ok = false;
-            }
-            Err(e) => {
-                println!("stopping the daemon: {e}");
-                ok = false;
-            }
-        },
-        None => {
-            println!("the daemon process was lost during the run");
-            ok = false;
-        }
-    }
-    Ok(if ok {
+    println!("{report}");
+    Ok(if report.passed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -154,8 +154,28 @@ pub fn run_scenario(
         .enable_all()
         .build()
         .context("starting the tokio runtime")?;
+    if let Some(d) = &daemon {
+        progress.follow(d.feed());
+    }
     let sim = Sim::new(layout, scenario, opts, daemon)?;
     Ok(rt.block_on(sim.run(progress)))
+}
+
+/// SIGTERM the daemon crane-sim started; a failure to stop with exit 0 fails the run.
+pub fn stop_daemon(d: &mut DaemonProcess, report: &mut Report) {
+    match d.terminate(STOP_TIMEOUT) {
+        Ok(s) if s.success() => {}
+        Ok(s) => {
+            report
+                .failures
+                .push(format!("the spawned daemon exited with {s} after SIGTERM"));
+            report.passed = false;
+        }
+        Err(e) => {
+            report.failures.push(e.to_string());
+            report.passed = false;
+        }
+    }
 }
 
 fn commission_cmd(
@@ -169,7 +189,8 @@ fn commission_cmd(
     let mut scenario = Scenario::load(scenario)?;
     scenario.override_plant(plant)?;
     let m = commission::write_config(config, &scenario, plc_cycle_s, out, keep_dead_time)?;
-    println!("{}\nwrote {}", commission::describe(&m), out.display());
+    println!("{}", commission::describe(&m));
+    eprintln!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -215,12 +236,25 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
     if args.state_dir.is_some() && args.spawn_daemon.is_none() {
         anyhow::bail!("--state-dir is for the daemon crane-sim starts: give --spawn-daemon PATH");
     }
+    if args.daemon_log.is_some() && args.spawn_daemon.is_none() {
+        anyhow::bail!("--daemon-log is for the daemon crane-sim starts: give --spawn-daemon PATH");
+    }
+    // The daemon's whole log: --daemon-log, else beside the plots.
+    let daemon_log = match (&args.daemon_log, &args.plot) {
+        (Some(f), _) => Some(f.clone()),
+        (None, Some(dir)) if args.spawn_daemon.is_some() => {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            Some(dir.join("daemon.log"))
+        }
+        _ => None,
+    };
     let mut daemon = match &args.spawn_daemon {
         Some(exe) => Some(DaemonProcess::spawn(
             exe,
             daemon_config.as_deref(),
             state_dir.as_deref(),
             SocketAddr::from(([127, 0, 0, 1], 0)),
+            daemon_log.as_deref(),
         )?),
         None => None,
     };
@@ -235,24 +269,13 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
             scenario.name
         );
     }
-    let mut progress = Progress::new(!args.quiet, args.json);
+    let mut progress = Progress::new(!args.quiet);
     let opts = run_options(connect, &args.link);
     let (mut report, trace, back) =
         run_scenario(layout, &scenario, opts, daemon.take(), &mut progress)?;
     if let Some(mut d) = back {
-        match d.terminate(STOP_TIMEOUT) {
-            Ok(s) if s.success() => {}
-            Ok(s) => {
-                report
-                    .failures
-                    .push(format!("the spawned daemon exited with {s} after SIGTERM"));
-                report.passed = false;
-            }
-            Err(e) => {
-                report.failures.push(e.to_string());
-                report.passed = false;
-            }
-        }
+        stop_daemon(&mut d, &mut report);
+        progress.flush_feed();
     }
     if let Some(path) = &args.trace {
         trace
@@ -261,9 +284,9 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(dir) = &args.plot {
         let files = plot::write_plots(&trace, dir, &format!("crane-sim: {}", scenario.name))?;
-        if !args.json {
+        if !args.quiet {
             for f in files {
-                println!("wrote {}", f.display());
+                eprintln!("wrote {}", f.display());
             }
         }
     }

@@ -112,6 +112,8 @@ pub struct Report {
     pub passed: bool,
     /// The daemon answered and the scenario ran (false: nothing was tested).
     pub started: bool,
+    /// The file with the whole log of the daemon crane-sim started, if any.
+    pub daemon_log: Option<String>,
 }
 
 impl Report {
@@ -313,6 +315,9 @@ impl fmt::Display for Report {
             self.modbus_exceptions,
             if self.daemon_lost { ", daemon lost at least once" } else { "" }
         )?;
+        if let Some(log) = &self.daemon_log {
+            writeln!(f, "daemon log: {log}")?;
+        }
         writeln!(
             f,
             "{:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>7} {:>6} {:>6} {:>8}",
@@ -440,6 +445,7 @@ mod tests {
             failures: vec![],
             passed: false,
             started: true,
+            daemon_log: None,
         }
     }
 

@@ -3,11 +3,15 @@
 //!
 //! The daemon is started with `--listen 127.0.0.1:0` and its port is read
 //! from the `listening on ADDR` line it logs to stderr. Its stderr keeps being
-//! drained by a thread (a full pipe would block the daemon); the last lines
-//! are kept for error messages.
+//! drained by a thread (a full pipe would block the daemon): every line goes to
+//! the log file when one is given (`<demo folder>/daemon.log`, `run
+//! --daemon-log`), warnings and errors (every line with `CRANE_SIM_DAEMON_LOG`
+//! set) to the [`Feed`] that the progress prints, and the last lines are kept
+//! for error messages. So the daemon's log is never hidden.
 
 use std::collections::VecDeque;
-use std::io::{BufRead, BufReader};
+use std::fs::File;
+use std::io::{BufRead, BufReader, Write};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -15,7 +19,11 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use crate::progress::Feed;
+
 const LOG_LINES: usize = 40;
+/// Lines the feed holds when nobody prints them (older ones are dropped).
+const FEED_LINES: usize = 200;
 const START_TIMEOUT: Duration = Duration::from_secs(15);
 
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +40,11 @@ pub enum SpawnError {
     StopTimeout { secs: u64 },
     #[error("waiting for the daemon: {0}")]
     Wait(std::io::Error),
+    #[error("writing the daemon's log {path}: {source}")]
+    LogFile {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 /// A daemon child process.
@@ -43,6 +56,18 @@ pub struct DaemonProcess {
     child: Option<Child>,
     addr: SocketAddr,
     log: Arc<Mutex<VecDeque<String>>>,
+    /// Every line of the daemon's stderr, across restarts.
+    log_file: Option<PathBuf>,
+    /// Warnings and errors for the progress to print.
+    feed: Feed,
+    starts: u32,
+}
+
+/// A tracing line at WARN or ERROR (`<time>  WARN target: message`).
+pub fn is_warning(line: &str) -> bool {
+    line.split_whitespace()
+        .take(2)
+        .any(|w| w == "WARN" || w == "ERROR")
 }
 
 /// `listening on 127.0.0.1:40123` anywhere in a log line → the address.
@@ -57,12 +82,14 @@ pub fn parse_listen_line(line: &str) -> Option<SocketAddr> {
 
 impl DaemonProcess {
     /// Start `exe run [--config FILE] [--state-dir DIR] --listen ADDR` and
-    /// wait for its listen line.
+    /// wait for its listen line; its whole log goes to `log_file` (created
+    /// afresh) when given.
     pub fn spawn(
         exe: &Path,
         config: Option<&Path>,
         state_dir: Option<&Path>,
         listen: SocketAddr,
+        log_file: Option<&Path>,
     ) -> Result<Self, SpawnError> {
         let mut d = DaemonProcess {
             exe: exe.to_path_buf(),
@@ -71,12 +98,41 @@ impl DaemonProcess {
             child: None,
             addr: listen,
             log: Arc::new(Mutex::new(VecDeque::new())),
+            log_file: log_file.map(Path::to_path_buf),
+            feed: Arc::new(Mutex::new(VecDeque::new())),
+            starts: 0,
         };
         d.start(listen)?;
         Ok(d)
     }
 
+    /// The log file, appended to by every start after the first.
+    fn open_log(&self) -> Result<Option<File>, SpawnError> {
+        let Some(path) = &self.log_file else {
+            return Ok(None);
+        };
+        let opened = if self.starts == 0 {
+            File::create(path)
+        } else {
+            std::fs::OpenOptions::new().append(true).open(path)
+        };
+        let mut f = opened.map_err(|source| SpawnError::LogFile {
+            path: path.display().to_string(),
+            source,
+        })?;
+        if self.starts > 0 {
+            let _ = writeln!(
+                f,
+                "--- crane-sim: daemon started again (start {})",
+                self.starts + 1
+            );
+        }
+        Ok(Some(f))
+    }
+
     fn start(&mut self, listen: SocketAddr) -> Result<(), SpawnError> {
+        let mut file = self.open_log()?;
+        self.starts += 1;
         let mut cmd = Command::new(&self.exe);
         cmd.arg("run");
         if let Some(c) = &self.config {
@@ -102,6 +158,7 @@ impl DaemonProcess {
         let (tx, rx) = mpsc::channel::<SocketAddr>();
         if let Some(stderr) = child.stderr.take() {
             let log = self.log.clone();
+            let feed = self.feed.clone();
             let echo = std::env::var_os("CRANE_SIM_DAEMON_LOG").is_some();
             std::thread::spawn(move || {
                 let mut sent = false;
@@ -112,8 +169,19 @@ impl DaemonProcess {
                             sent = true;
                         }
                     }
-                    if echo {
-                        eprintln!("[daemon] {line}");
+                    if let Some(f) = file.as_mut() {
+                        // A full disk must not stop the drain (the daemon would block).
+                        if writeln!(f, "{line}").is_err() {
+                            file = None;
+                        }
+                    }
+                    if echo || is_warning(&line) {
+                        if let Ok(mut q) = feed.lock() {
+                            if q.len() >= FEED_LINES {
+                                q.pop_front();
+                            }
+                            q.push_back(line.clone());
+                        }
                     }
                     if let Ok(mut l) = log.lock() {
                         if l.len() >= LOG_LINES {
@@ -143,6 +211,16 @@ impl DaemonProcess {
     /// Where the daemon listens.
     pub fn addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// The file with the daemon's whole log, if any.
+    pub fn log_file(&self) -> Option<&Path> {
+        self.log_file.as_deref()
+    }
+
+    /// Its warnings and errors, for [`crate::progress::Progress::follow`].
+    pub fn feed(&self) -> Feed {
+        self.feed.clone()
     }
 
     pub fn log_tail(&self) -> String {
@@ -254,5 +332,18 @@ mod tests {
         );
         assert_eq!(parse_listen_line("nothing here"), None);
         assert_eq!(parse_listen_line("listening on nowhere"), None);
+    }
+
+    #[test]
+    fn warnings_and_errors_are_told_from_info() {
+        assert!(is_warning(
+            "2026-01-01T00:00:00.000Z  WARN crane_planner::control: trolley: fault 1 latched"
+        ));
+        assert!(is_warning(
+            "2026-01-01T00:00:00Z ERROR crane_planner: bind failed"
+        ));
+        assert!(!is_warning(
+            "2026-01-01T00:00:00Z  INFO crane_planner::daemon: listening on 127.0.0.1:1 (a WARN later)"
+        ));
     }
 }

@@ -148,9 +148,23 @@ fn demo_writes_trace_and_plots_and_stops_the_daemon_with_exit_0() {
         .expect("run demo");
     let text = describe(&out);
     assert!(out.status.success(), "{text}");
+    // stdout: the report only; stderr: what crane-sim did.
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("PASS"), "{text}");
-    assert!(stdout.contains("daemon stopped with SIGTERM"), "{text}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stdout.starts_with("scenario short_move:"), "{text}");
+    assert!(
+        stdout.trim_end().ends_with("PASS: every expectation met"),
+        "{text}"
+    );
+    assert!(stderr.contains("daemon stopped with SIGTERM"), "{text}");
+    assert!(stderr.contains("wrote "), "{text}");
+    let log = dir.path().join("daemon.log");
+    assert!(
+        stdout.contains(&format!("daemon log: {}", log.display())),
+        "{text}"
+    );
+    let log = std::fs::read_to_string(&log).expect("daemon.log");
+    assert!(log.contains("listening on"), "{log}");
     let csv = std::fs::read_to_string(dir.path().join("trace.csv")).expect("trace.csv");
     assert!(csv.starts_with("t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage"));
     assert!(csv.lines().count() > 500, "{text}");

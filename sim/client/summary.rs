@@ -20,6 +20,11 @@ impl Sim<'_> {
             failures: std::mem::take(&mut self.failures),
             passed: false,
             started: self.started,
+            daemon_log: self
+                .daemon
+                .as_ref()
+                .and_then(|d| d.log_file())
+                .map(|p| p.display().to_string()),
         };
         if self.started {
             r.check(self.scenario, &self.trace);
