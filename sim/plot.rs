@@ -1,5 +1,8 @@
-//! Plots like the paper's figs. 8–9: speed (reference and true) and sway
-//! against time, one colour per axis, as SVG and PNG.
+//! Plots like the paper's figs. 8–9, as SVG and PNG: speed (reference and
+//! true), sway and position (with the target) against time, one distinct colour
+//! per line, each panel's legend beside it (never over a trace), a stage strip
+//! on top and the stage changes (grey dashes) and faults (red) marked across
+//! every panel ([`marks`]).
 //!
 //! Pure-Rust backends only: text is rendered by plotters' `ab_glyph` feature
 //! with DejaVu Sans embedded from the `dejavu` crate, so nothing links
@@ -13,16 +16,31 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::trace::Trace;
+use crate::trace::{Trace, TraceRow};
+
+mod marks;
+pub(crate) mod panel;
+use marks::{marks, segments};
+use panel::{draw_panel, draw_strip, Panel, Series};
 
 pub(crate) const FONT: &str = "sans-serif";
-const SIZE: (u32, u32) = (1000, 700);
-const COLOURS: [RGBColor; 4] = [
+const SIZE: (u32, u32) = (1200, 1000);
+/// Series colours, one per line of a panel: distinct hues (Tableau 10 without
+/// its red, which marks faults).
+pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
+    RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
+/// Fault marks.
+pub(crate) const FAULT: RGBColor = RGBColor(214, 39, 40);
+/// The legend column right of every panel, px.
+pub(crate) const LEGEND_W: u32 = 230;
 
 pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
@@ -128,76 +146,113 @@ pub(crate) fn time_chart<'a, DB: Backend>(
     Ok(chart)
 }
 
-/// One labelled line (with its legend entry).
-pub(crate) fn line<'a, DB: Backend + 'a>(
-    chart: &mut Chart<'a, DB>,
-    points: impl IntoIterator<Item = (f64, f64)>,
-    style: ShapeStyle,
-    label: String,
-    path: &Path,
-) -> Result<(), PlotError> {
-    chart
-        .draw_series(LineSeries::new(points, style))
-        .map_err(err(path))?
-        .label(label)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-    Ok(())
-}
+/// Speed, sway and position of the moving axes against time, with the stage
+/// strip on top and stage and fault marks across every panel.
+struct SpeedSway<'a>(&'a Trace);
 
-/// The chart's legend (at `position`, plotters' default when `None`).
-pub(crate) fn legend<'a, DB: Backend + 'a>(
-    chart: &mut Chart<'a, DB>,
-    position: Option<SeriesLabelPosition>,
-    path: &Path,
-) -> Result<(), PlotError> {
-    let mut labels = chart.configure_series_labels();
-    if let Some(p) = position {
-        labels.position(p);
+impl SpeedSway<'_> {
+    fn axes(&self) -> Vec<usize> {
+        let m = self.0.moving_axes();
+        if m.is_empty() {
+            (0..self.0.axes.len()).collect()
+        } else {
+            m
+        }
     }
-    labels
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(err(path))
-}
 
-struct Range {
-    t_max_s: f64,
-    v_min: f64,
-    v_max: f64,
-    sway_max_deg: f64,
-}
-
-fn ranges(trace: &Trace, axes: &[usize]) -> Range {
-    let mut r = Range {
-        t_max_s: 1.0,
-        v_min: -0.1,
-        v_max: 0.1,
-        sway_max_deg: 0.5,
-    };
-    for row in trace.rows.iter().filter(|x| axes.contains(&x.axis)) {
-        r.t_max_s = r.t_max_s.max(row.t_s);
-        for v in [row.speed_ref_mps, row.speed_mps, row.request_mps] {
-            if v.is_finite() {
-                r.v_min = r.v_min.min(v);
-                r.v_max = r.v_max.max(v);
+    fn panels(&self, axes: &[usize]) -> [Panel; 3] {
+        let trace = self.0;
+        let mut speed = Vec::new();
+        let mut sway = Vec::new();
+        let mut position = Vec::new();
+        for &ai in axes {
+            let name = trace.axes.get(ai).cloned().unwrap_or_default();
+            let rows: Vec<&TraceRow> = trace.axis_rows(ai).collect();
+            let pts = |f: &dyn Fn(&TraceRow) -> f64| -> Vec<(f64, f64)> {
+                rows.iter().map(|r| (r.t_s, f(r))).collect()
+            };
+            let next = |v: &Vec<Series>| PALETTE[v.len() % PALETTE.len()];
+            let c = next(&speed);
+            speed.push(Series {
+                label: format!("{name} speed_ref"),
+                style: c.stroke_width(2),
+                dashed: false,
+                points: pts(&|r| r.speed_ref_mps),
+            });
+            let c = next(&speed);
+            speed.push(Series {
+                label: format!("{name} true speed"),
+                style: c.stroke_width(1),
+                dashed: false,
+                points: pts(&|r| r.speed_mps),
+            });
+            // Manual mode: the operator's request beside the shaped reference.
+            if rows.iter().any(|x| x.request_mps != 0.0) {
+                let c = next(&speed);
+                speed.push(Series {
+                    label: format!("{name} joystick"),
+                    style: c.stroke_width(1),
+                    dashed: true,
+                    points: pts(&|r| r.request_mps),
+                });
+            }
+            let c = next(&sway);
+            sway.push(Series {
+                label: format!("{name} sway"),
+                style: c.stroke_width(1),
+                dashed: false,
+                points: pts(&|r| r.sway_rad.to_degrees()),
+            });
+            let c = next(&position);
+            position.push(Series {
+                label: format!("{name} position"),
+                style: c.stroke_width(2),
+                dashed: false,
+                points: pts(&|r| r.position_m),
+            });
+            let c = next(&position);
+            position.push(Series {
+                label: format!("{name} target"),
+                style: c.stroke_width(2),
+                dashed: true,
+                points: pts(&|r| r.target_m),
+            });
+            // What the PLC wrote, where it differs from the truth (injected laser faults).
+            if rows
+                .iter()
+                .any(|r| (r.laser_m - r.position_m).abs() > 0.005)
+            {
+                let c = next(&position);
+                position.push(Series {
+                    label: format!("{name} laser (written)"),
+                    style: c.stroke_width(1),
+                    dashed: false,
+                    points: pts(&|r| r.laser_m),
+                });
             }
         }
-        let s = row.sway_rad.to_degrees().abs();
-        if s.is_finite() {
-            r.sway_max_deg = r.sway_max_deg.max(s);
-        }
+        [
+            Panel {
+                y_desc: "speed (m/s)",
+                series: speed,
+                min_half_span: 0.1,
+                mark_legend: true,
+            },
+            Panel {
+                y_desc: "sway (deg)",
+                series: sway,
+                min_half_span: 0.5,
+                mark_legend: false,
+            },
+            Panel {
+                y_desc: "position (m)",
+                series: position,
+                min_half_span: 0.0,
+                mark_legend: false,
+            },
+        ]
     }
-    let pad = 0.1 * (r.v_max - r.v_min);
-    r.v_min -= pad;
-    r.v_max += pad;
-    r.sway_max_deg *= 1.15;
-    r
 }
-
-/// Speed (reference and true) and sway of the moving axes against time.
-struct SpeedSway<'a>(&'a Trace);
 
 impl Figure for SpeedSway<'_> {
     fn draw<DB: Backend>(
@@ -206,63 +261,31 @@ impl Figure for SpeedSway<'_> {
         path: &Path,
     ) -> Result<(), PlotError> {
         let trace = self.0;
-        let axes = {
-            let m = trace.moving_axes();
-            if m.is_empty() {
-                (0..trace.axes.len()).collect()
-            } else {
-                m
-            }
-        };
-        let r = ranges(trace, &axes);
-        let (top, bottom) = root.split_vertically(SIZE.1 / 2 - 20);
-        let mut speed = time_chart(&top, r.t_max_s, r.v_min..r.v_max, "speed (m/s)", path)?;
-        let sway_range = -r.sway_max_deg..r.sway_max_deg;
-        let mut sway = time_chart(&bottom, r.t_max_s, sway_range, "sway (deg)", path)?;
-
-        for (k, &ai) in axes.iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
+        let axes = self.axes();
+        let t_max_s = trace
+            .rows
+            .iter()
+            .filter(|r| axes.contains(&r.axis))
+            .map(|r| r.t_s)
+            .fold(1.0, f64::max);
+        let mut all_marks = Vec::new();
+        let mut strip = Vec::new();
+        for &ai in &axes {
+            all_marks.extend(marks(trace.axis_rows(ai)));
             let name = trace.axes.get(ai).cloned().unwrap_or_default();
-            let rows: Vec<_> = trace.axis_rows(ai).collect();
-            let (reference, true_speed) = (c.mix(0.45).stroke_width(2), c.stroke_width(1));
-            let points = rows.iter().map(|x| (x.t_s, x.speed_ref_mps));
-            line(
-                &mut speed,
-                points,
-                reference,
-                format!("{name} speed_ref"),
-                path,
-            )?;
-            let points = rows.iter().map(|x| (x.t_s, x.speed_mps));
-            line(
-                &mut speed,
-                points,
-                true_speed,
-                format!("{name} true speed"),
-                path,
-            )?;
-            // Manual mode: the operator's request beside the shaped reference.
-            if rows.iter().any(|x| x.request_mps != 0.0) {
-                let points = rows.iter().map(|x| (x.t_s, x.request_mps));
-                line(
-                    &mut speed,
-                    points,
-                    c.mix(0.25).stroke_width(1),
-                    format!("{name} joystick request"),
-                    path,
-                )?;
-            }
-            let points = rows.iter().map(|x| (x.t_s, x.sway_rad.to_degrees()));
-            line(
-                &mut sway,
-                points,
-                c.stroke_width(1),
-                format!("{name} sway"),
-                path,
-            )?;
+            strip.push((name, segments(trace.axis_rows(ai))));
         }
-        legend(&mut speed, None, path)?;
-        legend(&mut sway, None, path)
+        let (_, h) = root.dim_in_pixel();
+        let strip_h = 12 + 26 * strip.len() as u32;
+        let (top, rest) = root.split_vertically(strip_h);
+        draw_strip(&top, &strip, t_max_s, path)?;
+        let rest_h = h.saturating_sub(strip_h);
+        let (speed, rest) = rest.split_vertically(rest_h * 2 / 5);
+        let (sway, position) = rest.split_vertically(rest_h * 3 / 10);
+        let [p_speed, p_sway, p_position] = self.panels(&axes);
+        draw_panel(&speed, &p_speed, t_max_s, &all_marks, path)?;
+        draw_panel(&sway, &p_sway, t_max_s, &all_marks, path)?;
+        draw_panel(&position, &p_position, t_max_s, &all_marks, path)
     }
 }
 
@@ -280,10 +303,12 @@ mod tests {
     use crate::trace::TraceRow;
 
     #[test]
-    fn writes_an_svg_with_text_and_a_png() {
+    fn writes_an_svg_with_panels_legends_marks_and_a_png() {
+        // Accelerate for 3 s, then a fault 2 latches and the reference ramps down.
         let rows = (0..500)
             .map(|i| {
                 let t = i as f64 * 0.01;
+                let (stage, fault) = if t < 3.0 { (1, 0) } else { (8, 2) };
                 TraceRow {
                     t_s: t,
                     axis: 0,
@@ -293,23 +318,36 @@ mod tests {
                     position_m: t,
                     laser_m: t,
                     sway_rad: 0.05 * (t * 1.5).sin(),
-                    stage: 1,
+                    stage,
                     request_mps: 0.0,
                     rope_length_m: 4.0,
+                    fault,
+                    target_m: if t < 0.05 { f64::NAN } else { 9.0 },
                 }
             })
             .collect();
         let trace = Trace {
-            axes: vec!["trolley".into()],
+            axes: vec!["trolley".into(), "bridge".into()],
             rows,
         };
         let dir = tempfile::tempdir().expect("tempdir");
         let files = write_plots(&trace, dir.path(), "test").expect("plots");
         let svg = std::fs::read_to_string(&files[0]).expect("svg");
-        assert!(
-            svg.contains("<svg") && svg.contains("sway (deg)"),
-            "svg lacks text"
-        );
+        for text in [
+            "speed (m/s)",
+            "sway (deg)",
+            "position (m)",
+            "trolley speed_ref",
+            "trolley target",
+            "1 accelerate",
+            "8 fault 2",
+            "stage change",
+            "fault latched",
+        ] {
+            assert!(svg.contains(text), "svg lacks {text:?}");
+        }
+        // The idle bridge is not drawn.
+        assert!(!svg.contains("bridge"), "the idle axis is drawn");
         let png = std::fs::read(&files[1]).expect("png");
         assert_eq!(&png[1..4], b"PNG");
         assert!(png.len() > 10_000);

@@ -1,6 +1,7 @@
 //! `crane-sim compare --plot DIR`: the paper's profile and `direct` on one figure —
 //! speed (reference and true), sway and position against time — from in-process runs
-//! of the same move on the same simulated crane.
+//! of the same move on the same simulated crane. One colour per line, the legends
+//! beside the panels.
 
 use std::path::{Path, PathBuf};
 
@@ -9,55 +10,47 @@ use plotters::prelude::*;
 
 use crane_sim::runner::TraceRow;
 
-use crate::plot::{legend, line, time_chart, write_figure, Backend, Figure, PlotError};
+use crate::plot::panel::{draw_panel, Panel, Series};
+use crate::plot::{write_figure, Backend, Figure, PlotError, PALETTE};
 
-const SIZE: (u32, u32) = (1000, 900);
-const PAPER: RGBColor = RGBColor(31, 119, 180);
-const DIRECT: RGBColor = RGBColor(214, 39, 40);
+const SIZE: (u32, u32) = (1200, 900);
 
-type Series<'a> = (&'a str, RGBColor, &'a [TraceRow]);
+/// One run: its name and rows.
+type Run<'a> = (&'a str, &'a [TraceRow]);
 
-fn panel<DB: Backend>(
-    area: &DrawingArea<DB, Shift>,
-    runs: &[Series],
-    y_desc: &str,
+/// A panel with one line per run (and its reference, dashed, when given): one
+/// colour per run in every panel, the legend beside the chart.
+fn panel(
+    runs: &[Run],
+    y_desc: &'static str,
     y: &dyn Fn(&TraceRow) -> f64,
     reference: Option<&dyn Fn(&TraceRow) -> f64>,
-    path: &Path,
-) -> Result<(), PlotError> {
-    let t_max = runs
-        .iter()
-        .flat_map(|r| r.2.iter().map(|x| x.t_s))
-        .fold(1.0, f64::max);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for x in runs.iter().flat_map(|r| r.2.iter()) {
-        let v = y(x);
-        if v.is_finite() {
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-    }
-    if !(lo.is_finite() && hi.is_finite()) {
-        return Err(PlotError::Empty);
-    }
-    let pad = 0.1 * (hi - lo).max(1e-3);
-    let mut chart = time_chart(area, t_max, (lo - pad)..(hi + pad), y_desc, path)?;
-    for &(name, c, rows) in runs {
+) -> Panel {
+    let mut series = Vec::new();
+    for (k, &(name, rows)) in runs.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
+        let points = |f: &dyn Fn(&TraceRow) -> f64| rows.iter().map(|x| (x.t_s, f(x))).collect();
         if let Some(r) = reference {
-            let points = rows.iter().map(|x| (x.t_s, r(x)));
-            let style = c.mix(0.4).stroke_width(2);
-            line(&mut chart, points, style, format!("{name} reference"), path)?;
+            series.push(Series {
+                label: format!("{name} reference"),
+                style: c.stroke_width(2),
+                dashed: true,
+                points: points(r),
+            });
         }
-        let points = rows.iter().map(|x| (x.t_s, y(x)));
-        line(
-            &mut chart,
-            points,
-            c.stroke_width(1),
-            name.to_string(),
-            path,
-        )?;
+        series.push(Series {
+            label: name.to_string(),
+            style: c.stroke_width(1),
+            dashed: false,
+            points: points(y),
+        });
     }
-    legend(&mut chart, Some(SeriesLabelPosition::UpperRight), path)
+    Panel {
+        y_desc,
+        series,
+        min_half_span: 0.0,
+        mark_legend: false,
+    }
 }
 
 /// The two profiles' speed, sway and travel, one panel each.
@@ -73,27 +66,25 @@ impl Figure for Profiles<'_> {
         path: &Path,
     ) -> Result<(), PlotError> {
         let parts = root.split_evenly((3, 1));
-        let runs: [Series; 2] = [
-            ("paper", PAPER, self.paper),
-            ("direct", DIRECT, self.direct),
+        let runs: [Run; 2] = [("paper", self.paper), ("direct", self.direct)];
+        let t_max = runs
+            .iter()
+            .flat_map(|r| r.1.iter().map(|x| x.t_s))
+            .fold(1.0, f64::max);
+        let panels = [
+            panel(
+                &runs,
+                "speed (m/s)",
+                &|x| x.speed_mps,
+                Some(&|x| x.speed_ref_mps),
+            ),
+            panel(&runs, "sway (deg)", &|x| x.sway_deg, None),
+            panel(&runs, "travel (m)", &|x| x.position_m, None),
         ];
-        panel(
-            &parts[0],
-            &runs,
-            "speed (m/s)",
-            &|x| x.speed_mps,
-            Some(&|x| x.speed_ref_mps),
-            path,
-        )?;
-        panel(&parts[1], &runs, "sway (deg)", &|x| x.sway_deg, None, path)?;
-        panel(
-            &parts[2],
-            &runs,
-            "travel (m)",
-            &|x| x.position_m,
-            None,
-            path,
-        )
+        for (area, p) in parts.iter().zip(&panels) {
+            draw_panel(area, p, t_max, &[], path)?;
+        }
+        Ok(())
     }
 }
 

@@ -468,6 +468,8 @@ mod tests {
                     stage: 0,
                     request_mps: 0.0,
                     rope_length_m: 4.0,
+                    fault: 0,
+                    target_m: 8.0,
                 })
                 .collect(),
         };

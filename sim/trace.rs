@@ -30,6 +30,10 @@ pub struct TraceRow {
     pub request_mps: f64,
     /// The rope length written to `hoist.rope_length`, m.
     pub rope_length_m: f64,
+    /// `<axis>.fault` as read (0 none).
+    pub fault: u16,
+    /// The target of the last accepted move (NaN before the first), m.
+    pub target_m: f64,
 }
 
 /// All rows of a run.
@@ -41,18 +45,18 @@ pub struct Trace {
 
 impl Trace {
     /// `t,axis,speed_ref,speed,position,laser,sway,stage` (+ `drive_ref`, `request`,
-    /// `rope_length`):
+    /// `rope_length`, `fault`, `target`; new columns are appended):
     /// SI units except sway in degrees, to compare with the paper's figures.
     pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
         writeln!(
             w,
-            "t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage,drive_ref_mps,request_mps,rope_length_m"
+            "t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage,drive_ref_mps,request_mps,rope_length_m,fault,target_m"
         )?;
         for r in &self.rows {
             let axis = self.axes.get(r.axis).map(String::as_str).unwrap_or("?");
             writeln!(
                 w,
-                "{:.4},{},{:.5},{:.5},{:.5},{:.5},{:.4},{},{:.5},{:.5},{:.4}",
+                "{:.4},{},{:.5},{:.5},{:.5},{:.5},{:.4},{},{:.5},{:.5},{:.4},{},{:.5}",
                 r.t_s,
                 axis,
                 r.speed_ref_mps,
@@ -63,7 +67,9 @@ impl Trace {
                 r.stage,
                 r.drive_ref_mps,
                 r.request_mps,
-                r.rope_length_m
+                r.rope_length_m,
+                r.fault,
+                r.target_m
             )?;
         }
         Ok(())
@@ -110,6 +116,8 @@ mod tests {
             stage: 1,
             request_mps: 0.5,
             rope_length_m: 4.0,
+            fault: 0,
+            target_m: 5.0,
         };
         let t = Trace {
             axes: vec!["bridge".into(), "trolley".into()],

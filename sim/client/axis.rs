@@ -502,6 +502,8 @@ impl AxisSim {
             stage: self.stage,
             request_mps: self.request_mps,
             rope_length_m: self.plant.rope_length_m(),
+            fault: self.fault,
+            target_m: self.move_target_m.unwrap_or(f64::NAN),
         }
     }
 
