@@ -119,6 +119,8 @@ pub struct Report {
     pub passed: bool,
     /// The daemon answered and the scenario ran (false: nothing was tested).
     pub started: bool,
+    /// The file with the whole log of the daemon crane-sim started, if any.
+    pub daemon_log: Option<String>,
 }
 
 impl Report {
@@ -320,6 +322,9 @@ impl fmt::Display for Report {
             self.modbus_exceptions,
             if self.daemon_lost { ", daemon lost at least once" } else { "" }
         )?;
+        if let Some(log) = &self.daemon_log {
+            writeln!(f, "daemon log: {log}")?;
+        }
         writeln!(
             f,
             "{:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>7} {:>6} {:>6} {:>8}",
@@ -451,6 +456,7 @@ mod tests {
             failures: vec![],
             passed: false,
             started: true,
+            daemon_log: None,
         }
     }
 
@@ -473,6 +479,8 @@ mod tests {
                     stage: 0,
                     request_mps: 0.0,
                     rope_length_m: 4.0,
+                    fault: 0,
+                    target_m: 8.0,
                 })
                 .collect(),
         };
