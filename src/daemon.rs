@@ -36,10 +36,15 @@ pub enum DaemonError {
     Server(std::io::Error),
     #[error("control thread: {0}")]
     Control(String),
+    #[error(transparent)]
+    StateDirInUse(crate::learning::lock::LockError),
 }
 
 /// Serve until SIGTERM/SIGINT, ramp every axis to standstill, then close.
 pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
+    // Before the port: a second daemon on this state directory says so, not
+    // "address in use". Held until `run` returns (the OS drops it at exit).
+    let _state_lock = crate::learning::startup::lock_state_dir(&cfg)?;
     let addr = cfg.server.listen;
     let listener = TcpListener::bind(addr)
         .await

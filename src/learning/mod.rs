@@ -13,9 +13,11 @@
 //! - [`writer`]: the writer thread. The control thread never touches a file: it
 //!   hands each new state over a bounded channel with a non-blocking
 //!   `try_send`, and the writer coalesces and writes.
-//! - [`startup`]: what the daemon does at start (load, check, log).
+//! - [`startup`]: what the daemon does at start (lock, load, check, log).
+//! - [`lock`]: one state directory, one daemon (an OS file lock with the PID).
 
 pub mod file;
+pub mod lock;
 pub mod startup;
 pub mod store;
 pub mod writer;

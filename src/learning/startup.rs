@@ -7,6 +7,7 @@ use std::path::Path;
 use std::thread::JoinHandle;
 
 use super::file;
+use super::lock::{DirLock, LockError};
 use super::store::{AxisRestore, Fingerprint, StateFile};
 use super::writer::{self, StateWriter, WriterAxis, WriterSummary};
 use crane_core::config::{Config, StateDirSource};
@@ -18,6 +19,28 @@ pub struct Learning {
     pub restore: Vec<Option<LearnedState>>,
     /// `None`: learning off, or kept in memory only.
     pub writer: Option<(StateWriter, JoinHandle<WriterSummary>)>,
+}
+
+/// Lock the state directory when learning uses one (`None`: learning off or
+/// in memory only, nothing to share). Another holder refuses the start; a
+/// directory that cannot hold a lock file is a warning (the writer will then
+/// fail and say so too): the daemon never refuses to start over its state file.
+pub fn lock_state_dir(cfg: &Config) -> Result<Option<DirLock>, crate::daemon::DaemonError> {
+    let l = &cfg.learning;
+    let Some(dir) = l.state_dir.as_deref().filter(|_| l.enabled) else {
+        return Ok(None);
+    };
+    match DirLock::acquire(dir) {
+        Ok(lock) => {
+            tracing::debug!(lock = %lock.path().display(), "state directory locked");
+            Ok(Some(lock))
+        }
+        Err(e @ LockError::Held { .. }) => Err(crate::daemon::DaemonError::StateDirInUse(e)),
+        Err(e) => {
+            tracing::warn!(error = %e, "state directory not locked: another daemon on it would not be detected");
+            Ok(None)
+        }
+    }
 }
 
 /// Load what was learned before (logging every decision) and start the writer.
