@@ -2,7 +2,7 @@
 //!
 //! Two daemons on one directory would both write `learned.json`, each with its
 //! own crane's lessons, and each would restore the other's at its next start.
-//! The lock is an OS file lock (`flock`, through std's `File::try_lock`): the
+//! The lock is an OS file lock (`flock(LOCK_EX | LOCK_NB)`, through rustix): the
 //! kernel releases it when the holder's process ends, however it ends (kill -9,
 //! power loss), so a stale lock file never blocks a restart. The holder writes
 //! its PID into the file so the refusal can name it; the file itself is left
@@ -14,6 +14,9 @@
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+
+use rustix::fs::{flock, FlockOperation};
+use rustix::io::Errno;
 
 /// The lock file's name inside the state directory.
 pub const LOCK_FILE: &str = "daemon.lock";
@@ -76,15 +79,15 @@ impl DirLock {
             .truncate(false)
             .open(&path)
             .map_err(io_err)?;
-        match file.try_lock() {
+        match flock(&file, FlockOperation::NonBlockingLockExclusive) {
             Ok(()) => {}
-            Err(fs::TryLockError::WouldBlock) => {
+            Err(Errno::WOULDBLOCK) => {
                 return Err(LockError::Held {
                     dir: dir.to_path_buf(),
                     holder_pid: read_pid(&mut file),
                 })
             }
-            Err(fs::TryLockError::Error(e)) => return Err(io_err(e)),
+            Err(e) => return Err(io_err(e.into())),
         }
         let pid = std::process::id();
         file.set_len(0)
