@@ -6,7 +6,7 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use super::record::{FinishedMove, LiveSnapshot};
-use crane_core::planner::ProfileKind;
+use crane_core::planner::{MotionProfile, ProfileKind};
 
 /// What the console knows about an axis from the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -146,7 +146,11 @@ struct MoveJson<'a> {
     duration_s: Option<f64>,
     max_sway_deg: Option<f64>,
     residual_sway_deg: Option<f64>,
+    /// The motion profile by its config name: `paper` or `direct`.
     profile: &'static str,
+    /// The paper profile's plan shape (`full`, `creep_only`, `short`); `null`
+    /// for `direct`, which has no creep to shorten.
+    plan: Option<&'static str>,
     result: String,
     samples: usize,
     trace_truncated: bool,
@@ -182,7 +186,8 @@ pub fn moves_json<'a>(
             duration_s: num(m.duration_s),
             max_sway_deg: num(m.max_sway_deg),
             residual_sway_deg: num(m.residual_sway_deg),
-            profile: profile_name(m.profile),
+            profile: m.motion.name(),
+            plan: (m.motion == MotionProfile::Paper).then(|| profile_name(m.profile)),
             result: m.result.label(),
             samples: m.trace.len(),
             trace_truncated: m.trace_truncated,

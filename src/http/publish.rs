@@ -141,6 +141,7 @@ impl Publisher {
                     learned: learned(axis.planner()),
                 },
                 moving: axis.is_moving(),
+                motion: axis.planner().params().profile(),
                 profile: axis.planner().plan().map(|p| p.kind),
             });
         }

@@ -14,9 +14,14 @@
 //! the last [`ERROR_SAMPLES`] cycles; `residual_sway_deg` = the amplitude of the
 //! model sway estimate, `sqrt(θ² + (θ'/ω)²)`, at that instant. A new move
 //! accepted during the settle window finishes the previous record at once.
+//!
+//! The result is the one the move had when its motion ended: a fault latched
+//! in the settle window after an arrival (the PLC's heartbeat lapsing once the
+//! crane stands, say) is counted for the axis but does not turn the arrived
+//! move into a faulted one — the move was not affected by it.
 
 use crane_core::control::FaultCode;
-use crane_core::planner::{ProfileKind, Stage, G_MPS2};
+use crane_core::planner::{MotionProfile, ProfileKind, Stage, G_MPS2};
 
 /// Cycles of trace kept per move (5 min at 10 ms).
 pub const TRACE_CAPACITY: usize = 30_000;
@@ -81,6 +86,9 @@ pub struct FinishedMove {
     pub duration_s: f64,
     pub max_sway_deg: f64,
     pub residual_sway_deg: f64,
+    /// The axis's motion profile when the move was accepted.
+    pub motion: MotionProfile,
+    /// The paper profile's plan shape (full, creep only, short).
     pub profile: Option<ProfileKind>,
     pub result: MoveResult,
     pub trace: Vec<TraceSample>,
@@ -201,6 +209,8 @@ pub struct AxisCycle {
     pub values: AxisValues,
     /// The planner commands (or may command) motion.
     pub moving: bool,
+    /// The axis's motion profile (`[axes.X] profile`).
+    pub motion: MotionProfile,
     /// The plan of the current or last move.
     pub profile: Option<ProfileKind>,
 }
@@ -231,6 +241,7 @@ struct Open {
     max_sway_deg: f64,
     fault: Option<FaultCode>,
     end_stage: u16,
+    motion: MotionProfile,
     profile: Option<ProfileKind>,
     truncated: bool,
 }
@@ -302,7 +313,9 @@ impl Recorder {
                 if let Some(a) = self.axes.get_mut(i) {
                     let slot = usize::from(code.code()).min(FAULT_CODES - 1);
                     a.live.faults_total[slot] += 1;
-                    if let Some(open) = a.open.as_mut() {
+                    // Only while the motion lasts (this cycle's end of motion
+                    // included: the fault may be what ended it).
+                    if let Some(open) = a.open.as_mut().filter(|o| o.phase == Phase::Moving) {
                         open.fault.get_or_insert(code);
                     }
                 }
@@ -329,6 +342,7 @@ impl Recorder {
                     max_sway_deg: 0.0,
                     fault: None,
                     end_stage: c.values.stage,
+                    motion: c.motion,
                     profile: c.profile,
                     truncated: false,
                 });
@@ -432,6 +446,7 @@ impl AxisRecorder {
             duration_s,
             max_sway_deg: open.max_sway_deg,
             residual_sway_deg,
+            motion: open.motion,
             profile: open.profile,
             result,
             trace: self.trace.clone(),

@@ -19,6 +19,7 @@ fn cycle(position_m: f64, speed_ref_mps: f64, stage: Stage, moving: bool) -> Axi
             },
         },
         moving,
+        motion: MotionProfile::Paper,
         profile: Some(ProfileKind::Full),
     }
 }
@@ -128,6 +129,47 @@ fn a_fault_during_the_move_is_its_result_and_is_counted() {
     a.record(4.0, cycle(1.2, 0.0, Stage::Faulted, false), &fault);
     assert_eq!(a.r.live().axes[0].faults_total[4], 1);
     assert_eq!(a.done.len(), 1);
+}
+
+/// The result is the one the move had when its motion ended: a heartbeat loss
+/// 0.5 s after the arrival is counted for the axis, the move stays arrived
+/// with its error; a fault in the very cycle the motion ends is that move's.
+#[test]
+fn a_fault_after_the_arrival_does_not_change_the_arrived_result() {
+    let mut a = OneAxis::new();
+    let accept = [(0, AxisEvent::MoveAccepted { target_m: 5.0 })];
+    a.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    a.record(0.01, cycle(4.9, 0.1, Stage::Brake, true), &[]);
+    let mut t = 0.02;
+    a.record(t, cycle(4.998, 0.0, Stage::Arrived, false), &[]);
+    let lost = [(0, AxisEvent::Faulted(FaultCode::HeartbeatLost))];
+    while t < 3.0 {
+        t += CYCLE_S;
+        let (stage, ev): (Stage, &[(usize, AxisEvent)]) = if t < 0.5 {
+            (Stage::Arrived, &[])
+        } else if t < 0.5 + CYCLE_S {
+            (Stage::Faulted, &lost)
+        } else {
+            (Stage::Faulted, &[])
+        };
+        a.record(t, cycle(4.998, 0.0, stage, false), ev);
+    }
+    assert_eq!(a.done.len(), 1);
+    let m = &a.done[0];
+    assert_eq!(m.result, MoveResult::Arrived, "{:?}", m.result);
+    assert!((m.error_m - 0.002).abs() < 1e-6, "{}", m.error_m);
+    assert!((m.duration_s - 0.02).abs() < 1e-9, "{}", m.duration_s);
+    assert_eq!(a.r.live().axes[0].faults_total[1], 1);
+
+    // The fault that ends the motion (same cycle) is the move's result.
+    let mut b = OneAxis::new();
+    b.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    b.record(0.01, cycle(1.1, 0.0, Stage::Faulted, false), &lost);
+    b.record(2.0, cycle(1.1, 0.0, Stage::Faulted, false), &[]);
+    assert_eq!(
+        b.done[0].result,
+        MoveResult::Faulted(FaultCode::HeartbeatLost)
+    );
 }
 
 #[test]

@@ -50,6 +50,7 @@ fn state() -> Arc<ConsoleState> {
         duration_s: 16.2,
         max_sway_deg: 2.8,
         residual_sway_deg: 0.15,
+        motion: crane_core::planner::MotionProfile::Paper,
         profile: Some(crane_core::planner::ProfileKind::Full),
         result: MoveResult::Arrived,
         trace: (0..3)
@@ -133,7 +134,8 @@ async fn moves_list_and_csv() {
     assert_eq!(m["id"], 7);
     assert_eq!(m["axis"], "trolley");
     assert_eq!(m["result"], "arrived");
-    assert_eq!(m["profile"], "full");
+    assert_eq!(m["profile"], "paper");
+    assert_eq!(m["plan"], "full");
     assert_eq!(m["samples"], 3);
     assert_eq!(m["csv"], "/api/moves/7.csv");
     let (st, ct, csv) = call(&s, "GET", "/api/moves/7.csv").await;
