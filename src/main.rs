@@ -40,6 +40,11 @@ enum Command {
     },
     /// Validate a config file: exit 0 when valid, else print every problem.
     CheckConfig { file: PathBuf },
+    /// Show or forget what the daemon learned about the crane (the state file).
+    Learned {
+        #[command(subcommand)]
+        action: LearnedAction,
+    },
     /// Print the register map the daemon would serve.
     Map {
         #[arg(long)]
@@ -47,6 +52,46 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Markdown)]
         format: Format,
     },
+}
+
+#[derive(Subcommand)]
+enum LearnedAction {
+    /// Per axis: the delay, speed ratio and braking distances the next move
+    /// would use, moves learned, when, and whether the state fits the config.
+    Show {
+        #[command(flatten)]
+        at: StateAt,
+        /// Only this axis.
+        #[arg(long)]
+        axis: Option<String>,
+        #[arg(long, value_enum, default_value_t = ShowFormat::Text)]
+        format: ShowFormat,
+    },
+    /// Forget what was learned (every axis, or one); refused while a daemon runs.
+    Reset {
+        #[command(flatten)]
+        at: StateAt,
+        /// Only this axis.
+        #[arg(long)]
+        axis: Option<String>,
+    },
+}
+
+/// Which state directory and config `learned` works on.
+#[derive(clap::Args)]
+struct StateAt {
+    /// The daemon's config (default: the embedded one).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The state directory (default: the config's `learning.state_dir`).
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ShowFormat {
+    Text,
+    Json,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -109,6 +154,7 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Command::Learned { action } => learned(action),
         Command::Map { config, format } => {
             let cfg = load(config.as_deref())?;
             let map = RegisterMap::from_config(&cfg);
@@ -151,6 +197,44 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `crane-planner learned show | reset` (src/learning/show.rs, reset.rs).
+fn learned(action: LearnedAction) -> anyhow::Result<ExitCode> {
+    use crane_planner::learning::{reset, show};
+    let (at, axis) = match &action {
+        LearnedAction::Show { at, axis, .. } | LearnedAction::Reset { at, axis } => (at, axis),
+    };
+    let cfg = load(at.config.as_deref())?;
+    let dir = match &at.state_dir {
+        Some(d) if d.as_os_str().is_empty() => anyhow::bail!("--state-dir: must not be empty"),
+        Some(d) => d.clone(),
+        None => cfg.learning.state_dir.clone().ok_or_else(|| {
+            anyhow::anyhow!(
+                "no state directory: this config keeps what is learned in memory only                  (give --state-dir DIR, or set learning.state_dir)"
+            )
+        })?,
+    };
+    match action {
+        LearnedAction::Show { format, .. } => {
+            let r = show::report(&cfg, &dir, axis.as_deref())?;
+            match format {
+                ShowFormat::Text => {
+                    let now = std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0.0, |d| d.as_secs_f64());
+                    print!("{}", show::render_text(&r, now));
+                }
+                ShowFormat::Json => println!("{}", serde_json::to_string_pretty(&r)?),
+            }
+        }
+        LearnedAction::Reset { .. } => match reset::reset(&dir, axis.as_deref())? {
+            reset::Reset::Removed(p) => println!("forgotten: {} removed", p.display()),
+            reset::Reset::AxisRemoved(a) => println!("forgotten: axis {a}"),
+            reset::Reset::NothingLearned => println!("nothing learned in {}", dir.display()),
+        },
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Logs go to stderr (journald under systemd); colours only on a terminal;

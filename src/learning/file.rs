@@ -42,6 +42,11 @@ pub fn write_atomic(dir: &Path, text: &str) -> io::Result<()> {
     }
     fs::rename(&tmp, state_path(dir))?;
     // fsync the directory so the rename is durable.
+    sync_dir(dir)
+}
+
+/// fsync `dir` itself, so a rename or removal in it survives a power cut.
+pub fn sync_dir(dir: &Path) -> io::Result<()> {
     File::open(dir)?.sync_all()
 }
 

@@ -15,9 +15,12 @@
 //!   `try_send`, and the writer coalesces and writes.
 //! - [`startup`]: what the daemon does at start (lock, load, check, log).
 //! - [`lock`]: one state directory, one daemon (an OS file lock with the PID).
+//! - [`show`], [`reset`]: `crane-planner learned show | reset`.
 
 pub mod file;
 pub mod lock;
+pub mod reset;
+pub mod show;
 pub mod startup;
 pub mod store;
 pub mod writer;

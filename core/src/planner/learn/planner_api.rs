@@ -43,6 +43,22 @@ impl Planner {
         self.learn.moves
     }
 
+    /// The braking distance the next move would use for a brake from `v_mps` at
+    /// rope length `rope_m` (the rope's nominal ramp a0 = v_max/t1(rope)) and the
+    /// speed ratio in use, m: the learned braking model once there is one (and
+    /// learning is on), else the configured table. Read-only: for `crane-planner
+    /// learned show` and the console.
+    pub fn braking_distance_in_use_m(&self, v_mps: f64, rope_m: f64) -> f64 {
+        let a0 = self.params.v_max_mps() / sway_period_s(rope_m);
+        self.brake_model
+            .distance_with_ratio_m(v_mps, a0, self.speed_ratio.ratio())
+    }
+
+    /// True when the learned braking model replaces the configured table.
+    pub fn braking_learned(&self) -> bool {
+        self.brake_model.learned.is_some()
+    }
+
     /// Snapshot to persist.
     pub fn learned_state(&self) -> LearnedState {
         LearnedState {

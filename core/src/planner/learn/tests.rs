@@ -217,3 +217,31 @@ fn a_brake_measured_before_any_speed_ratio_waits_for_one() {
     let e = fit.distance_m(0.1, 0.025, k) - d_slow;
     assert!(e.abs() < 0.001, "{e} {fit:?}");
 }
+
+/// `braking_distance_in_use_m`: the configured table at its own rope until a
+/// braking model is learned; then the lesson's "new" prediction at v_min, and the
+/// same restored on a fresh planner (what `learned show` computes).
+#[test]
+fn the_braking_distance_in_use_is_the_table_then_the_learned_model() {
+    let p = Planner::new(commissioned_params(1.0, 0.1, 0.15, 1.0));
+    let rope = p.params().braking_table_rope_length_m();
+    assert!(!p.braking_learned());
+    for &(v, d) in p.params().braking_table().points() {
+        let got = p.braking_distance_in_use_m(v, rope);
+        assert!((got - d).abs() < 1e-9, "table {d} at {v}: {got}");
+    }
+    let (mut taught, plant) = taught_planner();
+    let lesson = taught.take_lesson().expect("a lesson");
+    assert!(taught.braking_learned());
+    let v_min = taught.params().v_min_mps();
+    let now = taught.braking_distance_in_use_m(v_min, plant.rope_m);
+    assert!(
+        (now - lesson.braking_distance_m.1).abs() < 1e-9,
+        "{now} {lesson:?}"
+    );
+    let mut fresh = Planner::new(taught.params().clone());
+    fresh.restore_learned(taught.learned_state()).unwrap();
+    assert!(fresh.braking_learned());
+    let restored = fresh.braking_distance_in_use_m(v_min, plant.rope_m);
+    assert!((restored - now).abs() < 1e-9, "{restored} vs {now}");
+}
