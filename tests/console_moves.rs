@@ -83,6 +83,39 @@ fn arrived_then_heartbeat_lost(
         (error_m - (6.0 - rest_m)).abs() < 1e-3,
         "error {error_m} m, crane at {rest_m} m: {moves}"
     );
+    // /api/status: the braking distances the next move would use, and when
+    // the learned values last changed (if this move taught something).
+    let (_, body) = d.get("/api/status");
+    let status: serde_json::Value = serde_json::from_str(&body).unwrap();
+    let learned = &status["axes"][1]["learned"];
+    let b = &learned["braking"];
+    assert!(
+        matches!(b["source"].as_str(), Some("table" | "learned")),
+        "{learned}"
+    );
+    let rows = b["distance_m"].as_array().expect("distance rows");
+    assert_eq!(rows.len(), 3, "{learned}");
+    for row in rows {
+        let row: Vec<f64> = row
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!(row.iter().all(|&d| d > 0.0 && d < 1.0), "{learned}");
+    }
+    // At the table's own rope (column 1) faster brakes go further. (Not at
+    // every rope: the embedded table's coast is negative above 0.12 m/s — its
+    // distances are shorter than its own ramp — so at a short rope's steep ramp
+    // the prediction falls with speed; `learned show` shows the same.)
+    let at = |v: usize| rows[v][1].as_f64().unwrap();
+    assert!(at(0) < at(1) && at(1) < at(2), "{learned}");
+    if learned["moves"].as_u64().unwrap_or(0) > 0 {
+        assert!(learned["changed_unix_s"].as_f64().is_some(), "{learned}");
+    } else {
+        assert!(learned["changed_unix_s"].is_null(), "{learned}");
+    }
+    eprintln!("{profile}: learned {learned}");
     // The fault is counted for the axis all the same.
     let (_, metrics) = d.get("/metrics");
     assert!(

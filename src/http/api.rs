@@ -59,6 +59,21 @@ struct Learned {
     delay_s: Option<f64>,
     speed_ratio: Option<f64>,
     moves: u16,
+    /// When the learned values last changed (a lesson, command 4) since the
+    /// daemon started, Unix s; `null`: not since the start.
+    changed_unix_s: Option<f64>,
+    braking: Braking,
+}
+
+/// The braking distances the next move would use.
+#[derive(Serialize)]
+struct Braking {
+    /// `learned` (the learned model) or `table` (the configured braking table).
+    source: &'static str,
+    speeds_mps: [Option<f64>; 3],
+    ropes_m: [Option<f64>; 3],
+    /// `[speed][rope]`, m.
+    distance_m: [[Option<f64>; 3]; 3],
 }
 
 /// JSON has no NaN: non-finite values become `null`.
@@ -120,10 +135,20 @@ pub fn status_json(
                     fault: v.fault,
                     fault_value: num(v.fault_value),
                     moves_total: a.moves_total,
-                    learned: Learned {
-                        delay_s: num(v.learned.delay_s),
-                        speed_ratio: num(v.learned.speed_ratio),
-                        moves: v.learned.moves,
+                    learned: {
+                        let b = v.learned.braking;
+                        Learned {
+                            delay_s: num(v.learned.delay_s),
+                            speed_ratio: num(v.learned.speed_ratio),
+                            moves: v.learned.moves,
+                            changed_unix_s: a.learned_changed_s.map(|t| started_unix_s + t),
+                            braking: Braking {
+                                source: if b.learned { "learned" } else { "table" },
+                                speeds_mps: b.speeds_mps.map(num),
+                                ropes_m: b.ropes_m.map(num),
+                                distance_m: b.distance_m.map(|row| row.map(num)),
+                            },
+                        }
                     },
                 }
             })

@@ -171,7 +171,8 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
         status_cache: Mutex::default(),
         history: Mutex::new(VecDeque::with_capacity(HISTORY_POINTS)),
     });
-    let publisher = Publisher::new(cfg.axes.len(), live, tx);
+    let publisher = Publisher::new(cfg.axes.len(), live, tx)
+        .with_rope_limits(cfg.hoist.rope_length_min_m, cfg.hoist.rope_length_max_m);
     (
         Console {
             state,

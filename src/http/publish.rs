@@ -13,7 +13,8 @@ use std::sync::{Arc, Mutex, PoisonError, TryLockError};
 use tokio::sync::mpsc;
 
 use super::record::{
-    AxisCycle, AxisEvent, AxisValues, FinishedMove, Learned, LiveSnapshot, Recorder,
+    AxisCycle, AxisEvent, AxisValues, BrakingPreview, FinishedMove, Learned, LiveSnapshot,
+    Recorder, BRAKING_SPEED_FACTORS,
 };
 use crane_core::control::axis::{command, Event};
 use crane_core::control::cycle::status;
@@ -77,6 +78,8 @@ pub struct Publisher {
     axes: Vec<AxisCycle>,
     dropped_moves: u64,
     skipped_publishes: u64,
+    /// `hoist.rope_length_limits`, m: the braking preview's shortest and longest rope.
+    rope_limits_m: (f64, f64),
 }
 
 impl Publisher {
@@ -89,7 +92,14 @@ impl Publisher {
             axes: Vec::with_capacity(axes),
             dropped_moves: 0,
             skipped_publishes: 0,
+            rope_limits_m: (1.0, 1.0),
         }
+    }
+
+    /// The rope lengths the braking preview shows besides the table's, m.
+    pub fn with_rope_limits(mut self, min_m: f64, max_m: f64) -> Self {
+        self.rope_limits_m = (min_m, max_m);
+        self
     }
 
     /// Cycles whose publish was skipped because a reader held the snapshot.
@@ -138,7 +148,7 @@ impl Publisher {
                     fault_value: out.fault_value.into(),
                     sway_deg: out.sway_deg.into(),
                     remaining_m: out.remaining_m.into(),
-                    learned: learned(axis.planner()),
+                    learned: learned(axis.planner(), self.rope_limits_m),
                 },
                 moving: axis.is_moving(),
                 motion: axis.planner().params().profile(),
@@ -176,10 +186,23 @@ impl Publisher {
     }
 }
 
-fn learned(p: &Planner) -> Learned {
+fn learned(p: &Planner, (rope_min_m, rope_max_m): (f64, f64)) -> Learned {
+    let v_min = p.params().v_min_mps();
+    let speeds_mps = BRAKING_SPEED_FACTORS.map(|k| k * v_min);
+    let ropes_m = [
+        rope_min_m,
+        p.params().braking_table_rope_length_m(),
+        rope_max_m,
+    ];
     Learned {
         delay_s: p.delay_in_use_s(),
         speed_ratio: p.speed_ratio_in_use(),
         moves: p.learned_moves(),
+        braking: BrakingPreview {
+            speeds_mps,
+            ropes_m,
+            distance_m: speeds_mps.map(|v| ropes_m.map(|r| p.braking_distance_in_use_m(v, r))),
+            learned: p.braking_learned(),
+        },
     }
 }

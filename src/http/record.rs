@@ -114,6 +114,23 @@ pub struct Learned {
     pub speed_ratio: f64,
     /// Moves the learned values come from.
     pub moves: u16,
+    pub braking: BrakingPreview,
+}
+
+/// The speeds of [`BrakingPreview`], × v_min.
+pub const BRAKING_SPEED_FACTORS: [f64; 3] = [1.0, 1.25, 1.5];
+
+/// Braking distances as the next move would use them (`crane-planner learned
+/// show` has more points): v_min × [`BRAKING_SPEED_FACTORS`] at the shortest,
+/// the table's and the longest rope length.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BrakingPreview {
+    pub speeds_mps: [f64; 3],
+    pub ropes_m: [f64; 3],
+    /// `[speed][rope]`, m.
+    pub distance_m: [[f64; 3]; 3],
+    /// The learned braking model is in use (else the configured table).
+    pub learned: bool,
 }
 
 /// What the control cycle published for one axis: the registers' values as the
@@ -140,6 +157,9 @@ pub struct AxisLive {
     pub moves_total: u64,
     pub faults_total: [u64; FAULT_CODES],
     pub last_move: Option<LastMove>,
+    /// Daemon uptime when the learned values last changed in this run (a
+    /// lesson or command 4), s; `None`: not since the start.
+    pub learned_changed_s: Option<f64>,
 }
 
 /// Cycle lateness as Prometheus buckets (counts per bucket, not cumulative).
@@ -251,6 +271,8 @@ struct AxisRecorder {
     live: AxisLive,
     open: Option<Open>,
     trace: Vec<TraceSample>,
+    /// `learned.moves` of the last cycle (`None` before the first).
+    learned_moves: Option<u16>,
 }
 
 /// Per-axis move recording plus the live snapshot.
@@ -274,6 +296,7 @@ impl Recorder {
                     },
                     open: None,
                     trace: Vec::with_capacity(TRACE_CAPACITY),
+                    learned_moves: None,
                 })
                 .collect(),
             next_id: 1,
@@ -349,6 +372,11 @@ impl Recorder {
                 self.next_id += 1;
             }
             a.live.values = c.values;
+            let moves = c.values.learned.moves;
+            if a.learned_moves.is_some_and(|m| m != moves) {
+                a.live.learned_changed_s = Some(now_s);
+            }
+            a.learned_moves = Some(moves);
             if let Some(mut m) = a.step(now_s, c, omega) {
                 m.axis = i;
                 finished(m);

@@ -16,6 +16,7 @@ fn cycle(position_m: f64, speed_ref_mps: f64, stage: Stage, moving: bool) -> Axi
                 delay_s: 0.15,
                 speed_ratio: 1.0,
                 moves: 0,
+                braking: BrakingPreview::default(),
             },
         },
         moving,
@@ -230,4 +231,26 @@ fn lateness_buckets_and_snapshot_copy() {
     assert_eq!(dst.axes.len(), 2);
     assert_eq!(dst.axes.capacity(), cap);
     assert_eq!(&dst, r.live());
+}
+
+/// The learned values' last change is stamped with the uptime of the cycle
+/// whose move count differs from the one before; the first cycle (a state
+/// restored at start) is not a change.
+#[test]
+fn the_learned_change_is_stamped_when_the_move_count_changes() {
+    let mut a = OneAxis::new();
+    let with_moves = |moves: u16| {
+        let mut c = cycle(1.0, 0.0, Stage::Idle, false);
+        c.values.learned.moves = moves;
+        c
+    };
+    a.record(0.0, with_moves(5), &[]);
+    a.record(0.01, with_moves(5), &[]);
+    assert_eq!(a.r.live().axes[0].learned_changed_s, None);
+    a.record(0.02, with_moves(6), &[]);
+    a.record(0.03, with_moves(6), &[]);
+    assert_eq!(a.r.live().axes[0].learned_changed_s, Some(0.02));
+    // Command 4: back to 0.
+    a.record(0.04, with_moves(0), &[]);
+    assert_eq!(a.r.live().axes[0].learned_changed_s, Some(0.04));
 }

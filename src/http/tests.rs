@@ -4,7 +4,9 @@ use axum::body::{to_bytes, Body};
 use axum::http::{Request, StatusCode};
 use tower::ServiceExt;
 
-use super::record::{AxisLive, AxisValues, LastMove, LiveSnapshot, MoveResult, TraceSample};
+use super::record::{
+    AxisLive, AxisValues, BrakingPreview, LastMove, Learned, LiveSnapshot, MoveResult, TraceSample,
+};
 use super::*;
 
 fn state() -> Arc<ConsoleState> {
@@ -22,8 +24,18 @@ fn state() -> Arc<ConsoleState> {
                 position_m: 4.5,
                 stage: 2,
                 sway_deg: f64::NAN,
+                learned: Learned {
+                    braking: BrakingPreview {
+                        speeds_mps: [0.08, 0.1, 0.12],
+                        ropes_m: [1.0, 4.0, 8.0],
+                        distance_m: [[0.01, 0.02, 0.03]; 3],
+                        learned: true,
+                    },
+                    ..Learned::default()
+                },
                 ..AxisValues::default()
             },
+            learned_changed_s: Some(0.3),
             target_m: 9.0,
             moves_total: 1,
             last_move: Some(LastMove {
@@ -122,6 +134,16 @@ async fn status_json_has_axes_and_no_nan() {
         "NaN must be null: {body}"
     );
     assert_eq!(v["axes"][1]["position_max_m"], 30.0);
+    let b = &v["axes"][1]["learned"]["braking"];
+    assert_eq!(b["source"], "learned", "{body}");
+    assert_eq!(b["ropes_m"][1], 4.0, "{body}");
+    assert_eq!(b["distance_m"][2][2], 0.03, "{body}");
+    assert_eq!(
+        v["axes"][1]["learned"]["changed_unix_s"].as_f64(),
+        Some(s.started_unix_s + 0.3),
+        "{body}"
+    );
+    assert!(v["axes"][0]["learned"]["changed_unix_s"].is_null());
 }
 
 #[tokio::test]
