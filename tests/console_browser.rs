@@ -116,6 +116,11 @@ fn headless_chromium_renders_both_axes_and_a_chart() {
         "live chart not drawn:\n{dom}"
     );
     assert!(dom.contains("class=\"uplot"), "no uPlot chart in the DOM");
+    // The braking distances the next move would use, per axis.
+    assert!(
+        dom.contains("braking distance (mm), configured table") && dom.contains("v_b (m/s)"),
+        "no braking table:\n{dom}"
+    );
 
     let png = dir.path().join("console.png");
     headless(
