@@ -112,19 +112,6 @@ fn read_pid(file: &mut File) -> Option<u32> {
     s.trim().parse().ok()
 }
 
-/// The PID of the process holding `dir`'s lock right now, or `None` when no one
-/// holds it (then nothing is locked by this call either).
-pub fn holder(dir: &Path) -> Result<Option<Option<u32>>, LockError> {
-    if !dir.exists() {
-        return Ok(None);
-    }
-    match DirLock::acquire(dir) {
-        Ok(_released_at_once) => Ok(None),
-        Err(LockError::Held { holder_pid, .. }) => Ok(Some(holder_pid)),
-        Err(e) => Err(e),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -148,10 +135,8 @@ mod tests {
         let msg = e.to_string();
         assert!(msg.contains(&dir.path().display().to_string()), "{msg}");
         assert!(msg.contains(&format!("PID {pid}")), "{msg}");
-        assert_eq!(holder(dir.path()).unwrap(), Some(Some(pid)));
         drop(first);
         // Released: the next holder gets it, the old PID file content is no obstacle.
-        assert_eq!(holder(dir.path()).unwrap(), None);
         let again = DirLock::acquire(dir.path()).unwrap();
         assert_eq!(
             fs::read_to_string(again.path()).unwrap().trim(),
@@ -163,8 +148,6 @@ mod tests {
     fn a_missing_directory_is_created_and_a_file_in_the_way_is_an_io_error() {
         let dir = tempfile::tempdir().unwrap();
         let sub = dir.path().join("a/b");
-        assert_eq!(holder(&sub).unwrap(), None);
-        assert!(!sub.exists(), "holder() must not create the directory");
         let _l = DirLock::acquire(&sub).unwrap();
         assert!(lock_path(&sub).exists());
         let f = dir.path().join("file");
