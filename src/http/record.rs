@@ -14,9 +14,14 @@
 //! the last [`ERROR_SAMPLES`] cycles; `residual_sway_deg` = the amplitude of the
 //! model sway estimate, `sqrt(θ² + (θ'/ω)²)`, at that instant. A new move
 //! accepted during the settle window finishes the previous record at once.
+//!
+//! The result is the one the move had when its motion ended: a fault latched
+//! in the settle window after an arrival (the PLC's heartbeat lapsing once the
+//! crane stands, say) is counted for the axis but does not turn the arrived
+//! move into a faulted one — the move was not affected by it.
 
 use crane_core::control::FaultCode;
-use crane_core::planner::{ProfileKind, Stage, G_MPS2};
+use crane_core::planner::{MotionProfile, ProfileKind, Stage, G_MPS2};
 
 /// Cycles of trace kept per move (5 min at 10 ms).
 pub const TRACE_CAPACITY: usize = 30_000;
@@ -81,6 +86,9 @@ pub struct FinishedMove {
     pub duration_s: f64,
     pub max_sway_deg: f64,
     pub residual_sway_deg: f64,
+    /// The axis's motion profile when the move was accepted.
+    pub motion: MotionProfile,
+    /// The paper profile's plan shape (full, creep only, short).
     pub profile: Option<ProfileKind>,
     pub result: MoveResult,
     pub trace: Vec<TraceSample>,
@@ -106,6 +114,23 @@ pub struct Learned {
     pub speed_ratio: f64,
     /// Moves the learned values come from.
     pub moves: u16,
+    pub braking: BrakingPreview,
+}
+
+/// The speeds of [`BrakingPreview`], × v_min.
+pub const BRAKING_SPEED_FACTORS: [f64; 3] = [1.0, 1.25, 1.5];
+
+/// Braking distances as the next move would use them (`crane-planner learned
+/// show` has more points): v_min × [`BRAKING_SPEED_FACTORS`] at the shortest,
+/// the table's and the longest rope length.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BrakingPreview {
+    pub speeds_mps: [f64; 3],
+    pub ropes_m: [f64; 3],
+    /// `[speed][rope]`, m.
+    pub distance_m: [[f64; 3]; 3],
+    /// The learned braking model is in use (else the configured table).
+    pub learned: bool,
 }
 
 /// What the control cycle published for one axis: the registers' values as the
@@ -132,6 +157,9 @@ pub struct AxisLive {
     pub moves_total: u64,
     pub faults_total: [u64; FAULT_CODES],
     pub last_move: Option<LastMove>,
+    /// Daemon uptime when the learned values last changed in this run (a
+    /// lesson or command 4), s; `None`: not since the start.
+    pub learned_changed_s: Option<f64>,
 }
 
 /// Cycle lateness as Prometheus buckets (counts per bucket, not cumulative).
@@ -201,6 +229,8 @@ pub struct AxisCycle {
     pub values: AxisValues,
     /// The planner commands (or may command) motion.
     pub moving: bool,
+    /// The axis's motion profile (`[axes.X] profile`).
+    pub motion: MotionProfile,
     /// The plan of the current or last move.
     pub profile: Option<ProfileKind>,
 }
@@ -231,6 +261,7 @@ struct Open {
     max_sway_deg: f64,
     fault: Option<FaultCode>,
     end_stage: u16,
+    motion: MotionProfile,
     profile: Option<ProfileKind>,
     truncated: bool,
 }
@@ -240,6 +271,8 @@ struct AxisRecorder {
     live: AxisLive,
     open: Option<Open>,
     trace: Vec<TraceSample>,
+    /// `learned.moves` of the last cycle (`None` before the first).
+    learned_moves: Option<u16>,
 }
 
 /// Per-axis move recording plus the live snapshot.
@@ -263,6 +296,7 @@ impl Recorder {
                     },
                     open: None,
                     trace: Vec::with_capacity(TRACE_CAPACITY),
+                    learned_moves: None,
                 })
                 .collect(),
             next_id: 1,
@@ -302,7 +336,9 @@ impl Recorder {
                 if let Some(a) = self.axes.get_mut(i) {
                     let slot = usize::from(code.code()).min(FAULT_CODES - 1);
                     a.live.faults_total[slot] += 1;
-                    if let Some(open) = a.open.as_mut() {
+                    // Only while the motion lasts (this cycle's end of motion
+                    // included: the fault may be what ended it).
+                    if let Some(open) = a.open.as_mut().filter(|o| o.phase == Phase::Moving) {
                         open.fault.get_or_insert(code);
                     }
                 }
@@ -329,12 +365,18 @@ impl Recorder {
                     max_sway_deg: 0.0,
                     fault: None,
                     end_stage: c.values.stage,
+                    motion: c.motion,
                     profile: c.profile,
                     truncated: false,
                 });
                 self.next_id += 1;
             }
             a.live.values = c.values;
+            let moves = c.values.learned.moves;
+            if a.learned_moves.is_some_and(|m| m != moves) {
+                a.live.learned_changed_s = Some(now_s);
+            }
+            a.learned_moves = Some(moves);
             if let Some(mut m) = a.step(now_s, c, omega) {
                 m.axis = i;
                 finished(m);
@@ -432,6 +474,7 @@ impl AxisRecorder {
             duration_s,
             max_sway_deg: open.max_sway_deg,
             residual_sway_deg,
+            motion: open.motion,
             profile: open.profile,
             result,
             trace: self.trace.clone(),

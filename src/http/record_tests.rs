@@ -16,9 +16,11 @@ fn cycle(position_m: f64, speed_ref_mps: f64, stage: Stage, moving: bool) -> Axi
                 delay_s: 0.15,
                 speed_ratio: 1.0,
                 moves: 0,
+                braking: BrakingPreview::default(),
             },
         },
         moving,
+        motion: MotionProfile::Paper,
         profile: Some(ProfileKind::Full),
     }
 }
@@ -130,6 +132,47 @@ fn a_fault_during_the_move_is_its_result_and_is_counted() {
     assert_eq!(a.done.len(), 1);
 }
 
+/// The result is the one the move had when its motion ended: a heartbeat loss
+/// 0.5 s after the arrival is counted for the axis, the move stays arrived
+/// with its error; a fault in the very cycle the motion ends is that move's.
+#[test]
+fn a_fault_after_the_arrival_does_not_change_the_arrived_result() {
+    let mut a = OneAxis::new();
+    let accept = [(0, AxisEvent::MoveAccepted { target_m: 5.0 })];
+    a.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    a.record(0.01, cycle(4.9, 0.1, Stage::Brake, true), &[]);
+    let mut t = 0.02;
+    a.record(t, cycle(4.998, 0.0, Stage::Arrived, false), &[]);
+    let lost = [(0, AxisEvent::Faulted(FaultCode::HeartbeatLost))];
+    while t < 3.0 {
+        t += CYCLE_S;
+        let (stage, ev): (Stage, &[(usize, AxisEvent)]) = if t < 0.5 {
+            (Stage::Arrived, &[])
+        } else if t < 0.5 + CYCLE_S {
+            (Stage::Faulted, &lost)
+        } else {
+            (Stage::Faulted, &[])
+        };
+        a.record(t, cycle(4.998, 0.0, stage, false), ev);
+    }
+    assert_eq!(a.done.len(), 1);
+    let m = &a.done[0];
+    assert_eq!(m.result, MoveResult::Arrived, "{:?}", m.result);
+    assert!((m.error_m - 0.002).abs() < 1e-6, "{}", m.error_m);
+    assert!((m.duration_s - 0.02).abs() < 1e-9, "{}", m.duration_s);
+    assert_eq!(a.r.live().axes[0].faults_total[1], 1);
+
+    // The fault that ends the motion (same cycle) is the move's result.
+    let mut b = OneAxis::new();
+    b.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    b.record(0.01, cycle(1.1, 0.0, Stage::Faulted, false), &lost);
+    b.record(2.0, cycle(1.1, 0.0, Stage::Faulted, false), &[]);
+    assert_eq!(
+        b.done[0].result,
+        MoveResult::Faulted(FaultCode::HeartbeatLost)
+    );
+}
+
 #[test]
 fn a_new_move_during_settling_finishes_the_previous_one() {
     let mut a = OneAxis::new();
@@ -188,4 +231,26 @@ fn lateness_buckets_and_snapshot_copy() {
     assert_eq!(dst.axes.len(), 2);
     assert_eq!(dst.axes.capacity(), cap);
     assert_eq!(&dst, r.live());
+}
+
+/// The learned values' last change is stamped with the uptime of the cycle
+/// whose move count differs from the one before; the first cycle (a state
+/// restored at start) is not a change.
+#[test]
+fn the_learned_change_is_stamped_when_the_move_count_changes() {
+    let mut a = OneAxis::new();
+    let with_moves = |moves: u16| {
+        let mut c = cycle(1.0, 0.0, Stage::Idle, false);
+        c.values.learned.moves = moves;
+        c
+    };
+    a.record(0.0, with_moves(5), &[]);
+    a.record(0.01, with_moves(5), &[]);
+    assert_eq!(a.r.live().axes[0].learned_changed_s, None);
+    a.record(0.02, with_moves(6), &[]);
+    a.record(0.03, with_moves(6), &[]);
+    assert_eq!(a.r.live().axes[0].learned_changed_s, Some(0.02));
+    // Command 4: back to 0.
+    a.record(0.04, with_moves(0), &[]);
+    assert_eq!(a.r.live().axes[0].learned_changed_s, Some(0.04));
 }
