@@ -288,7 +288,7 @@ mod tests {
             AxisInputs, ControllerOutputs, PlcInputs, RegisterBank, SharedImage,
         };
         let moved = "[registers]\nword_order = \"low_first\"\nbase_address = 400\n\
-                     [registers.addresses]\n\"trolley.target\" = 9000\n\"controller.status\" = 401\n";
+                     [registers.addresses]\n\"trolley.target\" = 9000\n\"controller.status\" = 9010\n";
         for cfg in [
             crane_core::config::Config::default(),
             crane_core::config::from_toml_str(moved).expect("config"),

@@ -94,19 +94,7 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::CheckConfig { file } => {
             let cfg = load(Some(&file))?;
             let map = RegisterMap::from_config(&cfg);
-            let span = map.span();
-            println!(
-                "{}: valid ({} axes, listen {}, console {}, {} fields in registers {}..={})",
-                file.display(),
-                cfg.axes.len(),
-                cfg.server.listen,
-                cfg.http
-                    .listen
-                    .map_or_else(|| "disabled".to_string(), |a| a.to_string()),
-                map.fields().len(),
-                span.start,
-                span.end.saturating_sub(1)
-            );
+            print!("{}", check_config_report(&file, &cfg, &map));
             Ok(ExitCode::SUCCESS)
         }
         Command::Map { config, format } => {
@@ -151,6 +139,47 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `n thing` or `n things`.
+fn count(n: usize, singular: &str, plural: &str) -> String {
+    format!("{n} {}", if n == 1 { singular } else { plural })
+}
+
+/// What `check-config` prints for a valid file: one summary line, then every
+/// field whose address differs from the default layout (a PLC program mapped
+/// to the default map would read or write the wrong field there).
+fn check_config_report(file: &std::path::Path, cfg: &Config, map: &RegisterMap) -> String {
+    let span = map.span();
+    let mut out = format!(
+        "{}: valid ({}, listen {}, console {}, {} in registers {}..={})\n",
+        file.display(),
+        count(cfg.axes.len(), "axis", "axes"),
+        cfg.server.listen,
+        cfg.http
+            .listen
+            .map_or_else(|| "disabled".to_string(), |a| a.to_string()),
+        count(map.fields().len(), "field", "fields"),
+        span.start,
+        span.end.saturating_sub(1)
+    );
+    let base = cfg.registers.base_address;
+    if base != 0 {
+        out += &format!(
+            "registers.base_address = {base}: every default address is {base} above the one it has with base_address = 0\n"
+        );
+    }
+    let moved = map.moved_fields();
+    if !moved.is_empty() {
+        out += &format!(
+            "{} moved by [registers.addresses] (default address -> configured):\n",
+            count(moved.len(), "field", "fields")
+        );
+        for m in &moved {
+            out += &format!("  {}: {} -> {}\n", m.name, m.default_address, m.address);
+        }
+    }
+    out
 }
 
 /// Logs go to stderr (journald under systemd); colours only on a terminal;

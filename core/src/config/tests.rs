@@ -373,7 +373,7 @@ fn register_rules() {
         "overlaps \"trolley.position\"",
     );
     let c =
-        from_toml_str("[registers.addresses]\n\"trolley.position\" = 1\n\"plc.heartbeat\" = 500")
+        from_toml_str("[registers.addresses]\n\"trolley.position\" = 100\n\"plc.heartbeat\" = 500")
             .unwrap();
     assert_eq!(c.registers.addresses.len(), 2);
 }

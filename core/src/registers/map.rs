@@ -11,6 +11,16 @@ use crate::config::{Config, WordOrder};
 
 pub use crate::contract::{layout, Access, Field, FieldType};
 
+/// A field not at its default address: `check-config` lists these.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MovedField {
+    pub name: String,
+    /// Its address in the automatic layout from `registers.base_address`.
+    pub default_address: u16,
+    /// Where `[registers.addresses]` put it.
+    pub address: u16,
+}
+
 /// The register map the daemon serves.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RegisterMap {
@@ -19,6 +29,7 @@ pub struct RegisterMap {
     word_order: WordOrder,
     axes: Vec<String>,
     span: Range<u32>,
+    base_address: u16,
 }
 
 impl RegisterMap {
@@ -47,6 +58,7 @@ impl RegisterMap {
             word_order: config.registers.word_order,
             axes,
             span: start..end,
+            base_address: config.registers.base_address,
         })
     }
 
@@ -68,6 +80,20 @@ impl RegisterMap {
     /// Axis names in map order (= config order, by name).
     pub fn axes(&self) -> &[String] {
         &self.axes
+    }
+
+    /// The fields whose address differs from their default address (the
+    /// automatic layout of the same axes from `registers.base_address`), in
+    /// address order: exactly the fields `[registers.addresses]` moved.
+    pub fn moved_fields(&self) -> Vec<MovedField> {
+        crate::contract::layout::moved_fields(&self.axes, self.base_address, &self.fields)
+            .into_iter()
+            .map(|(name, default_address, address)| MovedField {
+                name,
+                default_address,
+                address,
+            })
+            .collect()
     }
 
     /// Word addresses of `names`' fields, in order (missing names skipped).

@@ -19,7 +19,7 @@ pub mod views;
 pub use bank::{RegisterBank, RequestError};
 pub use codec::Value;
 pub use image::SharedImage;
-pub use map::{Access, Field, FieldType, RegisterMap};
+pub use map::{Access, Field, FieldType, MovedField, RegisterMap};
 pub use views::{AxisInputs, AxisOutputs, ControllerOutputs, PlcInputs};
 
 #[cfg(test)]

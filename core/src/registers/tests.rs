@@ -108,19 +108,35 @@ fn every_interface_field_is_present_with_its_type_access_and_unit() {
 }
 
 #[test]
-fn explicit_addresses_move_fields_and_the_rest_skip_them() {
-    let c = from_toml_str("[registers]\nbase_address = 1000\n[registers.addresses]\n\"controller.heartbeat\" = 1003\n\"trolley.position\" = 40000\n").unwrap();
+fn explicit_addresses_move_only_the_fields_they_name() {
+    let c = from_toml_str("[registers]\nbase_address = 1000\n[registers.addresses]\n\"controller.heartbeat\" = 2000\n\"trolley.position\" = 40000\n").unwrap();
     let map = RegisterMap::from_config(&c);
     let addr = |n: &str| map.field(n).unwrap().address;
     assert_eq!(addr("plc.heartbeat"), 1000);
-    assert_eq!(addr("controller.heartbeat"), 1003);
-    assert_eq!(addr("bridge.position"), 1004, "skips the occupied 1003");
+    assert_eq!(addr("controller.heartbeat"), 2000);
+    assert_eq!(addr("bridge.position"), 1003, "keeps its default address");
     assert_eq!(addr("trolley.position"), 40000);
+    assert_eq!(addr("trolley.target"), 1011, "keeps its default address");
     assert_eq!(
-        addr("trolley.target"),
-        1010,
-        "automatic fields stay contiguous"
+        addr("controller.status"),
+        1016,
+        "the field after a moved one stays"
     );
+    let moved: Vec<_> = map
+        .moved_fields()
+        .into_iter()
+        .map(|m| (m.name, m.default_address, m.address))
+        .collect();
+    assert_eq!(
+        moved,
+        [
+            ("controller.heartbeat".to_string(), 1015, 2000),
+            ("trolley.position".to_string(), 1009, 40000)
+        ]
+    );
+    assert!(RegisterMap::from_config(&Config::default())
+        .moved_fields()
+        .is_empty());
     let fields = map.fields();
     for (i, a) in fields.iter().enumerate() {
         for b in &fields[i + 1..] {
@@ -137,6 +153,8 @@ fn explicit_addresses_move_fields_and_the_rest_skip_them() {
     let img = SharedImage::new(map);
     assert_eq!(img.read(20000, 1), Err(RequestError::IllegalDataAddress));
     assert_eq!(img.read(999, 1), Err(RequestError::IllegalDataAddress));
+    // Where a moved field was is a hole, not part of the map.
+    assert_eq!(img.read(1009, 1), Err(RequestError::IllegalDataAddress));
     assert!(img.read(40000, 2).is_ok());
     assert_eq!(img.read(39999, 2), Err(RequestError::IllegalDataAddress));
     img.write(40000, &super::codec::encode_f32(12.5, WordOrder::HighFirst))
@@ -334,7 +352,7 @@ mod layout_props {
         #![proptest_config(proptest_config(500, 0x1A70_0017))]
         /// Any base and explicit placement either fails with a reason or
         /// yields every field once, in u16 space, without overlaps, explicit
-        /// fields where asked.
+        /// fields where asked and every other field at its default address.
         #[test]
         fn layout_is_complete_and_disjoint_or_refused(
             base in prop_oneof![0u16..200, 65_400u16..=65_535],
@@ -360,6 +378,10 @@ mod layout_props {
                         prop_assert!(f.range().end <= 65_536);
                         if let Some(&a) = explicit.get(&f.name) {
                             prop_assert_eq!(f.address, a);
+                        } else {
+                            // Not named: at its default address (from `base`).
+                            let d = all.iter().find(|g| g.name == f.name).map(|g| g.address);
+                            prop_assert_eq!(d.map(|d| u32::from(d) + u32::from(base)), Some(u32::from(f.address)));
                         }
                     }
                 }
