@@ -167,6 +167,8 @@ impl Config {
 }
 
 #[cfg(test)]
+mod commissioning_tests;
+#[cfg(test)]
 mod learning_tests;
 #[cfg(test)]
 mod tests;

@@ -91,7 +91,7 @@ fn file_values_override_the_default() {
 
 #[test]
 fn file_axes_replace_the_default_axes_and_are_ordered_by_name() {
-    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02]]\nbraking_table_rope_length = 3.0\nposition_limits = [-1.0, 10.0]\n";
+    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02], [0.12, 0.024]]\nbraking_table_rope_length = 3.0\nposition_limits = [-1.0, 10.0]\n";
     let c = from_toml_str(&format!("[axes.zeta]\n{axis}[axes.alpha]\n{axis}")).unwrap();
     let names: Vec<_> = c.axes.iter().map(|a| a.name.as_str()).collect();
     assert_eq!(names, ["alpha", "zeta"]);
@@ -319,7 +319,7 @@ fn server_rules() {
 
 #[test]
 fn axis_name_and_count_rules() {
-    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02]]\nbraking_table_rope_length = 3.0\nposition_limits = [0.0, 10.0]\n";
+    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02], [0.12, 0.024]]\nbraking_table_rope_length = 3.0\nposition_limits = [0.0, 10.0]\n";
     for bad in [
         "Trolley",
         "1st",
@@ -472,7 +472,9 @@ fn stand_ins_raise_no_problems_of_their_own() {
     // compared with v_min.
     let e = err(&format!(
         "[control]\ncycle_ms = \"x\"\nheartbeat_timeout_ms = 5\n{}",
-        axis_with("trolley", "v_min", "2.0").replace("v_max = 1.0\n", "")
+        axis_with("trolley", "v_min", "2.0")
+            .replace("v_max = 1.0\n", "")
+            .replace("[[0.08, 0.017], [0.15, 0.03]]", "[[1.5, 0.5], [2.5, 0.9]]")
     ));
     assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
     assert!(

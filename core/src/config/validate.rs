@@ -382,23 +382,7 @@ fn validate_axis(
             ),
         );
     }
-    let mut points = Vec::new();
-    for (i, pt) in a.braking_table.iter().enumerate() {
-        match pt.as_slice() {
-            &[v, d] => points.push((v, d)),
-            _ => p.push(
-                k("braking_table"),
-                format!("point {i} must be [v_b, d_b], got {} values", pt.len()),
-            ),
-        }
-    }
-    let table = match BrakingTable::new(points) {
-        Ok(t) => Some(t),
-        Err(e) => {
-            p.push(k("braking_table"), e.to_string());
-            None
-        }
-    };
+    let table = braking_table(p, &k("braking_table"), &a.braking_table, a.v_min);
     let limits = p.limits(&k("position_limits"), &a.position_limits, false);
     if !(a.position_noise_m.is_finite() && a.position_noise_m >= 0.0) {
         p.push(
@@ -465,6 +449,93 @@ fn validate_axis(
             }
         }
         _ => None,
+    }
+}
+
+/// The braking table's rows, checked as a commissioning engineer measures
+/// them (rows counted from 1): each `[v_b, d_b]` finite and > 0, at least two
+/// rows (the planner interpolates between rows, and one point cannot say how
+/// the distance grows with the speed), v_b strictly increasing, d_b never
+/// falling as v_b rises (a faster brake never stops shorter: a falling row is
+/// a measuring or typing error), and the rows covering `v_min`: every move
+/// that reaches the creep speed brakes from v_min (both profiles), so its
+/// distance must be measured, not extrapolated. Moves too short to reach
+/// v_min brake from below it, extrapolated from the first two rows (≥ 0).
+fn braking_table(
+    p: &mut Problems,
+    key: &str,
+    rows: &[Vec<f64>],
+    v_min: f64,
+) -> Option<BrakingTable> {
+    let before = p.0.len();
+    let mut points: Vec<(f64, f64)> = Vec::new();
+    for (i, row) in rows.iter().enumerate() {
+        let n = i + 1;
+        let &[v, d] = row.as_slice() else {
+            p.push(
+                key,
+                format!("row {n} must be [v_b, d_b], got {} values", row.len()),
+            );
+            continue;
+        };
+        if !(v.is_finite() && d.is_finite() && v > 0.0 && d > 0.0) {
+            p.push(
+                key,
+                format!("row {n}: v_b and d_b must be finite and > 0, got [{v:?}, {d:?}]"),
+            );
+            continue;
+        }
+        if let Some(&(pv, pd)) = points.last() {
+            if v <= pv {
+                p.push(
+                    key,
+                    format!(
+                        "row {n}: v_b {v:?} m/s must be above row {}'s {pv:?} m/s (rows in increasing v_b, each speed once)",
+                        n - 1
+                    ),
+                );
+            } else if d < pd {
+                p.push(
+                    key,
+                    format!(
+                        "row {n}: d_b {d:?} m at {v:?} m/s is below row {}'s {pd:?} m at {pv:?} m/s: the braking distance cannot shrink as the speed rises (re-measure that row, or check it is [v_b, d_b])",
+                        n - 1
+                    ),
+                );
+            }
+        }
+        points.push((v, d));
+    }
+    if rows.len() < 2 {
+        p.push(
+            key,
+            format!(
+                "has {} row{}, at least 2 are needed: measure d_b at v_min and at speeds around it (e.g. [[0.08, 0.017], [0.10, 0.020], [0.12, 0.024]] for v_min = 0.1)",
+                rows.len(),
+                if rows.len() == 1 { "" } else { "s" }
+            ),
+        );
+    }
+    if let (Some(&(lo, _)), Some(&(hi, _))) = (points.first(), points.last()) {
+        if v_min.is_finite() && !(lo..=hi).contains(&v_min) && p.0.len() == before {
+            p.push(
+                key,
+                format!(
+                    "covers v_b {lo:?} to {hi:?} m/s but not v_min = {v_min:?} m/s, the speed the planner brakes from: add rows at and around v_min (or set v_min inside the table)"
+                ),
+            );
+        }
+    }
+    if p.0.len() > before {
+        return None;
+    }
+    match BrakingTable::new(points) {
+        Ok(t) => Some(t),
+        // Not reached: every rule `new` checks was checked above.
+        Err(e) => {
+            p.push(key, e.to_string());
+            None
+        }
     }
 }
 

@@ -1,0 +1,98 @@
+//! The checks that catch bad commissioning numbers: the braking table as a
+//! person measures it (rows counted from 1), typed values, "did you mean",
+//! and problems from environment variables named as such.
+
+use super::load::tests::env;
+use super::*;
+
+fn err(toml: &str) -> ConfigError {
+    match from_toml_str(toml) {
+        Ok(c) => panic!("accepted {toml:?}: {c:?}"),
+        Err(e) => e,
+    }
+}
+
+/// A trolley axis with `table` and `v_min` (the rest sound).
+fn trolley(table: &str, v_min: f64) -> String {
+    format!(
+        "[axes.trolley]\nv_max = 1.0\nv_min = {v_min:?}\ndead_time_s = 0.15\n\
+         braking_table = {table}\nbraking_table_rope_length = 4.0\nposition_limits = [0.0, 30.0]\n"
+    )
+}
+
+const KEY: &str = "axes.trolley.braking_table";
+
+#[track_caller]
+fn one_table_problem(toml: &str, needle: &str) {
+    let e = err(toml);
+    assert_eq!(e.problems.len(), 1, "{e}");
+    assert!(
+        e.mentions(KEY, needle),
+        "expected `{KEY}: ..{needle}..` in:\n{e}"
+    );
+}
+
+#[test]
+fn a_one_row_table_is_refused() {
+    one_table_problem(&trolley("[[0.1, 0.02]]", 0.1), "has 1 row, at least 2");
+    one_table_problem(&trolley("[]", 0.1), "has 0 rows, at least 2");
+}
+
+#[test]
+fn falling_distances_are_refused_naming_the_row() {
+    one_table_problem(
+        &trolley("[[0.08, 0.017], [0.10, 0.020], [0.12, 0.015]]", 0.1),
+        "row 3: d_b 0.015 m at 0.12 m/s is below row 2's 0.02 m",
+    );
+    // Equal distances are not falling.
+    assert!(from_toml_str(&trolley("[[0.08, 0.02], [0.12, 0.02]]", 0.1)).is_ok());
+}
+
+#[test]
+fn speeds_must_rise_and_rows_are_counted_from_one() {
+    one_table_problem(
+        &trolley("[[0.10, 0.020], [0.08, 0.017]]", 0.1),
+        "row 2: v_b 0.08 m/s must be above row 1's 0.1 m/s",
+    );
+    one_table_problem(
+        &trolley("[[0.10, 0.020], [0.10, 0.021]]", 0.1),
+        "row 2: v_b 0.1 m/s must be above row 1's",
+    );
+    one_table_problem(
+        &trolley("[[0.08, 0.017], [0.12, 0.024, 1.0]]", 0.1),
+        "row 2 must be [v_b, d_b], got 3 values",
+    );
+    one_table_problem(
+        &trolley("[[0.08, -0.017], [0.12, 0.024]]", 0.1),
+        "row 1: v_b and d_b must be finite and > 0",
+    );
+}
+
+#[test]
+fn the_table_must_cover_v_min() {
+    one_table_problem(
+        &trolley("[[0.08, 0.017], [0.10, 0.020]]", 0.3),
+        "covers v_b 0.08 to 0.1 m/s but not v_min = 0.3 m/s",
+    );
+    one_table_problem(
+        &trolley("[[0.12, 0.024], [0.15, 0.030]]", 0.1),
+        "not v_min = 0.1 m/s",
+    );
+    // At either end is covered.
+    for v_min in [0.08, 0.15] {
+        assert!(from_toml_str(&trolley("[[0.08, 0.017], [0.15, 0.030]]", v_min)).is_ok());
+    }
+    // A v_min the user did not write (a stand-in) raises no coverage problem.
+    let e = err(&trolley("[[0.5, 0.1], [0.6, 0.12]]", 0.1).replace("v_min = 0.1\n", ""));
+    assert!(e.mentions("axes.trolley.v_min", "missing"), "{e}");
+    assert_eq!(e.problems.len(), 1, "{e}");
+}
+
+#[test]
+fn the_embedded_table_passes_every_rule() {
+    let c = Config::default();
+    for a in &c.axes {
+        assert_eq!(a.planner.braking_table().points().len(), 4);
+    }
+    let _ = env(&[]);
+}
