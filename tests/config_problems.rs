@@ -89,7 +89,7 @@ rope_length_limits = [0.5, 300.0, 2.0]   # shape
             "server.reserved_for_writers:",
             "below server.max_connections (8)",
         ),
-        ("control.cycle_ms:", "invalid type"),
+        ("control.cycle_ms:", "must be an integer"),
         ("hoist.rope_length_limits:", "[min, max]"),
         ("registers.addresses.\"trolley.target\":", "overlaps"),
     ] {

@@ -62,7 +62,10 @@ fn bad_learning_values_are_refused() {
     let e = from_toml_str("[learning]\nenable = true\n").unwrap_err();
     assert!(e.mentions("learning", "unknown field `enable`"), "{e}");
     let e = from_toml_str("[learning]\nenabled = \"maybe\"\n").unwrap_err();
-    assert!(e.mentions("learning.enabled", "invalid type"), "{e}");
+    assert!(
+        e.mentions("learning.enabled", "must be true or false"),
+        "{e}"
+    );
     let e = from_toml_str("[learning]\nstate_dir = \" /var/lib/x\"\n").unwrap_err();
     assert!(e.mentions("learning.state_dir", "blanks"), "{e}");
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 use super::collect::{about_stand_in, deserialize_all};
 use super::error::{ConfigError, Problem};
 use super::raw::RawConfig;
+use super::types;
 use super::validate::validate;
 use super::Config;
 
@@ -62,9 +63,15 @@ pub fn from_toml_str(s: &str) -> Result<Config, ConfigError> {
 fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Config, ConfigError> {
     let mut problems = Vec::new();
     let mut replaces_axes = false;
+    // Values of the wrong TOML type in the file (the `config` crate would
+    // convert them leniently).
+    let mut type_problems = Vec::new();
     if let Some((name, text)) = file {
         match text.parse::<toml::Table>() {
-            Ok(table) => replaces_axes = table.contains_key("axes"),
+            Ok(table) => {
+                replaces_axes = table.contains_key("axes");
+                type_problems = types::problems(&table, &types::schema::<RawConfig>());
+            }
             Err(e) => return Err(ConfigError::single(name, toml_error(text, &e))),
         }
     }
@@ -136,7 +143,7 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
             raw.learning.state_dir = state_directory;
         }
         match validate(raw) {
-            Ok(cfg) if problems.is_empty() => return Ok(cfg),
+            Ok(cfg) if problems.is_empty() && type_problems.is_empty() => return Ok(cfg),
             Ok(_) => {}
             Err(e) => problems.extend(
                 e.problems
@@ -145,6 +152,14 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
             ),
         }
     }
+    // A mistyped value the `config` crate also refused is reported once, as
+    // the type check words it.
+    problems.retain(|p| {
+        !type_problems
+            .iter()
+            .any(|t| p.key == t.key || p.key.split('[').next() == Some(t.key.as_str()))
+    });
+    problems.extend(type_problems);
     // One table's problems together, in a stable order.
     problems.sort_by(|a, b| a.key.cmp(&b.key));
     // Non-empty: `raw` is `None` only after a problem, validation passes

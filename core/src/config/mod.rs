@@ -19,6 +19,7 @@ mod collect;
 mod error;
 mod load;
 pub mod raw;
+mod types;
 mod validate;
 
 pub use error::{ConfigError, Problem};

@@ -126,7 +126,7 @@ fn typos_in_several_sections_are_all_reported() {
             .replace("[axes.bridge]\n", "[axes.bridge]\nv_mx = 2\n")
     ));
     assert!(e.mentions("server", "unknown field `listn`"), "{e}");
-    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
     assert!(e.mentions("axes.bridge", "unknown field `v_mx`"), "{e}");
     assert!(
         e.problems.iter().any(|p| p.key.starts_with("axes.trolley")),
@@ -449,7 +449,7 @@ fn five_different_problems_give_five_lines() {
         e.mentions("server", "unknown field `max_conections`"),
         "{e}"
     );
-    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
     assert!(e.mentions("hoist.rope_length_limits", "below max"), "{e}");
     assert!(
         e.mentions("axes.trolley.dead_time_s", "required key missing"),
@@ -476,7 +476,7 @@ fn stand_ins_raise_no_problems_of_their_own() {
             .replace("v_max = 1.0\n", "")
             .replace("[[0.08, 0.017], [0.15, 0.03]]", "[[1.5, 0.5], [2.5, 0.9]]")
     ));
-    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
     assert!(
         e.mentions("axes.trolley.v_max", "required key missing"),
         "{e}"
