@@ -205,13 +205,19 @@ fn at(key: String, msg: String, origin: Option<String>) -> (Problem, Repair) {
         .and_then(|r| r.split_once('`'))
         .map(|(f, _)| f.to_string())
     {
+        let expected = msg.split_once(", expected ").map_or("", |(_, e)| e);
+        let hint = crate::contract::layout::did_you_mean(&field, quoted(expected));
         if key.is_empty() {
-            let expected = msg.split_once(", expected ").map_or("", |(_, e)| e);
-            return (
-                Problem::new(&field, format!("unknown section (expected {expected})")),
-                Repair::Remove(field),
-            );
+            let msg = match hint {
+                Some(m) => format!("unknown section (did you mean [{m}]?)"),
+                None => format!("unknown section (expected {expected})"),
+            };
+            return (Problem::new(&field, msg), Repair::Remove(field));
         }
+        let msg = match hint {
+            Some(m) => format!("unknown field `{field}` (did you mean `{m}`?)"),
+            None => msg,
+        };
         let path = format!("{key}.{field}");
         return (Problem::new(key, msg), Repair::Remove(path));
     }
@@ -224,6 +230,11 @@ fn at(key: String, msg: String, origin: Option<String>) -> (Problem, Repair) {
     }
     let field = field_of(&key);
     (Problem::new(key, msg), Repair::StandIn(field))
+}
+
+/// The words in backticks of serde's "expected one of `a`, `b`".
+fn quoted(text: &str) -> impl Iterator<Item = &str> {
+    text.split('`').skip(1).step_by(2)
 }
 
 /// The key holding a list element's value: `a.b[2][0]` → `a.b`.

@@ -94,5 +94,44 @@ fn the_embedded_table_passes_every_rule() {
     for a in &c.axes {
         assert_eq!(a.planner.braking_table().points().len(), 4);
     }
-    let _ = env(&[]);
+}
+
+#[test]
+fn unknown_keys_get_a_did_you_mean() {
+    let e = err("[control]\ncycle_mss = 10\n");
+    assert_eq!(
+        e.to_string(),
+        "control: unknown field `cycle_mss` (did you mean `cycle_ms`?)"
+    );
+    let e = err("[contrl]\ncycle_ms = 10\n");
+    assert_eq!(
+        e.to_string(),
+        "contrl: unknown section (did you mean [control]?)"
+    );
+    let e = err(&format!(
+        "{}v_mx = 1.0\n",
+        trolley("[[0.08, 0.017], [0.12, 0.024]]", 0.1)
+    ));
+    assert!(
+        e.mentions(
+            "axes.trolley",
+            "unknown field `v_mx` (did you mean `v_max`?)"
+        ),
+        "{e}"
+    );
+    // Nothing close: the keys that exist are listed instead.
+    let e = err("[control]\nspeed = 10\n");
+    assert!(e.mentions("control", "expected one of `cycle_ms`"), "{e}");
+}
+
+#[test]
+fn a_quoted_number_in_the_file_is_refused_but_not_in_the_environment() {
+    let e = err("[control]\ncycle_ms = \"10\"\n");
+    assert_eq!(
+        e.to_string(),
+        "control.cycle_ms: must be an integer, got the string \"10\" \
+         (a number in quotes is text in TOML: write 10 without the quotes)"
+    );
+    let c = load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MS", "20")])).unwrap();
+    assert_eq!(c.control.cycle, std::time::Duration::from_millis(20));
 }

@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::collect::{about_stand_in, deserialize_all};
+use super::env_names::{self, env_keys};
 use super::error::{ConfigError, Problem};
 use super::raw::RawConfig;
 use super::types;
@@ -66,10 +67,16 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
     // Values of the wrong TOML type in the file (the `config` crate would
     // convert them leniently).
     let mut type_problems = Vec::new();
+    let mut file_sections = std::collections::BTreeSet::new();
+    let mut axes = std::collections::BTreeSet::new();
     if let Some((name, text)) = file {
         match text.parse::<toml::Table>() {
             Ok(table) => {
                 replaces_axes = table.contains_key("axes");
+                file_sections = table.keys().cloned().collect();
+                if let Some(toml::Value::Table(a)) = table.get("axes") {
+                    axes.extend(a.keys().cloned());
+                }
                 type_problems = types::problems(&table, &types::schema::<RawConfig>());
             }
             Err(e) => return Err(ConfigError::single(name, toml_error(text, &e))),
@@ -78,6 +85,12 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
 
     let default =
         default_layer(replaces_axes).map_err(|m| ConfigError::single("default.toml", m))?;
+    if let Ok(t) = default.parse::<toml::Table>() {
+        if let Some(toml::Value::Table(a)) = t.get("axes") {
+            axes.extend(a.keys().cloned());
+        }
+    }
+    let ours = env_keys(env.keys(), ENV_PREFIX);
 
     // Variables that look meant for us but miss the `__` separator would be
     // silently ignored by the source; say so instead.
@@ -86,8 +99,8 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
         let upper = k.to_ascii_uppercase();
         if upper.starts_with(ENV_PREFIX) && !upper.starts_with(&pattern) {
             problems.push(Problem::new(
-                k.clone(),
-                format!("environment variable ignored: use {pattern}<SECTION>__<KEY>"),
+                env_names::label(k),
+                format!("ignored: use {pattern}<SECTION>__<KEY>"),
             ));
         }
     }
@@ -160,6 +173,7 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
             .any(|t| p.key == t.key || p.key.split('[').next() == Some(t.key.as_str()))
     });
     problems.extend(type_problems);
+    let mut problems = env_names::attribute(problems, &ours, &file_sections, &axes);
     // One table's problems together, in a stable order.
     problems.sort_by(|a, b| a.key.cmp(&b.key));
     // Non-empty: `raw` is `None` only after a problem, validation passes
@@ -277,21 +291,54 @@ pub(super) mod tests {
     }
 
     #[test]
-    fn env_typos_are_refused() {
+    fn env_typos_are_refused_naming_the_variable() {
         let e =
             load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MSS", "20")])).unwrap_err();
-        assert!(e.mentions("control", "unknown field `cycle_mss`"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "CRANE_PLANNER__CONTROL__CYCLE_MSS (environment variable): unknown field `cycle_mss` (did you mean `cycle_ms`?)"
+        );
         let e = load_with_env(None, env(&[("CRANE_PLANNER_CONTROL__CYCLE_MS", "20")])).unwrap_err();
         assert!(
-            e.mentions("CRANE_PLANNER_CONTROL__CYCLE_MS", "ignored"),
+            e.mentions(
+                "CRANE_PLANNER_CONTROL__CYCLE_MS (environment variable)",
+                "ignored"
+            ),
             "{e}"
         );
         let e =
             load_with_env(None, env(&[("CRANE_PLANNER__AXES__TROLLY__V_MAX", "0.5")])).unwrap_err();
-        assert!(e.mentions("axes.trolly.v_min", "missing"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "CRANE_PLANNER__AXES__TROLLY__V_MAX (environment variable): names axis `trolly`, \
+             which the configuration does not define (axes: bridge, trolley; did you mean `trolley`?)"
+        );
         let e =
             load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MS", "fast")])).unwrap_err();
-        assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "CRANE_PLANNER__CONTROL__CYCLE_MS (environment variable): invalid type: string \"fast\", expected an integer"
+        );
+        let e = load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MS", "0")])).unwrap_err();
+        assert!(
+            e.mentions(
+                "CRANE_PLANNER__CONTROL__CYCLE_MS (environment variable)",
+                "must be in 1..=1000"
+            ),
+            "{e}"
+        );
+        let e = load_with_env(None, env(&[("CRANE_PLANNER__CONTRL__CYCLE_MS", "5")])).unwrap_err();
+        assert!(
+            e.mentions(
+                "CRANE_PLANNER__CONTRL__CYCLE_MS (environment variable)",
+                "did you mean [control]?"
+            ),
+            "{e}"
+        );
+        // The same mistake in the file is named by its key.
+        let (_dir, p) = config_file("[control]\ncycle_ms = 0\n");
+        let e = load_with_env(Some(&p), HashMap::new()).unwrap_err();
+        assert!(e.mentions("control.cycle_ms", "must be in 1..=1000"), "{e}");
     }
 
     #[test]

@@ -16,6 +16,7 @@
 //! `key: problem` line each.
 
 mod collect;
+mod env_names;
 mod error;
 mod load;
 pub mod raw;
