@@ -25,10 +25,12 @@ use crane_core::registers::{RegisterMap, SharedImage};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
-    #[error("cannot listen on {addr}: {source}")]
+    /// Self-contained (the OS error in the message, not as a `source`): the
+    /// binary prints the error chain, which would repeat it.
+    #[error("cannot listen on {addr}: {error}")]
     Bind {
         addr: SocketAddr,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("signal handler: {0}")]
     Signal(std::io::Error),
@@ -43,7 +45,7 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     let addr = cfg.server.listen;
     let listener = TcpListener::bind(addr)
         .await
-        .map_err(|source| DaemonError::Bind { addr, source })?;
+        .map_err(|error| DaemonError::Bind { addr, error })?;
     let local = listener.local_addr().unwrap_or(addr);
     // Handlers before "listening on": a supervisor (or test) that signals as
     // soon as it reads that line must not hit the default action (exit).

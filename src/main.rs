@@ -28,15 +28,17 @@ enum Command {
         /// TOML config file (default: the embedded configuration).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Override `server.listen`.
-        #[arg(long)]
-        listen: Option<SocketAddr>,
+        /// Override `server.listen`: IP:port, or a host name and port
+        /// (`localhost:5020`, resolved once at start).
+        #[arg(long, value_name = "HOST:PORT", value_parser = parse_listen)]
+        listen: Option<Resolved>,
         /// Override `http.listen` (the read-only console); "" disables it.
         #[arg(long, value_name = "HOST:PORT", value_parser = parse_http_listen)]
         http: Option<HttpListen>,
-        /// Override `learning.state_dir`: where the learned state is kept.
-        #[arg(long, value_name = "DIR")]
-        state_dir: Option<PathBuf>,
+        /// Override `learning.state_dir`: where the learned state is kept;
+        /// "" = in memory only, as `state_dir = ""`.
+        #[arg(long, value_name = "DIR", value_parser = parse_state_dir)]
+        state_dir: Option<StateDir>,
     },
     /// Validate a config file: exit 0 when valid, else print every problem.
     CheckConfig { file: PathBuf },
@@ -55,18 +57,73 @@ enum Format {
     Markdown,
 }
 
-/// `--http`: an address, or "" for none.
-#[derive(Clone, Copy)]
-struct HttpListen(Option<SocketAddr>);
+/// A `HOST:PORT` argument resolved to the address that is bound.
+#[derive(Clone)]
+struct Resolved {
+    addr: SocketAddr,
+    /// What was given and what it resolved to, when that was a host name
+    /// (logged at start, so it is clear what is bound).
+    note: Option<String>,
+}
+
+/// `IP:port` as is; `host:port` resolved (IPv4 first: PLCs speak IPv4, and
+/// `localhost` often resolves to `::1` first, which an IPv4 client cannot
+/// reach).
+fn parse_listen(s: &str) -> Result<Resolved, String> {
+    let t = s.trim();
+    if let Ok(addr) = t.parse::<SocketAddr>() {
+        return Ok(Resolved { addr, note: None });
+    }
+    let bad = || format!("must be HOST:PORT (e.g. 127.0.0.1:5020 or localhost:5020), got {s:?}");
+    let (host, port) = t.rsplit_once(':').ok_or_else(bad)?;
+    if host.is_empty() || port.parse::<u16>().is_err() {
+        return Err(bad());
+    }
+    let mut all: Vec<SocketAddr> = std::net::ToSocketAddrs::to_socket_addrs(t)
+        .map_err(|e| format!("cannot resolve {host:?}: {e}"))?
+        .collect();
+    all.dedup();
+    let addr = all
+        .iter()
+        .find(|a| a.is_ipv4())
+        .or_else(|| all.first())
+        .copied()
+        .ok_or_else(|| format!("{host:?} resolves to no address"))?;
+    let others: Vec<String> = all
+        .iter()
+        .filter(|a| **a != addr)
+        .map(ToString::to_string)
+        .collect();
+    let also = if others.is_empty() {
+        String::new()
+    } else {
+        format!("; not bound: {}", others.join(", "))
+    };
+    Ok(Resolved {
+        addr,
+        note: Some(format!("{t} resolves to {addr}, which is bound{also}")),
+    })
+}
+
+/// `--http`: an address (or host name), or "" for none.
+#[derive(Clone)]
+struct HttpListen(Option<Resolved>);
 
 fn parse_http_listen(s: &str) -> Result<HttpListen, String> {
     match s.trim() {
         "" => Ok(HttpListen(None)),
-        t => t
-            .parse()
-            .map(|a| HttpListen(Some(a)))
-            .map_err(|_| format!("must be HOST:PORT (e.g. 127.0.0.1:9020) or \"\", got {s:?}")),
+        t => parse_listen(t)
+            .map(|r| HttpListen(Some(r)))
+            .map_err(|e| format!("{e}, or \"\" to disable the console")),
     }
+}
+
+/// `--state-dir`: a directory, or "" for in memory only.
+#[derive(Clone)]
+struct StateDir(Option<PathBuf>);
+
+fn parse_state_dir(s: &str) -> Result<StateDir, String> {
+    Ok(StateDir((!s.is_empty()).then(|| PathBuf::from(s))))
 }
 
 fn main() -> ExitCode {
@@ -113,21 +170,37 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             state_dir,
         } => {
             let mut cfg = load(config.as_deref())?;
-            if let Some(addr) = listen {
-                cfg.server.listen = addr;
+            let mut notes = Vec::new();
+            if let Some(r) = listen {
+                cfg.server.listen = r.addr;
+                notes.extend(r.note.map(|n| format!("--listen {n}")));
             }
-            if let Some(HttpListen(addr)) = http {
-                cfg.http.listen = addr;
+            if let Some(HttpListen(r)) = http {
+                cfg.http.listen = r.as_ref().map(|r| r.addr);
+                notes.extend(r.and_then(|r| r.note).map(|n| format!("--http {n}")));
             }
-            if let Some(dir) = state_dir {
-                anyhow::ensure!(
-                    !dir.as_os_str().is_empty(),
-                    "--state-dir: must not be empty"
-                );
-                cfg.learning.state_dir = Some(dir);
-                cfg.learning.state_dir_source = config::StateDirSource::CommandLine;
+            // Port 0 is "any free port": two of them never collide.
+            anyhow::ensure!(
+                cfg.server.listen.port() == 0 || cfg.http.listen != Some(cfg.server.listen),
+                "--listen and --http: both {}; the console needs a port of its own",
+                cfg.server.listen
+            );
+            match state_dir {
+                Some(StateDir(Some(dir))) => {
+                    cfg.learning.state_dir = Some(dir);
+                    cfg.learning.state_dir_source = config::StateDirSource::CommandLine;
+                }
+                // "" means what `state_dir = ""` means: in memory only.
+                Some(StateDir(None)) => {
+                    cfg.learning.state_dir = None;
+                    cfg.learning.state_dir_source = config::StateDirSource::None;
+                }
+                None => {}
             }
             let log = init_tracing(&cfg.log.level);
+            for n in notes {
+                tracing::info!("{n}");
+            }
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .enable_all()
                 .thread_name("daemon")

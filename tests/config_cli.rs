@@ -81,3 +81,120 @@ fn a_field_moved_onto_another_is_refused_naming_both() {
         "{err}"
     );
 }
+
+/// The problem lines `check-config` prints for `text` (it must refuse it).
+fn refused(text: &str, env: &[(&str, &str)]) -> Vec<String> {
+    let (_dir, file) = config(text);
+    let o = Command::new(BIN)
+        .arg("check-config")
+        .arg(&file)
+        .envs(env.iter().copied())
+        .output()
+        .expect("run crane-planner");
+    assert!(!o.status.success(), "accepted:\n{text}");
+    stderr(&o).lines().skip(1).map(String::from).collect()
+}
+
+fn trolley(table: &str, v_min: &str) -> String {
+    format!(
+        "[axes.trolley]\nv_max = 1.0\nv_min = {v_min}\ndead_time_s = 0.15\n\
+         braking_table = {table}\nbraking_table_rope_length = 4.0\nposition_limits = [0.0, 30.0]\n"
+    )
+}
+
+/// The braking tables of a bad commissioning day, each refused under its key
+/// with the row (counted from 1) and the fix.
+#[test]
+fn bad_braking_tables_are_refused_with_the_key() {
+    let key = "axes.trolley.braking_table: ";
+    for (table, v_min, needle) in [
+        ("[[0.1, 0.02]]", "0.1", "has 1 row, at least 2 are needed"),
+        (
+            "[[0.08, 0.017], [0.10, 0.015]]",
+            "0.1",
+            "row 2: d_b 0.015 m at 0.1 m/s is below row 1's 0.017 m",
+        ),
+        (
+            "[[0.08, 0.017], [0.10, 0.020]]",
+            "0.3",
+            "covers v_b 0.08 to 0.1 m/s but not v_min = 0.3 m/s",
+        ),
+    ] {
+        let lines = refused(&trolley(table, v_min), &[]);
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        assert!(
+            lines[0].starts_with(key) && lines[0].contains(needle),
+            "{table}: {lines:?}"
+        );
+    }
+}
+
+#[test]
+fn a_quoted_number_is_refused_and_a_typo_gets_a_suggestion() {
+    assert_eq!(
+        refused("[control]\ncycle_ms = \"10\"\n", &[]),
+        ["control.cycle_ms: must be an integer, got the string \"10\" (a number in quotes is text in TOML: write 10 without the quotes)"]
+    );
+    assert_eq!(
+        refused("[control]\nheartbeat_timeot_ms = 400\n", &[]),
+        ["control: unknown field `heartbeat_timeot_ms` (did you mean `heartbeat_timeout_ms`?)"]
+    );
+}
+
+/// A bad environment variable is named as one, not as a key of the file.
+#[test]
+fn environment_problems_name_the_variable() {
+    assert_eq!(
+        refused(
+            "[control]\ncycle_ms = 10\n",
+            &[("CRANE_PLANNER__CONTROL__CYCLE_MS", "0")]
+        ),
+        ["CRANE_PLANNER__CONTROL__CYCLE_MS (environment variable): must be in 1..=1000, got 0"]
+    );
+}
+
+#[test]
+fn one_axis_is_one_axis() {
+    let (_dir, file) = config(&trolley("[[0.08, 0.017], [0.12, 0.024]]", "0.1"));
+    let o = run(&["check-config", file.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains(": valid (1 axis, "), "{}", stdout(&o));
+}
+
+/// `--listen` and `--http` take a host name; `--state-dir ""` means what
+/// `state_dir = ""` means (in memory only); the daemon serves Modbus there.
+#[test]
+fn run_takes_host_names_and_an_empty_state_dir() {
+    let d = common::Daemon::start(&[
+        "--listen",
+        "localhost:0",
+        "--http",
+        "localhost:0",
+        "--state-dir",
+        "",
+    ]);
+    assert!(d.addr.ip().is_loopback(), "{}", d.addr);
+    // IPv4 first, where localhost has an IPv4 address: PLCs speak IPv4.
+    let v4 = std::net::ToSocketAddrs::to_socket_addrs("localhost:0")
+        .unwrap()
+        .any(|a| a.is_ipv4());
+    assert_eq!(d.addr.is_ipv4(), v4, "{}", d.addr);
+    common::assert_control_cycles_run(d.addr);
+    let log = d.log_lines().join("\n");
+    assert!(log.contains("console at http://"), "{log}");
+    assert!(log.contains("kept in memory only"), "{log}");
+    let st = d.terminate();
+    assert!(st.success(), "{st:?}");
+}
+
+/// An address in use is one line, its OS error once.
+#[test]
+fn an_address_in_use_is_reported_once() {
+    let d = common::Daemon::start(&["--http", ""]);
+    let addr = d.addr.to_string();
+    let o = run(&["run", "--listen", &addr, "--http", ""]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert_eq!(err.matches("Address already in use").count(), 1, "{err}");
+    assert!(err.contains(&format!("cannot listen on {addr}")), "{err}");
+}
