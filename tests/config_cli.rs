@@ -198,3 +198,37 @@ fn an_address_in_use_is_reported_once() {
     assert_eq!(err.matches("Address already in use").count(), 1, "{err}");
     assert!(err.contains(&format!("cannot listen on {addr}")), "{err}");
 }
+
+/// `server.unit_ids` as docs/PLC.md states it, against the real daemon: a
+/// listed unit id is served; any other is answered with exception 0B
+/// (gateway target device failed to respond), and nothing is written.
+#[test]
+fn unit_ids_outside_the_list_answer_exception_0b() {
+    use tokio_modbus::prelude::{ExceptionCode, Reader, Writer};
+    let dir = tempfile::tempdir().unwrap();
+    let file = common::config_file(&dir, "[server]\nunit_ids = [7]\n");
+    let d = common::Daemon::start(&["--config", file.to_str().unwrap(), "--http", ""]);
+    let map = common::Map::from_binary(None);
+    let (hb, target) = (map.addr("controller.heartbeat"), map.addr("trolley.target"));
+    common::rt().block_on(async {
+        let mut ok = common::connect(d.addr, 7).await;
+        assert!(matches!(ok.read_holding_registers(hb, 1).await, Ok(Ok(_))));
+        for unit in [0u8, 1, 255] {
+            let mut ctx = common::connect(d.addr, unit).await;
+            assert_eq!(
+                ctx.read_holding_registers(hb, 1).await.unwrap(),
+                Err(ExceptionCode::GatewayTargetDevice),
+                "unit {unit}"
+            );
+            assert_eq!(
+                ctx.write_multiple_registers(target, &[0x4120, 0])
+                    .await
+                    .unwrap(),
+                Err(ExceptionCode::GatewayTargetDevice),
+                "unit {unit}"
+            );
+        }
+        let words = ok.read_holding_registers(target, 2).await.unwrap().unwrap();
+        assert_eq!(words, [0, 0], "nothing written through an unserved unit id");
+    });
+}
