@@ -106,7 +106,9 @@ pub fn layout(
         placed.push(f);
     }
     // Every pair that overlaps, reported once, under the key of a moved field
-    // (a field left at its default address only overlaps a moved one).
+    // (a field left at its default address only overlaps a moved one): one
+    // problem per moved field, naming every field it lands on.
+    let mut hits: BTreeMap<&str, (&Field, Vec<String>)> = BTreeMap::new();
     for (i, a) in placed.iter().enumerate() {
         for b in &placed[i + 1..] {
             if !overlaps(&a.range(), &b.range()) {
@@ -115,25 +117,31 @@ pub fn layout(
             let moved = |f: &Field| explicit.contains_key(&f.name);
             let (mine, other) = if moved(b) { (b, a) } else { (a, b) };
             let how = if moved(other) {
-                "moved there too".to_string()
+                ", moved there too"
             } else {
-                format!(
-                    "its default address; move {:?} too, or choose another address",
-                    other.name
-                )
+                ""
             };
-            errors.push((
-                key(&mine.name),
-                format!(
-                    "{}..={} overlaps {:?} at {}..={} ({how})",
-                    mine.address,
-                    mine.range().end - 1,
+            hits.entry(mine.name.as_str())
+                .or_insert((mine, Vec::new()))
+                .1
+                .push(format!(
+                    "{:?} at {}..={}{how}",
                     other.name,
                     other.address,
                     other.range().end - 1,
-                ),
-            ));
+                ));
         }
+    }
+    for (name, (f, others)) in hits {
+        errors.push((
+            key(name),
+            format!(
+                "{}..={} overlaps {}: choose a free address, or move the other field too",
+                f.address,
+                f.range().end - 1,
+                others.join(" and ")
+            ),
+        ));
     }
     if !errors.is_empty() {
         return Err(errors);
@@ -242,19 +250,16 @@ mod tests {
 
     #[test]
     fn a_field_moved_onto_another_is_refused_naming_both() {
-        // Onto fields at their default address: each one it covers is named.
+        // Onto fields at their default address: one problem naming each.
         let e = layout(&axes(), 0, &explicit(&[("trolley.position", 15)])).unwrap_err();
-        assert_eq!(e.len(), 2, "{e:?}");
-        assert!(
-            e[1].1.contains("overlaps \"controller.status\" at 16..=16"),
-            "{e:?}"
-        );
-        assert_eq!(e[0].0, "registers.addresses.\"trolley.position\"");
-        assert!(
-            e[0].1
-                .contains("15..=16 overlaps \"controller.heartbeat\" at 15..=15")
-                && e[0].1.contains("move \"controller.heartbeat\" too"),
-            "{e:?}"
+        assert_eq!(
+            e,
+            [(
+                "registers.addresses.\"trolley.position\"".to_string(),
+                "15..=16 overlaps \"controller.heartbeat\" at 15..=15 and \"controller.status\" \
+                 at 16..=16: choose a free address, or move the other field too"
+                    .to_string()
+            )]
         );
         // Two moved fields onto each other: once, naming both.
         let e = layout(
