@@ -86,5 +86,9 @@ fn unknown_profile_is_refused_before_anything_moves() {
     );
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("axes.trolley.profile"), "{err}");
+    // Named by the variable that set it (docs/PLC.md, "Configuration problems").
+    assert!(
+        err.contains(&format!("{PROFILE_ENV} (environment variable)")),
+        "{err}"
+    );
 }
