@@ -16,9 +16,11 @@
 //! `key: problem` line each.
 
 mod collect;
+mod env_names;
 mod error;
 mod load;
 pub mod raw;
+mod types;
 mod validate;
 
 pub use error::{ConfigError, Problem};
@@ -170,6 +172,8 @@ impl Config {
     }
 }
 
+#[cfg(test)]
+mod commissioning_tests;
 #[cfg(test)]
 mod fault_decel_tests;
 #[cfg(test)]

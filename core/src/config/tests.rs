@@ -91,7 +91,7 @@ fn file_values_override_the_default() {
 
 #[test]
 fn file_axes_replace_the_default_axes_and_are_ordered_by_name() {
-    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02]]\nbraking_table_rope_length = 3.0\nposition_limits = [-1.0, 10.0]\n";
+    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02], [0.12, 0.024]]\nbraking_table_rope_length = 3.0\nposition_limits = [-1.0, 10.0]\n";
     let c = from_toml_str(&format!("[axes.zeta]\n{axis}[axes.alpha]\n{axis}")).unwrap();
     let names: Vec<_> = c.axes.iter().map(|a| a.name.as_str()).collect();
     assert_eq!(names, ["alpha", "zeta"]);
@@ -126,7 +126,7 @@ fn typos_in_several_sections_are_all_reported() {
             .replace("[axes.bridge]\n", "[axes.bridge]\nv_mx = 2\n")
     ));
     assert!(e.mentions("server", "unknown field `listn`"), "{e}");
-    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
     assert!(e.mentions("axes.bridge", "unknown field `v_mx`"), "{e}");
     assert!(
         e.problems.iter().any(|p| p.key.starts_with("axes.trolley")),
@@ -319,7 +319,7 @@ fn server_rules() {
 
 #[test]
 fn axis_name_and_count_rules() {
-    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02]]\nbraking_table_rope_length = 3.0\nposition_limits = [0.0, 10.0]\n";
+    let axis = "v_max = 0.5\nv_min = 0.1\ndead_time_s = 0.1\nbraking_table = [[0.1, 0.02], [0.12, 0.024]]\nbraking_table_rope_length = 3.0\nposition_limits = [0.0, 10.0]\n";
     for bad in [
         "Trolley",
         "1st",
@@ -373,7 +373,7 @@ fn register_rules() {
         "overlaps \"trolley.position\"",
     );
     let c =
-        from_toml_str("[registers.addresses]\n\"trolley.position\" = 1\n\"plc.heartbeat\" = 500")
+        from_toml_str("[registers.addresses]\n\"trolley.position\" = 100\n\"plc.heartbeat\" = 500")
             .unwrap();
     assert_eq!(c.registers.addresses.len(), 2);
 }
@@ -449,7 +449,7 @@ fn five_different_problems_give_five_lines() {
         e.mentions("server", "unknown field `max_conections`"),
         "{e}"
     );
-    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
     assert!(e.mentions("hoist.rope_length_limits", "below max"), "{e}");
     assert!(
         e.mentions("axes.trolley.dead_time_s", "required key missing"),
@@ -472,9 +472,11 @@ fn stand_ins_raise_no_problems_of_their_own() {
     // compared with v_min.
     let e = err(&format!(
         "[control]\ncycle_ms = \"x\"\nheartbeat_timeout_ms = 5\n{}",
-        axis_with("trolley", "v_min", "2.0").replace("v_max = 1.0\n", "")
+        axis_with("trolley", "v_min", "2.0")
+            .replace("v_max = 1.0\n", "")
+            .replace("[[0.08, 0.017], [0.15, 0.03]]", "[[1.5, 0.5], [2.5, 0.9]]")
     ));
-    assert!(e.mentions("control.cycle_ms", "invalid type"), "{e}");
+    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
     assert!(
         e.mentions("axes.trolley.v_max", "required key missing"),
         "{e}"
