@@ -18,6 +18,7 @@
 mod collect;
 mod env_names;
 mod error;
+mod fault_decel;
 mod load;
 pub mod raw;
 mod types;

@@ -19,10 +19,10 @@ pub const AXIS_NAME_MAX_LEN: usize = 16;
 /// Names taken by the non-axis register groups.
 const RESERVED_AXIS_NAMES: &[&str] = &["plc", "hoist", "controller"];
 
-struct Problems(Vec<Problem>);
+pub(super) struct Problems(pub(super) Vec<Problem>);
 
 impl Problems {
-    fn push(&mut self, key: impl Into<String>, msg: impl Into<String>) {
+    pub(super) fn push(&mut self, key: impl Into<String>, msg: impl Into<String>) {
         self.0.push(Problem::new(key, msg));
     }
     /// An integer in `range`, or a problem.
@@ -431,7 +431,7 @@ fn validate_axis(
         }
     }
     if let Some(d) = a.fault_decel_mps2 {
-        validate_fault_decel(p, &k("fault_decel_mps2"), d, &settings, shortest_rope_m);
+        super::fault_decel::validate(p, &k("fault_decel_mps2"), d, &settings, shortest_rope_m);
     }
     match (table, limits, frozen, profile) {
         (Some(table), Some((lo, hi)), Some(f), Some(_)) if p.0.len() == before => {
@@ -456,47 +456,6 @@ fn validate_axis(
         _ => None,
     }
 }
-
-/// `fault_decel_mps2`: finite, at most [`FAULT_DECEL_MAX_MPS2`], and at least the
-/// planner's own steepest ramp (v_max/T at the shortest rope, `a_max`): a fault
-/// ramp gentler than the planned ones would make the limit guard, which predicts
-/// stops at this rate, stop normal moves that end near a position limit.
-fn validate_fault_decel(
-    p: &mut Problems,
-    key: &str,
-    d: f64,
-    s: &PlannerSettings,
-    shortest_rope_m: Option<f64>,
-) {
-    if !(d.is_finite() && d > 0.0 && d <= FAULT_DECEL_MAX_MPS2) {
-        p.push(
-            key,
-            format!("must be finite, > 0 and <= {FAULT_DECEL_MAX_MPS2} m/s², got {d:?}"),
-        );
-        return;
-    }
-    let Some(rope_m) = shortest_rope_m else {
-        return;
-    };
-    if !(s.v_max_mps.is_finite() && s.v_max_mps > 0.0) {
-        return;
-    }
-    let ramp = s.v_max_mps / crate::planner::sway_period_s(rope_m);
-    let steepest = s.a_max_mps2.map_or(ramp, |a| a.max(ramp));
-    if d < steepest {
-        p.push(
-            key,
-            format!(
-                "must be at least the planner's steepest ramp, {steepest:.3} m/s² (v_max / sway period at the shortest rope {rope_m} m{}), got {d:?}; remove the key to use the planner's ramp",
-                if s.a_max_mps2.is_some() { ", or a_max" } else { "" }
-            ),
-        );
-    }
-}
-
-/// The steepest `fault_decel_mps2` accepted, m/s² (a crane drive's quick stop is
-/// well below it; above it the value is surely a typo).
-pub const FAULT_DECEL_MAX_MPS2: f64 = 10.0;
 
 /// The braking table's rows, checked as a commissioning engineer measures
 /// them (rows counted from 1): each `[v_b, d_b]` finite and > 0, at least two
