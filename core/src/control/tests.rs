@@ -26,14 +26,19 @@ struct Rig {
 
 impl Rig {
     fn new() -> Self {
+        Self::at(5.0)
+    }
+
+    /// Every axis at `position_m`, the link up.
+    fn at(position_m: f32) -> Self {
         let cfg = Config::default();
         let n = cfg.axes.len();
-        let (cycle, inputs, out) = first_cycle(&cfg, 5.0, 0.0);
+        let (cycle, inputs, out) = first_cycle(&cfg, position_m, 0.0);
         let mut rig = Rig {
             cycle,
             inputs,
             t: 0.0,
-            pos: vec![5.0; n],
+            pos: vec![f64::from(position_m); n],
             out,
             heartbeat_running: true,
             laser_override: vec![None; n],
@@ -532,20 +537,8 @@ fn a_runaway_at_cruise_ramps_straight_down_at_the_fault_deceleration() {
 
 #[test]
 fn a_wrong_sign_drive_near_a_limit_is_stopped_before_it() {
-    let cfg = Config::default();
-    let (cycle, inputs, out) = first_cycle(&cfg, 0.15, 0.0);
-    let n = cfg.axes.len();
-    let mut rig = Rig {
-        cycle,
-        inputs,
-        t: 0.0,
-        pos: vec![0.15; n],
-        out,
-        heartbeat_running: true,
-        laser_override: vec![None; n],
-        drive_gain: vec![-1.0; n],
-    };
-    rig.run_for(0.1);
+    let mut rig = Rig::at(0.15);
+    rig.drive_gain = vec![-1.0; 2];
     rig.command(T, command::MOVE, 5.0);
     assert!(rig.run_until(10.0, |r| r.out.axes[T].fault != 0));
     assert!(rig.run_until(10.0, |r| r.out.axes[T].speed_ref_mps == 0.0));
