@@ -146,7 +146,7 @@ impl FaultCode {
             FaultCode::PositionStale => FaultInfo {
                 name: "position stale or out of range",
                 meaning: "position stale or out of range",
-                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; the stopping point predicted at `fault_decel_mps2` beyond `position_limits` (fault_value = that point, m; this one ramps straight to 0 at `fault_decel_mps2`: docs/PLC.md \"Stopping after a fault\"); or a move commanded with such a position (or, in manual mode, the joystick deflected at standstill with it)",
+                raised_when: "while moving: not finite, more than 1 m outside `position_limits`, or unchanged for `position_frozen_timeout_ms` while the reference is ≥ v_min/2; the laser moving towards a limit against the reference with its stop predicted at `fault_decel_mps2` beyond `position_limits` (fault_value = that point, m; this one ramps straight to 0 at `fault_decel_mps2`: docs/PLC.md \"Stopping after a fault\"); or a move commanded with such a position (or, in manual mode, the joystick deflected at standstill with it)",
                 crane_does: "ramp to 0, hold",
                 to_clear: "laser reading again and in range, command 3",
             },

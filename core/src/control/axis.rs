@@ -24,8 +24,10 @@
 //!   limit) ramps straight to 0 at the fault deceleration ([`super::stopping`]).
 //! - While the daemon commands the axis (any mode), the laser must follow the
 //!   reference's sign and speed ([`super::motion`], fault 11), and the stop
-//!   predicted at the fault deceleration must lie within `position_limits`
-//!   ([`LimitGuard`], fault 3 with the predicted point as its value).
+//!   predicted at the fault deceleration must lie within `position_limits`: a
+//!   reference that would pass them is held down to the speed that stops at
+//!   the limit, and a laser running towards one against the reference latches
+//!   fault 3 with the predicted point as its value ([`super::stopping::LimitGuard`]).
 //! - Command 4 forgets what the planner learned about this axis (at
 //!   standstill; refused with 6 while moving). A move that is disturbed — a
 //!   stop, a fault, a refused command or a changed `target` while it runs, a
@@ -334,7 +336,7 @@ impl AxisController {
             }
         }
         if self.fault.is_none() && self.is_moving() {
-            self.supervise_motion(now_s, input, out.speed_ref_mps, events);
+            out.speed_ref_mps = self.supervise_motion(now_s, input, out.speed_ref_mps, events);
         } else if !self.is_moving() {
             self.motion.reset();
         }

@@ -6,13 +6,15 @@
 //! the axis runs on for [`stopping_distance_m`] = |v|·τ + v²/(2·a) after the
 //! fault, with τ the drive delay (`dead_time_s`) and a the fault deceleration.
 //!
-//! The [`LimitGuard`] predicts, every cycle and in every mode, where the axis
-//! would stop if that ramp began now — from the reference about to be published
-//! and from the laser's own speed, whichever reaches further — and refuses a
-//! reference whose stop lies past `position_limits` (fault 3, then the ramp).
-//! A move ending on a limit creeps in at `v_min`: the guard allows the creep
-//! speed's own stopping distance beyond the limit ([`LimitGuard::tolerance_m`]),
-//! so such a move is not stopped, and anything faster is.
+//! The [`LimitGuard`] keeps, every cycle and in every mode, the stop a fault
+//! ramp begun now would make within `position_limits`: a reference that would
+//! carry the axis past a limit is held to the speed from which that ramp stops
+//! at the limit ([`LimitGuard::limit_speed`]: a ramp at the fault deceleration,
+//! never a step), and a laser moving towards a limit against the reference (a
+//! wrong sign, which no reference can hold back) latches fault 3 when its own
+//! stop lies past it ([`LimitGuard::check`]). A move ending on a limit creeps
+//! in at `v_min`: the guard allows the creep speed's own stopping distance
+//! beyond the limit ([`LimitGuard::tolerance_m`]), so such a move is untouched.
 
 use crate::planner::sway_period_s;
 
@@ -103,6 +105,38 @@ impl LimitGuard {
         }
     }
 
+    /// `speed_mps`, or the speed (same sign) from which the fault ramp, after
+    /// the delay, stops at the limit it heads for (plus the tolerance), if that
+    /// is less: the reference that keeps the predicted stop within the limits.
+    pub fn limit_speed(
+        &self,
+        position_m: f64,
+        speed_mps: f64,
+        delay_s: f64,
+        decel_mps2: f64,
+    ) -> f64 {
+        if !(position_m.is_finite() && speed_mps.is_finite()) || speed_mps == 0.0 {
+            return speed_mps;
+        }
+        let room_m = if speed_mps > 0.0 {
+            self.max_m + self.tolerance_m - position_m
+        } else {
+            position_m - (self.min_m - self.tolerance_m)
+        };
+        // v·τ + v²/(2a) = room  →  v = a·(√(τ² + 2·room/a) − τ).
+        let tau = delay_s.max(0.0);
+        let allowed = if room_m > 0.0 {
+            decel_mps2 * ((tau * tau + 2.0 * room_m / decel_mps2).sqrt() - tau)
+        } else {
+            0.0
+        };
+        if speed_mps.abs() > allowed {
+            allowed.copysign(speed_mps)
+        } else {
+            speed_mps
+        }
+    }
+
     /// The predicted stopping point when it lies past a limit (by more than the
     /// tolerance), else `None`. `speeds_mps` are the speeds the axis may have
     /// (the reference about to be published, the laser's measured speed); each
@@ -177,7 +211,35 @@ mod tests {
         // Creeping onto a target on the limit is not stopped.
         assert_eq!(g.check(29.98, &[0.1], 0.15, 0.25), None);
         // Non-finite inputs predict nothing.
+        assert_eq!(g.limit_speed(f64::NAN, 1.0, 0.15, 0.25), 1.0);
         assert_eq!(g.check(f64::NAN, &[1.0], 0.15, 0.25), None);
         assert_eq!(g.check(29.9, &[f64::NAN, 0.0], 0.15, 0.25), None);
+    }
+
+    #[test]
+    fn a_reference_heading_past_a_limit_is_held_to_the_speed_that_stops_there() {
+        let g = LimitGuard::new((0.0, 30.0), 0.1, 0.15, 0.25);
+        // Far from the limits: untouched, either way.
+        assert_eq!(g.limit_speed(10.0, 1.0, 0.15, 0.25), 1.0);
+        assert_eq!(g.limit_speed(10.0, -1.0, 0.15, 0.25), -1.0);
+        // 1 m before the upper limit: the speed whose stop ends at 30.035.
+        let v = g.limit_speed(29.0, 1.0, 0.15, 0.25);
+        assert!(v < 1.0 && v > 0.5, "{v}");
+        let stop = 29.0 + stopping_distance_m(v, 0.15, 0.25);
+        assert!((stop - (30.0 + g.tolerance_m)).abs() < 1e-9, "{stop}");
+        // Moving away from a limit is never held.
+        assert_eq!(g.limit_speed(29.9, -1.0, 0.15, 0.25), -1.0);
+        // At and past the limit (+ tolerance) nothing more towards it.
+        assert_eq!(g.limit_speed(30.1, 0.2, 0.15, 0.25), 0.0);
+        assert_eq!(g.limit_speed(-0.2, -0.2, 0.15, 0.25), -0.0);
+        // Creeping onto a target on the limit keeps its speed.
+        assert_eq!(g.limit_speed(29.99, 0.1, 0.15, 0.25), 0.1);
+        // Approaching, the allowed speed falls as a ramp: no step.
+        let mut last = 1.0;
+        for i in 0..200 {
+            let v = g.limit_speed(27.0 + f64::from(i) * 0.015, 1.0, 0.15, 0.25);
+            assert!(last - v < 0.05, "{last} -> {v}");
+            last = v;
+        }
     }
 }

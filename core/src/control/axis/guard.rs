@@ -42,13 +42,16 @@ impl AxisController {
 
     /// Direction, runaway and limit supervision of the reference about to be
     /// published (`speed_mps`); latches the fault they find.
+    /// Direction, runaway and limit supervision of the reference about to be
+    /// published: returns the reference to publish (`speed_mps`, or less where
+    /// it would carry the axis past a limit) and latches the faults found.
     pub(super) fn supervise_motion(
         &mut self,
         now_s: f64,
         input: &AxisIn,
         speed_mps: f64,
         events: &mut Vec<Event>,
-    ) {
+    ) -> f64 {
         let laser = LaserSample {
             position_m: if self.supervisor.in_range(input.position_m) {
                 input.position_m
@@ -59,23 +62,34 @@ impl AxisController {
         };
         if let Err(f) = self.motion.check(now_s, laser, self.last_ref_mps) {
             self.latch_with_ramp(now_s, f, events);
-            return;
+            return speed_mps;
         }
         let (delay_s, decel) = (self.stop_delay_s(), self.fault_decel_mps2());
         let guard = LimitGuard::new(self.limits_m, self.stopping.v_min_mps, delay_s, decel);
-        let measured = self.motion.measured_speed_mps().unwrap_or(0.0);
-        if let Some(stop_m) = guard.check(
-            self.last_good_position_m,
-            &[speed_mps, measured],
-            delay_s,
-            decel,
-        ) {
+        let position_m = self.last_good_position_m;
+        // The laser's own speed counts where it opposes the reference (a wrong
+        // sign: the drive goes on its way for the delay, and only a fault ramp
+        // stops it). Where the two agree the reference leads the laser by the
+        // delay, and the laser's speed would count the slowing already commanded.
+        let opposing = self
+            .motion
+            .measured_speed_mps()
+            .filter(|v| v * speed_mps < 0.0);
+        if let Some(stop_m) = opposing.and_then(|v| guard.check(position_m, &[v], delay_s, decel)) {
             let fault = Fault {
                 code: FaultCode::PositionStale,
                 value: stop_m,
             };
             self.latch_with_ramp(now_s, fault, events);
+            return speed_mps;
         }
+        // A reference that would carry the axis past a limit is ramped down in
+        // time: held to the speed from which the fault ramp stops at the limit.
+        let limited = guard.limit_speed(position_m, speed_mps, delay_s, decel);
+        if limited != speed_mps {
+            self.planner.mark_disturbed();
+        }
+        limited
     }
 
     /// Latch a fault about the motion itself (fault 11, a stop predicted past a
