@@ -29,6 +29,7 @@
 //! simulated plant (the control cycle learning on a crane) lives in crane-sim,
 //! where the plant is.
 
+pub mod commission;
 pub mod config;
 pub mod contract;
 pub mod control;

@@ -6,6 +6,7 @@
 //! as one would repeat a test on the crane, and uses only the laser.
 
 use super::{pendulum, Plant, PlantError, PlantParams};
+use crane_core::commission::fit::{fit_line, fit_parabola, DEVIATION_FLOOR};
 
 /// Repetitions averaged per measurement.
 pub const COMMISSIONING_RUNS: u64 = 5;
@@ -158,7 +159,8 @@ pub fn through_plc_link(
 /// a parabola `c (t − t0 − D)² + K` whose vertex is the delay `D` (dead time plus the lag
 /// time constant; slip and the constant K do not move the vertex). A least-squares
 /// parabola over the part of the deviation well above the laser noise gives `D`.
-/// With no lag this is the pure dead time.
+/// With no lag this is the pure dead time. The fits are the core's
+/// ([`crane_core::commission::fit`]), the same the daemon's guided commissioning uses.
 pub fn measure_dead_time(params: &PlantParams) -> Result<f64, PlantError> {
     params.validate()?;
     const V1_MPS: f64 = 0.2;
@@ -192,7 +194,7 @@ pub fn measure_dead_time(params: &PlantParams) -> Result<f64, PlantError> {
         let fit: Vec<(f64, f64)> = dev
             .iter()
             .copied()
-            .filter(|&(t, e)| e > 0.15 * peak && t <= RAMP_S)
+            .filter(|&(t, e)| e > DEVIATION_FLOOR * peak && t <= RAMP_S)
             .collect();
         let (q0, q1, q2) = fit_parabola(&fit);
         let _ = q0;
@@ -202,90 +204,9 @@ pub fn measure_dead_time(params: &PlantParams) -> Result<f64, PlantError> {
     Ok((sum_s / COMMISSIONING_RUNS as f64).max(0.0))
 }
 
-/// Least-squares line y = c0 + c1 t.
-fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
-    let n = points.len() as f64;
-    if points.len() < 2 {
-        return (points.first().map_or(0.0, |p| p.1), 0.0);
-    }
-    let (st, sy) = points
-        .iter()
-        .fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-    let (mt, my) = (st / n, sy / n);
-    let (sxx, sxy) = points.iter().fold((0.0, 0.0), |a, p| {
-        (a.0 + (p.0 - mt).powi(2), a.1 + (p.0 - mt) * (p.1 - my))
-    });
-    let c1 = if sxx > 0.0 { sxy / sxx } else { 0.0 };
-    (my - c1 * mt, c1)
-}
-
-/// Least-squares parabola y = q0 + q1 t + q2 t² (normal equations, centred for
-/// conditioning).
-fn fit_parabola(points: &[(f64, f64)]) -> (f64, f64, f64) {
-    if points.len() < 3 {
-        return (0.0, 0.0, 0.0);
-    }
-    let n = points.len() as f64;
-    let mt = points.iter().map(|p| p.0).sum::<f64>() / n;
-    // Moments of u = t − mt.
-    let mut s = [0.0f64; 5];
-    let mut r = [0.0f64; 3];
-    for &(t, y) in points {
-        let u = t - mt;
-        let mut up = 1.0;
-        for (i, si) in s.iter_mut().enumerate() {
-            *si += up;
-            if i < 3 {
-                r[i] += up * y;
-            }
-            up *= u;
-        }
-    }
-    let m = [[s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]];
-    let Some([b0, b1, b2]) = solve3(m, r) else {
-        return (0.0, 0.0, 0.0);
-    };
-    // y = b0 + b1 u + b2 u², u = t − mt.
-    (b0 - b1 * mt + b2 * mt * mt, b1 - 2.0 * b2 * mt, b2)
-}
-
-/// Cramer's rule for a 3×3 system.
-fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(m);
-    if d.abs() < 1e-300 || !d.is_finite() {
-        return None;
-    }
-    let mut out = [0.0; 3];
-    for (col, o) in out.iter_mut().enumerate() {
-        let mut mc = m;
-        for row in 0..3 {
-            mc[row][col] = r[row];
-        }
-        *o = det(mc) / d;
-    }
-    Some(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn parabola_fit_recovers_vertex() {
-        let pts: Vec<(f64, f64)> = (0..200)
-            .map(|i| {
-                let t = 0.5 + i as f64 * 0.005;
-                (t, 0.12 * (t - 0.27).powi(2) + 0.002)
-            })
-            .collect();
-        let (_, q1, q2) = fit_parabola(&pts);
-        assert!((-q1 / (2.0 * q2) - 0.27).abs() < 1e-9);
-    }
 
     #[test]
     fn dead_time_of_a_pure_delay_drive() {
