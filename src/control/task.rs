@@ -119,6 +119,8 @@ pub struct ControlLoop {
     writer: Option<StateWriter>,
     /// What [`realtime::apply`] granted (reported in the summary).
     pub granted: Granted,
+    /// Where guided commissioning writes its snippet (`learning.state_dir`).
+    snippet_dir: Option<std::path::PathBuf>,
 }
 
 impl ControlLoop {
@@ -166,6 +168,11 @@ impl ControlLoop {
             jitter: JitterHistogram::default(),
             writer,
             granted: Granted::default(),
+            snippet_dir: cfg
+                .learning
+                .state_dir
+                .clone()
+                .filter(|_| cfg.learning.enabled),
             ctx,
         }
     }
@@ -242,6 +249,8 @@ impl ControlLoop {
             // Once per taught move or command 4, never per cycle.
             if let Event::Learned { state, .. } | Event::Forgotten { state } = e {
                 persist(self.writer.as_ref(), name, i, state);
+            } else if let Event::Commissioned(report) = &e {
+                crate::http::commission::write_snippet(self.snippet_dir.clone(), name, report);
             }
         }
         if self.diag.overruns > self.logged_overruns
@@ -400,6 +409,14 @@ fn log_event(axis: &str, e: &Event) {
                 "command 4: learned state forgotten, back to the config"
             )
         }
+        // The snippet itself is logged by `write_snippet`.
+        Event::Commissioned(_) => {}
+        Event::CommissionFailed(why) => tracing::warn!(
+            axis,
+            reason_code = why.code(),
+            "commissioning ended without a snippet: {}",
+            why.message()
+        ),
     }
 }
 

@@ -7,7 +7,8 @@
 //! - [`metrics`]: `/metrics` (prometheus-client); [`api`]: the JSON and CSV bodies.
 //! - Routes: `GET /`, `/metrics`, `/api/status`, `/api/live` (the last 60 s
 //!   of speed reference and sway, for the page's chart), `/api/moves`,
-//!   `/api/moves/<id>.csv`, and the page's two vendored uPlot files. Any other
+//!   `/api/moves/<id>.csv`, `/api/commission/<axis>` (+ `.toml`, [`commission`]),
+//!   and the page's two vendored uPlot files. Any other
 //!   method → 405, any other path → 404. Nothing can be written: there is no
 //!   route that changes anything.
 //!
@@ -17,6 +18,7 @@
 //! bound is logged and the daemon runs without it (see `daemon`).
 
 pub mod api;
+pub mod commission;
 pub mod limit;
 pub mod metrics;
 pub mod publish;
@@ -66,6 +68,7 @@ pub struct ConsoleState {
     metrics_cache: Mutex<Rendered>,
     status_cache: Mutex<Rendered>,
     history: Mutex<VecDeque<api::HistoryPoint>>,
+    commission: Arc<commission::Board>,
 }
 
 /// A body rendered from the snapshot of one control cycle.
@@ -145,6 +148,9 @@ pub struct Console {
 /// Build both halves for this configuration.
 pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
     let live = Arc::new(LiveCell::default());
+    let board = Arc::new(commission::Board::new(
+        cfg.axes.iter().map(|a| a.name.clone()).collect(),
+    ));
     let (tx, rx) = mpsc::channel(MOVE_CHANNEL);
     let started_unix_s = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -170,8 +176,10 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
         metrics_cache: Mutex::default(),
         status_cache: Mutex::default(),
         history: Mutex::new(VecDeque::with_capacity(HISTORY_POINTS)),
+        commission: board.clone(),
     });
-    let publisher = Publisher::new(cfg.axes.len(), live, tx);
+    let mut publisher = Publisher::new(cfg.axes.len(), live, tx);
+    publisher.commission = Some(commission::Feed::new(board));
     (
         Console {
             state,
@@ -233,6 +241,7 @@ pub fn router(state: Arc<ConsoleState>) -> Router {
         .route("/api/live", get(live_history))
         .route("/api/moves", get(moves))
         .route("/api/moves/{file}", get(move_csv))
+        .route("/api/commission/{file}", get(commission::get))
         .fallback(fallback)
         .with_state(state)
 }
@@ -297,7 +306,10 @@ async fn status(State(s): Shared) -> Response {
         let connections = s.stats.snapshot().connections;
         api::status_json(&s.axes, live, s.cycle_s, s.started_unix_s, connections)
     });
-    body("application/json", text)
+    body(
+        "application/json",
+        commission::with_status(&s.commission, text),
+    )
 }
 
 async fn live_history(State(s): Shared) -> Response {

@@ -77,6 +77,8 @@ pub struct Publisher {
     axes: Vec<AxisCycle>,
     dropped_moves: u64,
     skipped_publishes: u64,
+    /// Guided commissioning's statuses for the console (`None` in unit tests).
+    pub commission: Option<super::commission::Feed>,
 }
 
 impl Publisher {
@@ -89,6 +91,7 @@ impl Publisher {
             axes: Vec::with_capacity(axes),
             dropped_moves: 0,
             skipped_publishes: 0,
+            commission: None,
         }
     }
 
@@ -169,6 +172,9 @@ impl Publisher {
                     );
                 }
             });
+        if let Some(f) = self.commission.as_mut() {
+            f.observe(cycle);
+        }
         if !self.cell.try_publish(self.recorder.live()) {
             self.skipped_publishes += 1;
         }

@@ -18,16 +18,21 @@ pub enum Command {
     Reset = 3,
     /// Forget what was learned about this axis (at standstill only).
     Forget = 4,
+    /// Guided commissioning (docs/PLC.md, "Commissioning"): the daemon runs the
+    /// direction check, the delay runs and the brake runs on this axis. 5 and 6 are
+    /// reserved (sway damping, destinations).
+    Commission = 7,
 }
 
 impl Command {
     /// Every command, in code order.
-    pub const ALL: [Command; 5] = [
+    pub const ALL: [Command; 6] = [
         Command::None,
         Command::Move,
         Command::Stop,
         Command::Reset,
         Command::Forget,
+        Command::Commission,
     ];
     /// Register value.
     pub const fn code(self) -> u16 {
@@ -45,6 +50,7 @@ impl Command {
             Command::Stop => "controlled stop",
             Command::Reset => "reset fault",
             Command::Forget => "forget what was learned",
+            Command::Commission => "guided commissioning",
         }
     }
     /// What the daemon does with it (docs/PLC.md).
@@ -55,6 +61,7 @@ impl Command {
             Command::Stop => "always accepted: a moving axis ramps to 0 (stage 7), then stage 0; at standstill nothing happens",
             Command::Reset => "clears a latched fault at standstill once its cause is gone; refused with the fault code otherwise; without a fault accepted and does nothing",
             Command::Forget => "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving",
+            Command::Commission => "at standstill in positioning mode, no fault, heartbeat alive: run the direction check, delay runs and brake runs inside `position_limits` (stage 11) and write the measured config snippet; refused like a move (1, 3, 5, 6), or 12 when the axis has no room; command 2 or any fault aborts it with a ramp to 0",
         }
     }
 }
@@ -67,6 +74,7 @@ pub mod command {
     pub const STOP: u16 = Command::Stop.code();
     pub const RESET: u16 = Command::Reset.code();
     pub const FORGET: u16 = Command::Forget.code();
+    pub const COMMISSION: u16 = Command::Commission.code();
 }
 
 /// Why an axis stopped or a command was refused (`<axis>.fault`,
@@ -86,6 +94,10 @@ pub enum FaultCode {
     RopeLength = 5,
     /// Command unknown or not allowed in this state.
     NotAllowed = 6,
+    /// Guided commissioning failed (`fault_value` = the reason,
+    /// [`crate::commission::Failure`]). 7–11 are taken (7 a result, 8–10 reserved,
+    /// 11 direction).
+    CommissioningFailed = 12,
 }
 
 /// docs/PLC.md's row of one fault code.
@@ -101,13 +113,14 @@ pub struct FaultInfo {
 
 impl FaultCode {
     /// Every fault code, in code order.
-    pub const ALL: [FaultCode; 6] = [
+    pub const ALL: [FaultCode; 7] = [
         FaultCode::HeartbeatLost,
         FaultCode::PositionImplausible,
         FaultCode::PositionStale,
         FaultCode::TargetOutOfLimits,
         FaultCode::RopeLength,
         FaultCode::NotAllowed,
+        FaultCode::CommissioningFailed,
     ];
     /// Register value.
     pub const fn code(self) -> u16 {
@@ -165,6 +178,13 @@ impl FaultCode {
                 raised_when: "a move while moving, faulted or shutting down, or in manual mode; command 4 while moving; an unknown command number; an unknown `mode` value (fault_value = the mode); `manual_speed` not finite in manual mode",
                 crane_does: "nothing changes (a moving axis keeps moving)",
                 to_clear: "command 3 at standstill",
+            },
+            FaultCode::CommissioningFailed => FaultInfo {
+                name: "commissioning failed",
+                meaning: "guided commissioning failed",
+                raised_when: "during command 7: `fault_value` 1 the laser moved 2 cm against the reference (drive or laser sign wrong), 2 no motion at v_min, 3 no room inside `position_limits` for the next run (also command 7 refused at start), 4 a measurement gave no usable fit, 5 the rope length changed",
+                crane_does: "ramp to 0, hold; no snippet is written",
+                to_clear: "fix the cause (sign, enable, room), command 3",
             },
         }
     }
@@ -230,11 +250,13 @@ pub enum Stage {
     Faulted = 8,
     /// Manual mode: following `<axis>.manual_speed` (moving or at rest).
     Manual = 9,
+    /// Guided commissioning (command 7) runs. 10 is reserved (sway damping).
+    Commissioning = 11,
 }
 
 impl Stage {
     /// Every stage, in code order.
-    pub const ALL: [Stage; 10] = [
+    pub const ALL: [Stage; 11] = [
         Stage::Idle,
         Stage::Accelerate,
         Stage::Cruise,
@@ -245,6 +267,7 @@ impl Stage {
         Stage::Stopping,
         Stage::Faulted,
         Stage::Manual,
+        Stage::Commissioning,
     ];
     /// Register value of the stage.
     pub const fn code(self) -> u16 {
@@ -264,6 +287,7 @@ impl Stage {
                 | Stage::Creep
                 | Stage::Brake
                 | Stage::Stopping
+                | Stage::Commissioning
         )
     }
     /// Name as in the register map, the console and crane-sim.
@@ -279,6 +303,7 @@ impl Stage {
             Stage::Stopping => "stopping",
             Stage::Faulted => "faulted",
             Stage::Manual => "manual",
+            Stage::Commissioning => "commissioning",
         }
     }
     /// `(meaning, what the PLC should do)` (docs/PLC.md's stage table).
@@ -294,6 +319,7 @@ impl Stage {
             Stage::Stopping => ("controlled stop after command 2 or daemon shutdown: ramp to 0", "forward `speed_ref`; then stage 0"),
             Stage::Faulted => ("a fault latched: the reference ramps to 0 (never a step) and holds 0", "forward `speed_ref` until it is 0; read `fault` and `fault_value`; fix the cause; send command 3 at standstill"),
             Stage::Manual => ("manual mode (`mode` = 1): `speed_ref` follows `manual_speed`, shaped sway-free, within `v_max` and the soft limits; 0 when the joystick rests (a stop after command 2 or a fault shows 7 or 8)", "forward `speed_ref` every cycle; write `manual_speed` from the joystick"),
+            Stage::Commissioning => ("guided commissioning (command 7): the daemon's test runs, ramped at a0, inside `position_limits`; progress on the console (`/api/commission/<axis>`)", "forward `speed_ref` every cycle; keep the heartbeat and the laser going; command 2 aborts"),
         }
     }
 }
@@ -407,7 +433,8 @@ mod tests {
             assert!(FaultCode::from_code(r.code()).is_none());
         }
         for (i, s) in Stage::ALL.into_iter().enumerate() {
-            assert_eq!(usize::from(s.code()), i);
+            // 0–9 in order, then 11 (10 is reserved).
+            assert_eq!(usize::from(s.code()), if i < 10 { i } else { i + 1 });
             assert_eq!(Stage::from_code(s.code()), Some(s));
         }
         for (i, b) in StatusBit::ALL.into_iter().enumerate() {
@@ -418,6 +445,12 @@ mod tests {
         assert_eq!(CommandResult::from_code(8), None);
         assert_eq!(Stage::from_code(9), Some(Stage::Manual));
         assert_eq!(Stage::from_code(10), None);
+        assert_eq!(Stage::from_code(11), Some(Stage::Commissioning));
+        assert_eq!(Command::from_code(7), Some(Command::Commission));
+        assert_eq!(
+            FaultCode::from_code(12),
+            Some(FaultCode::CommissioningFailed)
+        );
         for (i, m) in Mode::ALL.into_iter().enumerate() {
             assert_eq!(usize::from(m.code()), i);
             assert_eq!(Mode::from_code(m.code()), Some(m));

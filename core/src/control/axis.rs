@@ -34,8 +34,10 @@ use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
+mod commission;
 mod manual;
 pub use crate::contract::Mode;
+pub use commission::{CommissionState, CommissionStatus};
 
 /// A laser unchanged this long while the reference asks for motion is taken
 /// as stuck for learning (the move will not teach), well before fault 3.
@@ -125,6 +127,10 @@ pub enum Event {
     Forgotten {
         state: LearnedState,
     },
+    /// Guided commissioning measured every run: write the snippet.
+    Commissioned(std::sync::Arc<crate::commission::Report>),
+    /// Guided commissioning ended without a snippet.
+    CommissionFailed(crate::commission::Failure),
 }
 
 #[derive(Debug, Clone)]
@@ -147,6 +153,8 @@ pub struct AxisController {
     mode: Mode,
     /// The manual-mode follower (`None` only if the config could not build one).
     joystick: Option<Joystick>,
+    /// Guided commissioning (command 7).
+    commission: commission::CommissionSlot,
 }
 
 impl AxisController {
@@ -197,6 +205,7 @@ impl AxisController {
             last_stage: Stage::Idle,
             mode: Mode::default(),
             joystick: Joystick::new(manual, initial_rope_length_m, max_rope_m, 0.5 * cycle_s),
+            commission: commission::CommissionSlot::new(cfg),
         }
     }
 
@@ -215,7 +224,7 @@ impl AxisController {
 
     /// True while the reference is (or may become) non-zero.
     pub fn is_moving(&self) -> bool {
-        self.planner.stage().is_moving() || self.manual_moving()
+        self.planner.stage().is_moving() || self.manual_moving() || self.commission.is_active()
     }
 
     /// What the planner has learned (to persist).
@@ -231,6 +240,7 @@ impl AxisController {
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
         self.planner.stop(now_s);
+        self.abort_commission(crate::commission::Failure::Stopped);
         if let Some(j) = self.joystick.as_mut() {
             j.release();
         }
@@ -308,6 +318,10 @@ impl AxisController {
                 out.remaining_m = 0.0;
             }
         }
+        if let Some(c) = self.commission_step(shared, events) {
+            out.speed_ref_mps = c.speed_ref_mps;
+            out.stage = c.stage;
+        }
         if let Some(lesson) = self.planner.take_lesson() {
             events.push(Event::Learned {
                 lesson,
@@ -322,7 +336,7 @@ impl AxisController {
         self.last_stage = out.stage;
         self.last_ref_mps = out.speed_ref_mps;
 
-        let remaining_m = if self.mode == Mode::Manual {
+        let remaining_m = if self.mode == Mode::Manual || self.commission.is_active() {
             0.0
         } else {
             self.target_m.unwrap_or(input.target_m) - self.last_good_position_m
@@ -354,6 +368,7 @@ impl AxisController {
             if let Some(j) = self.joystick.as_mut() {
                 j.release();
             }
+            self.abort_commission(crate::commission::Failure::Faulted);
             events.push(Event::Faulted(fault));
         }
     }
@@ -409,6 +424,8 @@ impl AxisController {
                     input.target_m
                 } else if code == FaultCode::RopeLength {
                     shared.rope_length_m
+                } else if code == FaultCode::CommissioningFailed {
+                    f64::from(crate::commission::Failure::NoRoom.code())
                 } else {
                     input.position_m
                 };
@@ -471,6 +488,7 @@ impl AxisController {
                 let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
                 Ok(())
             }
+            command::COMMISSION => self.start_commission(shared, input),
             _ => Err(FaultCode::NotAllowed),
         }
     }
@@ -488,7 +506,9 @@ impl AxisController {
             FaultCode::PositionImplausible | FaultCode::PositionStale => {
                 !self.supervisor.in_range(input.position_m)
             }
-            FaultCode::TargetOutOfLimits | FaultCode::NotAllowed => false,
+            FaultCode::TargetOutOfLimits
+            | FaultCode::NotAllowed
+            | FaultCode::CommissioningFailed => false,
         };
         if cause_present {
             return Err(fault.code);
