@@ -144,6 +144,13 @@ pub enum Step {
         speeds: Vec<[f64; 2]>,
         release_s: f64,
     },
+    /// Command 7 (guided commissioning), sequential: the next step starts when the
+    /// axis is at rest after the daemon's runs (or at once when refused).
+    Commission {
+        axis: String,
+        #[serde(default)]
+        expect_result: Option<u16>,
+    },
 }
 
 impl Step {
@@ -162,7 +169,8 @@ impl Step {
             | Step::Reset { .. }
             | Step::Forget { .. }
             | Step::Wait { .. }
-            | Step::Manual { .. } => None,
+            | Step::Manual { .. }
+            | Step::Commission { .. } => None,
         }
     }
 
@@ -175,7 +183,8 @@ impl Step {
             | Step::LaserJump { axis, .. }
             | Step::LaserStuck { axis, .. }
             | Step::LaserNan { axis, .. }
-            | Step::Manual { axis, .. } => Some(axis),
+            | Step::Manual { axis, .. }
+            | Step::Commission { axis, .. } => Some(axis),
             _ => None,
         }
     }

@@ -23,6 +23,7 @@
 //! The simulated crane, the closed-loop comparisons and the plots are in
 //! `crane-sim` (sim/), so the daemon links none of them.
 
+pub mod commission_follow;
 pub mod control;
 pub mod daemon;
 pub mod http;

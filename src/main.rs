@@ -40,6 +40,24 @@ enum Command {
     },
     /// Validate a config file: exit 0 when valid, else print every problem.
     CheckConfig { file: PathBuf },
+    /// Follow a guided commissioning run (started by the PLC's command 7 on AXIS)
+    /// over the running daemon's console and write its config snippet.
+    Commission {
+        #[arg(long)]
+        axis: String,
+        /// The daemon's console (`http.listen`).
+        #[arg(long, value_name = "URL", default_value = "http://127.0.0.1:9020")]
+        console: String,
+        /// Write the snippet here (default: stdout).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Take the last finished run instead of waiting for a new one.
+        #[arg(long)]
+        last: bool,
+        /// How long to wait for the PLC to start the run, s.
+        #[arg(long, default_value_t = 600)]
+        wait_s: u64,
+    },
     /// Print the register map the daemon would serve.
     Map {
         #[arg(long)]
@@ -107,6 +125,33 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
                 span.start,
                 span.end.saturating_sub(1)
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Commission {
+            axis,
+            console,
+            out,
+            last,
+            wait_s,
+        } => {
+            let snippet = crane_planner::commission_follow::follow(
+                &console,
+                &axis,
+                last,
+                std::time::Duration::from_secs(wait_s),
+                |line| eprintln!("crane-planner commission: {line}"),
+            )?;
+            match out {
+                Some(path) => {
+                    std::fs::write(&path, &snippet)
+                        .with_context(|| format!("writing {}", path.display()))?;
+                    eprintln!(
+                        "crane-planner commission: snippet written to {}",
+                        path.display()
+                    );
+                }
+                None => print!("{snippet}"),
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Map { config, format } => {

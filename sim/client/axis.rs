@@ -281,6 +281,9 @@ impl AxisSim {
             command::STOP => format!("{}: controlled stop (seq {})", self.name, self.seq),
             command::RESET => format!("{}: reset fault (seq {})", self.name, self.seq),
             command::FORGET => format!("{}: forget what was learned (seq {})", self.name, self.seq),
+            command::COMMISSION => {
+                format!("{}: guided commissioning (seq {})", self.name, self.seq)
+            }
             c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
     }

@@ -174,7 +174,8 @@ impl Sim<'_> {
                 | Step::Reset { .. }
                 | Step::Forget { .. }
                 | Step::Wait { .. }
-                | Step::Manual { .. } => {}
+                | Step::Manual { .. }
+                | Step::Commission { .. } => {}
             }
         }
     }
@@ -281,6 +282,10 @@ impl Sim<'_> {
                 axis,
                 expect_result,
             } => (axis, command::RESET, None, expect_result, false),
+            Step::Commission {
+                axis,
+                expect_result,
+            } => (axis, command::COMMISSION, None, expect_result, true),
             Step::Wait { wait_s } => {
                 return Exec::Sleep {
                     step: i,
