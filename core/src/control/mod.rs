@@ -15,6 +15,8 @@ pub use cycle::ControlCycle;
 pub use fault::{Fault, FaultCode};
 
 #[cfg(test)]
+mod commission_tests;
+#[cfg(test)]
 mod manual_tests;
 #[cfg(test)]
 mod tests;
