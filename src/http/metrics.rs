@@ -17,6 +17,16 @@ use prometheus_client::metrics::MetricType;
 use prometheus_client::registry::{Registry, Unit};
 
 use super::record::{Lateness, LiveSnapshot, FAULT_CODES};
+
+// Every fault code has a counter (a code appended to the contract must grow FAULT_CODES).
+const _: () = {
+    let all = crane_core::control::FaultCode::ALL;
+    let mut i = 0;
+    while i < all.len() {
+        assert!((all[i].code() as usize) < FAULT_CODES);
+        i += 1;
+    }
+};
 use crate::server::ServerStats;
 
 /// `Content-Type` of the answer.
@@ -58,10 +68,13 @@ pub fn render(input: &MetricsInput<'_>) -> String {
     for (i, a) in live.axes.iter().enumerate() {
         let l = axis(i);
         moves.get_or_create(&l).inc_by(a.moves_total);
-        for code in 1..FAULT_CODES {
+        // The codes that exist (7–10 are not fault codes).
+        for code in crane_core::control::FaultCode::ALL.map(|c| usize::from(c.code())) {
             let mut lc = l.clone();
             lc.push(("code", code.to_string()));
-            faults.get_or_create(&lc).inc_by(a.faults_total[code]);
+            faults
+                .get_or_create(&lc)
+                .inc_by(a.faults_total.get(code).copied().unwrap_or(0));
         }
         if let Some(m) = a.last_move {
             error.get_or_create(&l).set(m.error_m);

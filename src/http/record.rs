@@ -24,8 +24,8 @@ pub const TRACE_CAPACITY: usize = 30_000;
 pub const SETTLE_S: f64 = 1.5;
 /// Cycles averaged for the final error.
 pub const ERROR_SAMPLES: usize = 10;
-/// Fault codes counted per axis (index = code; 0 unused).
-pub const FAULT_CODES: usize = 7;
+/// Fault codes counted per axis (index = code; 0 unused): one past the highest code.
+pub const FAULT_CODES: usize = 13;
 
 /// Upper bounds of the cycle-lateness histogram buckets, s (`+Inf` implied).
 pub const LATENESS_BUCKETS_S: [f64; 11] = [
