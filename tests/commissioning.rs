@@ -126,6 +126,30 @@ fn guided_commissioning_against_crane_sim_matches_the_plant_within_10_percent() 
     assert_eq!(u(t, "final_fault"), 0, "{text}");
     assert!(f(t, "max_ref_step_mps") < 0.02, "{text}");
     assert!(follower.status.success(), "{}", describe(&follower));
+    // It followed the run step by step (progress on stderr).
+    let followed_log = String::from_utf8_lossy(&follower.stderr);
+    for step in [
+        "step 1 of 13: direction check",
+        "step 2 of 13: delay run",
+        "step 13 of 13: brake run",
+    ] {
+        assert!(
+            followed_log.contains(step),
+            "{step:?} missing\n{followed_log}"
+        );
+    }
+    let (_, status) = d.get("/api/status");
+    let status: serde_json::Value = serde_json::from_str(&status).expect("status json");
+    assert_eq!(
+        status["commission"]["trolley"]["state"], "finished",
+        "{status}"
+    );
+    assert_eq!(d.get("/api/commission/hoist").0, 404);
+    assert_eq!(
+        d.get("/api/commission/bridge.toml").0,
+        404,
+        "no run on the bridge"
+    );
 
     let (code, json) = d.get("/api/commission/trolley");
     assert_eq!(code, 200);
