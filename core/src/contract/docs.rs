@@ -29,11 +29,10 @@ fn commands() -> String {
 fn command_results() -> String {
     let mut s = String::from("| `command_result` | meaning |\n|---|---|\n");
     let _ = writeln!(s, "| {} | accepted |", CommandResult::Accepted.code());
-    let first = FaultCode::ALL.first().map_or(0, |f| f.code());
-    let last = FaultCode::ALL.last().map_or(0, |f| f.code());
     let _ = writeln!(
         s,
-        "| {first}–{last} | refused: the [fault code](#fault-codes) why; at standstill also latched in `fault` |"
+        "| {} | refused: the [fault code](#fault-codes) why; at standstill also latched in `fault` |",
+        code_ranges(FaultCode::ALL.map(FaultCode::code))
     );
     let _ = writeln!(
         s,
@@ -41,6 +40,28 @@ fn command_results() -> String {
         CommandResult::NotRunAfterRestart.code()
     );
     s
+}
+
+/// Ascending codes as runs: `1–6, 12` (the fault codes are not contiguous: 7 is a
+/// result, 8–10 are reserved).
+fn code_ranges<const N: usize>(codes: [u16; N]) -> String {
+    let mut runs: Vec<(u16, u16)> = Vec::new();
+    for c in codes {
+        match runs.last_mut() {
+            Some(r) if r.1 + 1 == c => r.1 = c,
+            _ => runs.push((c, c)),
+        }
+    }
+    runs.iter()
+        .map(|&(a, b)| {
+            if a == b {
+                a.to_string()
+            } else {
+                format!("{a}–{b}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn stages() -> String {
