@@ -358,7 +358,9 @@ impl Commissioner {
                 }
                 let t = (now - t0_s).min(len_s);
                 self.ref_mps = dir * (v1 + a0 * t);
-                if now - t0_s >= len_s && s.stamp_s >= t0_s + len_s {
+                // The ramp's last laser values, or at most 0.5 s more at the top speed
+                // (laser values that stopped arriving are fault 3's business).
+                if now - t0_s >= len_s && (s.stamp_s >= t0_s + len_s || now - t0_s >= len_s + 0.5) {
                     run.phase = Phase::Decel;
                 }
             }
