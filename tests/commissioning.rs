@@ -5,37 +5,15 @@
 //! trolley, the daemon runs the direction check, the delay runs and the brake runs,
 //! and the snippet it writes must match what `crane-sim commission` measures
 //! in-process on the same plant as the daemon sees it, within 10 %.
-//! `crane-planner commission` follows the run over the console meanwhile.
+//! `crane-planner commission` follows the run over the console meanwhile. The
+//! scenario is `sim/scenarios/guided_commissioning.toml`.
 
 mod console_support;
 
 use std::process::{Command, Stdio};
 
-use console_support::sim::{axis, describe, f, run_with_args, u};
+use console_support::sim::{axis, describe, f, run_with_args, scenario, u};
 use console_support::{Daemon, DAEMON, SIM};
-
-const SCENARIO: &str = r#"
-name = "guided_commissioning"
-description = "command 7 on the trolley at 10 m: the daemon's commissioning runs"
-rope_length_m = 4.0
-timeout_s = 240.0
-settle_s = 0.5
-
-[axes.trolley]
-initial_position_m = 10.0
-
-[[steps]]
-kind = "commission"
-axis = "trolley"
-expect_result = 0
-
-[[expect]]
-axis = "trolley"
-fault = 0
-stage = 0
-position_max_m = 30.0
-max_ref_step_mps = 0.02
-"#;
 
 /// `[axes.trolley]`'s dead time and braking table of a config or snippet.
 fn trolley(text: &str) -> (f64, Vec<(f64, f64)>) {
@@ -57,8 +35,7 @@ fn trolley(text: &str) -> (f64, Vec<(f64, f64)>) {
 #[test]
 fn guided_commissioning_against_crane_sim_matches_the_plant_within_10_percent() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let scenario = dir.path().join("scenario.toml");
-    std::fs::write(&scenario, SCENARIO).expect("scenario");
+    let scenario = scenario("guided_commissioning");
     let state = dir.path().join("state");
     std::fs::create_dir(&state).expect("state dir");
     let config = dir.path().join("crane.toml");
