@@ -28,8 +28,8 @@ fn params() -> CommissionParams {
     }
 }
 
-/// Run the whole sequence on `plant`; the report.
-fn commission(plant_params: &PlantParams) -> crane_core::commission::Report {
+/// Run the whole sequence on `plant`; the report and the largest sway, degrees.
+fn commission(plant_params: &PlantParams) -> (crane_core::commission::Report, f64) {
     let mut plant = Plant::new(PlantParams {
         initial_position_m: 10.0,
         ..plant_params.clone()
@@ -41,6 +41,7 @@ fn commission(plant_params: &PlantParams) -> crane_core::commission::Report {
     let (mut laser_m, mut stamp_s) = (plant.laser_position_m(), -PHASE_S);
     let mut report = None;
     let mut k = 0u64;
+    let mut max_sway_rad = 0.0f64;
     while c.is_moving() && k < 30_000 {
         let now = k as f64 * CYCLE_S;
         let step = c.step(&Sample {
@@ -66,14 +67,15 @@ fn commission(plant_params: &PlantParams) -> crane_core::commission::Report {
                 ref_drive = ref_daemon;
             }
             plant.step(SUBSTEP_S, ref_drive);
+            max_sway_rad = max_sway_rad.max(plant.sway_rad().abs());
         }
         k += 1;
     }
-    *report.expect("finished")
+    (*report.expect("finished"), max_sway_rad.to_degrees())
 }
 
 fn check(plant: PlantParams) {
-    let got = commission(&plant);
+    let (got, max_sway_deg) = commission(&plant);
     let table = measure_braking_table(&plant, &[0.08, 0.1, 0.12, 0.15], plant.rope_length_m, 1.0)
         .expect("table");
     let (table, dead) = through_plc_link(
@@ -82,13 +84,18 @@ fn check(plant: PlantParams) {
         CYCLE_S,
     );
     eprintln!(
-        "plant dead {} lag {}: guided {:.4} s {:?}; in-process {:.4} s {:?}",
+        "plant dead {} lag {}: max sway {max_sway_deg:.2}°; guided {:.4} s {:?}; in-process {:.4} s {:?}",
         plant.dead_time_s,
         plant.lag_time_constant_s,
         got.dead_time_s,
         got.table(),
         dead,
         table
+    );
+    // Sway-free ramps: measured 1.2–2.3° left on these plants (19° with unaligned a0 ramps).
+    assert!(
+        max_sway_deg < 3.0,
+        "the runs swung the load {max_sway_deg}°"
     );
     assert!(
         (got.dead_time_s - dead).abs() <= 0.1 * dead,

@@ -10,8 +10,8 @@
 //!    laser sign wrong"); no such motion within `dead_time_s` + [`NO_MOTION_S`] fails
 //!    with [`Failure::NoMotion`].
 //! 2. **Delay runs** ([`CommissionParams::delay_runs`], alternating directions): ramp
-//!    to `v1 = v_min`, cruise, ramp the reference up at a0 for [`DELAY_RAMP_S`] and
-//!    fit the vertex of the laser's deviation from the cruise line ([`fit`]). The time
+//!    to `v1 = v_min`, cruise, ramp the reference up over one sway period to
+//!    [`CommissionParams::delay_top_mps`] and fit the vertex of the laser's deviation from the cruise line ([`fit`]). The time
 //!    axis is the daemon's: the reference's time is the cycle that published it, the
 //!    laser's the stamp of its arrival, so the delay holds everything between the
 //!    published reference and the value answering it — what `dead_time_s` means.
@@ -21,10 +21,15 @@
 //!    laser from the brake start (the value the daemon holds in that cycle) to
 //!    standstill (the mean over [`STANDSTILL_MEAN_S`] once the axis has settled).
 //!
-//! Every reference is a ramp at a0 = `v_max / T(l)` (the planner's own stage-1 and
-//! brake rate at the rope length `l` found at the start); the delay test's "step"
-//! is that ramp, and the delay is fitted from it. Each run is planned towards the
-//! side with room for it ([`CommissionParams::run_room_m`]); a run that fits neither
+//! Every reference is a ramp no faster than a0 = `v_max / T(l)` (the planner's own
+//! stage-1 and brake rate at the rope length `l` found at the start); the delay
+//! test's "step" is a ramp, and the delay is fitted from it. The delay runs change
+//! speed over exactly one sway period ([`CommissionParams::ramp_rate_mps2`]): a
+//! constant acceleration over one period leaves the load at rest; a brake run ramps
+//! up at a0 and brakes whole periods after that ramp began, so the two ramps' sway
+//! cancels. The runs do not pile sway up (with unaligned a0 ramps crane-sim's load
+//! swung 19° by the end of the sequence; now 1–2.5°, sim/tests/commission_sequence.rs).
+//! Each run is planned towards the side with room for it ([`CommissionParams::run_room_m`]); a run that fits neither
 //! side fails with [`Failure::NoRoom`] before it moves, and a reference whose
 //! predicted stopping point leaves `position_limits` is ramped down (the same
 //! failure). [`Commissioner::abort`] (command 2, any fault) ramps down at a0.
@@ -47,8 +52,6 @@ pub const DIRECTION_PASS_M: f64 = 0.02;
 pub const DIRECTION_FAIL_M: f64 = 0.02;
 /// Time at `v_min`, beyond the configured dead time, for the laser to show motion, s.
 pub const NO_MOTION_S: f64 = 2.0;
-/// Length of the delay test's reference ramp, s (capped so it ends ≤ 0.6·v_max).
-pub const DELAY_RAMP_S: f64 = 1.2;
 /// Cruise samples fitted for the delay test's reference line, s (the last of the cruise).
 pub const CRUISE_FIT_S: f64 = 1.0;
 /// Braking speeds as multiples of `v_min`: the paper's Table 1 rows for v_min = 0.1
@@ -154,14 +157,42 @@ impl CommissionParams {
         (1.0 + 5.0 * self.margin_delay_s()).max(2.0)
     }
 
-    /// The delay test's ramp length, s.
-    pub fn delay_ramp_s(&self, a0_mps2: f64) -> f64 {
-        DELAY_RAMP_S.min(((0.6 * self.v_max_mps - self.v_min_mps) / a0_mps2).max(0.2))
+    /// The delay test's ramp: (length, rate): from `v1 = v_min` to
+    /// [`Self::delay_top_mps`] over one sway period (sway-free), never faster than a0.
+    pub fn delay_ramp(&self, a0_mps2: f64, rope_m: f64) -> (f64, f64) {
+        let t = sway_period_s(rope_m);
+        let rate = ((self.delay_top_mps() - self.v_min_mps) / t).min(a0_mps2);
+        (t, rate)
     }
 
-    /// Hold at `v_b` before braking, s: the drive steady, one sway period at least.
-    pub fn hold_s(&self, rope_m: f64) -> f64 {
-        (1.0 + 2.0 * self.margin_delay_s()).max(sway_period_s(rope_m))
+    /// The delay test's top speed: `v_min` + 0.3·v_max, at most 0.6·v_max (and
+    /// above `v_min`), m/s.
+    pub fn delay_top_mps(&self) -> f64 {
+        let v1 = self.v_min_mps;
+        (v1 + 0.3 * self.v_max_mps)
+            .min(0.6 * self.v_max_mps)
+            .max(1.5 * v1)
+            .min(self.v_max_mps)
+    }
+
+    /// The rate of a run's speed changes other than the brake, m/s²: the direction
+    /// check at a0 (short, and a wrong sign must stop soon); a brake run's ramp up at
+    /// a0, the brake starting whole sway periods after it began (the two opposite
+    /// ramps' sway cancels); every other change of `dv` over one sway period, which
+    /// leaves no sway (a constant acceleration for exactly one period), never faster
+    /// than a0.
+    pub fn ramp_rate_mps2(&self, kind: RunKind, dv_mps: f64, a0_mps2: f64, rope_m: f64) -> f64 {
+        match kind {
+            // A brake run ramps up at a0 as it brakes, whole sway periods apart.
+            RunKind::Direction | RunKind::Brake(_) => a0_mps2,
+            _ => (dv_mps.abs() / sway_period_s(rope_m)).clamp(1e-3, a0_mps2),
+        }
+    }
+
+    /// Least hold at `v_b` before braking, s: the drive's delay and lag settled (the
+    /// hold is then stretched to whole sway periods from the ramp's start).
+    pub fn hold_s(&self, _rope_m: f64) -> f64 {
+        1.0 + 2.0 * self.margin_delay_s()
     }
 
     /// At standstill before a position is taken, s.
@@ -180,6 +211,9 @@ impl CommissionParams {
     /// delay's worth at its top speed, plus [`ROOM_MARGIN_M`].
     pub fn run_room_m(&self, kind: RunKind, a0_mps2: f64, rope_m: f64) -> f64 {
         let ramp = |v: f64| v * v / (2.0 * a0_mps2);
+        // A sway-free change of v over one period travels v·T/2 (at least the a0 ramp).
+        let period = sway_period_s(rope_m);
+        let soft = |v: f64| (v * period / 2.0).max(ramp(v));
         let (travel, top) = match kind {
             RunKind::Direction => {
                 let v = self.v_min_mps;
@@ -190,14 +224,14 @@ impl CommissionParams {
             }
             RunKind::Delay => {
                 let v1 = self.v_min_mps;
-                let r = self.delay_ramp_s(a0_mps2);
-                let top = v1 + a0_mps2 * r;
+                let (r, rate) = self.delay_ramp(a0_mps2, rope_m);
+                let top = v1 + rate * r;
                 (
-                    ramp(v1) + v1 * self.cruise_s() + v1 * r + 0.5 * a0_mps2 * r * r + ramp(top),
+                    soft(v1) + v1 * self.cruise_s() + v1 * r + 0.5 * rate * r * r + soft(top),
                     top,
                 )
             }
-            RunKind::Brake(v) => (2.0 * ramp(v) + v * self.hold_s(rope_m), v),
+            RunKind::Brake(v) => (2.0 * ramp(v) + v * (self.hold_s(rope_m) + period), v),
         };
         travel + top * 2.0 * self.margin_delay_s() + ROOM_MARGIN_M
     }

@@ -1,5 +1,6 @@
 //! The commissioning state machine: one run after another, each a short reference
-//! program ramped at a0, with the laser samples it measures.
+//! program (ramps at most a0, sway-free over one sway period where the run allows),
+//! with the laser samples it measures.
 
 use super::fit::ramp_delay_s;
 use super::report::{BrakeRow, Report};
@@ -39,8 +40,8 @@ pub struct Step {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
-    /// Ramp to `dir·v` at a0.
-    Accel(f64),
+    /// Ramp to `dir·v` at `rate` (m/s²).
+    Accel { v: f64, rate: f64 },
     /// Direction check: hold `v_min` until the laser shows which way it goes.
     Check { since_s: f64 },
     /// Delay run: cruise at v1 until `until_s`.
@@ -51,8 +52,8 @@ enum Phase {
     Hold { until_s: f64 },
     /// Brake run: `v_b − a0 (t − t_b)` from the laser value `start_m`.
     Brake { t_b_s: f64, start_m: f64 },
-    /// Ramp to 0 at a0.
-    Decel,
+    /// Ramp to 0 at `rate` (m/s²).
+    Decel { rate: f64 },
     /// Reference 0 until `until_s`, then the standstill mean.
     Settle { until_s: f64 },
 }
@@ -72,6 +73,8 @@ struct Run {
     brake_start_m: f64,
     /// Settle: laser samples of the standstill window.
     rest: Vec<f64>,
+    /// When the run's first ramp began, s.
+    start_s: f64,
 }
 
 /// A running commissioning sequence on one axis.
@@ -221,7 +224,7 @@ impl Commissioner {
         let rope_off = (s.rope_length_m - self.rope_m).abs() > ROPE_TOLERANCE * self.rope_m;
         let mut failure = (!s.rope_ok || rope_off).then_some(Failure::RopeChanged);
         if failure.is_none() && self.run.is_none() {
-            failure = self.begin_run(s.position_m).err();
+            failure = self.begin_run(s.now_s, s.position_m).err();
         }
         let mut event = None;
         if failure.is_none() {
@@ -257,7 +260,7 @@ impl Commissioner {
     }
 
     /// Start the next run towards the side with room (alternating when both have it).
-    fn begin_run(&mut self, x: f64) -> Result<(), Failure> {
+    fn begin_run(&mut self, now_s: f64, x: f64) -> Result<(), Failure> {
         let Some(&kind) = self.plan.get(self.next) else {
             return Err(Failure::FitFailed);
         };
@@ -277,13 +280,19 @@ impl Commissioner {
             kind,
             dir,
             start_m: x,
-            phase: Phase::Accel(top),
+            phase: Phase::Accel {
+                v: top,
+                rate: self
+                    .params
+                    .ramp_rate_mps2(kind, top, self.a0_mps2, self.rope_m),
+            },
             cruise: Vec::new(),
             ramp: Vec::new(),
             ramp_t0_s: 0.0,
             ramp_len_s: 0.0,
             brake_start_m: x,
             rest: Vec::new(),
+            start_s: now_s,
         });
         Ok(())
     }
@@ -298,7 +307,10 @@ impl Commissioner {
         let p = &self.params;
         let a0 = self.a0_mps2;
         let (cruise_s, hold_s, settle_s) = (p.cruise_s(), p.hold_s(self.rope_m), p.settle_s());
-        let ramp_len_s = p.delay_ramp_s(a0);
+        let (ramp_len_s, ramp_rate) = p.delay_ramp(a0, self.rope_m);
+        let sway_free = |v: f64| p.ramp_rate_mps2(RunKind::Delay, v, a0, self.rope_m);
+        let dt = dv / a0;
+        let period_s = crate::planner::sway_period_s(self.rope_m);
         let no_motion_s = p.config_dead_time_s + NO_MOTION_S;
         let v1 = p.v_min_mps;
         let Some(run) = self.run.as_mut() else {
@@ -309,16 +321,21 @@ impl Commissioner {
         let along = (x - run.start_m) * dir;
         let now = s.now_s;
         match run.phase {
-            Phase::Accel(v) => {
-                self.ref_mps = toward(self.ref_mps, dir * v, dv);
+            Phase::Accel { v, rate } => {
+                self.ref_mps = toward(self.ref_mps, dir * v, rate * dt);
                 if self.ref_mps == dir * v {
                     run.phase = match run.kind {
                         RunKind::Direction => Phase::Check { since_s: now },
                         RunKind::Delay => Phase::Cruise {
                             until_s: now + cruise_s,
                         },
+                        // The brake (a0) starts a whole number of sway periods
+                        // after the ramp up (a0) began: the two opposite ramps'
+                        // sway cancels.
                         RunKind::Brake(_) => Phase::Hold {
-                            until_s: now + hold_s,
+                            until_s: run.start_s
+                                + ((now - run.start_s + hold_s) / period_s).ceil().max(1.0)
+                                    * period_s,
                         },
                     };
                 }
@@ -329,7 +346,7 @@ impl Commissioner {
             Phase::Check { since_s } => {
                 check_direction(along)?;
                 if along >= DIRECTION_PASS_M {
-                    run.phase = Phase::Decel;
+                    run.phase = Phase::Decel { rate: a0 };
                 } else if now - since_s > no_motion_s {
                     return Err(Failure::NoMotion);
                 }
@@ -357,11 +374,13 @@ impl Commissioner {
                     run.ramp.push((s.stamp_s - t0_s, x * dir));
                 }
                 let t = (now - t0_s).min(len_s);
-                self.ref_mps = dir * (v1 + a0 * t);
+                self.ref_mps = dir * (v1 + ramp_rate * t);
                 // The ramp's last laser values, or at most 0.5 s more at the top speed
                 // (laser values that stopped arriving are fault 3's business).
                 if now - t0_s >= len_s && (s.stamp_s >= t0_s + len_s || now - t0_s >= len_s + 0.5) {
-                    run.phase = Phase::Decel;
+                    run.phase = Phase::Decel {
+                        rate: sway_free(self.ref_mps.abs()),
+                    };
                 }
             }
             Phase::Hold { until_s } => {
@@ -387,8 +406,8 @@ impl Commissioner {
                     };
                 }
             }
-            Phase::Decel => {
-                self.ref_mps = toward(self.ref_mps, 0.0, dv);
+            Phase::Decel { rate } => {
+                self.ref_mps = toward(self.ref_mps, 0.0, rate * dt);
                 if self.ref_mps == 0.0 {
                     run.phase = Phase::Settle {
                         until_s: now + settle_s,
