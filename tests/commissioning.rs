@@ -102,6 +102,11 @@ fn guided_commissioning_against_crane_sim_matches_the_plant_within_10_percent() 
     assert_eq!(report["passed"], true, "{text}");
     assert_eq!(u(t, "final_fault"), 0, "{text}");
     assert!(f(t, "max_ref_step_mps") < 0.02, "{text}");
+    eprintln!(
+        "crane-sim: max sway {:.2}°, residual {:.2}°",
+        f(t, "max_sway_deg"),
+        f(t, "residual_sway_deg")
+    );
     assert!(follower.status.success(), "{}", describe(&follower));
     // It followed the run step by step (progress on stderr).
     let followed_log = String::from_utf8_lossy(&follower.stderr);
