@@ -80,6 +80,8 @@ pub struct Publisher {
     skipped_publishes: u64,
     /// `hoist.rope_length_limits`, m: the braking preview's shortest and longest rope.
     rope_limits_m: (f64, f64),
+    /// Guided commissioning's statuses for the console (`None` in unit tests).
+    pub commission: Option<super::commission::Feed>,
 }
 
 impl Publisher {
@@ -93,6 +95,7 @@ impl Publisher {
             dropped_moves: 0,
             skipped_publishes: 0,
             rope_limits_m: (1.0, 1.0),
+            commission: None,
         }
     }
 
@@ -180,6 +183,9 @@ impl Publisher {
                     );
                 }
             });
+        if let Some(f) = self.commission.as_mut() {
+            f.observe(cycle);
+        }
         if !self.cell.try_publish(self.recorder.live()) {
             self.skipped_publishes += 1;
         }

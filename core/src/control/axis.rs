@@ -45,9 +45,11 @@ use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
+mod commission;
 mod guard;
 mod manual;
 pub use crate::contract::Mode;
+pub use commission::{CommissionState, CommissionStatus};
 use guard::StoppingParams;
 
 /// A laser unchanged this long while the reference asks for motion is taken
@@ -138,6 +140,10 @@ pub enum Event {
     Forgotten {
         state: LearnedState,
     },
+    /// Guided commissioning measured every run: write the snippet.
+    Commissioned(std::sync::Arc<crate::commission::Report>),
+    /// Guided commissioning ended without a snippet.
+    CommissionFailed(crate::commission::Failure),
 }
 
 #[derive(Debug, Clone)]
@@ -166,6 +172,8 @@ pub struct AxisController {
     fault_ramp: Option<FaultRamp>,
     /// What the fault ramp and the limit guard need of the config.
     stopping: StoppingParams,
+    /// Guided commissioning (command 7).
+    commission: commission::CommissionSlot,
 }
 
 impl AxisController {
@@ -224,6 +232,7 @@ impl AxisController {
                 v_min_mps: p.v_min_mps(),
                 a_max_mps2: p.a_max_mps2(),
             },
+            commission: commission::CommissionSlot::new(cfg),
         }
     }
 
@@ -242,7 +251,10 @@ impl AxisController {
 
     /// True while the reference is (or may become) non-zero.
     pub fn is_moving(&self) -> bool {
-        self.planner.stage().is_moving() || self.manual_moving() || self.fault_ramp.is_some()
+        self.planner.stage().is_moving()
+            || self.manual_moving()
+            || self.commission.is_active()
+            || self.fault_ramp.is_some()
     }
 
     /// What the planner has learned (to persist).
@@ -258,6 +270,7 @@ impl AxisController {
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
         self.planner.stop(now_s);
+        self.abort_commission(crate::commission::Failure::Stopped);
         if let Some(j) = self.joystick.as_mut() {
             j.release();
         }
@@ -335,6 +348,10 @@ impl AxisController {
                 out.remaining_m = 0.0;
             }
         }
+        if let Some(c) = self.commission_step(shared, events) {
+            out.speed_ref_mps = c.speed_ref_mps;
+            out.stage = c.stage;
+        }
         if self.fault.is_none() && self.is_moving() {
             out.speed_ref_mps = self.supervise_motion(now_s, input, out.speed_ref_mps, events);
         } else if !self.is_moving() {
@@ -360,7 +377,7 @@ impl AxisController {
         self.last_stage = out.stage;
         self.last_ref_mps = out.speed_ref_mps;
 
-        let remaining_m = if self.mode == Mode::Manual {
+        let remaining_m = if self.mode == Mode::Manual || self.commission.is_active() {
             0.0
         } else {
             self.target_m.unwrap_or(input.target_m) - self.last_good_position_m
@@ -392,6 +409,7 @@ impl AxisController {
             if let Some(j) = self.joystick.as_mut() {
                 j.release();
             }
+            self.abort_commission(crate::commission::Failure::Faulted);
             events.push(Event::Faulted(fault));
         }
     }
@@ -447,6 +465,8 @@ impl AxisController {
                     input.target_m
                 } else if code == FaultCode::RopeLength {
                     shared.rope_length_m
+                } else if code == FaultCode::CommissioningFailed {
+                    f64::from(crate::commission::Failure::NoRoom.code())
                 } else {
                     input.position_m
                 };
@@ -509,6 +529,7 @@ impl AxisController {
                 let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
                 Ok(())
             }
+            command::COMMISSION => self.start_commission(shared, input),
             _ => Err(FaultCode::NotAllowed),
         }
     }
@@ -526,7 +547,9 @@ impl AxisController {
             FaultCode::PositionImplausible
             | FaultCode::PositionStale
             | FaultCode::MotionAgainstReference => !self.supervisor.in_range(input.position_m),
-            FaultCode::TargetOutOfLimits | FaultCode::NotAllowed => false,
+            FaultCode::TargetOutOfLimits
+            | FaultCode::NotAllowed
+            | FaultCode::CommissioningFailed => false,
         };
         if cause_present {
             return Err(fault.code);
