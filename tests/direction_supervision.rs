@@ -95,3 +95,20 @@ fn after_a_fault_at_cruise_the_axis_stops_within_the_documented_distance() {
         "{run_on} vs {documented}\n{text}"
     );
 }
+
+/// Guided commissioning (command 7) on the same wrong-sign drive: its direction
+/// check, the first run, ends it with fault 12 (fault_value 1, "sign wrong")
+/// within centimetres, before any delay or brake run.
+#[test]
+fn guided_commissioning_on_a_wrong_sign_drive_stops_with_fault_12_within_centimetres() {
+    let (code, r, text) = sim::run("guided_commissioning_wrong_sign", &["--no-commission"], &[]);
+    assert_eq!(code, 0, "expectations\n{text}");
+    let t = axis(&r, "trolley");
+    assert_eq!(t["faults_seen"], serde_json::json!([12]), "{text}");
+    let travel = f(t, "initial_position_m") - f(t, "min_position_m");
+    assert!(travel < 0.1, "{travel} m the wrong way\n{text}");
+    assert!(
+        f(t, "max_position_m") <= f(t, "initial_position_m") + 1e-3,
+        "{text}"
+    );
+}
