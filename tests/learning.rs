@@ -25,21 +25,6 @@ fn sim(args: &[&str]) -> (i32, Value, String) {
     sim::report_of(&sim::run_with_args(args, &[]), "crane-sim")
 }
 
-/// A scenario on a daemon crane-sim spawns with the embedded default config
-/// (not commissioned) and `state_dir`.
-fn spawned_with_state(state_dir: &str, name: &str) -> (i32, Value, String) {
-    let path = scenario(name);
-    sim(&[
-        "--spawn-daemon",
-        DAEMON,
-        "--no-commission",
-        "--state-dir",
-        state_dir,
-        "--scenario",
-        path.to_str().unwrap(),
-    ])
-}
-
 fn trolley(report: &Value) -> &Value {
     sim::axis(report, "trolley")
 }
@@ -75,7 +60,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
     let state_dir = dir.path().to_str().unwrap();
     // Run 1: the embedded default config on a crane that brakes twice as far
     // as its table; it learns over two moves.
-    let (_, r1, text1) = spawned_with_state(state_dir, "learn_restart");
+    let (_, r1, text1) = sim::run_with_state(state_dir, "learn_restart");
     let t1 = trolley(&r1);
     let learned = &t1["learned"];
     assert!(
@@ -101,7 +86,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
 
     // Run 2: a fresh daemon on the same state dir; its first move starts with
     // what run 1 learned and stops within 5 mm.
-    let (_, r2, text2) = spawned_with_state(state_dir, "learn_after_restart");
+    let (_, r2, text2) = sim::run_with_state(state_dir, "learn_after_restart");
     let t2 = trolley(&r2);
     let first = &t2["moves"][0];
     assert_eq!(

@@ -15,7 +15,7 @@ use serde_json::Value;
 
 #[path = "common/sim.rs"]
 mod sim;
-use sim::{f as num, scenario, DAEMON};
+use sim::f as num;
 
 /// `crane-planner learned ARGS`: (exit code, stdout, stderr).
 fn learned(args: &[&str]) -> (i32, String, String) {
@@ -50,22 +50,7 @@ fn axis<'a>(r: &'a Value, name: &str) -> &'a Value {
 fn show_prints_what_a_real_daemon_learned_and_reset_is_refused_while_one_runs() {
     let dir = tempfile::tempdir().unwrap();
     let state_dir = dir.path().to_str().unwrap();
-    let path = scenario("learn_restart");
-    let (_, report, text) = sim::report_of(
-        &sim::run_with_args(
-            &[
-                "--spawn-daemon",
-                DAEMON,
-                "--no-commission",
-                "--state-dir",
-                state_dir,
-                "--scenario",
-                path.to_str().unwrap(),
-            ],
-            &[],
-        ),
-        "crane-sim",
-    );
+    let (_, report, text) = sim::run_with_state(state_dir, "learn_restart");
     let learned_regs = &sim::axis(&report, "trolley")["learned"];
     let moves = learned_regs["moves"].as_u64().unwrap_or(0);
     assert!(moves >= 1, "nothing learned\n{text}");

@@ -124,6 +124,23 @@ pub fn run_connected(modbus: SocketAddr, config: &Path, name: &str) -> (i32, Val
     report_of(&run_with_args(&args, &[]), name)
 }
 
+/// `sim/scenarios/<name>.toml` on a daemon crane-sim spawns with the embedded
+/// default config (not commissioned: `--no-commission`) and `state_dir`:
+/// (exit code, report, description).
+pub fn run_with_state(state_dir: &str, name: &str) -> (i32, Value, String) {
+    let path = scenario(name);
+    let args = [
+        "--spawn-daemon",
+        DAEMON,
+        "--no-commission",
+        "--state-dir",
+        state_dir,
+        "--scenario",
+        path.to_str().expect("a UTF-8 path"),
+    ];
+    report_of(&run_with_args(&args, &[]), name)
+}
+
 /// The report of axis `name`.
 pub fn axis<'a>(report: &'a Value, name: &str) -> &'a Value {
     report["axes"]

@@ -497,22 +497,7 @@ impl AxisController {
                 Ok(())
             }
             command::MOVE => {
-                if self.fault.is_some()
-                    || self.is_moving()
-                    || !shared.accept_moves
-                    || self.mode == Mode::Manual
-                {
-                    return Err(FaultCode::NotAllowed);
-                }
-                if !shared.plc_alive {
-                    return Err(FaultCode::HeartbeatLost);
-                }
-                if !shared.rope_ok {
-                    return Err(FaultCode::RopeLength);
-                }
-                if !self.supervisor.in_range(input.position_m) {
-                    return Err(FaultCode::PositionStale);
-                }
+                self.may_start_motion(shared, input)?;
                 let t = input.target_m;
                 if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
                     return Err(FaultCode::TargetOutOfLimits);
@@ -532,6 +517,29 @@ impl AxisController {
             command::COMMISSION => self.start_commission(shared, input),
             _ => Err(FaultCode::NotAllowed),
         }
+    }
+
+    /// What a move and a guided commissioning (command 7) both need to start:
+    /// at standstill in positioning mode without a fault, moves accepted, the
+    /// PLC link alive, the rope length and the position good.
+    fn may_start_motion(&self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
+        if self.fault.is_some()
+            || self.is_moving()
+            || !shared.accept_moves
+            || self.mode != Mode::Positioning
+        {
+            return Err(FaultCode::NotAllowed);
+        }
+        if !shared.plc_alive {
+            return Err(FaultCode::HeartbeatLost);
+        }
+        if !shared.rope_ok {
+            return Err(FaultCode::RopeLength);
+        }
+        if !self.supervisor.in_range(input.position_m) {
+            return Err(FaultCode::PositionStale);
+        }
+        Ok(())
     }
 
     fn reset(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {

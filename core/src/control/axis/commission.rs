@@ -17,7 +17,6 @@ use crate::commission::{
     CommissionParams, Commissioner, Failure, Progress, Report, Sample, StepEvent,
 };
 use crate::config::AxisConfig;
-use crate::contract::Mode;
 use crate::control::fault::{Fault, FaultCode};
 use crate::planner::Stage;
 
@@ -96,22 +95,7 @@ impl AxisController {
         shared: &Shared,
         input: &AxisIn,
     ) -> Result<(), FaultCode> {
-        if self.fault.is_some()
-            || self.is_moving()
-            || !shared.accept_moves
-            || self.mode != Mode::Positioning
-        {
-            return Err(FaultCode::NotAllowed);
-        }
-        if !shared.plc_alive {
-            return Err(FaultCode::HeartbeatLost);
-        }
-        if !shared.rope_ok {
-            return Err(FaultCode::RopeLength);
-        }
-        if !self.supervisor.in_range(input.position_m) {
-            return Err(FaultCode::PositionStale);
-        }
+        self.may_start_motion(shared, input)?;
         let c = Commissioner::start(
             &self.name,
             self.commission.params.clone(),
