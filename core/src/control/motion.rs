@@ -7,8 +7,10 @@
 //! daemon commands the axis, in every mode and profile:
 //! - **direction**: once the reference has a sign (|ref| ≥ `v_min`/2), the laser
 //!   may fall back from the furthest point it reached in that direction by at
-//!   most [`AGAINST_LIMIT_M`]. A reversal of the reference starts afresh (the
-//!   drive's delay carries the axis on a few centimetres the old way).
+//!   most [`AGAINST_LIMIT_M`]. A reversal of the reference starts afresh after
+//!   [`REVERSAL_GRACE_S`] plus twice the drive delay: the delay and the lag carry
+//!   the axis on the old way, decimetres after a fast joystick reversal on a slow
+//!   drive.
 //! - **runaway**: the laser's speed over [`SPEED_WINDOW_S`] (from the values'
 //!   arrival stamps) may exceed the largest |reference| of the last
 //!   [`REF_HISTORY_S`] (plus twice the drive delay) by at most
@@ -35,6 +37,10 @@ pub const RUNAWAY_MARGIN_MPS: f64 = 0.05;
 /// drive delay: the laser shows the reference that much later).
 pub const REF_HISTORY_S: f64 = 1.0;
 
+/// After the reference reverses, the check waits this long (plus twice the
+/// drive delay) for the axis to turn before it measures again, s.
+pub const REVERSAL_GRACE_S: f64 = 1.0;
+
 /// Laser samples kept (new values only; 0.64 s at a 10 ms exchange).
 const SAMPLES: usize = 64;
 /// Reference history buckets.
@@ -58,6 +64,8 @@ pub struct MotionCheck {
     /// along it (sign × position), m.
     sign: f64,
     peak_m: f64,
+    /// Until then the furthest point follows the laser (a reversal's coast), s.
+    grace_until_s: f64,
 }
 
 impl MotionCheck {
@@ -72,6 +80,7 @@ impl MotionCheck {
             refs: [(i64::MIN, 0.0); BUCKETS],
             sign: 0.0,
             peak_m: 0.0,
+            grace_until_s: f64::NEG_INFINITY,
         }
     }
 
@@ -81,6 +90,7 @@ impl MotionCheck {
         self.head = 0;
         self.refs = [(i64::MIN, 0.0); BUCKETS];
         self.sign = 0.0;
+        self.grace_until_s = f64::NEG_INFINITY;
     }
 
     /// The laser's speed over the last [`SPEED_WINDOW_S`] of arrival stamps, m/s;
@@ -120,12 +130,19 @@ impl MotionCheck {
         if speed_ref_mps.is_finite() && speed_ref_mps.abs() >= self.arm_mps {
             let s = speed_ref_mps.signum();
             if s != self.sign {
+                if self.sign != 0.0 && now_s.is_finite() {
+                    self.grace_until_s = now_s + REVERSAL_GRACE_S + 2.0 * self.delay_s;
+                }
                 self.sign = s;
                 self.peak_m = s * p;
             }
         }
         if self.sign != 0.0 {
-            self.peak_m = self.peak_m.max(self.sign * p);
+            self.peak_m = if now_s < self.grace_until_s {
+                self.sign * p
+            } else {
+                self.peak_m.max(self.sign * p)
+            };
             if self.peak_m - self.sign * p > AGAINST_LIMIT_M {
                 return Err(fault(self.measured_speed_mps()));
             }
@@ -268,6 +285,46 @@ mod tests {
             x += v_axis * DT;
             assert_eq!(c.check(t, LaserSample::read_at(x, t), r), Ok(()), "t = {t}");
         }
+    }
+
+    #[test]
+    fn a_fast_reversal_on_a_slow_drive_coasts_decimetres_without_a_fault() {
+        let mut c = check();
+        let (mut x, mut v_axis) = (5.0, 0.0);
+        let mut refs = Vec::new();
+        for i in 0..1000 {
+            let t = i as f64 * DT;
+            // +0.8 m/s, then reversed at 1 m/s² (a direct axis's a_max); the drive:
+            // 0.4 s dead time and a 0.3 s lag against the configured 0.15 s.
+            let r: f64 = if t < 4.0 {
+                0.8
+            } else {
+                (0.8 - (t - 4.0)).max(-0.8)
+            };
+            refs.push(r);
+            let delayed = if i >= 40 { refs[i - 40] } else { 0.0 };
+            v_axis += (delayed - v_axis) * DT / 0.3;
+            x += v_axis * DT;
+            assert_eq!(c.check(t, LaserSample::read_at(x, t), r), Ok(()), "t = {t}");
+        }
+        // The same reversal with the drive's sign wrong is still caught.
+        let mut c = check();
+        let mut x = 5.0;
+        let mut caught = false;
+        for i in 0..1000 {
+            let t = i as f64 * DT;
+            let r: f64 = if t < 4.0 {
+                0.8
+            } else {
+                (0.8 - (t - 4.0)).max(-0.8)
+            };
+            x -= r * DT;
+            if c.check(t, LaserSample::read_at(x, t), r).is_err() {
+                caught = true;
+                break;
+            }
+        }
+        assert!(caught);
     }
 
     #[test]
