@@ -22,7 +22,7 @@ const CRUISE_MIN_SPAN_S: f64 = 0.5;
 /// Stage-1 samples are used from this fraction of t1 on.
 const ACCEL_FROM_FRACTION: f64 = 0.35;
 /// Accepted ratio range; outside it the estimate is distrusted.
-const RATIO_RANGE: (f64, f64) = (0.85, 1.15);
+pub(crate) const RATIO_RANGE: (f64, f64) = (0.85, 1.15);
 
 /// Least-squares sums of x against powers of (t − t_ref), with `t_ref` near the middle
 /// of the fitted span (time-centred, for conditioning).

@@ -5,8 +5,8 @@
 //! shape with at least [`MIN_TRAVEL_M`] of travel, cruise or not; a short move uses the
 //! last such move's ratio. Sums only: no allocation, O(1) per sample.
 
-/// Accepted speed ratios (as the paper's estimator).
-const RATIO_RANGE: (f64, f64) = (0.85, 1.15);
+/// Accepted speed ratios: the paper's estimator's range, one constant for both.
+use crate::planner::slip::RATIO_RANGE;
 /// Largest delay correction taken from the fit, s.
 pub const DELAY_CORRECTION_MAX_S: f64 = 0.05;
 /// The fit is used once the seen reference integral reaches this, m: on shorter
