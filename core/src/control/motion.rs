@@ -266,65 +266,52 @@ mod tests {
         assert!(f.value > 0.2, "{}", f.value);
     }
 
-    #[test]
-    fn a_reversal_of_the_reference_carries_the_axis_on_without_a_fault() {
+    /// A reference at `v` that reverses at 4 s through 0 to `-v` at `accel`, to a
+    /// drive with `sign`, `dead_cycles` of dead time and a first-order `lag_s`
+    /// (0: none): the time of the first fault, if any.
+    fn reversal(v: f64, accel: f64, sign: f64, dead_cycles: usize, lag_s: f64) -> Option<f64> {
         let mut c = check();
         let (mut x, mut v_axis) = (5.0, 0.0);
         let mut refs = Vec::new();
         for i in 0..1200 {
             let t = i as f64 * DT;
-            // +0.5 m/s, then down through 0 to −0.5 at 0.5 m/s².
             let r: f64 = if t < 4.0 {
-                0.5
+                v
             } else {
-                (0.5 - 0.5 * (t - 4.0)).max(-0.5)
+                (v - accel * (t - 4.0)).max(-v)
             };
             refs.push(r);
-            let delayed = if i >= 25 { refs[i - 25] } else { 0.0 };
-            v_axis += (delayed - v_axis) * DT / 0.1;
-            x += v_axis * DT;
-            assert_eq!(c.check(t, LaserSample::read_at(x, t), r), Ok(()), "t = {t}");
+            let delayed = if i >= dead_cycles {
+                refs[i - dead_cycles]
+            } else {
+                0.0
+            };
+            v_axis = if lag_s > 0.0 {
+                v_axis + (delayed - v_axis) * DT / lag_s
+            } else {
+                delayed
+            };
+            x += sign * v_axis * DT;
+            if c.check(t, LaserSample::read_at(x, t), r).is_err() {
+                return Some(t);
+            }
         }
+        None
+    }
+
+    #[test]
+    fn a_reversal_of_the_reference_carries_the_axis_on_without_a_fault() {
+        // ±0.5 m/s at 0.5 m/s², 0.25 s dead time and a 0.1 s lag.
+        assert_eq!(reversal(0.5, 0.5, 1.0, 25, 0.1), None);
     }
 
     #[test]
     fn a_fast_reversal_on_a_slow_drive_coasts_decimetres_without_a_fault() {
-        let mut c = check();
-        let (mut x, mut v_axis) = (5.0, 0.0);
-        let mut refs = Vec::new();
-        for i in 0..1000 {
-            let t = i as f64 * DT;
-            // +0.8 m/s, then reversed at 1 m/s² (a direct axis's a_max); the drive:
-            // 0.4 s dead time and a 0.3 s lag against the configured 0.15 s.
-            let r: f64 = if t < 4.0 {
-                0.8
-            } else {
-                (0.8 - (t - 4.0)).max(-0.8)
-            };
-            refs.push(r);
-            let delayed = if i >= 40 { refs[i - 40] } else { 0.0 };
-            v_axis += (delayed - v_axis) * DT / 0.3;
-            x += v_axis * DT;
-            assert_eq!(c.check(t, LaserSample::read_at(x, t), r), Ok(()), "t = {t}");
-        }
+        // ±0.8 m/s at 1 m/s² (a direct axis's a_max); the drive: 0.4 s dead time
+        // and a 0.3 s lag against the configured 0.15 s.
+        assert_eq!(reversal(0.8, 1.0, 1.0, 40, 0.3), None);
         // The same reversal with the drive's sign wrong is still caught.
-        let mut c = check();
-        let mut x = 5.0;
-        let mut caught = false;
-        for i in 0..1000 {
-            let t = i as f64 * DT;
-            let r: f64 = if t < 4.0 {
-                0.8
-            } else {
-                (0.8 - (t - 4.0)).max(-0.8)
-            };
-            x -= r * DT;
-            if c.check(t, LaserSample::read_at(x, t), r).is_err() {
-                caught = true;
-                break;
-            }
-        }
-        assert!(caught);
+        assert!(reversal(0.8, 1.0, -1.0, 0, 0.0).is_some());
     }
 
     #[test]
