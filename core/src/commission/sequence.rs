@@ -8,6 +8,7 @@ use super::{
     CommissionParams, Failure, Progress, RunKind, CRUISE_FIT_S, DIRECTION_FAIL_M, DIRECTION_PASS_M,
     NO_MOTION_S, ROPE_TOLERANCE, STANDSTILL_MEAN_S,
 };
+use crate::planner::stopping_distance_m;
 
 /// One cycle's inputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -253,8 +254,8 @@ impl Commissioner {
     /// The stopping point of the reference now, with a margin delay, is inside the limits.
     fn stop_inside(&self, x: f64) -> bool {
         let r = self.ref_mps;
-        let stop =
-            x + r * (2.0 * self.params.margin_delay_s()) + r * r.abs() / (2.0 * self.a0_mps2);
+        let run_on = stopping_distance_m(r, 2.0 * self.params.margin_delay_s(), self.a0_mps2);
+        let stop = x + run_on.copysign(r);
         let (lo, hi) = self.params.limits_m;
         stop >= lo && stop <= hi
     }

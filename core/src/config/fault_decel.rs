@@ -28,8 +28,7 @@ pub(super) fn validate(
     if !(s.v_max_mps.is_finite() && s.v_max_mps > 0.0) {
         return;
     }
-    let ramp = s.v_max_mps / crate::planner::sway_period_s(rope_m);
-    let steepest = s.a_max_mps2.map_or(ramp, |a| a.max(ramp));
+    let steepest = crate::planner::steepest_ramp_mps2(s.v_max_mps, s.a_max_mps2, rope_m);
     if d < steepest {
         p.push(
             key,

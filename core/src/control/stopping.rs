@@ -16,6 +16,9 @@
 //! in at `v_min`: the guard allows the creep speed's own stopping distance
 //! beyond the limit ([`LimitGuard::tolerance_m`]), so such a move is untouched.
 
+use crate::planner::steepest_ramp_mps2;
+pub use crate::planner::stopping_distance_m;
+#[cfg(test)]
 use crate::planner::sway_period_s;
 
 /// The fault deceleration in use, m/s²: `fault_decel_mps2` when configured,
@@ -30,8 +33,7 @@ pub fn fault_decel_mps2(
     if let Some(d) = configured {
         return d;
     }
-    let ramp = v_max_mps / sway_period_s(rope_length_m);
-    let steepest = a_max_mps2.map_or(ramp, |a| a.max(ramp));
+    let steepest = steepest_ramp_mps2(v_max_mps, a_max_mps2, rope_length_m);
     if steepest.is_finite() && steepest > 0.0 {
         steepest
     } else {
@@ -39,13 +41,6 @@ pub fn fault_decel_mps2(
         // give a bad v_max. 0.25 m/s² is the paper's ramp at 4 m.
         0.25
     }
-}
-
-/// Distance the axis runs after a fault ramp starts at `speed_mps`, m: the drive
-/// delay at the speed it has, then the ramp to 0.
-pub fn stopping_distance_m(speed_mps: f64, delay_s: f64, decel_mps2: f64) -> f64 {
-    let v = speed_mps.abs();
-    v * delay_s.max(0.0) + v * v / (2.0 * decel_mps2)
 }
 
 /// The reference after a fault: from the reference published at the fault to 0

@@ -38,7 +38,7 @@ pub use braking::{BrakingTable, BrakingTableError};
 pub use learn::{BrakingFit, LearnError, LearnedState, Lesson};
 pub use online::Planner;
 pub use params::{PlannerParams, PlannerParamsError, PlannerSettings, DEAD_TIME_MAX_S};
-pub use profile::{sway_period_s, Plan, ProfileKind};
+pub use profile::{steepest_ramp_mps2, stopping_distance_m, sway_period_s, Plan, ProfileKind};
 pub use shaper::{Shaper, ShaperKind, StreamingShaper};
 
 /// Standard gravity used by the pendulum model, m/s².

@@ -12,6 +12,21 @@ pub fn sway_period_s(rope_length_m: f64) -> f64 {
     2.0 * std::f64::consts::PI * (rope_length_m / G_MPS2).sqrt()
 }
 
+/// The steepest ramp the planner itself uses on an axis at this rope length,
+/// m/s²: v_max / sway period, or the drive's `a_max` (direct) when larger. A
+/// fault ramp is never gentler (`fault_decel_mps2`, `crate::control::stopping`).
+pub fn steepest_ramp_mps2(v_max_mps: f64, a_max_mps2: Option<f64>, rope_length_m: f64) -> f64 {
+    let ramp = v_max_mps / sway_period_s(rope_length_m);
+    a_max_mps2.map_or(ramp, |a| a.max(ramp))
+}
+
+/// Distance an axis runs once a ramp to 0 at `decel_mps2` is commanded at
+/// `speed_mps`, m: the drive delay at the speed it has, then the ramp.
+pub fn stopping_distance_m(speed_mps: f64, delay_s: f64, decel_mps2: f64) -> f64 {
+    let v = speed_mps.abs();
+    v * delay_s.max(0.0) + v * v / (2.0 * decel_mps2)
+}
+
 /// Stage 3 and 5 numbers for a deceleration `a` from `v_c` via `v_min` (paper eq. 4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StageNumbers {
