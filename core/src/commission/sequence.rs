@@ -78,6 +78,30 @@ struct Run {
     start_s: f64,
 }
 
+/// A run's sample buffers, reserved once when the sequence starts (command 7)
+/// and reused by every run, so that the control cycle does not allocate as the
+/// runs collect samples.
+#[derive(Debug, Clone, Default)]
+struct RunBuffers {
+    cruise: Vec<(f64, f64)>,
+    ramp: Vec<(f64, f64)>,
+    rest: Vec<f64>,
+}
+
+/// Samples reserved per buffer: 40 s of laser values at a 10 ms exchange,
+/// longer than any phase of a run.
+const SAMPLES_RESERVED: usize = 4096;
+
+impl RunBuffers {
+    fn reserved() -> Self {
+        Self {
+            cruise: Vec::with_capacity(SAMPLES_RESERVED),
+            ramp: Vec::with_capacity(SAMPLES_RESERVED),
+            rest: Vec::with_capacity(SAMPLES_RESERVED),
+        }
+    }
+}
+
 /// A running commissioning sequence on one axis.
 #[derive(Debug, Clone)]
 pub struct Commissioner {
@@ -88,6 +112,8 @@ pub struct Commissioner {
     plan: Vec<RunKind>,
     next: usize,
     run: Option<Run>,
+    /// The buffers of the run to come (the last one's, emptied).
+    spare: RunBuffers,
     ref_mps: f64,
     last_now_s: f64,
     last_stamp_s: f64,
@@ -129,17 +155,18 @@ impl Commissioner {
             a0_mps2,
             next: 0,
             run: None,
+            spare: RunBuffers::reserved(),
             ref_mps: 0.0,
             last_now_s: now_s,
             last_stamp_s: f64::NEG_INFINITY,
             ending: None,
             finished: false,
             started_s: now_s,
-            delays_s: Vec::new(),
+            delays_s: Vec::with_capacity(plan.len()),
             brakes: params
                 .brake_speeds_mps
                 .iter()
-                .map(|&v| (v, Vec::new()))
+                .map(|&v| (v, Vec::with_capacity(plan.len())))
                 .collect(),
             last_dir: -1.0,
             plan,
@@ -287,12 +314,12 @@ impl Commissioner {
                     .params
                     .ramp_rate_mps2(kind, top, self.a0_mps2, self.rope_m),
             },
-            cruise: Vec::new(),
-            ramp: Vec::new(),
+            cruise: std::mem::take(&mut self.spare.cruise),
+            ramp: std::mem::take(&mut self.spare.ramp),
             ramp_t0_s: 0.0,
             ramp_len_s: 0.0,
             brake_start_m: x,
-            rest: Vec::new(),
+            rest: std::mem::take(&mut self.spare.rest),
             start_s: now_s,
         });
         Ok(())
@@ -421,15 +448,31 @@ impl Commissioner {
                 }
                 if now >= until_s && !run.rest.is_empty() {
                     let run = self.run.take().ok_or(Failure::FitFailed)?;
-                    return self.finish_run(run);
+                    let result = self.finish_run(&run);
+                    self.recycle(run);
+                    return result;
                 }
             }
         }
         Ok(None)
     }
 
+    /// Keep a finished run's buffers, emptied, for the next run.
+    fn recycle(&mut self, run: Run) {
+        let Run {
+            mut cruise,
+            mut ramp,
+            mut rest,
+            ..
+        } = run;
+        cruise.clear();
+        ramp.clear();
+        rest.clear();
+        self.spare = RunBuffers { cruise, ramp, rest };
+    }
+
     /// Take a completed run's measurement; `Ok(Some)` after the last run.
-    fn finish_run(&mut self, run: Run) -> Result<Option<Box<Report>>, Failure> {
+    fn finish_run(&mut self, run: &Run) -> Result<Option<Box<Report>>, Failure> {
         let rest_m = run.rest.iter().sum::<f64>() / run.rest.len() as f64;
         match run.kind {
             RunKind::Direction => {}
