@@ -6,21 +6,40 @@
 //! previous cycle) so the 10 ms cycle does not quantise the switch point.
 
 use super::learn::Learner;
-use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
+use super::profile::{plan_move_with_delay, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
 use super::{
     LaserSample, MotionProfile, MoveRequest, PlanError, PlannerParams, SpeedController, Stage,
     StepOutput,
 };
 
+/// What the learner reads of the planner at an event ([`crate::planner::learn::Drive`]): a macro, not a
+/// method, so that it borrows only these fields beside `self.learn`.
+macro_rules! drive {
+    ($planner:expr) => {
+        crate::planner::learn::Drive {
+            params: &$planner.params,
+            ratio: &$planner.speed_ratio,
+            cycle_s: $planner.clock.cycle_s,
+        }
+    };
+}
+
 mod brake;
 mod creep_slope;
 mod direct;
+mod inputs;
+mod learning;
+mod motion;
 mod ramp_ratio;
 mod rope;
 mod segment_fit;
 mod stale;
 mod stop;
+
+use inputs::{Clock, LaserInput};
+use motion::{Motion, Run};
+use rope::RopeState;
 
 pub use rope::ROPE_CHANGE_DISTURBS_M;
 
@@ -43,7 +62,7 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   ratio k, see [`super::slip`]). For these two switches a laser value is moved on
 ///   by the stage speed for its age, `now_s` less its stamp (its first arrival:
 ///   [`LaserSample`], `online::stale`); the fits take (stamp, value) samples.
-/// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) the learned
+/// - τ is [`Self::drive_delay_s`]: with learning on ([`super::learn`]) the learned
 ///   one (earlier moves' fits weighed against the config), else this move's stage-1 delay from the 1→2
 ///   transition on, else the configured one; the braking model is the learned one once
 ///   a move has taught it.
@@ -60,76 +79,43 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   t1, ramps and thresholds follow the live rope length every cycle.
 #[derive(Debug, Clone)]
 pub struct Planner {
-    pub(super) params: PlannerParams,
-    pub(super) brake_model: BrakingModel,
+    params: PlannerParams,
+    /// The move: plan, stage, speed piece, and the profile running it.
+    motion: Motion,
+    /// What the axis learned about its crane, and the braking model in use
+    /// ([`super::learn`]).
+    learn: Learner,
+    /// Speed ratio measured/commanded (slip) used for the 2→3 switch.
+    speed_ratio: super::slip::SpeedRatio,
     /// The creep's own speed fit for the 4→5 switch of a creep-only move.
     creep_slope: creep_slope::CreepSlope,
     /// Stage 1's own ratio fit for the brake of a short or creep-only move.
     ramp_ratio: ramp_ratio::RampRatio,
-    pub(super) stage: Stage,
-    pub(super) plan: Option<Plan>,
-    /// The current piece of the speed magnitude (along `plan.direction`).
-    seg: Segment,
-    /// The ramp to zero queued behind `seg` while stopping from stage 1.
-    queued: Option<Segment>,
-    last_now_s: Option<f64>,
-    last_speed_mps: f64,
-    last_remaining_m: f64,
-    position_lost_since_s: Option<f64>,
+    clock: Clock,
+    laser: LaserInput,
+    rope: RopeState,
     sway: SwayModel,
-    pub(super) sway_rope_m: f64,
-    /// Speed ratio measured/commanded (slip) used for the 2→3 switch.
-    pub(super) speed_ratio: super::slip::SpeedRatio,
-    /// Smoothed control cycle, s (0 until measured).
-    pub(super) cycle_s: f64,
-    /// What the axis learned about its crane ([`super::learn`]).
-    pub(super) learn: Learner,
-    /// The move in progress (or last) when the profile is `direct`.
-    direct: Option<direct::DirectMove>,
-    /// Rope length at the start of the move, m (hoisting while travelling).
-    move_rope_m: f64,
-    /// The rope moved by more than `ROPE_CHANGE_DISTURBS_M` in this move.
-    hoisted: bool,
-    rope_track: rope::RopeTrack,
-    laser_age: stale::LaserAge,
-    /// This cycle's laser value as a time sample: (its stamp, travelled along the
-    /// move), s and m; `None` without a finite value or a plan.
-    laser_sample: Option<(f64, f64)>,
 }
 
 impl Planner {
     pub fn new(params: PlannerParams) -> Self {
-        let brake_model = BrakingModel::from_params(&params);
         // Finite and > 0: `PlannerParams::new` checked it.
         let rope = params.braking_table_rope_length_m();
         Self {
+            learn: Learner::new(&params),
             params,
-            brake_model,
+            motion: Motion::default(),
+            speed_ratio: Default::default(),
             creep_slope: creep_slope::CreepSlope::default(),
             ramp_ratio: ramp_ratio::RampRatio::default(),
-            stage: Stage::Idle,
-            plan: None,
-            seg: Segment::constant(0.0, 0.0),
-            queued: None,
-            last_now_s: None,
-            last_speed_mps: 0.0,
-            last_remaining_m: 0.0,
-            position_lost_since_s: None,
+            clock: Clock::default(),
+            laser: LaserInput::default(),
+            rope: RopeState::at(rope),
             sway: SwayModel::default(),
-            sway_rope_m: rope,
-            speed_ratio: Default::default(),
-            cycle_s: 0.0,
-            learn: Learner::default(),
-            direct: None,
-            move_rope_m: rope,
-            hoisted: false,
-            rope_track: Default::default(),
-            laser_age: Default::default(),
-            laser_sample: None,
         }
     }
     fn stop_time(&self, now_s: f64) -> Option<f64> {
-        match self.last_now_s {
+        match self.clock.last_now_s {
             Some(last) if now_s.is_nan() || now_s < last => Some(last),
             _ if !now_s.is_finite() => None,
             _ => Some(now_s),
@@ -141,23 +127,24 @@ impl Planner {
     }
     /// The plan of the current (or last) move.
     pub fn plan(&self) -> Option<&Plan> {
-        self.plan.as_ref()
+        self.motion.plan.as_ref()
     }
     pub fn t1_s(&self) -> Option<f64> {
-        self.plan.map(|p| p.t1_s)
+        self.motion.plan.map(|p| p.t1_s)
     }
     pub fn accel_mps2(&self) -> Option<f64> {
-        self.plan.map(|p| p.accel_mps2)
+        self.motion.plan.map(|p| p.accel_mps2)
     }
     pub fn cruise_speed_mps(&self) -> Option<f64> {
-        self.plan.map(|p| p.cruise_mps)
+        self.motion.plan.map(|p| p.cruise_mps)
     }
     /// Largest |acceleration| any reference ramp of this move uses, m/s².
     pub fn max_accel_mps2(&self) -> f64 {
-        if let Some(d) = self.direct {
+        if let Run::Direct(d) = self.motion.run {
             return d.max_accel_mps2();
         }
-        self.plan
+        self.motion
+            .plan
             .map_or(0.0, |p| p.accel_mps2.max(self.a0_mps2(&p)))
     }
     /// Model sway estimate, rad.
@@ -179,9 +166,10 @@ impl Planner {
     /// before the previous cycle or the current stage's start.
     fn crossing_time(&self, now_s: f64, remaining_m: f64, threshold_m: f64, speed_mps: f64) -> f64 {
         let earliest = self
+            .clock
             .last_now_s
             .unwrap_or(now_s)
-            .max(self.seg.t0_s)
+            .max(self.motion.seg.t0_s)
             .min(now_s);
         let back_s = if speed_mps > 0.0 {
             (threshold_m - remaining_m) / speed_mps
@@ -193,27 +181,27 @@ impl Planner {
 
     /// Take every stage transition due at `now` (several can fall in one cycle).
     fn advance(&mut self, now_s: f64, remaining: Option<f64>) {
-        let Some(plan) = self.plan else { return };
+        let Some(plan) = self.motion.plan else { return };
         self.observe_stage1_ratio(&plan, remaining);
         for _ in 0..8 {
-            let seg = self.seg;
-            match self.stage {
+            let seg = self.motion.seg;
+            match self.motion.stage {
                 Stage::Accelerate if seg.is_done(now_s) => {
                     let t = seg.t_end_s;
                     match plan.kind {
                         ProfileKind::Short => self.brake_at_the_peak(&plan, now_s, t, remaining),
                         ProfileKind::CreepOnly => {
-                            self.stage = Stage::Creep;
-                            self.seg = Segment::constant(t, plan.v_min_mps);
+                            self.motion.stage = Stage::Creep;
+                            self.motion.seg = Segment::constant(t, plan.v_min_mps);
                         }
                         ProfileKind::Full => {
-                            self.learn_stage1_done();
+                            self.learn.stage1_done(drive!(self));
                             let threshold = self.switch_threshold(&plan, 0.0);
                             if remaining.is_some_and(|r| r <= threshold) {
                                 self.enter_decelerate(&plan, t);
                             } else {
-                                self.stage = Stage::Cruise;
-                                self.seg = Segment::constant(t, plan.cruise_mps);
+                                self.motion.stage = Stage::Cruise;
+                                self.motion.seg = Segment::constant(t, plan.cruise_mps);
                             }
                         }
                     }
@@ -227,9 +215,9 @@ impl Planner {
                     _ => return,
                 },
                 Stage::Decelerate if seg.is_done(now_s) => {
-                    self.learn_stage3_done();
-                    self.stage = Stage::Creep;
-                    self.seg = Segment::constant(seg.t_end_s, plan.v_min_mps);
+                    self.learn.stage3_done(drive!(self));
+                    self.motion.stage = Stage::Creep;
+                    self.motion.seg = Segment::constant(seg.t_end_s, plan.v_min_mps);
                 }
                 Stage::Creep => {
                     let braked =
@@ -239,16 +227,16 @@ impl Planner {
                     }
                 }
                 Stage::Brake if seg.is_done(now_s) => {
-                    self.stage = Stage::Arrived;
-                    self.seg = Segment::constant(seg.t_end_s, 0.0);
-                    self.learn_arrived(seg.t_end_s);
+                    self.motion.stage = Stage::Arrived;
+                    self.motion.seg = Segment::constant(seg.t_end_s, 0.0);
+                    self.learn.arrived(seg.t_end_s);
                     return;
                 }
-                Stage::Stopping if seg.is_done(now_s) => match self.queued.take() {
-                    Some(next) => self.seg = next,
+                Stage::Stopping if seg.is_done(now_s) => match self.take_queued() {
+                    Some(next) => self.motion.seg = next,
                     None => {
-                        self.stage = Stage::Idle;
-                        self.seg = Segment::constant(seg.t_end_s, 0.0);
+                        self.motion.stage = Stage::Idle;
+                        self.motion.seg = Segment::constant(seg.t_end_s, 0.0);
                         return;
                     }
                 },
@@ -261,7 +249,7 @@ impl Planner {
     /// k·(s3 + s4 + (v_c − v_min)·τ − a·(τ − c)²/2) + s5 (the table s5 already holds
     /// the real drive), `c` = `cruise_s`, the time the reference has cruised so far.
     ///
-    /// τ is the effective delay in use ([`Self::effective_delay_s`]). The reference is
+    /// τ is the effective delay in use ([`Self::drive_delay_s`]). The reference is
     /// held for a cycle, which delays every ramp by half a cycle on average: that is
     /// added to it. The (v_c − v_min)·τ term assumes the trolley runs at v_c during
     /// the τ after the switch; on a cruise shorter than τ (a shrunk profile: about
@@ -270,32 +258,25 @@ impl Planner {
     /// creep ran 0.2 s long).
     fn switch_threshold(&self, plan: &Plan, cruise_s: f64) -> f64 {
         let k = self.speed_ratio.ratio();
-        let tau = self.effective_delay_s() + 0.5 * self.cycle_s;
+        let tau = self.drive_delay_s() + 0.5 * self.clock.cycle_s;
         let comp = (plan.cruise_mps - plan.v_min_mps).max(0.0) * tau;
         let behind_s = (tau - cruise_s.max(0.0)).clamp(0.0, plan.t1_s);
         let ramp_lag = 0.5 * plan.accel_mps2 * behind_s * behind_s;
         k * (plan.decel_and_creep_m() + comp - ramp_lag) + self.brake_threshold(plan)
     }
 
-    /// The drive delay the planner compensates (2→3 switch, short-move profile), s:
-    /// the config's `dead_time_s`, or with learning on what was learned — the value
-    /// learned from earlier moves' stage 3, else (nothing learned yet) this move's
-    /// stage-1 fit from the 1→2 transition on, else the config's.
+    /// The drive delay the paper profile compensates (2→3 switch, short-move
+    /// profile), s: the learner's best estimate ([`Learner::drive_delay`]).
     /// Excludes the half-cycle reference hold, which is added where it applies.
-    pub(super) fn effective_delay_s(&self) -> f64 {
-        if !self.learn.enabled {
-            return self.params.dead_time_s();
-        }
-        self.learn
-            .delay_s
-            .or(self.learn.move_delay_s())
-            .unwrap_or(self.params.dead_time_s())
+    pub(super) fn drive_delay_s(&self) -> f64 {
+        self.learn.drive_delay(self.params.dead_time_s()).delay_s
     }
 
     /// 4→5 threshold: s5 = d_b(v_min, a) at the measured speed ratio.
     fn brake_threshold(&self, plan: &Plan) -> f64 {
         let k = self.speed_ratio.ratio();
-        self.brake_model
+        self.learn
+            .model
             .distance_with_ratio_m(plan.v_min_mps, plan.accel_mps2, k)
     }
 
@@ -303,17 +284,27 @@ impl Planner {
     /// the two constant-speed stages whose end is switched on the laser (paper
     /// profile; see `online::stale`), m.
     fn stale_travel_m(&self, stale_s: f64) -> f64 {
-        match self.stage {
-            Stage::Cruise | Stage::Creep if self.direct.is_none() && stale_s > 0.0 => {
-                self.speed_ratio.ratio() * self.seg.v0_mps * stale_s
+        match self.motion.stage {
+            Stage::Cruise | Stage::Creep
+                if matches!(self.motion.run, Run::Paper { .. }) && stale_s > 0.0 =>
+            {
+                self.speed_ratio.ratio() * self.motion.seg.v0_mps * stale_s
             }
             _ => 0.0,
         }
     }
 
+    /// The ramp queued behind the running piece of a paper stop, taken.
+    fn take_queued(&mut self) -> Option<Segment> {
+        match &mut self.motion.run {
+            Run::Paper { queued } => queued.take(),
+            Run::Direct(_) => None,
+        }
+    }
+
     fn enter_decelerate(&mut self, plan: &Plan, t_s: f64) {
-        self.stage = Stage::Decelerate;
-        self.seg = Segment::ramp(t_s, plan.cruise_mps, -plan.accel_mps2, plan.t3_s);
+        self.motion.stage = Stage::Decelerate;
+        self.motion.seg = Segment::ramp(t_s, plan.cruise_mps, -plan.accel_mps2, plan.t3_s);
     }
 }
 
@@ -321,7 +312,7 @@ impl SpeedController for Planner {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
         // Invalid parameters, refused here with `NotAllowed` until `PlannerParams::new`
         // validated every rule, can no longer reach a planner: that refusal is unreachable.
-        if !matches!(self.stage, Stage::Idle | Stage::Arrived) {
+        if !matches!(self.motion.stage, Stage::Idle | Stage::Arrived) {
             return Err(PlanError::NotAllowed);
         }
         request.check()?;
@@ -338,45 +329,46 @@ impl SpeedController for Planner {
                     .ok_or(PlanError::BadRopeLength)?,
             ),
         };
-        self.learn_before_move();
+        self.learn
+            .close_previous_move(drive!(self), self.rope.sway_rope_m);
+        self.learn.apply_switch(&mut self.speed_ratio);
         let plan = plan_move_with_delay(
             &self.params,
-            &self.brake_model,
-            self.effective_delay_s(),
+            &self.learn.model,
+            self.drive_delay_s(),
             position_m,
             target_m,
             rope_length_m,
         );
-        self.direct = None;
+        self.motion.run = Run::Paper { queued: None };
         let mut plan = plan;
         if let Some(d) = &direct {
             plan.accel_mps2 = d.accel_mps2();
             plan.cruise_mps = d.peak_mps();
         }
-        self.plan = Some(plan);
-        self.sway_rope_m = rope_length_m;
-        self.move_rope_m = rope_length_m;
-        self.hoisted = false;
-        self.rope_track.reset(now_s, rope_length_m);
-        self.last_remaining_m = target_m - position_m;
-        self.position_lost_since_s = None;
-        self.queued = None;
+        self.motion.plan = Some(plan);
+        self.rope.sway_rope_m = rope_length_m;
+        self.rope.move_rope_m = rope_length_m;
+        self.rope.hoisted = false;
+        self.rope.rope_track.reset(now_s, rope_length_m);
+        self.laser.last_remaining_m = target_m - position_m;
+        self.laser.position_lost_since_s = None;
         self.speed_ratio.reset();
         if self.learn.enabled {
             self.speed_ratio.set_prior(self.learn.speed_ratio);
         }
-        self.learn_move_started();
-        if self.last_now_s.is_none_or(|t| t > now_s) {
-            self.last_now_s = Some(now_s);
+        self.learn.move_started(drive!(self));
+        if self.clock.last_now_s.is_none_or(|t| t > now_s) {
+            self.clock.last_now_s = Some(now_s);
         }
         if plan.distance_m < MIN_MOVE_M {
-            self.stage = Stage::Arrived;
-            self.seg = Segment::constant(now_s, 0.0);
+            self.motion.stage = Stage::Arrived;
+            self.motion.seg = Segment::constant(now_s, 0.0);
         } else if let Some(d) = direct {
             self.start_direct(now_s, d);
         } else {
-            self.stage = Stage::Accelerate;
-            self.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
+            self.motion.stage = Stage::Accelerate;
+            self.motion.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
         }
         Ok(())
     }
@@ -385,7 +377,7 @@ impl SpeedController for Planner {
         let Some(now_s) = self.stop_time(now_s) else {
             return;
         };
-        if self.direct.is_none() {
+        if let Run::Paper { .. } = self.motion.run {
             self.advance(now_s, None);
         }
         self.begin_stop(now_s);
@@ -400,60 +392,64 @@ impl SpeedController for Planner {
     }
 
     fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput {
-        let last = self.last_now_s;
+        let last = self.clock.last_now_s;
         let now_s = super::monotonic_now(last, now_s);
         let position_m = laser.position_m;
-        let seen = self.laser_age.observe(now_s, laser);
-        self.laser_sample = None;
-        let remaining = match self.plan {
+        let seen = self.laser.laser_age.observe(now_s, laser);
+        self.laser.laser_sample = None;
+        let remaining = match self.motion.plan {
             Some(p) if position_m.is_finite() => {
-                self.position_lost_since_s = None;
-                self.last_remaining_m = p.target_m - position_m;
+                self.laser.position_lost_since_s = None;
+                self.laser.last_remaining_m = p.target_m - position_m;
                 let travelled = p.direction * (position_m - p.start_position_m);
                 // The direct profile takes values as read (`online::stale`): its fits
                 // and the delay it learns are timed by the reading cycle, as its
                 // switch, which does not move values on by their age.
-                let stamp_s = if self.direct.is_some() {
-                    now_s
-                } else {
-                    seen.stamp_s
+                let stamp_s = match self.motion.run {
+                    Run::Direct(_) => now_s,
+                    Run::Paper { .. } => seen.stamp_s,
                 };
-                self.laser_sample = Some((stamp_s, travelled));
-                Some(p.direction * self.last_remaining_m - self.stale_travel_m(seen.age_s))
+                self.laser.laser_sample = Some((stamp_s, travelled));
+                Some(p.direction * self.laser.last_remaining_m - self.stale_travel_m(seen.age_s))
             }
             _ => None,
         };
         if rope_length_m.is_finite() && rope_length_m > 0.0 {
-            self.sway_rope_m = rope_length_m;
+            self.rope.sway_rope_m = rope_length_m;
             self.follow_rope(now_s, rope_length_m, remaining);
         }
-        let plan = self.plan;
-        if self.stage.is_moving() {
-            if let (Some(p), Some((stamp_s, travelled))) = (plan, self.laser_sample) {
+        let plan = self.motion.plan;
+        if self.motion.stage.is_moving() {
+            if let (Some(p), Some((stamp_s, travelled))) = (plan, self.laser.laser_sample) {
                 let v_min = p.v_min_mps;
-                self.speed_ratio
-                    .observe(self.stage, stamp_s, self.seg, v_min, travelled);
+                self.speed_ratio.observe(
+                    self.motion.stage,
+                    stamp_s,
+                    self.motion.seg,
+                    v_min,
+                    travelled,
+                );
             }
             if remaining.is_none() {
-                let since = *self.position_lost_since_s.get_or_insert(now_s);
-                if now_s - since >= POSITION_LOSS_STOP_S && self.stage != Stage::Stopping {
+                let since = *self.laser.position_lost_since_s.get_or_insert(now_s);
+                if now_s - since >= POSITION_LOSS_STOP_S && self.motion.stage != Stage::Stopping {
                     self.begin_stop(now_s);
                 }
             }
-            if self.direct.is_some() {
-                self.direct_advance(now_s, remaining);
-            } else {
-                self.advance(now_s, remaining);
+            match self.motion.run {
+                Run::Direct(_) => self.direct_advance(now_s, remaining),
+                Run::Paper { .. } => self.advance(now_s, remaining),
             }
-        } else if self.stage == Stage::Arrived {
-            self.learn_observe_arrived(now_s, position_m);
+        } else if self.motion.stage == Stage::Arrived {
+            self.learn
+                .observe_arrived(drive!(self), self.rope.sway_rope_m, now_s, position_m);
         }
         let v_max = self.params.v_max_mps();
-        let speed = if self.stage.is_moving() {
+        let speed = if self.motion.stage.is_moving() {
             let dir = plan.map_or(0.0, |p| p.direction);
-            let magnitude = match self.direct {
-                Some(_) => self.direct_speed(),
-                None => self.seg.speed_at(now_s),
+            let magnitude = match self.motion.run {
+                Run::Direct(d) => d.speed(),
+                Run::Paper { .. } => self.motion.seg.speed_at(now_s),
             };
             (dir * magnitude).clamp(-v_max, v_max)
         } else {
@@ -463,25 +459,28 @@ impl SpeedController for Planner {
         if let Some(l) = last {
             let dt = now_s - l;
             if dt > 0.0 {
-                self.cycle_s = if self.cycle_s > 0.0 {
-                    0.9 * self.cycle_s + 0.1 * dt.min(0.1)
+                self.clock.cycle_s = if self.clock.cycle_s > 0.0 {
+                    0.9 * self.clock.cycle_s + 0.1 * dt.min(0.1)
                 } else {
                     dt.min(0.1)
                 };
-                self.sway
-                    .step((speed - self.last_speed_mps) / dt, dt, self.sway_rope_m);
+                self.sway.step(
+                    (speed - self.clock.last_speed_mps) / dt,
+                    dt,
+                    self.rope.sway_rope_m,
+                );
             }
         }
-        self.last_now_s = Some(now_s);
-        self.last_speed_mps = speed;
-        let remaining_m = if self.stage == Stage::Idle {
+        self.clock.last_now_s = Some(now_s);
+        self.clock.last_speed_mps = speed;
+        let remaining_m = if self.motion.stage == Stage::Idle {
             0.0
         } else {
-            self.last_remaining_m
+            self.laser.last_remaining_m
         };
         StepOutput {
             speed_ref_mps: speed,
-            stage: self.stage,
+            stage: self.motion.stage,
             remaining_m: if remaining_m.is_finite() {
                 remaining_m
             } else {
@@ -492,6 +491,6 @@ impl SpeedController for Planner {
     }
 
     fn stage(&self) -> Stage {
-        self.stage
+        self.motion.stage
     }
 }

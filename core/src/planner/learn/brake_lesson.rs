@@ -8,24 +8,29 @@
 //! with the first ratio a later move measures.
 
 use super::braking::BrakeMeasurement;
-use super::{braking_bounds_m, BrakeStart, BrakingFit};
-use crate::planner::Planner;
+use super::events::Drive;
+use super::{braking_bounds_m, BrakeStart, BrakingFit, Learner};
 
-impl Planner {
+impl Learner {
     /// One braking measurement, from the brake start `b` to the standstill at
     /// `rest_m`; returns the measured distance when it was taught (or kept waiting
     /// for a speed ratio: then `None`).
-    pub(super) fn teach_braking(&mut self, b: &BrakeStart, rest_m: f64) -> Option<f64> {
+    pub(super) fn teach_braking(
+        &mut self,
+        drive: Drive<'_>,
+        b: &BrakeStart,
+        rest_m: f64,
+    ) -> Option<f64> {
         let remaining_end = b.direction * (b.target_m - rest_m);
         let measured = b.remaining_m - remaining_end;
         let (lo, hi) = braking_bounds_m(self.table_prediction_m(b.v_b_mps, b.a_mps2, b.ratio));
         if !(measured.is_finite() && (lo..=hi).contains(&measured)) {
             return None;
         }
-        let known = self.speed_ratio.fitted().or(self.learn.speed_ratio);
-        if let (Some(k), Some((p, d))) = (known, self.learn.pending_brake) {
-            self.learn.pending_brake = None;
-            self.fit_brake(&p, d, k);
+        let known = drive.ratio.fitted().or(self.speed_ratio);
+        if let (Some(k), Some((p, d))) = (known, self.pending_brake) {
+            self.pending_brake = None;
+            self.fit_brake(drive, &p, d, k);
         }
         let ratio = if b.ratio_measured {
             Some(b.ratio)
@@ -33,9 +38,9 @@ impl Planner {
             known
         };
         match ratio {
-            Some(k) => self.fit_brake(b, measured, k).then_some(measured),
+            Some(k) => self.fit_brake(drive, b, measured, k).then_some(measured),
             None => {
-                self.learn.pending_brake = Some((*b, measured));
+                self.pending_brake = Some((*b, measured));
                 None
             }
         }
@@ -43,8 +48,9 @@ impl Planner {
 
     /// Fit the brake `b` that measured `measured_m` at speed ratio `ratio`; false when
     /// the fit refused it.
-    fn fit_brake(&mut self, b: &BrakeStart, measured_m: f64, ratio: f64) -> bool {
-        let prior_delay_s = self.effective_delay_s() + 0.5 * self.cycle_s;
+    fn fit_brake(&mut self, drive: Drive<'_>, b: &BrakeStart, measured_m: f64, ratio: f64) -> bool {
+        let prior_delay_s =
+            self.drive_delay(drive.params.dead_time_s()).delay_s + 0.5 * drive.cycle_s;
         // Taught as a brake from steady speed (the model's; see `braking`).
         let m = BrakeMeasurement {
             v_b_mps: b.v_b_mps,
@@ -52,10 +58,10 @@ impl Planner {
             ratio,
             distance_m: measured_m + ratio * b.ramp_in_per_ratio_m,
         };
-        let table = self.table_coast();
-        match BrakingFit::learn(self.learn.braking.as_ref(), m, prior_delay_s, table) {
+        let table = self.table_coast(drive.params);
+        match BrakingFit::learn(self.braking.as_ref(), m, prior_delay_s, table) {
             Some(fit) => {
-                self.learn.braking = Some(fit);
+                self.braking = Some(fit);
                 true
             }
             None => false,

@@ -2,6 +2,12 @@
 
 use super::*;
 use crate::planner::learn::Learner;
+use crate::planner::testsim::commissioned_params;
+
+/// A learner with nothing learned (the delay weighting does not read the params).
+fn fresh() -> Learner {
+    Learner::new(&commissioned_params(1.0, 0.1, 0.15, 1.0))
+}
 
 /// A fit of `delay_s` with standard error `se_s` whose curvature reads `ramp_ratio`.
 fn fit(delay_s: f64, se_s: f64, ramp_ratio: f64) -> DelayFit {
@@ -16,7 +22,7 @@ fn fit(delay_s: f64, se_s: f64, ramp_ratio: f64) -> DelayFit {
 
 /// One lesson of one stage-3 fit.
 fn taught(config_s: f64, fits_s: &[f64], se_s: f64) -> Learner {
-    let mut l = Learner::default();
+    let mut l = fresh();
     for &d in fits_s {
         let var = fit_variance_s2(&fit(d, se_s, 1.0), Ramp::Stage3, Some(1.0));
         assert!(l.teach_delay(config_s, &[Some((d, var)), None]));
@@ -103,7 +109,7 @@ fn a_curved_stage_1_counts_for_less() {
     let s3 = fit_variance_s2(&fit(0.2, se, 1.1), Ramp::Stage3, Some(0.9));
     assert_eq!(s3, se * se);
     // A lesson with a curved stage 1 (40 ms long) and a right stage 3 follows stage 3.
-    let mut l = Learner::default();
+    let mut l = fresh();
     l.teach_delay(0.25, &[Some((0.255, plain)), Some((0.295, limited))]);
     let d = l.delay_fits.unwrap().mean_s;
     assert!((d - 0.255).abs() < 0.002, "{d}");

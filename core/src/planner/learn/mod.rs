@@ -57,14 +57,23 @@
 mod brake_lesson;
 pub mod braking;
 pub mod delay;
-mod planner_api;
+mod events;
+mod in_use;
+mod persist;
 pub mod settle;
+
+pub(in crate::planner) use events::Drive;
+pub use in_use::{
+    DelayInUse, DelaySource, LEARNED_BRAKING_MIN_MEASUREMENTS, LEARNED_DELAY_MIN_MOVES,
+};
 
 pub use braking::BrakingFit;
 
 use serde::{Deserialize, Serialize};
 
+use super::profile::BrakingModel;
 use super::slip::DelayFit;
+use super::PlannerParams;
 
 use delay::DelayFits;
 use settle::{Settle, StandstillDetector};
@@ -171,9 +180,12 @@ pub(super) struct MoveRecord {
     pub settle: Option<StandstillDetector>,
 }
 
-/// The per-axis learning state the planner carries (no allocation).
+/// The per-axis learner beside the planner: the motion state machine reports its
+/// events (`events`: move started, ramp done, brake started, arrived, disturbed)
+/// and the learner turns them into what the next move uses (`in_use`: the one
+/// answer to "which delay, ratio and braking distance"). No allocation.
 #[derive(Debug, Clone, PartialEq)]
-pub(super) struct Learner {
+pub(in crate::planner) struct Learner {
     /// Learning in effect (changes only at standstill or at a move start).
     pub enabled: bool,
     /// What `set_learning_enabled` asked for.
@@ -189,10 +201,14 @@ pub(super) struct Learner {
     pub moves: u16,
     pub current: Option<MoveRecord>,
     pub lesson: Option<Lesson>,
+    /// The braking model the moves use: the configured table, and the learned fit
+    /// while learning is on and one was taught.
+    pub model: BrakingModel,
 }
 
-impl Default for Learner {
-    fn default() -> Self {
+impl Learner {
+    /// Nothing learned yet, learning on, the configured braking table.
+    pub fn new(params: &PlannerParams) -> Self {
         Self {
             enabled: true,
             requested: true,
@@ -204,11 +220,10 @@ impl Default for Learner {
             moves: 0,
             current: None,
             lesson: None,
+            model: BrakingModel::from_params(params),
         }
     }
-}
 
-impl Learner {
     /// The stage-1 delay of the move in progress, when accepted.
     pub fn move_delay_s(&self) -> Option<f64> {
         self.current.and_then(|m| m.stage1_in_use_s)
@@ -216,11 +231,15 @@ impl Learner {
 
     /// Forget everything learned (the move record too: it cannot teach any more).
     pub fn forget(&mut self) {
-        *self = Self {
-            enabled: self.enabled,
-            requested: self.requested,
-            ..Self::default()
-        };
+        self.delay_s = None;
+        self.delay_fits = None;
+        self.speed_ratio = None;
+        self.braking = None;
+        self.pending_brake = None;
+        self.moves = 0;
+        self.current = None;
+        self.lesson = None;
+        self.model.learned = None;
     }
 
     /// Fold one move's delay fits (each with its variance, s²) into the summary and

@@ -1,6 +1,7 @@
 //! The learning API on the test-only ideal plant (pure delay + slip, exact pendulum).
 
 use super::*;
+use crate::planner::slip::SpeedRatio;
 use crate::planner::testsim::{commissioned_params, run, IdealPlant};
 use crate::planner::{MoveRequest, PlanError, Planner, SpeedController, Stage};
 use crate::test_support::move_to;
@@ -183,7 +184,14 @@ fn forget_brings_the_speed_ratio_back_to_one() {
 /// taught with ratio 1: it waits and is taught with the first ratio measured later.
 #[test]
 fn a_brake_measured_before_any_speed_ratio_waits_for_one() {
-    let mut p = Planner::new(commissioned_params(1.0, 0.1, 0.15, 1.0));
+    let params = commissioned_params(1.0, 0.1, 0.15, 1.0);
+    let mut l = Learner::new(&params);
+    let fresh = SpeedRatio::default();
+    let drive = Drive {
+        params: &params,
+        ratio: &fresh,
+        cycle_s: 0.0,
+    };
     // The real crane: 3 % slow, coast 0.1 m/s × 0.2 s + 1 mm.
     let (k, coast) = (0.97, 0.021);
     let brake = |a: f64, ratio: f64, ratio_measured: bool| BrakeStart {
@@ -201,17 +209,19 @@ fn a_brake_measured_before_any_speed_ratio_waits_for_one() {
     let rest_for = |d: f64| 10.0 - (0.5 - d);
     let slow = brake(0.025, 1.0, false);
     let d_slow = k * 0.01 / (2.0 * 0.025) + coast;
-    assert_eq!(p.teach_braking(&slow, rest_for(d_slow)), None);
-    assert!(p.learn.braking.is_none() && p.learn.pending_brake.is_some());
+    assert_eq!(l.teach_braking(drive, &slow, rest_for(d_slow)), None);
+    assert!(l.braking.is_none() && l.pending_brake.is_some());
     // A later move measured the ratio and brakes at the table's ramp.
-    p.learn.speed_ratio = Some(k);
+    l.speed_ratio = Some(k);
     let fast = brake(0.25, k, true);
     let d_fast = k * 0.01 / (2.0 * 0.25) + coast;
-    let got = p.teach_braking(&fast, rest_for(d_fast)).expect("taught");
+    let got = l
+        .teach_braking(drive, &fast, rest_for(d_fast))
+        .expect("taught");
     assert!((got - d_fast).abs() < 1e-9);
-    let fit = p.learn.braking.expect("fitted");
+    let fit = l.braking.expect("fitted");
     assert_eq!(fit.measurements, 2, "the waiting brake was taught first");
-    assert!(p.learn.pending_brake.is_none());
+    assert!(l.pending_brake.is_none());
     // Both taught with k: the coast is right at the slow ramp (with ratio 1 it would
     // have read 6 mm short).
     let e = fit.distance_m(0.1, 0.025, k) - d_slow;

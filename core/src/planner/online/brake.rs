@@ -20,10 +20,24 @@ use super::{Plan, Planner, ProfileKind, Segment, Stage};
 use crate::planner::profile::ramp_in_m;
 
 impl Planner {
+    /// Tell the learner the brake stage started ([`crate::planner::learn`]'s
+    /// `brake_started`: the times, remaining, brake speed and ramp, ramp-in).
+    pub(super) fn learn_brake_started(
+        &mut self,
+        at: (f64, f64, Option<f64>),
+        brake: (f64, f64),
+        ramp_in_per_ratio_m: f64,
+    ) {
+        if let Some(plan) = self.motion.plan {
+            self.learn
+                .brake_started((&plan, &self.speed_ratio), at, brake, ramp_in_per_ratio_m);
+        }
+    }
+
     /// The delay a switch compensates: the effective delay plus the half-cycle
     /// reference hold, s.
     fn switch_delay_s(&self) -> f64 {
-        self.effective_delay_s() + 0.5 * self.cycle_s
+        self.drive_delay_s() + 0.5 * self.clock.cycle_s
     }
 
     /// The speed ratio for a brake decision of the creep that began at `creep_t0_s`:
@@ -56,16 +70,16 @@ impl Planner {
     /// ramp: while the reference is at most [`RAMP_UNTIL_V_MIN`] × v_min, see
     /// [`super::ramp_ratio`]).
     pub(super) fn observe_stage1_ratio(&mut self, plan: &Plan, remaining: Option<f64>) {
-        let seg = self.seg;
+        let seg = self.motion.seg;
         let (Stage::Accelerate, Some(_), Some((stamp_s, travelled))) =
-            (self.stage, remaining, self.laser_sample)
+            (self.motion.stage, remaining, self.laser.laser_sample)
         else {
             return;
         };
         if plan.kind == ProfileKind::Full || self.speed_ratio.measured() {
             return;
         }
-        let from_s = seg.t0_s + self.effective_delay_s() + RAMP_SETTLE_S;
+        let from_s = seg.t0_s + self.drive_delay_s() + RAMP_SETTLE_S;
         let in_band = plan.kind == ProfileKind::Short
             || seg.speed_at(stamp_s) <= RAMP_UNTIL_V_MIN * plan.v_min_mps;
         if in_band && (from_s..=seg.t_end_s).contains(&stamp_s) {
@@ -91,7 +105,8 @@ impl Planner {
                 // trolley that much further on.
                 let from_t = r + k * plan.cruise_mps * (now_s - t_s).max(0.0);
                 let steady = from_t + ramp_in_m(k, plan.accel_mps2, tau);
-                self.brake_model
+                self.learn
+                    .model
                     .decel_for_distance(plan.cruise_mps, steady, k)
             })
             .unwrap_or(plan.accel_mps2)
@@ -99,8 +114,8 @@ impl Planner {
                 0.8 * plan.accel_mps2,
                 (1.25 * plan.accel_mps2).min(self.a0_mps2(plan)),
             );
-        self.stage = Stage::Brake;
-        self.seg = Segment::ramp(t_s, plan.cruise_mps, -a, plan.cruise_mps / a);
+        self.motion.stage = Stage::Brake;
+        self.motion.seg = Segment::ramp(t_s, plan.cruise_mps, -a, plan.cruise_mps / a);
         let ramp_in_per_ratio = ramp_in_m(1.0, plan.accel_mps2, tau);
         self.learn_brake_started(
             (now_s, t_s, remaining),
@@ -119,7 +134,8 @@ impl Planner {
         now_s: f64,
         remaining_m: f64,
     ) -> bool {
-        if let (ProfileKind::CreepOnly, Some((stamp_s, travelled))) = (plan.kind, self.laser_sample)
+        if let (ProfileKind::CreepOnly, Some((stamp_s, travelled))) =
+            (plan.kind, self.laser.laser_sample)
         {
             if stamp_s >= creep.t0_s + self.switch_delay_s() + CREEP_SETTLE_S {
                 self.creep_slope.observe(creep.t0_s, stamp_s, travelled);
@@ -127,7 +143,7 @@ impl Planner {
         }
         let k = self.brake_ratio(plan, creep.t0_s);
         let a = plan.accel_mps2;
-        let steady = self.brake_model.distance_with_ratio_m(plan.v_min_mps, a, k);
+        let steady = self.learn.model.distance_with_ratio_m(plan.v_min_mps, a, k);
         let threshold = steady - k * self.creep_ramp_in_per_ratio_m(plan, now_s - creep.t0_s);
         // As the old `r <= threshold` guard: a NaN on either side keeps the creep
         // (the caller filters a non-finite laser; this keeps it so).
@@ -137,8 +153,8 @@ impl Planner {
         }
         let t = self.crossing_time(now_s, remaining_m, threshold, plan.v_min_mps);
         let ramp_in_per_ratio = self.creep_ramp_in_per_ratio_m(plan, t - creep.t0_s);
-        self.stage = Stage::Brake;
-        self.seg = Segment::ramp(t, plan.v_min_mps, -a, plan.v_min_mps / a);
+        self.motion.stage = Stage::Brake;
+        self.motion.seg = Segment::ramp(t, plan.v_min_mps, -a, plan.v_min_mps / a);
         self.learn_brake_started(
             (now_s, t, Some(remaining_m)),
             (plan.v_min_mps, a),

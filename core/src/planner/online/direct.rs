@@ -10,7 +10,7 @@
 //!
 //! Closed on the laser, with the speed ratio `k`, the effective delay `τ` (+ half a
 //! cycle for the held reference) and the braking model `d_b` (the learned one once it
-//! was taught [`LEARNED_BRAKING_MIN_MEASUREMENTS`] brakes), the predicted travel
+//! was taught [`crate::planner::learn::LEARNED_BRAKING_MIN_MEASUREMENTS`] brakes), the predicted travel
 //! from now is `k·(in-flight + ∫ref to the brake point) − k·v_b·τ + d_b(v_b, a_f)`:
 //! - **decelerate start**: the base deceleration starts (back-dated within the cycle)
 //!   when the laser remaining falls to the travel predicted for "decelerate now";
@@ -26,8 +26,9 @@
 //! Stages: 1 accelerate, 2 cruise (only when `v_max` is reached), 3 decelerate (in a
 //! two-pulse short move the second pulse also runs in 3), 5 brake, 6 arrived.
 
-use super::{Planner, Segment, Stage};
+use super::{Planner, Run, Segment, Stage};
 use crate::planner::shaper::{Shaper, ShaperKind};
+use crate::planner::MotionProfile;
 
 #[path = "direct_fit.rs"]
 mod fit;
@@ -49,16 +50,6 @@ pub const WARP_DOWN_MAX: f64 = 0.05;
 const WARP_FILTER_S: f64 = 0.3;
 /// The warp moves by at most `WARP_MAX` per this long, s.
 const WARP_SLEW_S: f64 = 0.5;
-/// The learned delay is used once this many moves taught it.
-pub const LEARNED_DELAY_MIN_MOVES: u16 = 3;
-/// The learned braking model is used once this many brakes taught it; before, the
-/// configured table (averaged over the commissioning's runs). One brake measurement
-/// carries the laser noise at the brake start, the chatter and that brake's slide, and
-/// the learned fit gives it most of the weight: a direct stop, with no creep to absorb
-/// it, scattered by ±2 mm more after one taught brake (measured through a 10 ms PLC
-/// link, 8 m at rope 4 m: worst 2.2 → 1.6 mm over 10 seeds). Same rule as the delay
-/// ([`LEARNED_DELAY_MIN_MOVES`]).
-pub const LEARNED_BRAKING_MIN_MEASUREMENTS: u32 = 3;
 /// Warp corrections stop this long (profile time) before the brake point, s.
 const WARP_HOLD_S: f64 = 0.3;
 
@@ -247,7 +238,7 @@ impl DirectMove {
     pub(super) fn peak_mps(&self) -> f64 {
         self.mv.base.v_cap
     }
-    fn speed(&self) -> f64 {
+    pub(super) fn speed(&self) -> f64 {
         match self.stop {
             StopKind::Planned => self.mv.speed(self.s),
             StopKind::Mirror {
@@ -311,7 +302,7 @@ impl Planner {
             stop: StopKind::Planned,
             last_excess_m: None,
             fit: fit::TravelFit::default(),
-            prior: self.direct.and_then(|d| d.fit.solve().or(d.prior)),
+            prior: self.motion.direct().and_then(|d| d.fit.solve().or(d.prior)),
             phase_rate: 1.0,
         })
     }
@@ -320,28 +311,23 @@ impl Planner {
     pub(super) fn start_direct(&mut self, now_s: f64, d: DirectMove) {
         let ramp = d.mv.base.t_up_s() - d.mv.shaper.duration_s();
         // A one-period linear ramp: the speed-ratio fit may use its curvature.
-        self.seg = if ramp.abs() < 1e-9 {
+        self.motion.seg = if ramp.abs() < 1e-9 {
             Segment::ramp(now_s, 0.0, d.mv.a_lim_mps2, d.period_s())
         } else {
             Segment::constant(now_s, 0.0)
         };
-        self.direct = Some(d);
-        self.stage = Stage::Accelerate;
+        self.motion.run = Run::Direct(d);
+        self.motion.stage = Stage::Accelerate;
     }
 
-    /// Delay the predictions use: the effective drive delay plus half a cycle (the
-    /// reference is held for a cycle), before the fit's correction.
-    ///
-    /// Learned: the delay averaged over at least [`LEARNED_DELAY_MIN_MOVES`] moves, not
-    /// this move's stage-1 fit ([`Planner::effective_delay_s`] from the 1→2 transition
-    /// on): a direct stop has no creep to absorb a delay error, and over a jittery PLC
-    /// link one move's fit was measured off by up to ±30 ms (±3 cm at 1 m/s).
+    /// Delay the predictions use: the learner's delay for `direct`
+    /// ([`crate::planner::learn::Learner::delay`]) plus half a cycle (the reference is
+    /// held for a cycle), before the fit's correction.
     fn direct_delay_s(&self) -> f64 {
-        let learned = self
+        let tau = self
             .learn
-            .delay_s
-            .filter(|_| self.learn.enabled && self.learn.moves >= LEARNED_DELAY_MIN_MOVES);
-        learned.unwrap_or(self.params.dead_time_s()) + 0.5 * self.cycle_s
+            .delay(MotionProfile::Direct, self.params.dead_time_s());
+        tau.delay_s + 0.5 * self.clock.cycle_s
     }
 
     /// `(speed ratio, delay)` for the predictions: this move's fit once it has the data,
@@ -351,10 +337,11 @@ impl Planner {
         let tau = self.direct_delay_s();
         // With learning on, the learned ratio (the estimator's prior) beats our own.
         let prior = self
-            .direct
+            .motion
+            .direct()
             .and_then(|d| d.prior)
             .filter(|_| !self.learn.enabled);
-        match self.direct.and_then(|d| d.fit.solve()).or(prior) {
+        match self.motion.direct().and_then(|d| d.fit.solve()).or(prior) {
             // The delay correction is not used: on short moves it is not determined
             // well enough (the learned delay comes from online::learn).
             Some((k, _)) => (k, tau),
@@ -362,16 +349,11 @@ impl Planner {
         }
     }
 
-    /// Braking distance from `v_mps` at `decel_mps2`, ratio `k`: the learned model once
-    /// [`LEARNED_BRAKING_MIN_MEASUREMENTS`] brakes taught it, else the configured table.
+    /// Braking distance from `v_mps` at `decel_mps2`, ratio `k`: the learner's for
+    /// `direct` ([`crate::planner::learn::Learner::braking_m`]).
     fn direct_braking_m(&self, v_mps: f64, decel_mps2: f64, k: f64) -> f64 {
-        let taught = self.learn.braking.map_or(0, |b| b.measurements);
-        if taught >= LEARNED_BRAKING_MIN_MEASUREMENTS {
-            self.brake_model.distance_with_ratio_m(v_mps, decel_mps2, k)
-        } else {
-            self.brake_model
-                .table_distance_with_ratio_m(v_mps, decel_mps2, k)
-        }
+        self.learn
+            .braking_m(MotionProfile::Direct, v_mps, decel_mps2, k)
     }
 
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
@@ -386,26 +368,29 @@ impl Planner {
 
     /// Advance a direct move to `now_s` with the laser remaining (along the move).
     pub(super) fn direct_advance(&mut self, now_s: f64, remaining: Option<f64>) {
-        let Some(mut d) = self.direct else { return };
+        let Run::Direct(mut d) = self.motion.run else {
+            return;
+        };
         let dt = (now_s - d.last_t_s).max(0.0);
         let s_last = d.s;
         d.s += d.warp * d.phase_rate * dt;
         d.last_t_s = now_s;
         // Once the rope moves, profile areas are no longer real-time distances: the fit
         // keeps what it measured before.
-        let fit_on = !self.hoisted;
-        if let (Some(r), Some(p), StopKind::Planned, true) = (remaining, self.plan, d.stop, fit_on)
+        let fit_on = !self.rope.hoisted;
+        if let (Some(r), Some(p), StopKind::Planned, true) =
+            (remaining, self.motion.plan, d.stop, fit_on)
         {
             // A fixed delay for the whole fit (the learned one can change mid-move);
             // the fit's V regressor takes up its error.
-            let seen_s = d.s - d.warp * (self.params.dead_time_s() + 0.5 * self.cycle_s);
+            let seen_s = d.s - d.warp * (self.params.dead_time_s() + 0.5 * self.clock.cycle_s);
             let v_seen = d.mv.speed(seen_s);
             // Inside the chatter band the drive holds no ratio.
             if v_seen == 0.0 || v_seen >= self.params.v_min_mps() {
                 d.fit.add(p.distance_m - r, d.mv.area(seen_s), v_seen);
             }
         }
-        self.direct = Some(d);
+        self.motion.run = Run::Direct(d);
         let laser = remaining.filter(|_| !d.stopping);
         if d.brake.is_none() && d.stop == StopKind::Planned {
             if let Some(r) = laser {
@@ -442,29 +427,32 @@ impl Planner {
                 }
             }
         }
-        self.direct = Some(d);
+        self.motion.run = Run::Direct(d);
         self.direct_stage(now_s, laser);
     }
 
     /// Stage bookkeeping from the profile time, and the learning hooks at the same
     /// points as the paper's stages: end of stage 1 (delay fit), brake start and end.
     fn direct_stage(&mut self, now_s: f64, remaining: Option<f64>) {
-        let Some(d) = self.direct else { return };
-        let before = self.stage;
+        let Run::Direct(d) = self.motion.run else {
+            return;
+        };
+        let before = self.motion.stage;
         if d.s >= d.end_s() {
-            self.stage = if d.stopping {
+            self.motion.stage = if d.stopping {
                 Stage::Idle
             } else {
                 Stage::Arrived
             };
-            self.seg = Segment::constant(now_s, 0.0);
-            if self.stage == Stage::Arrived && before != Stage::Arrived {
-                self.learn_arrived(now_s - (d.s - d.end_s()).max(0.0) / d.warp);
+            self.motion.seg = Segment::constant(now_s, 0.0);
+            if self.motion.stage == Stage::Arrived && before != Stage::Arrived {
+                self.learn
+                    .arrived(now_s - (d.s - d.end_s()).max(0.0) / d.warp);
             }
             return;
         }
         if d.stopping {
-            self.stage = Stage::Stopping;
+            self.motion.stage = Stage::Stopping;
             return;
         }
         let stage = match d.brake {
@@ -474,11 +462,11 @@ impl Planner {
             Some(_) => Stage::Decelerate,
         };
         if before == Stage::Accelerate && stage != Stage::Accelerate {
-            self.learn_stage1_done();
+            self.learn.stage1_done(drive!(self));
         }
         if stage == Stage::Cruise && before != Stage::Cruise {
             let t0 = now_s - (d.s - d.mv.accel_end_s()).max(0.0);
-            self.seg = Segment::constant(t0, d.mv.base.v_cap);
+            self.motion.seg = Segment::constant(t0, d.mv.base.v_cap);
         }
         if let (Stage::Brake, false, Some(b)) = (stage, before == Stage::Brake, d.brake) {
             // Taught as if braking from a steady v_b (the table's definition): the
@@ -490,12 +478,7 @@ impl Planner {
             let r = remaining.map(|r| r - excess);
             self.learn_brake_started((now_s, t_b, r), (b.v_mps, b.decel_mps2 * d.warp), 0.0);
         }
-        self.stage = stage;
-    }
-
-    /// Speed magnitude of the direct move now.
-    pub(super) fn direct_speed(&self) -> f64 {
-        self.direct.map_or(0.0, |d| d.speed())
+        self.motion.stage = stage;
     }
 }
 

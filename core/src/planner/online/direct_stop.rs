@@ -4,14 +4,16 @@
 //! the shaped deceleration from here; stages 3 and 5 run the planned deceleration on
 //! without laser corrections. Every stop ends in `Idle`.
 
-use super::{Planner, Stage, StopKind};
+use super::{Planner, Run, Stage, StopKind};
 
 impl Planner {
     /// Controlled stop of a direct move at `now_s` (see `online::stop`).
     pub(in crate::planner::online) fn direct_begin_stop(&mut self, now_s: f64) {
         self.direct_advance(now_s, None);
-        let Some(mut d) = self.direct else { return };
-        if !self.stage.is_moving() || d.stopping {
+        let Run::Direct(mut d) = self.motion.run else {
+            return;
+        };
+        if !self.motion.stage.is_moving() || d.stopping {
             return;
         }
         if d.brake.is_none() {
@@ -23,9 +25,10 @@ impl Planner {
             let inflight = d.mv.area(d.s) - d.mv.area(d.s - tau);
             let hold_mirror = k * (v * (shift_s - d.s) + v * d.s - d.mv.area(d.s) + inflight);
             let left = self
+                .motion
                 .plan
-                .map_or(0.0, |p| p.direction * self.last_remaining_m);
-            let accelerating = self.stage == Stage::Accelerate;
+                .map_or(0.0, |p| p.direction * self.laser.last_remaining_m);
+            let accelerating = self.motion.stage == Stage::Accelerate;
             if accelerating && v >= self.params.v_min_mps() && hold_mirror <= left {
                 d.stop = StopKind::Mirror {
                     from_s: d.s,
@@ -39,7 +42,7 @@ impl Planner {
             }
         }
         d.stopping = true;
-        self.direct = Some(d);
-        self.stage = Stage::Stopping;
+        self.motion.run = Run::Direct(d);
+        self.motion.stage = Stage::Stopping;
     }
 }

@@ -29,7 +29,7 @@
 //!
 //! Such a move does not teach (the learning assumes one rope length per move).
 
-use super::{Planner, ProfileKind, Segment, Stage};
+use super::{Planner, ProfileKind, Run, Segment, Stage};
 use crate::planner::profile::{bisect, stage_numbers, sway_period_s};
 
 /// A rope change beyond this during a move keeps the move from teaching, m.
@@ -48,6 +48,30 @@ pub const ROPE_PREDICTION_MAX_S: f64 = 3.0;
 /// 0.5 m/s hoisting speed): a jump in the reading (a glitch that stays inside the
 /// configured limits) moves the plan only gradually, never steps a ramp.
 pub const ROPE_FOLLOW_MAX_MPS: f64 = 1.0;
+
+/// What the planner keeps of the rope length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct RopeState {
+    /// The last good rope length, m (the sway model's and the stop's).
+    pub sway_rope_m: f64,
+    /// Rope length at the start of the move, m (hoisting while travelling).
+    pub move_rope_m: f64,
+    /// The rope moved by more than `ROPE_CHANGE_DISTURBS_M` in this move.
+    pub hoisted: bool,
+    pub rope_track: RopeTrack,
+}
+
+impl RopeState {
+    /// At rest at the braking table's rope length `rope_m`.
+    pub(super) fn at(rope_m: f64) -> Self {
+        Self {
+            sway_rope_m: rope_m,
+            move_rope_m: rope_m,
+            hoisted: false,
+            rope_track: RopeTrack::default(),
+        }
+    }
+}
 
 /// The rope length the plan follows and its measured speed.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -97,22 +121,25 @@ impl Planner {
     /// Refresh the plan and the running ramp for the live rope length `rope_m`
     /// (finite and > 0); the `direct` profile has its own rule (`direct_rope.rs`).
     pub(super) fn follow_rope(&mut self, now_s: f64, rope_m: f64, remaining_m: Option<f64>) {
-        let rope_m = self.rope_track.observe(now_s, rope_m);
-        if self.hoisted && self.stage == Stage::Decelerate && self.direct.is_none() {
+        let rope_m = self.rope.rope_track.observe(now_s, rope_m);
+        let paper = matches!(self.motion.run, Run::Paper { .. });
+        if self.rope.hoisted && self.motion.stage == Stage::Decelerate && paper {
             if let Some(r) = remaining_m {
                 self.close_stage3_on_laser(now_s, rope_m, r);
             }
         }
-        let Some(mut plan) = self.plan else { return };
-        if !self.stage.is_moving() {
+        let Some(mut plan) = self.motion.plan else {
+            return;
+        };
+        if !self.motion.stage.is_moving() {
             return;
         }
-        if (rope_m - self.move_rope_m).abs() > ROPE_CHANGE_DISTURBS_M {
-            self.hoisted = true;
+        if (rope_m - self.rope.move_rope_m).abs() > ROPE_CHANGE_DISTURBS_M {
+            self.rope.hoisted = true;
             self.mark_disturbed();
         }
-        if let Some(d) = self.direct.as_mut() {
-            d.follow_rope(rope_m, self.stage == Stage::Cruise);
+        if let Run::Direct(d) = &mut self.motion.run {
+            d.follow_rope(rope_m, self.motion.stage == Stage::Cruise);
             return;
         }
         if (rope_m - plan.rope_length_m).abs() < ROPE_REFRESH_M {
@@ -127,19 +154,19 @@ impl Planner {
         plan.t1_s = t1;
         plan.accel_mps2 = a;
         plan.t3_s = stage_numbers(plan.cruise_mps, plan.v_min_mps, a).t3_s;
-        self.plan = Some(plan);
-        let (v_end, sign) = match (self.stage, plan.kind) {
+        self.motion.plan = Some(plan);
+        let (v_end, sign) = match (self.motion.stage, plan.kind) {
             (Stage::Accelerate, _) => (plan.cruise_mps, 1.0),
             (Stage::Decelerate, _) => (plan.v_min_mps, -1.0),
             // The short profile's brake ramp is closed on the laser at its start.
             (Stage::Brake, ProfileKind::Full | ProfileKind::CreepOnly) => (0.0, -1.0),
             _ => return,
         };
-        if self.seg.is_done(now_s) || self.seg.accel_mps2 == 0.0 {
+        if self.motion.seg.is_done(now_s) || self.motion.seg.accel_mps2 == 0.0 {
             return;
         }
-        let v = self.seg.speed_at(now_s);
-        self.seg = Segment::ramp(now_s, v, sign * a, (v_end - v).abs() / a);
+        let v = self.motion.seg.speed_at(now_s);
+        self.motion.seg = Segment::ramp(now_s, v, sign * a, (v_end - v).abs() / a);
     }
 }
 
@@ -147,21 +174,23 @@ impl Planner {
     /// Stage 3 of a hoisting move: choose the creep speed so that the creep lasts one
     /// predicted period and stage 5 ends on the target (see the module docs).
     fn close_stage3_on_laser(&mut self, now_s: f64, rope_m: f64, remaining_m: f64) {
-        let Some(mut plan) = self.plan else { return };
-        if plan.kind != ProfileKind::Full || self.seg.is_done(now_s) {
+        let Some(mut plan) = self.motion.plan else {
+            return;
+        };
+        if plan.kind != ProfileKind::Full || self.motion.seg.is_done(now_s) {
             return;
         }
-        let v = self.seg.speed_at(now_s);
+        let v = self.motion.seg.speed_at(now_s);
         let a = plan.cruise_mps / sway_period_s(rope_m);
         let k = self.speed_ratio.ratio();
-        let tau = self.effective_delay_s() + 0.5 * self.cycle_s;
+        let tau = self.drive_delay_s() + 0.5 * self.clock.cycle_s;
         let horizon_s = ((v - plan.v_min_mps) / a + 0.5 * plan.t1_s).min(ROPE_PREDICTION_MAX_S);
-        let rope_creep =
-            (rope_m + self.rope_track.speed_mps() * horizon_s).clamp(0.5 * rope_m, 2.0 * rope_m);
+        let rope_creep = (rope_m + self.rope.rope_track.speed_mps() * horizon_s)
+            .clamp(0.5 * rope_m, 2.0 * rope_m);
         let t_creep = sway_period_s(rope_creep);
         let to_go = |v4: f64| {
             k * ((v * v - v4 * v4) / (2.0 * a) + (v - v4).max(0.0) * tau + v4 * t_creep)
-                + self.brake_model.distance_with_ratio_m(v4, a, k)
+                + self.learn.model.distance_with_ratio_m(v4, a, k)
         };
         let v_min = self.params.v_min_mps();
         let lo = CREEP_SPEED_RANGE.0 * v_min;
@@ -177,7 +206,7 @@ impl Planner {
             bisect(lo, hi, remaining_m, 40, to_go)
         };
         plan.v_min_mps = v4;
-        self.plan = Some(plan);
-        self.seg = Segment::ramp(now_s, v, -a, (v - v4).max(0.0) / a);
+        self.motion.plan = Some(plan);
+        self.motion.seg = Segment::ramp(now_s, v, -a, (v - v4).max(0.0) / a);
     }
 }
