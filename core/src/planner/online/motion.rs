@@ -3,7 +3,8 @@
 //! stage of this state.
 //!
 //! Transitions (`Planner::advance` for the paper profile, `online::direct` for
-//! `direct`; `online::stop` / `direct_stop` for the stops):
+//! `direct`; `online::stop` / `direct_stop` for the stops), one test per row in
+//! `motion_tests` (`transition_*`):
 //!
 //! | from | event | to |
 //! |---|---|---|
@@ -69,3 +70,7 @@ impl Motion {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "motion_tests.rs"]
+mod tests;
