@@ -10,7 +10,9 @@
 //! - [`contract`]: the PLC contract — command, result, stage, fault and
 //!   status codes, the register field table and its layout (pure, no deps).
 //! - [`planner`]: the five-stage online planner, braking table, sway estimate,
-//!   slip estimate, learning, baselines (offline three-stage, PID).
+//!   the estimators over laser samples (`planner::estimate`: least squares, ramp
+//!   and slope fits, speed ratio, braking model, delay fusion, standstill, the
+//!   commissioning delay test), learning, baselines (offline three-stage, PID).
 //! - [`config`]: raw TOML → validated [`config::Config`], every problem in one run.
 //! - [`registers`]: register map from the config, word codecs, the typed
 //!   per-cycle views, the shared register image (one short lock).

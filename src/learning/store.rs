@@ -17,7 +17,7 @@
 //! configured values themselves (not a hash), so the log can say which one changed.
 //!
 //! Versions: 2 (this build) holds the braking model whose coast depends on the brake
-//! ramp (`crane_core::planner::learn::braking`). A version-1 file is migrated where
+//! ramp (`crane_core::planner::estimate::braking`). A version-1 file is migrated where
 //! that is clean ([`v1`]): its delay, speed ratio and move count are kept, its braking
 //! fit (a coast without the ramp term, fitted from sums the new model cannot use) is
 //! dropped, so that axis's braking starts from the configured table again; the

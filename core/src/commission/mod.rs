@@ -11,7 +11,7 @@
 //!    with [`Failure::NoMotion`].
 //! 2. **Delay runs** ([`CommissionParams::delay_runs`], alternating directions): ramp
 //!    to `v1 = v_min`, cruise, ramp the reference up over one sway period to
-//!    [`CommissionParams::delay_top_mps`] and fit the vertex of the laser's deviation from the cruise line ([`fit`]). The time
+//!    [`CommissionParams::delay_top_mps`] and fit the vertex of the laser's deviation from the cruise line ([`crate::planner::estimate::vertex`]). The time
 //!    axis is the daemon's: the reference's time is the cycle that published it, the
 //!    laser's the stamp of its arrival, so the delay holds everything between the
 //!    published reference and the value answering it — what `dead_time_s` means.
@@ -34,7 +34,6 @@
 //! predicted stopping point leaves `position_limits` is ramped down (the same
 //! failure). [`Commissioner::abort`] (command 2, any fault) ramps down at a0.
 
-pub mod fit;
 mod report;
 mod sequence;
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! What a completed commissioning run measured, and the config snippet it writes.
 
-use super::fit::mean_spread;
 use super::Failure;
+use crate::planner::estimate::vertex::mean_spread;
 
 /// One row of the measured braking table.
 #[derive(Debug, Clone, PartialEq)]

@@ -2,12 +2,12 @@
 //! program (ramps at most a0, sway-free over one sway period where the run allows),
 //! with the laser samples it measures.
 
-use super::fit::ramp_delay_s;
 use super::report::{BrakeRow, Report};
 use super::{
     CommissionParams, Failure, Progress, RunKind, CRUISE_FIT_S, DIRECTION_FAIL_M, DIRECTION_PASS_M,
     NO_MOTION_S, ROPE_TOLERANCE, STANDSTILL_MEAN_S,
 };
+use crate::planner::estimate::vertex::ramp_delay_s;
 use crate::planner::stopping_distance_m;
 
 /// One cycle's inputs.

@@ -10,8 +10,9 @@
 //! - [`profile`]: the paper's stage arithmetic, the braking model at other
 //!   decelerations, the profile choice for short moves, ramp segments.
 //! - [`online`]: [`Planner`], the online state machine (stop logic in `online::stop`).
-//! - [`slip`]: the measured speed ratio and the stage-1 delay fit; [`sway`]: the
-//!   model sway estimate.
+//! - [`estimate`]: every estimator over laser samples (least squares, the ramp and
+//!   slope fits, the speed ratio, the braking model, delay fusion, standstill), pure
+//!   and ignorant of the planner's state; [`sway`]: the model sway estimate.
 //! - [`learn`]: what the axis learns about its crane (delay, slip, braking distance),
 //!   persisted by the shell.
 //! - [`baseline`]: the offline three-stage planner and a tuned PID.
@@ -24,13 +25,13 @@
 
 pub mod baseline;
 pub mod braking;
+pub mod estimate;
 pub mod learn;
 pub mod manual;
 pub mod online;
 mod params;
 pub mod profile;
 pub mod shaper;
-pub mod slip;
 pub mod sway;
 
 pub use baseline::{OfflinePlanner, PidController, PidGains};

@@ -5,6 +5,7 @@
 //! from the laser, back-dated to the interpolated crossing instant (at most to the
 //! previous cycle) so the 10 ms cycle does not quantise the switch point.
 
+use super::estimate::{self, RatioWindow};
 use super::learn::Learner;
 use super::profile::{plan_move_with_delay, BrakingModel, Plan, ProfileKind, Segment};
 use super::sway::SwayModel;
@@ -14,12 +15,8 @@ use super::{
 };
 
 mod brake;
-mod creep_slope;
 mod direct;
-mod ramp_ratio;
 mod rope;
-mod segment_fit;
-mod stale;
 mod stop;
 
 pub use rope::ROPE_CHANGE_DISTURBS_M;
@@ -40,9 +37,9 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 /// - Switches: 2→3 at remaining ≤ k·(s3 + s4 + (v_c − v_min)·τ' − a·(τ' − c)₊²/2) + s5
 ///   with τ' = τ + cycle/2 and c the cruise time so far, 4→5 at remaining ≤ s5 =
 ///   d_b(v_min, a) (table, ramp part exchanged for `a`, scaled by the measured speed
-///   ratio k, see [`super::slip`]). For these two switches a laser value is moved on
+///   ratio k, see [`super::estimate::ratio`]). For these two switches a laser value is moved on
 ///   by the stage speed for its age, `now_s` less its stamp (its first arrival:
-///   [`LaserSample`], `online::stale`); the fits take (stamp, value) samples.
+///   [`LaserSample`], [`super::estimate::sample`]); the fits take (stamp, value) samples.
 /// - τ is [`Self::effective_delay_s`]: with learning on ([`super::learn`]) the learned
 ///   one (earlier moves' fits weighed against the config), else this move's stage-1 delay from the 1→2
 ///   transition on, else the configured one; the braking model is the learned one once
@@ -63,9 +60,9 @@ pub struct Planner {
     pub(super) params: PlannerParams,
     pub(super) brake_model: BrakingModel,
     /// The creep's own speed fit for the 4→5 switch of a creep-only move.
-    creep_slope: creep_slope::CreepSlope,
+    creep_slope: estimate::CreepSlope,
     /// Stage 1's own ratio fit for the brake of a short or creep-only move.
-    ramp_ratio: ramp_ratio::RampRatio,
+    ramp_ratio: estimate::RampRatio,
     pub(super) stage: Stage,
     pub(super) plan: Option<Plan>,
     /// The current piece of the speed magnitude (along `plan.direction`).
@@ -79,7 +76,7 @@ pub struct Planner {
     sway: SwayModel,
     pub(super) sway_rope_m: f64,
     /// Speed ratio measured/commanded (slip) used for the 2→3 switch.
-    pub(super) speed_ratio: super::slip::SpeedRatio,
+    pub(super) speed_ratio: estimate::SpeedRatio,
     /// Smoothed control cycle, s (0 until measured).
     pub(super) cycle_s: f64,
     /// What the axis learned about its crane ([`super::learn`]).
@@ -91,7 +88,7 @@ pub struct Planner {
     /// The rope moved by more than `ROPE_CHANGE_DISTURBS_M` in this move.
     hoisted: bool,
     rope_track: rope::RopeTrack,
-    laser_age: stale::LaserAge,
+    laser_age: estimate::LaserAge,
     /// This cycle's laser value as a time sample: (its stamp, travelled along the
     /// move), s and m; `None` without a finite value or a plan.
     laser_sample: Option<(f64, f64)>,
@@ -105,8 +102,8 @@ impl Planner {
         Self {
             params,
             brake_model,
-            creep_slope: creep_slope::CreepSlope::default(),
-            ramp_ratio: ramp_ratio::RampRatio::default(),
+            creep_slope: estimate::CreepSlope::default(),
+            ramp_ratio: estimate::RampRatio::default(),
             stage: Stage::Idle,
             plan: None,
             seg: Segment::constant(0.0, 0.0),
@@ -301,7 +298,7 @@ impl Planner {
 
     /// How far the trolley has moved since a laser value `stale_s` old arrived, in
     /// the two constant-speed stages whose end is switched on the laser (paper
-    /// profile; see `online::stale`), m.
+    /// profile; see [`super::estimate::sample`]), m.
     fn stale_travel_m(&self, stale_s: f64) -> f64 {
         match self.stage {
             Stage::Cruise | Stage::Creep if self.direct.is_none() && stale_s > 0.0 => {
@@ -403,14 +400,16 @@ impl SpeedController for Planner {
         let last = self.last_now_s;
         let now_s = super::monotonic_now(last, now_s);
         let position_m = laser.position_m;
-        let seen = self.laser_age.observe(now_s, laser);
+        let seen = self
+            .laser_age
+            .observe(now_s, laser.position_m, laser.stamp_s);
         self.laser_sample = None;
         let remaining = match self.plan {
             Some(p) if position_m.is_finite() => {
                 self.position_lost_since_s = None;
                 self.last_remaining_m = p.target_m - position_m;
                 let travelled = p.direction * (position_m - p.start_position_m);
-                // The direct profile takes values as read (`online::stale`): its fits
+                // The direct profile takes values as read (`estimate::sample`): its fits
                 // and the delay it learns are timed by the reading cycle, as its
                 // switch, which does not move values on by their age.
                 let stamp_s = if self.direct.is_some() {
@@ -431,8 +430,9 @@ impl SpeedController for Planner {
         if self.stage.is_moving() {
             if let (Some(p), Some((stamp_s, travelled))) = (plan, self.laser_sample) {
                 let v_min = p.v_min_mps;
+                let window = ratio_window(self.stage);
                 self.speed_ratio
-                    .observe(self.stage, stamp_s, self.seg, v_min, travelled);
+                    .observe(window, stamp_s, self.seg, v_min, travelled);
             }
             if remaining.is_none() {
                 let since = *self.position_lost_since_s.get_or_insert(now_s);
@@ -493,5 +493,16 @@ impl SpeedController for Planner {
 
     fn stage(&self) -> Stage {
         self.stage
+    }
+}
+
+/// The part of the profile the speed-ratio fits see in a stage.
+fn ratio_window(stage: Stage) -> RatioWindow {
+    match stage {
+        Stage::Accelerate => RatioWindow::RampUp,
+        Stage::Cruise => RatioWindow::Cruise,
+        Stage::Decelerate => RatioWindow::RampDown,
+        Stage::Creep => RatioWindow::Creep,
+        _ => RatioWindow::Other,
     }
 }

@@ -4,7 +4,8 @@
 //! Kept separate from the online state machine so the paper's numbers can be
 //! checked directly and the baselines can share the ramp segments.
 
-use super::learn::BrakingFit;
+pub use super::estimate::Segment;
+use super::estimate::{roots::bisect, BrakingFit};
 use super::{BrakingTable, PlannerParams, G_MPS2};
 
 /// One sway period `t1 = 2π·sqrt(l/g)`, s.
@@ -228,20 +229,6 @@ pub fn ramp_in_m(ratio: f64, a_in_mps2: f64, delay_s: f64) -> f64 {
     }
 }
 
-/// Largest `v ∈ [lo, hi]` with `f(v) ≤ target` by `steps` bisection steps (f increasing).
-pub(crate) fn bisect(lo: f64, hi: f64, target: f64, steps: u32, f: impl Fn(f64) -> f64) -> f64 {
-    let (mut lo, mut hi) = (lo, hi);
-    for _ in 0..steps {
-        let mid = 0.5 * (lo + hi);
-        if f(mid) <= target {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    lo
-}
-
 /// Choose the profile for a move (inputs already validated: finite, rope > 0), with
 /// the configured dead time.
 pub fn plan_move(
@@ -323,50 +310,6 @@ pub fn plan_move_with_delay(
         t3_s: n.t3_s,
         switch_distance_m,
         brake_distance_m,
-    }
-}
-
-/// A constant-acceleration piece of the speed magnitude: `v0 + accel·(t − t0)` for
-/// `t ∈ [t0, t_end]`, held at the end value afterwards (and at `v0` before `t0`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Segment {
-    pub t0_s: f64,
-    pub v0_mps: f64,
-    pub accel_mps2: f64,
-    /// `f64::INFINITY` for a constant-speed stage.
-    pub t_end_s: f64,
-}
-
-impl Segment {
-    pub fn constant(t0_s: f64, v_mps: f64) -> Self {
-        Self {
-            t0_s,
-            v0_mps: v_mps,
-            accel_mps2: 0.0,
-            t_end_s: f64::INFINITY,
-        }
-    }
-    /// A ramp from `v0` at `t0` lasting `duration_s`.
-    pub fn ramp(t0_s: f64, v0_mps: f64, accel_mps2: f64, duration_s: f64) -> Self {
-        Self {
-            t0_s,
-            v0_mps,
-            accel_mps2,
-            t_end_s: t0_s + duration_s.max(0.0),
-        }
-    }
-    pub fn speed_at(&self, t_s: f64) -> f64 {
-        if self.accel_mps2 == 0.0 {
-            return self.v0_mps;
-        }
-        let dt = (t_s.min(self.t_end_s) - self.t0_s).max(0.0);
-        (self.v0_mps + self.accel_mps2 * dt).max(0.0)
-    }
-    pub fn end_speed(&self) -> f64 {
-        self.speed_at(self.t_end_s)
-    }
-    pub fn is_done(&self, t_s: f64) -> bool {
-        t_s >= self.t_end_s
     }
 }
 

@@ -6,7 +6,7 @@
 //! as one would repeat a test on the crane, and uses only the laser.
 
 use super::{pendulum, Plant, PlantError, PlantParams};
-use crane_core::commission::fit::{fit_line, fit_parabola, DEVIATION_FLOOR};
+use crane_core::planner::estimate::vertex::{deviation_vertex_s, fit_line};
 
 /// Repetitions averaged per measurement.
 pub const COMMISSIONING_RUNS: u64 = 5;
@@ -160,7 +160,7 @@ pub fn through_plc_link(
 /// time constant; slip and the constant K do not move the vertex). A least-squares
 /// parabola over the part of the deviation well above the laser noise gives `D`.
 /// With no lag this is the pure dead time. The fits are the core's
-/// ([`crane_core::commission::fit`]), the same the daemon's guided commissioning uses.
+/// ([`crane_core::planner::estimate::vertex`]), the same the daemon's guided commissioning uses.
 pub fn measure_dead_time(params: &PlantParams) -> Result<f64, PlantError> {
     params.validate()?;
     const V1_MPS: f64 = 0.2;
@@ -189,17 +189,10 @@ pub fn measure_dead_time(params: &PlantParams) -> Result<f64, PlantError> {
             let t = plant.time_s() - t0;
             dev.push((t, plant.laser_position_m() - (c0 + c1 * t)));
         }
-        // Fit only where the deviation is well established (lag transient decayed).
+        // Fit only where the deviation is well established (lag transient decayed),
+        // relative to the deviation at the end of the test (after the ramp).
         let peak = dev.last().map_or(0.0, |d| d.1);
-        let fit: Vec<(f64, f64)> = dev
-            .iter()
-            .copied()
-            .filter(|&(t, e)| e > DEVIATION_FLOOR * peak && t <= RAMP_S)
-            .collect();
-        let (q0, q1, q2) = fit_parabola(&fit);
-        let _ = q0;
-        let d = if q2 > 0.0 { -q1 / (2.0 * q2) } else { 0.0 };
-        sum_s += d;
+        sum_s += deviation_vertex_s(&dev, peak, RAMP_S).unwrap_or(0.0);
     }
     Ok((sum_s / COMMISSIONING_RUNS as f64).max(0.0))
 }

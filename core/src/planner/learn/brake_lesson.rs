@@ -1,5 +1,5 @@
 //! A finished move's braking lesson: the measured distance from the brake command to
-//! standstill, converted to a brake from steady speed and fitted ([`super::braking`]).
+//! standstill, converted to a brake from steady speed and fitted ([`crate::planner::estimate::braking`]).
 //!
 //! The ramp part `k·v_b²/(2a)` is taken out with the speed ratio `k`, so a brake
 //! measured before any ratio was known (a first short move: its creep is too short
@@ -7,8 +7,8 @@
 //! off by that much. It waits instead (one, the latest; not persisted) and is taught
 //! with the first ratio a later move measures.
 
-use super::braking::BrakeMeasurement;
 use super::{braking_bounds_m, BrakeStart, BrakingFit};
+use crate::planner::estimate::braking::BrakeMeasurement;
 use crate::planner::Planner;
 
 impl Planner {

@@ -3,7 +3,7 @@
 //!
 //! - **Effective delay** (dead time + motor lag + reference hold + laser/PLC latency,
 //!   as the laser shows them): fitted on the two ramps of every move where the
-//!   reference changes at a known rate for about one period ([`super::slip`]: a
+//!   reference changes at a known rate for about one period ([`super::estimate::ramp`]: a
 //!   parabola through the laser's positions; the delay is where its speed line
 //!   crosses the reference line's zero).
 //!   - **A move teaches both ramps' fits, each weighted by its variance, and the
@@ -33,11 +33,11 @@
 //!     15 ms or more long on a right config can still bias that first move.
 //!   - Without a trustworthy fit (short moves, outliers, noise) the last learned
 //!     value is used, else the config's `dead_time_s`.
-//! - **Speed ratio** (slip): [`super::slip::SpeedRatio`], as before; what a
+//! - **Speed ratio** (slip): [`super::estimate::SpeedRatio`], as before; what a
 //!   completed move fitted becomes the learned value (the prior of later moves).
 //! - **Braking distance**: measured after every completed move from the brake-stage
 //!   start to standstill (watched for a bounded time after the reference reached 0,
-//!   [`settle`]), fitted to a physically shaped model ([`braking`]).
+//!   [`super::estimate::settle`]), fitted to a physically shaped model ([`super::estimate::braking`]).
 //!
 //! A learned value changes the plan only where the stage logic takes a decision
 //! (move start, the 1→2 transition for the first move's delay, the next move for
@@ -49,25 +49,21 @@
 //! change, stuck laser). Bounds (all checked per move and on restore):
 //! - delay within [`delay_bounds_s`] of the configured `dead_time_s`:
 //!   `[max(0, 0.5·cfg − 0.05), 2·cfg + 0.25]` s;
-//! - speed ratio within [`super::slip::RATIO_RANGE`];
-//! - braking: the fit's parameters within [`braking::DELAY_RANGE_S`] and
-//!   [`braking::SLIDE_RANGE_M`], and one measured distance within
+//! - speed ratio within [`super::estimate::RATIO_RANGE`];
+//! - braking: the fit's parameters within [`super::estimate::braking::DELAY_RANGE_S`] and
+//!   [`super::estimate::braking::SLIDE_RANGE_M`], and one measured distance within
 //!   [`braking_bounds_m`] of the configured table's prediction (¼× to 4× + 5 cm).
 
 mod brake_lesson;
-pub mod braking;
-pub mod delay;
 mod planner_api;
-pub mod settle;
 
-pub use braking::BrakingFit;
+pub use super::estimate::BrakingFit;
 
 use serde::{Deserialize, Serialize};
 
-use super::slip::DelayFit;
-
-use delay::DelayFits;
-use settle::{Settle, StandstillDetector};
+use super::estimate::delay::{self, DelayFits};
+use super::estimate::settle::{Settle, StandstillDetector};
+use super::estimate::DelayFit;
 
 /// What one axis has learned about its crane; persisted by the shell (serde).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -114,11 +110,7 @@ pub enum LearnError {
     Moving,
 }
 
-/// The accepted range of a learned delay for a configured `dead_time_s`, s.
-pub fn delay_bounds_s(config_delay_s: f64) -> (f64, f64) {
-    let c = config_delay_s.max(0.0);
-    ((0.5 * c - 0.05).max(0.0), 2.0 * c + 0.25)
-}
+pub use super::estimate::delay::delay_bounds_s;
 
 /// The accepted range of one measured braking distance, given what the configured
 /// table predicts for the same braking, m.
@@ -226,16 +218,11 @@ impl Learner {
     /// Fold one move's delay fits (each with its variance, s²) into the summary and
     /// weigh it against the configured `config_s`; false when there was none.
     pub fn teach_delay(&mut self, config_s: f64, fits: &[Option<(f64, f64)>]) -> bool {
-        let mut summary = self.delay_fits.map(DelayFits::next_move);
-        let mut taught = false;
-        for &(delay_s, var_s2) in fits.iter().flatten() {
-            summary = Some(DelayFits::fold(summary, delay_s, var_s2));
-            taught = true;
-        }
-        if taught {
+        let summary = DelayFits::after_move(self.delay_fits, fits);
+        if summary.is_some() {
             self.set_delay_fits(config_s, summary);
         }
-        taught
+        summary.is_some()
     }
 
     /// Replace the summary and the delay in use that follows from it.

@@ -1,15 +1,15 @@
 //! The learning API of [`Planner`] and the hooks the online state machine calls at
 //! its decision points (move start, 1→2, 4→5 / 1→5, 5→6, while arrived, stops).
 
-use super::braking::TableCoast;
-use super::delay::{self, DelayFits, Ramp};
-use super::settle::{Settle, StandstillDetector};
 use super::{
     braking_bounds_m, delay_bounds_s, BrakeStart, InUse, LearnError, LearnedState, Lesson,
     MoveRecord,
 };
+use crate::planner::estimate::braking::TableCoast;
+use crate::planner::estimate::delay::{self, DelayFits, Ramp};
+use crate::planner::estimate::settle::{Settle, StandstillDetector};
+use crate::planner::estimate::{DelayFit, SpeedRatio};
 use crate::planner::profile::sway_period_s;
-use crate::planner::slip::{DelayFit, SpeedRatio};
 use crate::planner::{PlanError, Planner, Stage};
 
 impl Planner {

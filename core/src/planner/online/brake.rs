@@ -9,14 +9,14 @@
 //!   which made them stop short);
 //! - **the speed ratio** k: the measured one; on a creep-only move that has none yet
 //!   (a first move: its creep is too short for the 1.5 s creep fit) the creep's own
-//!   slope from its settled part ([`super::creep_slope`]) rather than 1, since 2 % of
+//!   slope from its settled part ([`crate::planner::estimate::creep_slope`]) rather than 1, since 2 % of
 //!   slip is 4 mm of a period-long brake's ramp part at rope 4 m.
 //!
 //! [`BrakingModel`]: crate::planner::profile::BrakingModel
 
-use super::creep_slope::CREEP_SETTLE_S;
-use super::ramp_ratio::{RAMP_SETTLE_S, RAMP_UNTIL_V_MIN};
 use super::{Plan, Planner, ProfileKind, Segment, Stage};
+use crate::planner::estimate::creep_slope::CREEP_SETTLE_S;
+use crate::planner::estimate::ramp_ratio::{RAMP_SETTLE_S, RAMP_UNTIL_V_MIN};
 use crate::planner::profile::ramp_in_m;
 
 impl Planner {
@@ -28,7 +28,7 @@ impl Planner {
 
     /// The speed ratio for a brake decision of the creep that began at `creep_t0_s`:
     /// the measured one, else (nothing measured yet) a creep-only move's own creep
-    /// slope ([`super::creep_slope`]), else 1.
+    /// slope ([`crate::planner::estimate::creep_slope`]), else 1.
     fn brake_ratio(&self, plan: &Plan, creep_t0_s: f64) -> f64 {
         if self.speed_ratio.measured() || plan.kind != ProfileKind::CreepOnly {
             return self.speed_ratio.ratio();
@@ -40,7 +40,7 @@ impl Planner {
 
     /// The speed ratio of a short or creep-only move's stage 1 that ended at
     /// `ramp_end_s`: the measured one, else (nothing measured yet) the ramp's own
-    /// curvature ([`super::ramp_ratio`]), else 1.
+    /// curvature ([`crate::planner::estimate::ramp_ratio`]), else 1.
     fn stage1_ratio(&self, plan: &Plan, ramp_end_s: f64) -> f64 {
         if self.speed_ratio.measured() {
             return self.speed_ratio.ratio();
@@ -50,11 +50,11 @@ impl Planner {
             .unwrap_or_else(|| self.speed_ratio.ratio())
     }
 
-    /// Feed this cycle's laser sample (its stamp and travel, `online::stale`) of stage 1
+    /// Feed this cycle's laser sample (its stamp and travel, `estimate::sample`) of stage 1
     /// of a short or creep-only move, before any ratio is measured, to its ramp fit:
     /// from the delay in use + [`RAMP_SETTLE_S`] on, to the ramp's end (a creep-only
     /// ramp: while the reference is at most [`RAMP_UNTIL_V_MIN`] × v_min, see
-    /// [`super::ramp_ratio`]).
+    /// [`crate::planner::estimate::ramp_ratio`]).
     pub(super) fn observe_stage1_ratio(&mut self, plan: &Plan, remaining: Option<f64>) {
         let seg = self.seg;
         let (Stage::Accelerate, Some(_), Some((stamp_s, travelled))) =

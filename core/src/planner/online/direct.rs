@@ -27,10 +27,9 @@
 //! two-pulse short move the second pulse also runs in 3), 5 brake, 6 arrived.
 
 use super::{Planner, Segment, Stage};
+use crate::planner::estimate::TravelFit;
 use crate::planner::shaper::{Shaper, ShaperKind};
 
-#[path = "direct_fit.rs"]
-mod fit;
 #[path = "direct_rope.rs"]
 mod rope;
 #[path = "direct_stop.rs"]
@@ -218,7 +217,7 @@ pub(super) struct DirectMove {
     /// `predicted − remaining` for "decelerate now" at the last step (stage 1/2).
     last_excess_m: Option<f64>,
     /// This move's fit of the drive, and the last move's result.
-    fit: fit::TravelFit,
+    fit: TravelFit,
     prior: Option<(f64, f64)>,
     /// Profile seconds per real second from the live rope (hoisting; 1 on a fixed rope).
     phase_rate: f64,
@@ -310,7 +309,7 @@ impl Planner {
             stopping: false,
             stop: StopKind::Planned,
             last_excess_m: None,
-            fit: fit::TravelFit::default(),
+            fit: TravelFit::default(),
             prior: self.direct.and_then(|d| d.fit.solve().or(d.prior)),
             phase_rate: 1.0,
         })

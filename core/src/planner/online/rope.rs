@@ -30,7 +30,8 @@
 //! Such a move does not teach (the learning assumes one rope length per move).
 
 use super::{Planner, ProfileKind, Segment, Stage};
-use crate::planner::profile::{bisect, stage_numbers, sway_period_s};
+use crate::planner::estimate::roots::bisect;
+use crate::planner::profile::{stage_numbers, sway_period_s};
 
 /// A rope change beyond this during a move keeps the move from teaching, m.
 pub const ROPE_CHANGE_DISTURBS_M: f64 = 0.01;

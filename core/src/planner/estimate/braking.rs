@@ -32,7 +32,7 @@
 //! **A brake commanded while the reference still ramps up** (the short profile
 //! brakes at its peak) travels `k·a_in·τ²/2` less than from steady speed: during the
 //! delay the trolley is still on the up-ramp, `a_in·τ` below `v_b`
-//! ([`super::super::profile::ramp_in_m`]; measured: within 0.6 mm of this). This is
+//! (`planner::profile::ramp_in_m`; measured: within 0.6 mm of this). This is
 //! kinematics the planner knows (its ramp and its delay), not learned: a measurement
 //! is converted to steady speed before it is fitted, and the prediction for such a
 //! brake subtracts it again.
@@ -62,6 +62,8 @@
 //! sums that are O(1) to update and that persist whole.
 
 use serde::{Deserialize, Serialize};
+
+use super::lsq::solve_spd;
 
 /// Measurement noise assumed for one braking distance (laser reading at the switch,
 /// brake slide, chatter), m.
@@ -254,7 +256,7 @@ impl BrakingFit {
         // measurements say there (σ² = TABLE_SIGMA² + e²): a right table steadies
         // noisy measurements, one that is centimetres off (the paper's table on
         // another crane) no longer pulls the first lessons a few mm towards it.
-        let e = solve3(m, r).map_or(0.0, |th| {
+        let e = solve_spd(&m, &r).map_or(0.0, |th| {
             t.coast_m - (0..3).map(|i| th[i] * phi_t[i]).sum::<f64>()
         });
         let wt = 1.0 / (TABLE_SIGMA_M * TABLE_SIGMA_M + e * e);
@@ -265,7 +267,7 @@ impl BrakingFit {
             r[i] += wt * phi_t[i] * t.coast_m;
         }
         pin(&mut m, &mut r);
-        let [tau, gamma, slide] = solve3(m, r)?;
+        let [tau, gamma, slide] = solve_spd(&m, &r)?;
         self.delay_s = tau;
         self.ramp_delay_s_per_mps2 = gamma;
         self.slide_m = slide;
@@ -319,37 +321,6 @@ impl BrakingFit {
     pub fn resolved(self) -> Option<Self> {
         self.solve().filter(Self::plausible)
     }
-}
-
-/// Solve `m·x = r` for a symmetric positive definite 3×3 `m` (Cholesky: the normal
-/// matrix plus the priors always is); `None` when it is not (or not finite).
-fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
-    // m = L·Lᵀ, L lower triangular.
-    let mut l = [[0.0f64; 3]; 3];
-    for i in 0..3 {
-        for j in 0..=i {
-            let dot: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-            if i == j {
-                let d = m[i][i] - dot;
-                if !(d.is_finite() && d > 0.0) {
-                    return None;
-                }
-                l[i][i] = d.sqrt();
-            } else {
-                l[i][j] = (m[i][j] - dot) / l[j][j];
-            }
-        }
-    }
-    // L·y = r, then Lᵀ·x = y.
-    let mut y = [0.0f64; 3];
-    for i in 0..3 {
-        y[i] = (r[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
-    }
-    let mut x = [0.0f64; 3];
-    for i in (0..3).rev() {
-        x[i] = (y[i] - (i + 1..3).map(|k| l[k][i] * x[k]).sum::<f64>()) / l[i][i];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The speed ratio of a creep-only move, for its brake decision, before any is measured.
 //!
 //! The ratio `k` (measured / commanded speed) is fitted on a cruise or creep of at
-//! least 1.5 s ([`crate::planner::slip`]). A creep-only or short move has none, and
+//! least 1.5 s ([`super::ratio`]). A creep-only or short move has none, and
 //! until a move has measured one the brake decision used `k` = 1: on a drive 2 % slow
 //! that is 2 % of the brake's ramp part `v²/(2a)`, which at a period-long brake
 //! (a = v_min/t1) is 4 mm at rope 4 m — the 2–5 mm such moves stopped short.
@@ -16,22 +16,22 @@
 //! configured delay 0.15 s off, 0.05 s wrong and 0.1 s of unlisted lag, it was 7–9 %
 //! off at rope 1 m, worse than the slip it replaces.)
 
-use super::segment_fit::SegmentFit;
-use crate::planner::slip::SpeedRatio;
+use super::ratio::SpeedRatio;
+use super::segment::SegmentFit;
 
 /// The creep slope is fitted from this long after the delay in use, s.
-pub(super) const CREEP_SETTLE_S: f64 = 0.2;
+pub const CREEP_SETTLE_S: f64 = 0.2;
 /// Least span of the creep slope fit, s.
 const CREEP_MIN_SPAN_S: f64 = 0.3;
 /// Least samples of the creep slope fit.
 const CREEP_MIN_SAMPLES: f64 = 20.0;
 
 /// Least-squares line through (t, travelled) over one creep
-/// ([`Fit`](crate::planner::slip::Fit)'s sums, the same as the cruise and creep slopes
+/// ([`Fit`](super::poly::Fit)'s sums, the same as the cruise and creep slopes
 /// of [`SpeedRatio`], over a window that starts earlier; a value read again unchanged
 /// is taken once).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(super) struct CreepSlope {
+pub struct CreepSlope {
     /// Keyed by the creep's start, s.
     creep: SegmentFit,
 }
@@ -39,12 +39,12 @@ pub(super) struct CreepSlope {
 impl CreepSlope {
     /// Feed a reading of the creep that began at `creep_t0_s` (a new creep restarts
     /// the sums).
-    pub(super) fn observe(&mut self, creep_t0_s: f64, now_s: f64, travelled_m: f64) {
+    pub fn observe(&mut self, creep_t0_s: f64, now_s: f64, travelled_m: f64) {
         self.creep.observe(creep_t0_s, None, now_s, travelled_m);
     }
 
     /// The fitted speed over `v_mps`, when the fit spans enough and is plausible.
-    pub(super) fn ratio(&self, creep_t0_s: f64, v_mps: f64) -> Option<f64> {
+    pub fn ratio(&self, creep_t0_s: f64, v_mps: f64) -> Option<f64> {
         let fit = self
             .creep
             .fit(creep_t0_s, CREEP_MIN_SAMPLES, CREEP_MIN_SPAN_S)?;

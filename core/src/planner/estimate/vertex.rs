@@ -1,5 +1,6 @@
-//! Least-squares fits shared by the daemon's guided commissioning and crane-sim's
-//! in-process commissioning of the simulated plant (one copy, here in the core).
+//! The commissioning delay test's fits, shared by the daemon's guided commissioning
+//! and crane-sim's in-process commissioning of the simulated plant (one copy, here
+//! in the core; the solves are [`super::lsq`]'s).
 //!
 //! The drive delay test (docs/PLC.md, "Commissioning", step 4): cruise steadily at
 //! `v1`, then ramp the reference up at `a`. The laser's deviation from the
@@ -7,6 +8,8 @@
 //! `c (t − t0 − D)² + K` whose vertex is the delay `D` (dead time plus the lag time
 //! constant plus, as the daemon sees it, the reference hold and the laser's
 //! latency; slip and the constant `K` do not move the vertex).
+
+use super::lsq::solve_spd;
 
 /// Least-squares line y = c0 + c1 t; a constant for fewer than two points.
 pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
@@ -48,33 +51,11 @@ pub fn fit_parabola(points: &[(f64, f64)]) -> (f64, f64, f64) {
         }
     }
     let m = [[s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]];
-    let Some([b0, b1, b2]) = solve3(m, r) else {
+    let Some([b0, b1, b2]) = solve_spd(&m, &r) else {
         return (0.0, 0.0, 0.0);
     };
     // y = b0 + b1 u + b2 u², u = t − mt.
     (b0 - b1 * mt + b2 * mt * mt, b1 - 2.0 * b2 * mt, b2)
-}
-
-/// Cramer's rule for a 3×3 system.
-fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |a: [[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(m);
-    if d.abs() < 1e-300 || !d.is_finite() {
-        return None;
-    }
-    let mut out = [0.0; 3];
-    for (col, o) in out.iter_mut().enumerate() {
-        let mut mc = m;
-        for row in 0..3 {
-            mc[row][col] = r[row];
-        }
-        *o = det(mc) / d;
-    }
-    Some(out)
 }
 
 /// Share of the last deviation below which points are left out of the vertex fit:
@@ -98,12 +79,22 @@ pub fn ramp_delay_s(cruise: &[(f64, f64)], ramp: &[(f64, f64)], ramp_end_s: f64)
         .map(|&(t, x)| (t, x - (c0 + c1 * t)))
         .collect();
     let peak = dev.last()?.1;
-    if !(peak.is_finite() && peak > 0.0) {
+    deviation_vertex_s(&dev, peak, ramp_end_s)
+}
+
+/// The vertex of the laser's deviation from the cruise line, s: `dev` are `(t, e)`
+/// (`t` from the ramp start, `e` the deviation), fitted where `e` exceeds
+/// [`DEVIATION_FLOOR`] × `peak_m` (the deviation at the end of the test) up to
+/// `fit_until_s`. `None` when the samples cannot give a vertex (a peak that is not
+/// positive, fewer than 10 samples, a parabola that opens downwards).
+pub fn deviation_vertex_s(dev: &[(f64, f64)], peak_m: f64, fit_until_s: f64) -> Option<f64> {
+    if !(peak_m.is_finite() && peak_m > 0.0) {
         return None;
     }
     let fit: Vec<(f64, f64)> = dev
-        .into_iter()
-        .filter(|&(_, e)| e > DEVIATION_FLOOR * peak)
+        .iter()
+        .copied()
+        .filter(|&(t, e)| e > DEVIATION_FLOOR * peak_m && t <= fit_until_s)
         .collect();
     if fit.len() < 10 {
         return None;

@@ -16,7 +16,7 @@
 //! moves at 1 m, 0.34–0.41° against 0.11–0.32° with learning off.
 //!
 //! **A fit's variance** ([`fit_variance_s2`]) is its standard error squared (from its
-//! residual and span: [`crate::planner::slip::DelayFit::se_s`]), for stage 1 plus a
+//! residual and span: [`super::ramp::DelayFit::se_s`]), for stage 1 plus a
 //! term for a ramp at the drive's limit. That limit is not configured, but it shows:
 //! the drive then accelerates at its own rate, not k·a, so the ramp's curvature
 //! reads a ratio above the slope-measured one (+0.2–2.3 % on the biased fits at 1 m,
@@ -44,8 +44,7 @@
 //! more than 19 ms. The posterior moves smoothly between the two, so a summary never
 //! flips the delay in use by a threshold.
 
-use super::delay_bounds_s;
-use crate::planner::slip::DelayFit;
+use super::ramp::DelayFit;
 
 /// Standard deviation of a right configured delay (commissioned from a step
 /// response), s.
@@ -79,6 +78,13 @@ pub const OUTLIER_SIGMAS: f64 = 2.5;
 const RESTORED_FIT_VAR_S2: f64 = 0.002 * 0.002 / 2.0;
 /// At most this many moves' weight is credited to a restored summary.
 const RESTORED_MOVES_MAX: u16 = 5;
+
+/// The accepted range of a learned delay for a configured `dead_time_s`, s: where a
+/// wrong config's delay may lie (the "wrong" component of the prior, module docs).
+pub fn delay_bounds_s(config_delay_s: f64) -> (f64, f64) {
+    let c = config_delay_s.max(0.0);
+    ((0.5 * c - 0.05).max(0.0), 2.0 * c + 0.25)
+}
 
 /// Which ramp a fit came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -145,6 +151,19 @@ impl DelayFits {
             mean_s: self.mean_s + k * innovation,
             var_s2: (1.0 - k) * self.var_s2,
         }
+    }
+
+    /// `summary` after one more move (its drift) with that move's fits folded in,
+    /// each `(delay_s, var_s2)`; `None` when the move brought none (the summary is
+    /// then left as it was).
+    pub fn after_move(summary: Option<Self>, fits: &[Option<(f64, f64)>]) -> Option<Self> {
+        let mut next = summary.map(Self::next_move);
+        let mut taught = false;
+        for &(delay_s, var_s2) in fits.iter().flatten() {
+            next = Some(Self::fold(next, delay_s, var_s2));
+            taught = true;
+        }
+        next.filter(|_| taught)
     }
 
     /// A summary of one fit, or `summary` with it folded in.

@@ -1,7 +1,25 @@
 //! Unit tests of the delay weighting ([`super`]).
 
 use super::*;
-use crate::planner::learn::Learner;
+
+/// What the learner keeps of the delay fits: their summary and the delay in use.
+#[derive(Debug, Clone, Copy, Default)]
+struct Taught {
+    delay_fits: Option<DelayFits>,
+    delay_s: Option<f64>,
+}
+
+impl Taught {
+    /// One move's fits, as the learner folds them in.
+    fn teach_delay(&mut self, config_s: f64, fits: &[Option<(f64, f64)>]) -> bool {
+        let summary = DelayFits::after_move(self.delay_fits, fits);
+        if let Some(s) = summary {
+            self.delay_fits = Some(s);
+            self.delay_s = Some(delay_in_use_s(config_s, s));
+        }
+        summary.is_some()
+    }
+}
 
 /// A fit of `delay_s` with standard error `se_s` whose curvature reads `ramp_ratio`.
 fn fit(delay_s: f64, se_s: f64, ramp_ratio: f64) -> DelayFit {
@@ -15,8 +33,8 @@ fn fit(delay_s: f64, se_s: f64, ramp_ratio: f64) -> DelayFit {
 }
 
 /// One lesson of one stage-3 fit.
-fn taught(config_s: f64, fits_s: &[f64], se_s: f64) -> Learner {
-    let mut l = Learner::default();
+fn taught(config_s: f64, fits_s: &[f64], se_s: f64) -> Taught {
+    let mut l = Taught::default();
     for &d in fits_s {
         let var = fit_variance_s2(&fit(d, se_s, 1.0), Ramp::Stage3, Some(1.0));
         assert!(l.teach_delay(config_s, &[Some((d, var)), None]));
@@ -103,7 +121,7 @@ fn a_curved_stage_1_counts_for_less() {
     let s3 = fit_variance_s2(&fit(0.2, se, 1.1), Ramp::Stage3, Some(0.9));
     assert_eq!(s3, se * se);
     // A lesson with a curved stage 1 (40 ms long) and a right stage 3 follows stage 3.
-    let mut l = Learner::default();
+    let mut l = Taught::default();
     l.teach_delay(0.25, &[Some((0.255, plain)), Some((0.295, limited))]);
     let d = l.delay_fits.unwrap().mean_s;
     assert!((d - 0.255).abs() < 0.002, "{d}");

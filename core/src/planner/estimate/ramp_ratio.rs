@@ -4,7 +4,7 @@
 //! The short profile (peak below v_min, braked at the peak) and a creep-only move whose
 //! creep is too short for [`super::creep_slope`] have no constant-speed stage to fit,
 //! and their whole stage 1 lies below v_min, where the ratio estimator
-//! ([`crate::planner::slip`]) takes no samples. Until a move has measured a ratio their
+//! ([`super::ratio`]) takes no samples. Until a move has measured a ratio their
 //! brake used k = 1: 2 % of slip is 2 % of the brake's ramp part `v·t1/2`, 3–8 mm at
 //! ropes 4–8 m.
 //!
@@ -34,17 +34,17 @@
 //! ramps are 2 s long and the standard error is 1–4 %: k = 1 there, where 2 % of slip
 //! is 1–2 mm). A value read again unchanged (the same PLC sample) is taken once.
 
-use super::segment_fit::SegmentFit;
-use crate::planner::slip::SpeedRatio;
+use super::ratio::SpeedRatio;
+use super::segment::SegmentFit;
 
 /// The window starts this long after the delay in use (the lag's transient), s.
-pub(super) const RAMP_SETTLE_S: f64 = 0.3;
+pub const RAMP_SETTLE_S: f64 = 0.3;
 /// A creep-only ramp's window ends where the reference passes this fraction of v_min.
-pub(super) const RAMP_UNTIL_V_MIN: f64 = 0.75;
+pub const RAMP_UNTIL_V_MIN: f64 = 0.75;
 /// Least samples of the fit.
 const MIN_SAMPLES: f64 = 40.0;
 /// Least spread span of the fit
-/// ([`Fit::spread_span_s`](crate::planner::slip::Fit::spread_span_s)), s.
+/// ([`Fit::spread_span_s`](super::poly::Fit::spread_span_s)), s.
 const MIN_SPAN_S: f64 = 0.8;
 /// Largest residual standard deviation, m: laser noise (≈ 0.5 mm), chatter in the
 /// low-speed band (≈ 1 mm) and a PLC link's age jitter (≈ 1 mm at 0.1 m/s).
@@ -54,7 +54,7 @@ const MAX_RATIO_SE: f64 = 0.008;
 
 /// Least-squares parabola through (t, travelled) over one stage-1 ramp.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(super) struct RampRatio {
+pub struct RampRatio {
     /// Keyed by the ramp's end (the short profile's brake, the creep-only profile's
     /// creep start), s.
     ramp: SegmentFit,
@@ -63,14 +63,14 @@ pub(super) struct RampRatio {
 impl RampRatio {
     /// Feed a reading of the ramp that ends at `ramp_end_s` (a new ramp restarts the
     /// sums, centred on the window's expected middle).
-    pub(super) fn observe(&mut self, ramp_end_s: f64, now_s: f64, x_m: f64) {
+    pub fn observe(&mut self, ramp_end_s: f64, now_s: f64, x_m: f64) {
         let centre_s = 0.5 * (now_s + ramp_end_s);
         self.ramp.observe(ramp_end_s, Some(centre_s), now_s, x_m);
     }
 
     /// The ratio `x''/a_mps2` of the ramp that ended at `ramp_end_s`, when the fit is
     /// good enough (see the module docs).
-    pub(super) fn ratio(&self, ramp_end_s: f64, a_mps2: f64) -> Option<f64> {
+    pub fn ratio(&self, ramp_end_s: f64, a_mps2: f64) -> Option<f64> {
         let fit = self.ramp.fit(ramp_end_s, MIN_SAMPLES, MIN_SPAN_S)?;
         let (x2, se, sigma_m) = fit.second_derivative()?;
         // A ramp rate of 0 or below gives no plausible ratio (nor does NaN).

@@ -5,8 +5,9 @@
 //! shape with at least [`MIN_TRAVEL_M`] of travel, cruise or not; a short move uses the
 //! last such move's ratio. Sums only: no allocation, O(1) per sample.
 
-/// Accepted speed ratios: the paper's estimator's range, one constant for both.
-use crate::planner::slip::RATIO_RANGE;
+use super::lsq::Moments;
+use super::ratio::SpeedRatio;
+
 /// Largest delay correction taken from the fit, s.
 pub const DELAY_CORRECTION_MAX_S: f64 = 0.05;
 /// The fit is used once the seen reference integral reaches this, m: on shorter
@@ -15,53 +16,48 @@ pub const DELAY_CORRECTION_MAX_S: f64 = 0.05;
 const MIN_TRAVEL_M: f64 = 1.0;
 const MIN_SAMPLES: f64 = 30.0;
 
+/// Least `1 − R²` of the reference against its integral for the fit to separate the
+/// delay error from the ratio (a move of one shape, e.g. only a cruise, cannot).
+const MIN_SEPARATION: f64 = 1e-3;
+
+/// The moments of `x = k·R + m·V` (m = −k·δτ) over the move.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub(super) struct TravelFit {
-    rr: f64,
-    rv: f64,
-    vv: f64,
-    xr: f64,
-    xv: f64,
-    n: f64,
+pub struct TravelFit {
+    /// φ = (R, V), x.
+    moments: Moments<2>,
     r_max: f64,
 }
 
 impl TravelFit {
     /// One laser sample: travelled `x_m`, reference integral `r_m` and reference
     /// `v_mps` as the drive saw them (one delay ago).
-    pub(super) fn add(&mut self, x_m: f64, r_m: f64, v_mps: f64) {
+    pub fn add(&mut self, x_m: f64, r_m: f64, v_mps: f64) {
         if !(x_m.is_finite() && r_m.is_finite() && v_mps.is_finite()) || r_m <= 0.0 {
             return;
         }
-        self.rr += r_m * r_m;
-        self.rv += r_m * v_mps;
-        self.vv += v_mps * v_mps;
-        self.xr += x_m * r_m;
-        self.xv += x_m * v_mps;
-        self.n += 1.0;
+        self.moments.add([r_m, v_mps], x_m);
         self.r_max = self.r_max.max(r_m);
     }
 
     /// `(k, δτ)` when the data determine them, `δτ` clamped to ±[`DELAY_CORRECTION_MAX_S`].
-    pub(super) fn solve(&self) -> Option<(f64, f64)> {
-        if self.n < MIN_SAMPLES || self.r_max < MIN_TRAVEL_M {
+    pub fn solve(&self) -> Option<(f64, f64)> {
+        let m = &self.moments;
+        if m.n < MIN_SAMPLES || self.r_max < MIN_TRAVEL_M {
             return None;
         }
-        let det = self.rr * self.vv - self.rv * self.rv;
-        if det.is_nan() || det <= 1e-3 * self.rr * self.vv {
-            // Collinear (e.g. only a cruise): the ratio alone.
-            let k = self.xr / self.rr;
-            return in_range(k).then_some((k, 0.0));
-        }
-        let k = (self.xr * self.vv - self.xv * self.rv) / det;
-        let m = (self.rr * self.xv - self.rv * self.xr) / det; // = −k·δτ
-        let dtau = (-m / k).clamp(-DELAY_CORRECTION_MAX_S, DELAY_CORRECTION_MAX_S);
-        (in_range(k) && dtau.is_finite()).then_some((k, dtau))
+        let both = m
+            .factor()
+            .filter(|ch| ch.min_relative_pivot() > MIN_SEPARATION)
+            .and_then(|ch| ch.solve(&m.rhs));
+        let Some([k, m_s]) = both else {
+            // Collinear (e.g. only a cruise): the ratio alone, x = k·R.
+            let k = m.rhs[0] / m.normal[0][0];
+            return SpeedRatio::plausible(k).then_some((k, 0.0));
+        };
+        // m_s = −k·δτ.
+        let dtau = (-m_s / k).clamp(-DELAY_CORRECTION_MAX_S, DELAY_CORRECTION_MAX_S);
+        (SpeedRatio::plausible(k) && dtau.is_finite()).then_some((k, dtau))
     }
-}
-
-fn in_range(k: f64) -> bool {
-    k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
 }
 
 #[cfg(test)]

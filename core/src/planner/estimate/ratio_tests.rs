@@ -9,13 +9,13 @@ fn fits_cruise_slope_and_accel_curvature() {
     for i in 0..=400 {
         let t = i as f64 * 0.01;
         let te = (t - 0.3f64).max(0.0);
-        r.observe(Stage::Accelerate, t, acc, 0.1, 0.97 * 0.125 * te * te);
+        r.observe(RatioWindow::RampUp, t, acc, 0.1, 0.97 * 0.125 * te * te);
     }
     assert!((r.ratio() - 0.97).abs() < 1e-6, "{}", r.ratio());
     let cru = Segment::constant(4.0, 1.0);
     for i in 0..=300 {
         let t = 4.0 + i as f64 * 0.01;
-        r.observe(Stage::Cruise, t, cru, 0.1, 2.0 + 0.98 * (t - 4.0));
+        r.observe(RatioWindow::Cruise, t, cru, 0.1, 2.0 + 0.98 * (t - 4.0));
     }
     assert!((r.ratio() - 0.98).abs() < 1e-6, "{}", r.ratio());
     r.reset();
@@ -33,7 +33,7 @@ fn stage1(d: f64, k: f64, mut laser: impl FnMut(usize, f64, f64) -> Option<f64>)
         let t = i as f64 * 0.01;
         let te = (t - d).max(0.0);
         if let Some(x) = laser(i, t, k * 0.125 * te * te) {
-            r.observe(Stage::Accelerate, t, acc, 0.1, x);
+            r.observe(RatioWindow::RampUp, t, acc, 0.1, x);
         }
     }
     r
@@ -93,7 +93,7 @@ fn stage3(d: f64, k: f64, mut laser: impl FnMut(usize, f64, f64) -> Option<f64>)
         // 6 m travelled before the ramp, then the delayed ramp.
         let x = 6.0 + k * ((t - t2) - 0.125 * te * te);
         if let Some(x) = laser(i, t, x) {
-            r.observe(Stage::Decelerate, t, dec, 0.1, x);
+            r.observe(RatioWindow::RampDown, t, dec, 0.1, x);
         }
     }
     r
@@ -134,7 +134,7 @@ fn stage3_delay_is_the_zero_of_the_fitted_speed_line() {
     let dec = Segment::ramp(0.0, 0.11, -0.05, 0.2);
     for i in 0..=20 {
         let t = i as f64 * 0.01;
-        r.observe(Stage::Decelerate, t, dec, 0.1, 0.11 * t);
+        r.observe(RatioWindow::RampDown, t, dec, 0.1, 0.11 * t);
     }
     assert_eq!(r.stage3_delay_s(), None);
 }
@@ -169,7 +169,7 @@ fn stage1_without_enough_signal_gives_nothing() {
     let acc = Segment::ramp(0.0, 0.0, 0.02, 4.0);
     for i in 0..=400 {
         let t = i as f64 * 0.01;
-        r.observe(Stage::Accelerate, t, acc, 0.1, 0.01 * t * t);
+        r.observe(RatioWindow::RampUp, t, acc, 0.1, 0.01 * t * t);
     }
     assert_eq!(r.stage1_delay_s(), None);
     assert_eq!(r.fitted(), None);
@@ -207,7 +207,7 @@ fn stage1_through_a_stalling_plc(stalls: &[(f64, f64)], stamped: bool) -> SpeedR
             }
         }
         if let Some((t, x)) = seen {
-            r.observe(Stage::Accelerate, t, acc, 0.1, x);
+            r.observe(RatioWindow::RampUp, t, acc, 0.1, x);
         }
     }
     r
@@ -275,7 +275,7 @@ fn a_delay_fit_reports_its_quality_and_the_slope_ratio_checks_its_curvature() {
     let cru = Segment::constant(4.0, 1.0);
     for i in 0..=300 {
         let t = 4.0 + i as f64 * 0.01;
-        r.observe(Stage::Cruise, t, cru, 0.1, 2.0 + 0.98 * (t - 4.0));
+        r.observe(RatioWindow::Cruise, t, cru, 0.1, 2.0 + 0.98 * (t - 4.0));
     }
     assert!((r.slope_ratio().unwrap() - 0.98).abs() < 1e-6);
     r.reset();
