@@ -3,11 +3,11 @@
 //! cycle while arrived, and a disturbance (stop, fault, hoisting, the shell's word).
 //! The state machine calls these; the learner never reaches into it.
 
-use super::delay::{self, DelayFits, Ramp};
-use super::settle::{Settle, StandstillDetector};
 use super::{delay_bounds_s, BrakeStart, InUse, Learner, Lesson, MoveRecord};
+use crate::planner::estimate::delay::{self, DelayFits, Ramp};
+use crate::planner::estimate::settle::{Settle, StandstillDetector};
+use crate::planner::estimate::{DelayFit, SpeedRatio};
 use crate::planner::profile::Plan;
-use crate::planner::slip::{DelayFit, SpeedRatio};
 use crate::planner::PlannerParams;
 
 /// What the learner reads of the planner at an event.

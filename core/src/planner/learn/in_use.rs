@@ -2,8 +2,8 @@
 //! why", for every profile. Every rule that picks between the config, what earlier
 //! moves taught and what this move measured lives here.
 
-use super::braking::TableCoast;
 use super::Learner;
+use crate::planner::estimate::braking::TableCoast;
 use crate::planner::profile::sway_period_s;
 use crate::planner::{MotionProfile, PlannerParams};
 

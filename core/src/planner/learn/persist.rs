@@ -1,8 +1,8 @@
 //! What the learner hands the shell to persist, and takes back at start-up.
 
-use super::delay::DelayFits;
 use super::{braking_bounds_m, delay_bounds_s, LearnError, LearnedState, Learner};
-use crate::planner::slip::SpeedRatio;
+use crate::planner::estimate::delay::DelayFits;
+use crate::planner::estimate::SpeedRatio;
 use crate::planner::PlannerParams;
 
 impl Learner {

@@ -1,7 +1,7 @@
 //! The learning API on the test-only ideal plant (pure delay + slip, exact pendulum).
 
 use super::*;
-use crate::planner::slip::SpeedRatio;
+use crate::planner::estimate::SpeedRatio;
 use crate::planner::testsim::{commissioned_params, run, IdealPlant};
 use crate::planner::{MoveRequest, PlanError, Planner, SpeedController, Stage};
 use crate::test_support::move_to;

@@ -1,7 +1,7 @@
 //! What the planner keeps of its inputs from one cycle to the next: the clock and
 //! the laser.
 
-use super::stale::LaserAge;
+use crate::planner::estimate::LaserAge;
 
 /// The controller's clock as the planner saw it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
