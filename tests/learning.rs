@@ -71,7 +71,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
         .unwrap_or_else(|e| panic!("no state file after run 1 ({e})\n{text1}"));
     let json: Value = serde_json::from_str(&file).expect("the state file is JSON");
     assert_eq!(json["format"], "crane-planner learned state");
-    assert_eq!(json["version"], 2);
+    assert_eq!(json["version"], 3);
     let saved = &json["axes"]["trolley"];
     assert_eq!(
         saved["state"]["moves"].as_u64(),

@@ -3,12 +3,16 @@
 //! ```json
 //! {
 //!   "format": "crane-planner learned state",
-//!   "version": 2,
+//!   "version": 3,
 //!   "axes": {
 //!     "trolley": {
 //!       "learned_against": { "dead_time_s": 0.15, "braking_table_rope_length_m": 4.0,
 //!                            "braking_table": [[0.08, 0.017], ...] },
-//!       "state": { "delay_s": 0.2, "speed_ratio": 0.985, "braking": {...}, "moves": 3 }
+//!       "state": { "delay_s": 0.2, "speed_ratio": 0.985, "moves": 3,
+//!                  "braking": { "coast_delay_s": 0.21, "coast_delay_s_per_mps2": 0.0,
+//!                               "slide_m": -0.0001, "measurements": 2,
+//!                               "measured": { "coefficients": [...], "information": [...] },
+//!                               "prior_delay_s": 0.214, "table_coast": {...} } }
 //!     }
 //!   }
 //! }
@@ -36,7 +40,7 @@ pub const FILE_NAME: &str = "learned.json";
 /// The `format` tag: refuses a JSON file that is something else.
 pub const FORMAT: &str = "crane-planner learned state";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 
 /// The configured values a state was learned against. Any change discards
 /// that axis's state: the braking table and its rope length describe the
@@ -105,8 +109,9 @@ pub enum StoreError {
     #[error("not a crane-planner learned-state file (format {0:?})")]
     Format(String),
     #[error(
-        "format version {found} is not supported (this build reads versions {} and {VERSION})",
-        v1::VERSION
+        "format version {found} is not supported (this build reads versions {}, {} and {VERSION})",
+        v1::VERSION,
+        v2::VERSION
     )]
     Version { found: u64 },
     #[error("malformed content: {0}")]
@@ -158,6 +163,7 @@ impl StateFile {
         match v.get("version").and_then(|n| n.as_u64()) {
             Some(n) if n == u64::from(VERSION) => {}
             Some(n) if n == u64::from(v1::VERSION) => return v1::migrate(v),
+            Some(n) if n == u64::from(v2::VERSION) => return v2::migrate(v),
             Some(n) => return Err(StoreError::Version { found: n }),
             None => return Err(StoreError::Content("`version` missing".into())),
         }
@@ -200,6 +206,7 @@ impl StateFile {
 }
 
 mod v1;
+mod v2;
 
 #[cfg(test)]
 mod tests;

@@ -116,9 +116,9 @@ fn broken_files_are_typed_errors() {
     ));
     assert!(matches!(
         StateFile::parse(&format!(
-            "{{\"format\":\"{FORMAT}\",\"version\":3,\"axes\":{{}}}}"
+            "{{\"format\":\"{FORMAT}\",\"version\":4,\"axes\":{{}}}}"
         )),
-        Err(StoreError::Version { found: 3 })
+        Err(StoreError::Version { found: 4 })
     ));
     assert!(matches!(
         StateFile::parse(&format!("{{\"format\":\"{FORMAT}\",\"axes\":{{}}}}")),
@@ -198,7 +198,7 @@ fn a_version_1_file_keeps_delay_and_ratio_and_drops_its_braking_fit() {
         f.decide(&cfg.axes)[1],
         AxisRestore::Restore(LearnedState { moves: 3, .. })
     ));
-    // Written again, it is a version-2 file without the marker.
+    // Written again, it is a current-version file without the marker.
     let again = StateFile::parse(&f.render().unwrap()).unwrap();
     assert_eq!(again.version, VERSION);
     assert_eq!(again.axes["trolley"].braking_dropped_from_version, None);
@@ -208,4 +208,72 @@ fn a_version_1_file_keeps_delay_and_ratio_and_drops_its_braking_fit() {
         StateFile::parse(&file(&v2_fit)),
         Err(StoreError::Content(_))
     ));
+}
+
+/// A version-2 file written by the daemon before the format change (crane-sim,
+/// four moves on the default config, 0.15 s dead time + 0.05 s lag, 1.5 % slip):
+/// it loads as version 3 with its delay, ratio, moves and braking fit; the planner
+/// restores it and predicts what the version-2 fit predicted; written again it
+/// is a version-3 file that reads back the same.
+#[test]
+fn a_real_version_2_file_keeps_its_delay_ratio_and_braking_fit() {
+    use crane_core::planner::{BrakingFit, Planner};
+    let text = include_str!("testdata/learned-v2.json");
+    let raw: serde_json::Value = serde_json::from_str(text).unwrap();
+    let v2 = &raw["axes"]["trolley"]["state"];
+    let v2_fit: BrakingFit = serde_json::from_value(v2["braking"].clone()).unwrap();
+    assert!(v2_fit.measurements >= 2, "a fixture with several brakes");
+
+    let f = StateFile::parse(text).unwrap();
+    assert_eq!(f.version, VERSION);
+    let t = &f.axes["trolley"];
+    assert_eq!(t.braking_dropped_from_version, None);
+    assert_eq!(t.state.delay_s, v2["delay_s"].as_f64());
+    assert_eq!(t.state.speed_ratio, v2["speed_ratio"].as_f64());
+    assert_eq!(u64::from(t.state.moves), v2["moves"].as_u64().unwrap());
+    let b = t.state.braking.expect("the braking fit is kept");
+    assert_eq!(
+        (b.coast_delay_s, b.coast_delay_s_per_mps2, b.slide_m),
+        (v2_fit.delay_s, v2_fit.ramp_delay_s_per_mps2, v2_fit.slide_m)
+    );
+    assert_eq!(b.measurements, v2_fit.measurements);
+
+    let cfg = Config::default();
+    let trolley = cfg.axes.iter().position(|a| a.name == "trolley").unwrap();
+    let AxisRestore::Restore(state) = f.decide(&cfg.axes)[trolley].clone() else {
+        panic!("learned against the default config");
+    };
+    let mut p = Planner::new(cfg.axes[trolley].planner.clone());
+    p.restore_learned(state.clone()).expect("restores");
+    assert!(p.braking_learned());
+    assert_eq!(p.delay_in_use_s(), state.delay_s.unwrap());
+    let k = p.speed_ratio_in_use();
+    for (v, rope) in [(0.1, 4.0), (0.06, 1.0), (0.15, 10.0)] {
+        let a0 = cfg.axes[trolley].planner.v_max_mps() / crane_core::planner::sway_period_s(rope);
+        let want = v2_fit.distance_m(v, a0, k);
+        let got = p.braking_distance_in_use_m(v, rope);
+        assert!(
+            (got - want).abs() < 1e-9,
+            "{v} m/s rope {rope} m: {got} vs {want}"
+        );
+    }
+    // The planner's own snapshot is the same facts (re-solved: equal to rounding).
+    let snap = p.learned_state();
+    assert_eq!(
+        (snap.delay_s, snap.speed_ratio, snap.moves),
+        (state.delay_s, state.speed_ratio, state.moves)
+    );
+    let (s1, s0) = (snap.braking.unwrap(), state.braking.unwrap());
+    assert_eq!(s1.measured.information, s0.measured.information);
+    for (x, y) in [
+        (s1.coast_delay_s, s0.coast_delay_s),
+        (s1.coast_delay_s_per_mps2, s0.coast_delay_s_per_mps2),
+        (s1.slide_m, s0.slide_m),
+    ] {
+        assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+    }
+
+    let again = StateFile::parse(&f.render().unwrap()).unwrap();
+    assert_eq!(again.version, VERSION);
+    assert_eq!(again, f);
 }

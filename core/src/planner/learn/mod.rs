@@ -56,10 +56,12 @@
 
 mod brake_lesson;
 mod events;
+pub mod facts;
 mod in_use;
 mod persist;
 
 pub(in crate::planner) use events::Drive;
+pub use facts::{LearnedBraking, MeasuredCoast};
 pub use in_use::{
     DelayInUse, DelaySource, LEARNED_BRAKING_MIN_MEASUREMENTS, LEARNED_DELAY_MIN_MOVES,
 };
@@ -82,8 +84,8 @@ pub struct LearnedState {
     pub delay_s: Option<f64>,
     /// Measured / commanded speed; None = not learned.
     pub speed_ratio: Option<f64>,
-    /// The fitted braking-distance model's parameters.
-    pub braking: Option<BrakingFit>,
+    /// The learned braking model, as facts ([`facts`]).
+    pub braking: Option<LearnedBraking>,
     /// Completed moves learned from since the last reset.
     pub moves: u16,
 }

@@ -1,6 +1,6 @@
 //! What the learner hands the shell to persist, and takes back at start-up.
 
-use super::{braking_bounds_m, delay_bounds_s, LearnError, LearnedState, Learner};
+use super::{braking_bounds_m, delay_bounds_s, LearnError, LearnedBraking, LearnedState, Learner};
 use crate::planner::estimate::delay::DelayFits;
 use crate::planner::estimate::SpeedRatio;
 use crate::planner::PlannerParams;
@@ -11,7 +11,7 @@ impl Learner {
         LearnedState {
             delay_s: self.delay_fits.map(|f| f.mean_s),
             speed_ratio: self.speed_ratio,
-            braking: self.braking,
+            braking: self.braking.as_ref().and_then(LearnedBraking::of),
             moves: self.moves,
         }
     }
@@ -36,14 +36,15 @@ impl Learner {
                 return Err(LearnError::SpeedRatio(k));
             }
         }
-        let braking = match s.braking {
+        let fit = s.braking.map(|b| b.to_fit());
+        let braking = match fit {
             Some(fit) if fit.consistent() => fit.resolved(),
             Some(_) => None,
             None => None,
         };
         if s.braking.is_some() && braking.is_none() {
             return Err(LearnError::Braking(
-                "parameters do not follow from the sums",
+                "coefficients do not follow from what the brakes measured",
             ));
         }
         if let Some(fit) = &braking {

@@ -139,7 +139,21 @@ fn restore_refuses_tampered_or_foreign_braking_fits_whole() {
     let good = p.learned_state();
     let mut fresh = Planner::new(p.params().clone());
     fresh.restore_learned(good.clone()).unwrap();
-    assert_eq!(fresh.learned_state(), good);
+    // The same facts, re-solved on restore: equal to rounding.
+    let back = fresh.learned_state();
+    assert_eq!(
+        (back.delay_s, back.speed_ratio, back.moves),
+        (good.delay_s, good.speed_ratio, good.moves)
+    );
+    let (b, g) = (back.braking.unwrap(), good.braking.unwrap());
+    assert_eq!(
+        (b.measured.information, b.measurements),
+        (g.measured.information, g.measurements)
+    );
+    let coefficients = |x: &LearnedBraking| [x.coast_delay_s, x.coast_delay_s_per_mps2, x.slide_m];
+    for (x, y) in coefficients(&b).into_iter().zip(coefficients(&g)) {
+        assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+    }
 
     let mut tampered = good.clone();
     if let Some(b) = tampered.braking.as_mut() {
