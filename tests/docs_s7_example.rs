@@ -1,6 +1,8 @@
-//! The S7-1200/1500 function block in docs/PLC.md addresses the default
-//! register map (`crane-planner map`): its three MB_CLIENT requests cover the
-//! blocks they claim, and every offset the SCL uses lands on the field it names.
+//! The S7-1200/1500 example addresses the default register map (`crane-planner
+//! map`): the SCL source docs/s7/CranePlannerLink.scl (imported into TIA
+//! Portal) makes three MB_CLIENT requests that cover the blocks they claim, and
+//! every offset it uses lands on the field it names; the S7 section of
+//! docs/PLC.md declares the global DB's arrays to match and links the source.
 //! A map change that moves a field, or an edit of the SCL, fails here.
 
 use std::collections::HashMap;
@@ -25,10 +27,18 @@ fn default_map() -> HashMap<String, (u32, u32)> {
         .collect()
 }
 
+/// A file of the repository, as text.
+fn read(rel: &str) -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(rel))
+        .unwrap_or_else(|e| panic!("read {rel}: {e}"))
+}
+
+/// The SCL source of the example.
+const SCL: &str = "docs/s7/CranePlannerLink.scl";
+
 /// The S7 section of docs/PLC.md.
 fn s7_section() -> String {
-    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/PLC.md"))
-        .expect("read docs/PLC.md");
+    let doc = read("docs/PLC.md");
     let start = doc
         .find("## Siemens S7-1200/1500 example")
         .expect("S7 section");
@@ -51,7 +61,10 @@ fn s7_function_block_addresses_the_default_map() {
         a + n - 1
     };
     let doc = s7_section();
-    let has = |s: &str| assert!(doc.contains(s), "the S7 section lacks `{s}`");
+    let scl = read(SCL);
+    let has = |s: &str| assert!(scl.contains(s), "{SCL} lacks `{s}`");
+    let doc_has = |s: &str| assert!(doc.contains(s), "the S7 section of docs/PLC.md lacks `{s}`");
+    doc_has(&format!("({})", SCL.trim_start_matches("docs/")));
 
     // The three requests: PLC block, controller block, manual block.
     let (plc0, plc1) = (at("plc.heartbeat"), end("trolley.command_seq"));
@@ -63,7 +76,7 @@ fn s7_function_block_addresses_the_default_map() {
             "MB_DATA_ADDR := {}, MB_DATA_LEN := {len}",
             40001 + a
         ));
-        has(&format!("`{array} : Array[0..{}] of Word`", len - 1));
+        doc_has(&format!("`{array} : Array[0..{}] of Word`", len - 1));
         // Every field in the range is covered, none beyond it is needed.
         for (name, &(addr, _)) in &map {
             if addr >= a && addr <= b {
