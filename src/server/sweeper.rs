@@ -7,8 +7,9 @@
 //!
 //! Why a thread: a timer per connection on the Modbus runtime costs every
 //! request a timer poll and every wait a finite `epoll_wait`; without it the
-//! daemon used 5–10 % less CPU per request at 4 and 16 connections (issue 14,
-//! docs/RESULTS.md). Publishing a deadline is one atomic swap; the sweeper is
+//! daemon used 5–10 % less CPU per request at 4 and 16 connections (a
+//! measurement kept only in docs/history/RESULTS-notebook.md, "Session 5").
+//! Publishing a deadline is one atomic swap; the sweeper is
 //! woken early only when a deadline moves earlier (a new connection, a
 //! frame's first bytes), which answering a request does not do. If `serve`
 //! is dropped without stopping it, the thread ends within a second of the
