@@ -73,6 +73,7 @@ mod guard;
 mod registry;
 pub mod service;
 pub mod stats;
+mod sweep_signal;
 mod sweeper;
 
 use std::future::Future;

@@ -13,7 +13,7 @@ use tokio::sync::Notify;
 
 use super::access::{admission, Admission, Slot};
 use super::stats::ServerStats;
-use super::sweeper::SweepSignal;
+use super::sweep_signal::SweepSignal;
 
 #[derive(Debug)]
 struct Entry {
