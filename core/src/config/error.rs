@@ -55,3 +55,46 @@ fn lines(problems: &[Problem]) -> String {
         .collect::<Vec<_>>()
         .join("\n")
 }
+
+/// The problems one validation run collects: every rule pushes its
+/// `key: problem` and validation goes on (the config modules share it).
+pub(super) struct Problems(pub(super) Vec<Problem>);
+
+impl Problems {
+    pub(super) fn push(&mut self, key: impl Into<String>, msg: impl Into<String>) {
+        self.0.push(Problem::new(key, msg));
+    }
+    /// An integer in `range`, or a problem.
+    pub(super) fn int<T: TryFrom<i64>>(
+        &mut self,
+        key: &str,
+        v: i64,
+        range: std::ops::RangeInclusive<i64>,
+    ) -> Option<T> {
+        if !range.contains(&v) {
+            self.push(
+                key,
+                format!("must be in {}..={}, got {v}", range.start(), range.end()),
+            );
+            return None;
+        }
+        T::try_from(v).ok()
+    }
+    /// `[min, max]`, finite, min < max (and min > 0 if `positive`).
+    pub(super) fn limits(&mut self, key: &str, v: &[f64], positive: bool) -> Option<(f64, f64)> {
+        let &[lo, hi] = v else {
+            self.push(key, format!("must be [min, max], got {} values", v.len()));
+            return None;
+        };
+        if !(lo.is_finite() && hi.is_finite()) {
+            self.push(key, format!("must be finite, got [{lo:?}, {hi:?}]"));
+        } else if lo >= hi {
+            self.push(key, format!("min must be below max, got [{lo:?}, {hi:?}]"));
+        } else if positive && lo <= 0.0 {
+            self.push(key, format!("must be > 0, got [{lo:?}, {hi:?}]"));
+        } else {
+            return Some((lo, hi));
+        }
+        None
+    }
+}

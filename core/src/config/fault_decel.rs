@@ -1,7 +1,7 @@
 //! `[axes.<name>] fault_decel_mps2`: the ramp to 0 after a motion fault
 //! (docs/PLC.md, "Stopping after a fault").
 
-use super::validate::Problems;
+use super::error::Problems;
 use crate::planner::PlannerSettings;
 
 /// `fault_decel_mps2`: finite, at most [`FAULT_DECEL_MAX_MPS2`], and at least the

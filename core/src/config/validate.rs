@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::net::{IpAddr, SocketAddr};
 use std::time::Duration;
 
-use super::error::{ConfigError, Problem};
+use super::error::{ConfigError, Problems};
 use super::raw::{RawAxis, RawConfig};
 use super::*;
 use crate::contract::layout;
@@ -18,47 +18,6 @@ use crate::planner::{
 pub const AXIS_NAME_MAX_LEN: usize = 16;
 /// Names taken by the non-axis register groups.
 const RESERVED_AXIS_NAMES: &[&str] = &["plc", "hoist", "controller"];
-
-pub(super) struct Problems(pub(super) Vec<Problem>);
-
-impl Problems {
-    pub(super) fn push(&mut self, key: impl Into<String>, msg: impl Into<String>) {
-        self.0.push(Problem::new(key, msg));
-    }
-    /// An integer in `range`, or a problem.
-    fn int<T: TryFrom<i64>>(
-        &mut self,
-        key: &str,
-        v: i64,
-        range: std::ops::RangeInclusive<i64>,
-    ) -> Option<T> {
-        if !range.contains(&v) {
-            self.push(
-                key,
-                format!("must be in {}..={}, got {v}", range.start(), range.end()),
-            );
-            return None;
-        }
-        T::try_from(v).ok()
-    }
-    /// `[min, max]`, finite, min < max (and min > 0 if `positive`).
-    fn limits(&mut self, key: &str, v: &[f64], positive: bool) -> Option<(f64, f64)> {
-        let &[lo, hi] = v else {
-            self.push(key, format!("must be [min, max], got {} values", v.len()));
-            return None;
-        };
-        if !(lo.is_finite() && hi.is_finite()) {
-            self.push(key, format!("must be finite, got [{lo:?}, {hi:?}]"));
-        } else if lo >= hi {
-            self.push(key, format!("min must be below max, got [{lo:?}, {hi:?}]"));
-        } else if positive && lo <= 0.0 {
-            self.push(key, format!("must be > 0, got [{lo:?}, {hi:?}]"));
-        } else {
-            return Some((lo, hi));
-        }
-        None
-    }
-}
 
 fn parse_net(s: &str) -> Result<ipnet::IpNet, String> {
     let net = match s.parse::<ipnet::IpNet>() {
