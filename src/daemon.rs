@@ -46,7 +46,8 @@ pub enum DaemonError {
 pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     // Before the port: a second daemon on this state directory says so, not
     // "address in use". Held until `run` returns (the OS drops it at exit).
-    let _state_lock = crate::learning::startup::lock_state_dir(&cfg)?;
+    let _state_lock =
+        crate::learning::startup::lock_state_dir(&cfg).map_err(DaemonError::StateDirInUse)?;
     let addr = cfg.server.listen;
     let listener = TcpListener::bind(addr)
         .await

@@ -25,7 +25,8 @@ pub struct Learning {
 /// in memory only, nothing to share). Another holder refuses the start; a
 /// directory that cannot hold a lock file is a warning (the writer will then
 /// fail and say so too): the daemon never refuses to start over its state file.
-pub fn lock_state_dir(cfg: &Config) -> Result<Option<DirLock>, crate::daemon::DaemonError> {
+/// The error is always [`LockError::Held`] (the daemon refuses to start on it).
+pub fn lock_state_dir(cfg: &Config) -> Result<Option<DirLock>, LockError> {
     let l = &cfg.learning;
     let Some(dir) = l.state_dir.as_deref().filter(|_| l.enabled) else {
         return Ok(None);
@@ -35,7 +36,7 @@ pub fn lock_state_dir(cfg: &Config) -> Result<Option<DirLock>, crate::daemon::Da
             tracing::debug!(lock = %lock.path().display(), "state directory locked");
             Ok(Some(lock))
         }
-        Err(e @ LockError::Held { .. }) => Err(crate::daemon::DaemonError::StateDirInUse(e)),
+        Err(e @ LockError::Held { .. }) => Err(e),
         Err(e) => {
             tracing::warn!(error = %e, "state directory not locked: another daemon on it would not be detected");
             Ok(None)
