@@ -1,0 +1,335 @@
+//! No dependency circles between the modules of the workspace's crates.
+//!
+//! A circle (a → b → a) means neither module can be read, tested or moved
+//! without the other: the place to cut is where one of them reaches for an
+//! item that belongs to a third, smaller module. This check reads the
+//! sources (std only, no rustc, no cargo-modules) and fails on any circle
+//! that is not listed in [`KNOWN_CIRCLES`].
+//!
+//! # The graph
+//! - **Crates**: the roots in [`ROOTS`] (crane-core, the crane-planner library
+//!   and binary, the crane-sim library and binary). Edges between crates are
+//!   not followed: cargo already forbids a circle between crates.
+//! - **Nodes** are modules: a crate root, a file module (`mod x;` found at
+//!   `x.rs`, `x/mod.rs` or its `path` attribute) or an inline `mod x { … }`.
+//! - **Edge A → B** when code in A names an item of B: a `use` leaf (`pub use`
+//!   and globs included) or a path in the code (`crate::…`, `super::…`,
+//!   `self::…`, `$crate::…`, or one starting with a name in scope). Paths are
+//!   resolved the way rustc does it for these cases: through child modules,
+//!   imports and re-exports, so `super::BrakingFit`, re-exported by
+//!   `planner::learn` from its child `braking`, is an edge to
+//!   `planner::learn::braking`, its owner. A lone name counts only where a
+//!   glob (`use super::*`) may have brought it in. A name that no module
+//!   defines or imports is taken as an item of the module the path reached.
+//! - **Left out**: test code (`#[cfg(test)]` modules and items, files ending
+//!   in `_tests.rs`), comments (so intra-doc links are no edges), string
+//!   literals, attributes, and paths into other crates or std.
+//! - **Circles are looked for among siblings**: for each module, its children
+//!   form a graph in which each child stands for its whole subtree (an edge
+//!   from `a::x::y` to `a::z` is the edge `x → z` among the children of `a`).
+//!   An edge between a module and one of its ancestors is not between
+//!   siblings: a child naming its parent's own items (or a parent naming its
+//!   children's) is not a circle. A circle is a strongly connected component
+//!   of two or more children.
+//!
+//! The failure message prints, for each circle, one cycle and every edge
+//! inside the circle with the file:line of the references behind it, so the
+//! developer sees what to cut. Every `.rs` file under the roots' folders must
+//! be read as a module or be test code, so no file escapes the check.
+//!
+//! Develop without cargo:
+//! `CARGO_MANIFEST_DIR=$PWD rustc --edition 2021 --test tests/module_graph/main.rs -o /tmp/mg && /tmp/mg`
+
+mod graph;
+mod lex;
+mod tree;
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use graph::circles;
+use tree::Tree;
+
+/// The crate roots (name as other crates write it, root file relative to the
+/// workspace).
+const ROOTS: &[(&str, &str)] = &[
+    ("crane_core", "core/src/lib.rs"),
+    ("crane_planner", "src/lib.rs"),
+    ("crane_planner_bin", "src/main.rs"),
+    ("crane_sim", "sim/src/lib.rs"),
+    ("crane_sim_bin", "sim/main.rs"),
+];
+
+/// Folders whose `.rs` files must all be modules of a root or test code,
+/// with the subfolders that hold other targets (integration tests, benches).
+const SCANNED: &[(&str, &[&str])] = &[
+    ("core/src", &[]),
+    ("src", &[]),
+    ("sim", &["tests", "benches"]),
+];
+
+/// Circles present today that are being removed (issue 20); each entry names
+/// the members of one circle, sorted. The check fails on a circle not listed
+/// here and on an entry that no longer matches a circle (fixed, grown or
+/// shrunk), so the list cannot rot: edit it when you cut a circle.
+const KNOWN_CIRCLES: &[&[&str]] = &[
+    // The planner's (issue 20, removed by the planner refactor): profile →
+    // learn (BrakingFit) → slip (DelayFit) → profile (Segment); online ↔
+    // learn (planner_api, brake_lesson); shaper → profile → learn → online →
+    // shaper. The failure message lists every edge with its file:line.
+    &[
+        "crane_core::planner::learn",
+        "crane_core::planner::online",
+        "crane_core::planner::profile",
+        "crane_core::planner::shaper",
+        "crane_core::planner::slip",
+    ],
+];
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Reads the workspace's crates.
+fn read_workspace(read: &dyn Fn(&Path) -> Option<String>) -> Tree<'_> {
+    let mut tree = Tree::new(read);
+    for (name, root) in ROOTS {
+        tree.add_crate(name, Path::new(root));
+    }
+    tree
+}
+
+fn read_real(path: &Path) -> Option<String> {
+    std::fs::read_to_string(workspace().join(path)).ok()
+}
+
+#[test]
+fn no_dependency_circle_beyond_the_known_ones() {
+    let tree = read_workspace(&read_real);
+    assert!(
+        tree.missing.is_empty(),
+        "modules without a file:\n{}",
+        tree.missing.join("\n")
+    );
+    let found = circles(&tree);
+    let problems = unexpected(&found, KNOWN_CIRCLES);
+    let listed: String = found.iter().map(|c| c.report.clone()).collect();
+    assert!(
+        problems.is_empty(),
+        "{problems}\nall circles found:\n{listed}"
+    );
+}
+
+/// What differs between the circles found and the known ones: a circle not
+/// listed, or an entry that matches no circle (empty when they agree).
+fn unexpected(found: &[graph::Circle], known: &[&[&str]]) -> String {
+    let known: BTreeSet<Vec<String>> = known
+        .iter()
+        .map(|c| {
+            let mut v: Vec<String> = c.iter().map(|s| s.to_string()).collect();
+            v.sort();
+            v
+        })
+        .collect();
+    let mut problems = String::new();
+    for circle in found {
+        if !known.contains(&circle.members) {
+            problems += &format!("NEW {}\n", circle.report);
+        }
+    }
+    for entry in &known {
+        if !found.iter().any(|c| &c.members == entry) {
+            problems += &format!(
+                "KNOWN_CIRCLES lists [{}], which is no longer a circle as listed: remove or update the entry\n",
+                entry.join(", ")
+            );
+        }
+    }
+    problems
+}
+
+#[test]
+fn every_source_file_is_a_module_or_test_code() {
+    let tree = read_workspace(&read_real);
+    let mut orphans = Vec::new();
+    for (dir, skip) in SCANNED {
+        let mut files = Vec::new();
+        rs_files(&workspace(), Path::new(dir), skip, &mut files);
+        for f in files {
+            let is_test = tree.test_files.iter().any(|t| f.starts_with(t));
+            if !tree.files.contains(&f) && !is_test {
+                orphans.push(f.display().to_string());
+            }
+        }
+    }
+    assert!(
+        orphans.is_empty(),
+        "files no crate root reaches (the module graph would miss them):\n{}",
+        orphans.join("\n")
+    );
+}
+
+/// The `.rs` files under `base/dir`, as paths relative to `base`.
+fn rs_files(base: &Path, dir: &Path, skip: &[&str], out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(base.join(dir)) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let rel = dir.join(entry.file_name());
+        if entry.path().is_dir() {
+            if !skip.iter().any(|s| dir.join(s) == rel) {
+                rs_files(base, &rel, &[], out);
+            }
+        } else if rel.extension().is_some_and(|e| e == "rs") {
+            out.push(rel);
+        }
+    }
+}
+
+/// The circles of crate `k` made of the files `(path, text)` (root `lib.rs`).
+fn circles_in(files: &[(&str, &str)]) -> Vec<Vec<String>> {
+    let map: std::collections::BTreeMap<PathBuf, String> = files
+        .iter()
+        .map(|(p, s)| (PathBuf::from(p), s.to_string()))
+        .collect();
+    let read = move |p: &Path| map.get(p).cloned();
+    let mut tree = Tree::new(&read);
+    tree.add_crate("k", Path::new("lib.rs"));
+    assert!(tree.missing.is_empty(), "{:?}", tree.missing);
+    circles(&tree).into_iter().map(|c| c.members).collect()
+}
+
+fn names(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn a_circle_between_two_files_is_found_with_its_lines() {
+    let files = [
+        ("lib.rs", "mod a;\nmod b;\n"),
+        ("a.rs", "use crate::b::B;\npub struct A;\n"),
+        ("b.rs", "pub struct B;\nfn f() -> super::a::A { todo() }\n"),
+    ];
+    assert_eq!(circles_in(&files), vec![names(&["k::a", "k::b"])]);
+    let map: std::collections::BTreeMap<PathBuf, String> = files
+        .iter()
+        .map(|(p, s)| (PathBuf::from(p), s.to_string()))
+        .collect();
+    let read = move |p: &Path| map.get(p).cloned();
+    let mut tree = Tree::new(&read);
+    tree.add_crate("k", Path::new("lib.rs"));
+    let report = &circles(&tree)[0].report;
+    assert!(report.contains("a → b  a.rs:1"), "{report}");
+    assert!(report.contains("b → a  b.rs:2"), "{report}");
+}
+
+#[test]
+fn a_dag_passes_and_a_child_may_name_its_parent() {
+    let files = [
+        ("lib.rs", "mod a;\nmod b;\nmod c;\npub struct Root;\n"),
+        (
+            "a.rs",
+            "use crate::b::B;\nuse crate::c::C;\nuse crate::Root;\n",
+        ),
+        ("b.rs", "use crate::c::C;\npub struct B;\nmod inner;\n"),
+        ("b/inner.rs", "use super::B;\nuse super::super::Root;\n"),
+        ("c.rs", "pub struct C;\nfn f() { let _ = crate::Root; }\n"),
+    ];
+    assert!(circles_in(&files).is_empty());
+}
+
+#[test]
+fn a_re_export_leads_to_the_owner_and_subtrees_fold_into_their_child() {
+    // `super::Fit` in `profile` is `learn::braking::Fit`; `learn::braking`
+    // names `profile`: the circle is learn ↔ profile among the root's children.
+    let files = [
+        ("lib.rs", "pub mod learn;\npub mod profile;\n"),
+        ("learn/mod.rs", "mod braking;\npub use braking::Fit;\n"),
+        (
+            "learn/braking.rs",
+            "pub struct Fit(crate::profile::Segment);\n",
+        ),
+        (
+            "profile.rs",
+            "pub struct Segment;\nuse super::learn::Fit as F;\n",
+        ),
+    ];
+    assert_eq!(circles_in(&files), vec![names(&["k::learn", "k::profile"])]);
+    // Without the re-export's owner being outside `profile`, no circle: a
+    // re-export of profile's own item through the parent is not an edge out.
+    let files = [
+        (
+            "lib.rs",
+            "pub mod learn;\npub mod profile;\npub use profile::Segment;\n",
+        ),
+        ("learn.rs", "use crate::Segment;\n"),
+        (
+            "profile.rs",
+            "pub struct Segment;\nuse super::Segment as S;\n",
+        ),
+    ];
+    assert!(circles_in(&files).is_empty());
+}
+
+#[test]
+fn comments_strings_and_test_code_are_no_edges() {
+    let files = [
+        ("lib.rs", "mod a;\nmod b;\n"),
+        ("a.rs", "use crate::b::B;\n"),
+        (
+            "b.rs",
+            concat!(
+                "pub struct B;\n",
+                "// crate::a::A\n/* nested /* crate::a::A */ crate::a::A */\n",
+                "/// [`crate::a::A`]\n",
+                "const S: &str = \"crate::a::A\";\n",
+                "const R: &str = r#\"crate::a::A \" crate::a::A\"#;\n",
+                "const C: char = '\"'; fn l<'a>(x: &'a str) {}\n",
+                "#[cfg(test)]\nuse crate::a::A;\n",
+                "#[cfg(test)]\nfn t() { crate::a::f(); }\n",
+                "#[cfg(test)]\nmod tests { use crate::a::A; }\n",
+                "#[cfg(test)]\nmod more;\nmod b_tests;\n",
+            ),
+        ),
+    ];
+    assert!(circles_in(&files).is_empty());
+}
+
+#[test]
+fn path_attributes_inline_modules_and_globs_are_followed() {
+    let files = [
+        ("lib.rs", "mod a;\nmod b;\n"),
+        ("a.rs", "#\x5bpath = \"a_fit.rs\"]\nmod fit;\n"),
+        ("a_fit.rs", "pub fn fit() { crate::b::inner::g() }\n"),
+        ("b.rs", "pub mod inner {\n    pub fn g() {}\n}\nmod uses;\n"),
+        (
+            "b/uses.rs",
+            "use super::super::*;\nfn f() { a::fit::fit(); }\n",
+        ),
+    ];
+    assert_eq!(circles_in(&files), vec![names(&["k::a", "k::b"])]);
+    // A lone name brought in by a glob: `h` is b's, so `a::x` → `b`.
+    let files = [
+        ("lib.rs", "mod a;\nmod b;\npub use b::h;\n"),
+        ("a.rs", "mod x;\npub fn g() {}\n"),
+        ("a/x.rs", "use crate::*;\nfn f() { h(); }\n"),
+        ("b.rs", "pub fn h() { crate::a::g() }\n"),
+    ];
+    assert_eq!(circles_in(&files), vec![names(&["k::a", "k::b"])]);
+}
+
+#[test]
+fn the_known_list_must_match_the_circles_exactly() {
+    let circle = |m: &[&str]| graph::Circle {
+        members: names(m),
+        report: format!("circle {}", m.join(", ")),
+    };
+    let found = [circle(&["k::a", "k::b"])];
+    assert_eq!(unexpected(&found, &[&["k::b", "k::a"]]), "");
+    // A new circle, a fixed one still listed, a circle that grew.
+    assert!(unexpected(&found, &[]).starts_with("NEW circle k::a, k::b"));
+    assert!(unexpected(&[], &[&["k::a", "k::b"]]).contains("no longer a circle"));
+    let grown = [circle(&["k::a", "k::b", "k::c"])];
+    let p = unexpected(&grown, &[&["k::a", "k::b"]]);
+    assert!(p.contains("NEW") && p.contains("no longer a circle"), "{p}");
+}
