@@ -168,8 +168,9 @@ impl Tree<'_> {
 pub struct Circle {
     /// The members' module paths, sorted.
     pub members: Vec<String>,
-    /// A readable account: one elementary cycle, then every edge inside the
-    /// circle with the file:line behind it.
+    /// A readable account: one cycle, one line per edge with the file:line
+    /// of the first reference behind it (and how many more), then the other
+    /// edges inside the circle the same way.
     pub report: String,
 }
 
@@ -196,24 +197,39 @@ pub fn circles(tree: &Tree) -> Vec<Circle> {
             members.sort();
             let inside = |a: usize, b: usize| scc.contains(&a) && scc.contains(&b);
             let cycle = one_cycle(&pairs, &scc);
+            let on_cycle: Vec<(usize, usize)> = cycle.windows(2).map(|w| (w[0], w[1])).collect();
+            let line = |a: usize, b: usize, sites: &[String]| {
+                let more = match sites.len() {
+                    0 | 1 => String::new(),
+                    n => {
+                        let tail = if n > 4 { ", …" } else { "" };
+                        format!(
+                            "  (+{} more: {}{tail})",
+                            n - 1,
+                            sites[1..n.min(4)].join(", ")
+                        )
+                    }
+                };
+                let first = sites.first().map_or("", String::as_str);
+                format!("    {} → {}  {first}{more}\n", short(a), short(b))
+            };
             let mut report = format!(
-                "circle among the children of `{}`: {}\n  one cycle: {}\n  edges inside it (each lies on a cycle; cut one per cycle):\n",
+                "circle among the children of `{}`: {}\n  one cycle:\n",
                 tree.modules[parent].path,
                 members.join(", "),
-                cycle.iter().map(|&m| short(m)).collect::<Vec<_>>().join(" → "),
             );
+            for &(a, b) in &on_cycle {
+                report += &line(a, b, &edges[&(parent, a, b)]);
+            }
+            let mut others = String::new();
             for (&(p, a, b), sites) in &edges {
-                if p == parent && inside(a, b) {
-                    let more = match sites.len() {
-                        1 => String::new(),
-                        n => {
-                            let shown = &sites[1..n.min(4)];
-                            let tail = if n > 4 { ", …" } else { "" };
-                            format!("  (+{} more: {}{tail})", n - 1, shown.join(", "))
-                        }
-                    };
-                    report += &format!("    {} → {}  {}{more}\n", short(a), short(b), sites[0]);
+                if p == parent && inside(a, b) && !on_cycle.contains(&(a, b)) {
+                    others += &line(a, b, sites);
                 }
+            }
+            if !others.is_empty() {
+                report += "  the other edges inside the circle (each lies on a cycle too):\n";
+                report += &others;
             }
             out.push(Circle { members, report });
         }

@@ -23,7 +23,9 @@
 //!   defines or imports is taken as an item of the module the path reached.
 //! - **Left out**: test code (`#[cfg(test)]` modules and items, files ending
 //!   in `_tests.rs`), comments (so intra-doc links are no edges), string
-//!   literals, attributes, and paths into other crates or std.
+//!   literals, attributes, and paths into other crates or std. A module
+//!   compiled for other crates' tests (`crane_core::test_support`, behind a
+//!   feature) is library code and is in.
 //! - **Circles are looked for among siblings**: for each module, its children
 //!   form a graph in which each child stands for its whole subtree (an edge
 //!   from `a::x::y` to `a::z` is the edge `x → z` among the children of `a`).
@@ -34,8 +36,10 @@
 //!
 //! The failure message prints, for each circle, one cycle and every edge
 //! inside the circle with the file:line of the references behind it, so the
-//! developer sees what to cut. Every `.rs` file under the roots' folders must
-//! be read as a module or be test code, so no file escapes the check.
+//! developer sees what to cut. Nothing escapes the check unseen: every `.rs`
+//! file under the roots' folders must be read as a module or be test code,
+//! every workspace member must have a root here, and a `mod x;` without its
+//! file fails.
 //!
 //! Develop without cargo:
 //! `CARGO_MANIFEST_DIR=$PWD rustc --edition 2021 --test tests/module_graph/main.rs -o /tmp/mg && /tmp/mg`
@@ -167,6 +171,49 @@ fn every_source_file_is_a_module_or_test_code() {
         "files no crate root reaches (the module graph would miss them):\n{}",
         orphans.join("\n")
     );
+}
+
+/// A crate added to the workspace is read too, or this fails: each member of
+/// the root `Cargo.toml` has a root in [`ROOTS`].
+#[test]
+fn every_workspace_member_has_a_root() {
+    let manifest = std::fs::read_to_string(workspace().join("Cargo.toml")).expect("Cargo.toml");
+    let members = string_list(&manifest, "members");
+    assert!(!members.is_empty(), "no `members = [...]` in Cargo.toml");
+    let dir = |m: &str| {
+        if m == "." {
+            String::new()
+        } else {
+            format!("{m}/")
+        }
+    };
+    for m in &members {
+        let own = dir(m);
+        let others: Vec<String> = members.iter().filter(|o| *o != m).map(|o| dir(o)).collect();
+        let covered = ROOTS.iter().any(|(_, root)| {
+            root.starts_with(&own) && !others.iter().any(|o| !o.is_empty() && root.starts_with(o))
+        });
+        assert!(covered, "workspace member `{m}` has no crate root in ROOTS (tests/module_graph/main.rs): add it");
+    }
+}
+
+/// The strings of `key = [ "a", "b" ]` in a TOML text (the list may span lines).
+fn string_list(toml: &str, key: &str) -> Vec<String> {
+    let Some(start) = toml
+        .lines()
+        .position(|l| l.trim_start().starts_with(&format!("{key} =")))
+    else {
+        return Vec::new();
+    };
+    let rest: String = toml.lines().skip(start).collect::<Vec<_>>().join("\n");
+    let list = rest
+        .split_once('[')
+        .map_or("", |(_, r)| r.split(']').next().unwrap_or(""));
+    list.split('"')
+        .skip(1)
+        .step_by(2)
+        .map(str::to_string)
+        .collect()
 }
 
 /// The `.rs` files under `base/dir`, as paths relative to `base`.
@@ -332,4 +379,42 @@ fn the_known_list_must_match_the_circles_exactly() {
     let grown = [circle(&["k::a", "k::b", "k::c"])];
     let p = unexpected(&grown, &[&["k::a", "k::b"]]);
     assert!(p.contains("NEW") && p.contains("no longer a circle"), "{p}");
+}
+
+#[test]
+fn the_lexer_keeps_identifiers_and_lines_and_drops_literals_and_comments() {
+    let src = concat!(
+        "a /* b /* c */ d */ e // f\n",
+        "r#\"g \" h\"# br\"i\" b'j' '\\'' 'k' '\\u{6c}' \"m\\\"n\"\n",
+        "fn o<'p>(q: &'p str) -> r#type { s::t }\n",
+        "1.5e3 0..u 1u8\n",
+    );
+    let idents: Vec<(String, u32)> = lex::tokenize(src)
+        .into_iter()
+        .filter_map(|t| t.ident().map(|s| (s.to_string(), t.line)))
+        .collect();
+    let expected = [
+        ("a", 1),
+        ("e", 1),
+        ("fn", 3),
+        ("o", 3),
+        ("q", 3),
+        ("str", 3),
+        ("r#type", 3),
+        ("s", 3),
+        ("t", 3),
+        ("u", 4),
+    ];
+    let expected: Vec<(String, u32)> = expected.iter().map(|(s, l)| (s.to_string(), *l)).collect();
+    assert_eq!(idents, expected);
+    let strings: Vec<lex::Kind> = lex::tokenize(src)
+        .into_iter()
+        .map(|t| t.kind)
+        .filter(|k| matches!(k, lex::Kind::Str(_)))
+        .collect();
+    let str_of = |s: &str| lex::Kind::Str(s.to_string());
+    assert_eq!(
+        strings,
+        vec![str_of("g \" h"), str_of("i"), str_of("m\\\"n")]
+    );
 }
