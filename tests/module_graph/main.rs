@@ -233,17 +233,30 @@ fn rs_files(base: &Path, dir: &Path, skip: &[&str], out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The circles of crate `k` made of the files `(path, text)` (root `lib.rs`).
-fn circles_in(files: &[(&str, &str)]) -> Vec<Vec<String>> {
-    let map: std::collections::BTreeMap<PathBuf, String> = files
-        .iter()
-        .map(|(p, s)| (PathBuf::from(p), s.to_string()))
-        .collect();
-    let read = move |p: &Path| map.get(p).cloned();
+/// The circles of crate `k`, whose files `spec` gives as `== path` lines
+/// each followed by the file's text (root `lib.rs`).
+fn circles_in(spec: &str) -> Vec<graph::Circle> {
+    let mut files = std::collections::BTreeMap::<PathBuf, String>::new();
+    let mut current = None;
+    for line in spec.lines() {
+        if let Some(path) = line.strip_prefix("== ") {
+            current = Some(PathBuf::from(path));
+        } else if let Some(path) = &current {
+            let text = files.entry(path.clone()).or_default();
+            text.push_str(line);
+            text.push('\n');
+        }
+    }
+    let read = move |p: &Path| files.get(p).cloned();
     let mut tree = Tree::new(&read);
     tree.add_crate("k", Path::new("lib.rs"));
     assert!(tree.missing.is_empty(), "{:?}", tree.missing);
-    circles(&tree).into_iter().map(|c| c.members).collect()
+    circles(&tree)
+}
+
+/// The members of each circle in `spec`.
+fn members(spec: &str) -> Vec<Vec<String>> {
+    circles_in(spec).into_iter().map(|c| c.members).collect()
 }
 
 fn names(list: &[&str]) -> Vec<String> {
@@ -252,117 +265,149 @@ fn names(list: &[&str]) -> Vec<String> {
 
 #[test]
 fn a_circle_between_two_files_is_found_with_its_lines() {
-    let files = [
-        ("lib.rs", "mod a;\nmod b;\n"),
-        ("a.rs", "use crate::b::B;\npub struct A;\n"),
-        ("b.rs", "pub struct B;\nfn f() -> super::a::A { todo() }\n"),
-    ];
-    assert_eq!(circles_in(&files), vec![names(&["k::a", "k::b"])]);
-    let map: std::collections::BTreeMap<PathBuf, String> = files
-        .iter()
-        .map(|(p, s)| (PathBuf::from(p), s.to_string()))
-        .collect();
-    let read = move |p: &Path| map.get(p).cloned();
-    let mut tree = Tree::new(&read);
-    tree.add_crate("k", Path::new("lib.rs"));
-    let report = &circles(&tree)[0].report;
+    let spec = "
+== lib.rs
+mod a;
+mod b;
+== a.rs
+use crate::b::B;
+pub struct A;
+== b.rs
+pub struct B;
+fn f() -> super::a::A { todo() }
+";
+    let found = circles_in(spec);
+    assert_eq!(found.len(), 1);
+    assert_eq!(found[0].members, names(&["k::a", "k::b"]));
+    let report = &found[0].report;
     assert!(report.contains("a → b  a.rs:1"), "{report}");
     assert!(report.contains("b → a  b.rs:2"), "{report}");
 }
 
 #[test]
 fn a_dag_passes_and_a_child_may_name_its_parent() {
-    let files = [
-        ("lib.rs", "mod a;\nmod b;\nmod c;\npub struct Root;\n"),
-        (
-            "a.rs",
-            "use crate::b::B;\nuse crate::c::C;\nuse crate::Root;\n",
-        ),
-        ("b.rs", "use crate::c::C;\npub struct B;\nmod inner;\n"),
-        ("b/inner.rs", "use super::B;\nuse super::super::Root;\n"),
-        ("c.rs", "pub struct C;\nfn f() { let _ = crate::Root; }\n"),
-    ];
-    assert!(circles_in(&files).is_empty());
+    let spec = "
+== lib.rs
+mod a; mod b; mod c;
+pub struct Root;
+== a.rs
+use crate::{b::B, c::C, Root};
+== b.rs
+use crate::c::C;
+pub struct B;
+mod inner;
+== b/inner.rs
+use super::B;
+use super::super::Root;
+== c.rs
+pub struct C;
+fn f() { let _ = crate::Root; }
+";
+    assert!(members(spec).is_empty());
 }
 
 #[test]
 fn a_re_export_leads_to_the_owner_and_subtrees_fold_into_their_child() {
-    // `super::Fit` in `profile` is `learn::braking::Fit`; `learn::braking`
-    // names `profile`: the circle is learn ↔ profile among the root's children.
-    let files = [
-        ("lib.rs", "pub mod learn;\npub mod profile;\n"),
-        ("learn/mod.rs", "mod braking;\npub use braking::Fit;\n"),
-        (
-            "learn/braking.rs",
-            "pub struct Fit(crate::profile::Segment);\n",
-        ),
-        (
-            "profile.rs",
-            "pub struct Segment;\nuse super::learn::Fit as F;\n",
-        ),
-    ];
-    assert_eq!(circles_in(&files), vec![names(&["k::learn", "k::profile"])]);
-    // Without the re-export's owner being outside `profile`, no circle: a
-    // re-export of profile's own item through the parent is not an edge out.
-    let files = [
-        (
-            "lib.rs",
-            "pub mod learn;\npub mod profile;\npub use profile::Segment;\n",
-        ),
-        ("learn.rs", "use crate::Segment;\n"),
-        (
-            "profile.rs",
-            "pub struct Segment;\nuse super::Segment as S;\n",
-        ),
-    ];
-    assert!(circles_in(&files).is_empty());
+    // `super::Fit` in `profile` is the root's re-export of `learn::Fit`, itself
+    // `learn::braking::Fit`; `learn::braking` names `profile`: learn ↔ profile
+    // among the root's children.
+    let spec = "
+== lib.rs
+pub mod learn;
+pub mod profile;
+pub use learn::Fit;
+== learn/mod.rs
+mod braking;
+pub use braking::Fit;
+== learn/braking.rs
+pub struct Fit(crate::profile::Segment);
+== profile.rs
+pub struct Segment;
+use super::Fit as F;
+";
+    assert_eq!(members(spec), vec![names(&["k::learn", "k::profile"])]);
+    // profile's own item re-exported by the parent: naming it is no edge out.
+    let spec = "
+== lib.rs
+pub mod learn;
+pub mod profile;
+pub use profile::Segment;
+== learn.rs
+use crate::Segment;
+== profile.rs
+pub struct Segment;
+use super::Segment as S;
+";
+    assert!(members(spec).is_empty());
 }
 
 #[test]
 fn comments_strings_and_test_code_are_no_edges() {
-    let files = [
-        ("lib.rs", "mod a;\nmod b;\n"),
-        ("a.rs", "use crate::b::B;\n"),
-        (
-            "b.rs",
-            concat!(
-                "pub struct B;\n",
-                "// crate::a::A\n/* nested /* crate::a::A */ crate::a::A */\n",
-                "/// [`crate::a::A`]\n",
-                "const S: &str = \"crate::a::A\";\n",
-                "const R: &str = r#\"crate::a::A \" crate::a::A\"#;\n",
-                "const C: char = '\"'; fn l<'a>(x: &'a str) {}\n",
-                "#[cfg(test)]\nuse crate::a::A;\n",
-                "#[cfg(test)]\nfn t() { crate::a::f(); }\n",
-                "#[cfg(test)]\nmod tests { use crate::a::A; }\n",
-                "#[cfg(test)]\nmod more;\nmod b_tests;\n",
-            ),
-        ),
-    ];
-    assert!(circles_in(&files).is_empty());
+    // Each line of b.rs after the first would be an edge back to `a`.
+    let spec = r##"
+== lib.rs
+mod a;
+mod b;
+== a.rs
+use crate::b::B;
+== b.rs
+pub struct B;
+// crate::a::A
+/* nested /* crate::a::A */ crate::a::A */
+/// [`crate::a::A`]
+const S: &str = "crate::a::A";
+const R: &str = r#"crate::a::A " crate::a::A"#;
+const C: char = '"'; fn l<'a>(x: &'a str) {}
+#[cfg(test)]
+use crate::a::A;
+#[cfg(test)]
+fn t() { crate::a::f(); }
+#[cfg(test)]
+mod tests { use crate::a::A; }
+#[cfg(test)]
+mod more;
+mod b_tests;
+"##;
+    assert!(members(spec).is_empty());
 }
 
 #[test]
 fn path_attributes_inline_modules_and_globs_are_followed() {
-    let files = [
-        ("lib.rs", "mod a;\nmod b;\n"),
-        ("a.rs", "#\x5bpath = \"a_fit.rs\"]\nmod fit;\n"),
-        ("a_fit.rs", "pub fn fit() { crate::b::inner::g() }\n"),
-        ("b.rs", "pub mod inner {\n    pub fn g() {}\n}\nmod uses;\n"),
-        (
-            "b/uses.rs",
-            "use super::super::*;\nfn f() { a::fit::fit(); }\n",
-        ),
-    ];
-    assert_eq!(circles_in(&files), vec![names(&["k::a", "k::b"])]);
+    let spec = "
+== lib.rs
+mod a;
+mod b;
+== a.rs
+#\x5bpath = \"a_fit.rs\"]
+mod fit;
+== a_fit.rs
+pub fn fit() { crate::b::inner::g() }
+== b.rs
+pub mod inner {
+    pub fn g() {}
+}
+mod uses;
+== b/uses.rs
+use super::super::*;
+fn f() { a::fit::fit(); }
+";
+    assert_eq!(members(spec), vec![names(&["k::a", "k::b"])]);
     // A lone name brought in by a glob: `h` is b's, so `a::x` → `b`.
-    let files = [
-        ("lib.rs", "mod a;\nmod b;\npub use b::h;\n"),
-        ("a.rs", "mod x;\npub fn g() {}\n"),
-        ("a/x.rs", "use crate::*;\nfn f() { h(); }\n"),
-        ("b.rs", "pub fn h() { crate::a::g() }\n"),
-    ];
-    assert_eq!(circles_in(&files), vec![names(&["k::a", "k::b"])]);
+    let spec = "
+== lib.rs
+mod a;
+mod b;
+pub use b::h;
+== a.rs
+mod x;
+pub fn g() {}
+== a/x.rs
+use crate::*;
+fn f() { h(); }
+== b.rs
+pub fn h() { crate::a::g() }
+";
+    assert_eq!(members(spec), vec![names(&["k::a", "k::b"])]);
 }
 
 #[test]

@@ -355,20 +355,7 @@ fn is_test_cfg(attr: &[Token]) -> bool {
 
 /// The index of the bracket closing the one at `open` (or `end - 1`).
 fn matching(toks: &[Token], open: usize, end: usize) -> usize {
-    let mut depth = 0i32;
-    for (k, t) in toks.iter().enumerate().take(end).skip(open) {
-        match t.kind {
-            Kind::Punct('(' | '[' | '{') => depth += 1,
-            Kind::Punct(')' | ']' | '}') => {
-                depth -= 1;
-                if depth == 0 {
-                    return k;
-                }
-            }
-            _ => {}
-        }
-    }
-    end.saturating_sub(1)
+    scan(toks, open, end, |_| true, false)
 }
 
 /// The last token of the item starting at `i`: its `;`, or the brace that
@@ -377,17 +364,30 @@ fn item_end(toks: &[Token], i: usize, end: usize) -> usize {
     let to_semicolon = toks[i]
         .ident()
         .is_some_and(|k| matches!(k, "use" | "const" | "static" | "type" | "let"));
+    scan(toks, i, end, |c| c == '}' && !to_semicolon, true)
+}
+
+/// Walks `toks[from..end]` keeping count of open brackets; stops at a
+/// closing bracket `c` that closes the first one if `at_close(c)`, or at a
+/// `;` outside brackets if `at_semicolon`. Returns its index (or `end - 1`).
+fn scan(
+    toks: &[Token],
+    from: usize,
+    end: usize,
+    at_close: impl Fn(char) -> bool,
+    at_semicolon: bool,
+) -> usize {
     let mut depth = 0i32;
-    for (k, t) in toks.iter().enumerate().take(end).skip(i) {
+    for (k, t) in toks.iter().enumerate().take(end).skip(from) {
         match t.kind {
             Kind::Punct('(' | '[' | '{') => depth += 1,
-            Kind::Punct(')' | ']' | '}') => {
+            Kind::Punct(c @ (')' | ']' | '}')) => {
                 depth -= 1;
-                if depth == 0 && t.is_punct('}') && !to_semicolon {
+                if depth == 0 && at_close(c) {
                     return k;
                 }
             }
-            Kind::Punct(';') if depth == 0 => return k,
+            Kind::Punct(';') if depth == 0 && at_semicolon => return k,
             _ => {}
         }
     }
