@@ -72,23 +72,10 @@ const SCANNED: &[(&str, &[&str])] = &[
     ("sim", &["tests", "benches"]),
 ];
 
-/// Circles present today that are being removed (issue 20); each entry names
-/// the members of one circle, sorted. The check fails on a circle not listed
-/// here and on an entry that no longer matches a circle (fixed, grown or
-/// shrunk), so the list cannot rot: edit it when you cut a circle.
-const KNOWN_CIRCLES: &[&[&str]] = &[
-    // The planner's (issue 20, removed by the planner refactor): profile →
-    // learn (BrakingFit) → slip (DelayFit) → profile (Segment); online ↔
-    // learn (planner_api, brake_lesson); shaper → profile → learn → online →
-    // shaper. The failure message lists every edge with its file:line.
-    &[
-        "crane_core::planner::learn",
-        "crane_core::planner::online",
-        "crane_core::planner::profile",
-        "crane_core::planner::shaper",
-        "crane_core::planner::slip",
-    ],
-];
+/// Circles being removed, each entry the members of one circle, sorted; none
+/// today. The check fails on a circle not listed here and on an entry that no
+/// longer matches a circle (fixed, grown or shrunk), so the list cannot rot.
+const KNOWN_CIRCLES: &[&[&str]] = &[];
 
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -28,6 +28,7 @@ macro_rules! drive {
 
 mod brake;
 mod direct;
+mod direct_move;
 mod inputs;
 mod learning;
 mod motion;

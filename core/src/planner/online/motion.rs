@@ -24,7 +24,7 @@
 //! | any moving stage | `halt` (a latched fault) | Idle (0) |
 //! | Idle, Arrived | `stop`, `halt` | unchanged |
 
-use super::direct::DirectMove;
+use super::direct_move::DirectMove;
 use super::{Plan, Segment, Stage};
 
 /// The profile running the current (or last) move.
