@@ -52,3 +52,35 @@ pub use sample::{Fresh, LaserAge, SeenLaser};
 pub use segment::SegmentFit;
 pub use settle::{Settle, StandstillDetector};
 pub use travel::TravelFit;
+
+#[cfg(test)]
+mod tests {
+    /// The module docs' promise: nothing here reaches into the rest of the crate
+    /// (the planner's state, the profile, the learner), so nothing can close a
+    /// dependency circle through it.
+    #[test]
+    fn estimate_depends_on_nothing_else_in_the_crate() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/planner/estimate");
+        let mut files = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            for (i, line) in text.lines().enumerate() {
+                let code = line.trim_start();
+                if code.starts_with("//") {
+                    continue;
+                }
+                // Spelled in pieces so that this test does not find itself.
+                let needles = [concat!("crate", "::"), concat!("super::", "super")];
+                assert!(
+                    !needles.iter().any(|n| code.contains(n)),
+                    "{}:{}: {line}",
+                    path.display(),
+                    i + 1
+                );
+            }
+            files += 1;
+        }
+        assert!(files >= 15, "{files} files in {}", dir.display());
+    }
+}
