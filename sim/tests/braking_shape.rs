@@ -1,5 +1,5 @@
 //! The simulated plant's braking distance over (v_b, ramp rate): the shape the
-//! learned braking model (crane_core::planner::learn::braking) must follow.
+//! learned braking model (crane_core::planner::estimate::braking) must follow.
 
 use crane_sim::plant::commissioning::{brake_to_standstill_m, measure_braking_m};
 

@@ -256,7 +256,7 @@ fn learning_converges_from_the_paper_table_on_a_crane_braking_twice_as_far() {
 /// arrives and **no move is worse than today's** ([`worse`]: by error beyond 5 mm and
 /// today's + 1 mm, or by sway beyond 0.3° and today's + 0.05°), at every rope,
 /// including 1 m, where a0 = v_max/t1 meets the drive's 0.5 m/s² ramp limit and 5 ms
-/// of delay error are 0.15° (the delay weighting of `learn::delay` keeps a right
+/// of delay error are 0.15° (the delay weighting of `estimate::delay` keeps a right
 /// config there); and the mean sway at 1 m is lower with learning.
 #[test]
 fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {

@@ -65,7 +65,7 @@ fn first_creep_only_moves_on_a_slipping_drive_stop_on_target() {
 /// The short profile's first moves (peak below v_min, braked at the peak) and the
 /// creep-only moves whose creep is too short for the creep slope (0.45 m at rope 4 m):
 /// 0.3 / 0.45 m at ropes 1, 4 and 8 m, slip 0–3 %. They brake with stage 1's own
-/// curvature ratio (`online/ramp_ratio.rs`); with k = 1 they stopped up to 7.9 mm
+/// curvature ratio (`estimate/ramp_ratio.rs`); with k = 1 they stopped up to 7.9 mm
 /// short at 3 % slip (mean +3.2 mm), and 3.4 mm at 1 %.
 #[test]
 fn first_short_moves_on_a_slipping_drive_stop_on_target() {
