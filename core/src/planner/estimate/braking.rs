@@ -79,7 +79,7 @@ const PRIOR_RAMP_DELAY_SIGMA: f64 = 0.1;
 /// Prior spread of the slide `s_b` around 0, m.
 const PRIOR_SLIDE_SIGMA_M: f64 = 0.01;
 /// Forgetting: one measurement's weight decays by this factor per later measurement.
-const FORGET: f64 = 0.8;
+pub const FORGET: f64 = 0.8;
 /// Effective memory of the fit, moves (1 / (1 − [`FORGET`])).
 pub const MEMORY_MOVES: f64 = 1.0 / (1.0 - FORGET);
 

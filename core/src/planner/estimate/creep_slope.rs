@@ -22,7 +22,7 @@ use super::segment::SegmentFit;
 /// The creep slope is fitted from this long after the delay in use, s.
 pub const CREEP_SETTLE_S: f64 = 0.2;
 /// Least span of the creep slope fit, s.
-const CREEP_MIN_SPAN_S: f64 = 0.3;
+pub const CREEP_MIN_SPAN_S: f64 = 0.3;
 /// Least samples of the creep slope fit.
 const CREEP_MIN_SAMPLES: f64 = 20.0;
 

@@ -12,7 +12,7 @@
 //! | [`lsq`] | moments of a linear model and the one SPD (Cholesky) solve every fit uses, with one singularity rule |
 //! | [`poly`] | [`Fit`]: line and parabola of position against time (speed, curvature, vertex with its standard error) |
 //! | [`sample`] | the fresh-sample rule ([`Fresh`]) and the laser value's stamp and age ([`LaserAge`]) |
-//! | [`reference`] | [`Segment`], a constant-acceleration piece of the reference |
+//! | [`mod@reference`] | [`Segment`], a constant-acceleration piece of the reference |
 //! | [`ramp`] | [`RampFit`]: a ramp's curvature (ratio) and delay ([`DelayFit`]), gated against outliers |
 //! | [`ratio`] | [`SpeedRatio`]: measured / commanded speed from cruise, creep and ramp fits; [`RATIO_RANGE`] |
 //! | [`segment`] | [`SegmentFit`]: one stage's sums, restarted per stage |

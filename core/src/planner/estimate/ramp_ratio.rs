@@ -48,9 +48,9 @@ const MIN_SAMPLES: f64 = 40.0;
 const MIN_SPAN_S: f64 = 0.8;
 /// Largest residual standard deviation, m: laser noise (≈ 0.5 mm), chatter in the
 /// low-speed band (≈ 1 mm) and a PLC link's age jitter (≈ 1 mm at 0.1 m/s).
-const MAX_RESIDUAL_M: f64 = 0.004;
+pub const MAX_RESIDUAL_M: f64 = 0.004;
 /// Largest standard error of the ratio: above it the brake keeps k = 1.
-const MAX_RATIO_SE: f64 = 0.008;
+pub const MAX_RATIO_SE: f64 = 0.008;
 
 /// Least-squares parabola through (t, travelled) over one stage-1 ramp.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

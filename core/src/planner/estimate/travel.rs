@@ -13,7 +13,7 @@ pub const DELAY_CORRECTION_MAX_S: f64 = 0.05;
 /// The fit is used once the seen reference integral reaches this, m: on shorter
 /// travel the chatter, the brake release and the lag transients bias it by more
 /// than the slip it measures (measured: 1 cm errors on 0.5 m moves).
-const MIN_TRAVEL_M: f64 = 1.0;
+pub const MIN_TRAVEL_M: f64 = 1.0;
 const MIN_SAMPLES: f64 = 30.0;
 
 /// Least `1 − R²` of the reference against its integral for the fit to separate the
