@@ -138,11 +138,9 @@ async fn status_json_has_axes_and_no_nan() {
     assert_eq!(b["source"], "learned", "{body}");
     assert_eq!(b["ropes_m"][1], 4.0, "{body}");
     assert_eq!(b["distance_m"][2][2], 0.03, "{body}");
-    assert_eq!(
-        v["axes"][1]["learned"]["changed_unix_s"].as_f64(),
-        Some(s.started_unix_s + 0.3),
-        "{body}"
-    );
+    // serde_json's default float parser may be one ulp off (no `float_roundtrip`).
+    let changed = v["axes"][1]["learned"]["changed_unix_s"].as_f64().unwrap();
+    assert!((changed - (s.started_unix_s + 0.3)).abs() < 1e-6, "{body}");
     assert!(v["axes"][0]["learned"]["changed_unix_s"].is_null());
 }
 

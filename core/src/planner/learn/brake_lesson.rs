@@ -8,7 +8,7 @@
 //! with the first ratio a later move measures.
 
 use super::events::Drive;
-use super::{braking_bounds_m, BrakeStart, BrakingFit, Learner};
+use super::{braking_bounds_m, BrakeStart, BrakingFit, LearnedBraking, Learner};
 use crate::planner::estimate::braking::BrakeMeasurement;
 
 impl Learner {
@@ -62,6 +62,7 @@ impl Learner {
         match BrakingFit::learn(self.braking.as_ref(), m, prior_delay_s, table) {
             Some(fit) => {
                 self.braking = Some(fit);
+                self.braking_facts = LearnedBraking::of(&fit);
                 true
             }
             None => false,

@@ -190,6 +190,10 @@ pub(in crate::planner) struct Learner {
     pub delay_fits: Option<DelayFits>,
     pub speed_ratio: Option<f64>,
     pub braking: Option<BrakingFit>,
+    /// The same braking model as the facts the shell persists: set with `braking`
+    /// (a restored state keeps the facts it was given, so a restart does not
+    /// rewrite the file by rounding).
+    pub braking_facts: Option<LearnedBraking>,
     /// A brake measured (m) before any speed ratio was known, taught once one is.
     pub pending_brake: Option<(BrakeStart, f64)>,
     pub moves: u16,
@@ -210,6 +214,7 @@ impl Learner {
             delay_fits: None,
             speed_ratio: None,
             braking: None,
+            braking_facts: None,
             pending_brake: None,
             moves: 0,
             current: None,
@@ -229,6 +234,7 @@ impl Learner {
         self.delay_fits = None;
         self.speed_ratio = None;
         self.braking = None;
+        self.braking_facts = None;
         self.pending_brake = None;
         self.moves = 0;
         self.current = None;

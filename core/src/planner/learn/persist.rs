@@ -1,6 +1,6 @@
 //! What the learner hands the shell to persist, and takes back at start-up.
 
-use super::{braking_bounds_m, delay_bounds_s, LearnError, LearnedBraking, LearnedState, Learner};
+use super::{braking_bounds_m, delay_bounds_s, LearnError, LearnedState, Learner};
 use crate::planner::estimate::delay::DelayFits;
 use crate::planner::estimate::SpeedRatio;
 use crate::planner::PlannerParams;
@@ -11,7 +11,7 @@ impl Learner {
         LearnedState {
             delay_s: self.delay_fits.map(|f| f.mean_s),
             speed_ratio: self.speed_ratio,
-            braking: self.braking.as_ref().and_then(LearnedBraking::of),
+            braking: self.braking_facts,
             moves: self.moves,
         }
     }
@@ -72,6 +72,7 @@ impl Learner {
         self.set_delay_fits(params.dead_time_s(), fits);
         self.speed_ratio = s.speed_ratio;
         self.braking = braking;
+        self.braking_facts = braking.and(s.braking);
         self.moves = s.moves;
         *ratio = SpeedRatio::default();
         self.apply_switch(ratio);
