@@ -35,7 +35,7 @@ mod motion;
 mod rope;
 mod stop;
 
-use inputs::{Clock, LaserInput};
+use inputs::{Clock, Inputs, LaserInput};
 use motion::{Motion, Run};
 use rope::RopeState;
 
@@ -68,7 +68,8 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   returns [`PlanError::NotAllowed`] and changes nothing (the product refuses
 ///   retargeting mid-move; stop first). Parameters are always valid (only
 ///   [`PlannerParams::new`] builds them), so no move is refused for them.
-/// - Bad inputs to `step`: a non-finite or backwards clock means no time passes
+/// - Bad inputs, checked once per cycle (`online::inputs`, `Inputs::sanitize`; `stop`
+///   and `halt` read the same clock): a non-finite or backwards clock means no time passes
 ///   (the reference holds); a non-finite position skips the laser switches (time
 ///   ramps go on) and, after [`POSITION_LOSS_STOP_S`], starts a controlled stop; a
 ///   non-finite or non-positive rope length keeps the last good one (sway estimate
@@ -112,14 +113,6 @@ impl Planner {
             sway: SwayModel::default(),
         }
     }
-    fn stop_time(&self, now_s: f64) -> Option<f64> {
-        match self.clock.last_now_s {
-            Some(last) if now_s.is_nan() || now_s < last => Some(last),
-            _ if !now_s.is_finite() => None,
-            _ => Some(now_s),
-        }
-    }
-
     pub fn params(&self) -> &PlannerParams {
         &self.params
     }
@@ -372,9 +365,7 @@ impl SpeedController for Planner {
     }
 
     fn stop(&mut self, now_s: f64) {
-        let Some(now_s) = self.stop_time(now_s) else {
-            return;
-        };
+        let now_s = self.clock.read(now_s);
         if let Run::Paper { .. } = self.motion.run {
             self.advance(now_s, None);
         }
@@ -391,15 +382,12 @@ impl SpeedController for Planner {
 
     fn step_sampled(&mut self, now_s: f64, laser: LaserSample, rope_length_m: f64) -> StepOutput {
         let last = self.clock.last_now_s;
-        let now_s = super::monotonic_now(last, now_s);
+        let input = Inputs::sanitize(&self.clock, &mut self.laser, now_s, laser, rope_length_m);
+        let now_s = input.now_s;
         let position_m = laser.position_m;
-        let seen = self
-            .laser
-            .laser_age
-            .observe(now_s, laser.position_m, laser.stamp_s);
         self.laser.laser_sample = None;
-        let remaining = match self.motion.plan {
-            Some(p) if position_m.is_finite() => {
+        let remaining = match (self.motion.plan, input.laser) {
+            (Some(p), Some((position_m, seen))) => {
                 self.laser.position_lost_since_s = None;
                 self.laser.last_remaining_m = p.target_m - position_m;
                 let travelled = p.direction * (position_m - p.start_position_m);
@@ -415,9 +403,9 @@ impl SpeedController for Planner {
             }
             _ => None,
         };
-        if rope_length_m.is_finite() && rope_length_m > 0.0 {
-            self.rope.sway_rope_m = rope_length_m;
-            self.follow_rope(now_s, rope_length_m, remaining);
+        if let Some(rope_m) = input.rope_m {
+            self.rope.sway_rope_m = rope_m;
+            self.follow_rope(now_s, rope_m, remaining);
         }
         let plan = self.motion.plan;
         if self.motion.stage.is_moving() {

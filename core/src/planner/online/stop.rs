@@ -25,7 +25,7 @@ impl Planner {
             return;
         }
         self.learn.disturbed();
-        let t = self.stop_time(now_s).unwrap_or(self.motion.seg.t0_s);
+        let t = self.clock.read(now_s);
         self.motion.stage = Stage::Idle;
         self.motion.seg = Segment::constant(t, 0.0);
         if let Run::Paper { queued } = &mut self.motion.run {
