@@ -205,6 +205,7 @@ impl StateFile {
     }
 }
 
+mod old;
 mod v1;
 mod v2;
 

@@ -8,11 +8,9 @@
 //! must still be well-formed JSON of that old shape: anything else is a content
 //! error, as for a current file.
 
-use std::collections::BTreeMap;
-
 use serde::Deserialize;
 
-use super::{AxisEntry, Fingerprint, StateFile, StoreError, FORMAT, VERSION as CURRENT};
+use super::{old, StateFile, StoreError};
 use crane_core::planner::learn::LearnedState;
 
 /// The version this module reads.
@@ -40,47 +38,15 @@ struct StateV1 {
     moves: u16,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct EntryV1 {
-    learned_against: Fingerprint,
-    state: StateV1,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FileV1 {
-    #[allow(dead_code)]
-    format: String,
-    #[allow(dead_code)]
-    version: u32,
-    axes: BTreeMap<String, EntryV1>,
-}
-
 /// A version-1 file (format and version already checked) as the current version.
 pub fn migrate(v: serde_json::Value) -> Result<StateFile, StoreError> {
-    let old: FileV1 = serde_json::from_value(v).map_err(|e| StoreError::Content(e.to_string()))?;
-    let axes = old
-        .axes
-        .into_iter()
-        .map(|(name, e)| {
-            let dropped = e.state.braking.is_some().then_some(VERSION);
-            let entry = AxisEntry {
-                learned_against: e.learned_against,
-                state: LearnedState {
-                    delay_s: e.state.delay_s,
-                    speed_ratio: e.state.speed_ratio,
-                    braking: None,
-                    moves: e.state.moves,
-                },
-                braking_dropped_from_version: dropped,
-            };
-            (name, entry)
-        })
-        .collect();
-    Ok(StateFile {
-        format: FORMAT.to_string(),
-        version: CURRENT,
-        axes,
+    old::migrate(v, |s: StateV1| {
+        let state = LearnedState {
+            delay_s: s.delay_s,
+            speed_ratio: s.speed_ratio,
+            braking: None,
+            moves: s.moves,
+        };
+        (state, s.braking.is_some().then_some(VERSION))
     })
 }

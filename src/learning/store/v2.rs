@@ -8,11 +8,9 @@
 //! braking fit. A braking entry whose sums give no belief (not positive
 //! semi-definite) is dropped and marked, as a version-1 fit is.
 
-use std::collections::BTreeMap;
-
 use serde::Deserialize;
 
-use super::{AxisEntry, Fingerprint, StateFile, StoreError, FORMAT, VERSION as CURRENT};
+use super::{old, StateFile, StoreError};
 use crane_core::planner::learn::{LearnedBraking, LearnedState};
 use crane_core::planner::BrakingFit;
 
@@ -28,48 +26,17 @@ struct StateV2 {
     moves: u16,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct EntryV2 {
-    learned_against: Fingerprint,
-    state: StateV2,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FileV2 {
-    #[allow(dead_code)]
-    format: String,
-    #[allow(dead_code)]
-    version: u32,
-    axes: BTreeMap<String, EntryV2>,
-}
-
 /// A version-2 file (format and version already checked) as the current version.
 pub fn migrate(v: serde_json::Value) -> Result<StateFile, StoreError> {
-    let old: FileV2 = serde_json::from_value(v).map_err(|e| StoreError::Content(e.to_string()))?;
-    let axes = old
-        .axes
-        .into_iter()
-        .map(|(name, e)| {
-            let braking = e.state.braking.as_ref().and_then(LearnedBraking::of);
-            let dropped = (e.state.braking.is_some() && braking.is_none()).then_some(VERSION);
-            let entry = AxisEntry {
-                learned_against: e.learned_against,
-                state: LearnedState {
-                    delay_s: e.state.delay_s,
-                    speed_ratio: e.state.speed_ratio,
-                    braking,
-                    moves: e.state.moves,
-                },
-                braking_dropped_from_version: dropped,
-            };
-            (name, entry)
-        })
-        .collect();
-    Ok(StateFile {
-        format: FORMAT.to_string(),
-        version: CURRENT,
-        axes,
+    old::migrate(v, |s: StateV2| {
+        let braking = s.braking.as_ref().and_then(LearnedBraking::of);
+        let dropped = (s.braking.is_some() && braking.is_none()).then_some(VERSION);
+        let state = LearnedState {
+            delay_s: s.delay_s,
+            speed_ratio: s.speed_ratio,
+            braking,
+            moves: s.moves,
+        };
+        (state, dropped)
     })
 }
