@@ -20,14 +20,10 @@ fn params(v_max: f64, v_min: f64, tau: f64) -> PlannerParams {
             (v, v * (tau + 0.005) + v * v / (2.0 * a_t))
         })
         .to_vec();
-    let settings = PlannerSettings {
-        v_max_mps: v_max,
-        v_min_mps: v_min,
-        dead_time_s: tau,
-        braking_table_rope_length_m: 4.0,
-        profile: MotionProfile::Paper,
-        a_max_mps2: None,
-    };
+    let settings = PlannerSettings::paper_defaults()
+        .with_v_max_mps(v_max)
+        .with_v_min_mps(v_min)
+        .with_dead_time_s(tau);
     PlannerParams::new(settings, BrakingTable::new(pts).unwrap()).unwrap()
 }
 
@@ -278,11 +274,10 @@ proptest! {
 
 fn direct_params(v_max: f64, v_min: f64, tau: f64, a_max: Option<f64>) -> PlannerParams {
     let paper = params(v_max, v_min, tau);
-    let settings = PlannerSettings {
-        profile: MotionProfile::Direct,
-        a_max_mps2: a_max,
-        ..paper.settings()
-    };
+    let settings = paper
+        .settings()
+        .with_profile(MotionProfile::Direct)
+        .with_a_max_mps2(a_max);
     paper.with_settings(settings).unwrap()
 }
 

@@ -190,14 +190,11 @@ pub fn commissioned_planner_params(
     let table =
         measure_braking_table(nominal, &COMMISSIONING_SPEEDS_MPS, rope_length_m, v_max_mps)?;
     let dead_time_s = measure_dead_time(nominal)?;
-    let settings = crane_core::planner::PlannerSettings {
-        v_max_mps,
-        v_min_mps,
-        dead_time_s,
-        braking_table_rope_length_m: rope_length_m,
-        profile: crane_core::planner::MotionProfile::Paper,
-        a_max_mps2: None,
-    };
+    let settings = crane_core::planner::PlannerSettings::paper_defaults()
+        .with_v_max_mps(v_max_mps)
+        .with_v_min_mps(v_min_mps)
+        .with_dead_time_s(dead_time_s)
+        .with_braking_table_rope_length_m(rope_length_m);
     let params = PlannerParams::new(settings, BrakingTable::new(table.clone())?)?;
     Ok((params, table))
 }

@@ -14,14 +14,9 @@ const TABLE_SPEEDS: [f64; 4] = [0.08, 0.10, 0.12, 0.15];
 
 fn commission(pp: &PlantParams) -> PlannerParams {
     let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    let settings = PlannerSettings {
-        v_max_mps: 1.0,
-        v_min_mps: 0.1,
-        dead_time_s: measure_dead_time(pp).unwrap(),
-        braking_table_rope_length_m: TABLE_ROPE_M,
-        profile: MotionProfile::Paper,
-        a_max_mps2: None,
-    };
+    let settings = PlannerSettings::paper_defaults()
+        .with_dead_time_s(measure_dead_time(pp).unwrap())
+        .with_braking_table_rope_length_m(TABLE_ROPE_M);
     PlannerParams::new(settings, BrakingTable::new(table).unwrap()).unwrap()
 }
 

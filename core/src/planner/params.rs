@@ -56,6 +56,53 @@ fn finite_positive(v: f64) -> bool {
 }
 
 impl PlannerSettings {
+    /// The embedded default config's axis (the paper's crane, docs/PLC.md): v_max
+    /// 1 m/s, v_min 0.1 m/s, dead time 0.15 s, braking table measured at a 4 m
+    /// rope, the `paper` profile, no `a_max_mps2`. The start of every other
+    /// settings value (`paper_defaults().with_dead_time_s(0.0)…`), so a new field
+    /// gets its default in one place.
+    pub const fn paper_defaults() -> Self {
+        Self {
+            v_max_mps: 1.0,
+            v_min_mps: 0.1,
+            dead_time_s: 0.15,
+            braking_table_rope_length_m: 4.0,
+            profile: MotionProfile::Paper,
+            a_max_mps2: None,
+        }
+    }
+    /// These settings with another cruise speed, m/s (checked by [`Self::problems`]).
+    pub const fn with_v_max_mps(self, v_max_mps: f64) -> Self {
+        Self { v_max_mps, ..self }
+    }
+    /// These settings with another creep speed, m/s.
+    pub const fn with_v_min_mps(self, v_min_mps: f64) -> Self {
+        Self { v_min_mps, ..self }
+    }
+    /// These settings with another drive response delay, s.
+    pub const fn with_dead_time_s(self, dead_time_s: f64) -> Self {
+        Self {
+            dead_time_s,
+            ..self
+        }
+    }
+    /// These settings with the braking table measured at another rope length, m.
+    pub const fn with_braking_table_rope_length_m(self, braking_table_rope_length_m: f64) -> Self {
+        Self {
+            braking_table_rope_length_m,
+            ..self
+        }
+    }
+    /// These settings with another motion profile (`a_max_mps2` is kept: with
+    /// `Paper` a set one is a problem).
+    pub const fn with_profile(self, profile: MotionProfile) -> Self {
+        Self { profile, ..self }
+    }
+    /// These settings with another acceleration limit, m/s² (`None`: `v_max/T`).
+    pub const fn with_a_max_mps2(self, a_max_mps2: Option<f64>) -> Self {
+        Self { a_max_mps2, ..self }
+    }
+
     /// Every rule these settings break, in field order (empty: valid). The
     /// relation `v_min < v_max` is checked only when both speeds are valid.
     pub fn problems(&self) -> Vec<PlannerParamsError> {
@@ -126,19 +173,13 @@ impl PlannerParams {
     }
     /// The same parameters with another drive delay (e.g. a measured one), validated.
     pub fn with_dead_time_s(self, dead_time_s: f64) -> Result<Self, PlannerParamsError> {
-        let settings = PlannerSettings {
-            dead_time_s,
-            ..self.settings
-        };
+        let settings = self.settings.with_dead_time_s(dead_time_s);
         self.with_settings(settings)
     }
     /// The same parameters with another motion profile, validated (`a_max_mps2`
     /// needs `Direct`).
     pub fn with_profile(self, profile: MotionProfile) -> Result<Self, PlannerParamsError> {
-        let settings = PlannerSettings {
-            profile,
-            ..self.settings
-        };
+        let settings = self.settings.with_profile(profile);
         self.with_settings(settings)
     }
     /// The same parameters with another braking table (a valid table fits any settings).
@@ -186,20 +227,37 @@ mod tests {
     use PlannerParamsError as E;
 
     fn ok() -> PlannerSettings {
-        PlannerSettings {
-            v_max_mps: 1.0,
-            v_min_mps: 0.1,
-            dead_time_s: 0.15,
-            braking_table_rope_length_m: 4.0,
-            profile: MotionProfile::Paper,
-            a_max_mps2: None,
-        }
+        PlannerSettings::paper_defaults()
     }
     fn table() -> BrakingTable {
         BrakingTable::new(vec![(0.1, 0.02)]).unwrap()
     }
     fn new(s: PlannerSettings) -> Result<PlannerParams, PlannerParamsError> {
         PlannerParams::new(s, table())
+    }
+
+    #[test]
+    fn the_builder_changes_one_field_at_a_time() {
+        let d = PlannerSettings::paper_defaults();
+        assert!(d.problems().is_empty());
+        assert_eq!((d.v_max_mps, d.v_min_mps, d.dead_time_s), (1.0, 0.1, 0.15));
+        assert_eq!(d.braking_table_rope_length_m, 4.0);
+        assert_eq!((d.profile, d.a_max_mps2), (MotionProfile::Paper, None));
+        let s = d
+            .with_v_max_mps(2.0)
+            .with_v_min_mps(0.2)
+            .with_dead_time_s(0.3)
+            .with_braking_table_rope_length_m(6.0)
+            .with_profile(MotionProfile::Direct)
+            .with_a_max_mps2(Some(0.5));
+        assert_eq!((s.v_max_mps, s.v_min_mps, s.dead_time_s), (2.0, 0.2, 0.3));
+        assert_eq!(s.braking_table_rope_length_m, 6.0);
+        assert_eq!(
+            (s.profile, s.a_max_mps2),
+            (MotionProfile::Direct, Some(0.5))
+        );
+        // each setter touches its own field only
+        assert_eq!(d.with_dead_time_s(0.3).with_dead_time_s(0.15), d);
     }
 
     #[test]
@@ -218,21 +276,12 @@ mod tests {
     #[test]
     fn speeds_must_be_finite_positive_and_ordered() {
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            let e = new(PlannerSettings {
-                v_max_mps: bad,
-                ..ok()
-            });
+            let e = new(ok().with_v_max_mps(bad));
             assert_eq!(e.map_err(|e| e.to_string()), Err(E::VMax(bad).to_string()));
-            let e = new(PlannerSettings {
-                v_min_mps: bad,
-                ..ok()
-            });
+            let e = new(ok().with_v_min_mps(bad));
             assert_eq!(e.map_err(|e| e.to_string()), Err(E::VMin(bad).to_string()));
         }
-        let equal = PlannerSettings {
-            v_min_mps: 1.0,
-            ..ok()
-        };
+        let equal = ok().with_v_min_mps(1.0);
         let rule = E::VMinNotBelowVMax {
             v_min_mps: 1.0,
             v_max_mps: 1.0,
@@ -240,39 +289,22 @@ mod tests {
         assert_eq!(new(equal), Err(rule));
         assert!(rule.to_string().contains("below v_max_mps (1.0)"), "{rule}");
         // just below is fine; a bad v_max hides the relation (it names the cause)
-        assert!(new(PlannerSettings {
-            v_min_mps: 0.999_999,
-            ..ok()
-        })
-        .is_ok());
-        let s = PlannerSettings {
-            v_max_mps: -1.0,
-            v_min_mps: 0.5,
-            ..ok()
-        };
+        assert!(new(ok().with_v_min_mps(0.999_999)).is_ok());
+        let s = ok().with_v_max_mps(-1.0).with_v_min_mps(0.5);
         assert_eq!(s.problems(), vec![E::VMax(-1.0)]);
     }
 
     #[test]
     fn dead_time_is_in_zero_to_two_seconds() {
         for good in [0.0, 1e-9, 0.15, DEAD_TIME_MAX_S] {
-            let p = new(PlannerSettings {
-                dead_time_s: good,
-                ..ok()
-            });
+            let p = new(ok().with_dead_time_s(good));
             assert_eq!(p.map(|p| p.dead_time_s()), Ok(good));
         }
         for bad in [-1e-9, -0.1, 2.000_001, 2.5, f64::INFINITY] {
-            let e = new(PlannerSettings {
-                dead_time_s: bad,
-                ..ok()
-            });
+            let e = new(ok().with_dead_time_s(bad));
             assert_eq!(e, Err(E::DeadTime(bad)));
         }
-        let nan = new(PlannerSettings {
-            dead_time_s: f64::NAN,
-            ..ok()
-        });
+        let nan = new(ok().with_dead_time_s(f64::NAN));
         assert!(matches!(nan, Err(E::DeadTime(v)) if v.is_nan()));
         assert!(E::DeadTime(3.0).to_string().contains("[0, 2] s, got 3.0"));
     }
@@ -280,54 +312,35 @@ mod tests {
     #[test]
     fn braking_table_rope_length_must_be_finite_positive() {
         for bad in [0.0, -4.0, f64::INFINITY] {
-            let e = new(PlannerSettings {
-                braking_table_rope_length_m: bad,
-                ..ok()
-            });
+            let e = new(ok().with_braking_table_rope_length_m(bad));
             assert_eq!(e, Err(E::BrakingTableRopeLength(bad)));
         }
-        assert!(new(PlannerSettings {
-            braking_table_rope_length_m: 1e-3,
-            ..ok()
-        })
-        .is_ok());
+        assert!(new(ok().with_braking_table_rope_length_m(1e-3)).is_ok());
     }
 
     #[test]
     fn a_max_is_finite_positive_and_direct_only() {
-        let direct = |a| PlannerSettings {
-            profile: MotionProfile::Direct,
-            a_max_mps2: a,
-            ..ok()
-        };
+        let direct = |a| ok().with_profile(MotionProfile::Direct).with_a_max_mps2(a);
         assert_eq!(new(direct(Some(0.4))).unwrap().a_max_mps2(), Some(0.4));
         assert!(new(direct(None)).is_ok());
         for bad in [0.0, -0.4, f64::INFINITY] {
             assert_eq!(new(direct(Some(bad))), Err(E::AMax(bad)));
         }
-        let paper = PlannerSettings {
-            a_max_mps2: Some(0.4),
-            ..ok()
-        };
+        let paper = ok().with_a_max_mps2(Some(0.4));
         assert_eq!(new(paper), Err(E::AMaxWithoutDirect));
         // both rules at once are both reported
-        let both = PlannerSettings {
-            a_max_mps2: Some(-1.0),
-            ..ok()
-        };
+        let both = ok().with_a_max_mps2(Some(-1.0));
         assert_eq!(both.problems(), vec![E::AMax(-1.0), E::AMaxWithoutDirect]);
     }
 
     #[test]
     fn every_broken_rule_is_listed_and_new_returns_the_first() {
-        let s = PlannerSettings {
-            v_max_mps: 0.5,
-            v_min_mps: 0.8,
-            dead_time_s: 3.0,
-            braking_table_rope_length_m: 0.0,
-            profile: MotionProfile::Paper,
-            a_max_mps2: Some(0.4),
-        };
+        let s = ok()
+            .with_v_max_mps(0.5)
+            .with_v_min_mps(0.8)
+            .with_dead_time_s(3.0)
+            .with_braking_table_rope_length_m(0.0)
+            .with_a_max_mps2(Some(0.4));
         let all = s.problems();
         assert_eq!(
             all,
@@ -357,32 +370,25 @@ mod tests {
         let q = p.with_braking_table(other.clone());
         assert_eq!(q.braking_table(), &other);
         assert_eq!(q.settings(), ok());
-        let direct = PlannerSettings {
-            profile: MotionProfile::Direct,
-            a_max_mps2: Some(0.3),
-            ..ok()
-        };
+        let direct = ok()
+            .with_profile(MotionProfile::Direct)
+            .with_a_max_mps2(Some(0.3));
         let d = q.clone().with_settings(direct).unwrap();
         assert_eq!((d.settings(), d.braking_table()), (direct, &other));
         assert_eq!(
             d.clone().with_profile(MotionProfile::Paper),
             Err(E::AMaxWithoutDirect)
         );
-        let paper = PlannerSettings {
-            profile: MotionProfile::Paper,
-            a_max_mps2: None,
-            ..direct
-        };
+        let paper = direct
+            .with_profile(MotionProfile::Paper)
+            .with_a_max_mps2(None);
         let p = q.clone().with_profile(MotionProfile::Direct).unwrap();
         assert_eq!(p.profile(), MotionProfile::Direct);
         assert_eq!(
             p.with_profile(MotionProfile::Paper).unwrap().settings(),
             paper
         );
-        let bad = PlannerSettings {
-            v_max_mps: 0.0,
-            ..ok()
-        };
+        let bad = ok().with_v_max_mps(0.0);
         assert_eq!(q.with_settings(bad), Err(E::VMax(0.0)));
     }
 }

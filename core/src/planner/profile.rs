@@ -376,14 +376,7 @@ mod tests {
 
     fn paper_params() -> PlannerParams {
         PlannerParams::new(
-            crate::planner::PlannerSettings {
-                v_max_mps: 1.0,
-                v_min_mps: 0.1,
-                dead_time_s: 0.0,
-                braking_table_rope_length_m: 4.0,
-                profile: crate::planner::MotionProfile::Paper,
-                a_max_mps2: None,
-            },
+            crate::planner::PlannerSettings::paper_defaults().with_dead_time_s(0.0),
             BrakingTable::new(vec![
                 (0.08, 0.017),
                 (0.10, 0.020),

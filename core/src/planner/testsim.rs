@@ -135,13 +135,10 @@ pub fn commissioned_params(v_max: f64, v_min: f64, dead_time_s: f64, ratio: f64)
     let pts = [0.8, 1.0, 1.2, 1.5]
         .map(|f| (f * v_min, d(f * v_min)))
         .to_vec();
-    let settings = super::PlannerSettings {
-        v_max_mps: v_max,
-        v_min_mps: v_min,
-        dead_time_s,
-        braking_table_rope_length_m: l_table,
-        profile: super::MotionProfile::Paper,
-        a_max_mps2: None,
-    };
+    let settings = super::PlannerSettings::paper_defaults()
+        .with_v_max_mps(v_max)
+        .with_v_min_mps(v_min)
+        .with_dead_time_s(dead_time_s)
+        .with_braking_table_rope_length_m(l_table);
     PlannerParams::new(settings, BrakingTable::new(pts).unwrap()).unwrap()
 }

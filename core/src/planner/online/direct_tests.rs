@@ -78,10 +78,7 @@ fn a_max_is_never_exceeded_and_shortens_moves() {
     };
     for a_max in [0.1, 0.5] {
         let base = direct(0.2, 1.0);
-        let settings = PlannerSettings {
-            a_max_mps2: Some(a_max),
-            ..base.settings()
-        };
+        let settings: PlannerSettings = base.settings().with_a_max_mps2(Some(a_max));
         let params = base.with_settings(settings).unwrap();
         let mut p = warmed(params, 4.0, 1.0);
         let mut plant = IdealPlant::new(4.0, 0.2, 1.0, 12.0);
