@@ -8,12 +8,15 @@
 //! `crane-planner commission` follows the run over the console meanwhile. The
 //! scenario is `sim/scenarios/guided_commissioning.toml`.
 
-mod console_support;
+use crane_testkit::console;
 
 use std::process::{Command, Stdio};
 
-use console_support::sim::{axis, describe, f, run_with_args, scenario, u};
-use console_support::{Daemon, DAEMON, SIM};
+use console::Daemon;
+use crane_testkit::sim::{axis, describe, f, run_with_args, scenario, u};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// `[axes.trolley]`'s dead time and braking table of a config or snippet.
 fn trolley(text: &str) -> (f64, Vec<(f64, f64)>) {
@@ -50,7 +53,7 @@ fn guided_commissioning_against_crane_sim_matches_the_plant_within_10_percent() 
 
     // The plant's truth, as the daemon sees it through a 10 ms PLC.
     let truth_path = dir.path().join("truth.toml");
-    let truth = Command::new(SIM)
+    let truth = Command::new(BIN.sim())
         .args(["commission", "--scenario"])
         .arg(&scenario)
         .arg("--out")
@@ -62,10 +65,10 @@ fn guided_commissioning_against_crane_sim_matches_the_plant_within_10_percent() 
     let (true_dead, true_table) =
         trolley(&std::fs::read_to_string(&truth_path).expect("truth config"));
 
-    let d = Daemon::start(Some(&config));
+    let d = Daemon::start(BIN, Some(&config));
     let console = format!("http://{}", d.http);
     let followed = dir.path().join("followed.toml");
-    let follower = Command::new(DAEMON)
+    let follower = Command::new(BIN)
         .args([
             "commission",
             "--axis",
@@ -86,6 +89,7 @@ fn guided_commissioning_against_crane_sim_matches_the_plant_within_10_percent() 
 
     let addr = d.modbus.to_string();
     let run = run_with_args(
+        BIN,
         &[
             "--connect",
             &addr,

@@ -2,11 +2,12 @@
 //! binary's `check-config` and `map`, and what `run` accepts on its command
 //! line (no Modbus traffic here; see `daemon_contract.rs` for that).
 
-mod common;
+use crane_testkit::daemon;
 
 use std::process::{Command, Output};
 
-use common::BIN;
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 fn run(args: &[&str]) -> Output {
     Command::new(BIN)
@@ -165,21 +166,24 @@ fn one_axis_is_one_axis() {
 /// `state_dir = ""` means (in memory only); the daemon serves Modbus there.
 #[test]
 fn run_takes_host_names_and_an_empty_state_dir() {
-    let d = common::Daemon::start(&[
-        "--listen",
-        "localhost:0",
-        "--http",
-        "localhost:0",
-        "--state-dir",
-        "",
-    ]);
+    let d = daemon::Daemon::start(
+        BIN,
+        &[
+            "--listen",
+            "localhost:0",
+            "--http",
+            "localhost:0",
+            "--state-dir",
+            "",
+        ],
+    );
     assert!(d.addr.ip().is_loopback(), "{}", d.addr);
     // IPv4 first, where localhost has an IPv4 address: PLCs speak IPv4.
     let v4 = std::net::ToSocketAddrs::to_socket_addrs("localhost:0")
         .unwrap()
         .any(|a| a.is_ipv4());
     assert_eq!(d.addr.is_ipv4(), v4, "{}", d.addr);
-    common::assert_control_cycles_run(d.addr);
+    daemon::assert_control_cycles_run(BIN, d.addr);
     let log = d.log_lines().join("\n");
     assert!(log.contains("console at http://"), "{log}");
     assert!(log.contains("kept in memory only"), "{log}");
@@ -190,7 +194,7 @@ fn run_takes_host_names_and_an_empty_state_dir() {
 /// An address in use is one line, its OS error once.
 #[test]
 fn an_address_in_use_is_reported_once() {
-    let d = common::Daemon::start(&["--http", ""]);
+    let d = daemon::Daemon::start(BIN, &["--http", ""]);
     let addr = d.addr.to_string();
     let o = run(&["run", "--listen", &addr, "--http", ""]);
     assert!(!o.status.success());
@@ -206,15 +210,15 @@ fn an_address_in_use_is_reported_once() {
 fn unit_ids_outside_the_list_answer_exception_0b() {
     use tokio_modbus::prelude::{ExceptionCode, Reader, Writer};
     let dir = tempfile::tempdir().unwrap();
-    let file = common::config_file(&dir, "[server]\nunit_ids = [7]\n");
-    let d = common::Daemon::start(&["--config", file.to_str().unwrap(), "--http", ""]);
-    let map = common::Map::from_binary(None);
+    let file = daemon::config_file(&dir, "[server]\nunit_ids = [7]\n");
+    let d = daemon::Daemon::start(BIN, &["--config", file.to_str().unwrap(), "--http", ""]);
+    let map = daemon::Map::from_binary(BIN, None);
     let (hb, target) = (map.addr("controller.heartbeat"), map.addr("trolley.target"));
-    common::rt().block_on(async {
-        let mut ok = common::connect(d.addr, 7).await;
+    daemon::rt().block_on(async {
+        let mut ok = daemon::connect(d.addr, 7).await;
         assert!(matches!(ok.read_holding_registers(hb, 1).await, Ok(Ok(_))));
         for unit in [0u8, 1, 255] {
-            let mut ctx = common::connect(d.addr, unit).await;
+            let mut ctx = daemon::connect(d.addr, unit).await;
             assert_eq!(
                 ctx.read_holding_registers(hb, 1).await.unwrap(),
                 Err(ExceptionCode::GatewayTargetDevice),

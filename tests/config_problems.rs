@@ -1,11 +1,10 @@
 //! Every configuration problem in one run, as a user sees it: `check-config`
 //! and `run` of the real binary print one line per problem after a count.
 
-mod common;
-
 use std::process::Command;
 
-use common::BIN;
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// The problem lines of a refused config (those after the count line).
 fn problem_lines(args: &[&str], file: &std::path::Path) -> Vec<String> {

@@ -6,14 +6,17 @@
 //! Needs Debian's `chromium` (.ci/run installs it). Without it the test fails
 //! when `CI` is set and is skipped (with a note) otherwise.
 
-mod console_support;
+use crane_testkit::console;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use console_support::sim::run_connected;
-use console_support::{commissioned_config, Daemon};
+use console::{commissioned_config, Daemon};
+use crane_testkit::sim::run_connected;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 fn chromium() -> Option<PathBuf> {
     let names = ["chromium", "chromium-browser", "google-chrome"];
@@ -78,14 +81,14 @@ fn headless_chromium_renders_both_axes_and_a_chart() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let config = commissioned_config(dir.path(), "paper_8m");
-    let d = Daemon::start(Some(&config));
+    let config = commissioned_config(BIN, dir.path(), "paper_8m");
+    let d = Daemon::start(BIN, Some(&config));
     let url = format!("http://{}/", d.http);
 
     // A move in the background, so the live chart has motion to draw.
     let sim = {
         let (modbus, config) = (d.modbus, config.clone());
-        std::thread::spawn(move || run_connected(modbus, &config, "paper_8m"))
+        std::thread::spawn(move || run_connected(BIN, modbus, &config, "paper_8m"))
     };
     let t0 = Instant::now();
     loop {

@@ -3,15 +3,18 @@
 //! `crane-sim` over Modbus/TCP in real time (~20 s), then `/metrics` parsed
 //! with a Prometheus text-format parser, `/api/moves` and the move's CSV.
 
-mod console_support;
+use crane_testkit::console;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use console_support::sim::{axis, run_connected};
-use console_support::{commissioned_config, request, Daemon, DAEMON};
+use console::{commissioned_config, request, Daemon};
+use crane_testkit::sim::{axis, run_connected};
 use prometheus_parse::{Scrape, Value};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 fn scrape(d: &Daemon) -> Scrape {
     let (status, text) = d.get("/metrics");
@@ -34,8 +37,8 @@ fn value(s: &Scrape, metric: &str, axis: Option<&str>) -> Option<f64> {
 #[test]
 fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
     let dir = tempfile::tempdir().unwrap();
-    let config = commissioned_config(dir.path(), "paper_8m");
-    let d = Daemon::start(Some(&config));
+    let config = commissioned_config(BIN, dir.path(), "paper_8m");
+    let d = Daemon::start(BIN, Some(&config));
 
     // The per-axis families appear with the first snapshot the control cycle
     // publishes (one cycle after start-up); wait for it, at most 2 s.
@@ -56,7 +59,7 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
         None
     );
 
-    let (code, report, text) = run_connected(d.modbus, &config, "paper_8m");
+    let (code, report, text) = run_connected(BIN, d.modbus, &config, "paper_8m");
     // 1 = the scenario's accuracy expectations were not met (possible on a
     // loaded machine); the console must report the move all the same.
     assert!(
@@ -177,7 +180,7 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
 fn a_console_port_in_use_does_not_stop_the_crane_control() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap();
-    let mut child = Command::new(DAEMON)
+    let mut child = Command::new(BIN)
         .args([
             "run",
             "--listen",

@@ -2,16 +2,19 @@
 //! which the PLC's heartbeat lapses within the 1.5 s settle window is listed
 //! as arrived (with its error), not as `fault 1`; the profile is listed by
 //! name. The real daemon with the embedded default config (`paper`) and with
-//! the trolley on `direct`; an ideal crane played by `common::rig`.
+//! the trolley on `direct`; an ideal crane played by `daemon::rig`.
 
-mod common;
-mod console_support;
+use crane_testkit::console;
+use crane_testkit::daemon;
 
 use std::time::{Duration, Instant};
 
-use common::rig::{Rig, TROLLEY};
-use console_support::Daemon;
+use console::Daemon;
 use crane_core::contract::Stage;
+use crane_testkit::rig::{Rig, TROLLEY};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 #[test]
 fn an_arrived_move_then_a_heartbeat_loss_within_1_5_s_is_listed_as_arrived_paper() {
@@ -24,7 +27,7 @@ fn an_arrived_move_then_a_heartbeat_loss_within_1_5_s_is_listed_as_arrived_direc
     let toml = include_str!("../core/src/config/default.toml")
         .replace("[axes.trolley]\n", "[axes.trolley]\nprofile = \"direct\"\n");
     assert!(toml.contains("profile = \"direct\""));
-    let path = common::config_file(&dir, &toml);
+    let path = daemon::config_file(&dir, &toml);
     arrived_then_heartbeat_lost(Some(&path), "direct", None);
 }
 
@@ -35,9 +38,9 @@ fn arrived_then_heartbeat_lost(
     profile: &str,
     plan: Option<&str>,
 ) {
-    let d = Daemon::start(config);
-    let (arrived_at, fault, rest_m) = common::rt().block_on(async {
-        let mut r = Rig::new(d.modbus).await;
+    let d = Daemon::start(BIN, config);
+    let (arrived_at, fault, rest_m) = daemon::rt().block_on(async {
+        let mut r = Rig::new(BIN, d.modbus).await;
         let (result, _, _) = r.command(TROLLEY, 1, 6.0).await;
         assert_eq!(result, 0, "move refused");
         assert!(

@@ -2,18 +2,21 @@
 //! Modbus/TCP on loopback: register map, exceptions, the command handshake, a
 //! move, faults with a controlled stop, shutdown, and config refusal.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::time::{Duration, Instant};
 
-use common::{f32_words, rt, words_f32, Daemon, Map, Plc, BIN};
+use daemon::{f32_words, rt, words_f32, Daemon, Map, Plc};
 use tokio_modbus::prelude::*;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 const AXES: [&str; 2] = ["bridge", "trolley"];
 
 #[test]
 fn the_map_has_every_field_of_the_contract() {
-    let map = Map::from_binary(None);
+    let map = Map::from_binary(BIN, None);
     let plc = [("plc.heartbeat", "u16"), ("hoist.rope_length", "f32")];
     let ctl = [
         ("controller.heartbeat", "u16"),
@@ -49,9 +52,9 @@ fn the_map_has_every_field_of_the_contract() {
 
 #[test]
 fn exceptions_are_answered_as_the_contract_says() {
-    let d = Daemon::start(&[]);
+    let d = Daemon::start(BIN, &[]);
     rt().block_on(async {
-        let mut plc = Plc::new(d.addr).await;
+        let mut plc = Plc::new(BIN, d.addr).await;
         let (lo, hi) = plc.map.span();
         // Whole map readable with FC3 and FC4.
         let n = hi - lo;
@@ -100,11 +103,11 @@ fn exceptions_are_answered_as_the_contract_says() {
 
 #[test]
 fn unit_ids_0_1_and_255_are_served() {
-    let d = Daemon::start(&[]);
+    let d = Daemon::start(BIN, &[]);
     rt().block_on(async {
         for unit in [0u8, 1, 255] {
-            let mut ctx = common::connect(d.addr, unit).await;
-            let hb = Map::from_binary(None).addr("controller.heartbeat");
+            let mut ctx = daemon::connect(d.addr, unit).await;
+            let hb = Map::from_binary(BIN, None).addr("controller.heartbeat");
             let r = ctx.read_holding_registers(hb, 1).await;
             assert!(matches!(r, Ok(Ok(_))), "unit {unit}: {r:?}");
         }
@@ -113,7 +116,7 @@ fn unit_ids_0_1_and_255_are_served() {
 
 /// A reference change between two reads per control period of the daemon's that
 /// separates the two values: the ramp measure of these tests. Unlike
-/// [`common::step_per_cycle`] (client-timed, normalised over at most 10 cycles) it
+/// [`daemon::step_per_cycle`] (client-timed, normalised over at most 10 cycles) it
 /// needs no cap: the count is the daemon's own, so a read late by a second spreads
 /// its change over the 100 periods it spans (with the cap, a 0.0025 ramp read that late
 /// showed 0.025), and a real step still shows whole between two reads a period apart.
@@ -148,7 +151,7 @@ impl KinematicPlc {
     /// Connected, rope 4 m, at `pos`, after 11 PLC cycles.
     async fn new(d: &Daemon, pos: [f32; 2]) -> Self {
         let mut k = KinematicPlc {
-            plc: Plc::new(d.addr).await,
+            plc: Plc::new(BIN, d.addr).await,
             heartbeat: 0,
             pos,
             heartbeat_running: true,
@@ -258,7 +261,7 @@ impl KinematicPlc {
 
 #[test]
 fn handshake_and_move_on_both_axes_at_once() {
-    let d = Daemon::start(&[]);
+    let d = Daemon::start(BIN, &[]);
     rt().block_on(async {
         let mut k = KinematicPlc::new(&d, [3.0, 5.0]).await;
         assert_ne!(
@@ -289,7 +292,7 @@ fn handshake_and_move_on_both_axes_at_once() {
 
 #[test]
 fn heartbeat_lost_mid_move_faults_every_axis_with_a_ramp_down() {
-    let d = Daemon::start(&[]);
+    let d = Daemon::start(BIN, &[]);
     rt().block_on(async {
         let mut k = KinematicPlc::new(&d, [3.0, 5.0]).await;
         k.command("trolley", 1, 20.0).await;
@@ -330,7 +333,7 @@ fn heartbeat_lost_mid_move_faults_every_axis_with_a_ramp_down() {
 
 #[test]
 fn sigterm_mid_move_ramps_to_standstill_then_exits_0() {
-    let d = Daemon::start(&[]);
+    let d = Daemon::start(BIN, &[]);
     let k_final = rt().block_on(async {
         let mut k = KinematicPlc::new(&d, [3.0, 5.0]).await;
         k.command("trolley", 1, 25.0).await;
@@ -430,8 +433,8 @@ fn bad_configs_are_refused_by_key_before_binding() {
 #[test]
 fn sighup_with_a_broken_config_file_changes_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let path = common::config_file(&dir, "[control]\ncycle_ms = 10\n");
-    let d = Daemon::start(&["--config", path.to_str().unwrap()]);
+    let path = daemon::config_file(&dir, "[control]\ncycle_ms = 10\n");
+    let d = Daemon::start(BIN, &["--config", path.to_str().unwrap()]);
     // The operator breaks the file, then asks for a reload.
     std::fs::write(&path, "[control]\ncycle_ms = \"fast\"\n[nonsense\n").unwrap();
     let pid = d.child.id().to_string();
@@ -439,7 +442,7 @@ fn sighup_with_a_broken_config_file_changes_nothing() {
         .args(["-HUP", &pid])
         .status()
         .unwrap();
-    common::assert_control_cycles_run(d.addr);
+    daemon::assert_control_cycles_run(BIN, d.addr);
     std::thread::sleep(Duration::from_millis(100));
     let log = d.log_lines().join("\n");
     assert!(log.contains("SIGHUP"), "SIGHUP not logged:\n{log}");

@@ -5,16 +5,18 @@
 
 use serde_json::Value;
 
-#[path = "common/sim.rs"]
-mod sim;
+use crane_testkit::sim;
 use sim::{axis, f, run_json, scenario};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 const PROFILE_ENV: &str = "CRANE_PLANNER__AXES__TROLLEY__PROFILE";
 
 /// Run `sim/scenarios/<name>.toml` with the trolley on `profile`: the trolley's
 /// report and the run's longest PLC cycle (crane-sim's `longest_cycle_s`), s.
 fn run(name: &str, profile: &str) -> (i32, Value, f64, String) {
-    let (code, report, text) = sim::run(name, &[], &[(PROFILE_ENV, profile)]);
+    let (code, report, text) = sim::run(BIN, name, &[], &[(PROFILE_ENV, profile)]);
     let longest = f(&report, "longest_cycle_s");
     (code, axis(&report, "trolley").clone(), longest, text)
 }
@@ -80,6 +82,7 @@ fn direct_short_move_over_modbus() {
 #[test]
 fn unknown_profile_is_refused_before_anything_moves() {
     let out = run_json(
+        BIN,
         &scenario("direct_short_0p2m"),
         &[],
         &[(PROFILE_ENV, "fastest")],

@@ -10,9 +10,11 @@
 
 use serde_json::Value;
 
-#[path = "common/sim.rs"]
-mod sim;
+use crane_testkit::sim;
 use sim::{axis, f, u};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// The limit the wrong-sign trolley runs towards, m (`position_limits` of the default).
 const LOWER_LIMIT_M: f64 = 0.0;
@@ -20,7 +22,7 @@ const LOWER_LIMIT_M: f64 = 0.0;
 const AGAINST_MAX_M: f64 = 0.3;
 
 fn wrong_sign(scenario: &str, env: &[(&str, &str)]) -> (Value, String) {
-    let (code, r, text) = sim::run(scenario, &["--no-commission"], env);
+    let (code, r, text) = sim::run(BIN, scenario, &["--no-commission"], env);
     let t = axis(&r, "trolley").clone();
     assert_eq!(code, 0, "{scenario}: expectations\n{text}");
     assert_eq!(u(&t, "final_fault"), 11, "{text}");
@@ -76,7 +78,7 @@ fn a_wrong_sign_drive_faults_before_0p3_m_in_manual_mode() {
 /// 2.16 m from 1 m/s) plus the drive's own lag.
 #[test]
 fn after_a_fault_at_cruise_the_axis_stops_within_the_documented_distance() {
-    let (code, r, text) = sim::run("heartbeat_lost_cruise", &["--no-commission"], &[]);
+    let (code, r, text) = sim::run(BIN, "heartbeat_lost_cruise", &["--no-commission"], &[]);
     assert_eq!(code, 0, "{text}");
     let t = axis(&r, "trolley");
     assert_eq!(u(t, "final_fault"), 1, "{text}");
@@ -101,7 +103,12 @@ fn after_a_fault_at_cruise_the_axis_stops_within_the_documented_distance() {
 /// within centimetres, before any delay or brake run.
 #[test]
 fn guided_commissioning_on_a_wrong_sign_drive_stops_with_fault_12_within_centimetres() {
-    let (code, r, text) = sim::run("guided_commissioning_wrong_sign", &["--no-commission"], &[]);
+    let (code, r, text) = sim::run(
+        BIN,
+        "guided_commissioning_wrong_sign",
+        &["--no-commission"],
+        &[],
+    );
     assert_eq!(code, 0, "expectations\n{text}");
     let t = axis(&r, "trolley");
     assert_eq!(t["faults_seen"], serde_json::json!([12]), "{text}");

@@ -5,11 +5,12 @@
 //! outcome (docs/RELIABILITY.md, docs/PLC.md) and nothing left moving.
 //! Figures are printed with `--nocapture`.
 
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, STATUS_PLC_ALIVE, TROLLEY};
+use crane_testkit::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, STATUS_PLC_ALIVE, TROLLEY};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// Injected in cruise: t1 ≈ 4.0 s at 4 m rope, so 4.5 s into a 5 → 20 m move.
 const CRUISE_S: f64 = 4.5;
@@ -47,7 +48,7 @@ async fn arrives(r: &mut Rig, target_m: f32, label: &str) -> f32 {
 /// ramping (no step) and the move arrives.
 #[test]
 fn laser_stuck_for_0_3_s_in_cruise_is_ridden_through() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         into_the_move(r, 20.0, CRUISE_S).await;
         let v = r.refs[TROLLEY];
         assert!(v > 0.5, "not cruising: {v}");
@@ -76,7 +77,7 @@ fn laser_stuck_for_0_3_s_in_cruise_is_ridden_through() {
 /// the value is good again a reset is accepted and a new move runs.
 #[test]
 fn rope_nan_for_one_cycle_in_cruise_is_fault_5_and_a_controlled_stop() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         into_the_move(r, 20.0, CRUISE_S).await;
         let v = r.refs[TROLLEY];
         r.max_step = 0.0;
@@ -123,7 +124,7 @@ fn rope_nan_for_one_cycle_in_cruise_is_fault_5_and_a_controlled_stop() {
 /// fault). Outcome: the move goes to the target it was started with.
 #[test]
 fn a_new_target_every_cycle_never_retargets_a_move() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         into_the_move(r, 12.0, 1.0).await;
         r.max_step = 0.0;
         for k in 0..150u16 {
@@ -165,7 +166,7 @@ fn a_new_target_every_cycle_never_retargets_a_move() {
 /// fault, the move arrives; the daemon holds one connection at a time.
 #[test]
 fn a_plc_reconnecting_every_second_during_a_move_changes_nothing() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         let (result, _, _) = r.command(TROLLEY, 1, 15.0).await;
         assert_eq!(result, 0);
         let (mut reconnects, mut last) = (0u32, Instant::now());

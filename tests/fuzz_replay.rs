@@ -1,11 +1,10 @@
 //! Replays every kept fuzz input (`fuzz/corpus/<target>/*`) through the same
-//! harness bodies the cargo-fuzz targets run (`fuzz/harness.rs`), so plain
+//! harness bodies the cargo-fuzz targets run (`crane_testkit::fuzz`), so plain
 //! `cargo test` (and CI) checks the corpus without cargo-fuzz or nightly.
 //! A file added under `fuzz/regressions/<target>/` (a crash the fuzzer found,
 //! once fixed) is replayed too.
 
-#[path = "../fuzz/harness.rs"]
-mod harness;
+use crane_testkit::fuzz as harness;
 
 use std::path::{Path, PathBuf};
 

@@ -7,22 +7,25 @@
 //! Figures (detection time, stop distance) are printed with `--nocapture`;
 //! docs/RELIABILITY.md records them.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use common::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
-use common::{f32_words, rt, Daemon};
+use crane_testkit::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
+use daemon::{f32_words, rt, Daemon};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_modbus::prelude::*;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// Standstill, position NaN/±inf/absurd: no fault until a move is commanded,
 /// then the move is refused with code 3 (latched), the crane never moves, and
 /// reset is refused while the value is bad.
 #[test]
 fn bad_positions_refuse_the_move_with_fault_3() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         for bad in [
             f32::NAN,
             f32::INFINITY,
@@ -57,7 +60,7 @@ fn bad_positions_refuse_the_move_with_fault_3() {
 /// Targets NaN/±inf/1e30 and just outside `position_limits` [0, 30]: fault 4.
 #[test]
 fn bad_targets_refuse_the_move_with_fault_4() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e30, -0.5, 30.5] {
             let what = format!("target {bad}");
             let (result, stage, fault) = r.command(TROLLEY, 1, bad).await;
@@ -76,7 +79,7 @@ fn bad_targets_refuse_the_move_with_fault_4() {
 /// fault 5; reset refused while the rope value is bad.
 #[test]
 fn bad_rope_lengths_refuse_the_move_with_fault_5() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         for bad in [f32::NAN, f32::INFINITY, -4.0, 0.0, 0.49, 30.5, 1e30] {
             let what = format!("rope {bad}");
             r.rope_m = bad;
@@ -97,7 +100,7 @@ fn bad_rope_lengths_refuse_the_move_with_fault_5() {
 /// Mid-move: result 6, no fault, the move goes on unchanged.
 #[test]
 fn unknown_commands_are_refused_with_6_and_never_move() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         // 4 is "forget what was learned" (issue 9): accepted at standstill, no motion.
         let (result, stage, fault) = r.command(TROLLEY, 4, 10.0).await;
         assert_eq!((result, stage, fault), (0, 0, 0), "command 4 at standstill");
@@ -163,7 +166,7 @@ enum Expect {
 /// fault code, stage 8, no step, the reference down to 0 and held there.
 /// Prints detection time and stop distance.
 fn mid_move_fault(inject: Inject, code: u16, after_s: f64, expect: Expect, label: &str) {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         let (result, _, _) = r.command(TROLLEY, 1, 20.0).await;
         assert_eq!(result, 0);
         let t0 = Instant::now();
@@ -299,9 +302,9 @@ struct Flood {
 /// latches a fault, a stop is never refused, and after the last stop the crane
 /// comes to standstill without a step and stays there.
 fn move_stop_flood() -> Flood {
-    let d = Daemon::start(&[]);
+    let d = Daemon::start(BIN, &[]);
     rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+        let mut r = Rig::new(BIN, d.addr).await;
         r.max_step = 0.0;
         let p0 = r.pos[TROLLEY];
         let base = r.seq[TROLLEY];
@@ -397,7 +400,7 @@ fn alternating_move_stop_every_cycle_never_gets_going() {
 /// move arrives as planned.
 #[test]
 fn repeated_move_every_cycle_runs_one_move() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         let (result, _, _) = r.command(TROLLEY, 1, 8.0).await;
         assert_eq!(result, 0);
         let end = Instant::now() + Duration::from_secs(40);
@@ -439,8 +442,8 @@ fn repeated_move_every_cycle_runs_one_move() {
 /// [`with_rig`] on a daemon whose config file has `server` in its `[server]` table.
 fn with_rig_on(server: &str, test: impl AsyncFnOnce(&mut Rig)) -> Daemon {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = common::config_file(&dir, &format!("[server]\n{server}\n"));
-    with_rig(&["--config", cfg.to_str().unwrap()], test)
+    let cfg = daemon::config_file(&dir, &format!("[server]\n{server}\n"));
+    with_rig(BIN, &["--config", cfg.to_str().unwrap()], test)
 }
 
 async fn connect_from(local: &str, addr: SocketAddr) -> std::io::Result<tokio::net::TcpStream> {

@@ -8,21 +8,23 @@
 //! - a changed braking table discards that axis's state, the others stay;
 //! - command 4 (crane-sim scenario `learn_forget`).
 
-mod common;
+use crane_testkit::daemon;
 
 use std::time::{Duration, Instant};
 
-use common::{rt, Daemon, Plc};
+use daemon::{rt, Daemon, Plc};
 use serde_json::Value;
 use tokio_modbus::client::Writer as _;
 
-#[path = "common/sim.rs"]
-mod sim;
-use sim::{f as num, scenario, DAEMON};
+use crane_testkit::sim;
+use sim::{f as num, scenario};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// `crane-sim run ... --json`: (exit code, report, everything for a message).
 fn sim(args: &[&str]) -> (i32, Value, String) {
-    sim::report_of(&sim::run_with_args(args, &[]), "crane-sim")
+    sim::report_of(&sim::run_with_args(BIN, args, &[]), "crane-sim")
 }
 
 fn trolley(report: &Value) -> &Value {
@@ -60,7 +62,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
     let state_dir = dir.path().to_str().unwrap();
     // Run 1: the embedded default config on a crane that brakes twice as far
     // as its table; it learns over two moves.
-    let (_, r1, text1) = sim::run_with_state(state_dir, "learn_restart");
+    let (_, r1, text1) = sim::run_with_state(BIN, state_dir, "learn_restart");
     let t1 = trolley(&r1);
     let learned = &t1["learned"];
     assert!(
@@ -86,7 +88,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
 
     // Run 2: a fresh daemon on the same state dir; its first move starts with
     // what run 1 learned and stops within 5 mm.
-    let (_, r2, text2) = sim::run_with_state(state_dir, "learn_after_restart");
+    let (_, r2, text2) = sim::run_with_state(BIN, state_dir, "learn_after_restart");
     let t2 = trolley(&r2);
     let first = &t2["moves"][0];
     assert_eq!(
@@ -109,7 +111,7 @@ fn what_was_learned_survives_a_restart_and_the_first_move_after_it_is_within_5_m
 fn a_corrupt_state_file_is_logged_set_aside_and_the_daemon_moves() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("learned.json"), "{\"format\": \"crane-pl").unwrap();
-    let d = Daemon::start(&["--state-dir", dir.path().to_str().unwrap()]);
+    let d = Daemon::start(BIN, &["--state-dir", dir.path().to_str().unwrap()]);
     let mut seen = Vec::new();
     let line = wait_log(&d, &mut seen, &["learned state unusable"], 10);
     assert!(line.contains("WARN"), "a warning: {line}");
@@ -158,13 +160,17 @@ fn a_changed_braking_table_discards_only_that_axis_and_the_registers_show_it() {
     )
     .unwrap();
     // $STATE_DIRECTORY, as systemd's StateDirectory= sets it.
-    let d = Daemon::start_with_env(&[], &[("STATE_DIRECTORY", dir.path().to_str().unwrap())]);
+    let d = Daemon::start_with_env(
+        BIN,
+        &[],
+        &[("STATE_DIRECTORY", dir.path().to_str().unwrap())],
+    );
     let mut seen = Vec::new();
     let line = wait_log(&d, &mut seen, &["learned state discarded", "bridge"], 10);
     assert!(line.contains("braking_table"), "names the key: {line}");
     wait_log(&d, &mut seen, &["learned state loaded", "trolley"], 10);
     rt().block_on(async {
-        let mut plc = Plc::new(d.addr).await;
+        let mut plc = Plc::new(BIN, d.addr).await;
         // The log line comes as the state is loaded; the registers show it
         // from the next control cycle on (it may not have run yet on a busy machine).
         plc.next_cycle().await;
@@ -194,7 +200,7 @@ fn a_version_1_state_file_keeps_the_delay_and_drops_its_braking_model() {
             "sums": [1.0, 0.1, 0.01, 0.02, 0.002], "measurements": 3}}}}}"#,
     )
     .unwrap();
-    let d = Daemon::start(&["--state-dir", dir.path().to_str().unwrap()]);
+    let d = Daemon::start(BIN, &["--state-dir", dir.path().to_str().unwrap()]);
     let mut seen = Vec::new();
     let line = wait_log(
         &d,
@@ -216,7 +222,7 @@ fn a_version_1_state_file_keeps_the_delay_and_drops_its_braking_model() {
     wait_log(&d, &mut seen, &["ready"], 10);
     assert!(!dir.path().join("learned.json.rejected").exists());
     rt().block_on(async {
-        let mut plc = Plc::new(d.addr).await;
+        let mut plc = Plc::new(BIN, d.addr).await;
         plc.next_cycle().await;
         assert_learned(&mut plc, "trolley", (0.2, 0.985, 3)).await;
     });
@@ -227,7 +233,7 @@ fn a_version_1_state_file_keeps_the_delay_and_drops_its_braking_model() {
 fn command_4_is_refused_while_moving_and_forgets_at_standstill() {
     let (code, r, text) = sim(&[
         "--spawn-daemon",
-        DAEMON,
+        BIN.daemon(),
         "--no-commission",
         "--scenario",
         scenario("learn_forget").to_str().unwrap(),

@@ -6,16 +6,18 @@
 //! `reset` is refused while a daemon holds the directory, and forgets once
 //! none does.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::process::Command;
 
-use common::{Daemon, BIN};
+use daemon::Daemon;
 use serde_json::Value;
 
-#[path = "common/sim.rs"]
-mod sim;
+use crane_testkit::sim;
 use sim::f as num;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// `crane-planner learned ARGS`: (exit code, stdout, stderr).
 fn learned(args: &[&str]) -> (i32, String, String) {
@@ -50,7 +52,7 @@ fn axis<'a>(r: &'a Value, name: &str) -> &'a Value {
 fn show_prints_what_a_real_daemon_learned_and_reset_is_refused_while_one_runs() {
     let dir = tempfile::tempdir().unwrap();
     let state_dir = dir.path().to_str().unwrap();
-    let (_, report, text) = sim::run_with_state(state_dir, "learn_restart");
+    let (_, report, text) = sim::run_with_state(BIN, state_dir, "learn_restart");
     let learned_regs = &sim::axis(&report, "trolley")["learned"];
     let moves = learned_regs["moves"].as_u64().unwrap_or(0);
     assert!(moves >= 1, "nothing learned\n{text}");
@@ -93,7 +95,7 @@ fn show_prints_what_a_real_daemon_learned_and_reset_is_refused_while_one_runs() 
     assert!(!text_out.contains("axis bridge"), "{text_out}");
 
     // reset while a daemon holds the directory: refused, the file kept.
-    let d = Daemon::start(&["--http", "", "--state-dir", state_dir]);
+    let d = Daemon::start(BIN, &["--http", "", "--state-dir", state_dir]);
     let (code, _, err) = learned(&["reset", "--state-dir", state_dir]);
     assert_ne!(code, 0, "reset while the daemon runs: {err}");
     assert!(err.contains("command 4"), "{err}");

@@ -2,12 +2,15 @@
 //! The second refuses within 5 s, naming the directory and the first's PID;
 //! the first goes on serving Modbus and cycling.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{assert_control_cycles_run, Daemon, BIN};
+use daemon::{assert_control_cycles_run, Daemon};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// Run `crane-planner run` to its end (killed after `limit`): (exit code, stderr, took).
 fn run_to_end(args: &[&str], limit: Duration) -> (Option<i32>, String, Duration) {
@@ -44,9 +47,9 @@ fn a_second_daemon_on_the_same_state_dir_exits_within_5_s_naming_it_and_the_firs
     let dir = tempfile::tempdir().unwrap();
     let state = dir.path().join("state");
     let state_s = state.to_str().unwrap();
-    let first = Daemon::start(&["--http", "", "--state-dir", state_s]);
+    let first = Daemon::start(BIN, &["--http", "", "--state-dir", state_s]);
     let first_pid = first.child.id();
-    assert_control_cycles_run(first.addr);
+    assert_control_cycles_run(BIN, first.addr);
 
     let (code, stderr, took) = run_to_end(&["--state-dir", state_s], Duration::from_secs(10));
     assert!(took < Duration::from_secs(5), "took {took:?}: {stderr}");
@@ -62,18 +65,18 @@ fn a_second_daemon_on_the_same_state_dir_exits_within_5_s_naming_it_and_the_firs
     );
 
     // The first still answers Modbus and its cycle runs.
-    assert_control_cycles_run(first.addr);
+    assert_control_cycles_run(BIN, first.addr);
     assert!(first.terminate().success());
 
     // Once the first has ended (its lock gone with it), a new daemon starts there.
-    let again = Daemon::start(&["--http", "", "--state-dir", state_s]);
-    assert_control_cycles_run(again.addr);
+    let again = Daemon::start(BIN, &["--http", "", "--state-dir", state_s]);
+    assert_control_cycles_run(BIN, again.addr);
 }
 
 #[test]
 fn without_a_state_dir_two_daemons_run_side_by_side() {
-    let a = Daemon::start(&["--http", ""]);
-    let b = Daemon::start(&["--http", ""]);
-    assert_control_cycles_run(a.addr);
-    assert_control_cycles_run(b.addr);
+    let a = Daemon::start(BIN, &["--http", ""]);
+    let b = Daemon::start(BIN, &["--http", ""]);
+    assert_control_cycles_run(BIN, a.addr);
+    assert_control_cycles_run(BIN, b.addr);
 }

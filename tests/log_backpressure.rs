@@ -3,7 +3,7 @@
 //! go through a non-blocking writer (src/main.rs), so a full pipe drops log lines,
 //! never control cycles.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, TcpStream};
@@ -11,7 +11,10 @@ use std::process::{ChildStderr, Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::{Plc, BIN};
+use daemon::Plc;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// Each connection the daemon accepts and sees closed logs a line at `info`: this
 /// many are several times a pipe's 64 KiB.
@@ -52,10 +55,10 @@ fn a_stderr_nobody_reads_never_holds_up_the_server_or_the_control_cycle() {
         assert!(c.is_ok(), "connection {i} not accepted: {c:?}");
     }
 
-    let rt = common::rt();
+    let rt = daemon::rt();
     let checked = rt.block_on(async {
         tokio::time::timeout(Duration::from_secs(10), async {
-            let mut plc = Plc::new(addr).await;
+            let mut plc = Plc::new(BIN, addr).await;
             // A command with no PLC heartbeat is refused, and the control thread
             // logs the refusal into the full pipe.
             plc.write_u16("trolley.command", 1).await;

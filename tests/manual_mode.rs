@@ -1,15 +1,18 @@
 //! Manual mode (issue 11) against the real daemon over Modbus/TCP on loopback, with
-//! an ideal crane (positions integrate the speed references, tests/common/rig.rs):
+//! an ideal crane (positions integrate the speed references, `crane_testkit::rig`):
 //! the mode switch, the joystick followed with ramps only, command 1 refused, the
 //! soft limit, a mode change while moving, heartbeat loss. Sway figures on the
 //! simulated crane come from crane-sim (tests/sim_scenarios.rs, docs/RESULTS.md).
 
-mod common;
+use crane_testkit::daemon;
 
 use std::time::{Duration, Instant};
 
-use common::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
+use crane_testkit::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
 use tokio_modbus::prelude::Writer;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 const STAGE_MANUAL: u16 = crane_core::contract::Stage::Manual.code();
 const MANUAL: u16 = crane_core::contract::Mode::Manual.code();
@@ -67,7 +70,7 @@ async fn enter_manual(r: &mut Rig) {
 
 #[test]
 fn joystick_followed_with_ramps_then_a_stop_and_command_1_refused() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         // A joystick deflected before the switch does not start the crane.
         joystick(r, 0.5).await;
         set_mode(r, MANUAL).await;
@@ -104,7 +107,7 @@ fn joystick_followed_with_ramps_then_a_stop_and_command_1_refused() {
 
 #[test]
 fn held_towards_the_upper_limit_it_stops_inside_then_moves_away() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         r.pos[TROLLEY] = 25.0;
         r.ticks(5).await;
         enter_manual(r).await;
@@ -124,7 +127,7 @@ fn held_towards_the_upper_limit_it_stops_inside_then_moves_away() {
 
 #[test]
 fn a_mode_change_while_moving_is_taken_at_standstill() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         enter_manual(r).await;
         hold(r, 0.5, 4.0).await;
         set_mode(r, 0).await;
@@ -145,7 +148,7 @@ fn a_mode_change_while_moving_is_taken_at_standstill() {
 
 #[test]
 fn heartbeat_lost_while_moving_in_manual_is_fault_1_and_a_ramped_stop() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         enter_manual(r).await;
         hold(r, 0.8, 7.0).await;
         assert!(r.refs[TROLLEY] > 0.5);
@@ -163,7 +166,7 @@ fn heartbeat_lost_while_moving_in_manual_is_fault_1_and_a_ramped_stop() {
             let v = r.f32("trolley.speed_ref");
             r.max_step = r
                 .max_step
-                .max(common::step_per_cycle(v - r.refs[TROLLEY], dt));
+                .max(daemon::step_per_cycle(v - r.refs[TROLLEY], dt));
             r.refs[TROLLEY] = v;
             r.pos[TROLLEY] += v * 0.01;
             let p = r.pos[TROLLEY];
@@ -190,7 +193,7 @@ fn heartbeat_lost_while_moving_in_manual_is_fault_1_and_a_ramped_stop() {
 
 #[test]
 fn bad_mode_and_joystick_values_fault_and_never_move() {
-    with_rig(&[], async |r: &mut Rig| {
+    with_rig(BIN, &[], async |r: &mut Rig| {
         set_mode(r, 2).await;
         r.ticks(5).await;
         assert_eq!(r.fault(TROLLEY), 6);

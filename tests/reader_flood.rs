@@ -5,14 +5,17 @@
 //! failed request panics the rig), its heartbeat stays alive, no axis faults,
 //! and the move arrives.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::net::{IpAddr, SocketAddr};
 use std::time::{Duration, Instant};
 
-use common::rig::{modbus_from, Rig, STATUS_PLC_ALIVE, TROLLEY};
-use common::Daemon;
+use crane_testkit::rig::{modbus_from, Rig, STATUS_PLC_ALIVE, TROLLEY};
+use daemon::Daemon;
 use tokio_modbus::prelude::*;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 const PLC: [u8; 4] = [127, 0, 0, 2];
 const READER: [u8; 4] = [127, 0, 0, 1];
@@ -54,18 +57,18 @@ async fn reader(addr: SocketAddr, lo: u16, n: u16, end: Instant) -> ReaderTally 
 #[test]
 fn six_readers_reconnecting_for_10_s_never_displace_the_plc() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = common::config_file(
+    let cfg = daemon::config_file(
         &dir,
         "[server]\nmax_connections = 4\nwriters = [\"127.0.0.2\"]\n",
     );
-    let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
+    let d = Daemon::start(BIN, &["--config", cfg.to_str().unwrap()]);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
         .unwrap();
     rt.block_on(async {
-        let mut r = Rig::from(IpAddr::from(PLC), d.addr).await;
+        let mut r = Rig::from(BIN, IpAddr::from(PLC), d.addr).await;
         let (result, _, _) = r.command(TROLLEY, 1, 12.0).await;
         assert_eq!(result, 0, "move refused");
         let (lo, hi) = r.map.span();

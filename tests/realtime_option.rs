@@ -2,20 +2,23 @@
 //! machine grants or refuses, the daemon starts, logs one line per request, and
 //! its control cycle runs.
 
-mod common;
+use crane_testkit::daemon;
 
 use std::time::Duration;
 
-use common::Daemon;
+use daemon::Daemon;
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// SCHED_FIFO 10 (granted or refused, depending on the machine) and a CPU that
 /// does not exist (always refused): one warning for the CPU, no crash, cycles run.
 #[test]
 fn realtime_requests_are_granted_or_warned_about_never_fatal() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = common::config_file(&dir, "[control]\nrealtime_priority = 10\ncpu = 1023\n");
-    let d = Daemon::start(&["--config", cfg.to_str().unwrap()]);
-    common::assert_control_cycles_run(d.addr);
+    let cfg = daemon::config_file(&dir, "[control]\nrealtime_priority = 10\ncpu = 1023\n");
+    let d = Daemon::start(BIN, &["--config", cfg.to_str().unwrap()]);
+    daemon::assert_control_cycles_run(BIN, d.addr);
     std::thread::sleep(Duration::from_millis(100));
     let log = d.log_lines().join("\n");
     let pin_warnings = log.matches("could not pin the control thread").count();

@@ -4,12 +4,10 @@
 //! RLIMIT_NOFILE (restored at the end).
 #![cfg(target_os = "linux")]
 
-mod server_support;
-
 use std::time::{Duration, Instant};
 
+use crane_testkit::server::{assert_reads, closed_within, config, TestServer};
 use rustix::process::{getrlimit, setrlimit, Resource, Rlimit};
-use server_support::{assert_reads, closed_within, config, TestServer};
 use tokio::net::TcpStream;
 
 #[tokio::test]

@@ -1,11 +1,9 @@
 //! Access control and connection limits over loopback: clients, writers,
 //! displacement of the least recently active connection.
 
-mod server_support;
-
 use std::time::Duration;
 
-use server_support::{
+use crane_testkit::server::{
     assert_reads, closed_within, config, connect_from, read_pdu, request, TestServer,
 };
 use tokio::io::AsyncWriteExt;
@@ -50,7 +48,7 @@ async fn a_peer_outside_clients_is_closed_at_accept() {
     let srv = TestServer::start(cfg).await;
     let mut s = connect_from([127, 0, 0, 2], srv.addr).await;
     let _ = s
-        .write_all(&server_support::adu(1, 1, &read_pdu(0, 1)))
+        .write_all(&crane_testkit::server::adu(1, 1, &read_pdu(0, 1)))
         .await;
     assert!(closed_within(&mut s, Duration::from_secs(1)).await);
     let snap = srv.stats.snapshot();
@@ -154,7 +152,7 @@ async fn readers_never_displace_the_writer() {
     assert_reads(&mut w3, 1, 1, 0, 0).await;
     let mut late = connect_from([127, 0, 0, 2], srv.addr).await;
     let _ = late
-        .write_all(&server_support::adu(1, 1, &read_pdu(0, 1)))
+        .write_all(&crane_testkit::server::adu(1, 1, &read_pdu(0, 1)))
         .await;
     assert!(closed_within(&mut late, Duration::from_secs(1)).await);
     assert_eq!(srv.stats.snapshot().connections_refused, 1);

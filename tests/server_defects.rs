@@ -1,11 +1,9 @@
 //! Raw frames over a plain TcpStream, one test per tokio-modbus 0.17.0 server
 //! defect the guard must keep the daemon from inheriting.
 
-mod server_support;
-
 use std::time::{Duration, Instant};
 
-use server_support::{
+use crane_testkit::server::{
     adu, assert_reads, closed_within, config, read_adu, read_pdu, request, TestServer,
 };
 use tokio::io::AsyncWriteExt;

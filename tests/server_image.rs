@@ -1,14 +1,12 @@
 //! The server in front of the real register image (registers::SharedImage,
 //! default configuration): the docs/PLC.md register promises over Modbus/TCP.
 
-mod server_support;
-
 use std::collections::HashMap;
 use std::sync::Arc;
 
 use crane_core::config::load_with_env;
 use crane_core::registers::{RegisterMap, SharedImage, Value};
-use server_support::{connect_from, spawn_server};
+use crane_testkit::server::{connect_from, spawn_server};
 use tokio_modbus::client::tcp::attach_slave;
 use tokio_modbus::prelude::*;
 

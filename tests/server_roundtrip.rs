@@ -1,9 +1,7 @@
 //! The server over loopback with tokio-modbus's own client: every served
 //! function code round-trips, and each exception the contract names arrives.
 
-mod server_support;
-
-use server_support::{config, TestServer, CONTROLLER_FROM};
+use crane_testkit::server::{config, TestServer, CONTROLLER_FROM};
 use tokio_modbus::client::tcp::connect_slave;
 use tokio_modbus::prelude::*;
 

@@ -6,9 +6,11 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
-#[path = "common/sim.rs"]
-mod sim;
-use sim::{describe, scenario, DAEMON, SIM};
+use crane_testkit::sim;
+use sim::{describe, scenario};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 #[test]
 fn report_on_stdout_progress_of_the_moving_axis_on_stderr_daemon_log_in_a_file() {
@@ -16,8 +18,14 @@ fn report_on_stdout_progress_of_the_moving_axis_on_stderr_daemon_log_in_a_file()
     let plots = dir.path().join("plots");
     // Not --quiet: the progress is what is under test. stderr is a pipe here,
     // so progress comes as plain lines, once a second.
-    let out = Command::new(SIM)
-        .args(["run", "--json", "--spawn-daemon", DAEMON, "--scenario"])
+    let out = Command::new(BIN.sim())
+        .args([
+            "run",
+            "--json",
+            "--spawn-daemon",
+            BIN.daemon(),
+            "--scenario",
+        ])
         .arg(scenario("short_move"))
         .arg("--plot")
         .arg(&plots)

@@ -9,12 +9,14 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
-#[path = "common/sim.rs"]
-mod sim;
-use sim::{axis, describe, f, run_json, scenario, u, DAEMON, SIM};
+use crane_testkit::sim;
+use sim::{axis, describe, f, run_json, scenario, u};
+
+/// This build's daemon (and crane-sim beside it).
+const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 fn run(name: &str, extra: &[&str]) -> (i32, Value, String) {
-    sim::run(name, extra, &[])
+    sim::run(BIN, name, extra, &[])
 }
 
 /// [`run`] of scenario `name` with no extra arguments, and its trolley axis's
@@ -138,7 +140,7 @@ fn restarted_daemon_comes_up_idle_and_never_runs_the_old_command() {
 #[test]
 fn demo_writes_trace_and_plots_and_stops_the_daemon_with_exit_0() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let out = Command::new(SIM)
+    let out = Command::new(BIN.sim())
         .args(["demo", "--out"])
         .arg(dir.path())
         .arg("--scenario")
@@ -180,7 +182,7 @@ fn commissioned_config_drives_a_daemon_the_operator_started() {
     // with that config, point the sim at it with the same config.
     let dir = tempfile::tempdir().expect("tempdir");
     let cfg = dir.path().join("crane.toml");
-    let out = Command::new(SIM)
+    let out = Command::new(BIN.sim())
         .args(["commission", "--scenario"])
         .arg(scenario("short_move"))
         .arg("--out")
@@ -188,14 +190,14 @@ fn commissioned_config_drives_a_daemon_the_operator_started() {
         .output()
         .expect("commission");
     assert!(out.status.success(), "{}", describe(&out));
-    let check = Command::new(DAEMON)
+    let check = Command::new(BIN)
         .arg("check-config")
         .arg(&cfg)
         .output()
         .expect("check");
     assert!(check.status.success(), "{}", describe(&check));
 
-    let mut daemon = Command::new(DAEMON)
+    let mut daemon = Command::new(BIN)
         .args(["run", "--listen", "127.0.0.1:0", "--config"])
         .arg(&cfg)
         .stdout(Stdio::null())
@@ -221,7 +223,7 @@ fn commissioned_config_drives_a_daemon_the_operator_started() {
         .ok()
         .flatten()
         .expect("listening on line");
-    let out = Command::new(SIM)
+    let out = Command::new(BIN.sim())
         .args(["run", "--quiet", "--json", "--connect", &addr, "--config"])
         .arg(&cfg)
         .arg("--scenario")
@@ -239,7 +241,7 @@ fn commissioned_config_drives_a_daemon_the_operator_started() {
 #[test]
 fn unmet_expectations_exit_1_and_errors_exit_2() {
     // Nobody listens on this port: the run cannot start.
-    let out = Command::new(SIM)
+    let out = Command::new(BIN.sim())
         .args(["run", "--quiet", "--connect", "127.0.0.1:9", "--scenario"])
         .arg(scenario("daemon_restart"))
         .output()
@@ -250,7 +252,7 @@ fn unmet_expectations_exit_1_and_errors_exit_2() {
     let dir = tempfile::tempdir().expect("tempdir");
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "name = \"x\"\nrope_length_m = 4.0\nno_such_key = 1\n").expect("write");
-    let out = Command::new(SIM)
+    let out = Command::new(BIN.sim())
         .args(["run", "--quiet", "--connect", "127.0.0.1:9", "--scenario"])
         .arg(&bad)
         .output()
@@ -263,7 +265,7 @@ fn unmet_expectations_exit_1_and_errors_exit_2() {
     );
 
     // Nobody listens: the PLC never gets an answer, nothing was tested.
-    let out = Command::new(SIM)
+    let out = Command::new(BIN.sim())
         .args([
             "run",
             "--quiet",
@@ -295,7 +297,7 @@ fn unmet_expectations_exit_1_and_errors_exit_2() {
          [[expect]]\naxis = \"trolley\"\nfault = 0\n",
     )
     .expect("write");
-    let out = run_json(&tight, &[], &[]);
+    let out = run_json(BIN, &tight, &[], &[]);
     let text = describe(&out);
     assert_eq!(out.status.code(), Some(1), "{text}");
     let r: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}\n{text}"));

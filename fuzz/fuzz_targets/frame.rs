@@ -1,7 +1,6 @@
-//! cargo-fuzz target `frame`: see [`harness::frame`] (shared with tests/fuzz_replay.rs).
+//! cargo-fuzz target `frame`: see [`harness::frame`] (crane-testkit, shared with tests/fuzz_replay.rs).
 #![no_main]
 
-#[path = "../harness.rs"]
-mod harness;
+use crane_testkit::fuzz as harness;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| harness::frame(data));

@@ -3,9 +3,8 @@
 
 use crane_sim::plant::commissioning::{brake_to_standstill_m, measure_braking_m};
 
-#[path = "common/closed_loop.rs"]
-mod closed_loop;
 use closed_loop::drive;
+use crane_testkit::closed_loop;
 
 #[test]
 #[ignore]

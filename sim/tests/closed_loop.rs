@@ -8,11 +8,9 @@ use crane_sim::plant::commissioning::measure_braking_table;
 use crane_sim::plant::PlantParams;
 use crane_sim::runner::{PlcLink, RunOptions};
 
-#[path = "common/closed_loop.rs"]
-mod closed_loop;
-use closed_loop::{drive, jittered, one_move, run_with, table_params};
-#[path = "common/envelope.rs"]
-mod envelope;
+use closed_loop::{drive, jittered, one_move, planner_with_table, run_with};
+use crane_testkit::closed_loop;
+use crane_testkit::envelope;
 use envelope::{envelope, print_envelope, worse};
 
 /// Drive variants spanning the brief: (dead time s, lag s, slip fraction, seed).
@@ -168,14 +166,6 @@ fn paper_move_on_the_ideal_plant() {
 }
 
 // ---- Learning the crane (issue 9) ----
-
-/// A planner on `pp`'s crane configured with the table measured on it at 4 m but
-/// `dead_time_s = configured_delay_s` (learning on or off).
-fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool) -> Planner {
-    let mut p = Planner::new(table_params(pp, configured_delay_s, MotionProfile::Paper));
-    p.set_learning_enabled(learning);
-    p
-}
 
 /// The embedded default's axis (the paper's Table 1, dead time 0.15 s).
 fn paper_default_planner(learning: bool) -> Planner {

@@ -11,9 +11,8 @@ use crane_core::planner::{MotionProfile, Planner};
 use crane_sim::plant::PlantParams;
 use crane_sim::runner::{PlcLink, PlcStall, RunOptions};
 
-#[path = "common/closed_loop.rs"]
-mod closed_loop;
 use closed_loop::{drive, jittered, run_with, table_params};
+use crane_testkit::closed_loop;
 
 /// What one first move showed.
 #[derive(Debug)]

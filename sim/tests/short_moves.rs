@@ -9,9 +9,8 @@
 use crane_core::planner::{MotionProfile, Planner};
 use crane_sim::plant::PlantParams;
 
-#[path = "common/closed_loop.rs"]
-mod closed_loop;
 use closed_loop::{commission, one_move};
+use crane_testkit::closed_loop;
 
 /// The final errors of first moves 2.46 m → 2.46 + d at each (rope, d) and seeds 1–4
 /// on the default plant with `slip`, each by a planner freshly commissioned on it.

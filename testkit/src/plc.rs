@@ -4,10 +4,9 @@
 //! written the way docs/PLC.md asks (target first, then `command` and the new
 //! `command_seq` in one FC16).
 //!
-//! Free of the test binaries' environment so that benches can include it too
-//! (`#[path = "../tests/common/plc.rs"]`); the field addresses come from any
-//! [`Fields`] (the tests' map from `crane-planner map`, the library's map).
-#![allow(dead_code)]
+//! Free of the test binaries' environment so that the load bench uses it too;
+//! the field addresses come from any [`Fields`] (the tests' map from
+//! `crane-planner map`, the library's map).
 
 use tokio_modbus::client::{Context, Reader, Writer};
 
@@ -17,6 +16,19 @@ pub trait Fields {
     fn address(&self, name: &str) -> u16;
     /// Lowest and one-past-highest address of the map.
     fn span(&self) -> (u16, u16);
+}
+
+/// The library's map (the bench's PLC, which has no test binary's `map` output).
+impl Fields for crane_core::registers::RegisterMap {
+    fn address(&self, name: &str) -> u16 {
+        self.field(name)
+            .map(|f| f.address)
+            .unwrap_or_else(|| panic!("no field {name}"))
+    }
+    fn span(&self) -> (u16, u16) {
+        let s = crane_core::registers::RegisterMap::span(self);
+        (s.start as u16, s.end as u16)
+    }
 }
 
 /// The PLC end of one Modbus connection.
@@ -29,11 +41,13 @@ pub struct PlcBlock<F> {
     pub heartbeat: u16,
 }
 
+/// `v` as two registers, high word first (docs/PLC.md's default).
 pub fn f32_words(v: f32) -> [u16; 2] {
     let b = v.to_bits();
     [(b >> 16) as u16, b as u16]
 }
 
+/// The f32 of two registers, high word first (NaN from fewer than two).
 pub fn words_f32(w: &[u16]) -> f32 {
     match w {
         [hi, lo, ..] => f32::from_bits((u32::from(*hi) << 16) | u32::from(*lo)),
@@ -42,6 +56,7 @@ pub fn words_f32(w: &[u16]) -> f32 {
 }
 
 impl<F: Fields> PlcBlock<F> {
+    /// On `ctx`, with the fields of `map`; nothing read yet.
     pub fn new(ctx: Context, map: F) -> Self {
         Self {
             ctx,
@@ -77,6 +92,7 @@ impl<F: Fields> PlcBlock<F> {
             .expect("PLC read refused");
     }
 
+    /// Write the f32 field `name` (one FC16).
     pub async fn write_f32(&mut self, name: &str, v: f32) {
         let a = self.map.address(name);
         self.ctx

@@ -1,6 +1,5 @@
 //! Shared helpers for the loopback server tests: an in-memory bank, a server
 //! started on 127.0.0.1:0, and raw-frame I/O with timeouts.
-#![allow(dead_code)]
 
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
@@ -17,7 +16,9 @@ use tokio::task::JoinHandle;
 /// Registers 0..100; 90..100 are "controller" registers (writes → 02).
 pub struct MemBank(pub Mutex<Vec<u16>>);
 
+/// Registers in a [`MemBank`].
 pub const MAP_LEN: u16 = 100;
+/// The first of a [`MemBank`]'s read-only ("controller") registers.
 pub const CONTROLLER_FROM: u16 = 90;
 
 fn range(address: u16, quantity: usize) -> Result<std::ops::Range<usize>, RequestError> {
@@ -56,11 +57,14 @@ impl RegisterBank for MemBank {
 }
 
 impl MemBank {
+    /// The register at `address`.
     pub fn get(&self, address: u16) -> u16 {
         self.0.lock().unwrap()[usize::from(address)]
     }
 }
 
+/// 127.0.0.1:0; clients 127.0.0.0/8, writers 127.0.0.1 only; 8 connections,
+/// one reserved for writers; units 0, 1, 255; 60 s idle timeout.
 pub fn config() -> ServerConfig {
     ServerConfig {
         listen: "127.0.0.1:0".parse().unwrap(),
@@ -73,6 +77,7 @@ pub fn config() -> ServerConfig {
     }
 }
 
+/// The server on a fresh [`MemBank`] (each register holds its own address).
 pub struct TestServer {
     pub addr: SocketAddr,
     pub stats: Arc<ServerStats>,
@@ -82,6 +87,7 @@ pub struct TestServer {
 }
 
 impl TestServer {
+    /// Bind and serve `cfg` on a task of the current runtime.
     pub async fn start(cfg: ServerConfig) -> Self {
         let bank = Arc::new(MemBank(Mutex::new((0..MAP_LEN).collect())));
         let (addr, stats, stop, task) = spawn_server(cfg, bank.clone()).await;
@@ -113,6 +119,7 @@ impl TestServer {
         (srv, ctx)
     }
 
+    /// Stop it and return what `serve` returned (within 5 s).
     pub async fn shutdown(mut self) -> std::io::Result<()> {
         if let Some(tx) = self.stop.take() {
             let _ = tx.send(());
@@ -145,6 +152,7 @@ pub async fn spawn_server(
     (addr, stats, tx, task)
 }
 
+/// How long a reply may take.
 pub const TIMEOUT: Duration = Duration::from_secs(3);
 
 /// Connect from a given loopback source address (e.g. 127.0.0.2).

@@ -1,11 +1,12 @@
 //! Fuzz harness bodies, shared by the cargo-fuzz targets (`fuzz/fuzz_targets/`)
 //! and the corpus replay under plain `cargo test` (`tests/fuzz_replay.rs`), so
-//! CI replays every kept input through exactly what the fuzzer ran.
+//! CI replays every kept input through exactly what the fuzzer ran. Outside
+//! the `harness` feature: fuzz/ builds it with crane-core and the daemon's
+//! library only.
 //!
 //! Each body takes arbitrary bytes, must never panic on its own, and asserts
 //! the properties that must hold for *any* input (round trips, atomic writes,
 //! the writer check), so a wrong answer is found as well as a crash.
-#![allow(dead_code)]
 
 use std::sync::{Arc, OnceLock};
 

@@ -1,11 +1,9 @@
 //! Test harness for the closed-loop tests (pure, simulated time): a crane's
 //! drive, a planner commissioned on it as on site (braking table and drive
 //! delay measured by the commissioning helpers at the table rope length), and
-//! moves run through the one closed-loop runner, `crane_sim::runner`.
-//!
-//! Included by path (`#[path = "common/closed_loop.rs"] mod closed_loop;`) by
-//! the closed-loop tests, which need neither the daemon nor Modbus.
-#![allow(dead_code)]
+//! moves run through the one closed-loop runner, `crane_sim::runner`. For the
+//! closed-loop tests and table printers, which need neither the daemon nor
+//! Modbus.
 
 use crane_core::planner::{
     BrakingTable, MotionProfile, Planner, PlannerParams, PlannerSettings, SpeedController,
@@ -34,15 +32,19 @@ pub fn drive(dead_s: f64, lag_s: f64, slip: f64, seed: u64) -> PlantParams {
 /// dead time (v_max 1 m/s, v_min 0.1 m/s).
 pub fn table_params(pp: &PlantParams, dead_time_s: f64, profile: MotionProfile) -> PlannerParams {
     let table = measure_braking_table(pp, &TABLE_SPEEDS, TABLE_ROPE_M, 1.0).unwrap();
-    let settings = PlannerSettings {
-        v_max_mps: 1.0,
-        v_min_mps: 0.1,
-        dead_time_s,
-        braking_table_rope_length_m: TABLE_ROPE_M,
-        profile,
-        a_max_mps2: None,
-    };
+    let settings = PlannerSettings::paper_defaults()
+        .with_dead_time_s(dead_time_s)
+        .with_braking_table_rope_length_m(TABLE_ROPE_M)
+        .with_profile(profile);
     PlannerParams::new(settings, BrakingTable::new(table).unwrap()).unwrap()
+}
+
+/// A planner on `pp`'s crane configured with the table measured on it at 4 m but
+/// `dead_time_s = configured_delay_s` (paper profile, learning on or off).
+pub fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool) -> Planner {
+    let mut p = Planner::new(table_params(pp, configured_delay_s, MotionProfile::Paper));
+    p.set_learning_enabled(learning);
+    p
 }
 
 /// Commission the planner on the plant: measured table and equivalent delay

@@ -1,11 +1,10 @@
-//! The learning envelope of `closed_loop.rs`: cranes whose configured dead time is
+//! The learning envelope of sim/tests/closed_loop.rs: cranes whose configured dead time is
 //! wrong, each driven through the same moves with learning on and off, and what
 //! counts as a move "worse than today's".
 
 use crane_sim::runner::RunResult;
 
-use super::closed_loop::{drive, jittered, run_with};
-use super::planner_with_table;
+use crate::closed_loop::{drive, jittered, planner_with_table, run_with};
 
 /// One crane of the envelope: real dead time, lag, slip, and how wrong the configured
 /// dead time is (the braking table is commissioned on the crane at 4 m).

@@ -1,7 +1,6 @@
-//! Test harness: the real `crane-planner` binary on a loopback port, the
-//! register map read from its own `map --format csv` output (the contract a
-//! PLC programmer sees), and a tokio-modbus client.
-#![allow(dead_code)]
+//! The real `crane-planner` binary on a loopback port, the register map read
+//! from its own `map --format csv` output (the contract a PLC programmer
+//! sees), and a tokio-modbus client that reads and writes fields by name.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
@@ -13,7 +12,8 @@ use std::time::Duration;
 use tokio_modbus::client::{Context, Reader, Writer};
 use tokio_modbus::prelude::*;
 
-pub const BIN: &str = env!("CARGO_BIN_EXE_crane-planner");
+use crate::plc;
+use crate::Bin;
 
 /// One row of `crane-planner map --format csv`.
 #[derive(Debug, Clone)]
@@ -27,8 +27,9 @@ pub struct Field {
 pub struct Map(pub HashMap<String, Field>);
 
 impl Map {
-    pub fn from_binary(config: Option<&std::path::Path>) -> Map {
-        let mut cmd = Command::new(BIN);
+    /// `bin map --format csv [--config config]`.
+    pub fn from_binary(bin: Bin, config: Option<&std::path::Path>) -> Map {
+        let mut cmd = Command::new(bin);
         cmd.args(["map", "--format", "csv"]);
         if let Some(c) = config {
             cmd.arg("--config").arg(c);
@@ -55,12 +56,14 @@ impl Map {
         Map(m)
     }
 
+    /// The field `name` (an unknown name fails the test).
     pub fn get(&self, name: &str) -> &Field {
         self.0
             .get(name)
             .unwrap_or_else(|| panic!("no field {name}"))
     }
 
+    /// The address of `name`.
     pub fn addr(&self, name: &str) -> u16 {
         self.get(name).address
     }
@@ -88,19 +91,24 @@ impl Map {
 /// The daemon as a child process; killed on drop.
 pub struct Daemon {
     pub child: Child,
+    /// Where its Modbus server listens (from its log).
     pub addr: SocketAddr,
+    /// Its stderr (the log), line by line, after the `listening on` line.
     pub stderr: mpsc::Receiver<String>,
 }
 
 impl Daemon {
-    pub fn start(args: &[&str]) -> Daemon {
-        Self::start_with_env(args, &[])
+    /// `bin run --listen 127.0.0.1:0 <args>` (no `--listen` of its own in
+    /// `args`), once it logs where it listens.
+    pub fn start(bin: Bin, args: &[&str]) -> Daemon {
+        Self::start_with_env(bin, args, &[])
     }
 
+    /// [`Daemon::start`] with `env` set.
     // The child is owned by the returned `Daemon`, whose `Drop` kills and waits.
     #[allow(clippy::zombie_processes)]
-    pub fn start_with_env(args: &[&str], env: &[(&str, &str)]) -> Daemon {
-        let mut cmd = Command::new(BIN);
+    pub fn start_with_env(bin: Bin, args: &[&str], env: &[(&str, &str)]) -> Daemon {
+        let mut cmd = Command::new(bin);
         cmd.arg("run");
         if !args.contains(&"--listen") {
             cmd.args(["--listen", "127.0.0.1:0"]);
@@ -164,6 +172,7 @@ impl Drop for Daemon {
     }
 }
 
+/// A tokio-modbus client of `addr` for `unit`.
 pub async fn connect(addr: SocketAddr, unit: u8) -> Context {
     tokio_modbus::client::tcp::connect_slave(addr, Slave(unit))
         .await
@@ -189,10 +198,11 @@ pub struct Plc {
 }
 
 impl Plc {
-    pub async fn new(addr: SocketAddr) -> Plc {
+    /// Connected to `addr` (unit 255), with `bin`'s default map.
+    pub async fn new(bin: Bin, addr: SocketAddr) -> Plc {
         Plc {
             ctx: connect(addr, 255).await,
-            map: Map::from_binary(None),
+            map: Map::from_binary(bin, None),
         }
     }
 
@@ -206,11 +216,13 @@ impl Plc {
             .unwrap()
     }
 
+    /// The u16 field `name` (one FC3).
     pub async fn read_u16(&mut self, name: &str) -> u16 {
         let a = self.map.addr(name);
         self.read_words(a, 1).await[0]
     }
 
+    /// The f32 field `name` (one FC3).
     pub async fn read_f32(&mut self, name: &str) -> f32 {
         let a = self.map.addr(name);
         words_f32(&self.read_words(a, 2).await)
@@ -230,11 +242,13 @@ impl Plc {
         }
     }
 
+    /// Write the u16 field `name` (one FC6).
     pub async fn write_u16(&mut self, name: &str, v: u16) {
         let a = self.map.addr(name);
         self.ctx.write_single_register(a, v).await.unwrap().unwrap();
     }
 
+    /// Write the f32 field `name` (one FC16).
     pub async fn write_f32(&mut self, name: &str, v: f32) {
         let a = self.map.addr(name);
         self.ctx
@@ -260,18 +274,15 @@ pub fn rt() -> tokio::runtime::Runtime {
 }
 
 /// The control cycle runs: `controller.heartbeat` advances by at least 10 in 300 ms.
-pub fn assert_control_cycles_run(addr: SocketAddr) {
+pub fn assert_control_cycles_run(bin: Bin, addr: SocketAddr) {
     rt().block_on(async {
-        let mut plc = Plc::new(addr).await;
+        let mut plc = Plc::new(bin, addr).await;
         let h0 = plc.read_u16("controller.heartbeat").await;
         tokio::time::sleep(Duration::from_millis(300)).await;
         let h1 = plc.read_u16("controller.heartbeat").await;
         assert!(h1.wrapping_sub(h0) >= 10, "cycles stopped: {h0} → {h1}");
     });
 }
-
-pub mod plc;
-pub mod rig;
 
 /// A reference change between two reads `dt_s` apart, per control cycle
 /// (`crane_sim::ramp_step::per_cycle`, in the f32 the registers carry).

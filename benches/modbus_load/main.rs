@@ -34,15 +34,9 @@
 //! with [`pinning`]), interleaved rounds at 1, 4 and 16 connections.
 //! `LOAD_SECTIONS=compare,move,http` (the default: all three) picks sections.
 
-#[path = "support/http_flood.rs"]
 mod http_flood;
-#[path = "support/modbus_compare.rs"]
 mod modbus_compare;
-#[path = "support/pinning.rs"]
 mod pinning;
-#[path = "../tests/common/plc.rs"]
-mod plc_block;
-#[path = "support/raw_fc3.rs"]
 mod raw_fc3;
 
 use std::io::{BufRead, BufReader, Write as _};
@@ -56,6 +50,7 @@ use crane_core::config::Config;
 use crane_core::registers::RegisterMap;
 use crane_sim::compare::commissioned_planner_params;
 use crane_sim::plant::{Plant, PlantParams};
+use crane_testkit::plc as plc_block;
 use tokio_modbus::prelude::*;
 
 const BIN: &str = env!("CARGO_BIN_EXE_crane-planner");
@@ -440,16 +435,6 @@ fn renice_this_thread(level: &str) -> bool {
         .stderr(Stdio::null())
         .status()
         .is_ok_and(|s| s.success())
-}
-
-impl plc_block::Fields for RegisterMap {
-    fn address(&self, name: &str) -> u16 {
-        self.field(name).map(|f| f.address).expect("field")
-    }
-    fn span(&self) -> (u16, u16) {
-        let s = RegisterMap::span(self);
-        (s.start as u16, s.end as u16)
-    }
 }
 
 /// One PLC cycle every 10 ms: step the plant over the elapsed time with the

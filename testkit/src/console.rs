@@ -1,7 +1,6 @@
 //! Shared by the console tests: the real daemon as a child process with its
 //! Modbus and console ports read from its log, crane-sim runs, and a minimal
 //! HTTP/1.1 client (one request per connection) that can send any method.
-#![allow(dead_code)]
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Read, Write};
@@ -12,14 +11,13 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-#[path = "../common/sim.rs"]
-pub mod sim;
-pub use sim::{scenario, DAEMON, SIM};
+use crate::sim::scenario;
+use crate::Bin;
 
 /// `crane-sim commission` for a scenario: the daemon config for its plant.
-pub fn commissioned_config(dir: &Path, name: &str) -> PathBuf {
+pub fn commissioned_config(bin: Bin, dir: &Path, name: &str) -> PathBuf {
     let out = dir.join("crane.toml");
-    let status = Command::new(SIM)
+    let status = Command::new(bin.sim())
         .args(["commission", "--scenario"])
         .arg(scenario(name))
         .arg("--out")
@@ -31,17 +29,21 @@ pub fn commissioned_config(dir: &Path, name: &str) -> PathBuf {
     out
 }
 
+/// The daemon with its console, as a child process; stopped (SIGTERM, then
+/// killed) on drop.
 pub struct Daemon {
     child: Child,
+    /// Where its Modbus server listens (from its log).
     pub modbus: SocketAddr,
+    /// Where its console listens (from its log).
     pub http: SocketAddr,
     log: Arc<Mutex<VecDeque<String>>>,
 }
 
 impl Daemon {
     /// `crane-planner run --listen 127.0.0.1:0 --http 127.0.0.1:0 [--config]`.
-    pub fn start(config: Option<&Path>) -> Daemon {
-        let mut cmd = Command::new(DAEMON);
+    pub fn start(bin: Bin, config: Option<&Path>) -> Daemon {
+        let mut cmd = Command::new(bin);
         cmd.args(["run", "--listen", "127.0.0.1:0", "--http", "127.0.0.1:0"]);
         if let Some(c) = config {
             cmd.arg("--config").arg(c);
@@ -90,6 +92,7 @@ impl Daemon {
         }
     }
 
+    /// The last 200 lines of its log.
     pub fn log(&self) -> String {
         self.log
             .lock()
@@ -97,6 +100,7 @@ impl Daemon {
             .unwrap_or_default()
     }
 
+    /// `GET path` on its console: (status, body).
     pub fn get(&self, path: &str) -> (u16, String) {
         request(self.http, "GET", path)
     }
@@ -129,6 +133,7 @@ pub fn request(addr: SocketAddr, method: &str, path: &str) -> (u16, String) {
     try_request(addr, method, path).unwrap_or_else(|e| panic!("{method} {path}: {e}"))
 }
 
+/// [`request`], with a failed connection or a reply without a status line as an error.
 pub fn try_request(addr: SocketAddr, method: &str, path: &str) -> std::io::Result<(u16, String)> {
     let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(5))?;
     s.set_read_timeout(Some(Duration::from_secs(10)))?;

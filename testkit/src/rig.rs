@@ -1,7 +1,6 @@
 //! A PLC with an ideal crane (positions integrate the speed references), as
 //! the fault-injection and connection tests drive it: it can connect from a
 //! chosen loopback source address, reconnect, and lie about any input.
-#![allow(dead_code)]
 
 use std::net::{IpAddr, SocketAddr};
 use std::time::{Duration, Instant};
@@ -9,17 +8,20 @@ use std::time::{Duration, Instant};
 use tokio_modbus::client::Context;
 use tokio_modbus::prelude::*;
 
-use super::plc::PlcBlock;
-use super::Map;
+use crate::daemon::{rt, step_per_cycle, Daemon, Map};
+use crate::plc::PlcBlock;
+use crate::Bin;
 
-pub const AXES: [&str; 2] = ["bridge", "trolley"];
-pub const TROLLEY: usize = 1;
 /// A ramp at a0 = v_max/t1 ≈ 0.25 m/s² changes by ≈ 0.0025 m/s per 10 ms
 /// cycle; with the PLC's own jitter a step above this is a jump, not a ramp.
 pub const MAX_RAMP_STEP_MPS: f32 = 0.03;
 /// `controller.status` bit 1.
 pub const STATUS_PLC_ALIVE: u16 = crane_core::contract::status::PLC_ALIVE;
 
+/// The axes of the default config, in map order.
+pub const AXES: [&str; 2] = ["bridge", "trolley"];
+/// The trolley's index in [`AXES`].
+pub const TROLLEY: usize = 1;
 /// A TCP connection to `addr` from `local` (any port); Linux routes all of
 /// 127/8 to loopback, so 127.0.0.2 is a second "host".
 pub async fn connect_from(
@@ -31,6 +33,7 @@ pub async fn connect_from(
     sock.connect(addr).await
 }
 
+/// A Modbus client (unit 255) of `addr` from the local address `local`.
 pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Context> {
     let s = connect_from(local, addr).await?;
     Ok(tokio_modbus::client::tcp::attach_slave(s, Slave(255)))
@@ -39,10 +42,10 @@ pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Con
 /// A test against the daemon started with `args`: a [`Rig`] from 127.0.0.1
 /// (after its 10 cycles) runs `test`. Returns the daemon (for its log); it
 /// stops when dropped.
-pub fn with_rig(args: &[&str], test: impl AsyncFnOnce(&mut Rig)) -> super::Daemon {
-    let d = super::Daemon::start(args);
-    super::rt().block_on(async {
-        let mut r = Rig::new(d.addr).await;
+pub fn with_rig(bin: Bin, args: &[&str], test: impl AsyncFnOnce(&mut Rig)) -> Daemon {
+    let d = Daemon::start(bin, args);
+    rt().block_on(async {
+        let mut r = Rig::new(bin, d.addr).await;
         test(&mut r).await;
     });
     d
@@ -69,14 +72,15 @@ pub struct Rig {
 
 impl Rig {
     /// Connect from 127.0.0.1 and run 10 cycles.
-    pub async fn new(addr: SocketAddr) -> Rig {
-        Self::from(IpAddr::from([127, 0, 0, 1]), addr).await
+    pub async fn new(bin: Bin, addr: SocketAddr) -> Rig {
+        Self::from(bin, IpAddr::from([127, 0, 0, 1]), addr).await
     }
 
-    pub async fn from(local: IpAddr, addr: SocketAddr) -> Rig {
+    /// Connect from `local` (with `bin`'s default map) and run 10 cycles.
+    pub async fn from(bin: Bin, local: IpAddr, addr: SocketAddr) -> Rig {
         let ctx = modbus_from(local, addr).await.expect("PLC connect");
         let mut r = Rig {
-            plc: PlcBlock::new(ctx, Map::from_binary(None)),
+            plc: PlcBlock::new(ctx, Map::from_binary(bin, None)),
             addr,
             local,
             pos: [3.0, 5.0],
@@ -103,10 +107,12 @@ impl Rig {
             .expect("PLC reconnect");
     }
 
+    /// `fault` of axis `axis` from the last read.
     pub fn fault(&self, axis: usize) -> u16 {
         self.u16(&format!("{}.fault", AXES[axis]))
     }
 
+    /// `stage` of axis `axis` from the last read.
     pub fn stage(&self, axis: usize) -> u16 {
         self.u16(&format!("{}.stage", AXES[axis]))
     }
@@ -122,9 +128,7 @@ impl Rig {
             assert!(v.is_finite(), "{axis}.speed_ref = {v}");
             self.pos[i] += v * dt;
             if i == TROLLEY {
-                self.max_step = self
-                    .max_step
-                    .max(super::step_per_cycle(v - self.refs[i], dt));
+                self.max_step = self.max_step.max(step_per_cycle(v - self.refs[i], dt));
             }
             self.max_abs_ref = self.max_abs_ref.max(v.abs());
             self.refs[i] = v;
@@ -139,6 +143,7 @@ impl Rig {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
 
+    /// `n` PLC cycles.
     pub async fn ticks(&mut self, n: usize) {
         for _ in 0..n {
             self.tick().await;
