@@ -513,12 +513,3 @@ mod tests {
         );
     }
 }
-
-/// Regenerates the docs/RESULTS.md table: `cargo test --release -p crane-sim --lib -- --ignored print_table2 --nocapture`.
-#[cfg(test)]
-#[test]
-#[ignore = "prints the comparison for docs/RESULTS.md"]
-fn print_table2() {
-    let r = compare(&[4.0, 6.0, 8.0], 4.0, 20, &PlantParams::default()).expect("compare");
-    println!("{r}");
-}

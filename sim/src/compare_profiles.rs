@@ -325,23 +325,4 @@ mod tests {
         assert!((b(0.5, 4.0) - 5.04).abs() < 0.01, "{}", b(0.5, 4.0));
         assert!((b(0.2, 4.0) - 3.99).abs() < 0.01, "{}", b(0.2, 4.0));
     }
-
-    /// The envelope table of docs/RESULTS.md (slow: run with --release --ignored).
-    #[test]
-    #[ignore]
-    fn print_profile_envelope() {
-        let seeds = std::env::var("SEEDS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(5);
-        let rows = compare_profiles(
-            &default_envelope(),
-            seeds,
-            &PlantParams::default(),
-            1.0,
-            0.1,
-        )
-        .unwrap();
-        println!("{}", ProfileTable(&rows));
-    }
 }

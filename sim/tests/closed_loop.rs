@@ -263,25 +263,6 @@ fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
     assert!(m_on <= m_off, "{m_on} vs {m_off}");
 }
 
-/// The whole envelope grid for docs/RESULTS.md (run once:
-/// `cargo test --test closed_loop learning_envelope_table -- --ignored --nocapture`).
-/// `ENVELOPE_SEEDS=0,100,200,300,400` runs it once per seed base (default `0`, the
-/// recorded table) and prints each one's table and totals.
-#[test]
-#[ignore]
-fn learning_envelope_table() {
-    let bases = std::env::var("ENVELOPE_SEEDS").unwrap_or_else(|_| "0".into());
-    for base in bases.split(',') {
-        let base: u64 = base
-            .trim()
-            .parse()
-            .expect("ENVELOPE_SEEDS: comma-separated integers");
-        eprintln!("seed base {base}:");
-        let cases = envelope(1, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0], base);
-        print_envelope(&cases);
-    }
-}
-
 /// The first-move figure with the laser delivered as over Modbus: a PLC sampling every
 /// 10 ms at its own phase, each value arriving 5–25 ms later (so the planner now and
 /// then sees one twice or skips one).

@@ -1,13 +1,42 @@
 //! The simulated plant's braking distance over (v_b, ramp rate): the shape the
-//! learned braking model (crane_core::planner::learn::braking) must follow.
+//! learned braking model (crane_core::planner::learn::braking) must follow, as
+//! four tables on stderr.
+//!
+//! `cargo run --release -p crane-sim --example braking_shape_tables [TABLE…]`,
+//! TABLE one of `coast` (coast over speed and ramp), `scatter` (its scatter near
+//! the ramp limit), `off-ramp` (braking off a ramp against from steady speed),
+//! `single` (single brakes at the ramp limit); none: all four, in that order.
 
 use crane_sim::plant::commissioning::{brake_to_standstill_m, measure_braking_m};
 
-use closed_loop::drive;
-use crane_testkit::closed_loop;
+use crane_testkit::closed_loop::drive;
 
-#[test]
-#[ignore]
+/// The tables by name, in the order they print.
+const TABLES: [(&str, fn()); 4] = [
+    ("coast", print_braking_coast_over_speed_and_ramp),
+    ("scatter", print_braking_coast_scatter_near_the_ramp_limit),
+    (
+        "off-ramp",
+        print_braking_off_a_ramp_against_from_steady_speed,
+    ),
+    ("single", print_single_brakes_at_the_ramp_limit),
+];
+
+fn main() -> std::process::ExitCode {
+    let names: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(bad) = names.iter().find(|n| TABLES.iter().all(|(t, _)| t != n)) {
+        let known: Vec<&str> = TABLES.iter().map(|(t, _)| *t).collect();
+        eprintln!("unknown table {bad:?}: one of {}", known.join(", "));
+        return std::process::ExitCode::FAILURE;
+    }
+    for (name, print) in TABLES {
+        if names.is_empty() || names.iter().any(|n| n == name) {
+            print();
+        }
+    }
+    std::process::ExitCode::SUCCESS
+}
+
 fn print_braking_coast_over_speed_and_ramp() {
     let rates = [0.006, 0.015, 0.035, 0.07, 0.14, 0.25, 0.5];
     for (dead, lag, slip) in [
@@ -39,8 +68,6 @@ fn print_braking_coast_over_speed_and_ramp() {
     }
 }
 
-#[test]
-#[ignore]
 fn print_braking_coast_scatter_near_the_ramp_limit() {
     let rates = [0.02, 0.035, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5];
     for (dead, lag, slip) in [(0.10, 0.0, 0.0), (0.175, 0.05, 0.015), (0.25, 0.1, 0.03)] {
@@ -89,8 +116,6 @@ fn brake_off_a_ramp_m(pp: &crane_sim::plant::PlantParams, v: f64, a: f64) -> f64
     sum / 8.0
 }
 
-#[test]
-#[ignore]
 fn print_braking_off_a_ramp_against_from_steady_speed() {
     for (dead, lag, slip) in [
         (0.10, 0.0, 0.0),
@@ -114,8 +139,6 @@ fn print_braking_off_a_ramp_against_from_steady_speed() {
     }
 }
 
-#[test]
-#[ignore]
 fn print_single_brakes_at_the_ramp_limit() {
     for (dead, lag) in [(0.25, 0.0), (0.1, 0.0), (0.25, 0.1)] {
         for a in [0.3, 0.44, 0.47, 0.4985] {
