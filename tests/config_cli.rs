@@ -27,9 +27,8 @@ fn stderr(o: &Output) -> String {
 /// `text` as a config file in a fresh directory (gone with the `TempDir`).
 fn config(text: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("crane.toml");
-    std::fs::write(&p, text).unwrap();
-    (dir, p)
+    let path = daemon::config_file(&dir, text);
+    (dir, path)
 }
 
 /// Moving one field with `[registers.addresses]` changes that field's row of

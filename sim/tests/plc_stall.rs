@@ -112,17 +112,22 @@ fn judged(count: u32) -> (usize, f64) {
     (swayed, gap)
 }
 
+/// [`judged`]: no move over 0.3°, stage 1 within 25 ms of stage 3.
+fn assert_unspoiled(count: u32) {
+    let (swayed, gap) = judged(count);
+    assert!(
+        swayed == 0 && gap <= 0.025,
+        "{swayed} over 0.3°, gap {gap} s"
+    );
+}
+
 /// One stall of 14–61 ms (the ones measured in crane-sim's missed runs), 30 first
 /// moves. Measured with arrival stamps: 0 of 30 over 0.3°, stage 1 within 19 ms of
 /// stage 3. Timed by the reading cycle: one parabola 5 of 30 (0.31–0.58°, 44 ms
 /// apart), with the one-age-step fit 1 of 30 (0.355°, 28 ms).
 #[test]
 fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
-    let (swayed, gap) = judged(1);
-    assert!(
-        swayed == 0 && gap <= 0.025,
-        "{swayed} over 0.3°, gap {gap} s"
-    );
+    assert_unspoiled(1);
 }
 
 /// Six stalls 0.41 s apart in stage 1 (crane-sim under load: five PLC cycles of
@@ -132,9 +137,5 @@ fn a_plc_stall_in_stage_1_does_not_spoil_the_first_move() {
 /// parabola (66 ms apart), 9 with the one-age-step fit, 14 with up to 4 steps.
 #[test]
 fn repeated_plc_stalls_in_stage_1_do_not_spoil_the_first_move() {
-    let (swayed, gap) = judged(6);
-    assert!(
-        swayed == 0 && gap <= 0.025,
-        "{swayed} over 0.3°, gap {gap} s"
-    );
+    assert_unspoiled(6);
 }
