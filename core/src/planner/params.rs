@@ -226,9 +226,8 @@ mod tests {
     use super::*;
     use PlannerParamsError as E;
 
-    fn ok() -> PlannerSettings {
-        PlannerSettings::paper_defaults()
-    }
+    /// Valid settings, the start of every case.
+    const OK: PlannerSettings = PlannerSettings::paper_defaults();
     fn table() -> BrakingTable {
         BrakingTable::new(vec![(0.1, 0.02)]).unwrap()
     }
@@ -262,8 +261,8 @@ mod tests {
 
     #[test]
     fn valid_settings_are_kept_as_given() {
-        let p = new(ok()).unwrap();
-        assert_eq!(p.settings(), ok());
+        let p = new(OK).unwrap();
+        assert_eq!(p.settings(), OK);
         assert_eq!(
             (p.v_max_mps(), p.v_min_mps(), p.dead_time_s()),
             (1.0, 0.1, 0.15)
@@ -276,12 +275,12 @@ mod tests {
     #[test]
     fn speeds_must_be_finite_positive_and_ordered() {
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            let e = new(ok().with_v_max_mps(bad));
+            let e = new(OK.with_v_max_mps(bad));
             assert_eq!(e.map_err(|e| e.to_string()), Err(E::VMax(bad).to_string()));
-            let e = new(ok().with_v_min_mps(bad));
+            let e = new(OK.with_v_min_mps(bad));
             assert_eq!(e.map_err(|e| e.to_string()), Err(E::VMin(bad).to_string()));
         }
-        let equal = ok().with_v_min_mps(1.0);
+        let equal = OK.with_v_min_mps(1.0);
         let rule = E::VMinNotBelowVMax {
             v_min_mps: 1.0,
             v_max_mps: 1.0,
@@ -289,22 +288,22 @@ mod tests {
         assert_eq!(new(equal), Err(rule));
         assert!(rule.to_string().contains("below v_max_mps (1.0)"), "{rule}");
         // just below is fine; a bad v_max hides the relation (it names the cause)
-        assert!(new(ok().with_v_min_mps(0.999_999)).is_ok());
-        let s = ok().with_v_max_mps(-1.0).with_v_min_mps(0.5);
+        assert!(new(OK.with_v_min_mps(0.999_999)).is_ok());
+        let s = OK.with_v_max_mps(-1.0).with_v_min_mps(0.5);
         assert_eq!(s.problems(), vec![E::VMax(-1.0)]);
     }
 
     #[test]
     fn dead_time_is_in_zero_to_two_seconds() {
         for good in [0.0, 1e-9, 0.15, DEAD_TIME_MAX_S] {
-            let p = new(ok().with_dead_time_s(good));
+            let p = new(OK.with_dead_time_s(good));
             assert_eq!(p.map(|p| p.dead_time_s()), Ok(good));
         }
         for bad in [-1e-9, -0.1, 2.000_001, 2.5, f64::INFINITY] {
-            let e = new(ok().with_dead_time_s(bad));
+            let e = new(OK.with_dead_time_s(bad));
             assert_eq!(e, Err(E::DeadTime(bad)));
         }
-        let nan = new(ok().with_dead_time_s(f64::NAN));
+        let nan = new(OK.with_dead_time_s(f64::NAN));
         assert!(matches!(nan, Err(E::DeadTime(v)) if v.is_nan()));
         assert!(E::DeadTime(3.0).to_string().contains("[0, 2] s, got 3.0"));
     }
@@ -312,30 +311,30 @@ mod tests {
     #[test]
     fn braking_table_rope_length_must_be_finite_positive() {
         for bad in [0.0, -4.0, f64::INFINITY] {
-            let e = new(ok().with_braking_table_rope_length_m(bad));
+            let e = new(OK.with_braking_table_rope_length_m(bad));
             assert_eq!(e, Err(E::BrakingTableRopeLength(bad)));
         }
-        assert!(new(ok().with_braking_table_rope_length_m(1e-3)).is_ok());
+        assert!(new(OK.with_braking_table_rope_length_m(1e-3)).is_ok());
     }
 
     #[test]
     fn a_max_is_finite_positive_and_direct_only() {
-        let direct = |a| ok().with_profile(MotionProfile::Direct).with_a_max_mps2(a);
+        let direct = |a| OK.with_profile(MotionProfile::Direct).with_a_max_mps2(a);
         assert_eq!(new(direct(Some(0.4))).unwrap().a_max_mps2(), Some(0.4));
         assert!(new(direct(None)).is_ok());
         for bad in [0.0, -0.4, f64::INFINITY] {
             assert_eq!(new(direct(Some(bad))), Err(E::AMax(bad)));
         }
-        let paper = ok().with_a_max_mps2(Some(0.4));
+        let paper = OK.with_a_max_mps2(Some(0.4));
         assert_eq!(new(paper), Err(E::AMaxWithoutDirect));
         // both rules at once are both reported
-        let both = ok().with_a_max_mps2(Some(-1.0));
+        let both = OK.with_a_max_mps2(Some(-1.0));
         assert_eq!(both.problems(), vec![E::AMax(-1.0), E::AMaxWithoutDirect]);
     }
 
     #[test]
     fn every_broken_rule_is_listed_and_new_returns_the_first() {
-        let s = ok()
+        let s = OK
             .with_v_max_mps(0.5)
             .with_v_min_mps(0.8)
             .with_dead_time_s(3.0)
@@ -355,12 +354,12 @@ mod tests {
             ]
         );
         assert_eq!(new(s), Err(all[0]));
-        assert!(ok().problems().is_empty());
+        assert!(OK.problems().is_empty());
     }
 
     #[test]
     fn with_methods_validate_again() {
-        let p = new(ok()).unwrap();
+        let p = new(OK).unwrap();
         assert_eq!(
             p.clone().with_dead_time_s(0.3).map(|p| p.dead_time_s()),
             Ok(0.3)
@@ -369,8 +368,8 @@ mod tests {
         let other = BrakingTable::new(vec![(0.2, 0.05)]).unwrap();
         let q = p.with_braking_table(other.clone());
         assert_eq!(q.braking_table(), &other);
-        assert_eq!(q.settings(), ok());
-        let direct = ok()
+        assert_eq!(q.settings(), OK);
+        let direct = OK
             .with_profile(MotionProfile::Direct)
             .with_a_max_mps2(Some(0.3));
         let d = q.clone().with_settings(direct).unwrap();
@@ -388,7 +387,7 @@ mod tests {
             p.with_profile(MotionProfile::Paper).unwrap().settings(),
             paper
         );
-        let bad = ok().with_v_max_mps(0.0);
+        let bad = OK.with_v_max_mps(0.0);
         assert_eq!(q.with_settings(bad), Err(E::VMax(0.0)));
     }
 }
