@@ -155,7 +155,7 @@ fn commissioned_config() -> String {
         .map(|v| format!("position_noise_m = {v:?}\n"))
         .unwrap_or_default();
     let mut s = String::from(
-        "# Written by benches/modbus_load.rs: commissioned on PlantParams::default().\n",
+        "# Written by benches/modbus_load: commissioned on PlantParams::default().\n",
     );
     for axis in ["bridge", "trolley"] {
         s += &format!(
