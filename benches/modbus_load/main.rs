@@ -154,9 +154,8 @@ fn commissioned_config() -> String {
         .and_then(|v| v.parse::<f64>().ok())
         .map(|v| format!("position_noise_m = {v:?}\n"))
         .unwrap_or_default();
-    let mut s = String::from(
-        "# Written by benches/modbus_load: commissioned on PlantParams::default().\n",
-    );
+    let mut s =
+        String::from("# Written by benches/modbus_load: commissioned on PlantParams::default().\n");
     for axis in ["bridge", "trolley"] {
         s += &format!(
             "[axes.{axis}]\nv_max = {:?}\nv_min = {:?}\ndead_time_s = {:?}\nbraking_table = [{}]\n\

@@ -4,6 +4,7 @@
 //! dev-dependencies), never in the daemon's or crane-sim's build.
 
 use crate::config::Config;
+use crate::control::axis::Event;
 use crate::control::cycle::{ControlCycle, Diagnostics};
 use crate::planner::MoveRequest;
 use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
@@ -55,6 +56,48 @@ pub fn first_cycle(
     };
     let out = cycle.run(0.0, &inputs, Diagnostics::default(), &mut Vec::new());
     (cycle, inputs, out)
+}
+
+/// A control cycle with the PLC inputs it reads and its last outputs, at a
+/// simulated time: the part every rig that plays the PLC around a
+/// [`ControlCycle`] holds (the rig adds its crane and what it watches).
+pub struct CycleRig {
+    pub cycle: ControlCycle,
+    /// What the PLC wrote, as the next cycle reads it.
+    pub inputs: PlcInputs,
+    /// The last cycle's outputs.
+    pub out: ControllerOutputs,
+    /// Simulated time, s; the rig advances it.
+    pub t_s: f64,
+}
+
+impl CycleRig {
+    /// [`first_cycle`] on `cfg` (every axis at `position_m` with `target_m`), at time 0.
+    pub fn new(cfg: &Config, position_m: f32, target_m: f32) -> Self {
+        let (cycle, inputs, out) = first_cycle(cfg, position_m, target_m);
+        Self {
+            cycle,
+            inputs,
+            out,
+            t_s: 0.0,
+        }
+    }
+
+    /// One cycle at [`Self::t_s`] on [`Self::inputs`]; its events are appended to `events`.
+    pub fn run(&mut self, events: &mut Vec<(usize, Event)>) {
+        self.out = self
+            .cycle
+            .run(self.t_s, &self.inputs, Diagnostics::default(), events);
+    }
+
+    /// The PLC writes `command` with `target_m` for `axis` and the next
+    /// `command_seq` (taken by the next cycle).
+    pub fn write_command(&mut self, axis: usize, command: u16, target_m: f32) {
+        let a = &mut self.inputs.axes[axis];
+        a.command = command;
+        a.target_m = target_m;
+        a.command_seq = a.command_seq.wrapping_add(1);
+    }
 }
 
 /// A test rig that advances in simulated time, one control cycle of `DT_S` a step.

@@ -5,24 +5,33 @@
 
 use crane_core::config::Config;
 use crane_core::control::axis::{command, Event};
-use crane_core::control::cycle::{ControlCycle, Diagnostics};
 use crane_core::planner::learn::LearnedState;
-use crane_core::registers::{ControllerOutputs, PlcInputs};
-use crane_core::test_support::{first_cycle, SimulatedTime};
+use crane_core::test_support::{CycleRig, SimulatedTime};
 use crane_sim::plant::{Plant, PlantParams};
 
 const DT: f64 = 0.01;
 const T: usize = 1; // trolley
 
-/// A PLC + the simulated crane (trolley; the bridge stands still).
+/// A PLC + the simulated crane (trolley; the bridge stands still); the
+/// cycle's inputs, outputs and time through [`CycleRig`], which it derefs to.
 struct Rig {
-    cycle: ControlCycle,
-    inputs: PlcInputs,
-    t: f64,
+    control: CycleRig,
     plant: Plant,
-    out: ControllerOutputs,
     events: Vec<(usize, Event)>,
     laser_stuck: Option<f32>,
+}
+
+impl std::ops::Deref for Rig {
+    type Target = CycleRig;
+    fn deref(&self) -> &CycleRig {
+        &self.control
+    }
+}
+
+impl std::ops::DerefMut for Rig {
+    fn deref_mut(&mut self) -> &mut CycleRig {
+        &mut self.control
+    }
 }
 
 impl Rig {
@@ -35,13 +44,9 @@ impl Rig {
             ..PlantParams::default()
         })
         .unwrap();
-        let (cycle, inputs, out) = first_cycle(cfg, 1.0, 1.0);
         let mut rig = Rig {
-            cycle,
-            inputs,
-            t: 0.0,
+            control: CycleRig::new(cfg, 1.0, 1.0),
             plant,
-            out,
             events: Vec::new(),
             laser_stuck: None,
         };
@@ -50,10 +55,7 @@ impl Rig {
     }
 
     fn command(&mut self, cmd: u16, target_m: f32) {
-        let a = &mut self.inputs.axes[T];
-        a.command = cmd;
-        a.target_m = target_m;
-        a.command_seq = a.command_seq.wrapping_add(1);
+        self.write_command(T, cmd, target_m);
         self.step();
     }
 
@@ -83,19 +85,16 @@ impl SimulatedTime for Rig {
     const DT_S: f64 = DT;
 
     fn step(&mut self) {
-        self.t += DT;
+        self.control.t_s += DT;
         self.plant
-            .step(DT, f64::from(self.out.axes[T].speed_ref_mps));
-        self.inputs.heartbeat = self.inputs.heartbeat.wrapping_add(1);
-        self.inputs.axes[T].position_m = self
+            .step(DT, f64::from(self.control.out.axes[T].speed_ref_mps));
+        let laser_m = self
             .laser_stuck
             .unwrap_or(self.plant.laser_position_m() as f32);
-        self.out = self.cycle.run(
-            self.t,
-            &self.inputs,
-            Diagnostics::default(),
-            &mut self.events,
-        );
+        let inputs = &mut self.control.inputs;
+        inputs.heartbeat = inputs.heartbeat.wrapping_add(1);
+        inputs.axes[T].position_m = laser_m;
+        self.control.run(&mut self.events);
     }
 }
 
@@ -305,7 +304,7 @@ fn first_moves_learning_the_delay(link: Link) -> usize {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut rig = Rig::new(&Config::default());
         let mut queue: std::collections::VecDeque<(f64, f32)> = Default::default();
-        let mut next_sample = rig.t + 0.0037;
+        let mut next_sample = rig.t_s + 0.0037;
         let mut seen = rig.plant.laser_position_m() as f32;
         let mut drive_ref = 0.0;
         let rand =
@@ -320,16 +319,16 @@ fn first_moves_learning_the_delay(link: Link) -> usize {
                     f64::from(rig.out.axes[T].speed_ref_mps)
                 };
                 rig.plant.step(0.001, r);
-                rig.t += 0.001;
-                if rig.t >= next_sample {
+                rig.t_s += 0.001;
+                if rig.t_s >= next_sample {
                     next_sample += 0.01 * (1.0 + link.drift) + rand(&mut rng, link.cycle_jitter_s);
                     drive_ref = f64::from(rig.out.axes[T].speed_ref_mps);
                     let lat = link.latency_s + rand(&mut rng, link.jitter_s);
-                    queue.push_back((rig.t + lat, rig.plant.laser_position_m() as f32));
+                    queue.push_back((rig.t_s + lat, rig.plant.laser_position_m() as f32));
                 }
             }
             while let Some(&(ta, v)) = queue.front() {
-                if ta > rig.t {
+                if ta > rig.t_s {
                     break;
                 }
                 seen = v;
@@ -337,9 +336,7 @@ fn first_moves_learning_the_delay(link: Link) -> usize {
             }
             rig.inputs.heartbeat = rig.inputs.heartbeat.wrapping_add(1);
             rig.inputs.axes[T].position_m = seen;
-            rig.out = rig
-                .cycle
-                .run(rig.t, &rig.inputs, Diagnostics::default(), &mut rig.events);
+            rig.control.run(&mut rig.events);
         }
         let o = rig.out.axes[T];
         eprintln!(
