@@ -7,7 +7,7 @@ use crate::config::Config;
 use crate::control::axis::Event;
 use crate::control::cycle::{ControlCycle, Diagnostics};
 use crate::planner::MoveRequest;
-use crate::registers::{AxisInputs, ControllerOutputs, PlcInputs};
+use crate::registers::{AxisInputs, AxisOutputs, ControllerOutputs, PlcInputs};
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 
 /// A property test's runner settings: `cases` cases from the fixed `seed` (the
@@ -97,6 +97,93 @@ impl CycleRig {
         a.command = command;
         a.target_m = target_m;
         a.command_seq = a.command_seq.wrapping_add(1);
+    }
+}
+
+/// A [`CycleRig`] whose axis `axis` is kinematic: its position integrates the
+/// speed reference (times `sign`: −1 is a drive wired with the wrong sign) and
+/// is written as the laser position every cycle; the PLC's heartbeat counts
+/// while `heartbeat` is set. Keeps the largest reference step and the span of
+/// positions. Steps of 10 ms ([`SimulatedTime`]); derefs to its [`CycleRig`].
+pub struct KinematicAxis {
+    pub control: CycleRig,
+    /// The axis that moves (the others stand where they started).
+    pub axis: usize,
+    /// Its true position, m.
+    pub x_m: f64,
+    /// +1 healthy, −1 the drive's sign wired wrong.
+    pub sign: f64,
+    /// Whether the PLC counts its heartbeat up each cycle.
+    pub heartbeat: bool,
+    /// Largest speed-reference change between two cycles seen, m/s.
+    pub max_step_mps: f64,
+    /// Smallest and largest position seen, m.
+    pub min_x_m: f64,
+    pub max_x_m: f64,
+}
+
+impl KinematicAxis {
+    /// On `cfg` with `axis` at `x_m` (every axis's target 0) and a drive of
+    /// `sign`, after 0.1 s of cycles.
+    pub fn new(cfg: &Config, axis: usize, x_m: f64, sign: f64) -> Self {
+        let mut r = Self {
+            control: CycleRig::new(cfg, x_m as f32, 0.0),
+            axis,
+            x_m,
+            sign,
+            heartbeat: true,
+            max_step_mps: 0.0,
+            min_x_m: x_m,
+            max_x_m: x_m,
+        };
+        r.run_for(0.1);
+        r
+    }
+
+    /// The axis's outputs of the last cycle.
+    pub fn o(&self) -> AxisOutputs {
+        self.control.out.axes[self.axis]
+    }
+
+    /// The PLC writes `command` for the axis (its target as it stands) and
+    /// the next `command_seq`; one cycle.
+    pub fn command(&mut self, command: u16) {
+        let target_m = self.control.inputs.axes[self.axis].target_m;
+        self.control.write_command(self.axis, command, target_m);
+        self.step();
+    }
+}
+
+impl SimulatedTime for KinematicAxis {
+    const DT_S: f64 = 0.01;
+
+    fn step(&mut self) {
+        let c = &mut self.control;
+        c.t_s += Self::DT_S;
+        if self.heartbeat {
+            c.inputs.heartbeat = c.inputs.heartbeat.wrapping_add(1);
+        }
+        c.inputs.axes[self.axis].position_m = self.x_m as f32;
+        let before = c.out.axes[self.axis].speed_ref_mps;
+        c.run(&mut Vec::new());
+        let r = f64::from(c.out.axes[self.axis].speed_ref_mps);
+        self.max_step_mps = self.max_step_mps.max((r - f64::from(before)).abs());
+        self.x_m += self.sign * r * Self::DT_S;
+        self.min_x_m = self.min_x_m.min(self.x_m);
+        self.max_x_m = self.max_x_m.max(self.x_m);
+    }
+}
+
+impl std::ops::Deref for KinematicAxis {
+    type Target = CycleRig;
+    fn deref(&self) -> &CycleRig {
+        &self.control
+    }
+}
+
+impl std::ops::DerefMut for KinematicAxis {
+    fn deref_mut(&mut self) -> &mut CycleRig {
+        &mut self.control
     }
 }
 

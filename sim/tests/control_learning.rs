@@ -12,26 +12,13 @@ use crane_sim::plant::{Plant, PlantParams};
 const DT: f64 = 0.01;
 const T: usize = 1; // trolley
 
-/// A PLC + the simulated crane (trolley; the bridge stands still); the
-/// cycle's inputs, outputs and time through [`CycleRig`], which it derefs to.
+/// A PLC + the simulated crane (trolley; the bridge stands still) around the
+/// control cycle ([`CycleRig`]).
 struct Rig {
     control: CycleRig,
     plant: Plant,
     events: Vec<(usize, Event)>,
     laser_stuck: Option<f32>,
-}
-
-impl std::ops::Deref for Rig {
-    type Target = CycleRig;
-    fn deref(&self) -> &CycleRig {
-        &self.control
-    }
-}
-
-impl std::ops::DerefMut for Rig {
-    fn deref_mut(&mut self) -> &mut CycleRig {
-        &mut self.control
-    }
 }
 
 impl Rig {
@@ -55,16 +42,16 @@ impl Rig {
     }
 
     fn command(&mut self, cmd: u16, target_m: f32) {
-        self.write_command(T, cmd, target_m);
+        self.control.write_command(T, cmd, target_m);
         self.step();
     }
 
     /// Move and wait until arrived plus the standstill watch (3 s).
     fn move_to(&mut self, target_m: f32) {
         self.command(command::MOVE, target_m);
-        assert_eq!(self.out.axes[T].command_result, 0);
+        assert_eq!(self.control.out.axes[T].command_result, 0);
         assert!(
-            self.run_until(60.0, |r| r.out.axes[T].stage == 6),
+            self.run_until(60.0, |r| r.control.out.axes[T].stage == 6),
             "arrives"
         );
         self.run_for(3.0);
@@ -101,7 +88,7 @@ impl SimulatedTime for Rig {
 #[test]
 fn registers_show_the_config_until_something_is_learned() {
     let rig = Rig::new(&Config::default());
-    for a in &rig.out.axes {
+    for a in &rig.control.out.axes {
         assert_eq!(a.learned_delay_s, 0.15);
         assert_eq!(a.learned_speed_ratio, 1.0);
         assert_eq!(a.learned_moves, 0);
@@ -115,7 +102,7 @@ fn a_completed_move_teaches_once_and_the_registers_follow() {
     let lessons = rig.lessons();
     assert_eq!(lessons.len(), 1, "one lesson per move: {:?}", rig.events);
     assert_eq!(lessons[0].moves, 1);
-    let o = rig.out.axes[T];
+    let o = rig.control.out.axes[T];
     assert_eq!(o.learned_moves, 1);
     // 0.15 s dead time + 0.05 s lag (+ the sampling of a 10 ms cycle).
     assert!(
@@ -131,36 +118,36 @@ fn a_completed_move_teaches_once_and_the_registers_follow() {
     // The persisted snapshot is what the planner now uses.
     assert_eq!(
         lessons[0],
-        rig.cycle.axes()[T].learned_state(),
+        rig.control.cycle.axes()[T].learned_state(),
         "the event carries the state to persist"
     );
     // The bridge never moved and learned nothing.
-    assert_eq!(rig.out.axes[0].learned_moves, 0);
+    assert_eq!(rig.control.out.axes[0].learned_moves, 0);
 }
 
 #[test]
 fn command_4_is_refused_while_moving_and_forgets_at_standstill() {
     let mut rig = Rig::new(&Config::default());
     rig.move_to(9.0);
-    assert_eq!(rig.out.axes[T].learned_moves, 1);
+    assert_eq!(rig.control.out.axes[T].learned_moves, 1);
     rig.command(command::MOVE, 3.0);
     rig.run_for(2.0);
-    let stage = rig.out.axes[T].stage;
+    let stage = rig.control.out.axes[T].stage;
     rig.command(command::FORGET, 3.0);
-    let o = rig.out.axes[T];
+    let o = rig.control.out.axes[T];
     assert_eq!(o.command_result, 6, "refused while moving");
     assert_eq!(o.fault, 0, "a refusal never latches while moving");
     assert_eq!(o.stage, stage, "the move goes on");
     assert_eq!(o.learned_moves, 1, "nothing forgotten");
-    assert!(rig.run_until(60.0, |r| r.out.axes[T].stage == 6));
+    assert!(rig.run_until(60.0, |r| r.control.out.axes[T].stage == 6));
     rig.run_for(3.0);
     assert_eq!(
-        rig.out.axes[T].learned_moves, 1,
+        rig.control.out.axes[T].learned_moves, 1,
         "the move with a refused command in it did not teach"
     );
     rig.events.clear();
     rig.command(command::FORGET, 3.0);
-    let o = rig.out.axes[T];
+    let o = rig.control.out.axes[T];
     assert_eq!((o.command_result, o.fault), (0, 0));
     assert_eq!(o.learned_moves, 0);
     assert_eq!(o.learned_delay_s, 0.15);
@@ -188,11 +175,11 @@ fn a_target_changed_mid_move_does_not_teach() {
     rig.run_for(3.0);
     // The PLC writes a new target without a new command_seq: not taken, but
     // the move no longer goes where the PLC wants.
-    rig.inputs.axes[T].target_m = 6.0;
-    assert!(rig.run_until(60.0, |r| r.out.axes[T].stage == 6));
+    rig.control.inputs.axes[T].target_m = 6.0;
+    assert!(rig.run_until(60.0, |r| r.control.out.axes[T].stage == 6));
     rig.run_for(3.0);
     assert!(rig.lessons().is_empty(), "{:?}", rig.events);
-    assert_eq!(rig.out.axes[T].learned_moves, 0);
+    assert_eq!(rig.control.out.axes[T].learned_moves, 0);
 }
 
 #[test]
@@ -203,8 +190,11 @@ fn a_laser_stuck_briefly_does_not_fault_but_does_not_teach() {
     rig.laser_stuck = Some(rig.plant.laser_position_m() as f32);
     rig.run_for(0.4);
     rig.laser_stuck = None;
-    assert!(rig.run_until(60.0, |r| r.out.axes[T].stage == 6));
-    assert_eq!(rig.out.axes[T].fault, 0, "shorter than the fault-3 timeout");
+    assert!(rig.run_until(60.0, |r| r.control.out.axes[T].stage == 6));
+    assert_eq!(
+        rig.control.out.axes[T].fault, 0,
+        "shorter than the fault-3 timeout"
+    );
     rig.run_for(3.0);
     assert!(rig.lessons().is_empty(), "{:?}", rig.events);
 }
@@ -216,7 +206,7 @@ fn learning_disabled_keeps_the_configured_values() {
     let mut rig = Rig::new(&cfg);
     rig.move_to(9.0);
     assert!(rig.lessons().is_empty());
-    let o = rig.out.axes[T];
+    let o = rig.control.out.axes[T];
     assert_eq!((o.learned_delay_s, o.learned_moves), (0.15, 0));
     // The within-move slip estimate predates learning and stays on.
     assert!((0.95..=1.0).contains(&o.learned_speed_ratio));
@@ -231,9 +221,9 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
         braking: None,
         moves: 4,
     };
-    rig.cycle.restore_learned(T, good).unwrap();
+    rig.control.cycle.restore_learned(T, good).unwrap();
     rig.step();
-    let o = rig.out.axes[T];
+    let o = rig.control.out.axes[T];
     assert_eq!(o.learned_delay_s, 0.2);
     assert_eq!(o.learned_moves, 4);
     let bad = LearnedState {
@@ -242,8 +232,9 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
         braking: None,
         moves: 9,
     };
-    assert!(rig.cycle.restore_learned(0, bad).is_err());
+    assert!(rig.control.cycle.restore_learned(0, bad).is_err());
     assert!(rig
+        .control
         .cycle
         .restore_learned(
             7,
@@ -256,8 +247,8 @@ fn a_restored_state_is_published_and_an_implausible_one_refused_whole() {
         )
         .is_err());
     rig.step();
-    assert_eq!(rig.out.axes[0].learned_moves, 0, "refused whole");
-    assert_eq!(rig.out.axes[0].learned_delay_s, 0.15);
+    assert_eq!(rig.control.out.axes[0].learned_moves, 0, "refused whole");
+    assert_eq!(rig.control.out.axes[0].learned_delay_s, 0.15);
 }
 
 /// How the laser value travels PLC → daemon in the link tests.
@@ -304,7 +295,7 @@ fn first_moves_learning_the_delay(link: Link) -> usize {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut rig = Rig::new(&Config::default());
         let mut queue: std::collections::VecDeque<(f64, f32)> = Default::default();
-        let mut next_sample = rig.t_s + 0.0037;
+        let mut next_sample = rig.control.t_s + 0.0037;
         let mut seen = rig.plant.laser_position_m() as f32;
         let mut drive_ref = 0.0;
         let rand =
@@ -316,29 +307,29 @@ fn first_moves_learning_the_delay(link: Link) -> usize {
                 let r = if link.hold_ref {
                     drive_ref
                 } else {
-                    f64::from(rig.out.axes[T].speed_ref_mps)
+                    f64::from(rig.control.out.axes[T].speed_ref_mps)
                 };
                 rig.plant.step(0.001, r);
-                rig.t_s += 0.001;
-                if rig.t_s >= next_sample {
+                rig.control.t_s += 0.001;
+                if rig.control.t_s >= next_sample {
                     next_sample += 0.01 * (1.0 + link.drift) + rand(&mut rng, link.cycle_jitter_s);
-                    drive_ref = f64::from(rig.out.axes[T].speed_ref_mps);
+                    drive_ref = f64::from(rig.control.out.axes[T].speed_ref_mps);
                     let lat = link.latency_s + rand(&mut rng, link.jitter_s);
-                    queue.push_back((rig.t_s + lat, rig.plant.laser_position_m() as f32));
+                    queue.push_back((rig.control.t_s + lat, rig.plant.laser_position_m() as f32));
                 }
             }
             while let Some(&(ta, v)) = queue.front() {
-                if ta > rig.t_s {
+                if ta > rig.control.t_s {
                     break;
                 }
                 seen = v;
                 queue.pop_front();
             }
-            rig.inputs.heartbeat = rig.inputs.heartbeat.wrapping_add(1);
-            rig.inputs.axes[T].position_m = seen;
+            rig.control.inputs.heartbeat = rig.control.inputs.heartbeat.wrapping_add(1);
+            rig.control.inputs.axes[T].position_m = seen;
             rig.control.run(&mut rig.events);
         }
-        let o = rig.out.axes[T];
+        let o = rig.control.out.axes[T];
         eprintln!(
             "seed {seed}: stage {} delay {:.3} moves {}",
             o.stage, o.learned_delay_s, o.learned_moves
