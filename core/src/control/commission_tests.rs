@@ -14,6 +14,14 @@ fn rig(cfg: &Config, x: f64, sign: f64) -> KinematicAxis {
     KinematicAxis::new(cfg, T, x, sign)
 }
 
+/// The default config's healthy trolley at 5 m, `s` seconds into command 7.
+fn commissioning_for(s: f64) -> KinematicAxis {
+    let mut r = rig(&Config::default(), 5.0, 1.0);
+    r.command(command::COMMISSION);
+    r.run_for(s);
+    r
+}
+
 /// The trolley's commissioning state.
 fn state(r: &KinematicAxis) -> CommissionState {
     r.cycle.axes()[T].commission_status().state.clone()
@@ -105,10 +113,7 @@ fn command_7_is_refused_without_room_in_manual_mode_and_while_moving() {
 
 #[test]
 fn command_2_aborts_with_a_ramp_and_a_move_meanwhile_is_refused() {
-    let cfg = Config::default();
-    let mut r = rig(&cfg, 5.0, 1.0);
-    r.command(command::COMMISSION);
-    r.run_for(8.0);
+    let mut r = commissioning_for(8.0);
     assert_eq!(r.o().stage, COMMISSIONING);
     r.inputs.axes[T].target_m = 9.0;
     r.command(command::MOVE);
@@ -131,10 +136,7 @@ fn command_2_aborts_with_a_ramp_and_a_move_meanwhile_is_refused() {
 
 #[test]
 fn heartbeat_loss_mid_run_is_fault_1_with_a_ramp() {
-    let cfg = Config::default();
-    let mut r = rig(&cfg, 5.0, 1.0);
-    r.command(command::COMMISSION);
-    r.run_for(6.0);
+    let mut r = commissioning_for(6.0);
     r.heartbeat = false;
     assert!(r.run_until(2.0, |r| r.o().fault != 0));
     assert_eq!(r.o().fault, FaultCode::HeartbeatLost.code());
