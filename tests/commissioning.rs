@@ -8,11 +8,9 @@
 //! `crane-planner commission` follows the run over the console meanwhile. The
 //! scenario is `sim/scenarios/guided_commissioning.toml`.
 
-use crane_testkit::console;
-
 use std::process::{Command, Stdio};
 
-use console::Daemon;
+use crane_testkit::console::Daemon;
 use crane_testkit::sim::{axis, describe, f, run_with_args, scenario, u};
 
 /// This build's daemon (and crane-sim beside it).

@@ -6,13 +6,11 @@
 //! Needs Debian's `chromium` (.ci/run installs it). Without it the test fails
 //! when `CI` is set and is skipped (with a note) otherwise.
 
-use crane_testkit::console;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use console::{commissioned_config, Daemon};
+use crane_testkit::console::{commissioned_config, Daemon};
 use crane_testkit::sim::run_connected;
 
 /// This build's daemon (and crane-sim beside it).

@@ -3,13 +3,11 @@
 //! `crane-sim` over Modbus/TCP in real time (~20 s), then `/metrics` parsed
 //! with a Prometheus text-format parser, `/api/moves` and the move's CSV.
 
-use crane_testkit::console;
-
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use console::{commissioned_config, request, Daemon};
+use crane_testkit::console::{commissioned_config, request, Daemon};
 use crane_testkit::sim::{axis, run_connected};
 use prometheus_parse::{Scrape, Value};
 

@@ -4,13 +4,12 @@
 //! name. The real daemon with the embedded default config (`paper`) and with
 //! the trolley on `direct`; an ideal crane played by `daemon::rig`.
 
-use crane_testkit::console;
 use crane_testkit::daemon;
 
 use std::time::{Duration, Instant};
 
-use console::Daemon;
 use crane_core::contract::Stage;
+use crane_testkit::console::Daemon;
 use crane_testkit::rig::{Rig, TROLLEY};
 
 /// This build's daemon (and crane-sim beside it).

@@ -2,11 +2,10 @@
 //! Modbus/TCP on loopback: register map, exceptions, the command handshake, a
 //! move, faults with a controlled stop, shutdown, and config refusal.
 
-use crane_testkit::daemon;
-
 use std::time::{Duration, Instant};
 
-use daemon::{f32_words, rt, words_f32, Daemon, Map, Plc};
+use crane_testkit::daemon;
+use crane_testkit::daemon::{f32_words, rt, words_f32, Daemon, Map, Plc};
 use tokio_modbus::prelude::*;
 
 /// This build's daemon (and crane-sim beside it).

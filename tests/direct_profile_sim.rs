@@ -6,7 +6,7 @@
 use serde_json::Value;
 
 use crane_testkit::sim;
-use sim::{axis, f, run_json, scenario};
+use crane_testkit::sim::{axis, f, run_json, scenario};
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

@@ -11,7 +11,7 @@
 use serde_json::Value;
 
 use crane_testkit::sim;
-use sim::{axis, f, u};
+use crane_testkit::sim::{axis, f, u};
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

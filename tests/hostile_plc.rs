@@ -7,13 +7,12 @@
 //! Figures (detection time, stop distance) are printed with `--nocapture`;
 //! docs/RELIABILITY.md records them.
 
-use crane_testkit::daemon;
-
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
+use crane_testkit::daemon;
+use crane_testkit::daemon::{f32_words, rt, Daemon};
 use crane_testkit::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
-use daemon::{f32_words, rt, Daemon};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_modbus::prelude::*;
 

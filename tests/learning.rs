@@ -8,16 +8,14 @@
 //! - a changed braking table discards that axis's state, the others stay;
 //! - command 4 (crane-sim scenario `learn_forget`).
 
-use crane_testkit::daemon;
-
 use std::time::{Duration, Instant};
 
-use daemon::{rt, Daemon, Plc};
+use crane_testkit::daemon::{rt, Daemon, Plc};
+use crane_testkit::sim;
 use serde_json::Value;
 use tokio_modbus::client::Writer as _;
 
-use crane_testkit::sim;
-use sim::{f as num, scenario};
+use crane_testkit::sim::{f as num, scenario};
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

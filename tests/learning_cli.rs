@@ -6,15 +6,13 @@
 //! `reset` is refused while a daemon holds the directory, and forgets once
 //! none does.
 
-use crane_testkit::daemon;
-
 use std::process::Command;
 
-use daemon::Daemon;
+use crane_testkit::daemon::Daemon;
+use crane_testkit::sim;
 use serde_json::Value;
 
-use crane_testkit::sim;
-use sim::f as num;
+use crane_testkit::sim::f as num;
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

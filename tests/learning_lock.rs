@@ -2,12 +2,10 @@
 //! The second refuses within 5 s, naming the directory and the first's PID;
 //! the first goes on serving Modbus and cycling.
 
-use crane_testkit::daemon;
-
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use daemon::{assert_control_cycles_run, Daemon};
+use crane_testkit::daemon::{assert_control_cycles_run, Daemon};
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

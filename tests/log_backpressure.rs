@@ -3,15 +3,14 @@
 //! go through a non-blocking writer (src/main.rs), so a full pipe drops log lines,
 //! never control cycles.
 
-use crane_testkit::daemon;
-
 use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, TcpStream};
 use std::process::{ChildStderr, Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use daemon::Plc;
+use crane_testkit::daemon;
+use crane_testkit::daemon::Plc;
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

@@ -4,10 +4,9 @@
 //! soft limit, a mode change while moving, heartbeat loss. Sway figures on the
 //! simulated crane come from crane-sim (tests/sim_scenarios.rs, docs/RESULTS.md).
 
-use crane_testkit::daemon;
-
 use std::time::{Duration, Instant};
 
+use crane_testkit::daemon;
 use crane_testkit::rig::{with_rig, Rig, MAX_RAMP_STEP_MPS, TROLLEY};
 use tokio_modbus::prelude::Writer;
 

@@ -5,13 +5,12 @@
 //! failed request panics the rig), its heartbeat stays alive, no axis faults,
 //! and the move arrives.
 
-use crane_testkit::daemon;
-
 use std::net::{IpAddr, SocketAddr};
 use std::time::{Duration, Instant};
 
+use crane_testkit::daemon;
+use crane_testkit::daemon::Daemon;
 use crane_testkit::rig::{modbus_from, Rig, STATUS_PLC_ALIVE, TROLLEY};
-use daemon::Daemon;
 use tokio_modbus::prelude::*;
 
 /// This build's daemon (and crane-sim beside it).

@@ -2,11 +2,10 @@
 //! machine grants or refuses, the daemon starts, logs one line per request, and
 //! its control cycle runs.
 
-use crane_testkit::daemon;
-
 use std::time::Duration;
 
-use daemon::Daemon;
+use crane_testkit::daemon;
+use crane_testkit::daemon::Daemon;
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

@@ -6,8 +6,7 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
-use crane_testkit::sim;
-use sim::{describe, scenario};
+use crane_testkit::sim::{describe, scenario};
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

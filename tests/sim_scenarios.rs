@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use serde_json::Value;
 
 use crane_testkit::sim;
-use sim::{axis, describe, f, run_json, scenario, u};
+use crane_testkit::sim::{axis, describe, f, run_json, scenario, u};
 
 /// This build's daemon (and crane-sim beside it).
 const BIN: crane_testkit::Bin = crane_testkit::bin!();

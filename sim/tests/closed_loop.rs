@@ -8,10 +8,9 @@ use crane_sim::plant::commissioning::measure_braking_table;
 use crane_sim::plant::PlantParams;
 use crane_sim::runner::{PlcLink, RunOptions};
 
-use closed_loop::{drive, jittered, one_move, planner_with_table, run_with};
 use crane_testkit::closed_loop;
-use crane_testkit::envelope;
-use envelope::{envelope, print_envelope, worse};
+use crane_testkit::closed_loop::{drive, jittered, one_move, planner_with_table, run_with};
+use crane_testkit::envelope::{envelope, print_envelope, worse};
 
 /// Drive variants spanning the brief: (dead time s, lag s, slip fraction, seed).
 const DRIVES: [(f64, f64, f64, u64); 3] = [

@@ -5,8 +5,8 @@ use crane_core::planner::{MotionProfile, Planner, PlannerParams};
 use crane_sim::plant::PlantParams;
 use crane_sim::runner::RunResult;
 
-use closed_loop::{drive, one_move};
 use crane_testkit::closed_loop;
+use crane_testkit::closed_loop::{drive, one_move};
 
 /// (dead time s, lag s, slip fraction, seed): the closed-loop grid's drives and
 /// issue 10's crane (0.15 + 0.05 s, 1.5 %).

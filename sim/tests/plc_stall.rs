@@ -11,8 +11,7 @@ use crane_core::planner::{MotionProfile, Planner};
 use crane_sim::plant::PlantParams;
 use crane_sim::runner::{PlcLink, PlcStall, RunOptions};
 
-use closed_loop::{drive, jittered, run_with, table_params};
-use crane_testkit::closed_loop;
+use crane_testkit::closed_loop::{drive, jittered, run_with, table_params};
 
 /// What one first move showed.
 #[derive(Debug)]

@@ -9,8 +9,7 @@
 use crane_core::planner::{MotionProfile, Planner};
 use crane_sim::plant::PlantParams;
 
-use closed_loop::{commission, one_move};
-use crane_testkit::closed_loop;
+use crane_testkit::closed_loop::{commission, one_move};
 
 /// The final errors of first moves 2.46 m → 2.46 + d at each (rope, d) and seeds 1–4
 /// on the default plant with `slip`, each by a planner freshly commissioned on it.
