@@ -22,6 +22,7 @@ pub const STATUS_PLC_ALIVE: u16 = crane_core::contract::status::PLC_ALIVE;
 pub const AXES: [&str; 2] = ["bridge", "trolley"];
 /// The trolley's index in [`AXES`].
 pub const TROLLEY: usize = 1;
+
 /// A TCP connection to `addr` from `local` (any port); Linux routes all of
 /// 127/8 to loopback, so 127.0.0.2 is a second "host".
 pub async fn connect_from(
@@ -39,7 +40,7 @@ pub async fn modbus_from(local: IpAddr, addr: SocketAddr) -> std::io::Result<Con
     Ok(tokio_modbus::client::tcp::attach_slave(s, Slave(255)))
 }
 
-/// A test against the daemon started with `args`: a [`Rig`] from 127.0.0.1
+/// A test against `bin` started with `args`: a [`Rig`] from 127.0.0.1
 /// (after its 10 cycles) runs `test`. Returns the daemon (for its log); it
 /// stops when dropped.
 pub fn with_rig(bin: Bin, args: &[&str], test: impl AsyncFnOnce(&mut Rig)) -> Daemon {
