@@ -109,44 +109,87 @@ fn speeds() -> impl Strategy<Value = (f64, f64)> {
     (0.3f64..2.0, 0.05f64..0.4).prop_map(|(v_max, f)| (v_max, (f * v_max).max(0.03)))
 }
 
+/// [`drive`] `p` to the end: it arrives (stage 6) within `tol_m` of `target`. The
+/// kinematic drive has no delay, so a configured τ only moves switches: the
+/// stop stays within the dead-time compensation (`tol_m` = v_max·τ + 5 mm).
+fn arrives_near(
+    p: &mut Planner,
+    v_min: f64,
+    jitter: &[f64],
+    limit_s: f64,
+    target: f64,
+    tol_m: f64,
+) -> Result<(), TestCaseError> {
+    let (stage, t, x) = drive(p, v_min, 10.0, jitter, limit_s, None);
+    prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
+    prop_assert!(
+        (x - target).abs() <= tol_m,
+        "stopped at {} for {}",
+        x,
+        target
+    );
+    Ok(())
+}
+
+/// [`drive_with_stop`] `p` with the stop at `stop_fraction` of the move: it
+/// comes to rest (idle, or arrived if the stop came late) by finishing a
+/// stage-1 ramp (`t1_s`) plus one period down, or a creep period plus brake.
+/// Where it stopped, m.
+fn stops_in_time(
+    p: &mut Planner,
+    v_min: f64,
+    jitter: &[f64],
+    limit_s: f64,
+    stop_fraction: f64,
+    t1_s: f64,
+) -> Result<f64, TestCaseError> {
+    let (stage, t, x, stop_at) = drive_with_stop(p, v_min, jitter, limit_s, stop_fraction);
+    prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
+    prop_assert!(
+        t <= stop_at + 2.0 * t1_s + 0.1,
+        "stopped at {} after stop at {}",
+        t,
+        stop_at
+    );
+    Ok(x)
+}
+
+/// A move: distance in `d`, direction, rope in `rope`, (v_max, v_min), dead time.
+fn a_move(
+    d: std::ops::Range<f64>,
+    rope: std::ops::Range<f64>,
+) -> impl Strategy<Value = (f64, bool, f64, (f64, f64), f64)> {
+    (d, prop::bool::ANY, rope, speeds(), 0.0f64..0.3)
+}
+
+/// The control cycles' lengths, s (cycled through).
+fn jitters() -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec(0.005f64..0.015, 16)
+}
+
 proptest! {
     #![proptest_config(proptest_config(48, SEED))]
 
     #[test]
     fn every_move_arrives_with_ramps_only(
-        d in 0.05f64..40.0,
-        dir in prop::bool::ANY,
-        rope in 1.0f64..15.0,
-        (v_max, v_min) in speeds(),
-        tau in 0.0f64..0.3,
-        jitter in prop::collection::vec(0.005f64..0.015, 16),
+        (d, dir, rope, (v_max, v_min), tau) in a_move(0.05f64..40.0, 1.0f64..15.0),
+        jitter in jitters(),
     ) {
         let mut p = Planner::new(params(v_max, v_min, tau));
         let (target, _, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
-        let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, None);
-        prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
-        // The kinematic drive has no delay, so a configured τ only moves switches:
-        // the stop stays within the dead-time compensation.
-        prop_assert!((x - target).abs() <= v_max * tau + 0.005, "stopped at {} for {}", x, target);
+        arrives_near(&mut p, v_min, &jitter, limit, target, v_max * tau + 0.005)?;
     }
 
     #[test]
     fn stop_from_anywhere_reaches_idle_with_ramps_only(
-        d in 0.05f64..40.0,
-        dir in prop::bool::ANY,
-        rope in 1.0f64..15.0,
-        (v_max, v_min) in speeds(),
-        tau in 0.0f64..0.3,
+        (d, dir, rope, (v_max, v_min), tau) in a_move(0.05f64..40.0, 1.0f64..15.0),
         stop_fraction in 0.0f64..1.0,
-        jitter in prop::collection::vec(0.005f64..0.015, 16),
+        jitter in jitters(),
     ) {
         let mut p = Planner::new(params(v_max, v_min, tau));
         let (_, t1, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
         // Stop somewhere inside the move.
-        let (stage, t, _, stop_at) = drive_with_stop(&mut p, v_min, &jitter, limit, stop_fraction);
-        prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
-        // Finishing a stage-1 ramp plus one period down, or a creep period plus brake.
-        prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
+        stops_in_time(&mut p, v_min, &jitter, limit, stop_fraction, t1)?;
     }
 }
 
@@ -191,7 +234,7 @@ proptest! {
         configured_delay_s in 0.0f64..0.3,
         rope in 1.0f64..12.0,
         plan in prop::collection::vec((0.2f64..20.0, between(), prop::option::of(0.1f64..1.0)), 4),
-        jitter in prop::collection::vec(0.005f64..0.015, 16),
+        jitter in jitters(),
     ) {
         let mut p = Planner::new(params(1.0, 0.1, configured_delay_s));
         let (mut t, mut x) = (0.0f64, 1.0f64);
@@ -286,39 +329,27 @@ proptest! {
 
     #[test]
     fn direct_moves_arrive_with_ramps_only(
-        d in 0.001f64..40.0,
-        dir in prop::bool::ANY,
-        rope in 0.5f64..15.0,
-        (v_max, v_min) in speeds(),
-        tau in 0.0f64..0.3,
+        (d, dir, rope, (v_max, v_min), tau) in a_move(0.001f64..40.0, 0.5f64..15.0),
         a_max in prop::option::of(0.05f64..2.0),
-        jitter in prop::collection::vec(0.005f64..0.015, 16),
+        jitter in jitters(),
     ) {
         let mut p = Planner::new(direct_params(v_max, v_min, tau, a_max));
         let (target, _, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
         if let Some(a) = a_max {
             prop_assert!(p.max_accel_mps2() <= a + 1e-12);
         }
-        let (stage, t, x) = drive(&mut p, v_min, 10.0, &jitter, limit, None);
-        prop_assert_eq!(stage, Stage::Arrived, "after {} s", t);
-        prop_assert!((x - target).abs() <= v_max * tau + 0.005, "stopped at {} for {}", x, target);
+        arrives_near(&mut p, v_min, &jitter, limit, target, v_max * tau + 0.005)?;
     }
 
     #[test]
     fn direct_stop_from_anywhere_reaches_idle_short_of_the_target(
-        d in 0.01f64..40.0,
-        dir in prop::bool::ANY,
-        rope in 0.5f64..15.0,
-        (v_max, v_min) in speeds(),
-        tau in 0.0f64..0.3,
+        (d, dir, rope, (v_max, v_min), tau) in a_move(0.01f64..40.0, 0.5f64..15.0),
         stop_fraction in 0.0f64..1.0,
-        jitter in prop::collection::vec(0.005f64..0.015, 16),
+        jitter in jitters(),
     ) {
         let mut p = Planner::new(direct_params(v_max, v_min, tau, None));
         let (target, t1, limit) = start_from_10m(&mut p, d, dir, rope, v_min);
-        let (stage, t, x, stop_at) = drive_with_stop(&mut p, v_min, &jitter, limit, stop_fraction);
-        prop_assert!(matches!(stage, Stage::Idle | Stage::Arrived), "{:?}", stage);
-        prop_assert!(t <= stop_at + 2.0 * t1 + 0.1, "stopped at {} after stop at {}", t, stop_at);
+        let x = stops_in_time(&mut p, v_min, &jitter, limit, stop_fraction, t1)?;
         // Never beyond the target (the kinematic drive has no delay: the τ margin).
         let over = if dir { x - target } else { target - x };
         prop_assert!(over <= 0.005, "beyond the target by {}", over);
