@@ -8,12 +8,9 @@ use crane_sim::plant::commissioning::measure_braking_table;
 use crane_sim::plant::PlantParams;
 use crane_sim::runner::{PlcLink, RunOptions};
 
-#[path = "common/closed_loop.rs"]
-mod closed_loop;
-use closed_loop::{drive, jittered, one_move, run_with, table_params};
-#[path = "common/envelope.rs"]
-mod envelope;
-use envelope::{envelope, print_envelope, worse};
+use crane_testkit::closed_loop;
+use crane_testkit::closed_loop::{drive, jittered, one_move, planner_with_table, run_with};
+use crane_testkit::envelope::{envelope, print_envelope, worse};
 
 /// Drive variants spanning the brief: (dead time s, lag s, slip fraction, seed).
 const DRIVES: [(f64, f64, f64, u64); 3] = [
@@ -169,14 +166,6 @@ fn paper_move_on_the_ideal_plant() {
 
 // ---- Learning the crane (issue 9) ----
 
-/// A planner on `pp`'s crane configured with the table measured on it at 4 m but
-/// `dead_time_s = configured_delay_s` (learning on or off).
-fn planner_with_table(pp: &PlantParams, configured_delay_s: f64, learning: bool) -> Planner {
-    let mut p = Planner::new(table_params(pp, configured_delay_s, MotionProfile::Paper));
-    p.set_learning_enabled(learning);
-    p
-}
-
 /// The embedded default's axis (the paper's Table 1, dead time 0.15 s).
 fn paper_default_planner(learning: bool) -> Planner {
     let cfg = crane_core::config::Config::default();
@@ -271,25 +260,6 @@ fn learning_is_never_worse_than_today_across_a_sample_of_the_envelope() {
         }
     }
     assert!(m_on <= m_off, "{m_on} vs {m_off}");
-}
-
-/// The whole envelope grid for docs/RESULTS.md (run once:
-/// `cargo test --test closed_loop learning_envelope_table -- --ignored --nocapture`).
-/// `ENVELOPE_SEEDS=0,100,200,300,400` runs it once per seed base (default `0`, the
-/// recorded table) and prints each one's table and totals.
-#[test]
-#[ignore]
-fn learning_envelope_table() {
-    let bases = std::env::var("ENVELOPE_SEEDS").unwrap_or_else(|_| "0".into());
-    for base in bases.split(',') {
-        let base: u64 = base
-            .trim()
-            .parse()
-            .expect("ENVELOPE_SEEDS: comma-separated integers");
-        eprintln!("seed base {base}:");
-        let cases = envelope(1, &[1.0, 2.0, 4.0, 12.0], &[0.3, 2.0, 8.0, 25.0], base);
-        print_envelope(&cases);
-    }
 }
 
 /// The first-move figure with the laser delivered as over Modbus: a PLC sampling every
