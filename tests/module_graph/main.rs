@@ -8,7 +8,7 @@
 //!
 //! # The graph
 //! - **Crates**: the roots in [`ROOTS`] (crane-core, the crane-planner library
-//!   and binary, the crane-sim library and binary). Edges between crates are
+//!   and binary, the crane-sim library and binary, the crane-testkit library). Edges between crates are
 //!   not followed: cargo already forbids a circle between crates.
 //! - **Nodes** are modules: a crate root, a file module (`mod x;` found at
 //!   `x.rs`, `x/mod.rs` or its `path` attribute) or an inline `mod x { … }`.
@@ -62,6 +62,7 @@ const ROOTS: &[(&str, &str)] = &[
     ("crane_planner_bin", "src/main.rs"),
     ("crane_sim", "sim/src/lib.rs"),
     ("crane_sim_bin", "sim/main.rs"),
+    ("crane_testkit", "testkit/src/lib.rs"),
 ];
 
 /// Folders whose `.rs` files must all be modules of a root or test code,
@@ -69,7 +70,8 @@ const ROOTS: &[(&str, &str)] = &[
 const SCANNED: &[(&str, &[&str])] = &[
     ("core/src", &[]),
     ("src", &[]),
-    ("sim", &["tests", "benches"]),
+    ("sim", &["tests", "benches", "examples"]),
+    ("testkit/src", &[]),
 ];
 
 /// Circles being removed, each entry the members of one circle, sorted; none
