@@ -17,7 +17,7 @@
 //! to the drive's own ramp-generator limit cannot follow the low-speed chatter's
 //! downward swings (the speed stays high longer), a brake that engages below a speed
 //! threshold cuts a tail whose length grows with the ramp. Measured on the simulated
-//! plant (`sim/tests/braking_shape.rs`, VFD ramp limit 0.5 m/s²): from steady speed
+//! plant (`cargo run --release -p crane-sim --example braking_shape_tables`, VFD ramp limit 0.5 m/s²): from steady speed
 //! the coast beyond `k·v_b·τ` is 0.4–0.8 mm for ramps of 0.02–0.1 m/s² and grows to
 //! 2–3.7 mm at 0.5 m/s² (v_b = 0.1 m/s), about proportionally to `v_b·a` (0.06 m/s
 //! shows 60–70 % of it). A coast fitted without `γ_b` from the fast brakes of short
