@@ -129,8 +129,14 @@ impl Planner {
     }
 
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
-    fn direct_predicted_m(&self, mv: &ShapedMove, s: f64, warp: f64) -> (f64, f64, Brake) {
-        let (k, tau) = self.direct_drive();
+    /// `(k, tau)` is this step's [`Planner::direct_drive`].
+    fn direct_predicted_m(
+        &self,
+        (k, tau): (f64, f64),
+        mv: &ShapedMove,
+        s: f64,
+        warp: f64,
+    ) -> (f64, f64, Brake) {
         let brake = mv.brake(self.params.v_min_mps());
         let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
@@ -167,7 +173,7 @@ impl Planner {
         if d.brake.is_none() && d.stop == StopKind::Planned {
             if let Some(r) = laser {
                 let hyp = d.mv.with_decel_at(d.s);
-                let (p, _, _) = self.direct_predicted_m(&hyp, d.s, 1.0);
+                let (p, _, _) = self.direct_predicted_m(self.direct_drive(), &hyp, d.s, 1.0);
                 let excess = p - r;
                 if excess >= 0.0 {
                     // The crossing, interpolated between this step and the last (the
@@ -188,8 +194,9 @@ impl Planner {
         } else if let (Some(r), Some(b)) = (laser, d.brake) {
             if b.at_s - d.s > WARP_HOLD_S {
                 // Remaining = fixed + k·to_brake/λ (fixed: in-flight and brake); solve for λ.
-                let (p, to_brake, _) = self.direct_predicted_m(&d.mv, d.s, d.warp);
-                let k = self.direct_drive().0;
+                let drive = self.direct_drive();
+                let (p, to_brake, _) = self.direct_predicted_m(drive, &d.mv, d.s, d.warp);
+                let k = drive.0;
                 let need = (r - (p - k * to_brake / d.warp)) / k;
                 if need > 0.0 && to_brake > 0.0 {
                     let target = (to_brake / need).clamp(1.0 - d.warp_down_max(), 1.0 + WARP_MAX);

@@ -58,6 +58,7 @@ pub(super) struct Inputs {
 
 impl Inputs {
     /// Check one cycle's raw inputs (module docs), feeding the laser's stamp keeper.
+    #[inline]
     pub(super) fn sanitize(
         clock: &Clock,
         laser_input: &mut LaserInput,

@@ -63,8 +63,8 @@ impl Default for Motion {
 
 impl Motion {
     /// The direct move in progress (or last), if the last move ran `direct`.
-    pub fn direct(&self) -> Option<DirectMove> {
-        match self.run {
+    pub fn direct(&self) -> Option<&DirectMove> {
+        match &self.run {
             Run::Direct(d) => Some(d),
             Run::Paper { .. } => None,
         }
