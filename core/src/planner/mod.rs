@@ -5,21 +5,29 @@
 //! speed reference. Stage durations come from timestamps, never from counting
 //! cycles.
 //!
-//! - [`braking`]: the validated braking-distance table.
-//! - `params`: [`PlannerParams`], every planner rule checked once by [`PlannerParams::new`].
-//! - [`profile`]: the paper's stage arithmetic, the braking model at other
-//!   decelerations, the profile choice for short moves, ramp segments.
-//! - [`online`]: [`Planner`], the online state machine (stop logic in `online::stop`).
-//! - [`estimate`]: every estimator over laser samples (least squares, the ramp and
-//!   slope fits, the speed ratio, the braking model, delay fusion, standstill), pure
-//!   and ignorant of the planner's state; [`sway`]: the model sway estimate.
-//! - [`learn`]: what the axis learns about its crane (delay, slip, braking distance),
-//!   persisted by the shell.
-//! - [`baseline`]: the offline three-stage planner and a tuned PID.
-//! - [`shaper`]: ZV/ZVD input shapers (the `direct` profile, operator input).
+//! # Layout
+//! The dependency order, each module using only those above it (checked with the
+//! rest of the workspace by `tests/module_graph`):
+//! - [`estimate`]: every fit over laser samples (least squares with one SPD solve,
+//!   line/parabola/vertex, the ramp delay fits, the speed ratio, the braking model,
+//!   delay fusion, standstill, the fresh-sample rule), pure and ignorant of stages.
+//! - [`braking`]: the validated braking-distance table; `params`: [`PlannerParams`],
+//!   every planner rule checked once by [`PlannerParams::new`].
+//! - [`profile`]: the paper's stage arithmetic, the braking model the moves use
+//!   (table, or the learned fit), the profile choice for short moves.
+//! - [`sway`]: the model sway estimate; [`shaper`]: ZV/ZVD input shapers.
+//! - [`learn`]: the [`learn`]ing beside the planner: the state machine reports its
+//!   events (move started, ramp done, brake started, arrived, disturbed) and the
+//!   learner turns them into what the next move uses; `learn::in_use` is the one
+//!   answer to "which delay and braking distance does this move use, and why";
+//!   `learn::facts` what the shell persists.
+//! - [`online`]: [`Planner`], the motion state machine: its inputs checked once per
+//!   cycle (`online::inputs`), the motion state and its transition table
+//!   (`online::motion`), the paper profile's stages and stops, the `direct` profile
+//!   (`online::direct`, its move as a value in `online::direct_move`).
 //! - [`manual`]: manual mode, the joystick follower (ZVD on the live rope, rate
-//!   limit, soft limits, sway-free release).
-//! - `online::direct`: the `direct` profile ([`MotionProfile::Direct`]).
+//!   limit, soft limits, sway-free release); [`baseline`]: the offline three-stage
+//!   planner and a tuned PID.
 //!
 //! API CONTRACT (used by control/, runner, sim): keep these signatures.
 

@@ -60,7 +60,7 @@ pub const MIN_MOVE_M: f64 = 5e-4;
 ///   ratio k, see [`super::estimate::ratio`]). For these two switches a laser value is moved on
 ///   by the stage speed for its age, `now_s` less its stamp (its first arrival:
 ///   [`LaserSample`], [`super::estimate::sample`]); the fits take (stamp, value) samples.
-/// - τ is [`Self::drive_delay_s`]: with learning on ([`super::learn`]) the learned
+/// - τ is `drive_delay_s` (the learner's best estimate, `learn::in_use`): with learning on ([`super::learn`]) the learned
 ///   one (earlier moves' fits weighed against the config), else this move's stage-1 delay from the 1→2
 ///   transition on, else the configured one; the braking model is the learned one once
 ///   a move has taught it.

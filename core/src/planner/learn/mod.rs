@@ -7,7 +7,7 @@
 //!   parabola through the laser's positions; the delay is where its speed line
 //!   crosses the reference line's zero).
 //!   - **A move teaches both ramps' fits, each weighted by its variance, and the
-//!     delay in use weighs what all moves taught against the config** ([`delay`]):
+//!     delay in use weighs what all moves taught against the config** ([`super::estimate::delay`]):
 //!     stage 3's fit (v_c down to v_min, taken at 3→4) is the very ramp whose delay
 //!     the 2→3 switch compensates; stage 1's counts for less when its curvature
 //!     shows a ramp at the drive's limit (below).
@@ -29,7 +29,7 @@
 //!     stamps now remove): 2 of 10 healthy first moves fell back to the config and
 //!     left 0.65–0.73°. The excess now only weighs stage 1 down in a lesson (where
 //!     stage 3 is there too), and a first move without a slope-measured ratio
-//!     weighs its stage 1 against the config ([`delay`]): a stage 1 that reads
+//!     weighs its stage 1 against the config ([`super::estimate::delay`]): a stage 1 that reads
 //!     15 ms or more long on a right config can still bias that first move.
 //!   - Without a trustworthy fit (short moves, outliers, noise) the last learned
 //!     value is used, else the config's `dead_time_s`.
