@@ -43,6 +43,7 @@ pub use report::{BrakeRow, Report};
 pub use sequence::{Commissioner, Sample, Step, StepEvent};
 
 use crate::config::AxisConfig;
+use crate::contract::codes::code_enum;
 use crate::planner::sway_period_s;
 
 /// Laser travel in the reference's direction that passes the direction check, m.
@@ -63,51 +64,27 @@ pub const ROOM_MARGIN_M: f64 = 0.1;
 /// The rope may change this share during commissioning (the table is for one length).
 pub const ROPE_TOLERANCE: f64 = 0.02;
 
-/// Why a commissioning run ended without a snippet. The number is `fault_value` of
-/// fault 12 (docs/PLC.md) and the console's `reason_code`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u16)]
-pub enum Failure {
-    /// The laser moved against the speed reference: drive or laser sign wrong.
-    SignWrong = 1,
-    /// The laser did not move while the reference asked for `v_min`.
-    NoMotion = 2,
-    /// Not enough room inside `position_limits` for the next run on either side.
-    NoRoom = 3,
-    /// A measurement gave no usable fit (delay vertex, brake distance).
-    FitFailed = 4,
-    /// The rope length changed during commissioning (or is out of range).
-    RopeChanged = 5,
-    /// Command 2: stopped by the PLC.
-    Stopped = 6,
-    /// Another fault latched (its code is in `fault`).
-    Faulted = 7,
-}
-
-impl Failure {
-    pub const fn code(self) -> u16 {
-        self as u16
+code_enum! {
+    /// Why a commissioning run ended without a snippet. The number is `fault_value` of
+    /// fault 12 (docs/PLC.md) and the console's `reason_code`.
+    pub enum Failure {
+        /// The laser moved against the speed reference: drive or laser sign wrong.
+        SignWrong = 1 => "drive or laser sign wrong: the laser moved against the speed reference";
+        /// The laser did not move while the reference asked for `v_min`.
+        NoMotion = 2 => "the axis did not move at v_min (drive not enabled? laser frozen?)";
+        /// Not enough room inside `position_limits` for the next run on either side.
+        NoRoom = 3 => "not enough room inside position_limits for the next run on either side";
+        /// A measurement gave no usable fit (delay vertex, brake distance).
+        FitFailed = 4 => "a measurement gave no usable fit (laser noise? drive at its limit?)";
+        /// The rope length changed during commissioning (or is out of range).
+        RopeChanged = 5 => "the rope length changed during commissioning";
+        /// Command 2: stopped by the PLC.
+        Stopped = 6 => "stopped by command 2";
+        /// Another fault latched (its code is in `fault`).
+        Faulted = 7 => "aborted by a fault";
     }
     /// One line for the log, the console and `crane-planner commission`.
-    pub const fn message(self) -> &'static str {
-        match self {
-            Failure::SignWrong => {
-                "drive or laser sign wrong: the laser moved against the speed reference"
-            }
-            Failure::NoMotion => {
-                "the axis did not move at v_min (drive not enabled? laser frozen?)"
-            }
-            Failure::NoRoom => {
-                "not enough room inside position_limits for the next run on either side"
-            }
-            Failure::FitFailed => {
-                "a measurement gave no usable fit (laser noise? drive at its limit?)"
-            }
-            Failure::RopeChanged => "the rope length changed during commissioning",
-            Failure::Stopped => "stopped by command 2",
-            Failure::Faulted => "aborted by a fault",
-        }
-    }
+    message -> &'static str;
 }
 
 /// What one commissioning run needs from the axis's config.
