@@ -144,17 +144,6 @@ mod tests {
             slot.copy_from_slice(words);
             Ok(())
         }
-        fn write_read(
-            &self,
-            wa: u16,
-            words: &[u16],
-            ra: u16,
-            rq: u16,
-        ) -> Result<Vec<u16>, RequestError> {
-            self.read(ra, rq)?;
-            self.write(wa, words)?;
-            self.read(ra, rq)
-        }
     }
 
     /// A bank that answers one word too many.
@@ -166,15 +155,6 @@ mod tests {
         }
         fn write(&self, _: u16, _: &[u16]) -> Result<(), RequestError> {
             Ok(())
-        }
-        fn write_read(
-            &self,
-            _: u16,
-            _: &[u16],
-            ra: u16,
-            rq: u16,
-        ) -> Result<Vec<u16>, RequestError> {
-            self.read(ra, rq)
         }
     }
 

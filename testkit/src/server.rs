@@ -43,17 +43,6 @@ impl RegisterBank for MemBank {
         self.0.lock().unwrap()[r].copy_from_slice(words);
         Ok(())
     }
-    fn write_read(
-        &self,
-        wa: u16,
-        words: &[u16],
-        ra: u16,
-        rq: u16,
-    ) -> Result<Vec<u16>, RequestError> {
-        range(ra, usize::from(rq))?;
-        self.write(wa, words)?;
-        self.read(ra, rq)
-    }
 }
 
 impl MemBank {

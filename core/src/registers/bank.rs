@@ -39,14 +39,21 @@ pub trait RegisterBank: Send + Sync + 'static {
     fn read(&self, address: u16, quantity: u16) -> Result<Vec<u16>, RequestError>;
     /// Write `words` starting at `address` (FC6/FC16), atomically w.r.t. a control cycle's snapshot.
     fn write(&self, address: u16, words: &[u16]) -> Result<(), RequestError>;
-    /// FC23: write then read, as one atomic operation.
+    /// FC23: write then read, as one atomic operation. The default refuses a bad
+    /// read range before it writes (a read of it), then writes and reads back: one
+    /// operation only for a bank nothing else writes meanwhile (an in-memory test
+    /// bank); a bank shared with the control cycle overrides it.
     fn write_read(
         &self,
         write_address: u16,
         words: &[u16],
         read_address: u16,
         read_quantity: u16,
-    ) -> Result<Vec<u16>, RequestError>;
+    ) -> Result<Vec<u16>, RequestError> {
+        self.read(read_address, read_quantity)?;
+        self.write(write_address, words)?;
+        self.read(read_address, read_quantity)
+    }
 
     /// As [`write`](Self::write), the request having arrived (its frame complete)
     /// at `arrived`. A bank that stamps values (the register image: when each
