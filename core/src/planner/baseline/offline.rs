@@ -20,7 +20,6 @@ pub struct OfflinePlanner {
     queued: Option<Segment>,
     last: LastCycle,
     last_remaining_m: f64,
-    rope_m: f64,
 }
 
 impl OfflinePlanner {
@@ -34,9 +33,8 @@ impl OfflinePlanner {
             seg: Segment::constant(0.0, 0.0),
             cruise_end_s: 0.0,
             queued: None,
-            last: LastCycle::default(),
+            last: LastCycle::new(1.0),
             last_remaining_m: 0.0,
-            rope_m: 1.0,
         }
     }
 
@@ -72,7 +70,7 @@ impl OfflinePlanner {
 
 impl SpeedController for OfflinePlanner {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
-        crate::planner::check_baseline_start(self.stage, self.v_max_mps, &request)?;
+        self.last.start_move(self.stage, self.v_max_mps, &request)?;
         let (now_s, target_m) = (request.now_s, request.target_m);
         let remaining_m = target_m - request.position_m;
         let d = remaining_m.abs();
@@ -81,10 +79,8 @@ impl SpeedController for OfflinePlanner {
         self.direction = if remaining_m < 0.0 { -1.0 } else { 1.0 };
         self.target_m = target_m;
         self.t1_s = t1;
-        self.rope_m = request.rope_length_m;
         self.last_remaining_m = remaining_m;
         self.queued = None;
-        self.last.now_s = Some(now_s);
         if v <= 0.0 {
             self.stage = Stage::Arrived;
             return Ok(());
@@ -122,10 +118,7 @@ impl SpeedController for OfflinePlanner {
     }
 
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
-        let now_s = crate::planner::monotonic_now(self.last.now_s, now_s);
-        if rope_length_m.is_finite() && rope_length_m > 0.0 {
-            self.rope_m = rope_length_m;
-        }
+        let now_s = self.last.begin(now_s, rope_length_m);
         if position_m.is_finite() {
             self.last_remaining_m = self.target_m - position_m;
         }
@@ -135,13 +128,8 @@ impl SpeedController for OfflinePlanner {
         } else {
             0.0
         };
-        let remaining_m = if self.stage == Stage::Idle {
-            0.0
-        } else {
-            self.last_remaining_m
-        };
         self.last
-            .publish(now_s, speed, self.rope_m, self.stage, remaining_m)
+            .publish(now_s, speed, self.stage, self.last_remaining_m)
     }
 
     fn stage(&self) -> Stage {

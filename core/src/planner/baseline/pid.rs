@@ -48,7 +48,6 @@ pub struct PidController {
     last_error_m: Option<f64>,
     last: LastCycle,
     within_since_s: Option<f64>,
-    rope_m: f64,
 }
 
 impl PidController {
@@ -61,9 +60,8 @@ impl PidController {
             a_limit_mps2: v_max_mps / sway_period_s(4.0),
             integral_ms: 0.0,
             last_error_m: None,
-            last: LastCycle::default(),
+            last: LastCycle::new(4.0),
             within_since_s: None,
-            rope_m: 4.0,
         }
     }
     pub fn gains(&self) -> PidGains {
@@ -73,14 +71,12 @@ impl PidController {
 
 impl SpeedController for PidController {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
-        crate::planner::check_baseline_start(self.stage, self.v_max_mps, &request)?;
+        self.last.start_move(self.stage, self.v_max_mps, &request)?;
         self.target_m = request.target_m;
-        self.rope_m = request.rope_length_m;
         self.a_limit_mps2 = self.v_max_mps / sway_period_s(request.rope_length_m);
         self.integral_ms = 0.0;
         self.last_error_m = None;
         self.within_since_s = None;
-        self.last.now_s = Some(request.now_s);
         self.stage = Stage::Cruise;
         Ok(())
     }
@@ -93,11 +89,8 @@ impl SpeedController for PidController {
 
     fn step(&mut self, now_s: f64, position_m: f64, rope_length_m: f64) -> StepOutput {
         let last = self.last.now_s;
-        let now_s = crate::planner::monotonic_now(last, now_s);
+        let now_s = self.last.begin(now_s, rope_length_m);
         let dt = last.map_or(0.0, |l| now_s - l);
-        if rope_length_m.is_finite() && rope_length_m > 0.0 {
-            self.rope_m = rope_length_m;
-        }
         let error = position_m.is_finite().then_some(self.target_m - position_m);
         let mut pending_integral = 0.0;
         let g = self.gains;
@@ -139,12 +132,8 @@ impl SpeedController for PidController {
         if self.stage == Stage::Stopping && speed == 0.0 {
             self.stage = Stage::Idle;
         }
-        let remaining_m = match self.stage {
-            Stage::Idle => 0.0,
-            _ => error.unwrap_or(0.0),
-        };
         self.last
-            .publish(now_s, speed, self.rope_m, self.stage, remaining_m)
+            .publish(now_s, speed, self.stage, error.unwrap_or(0.0))
     }
 
     fn stage(&self) -> Stage {
