@@ -74,25 +74,170 @@ pub struct AxisOutputs {
     pub learned_moves: u16,
 }
 
-impl Value {
-    fn f32_or_zero(self) -> f32 {
-        match self {
-            Value::F32(v) => v,
-            _ => 0.0,
+/// A register type a view member holds: to a [`Value`] and back (a value of
+/// another type reads as zero).
+trait Member: Sized {
+    fn value(self) -> Value;
+    fn or_zero(v: Value) -> Self;
+}
+
+macro_rules! member {
+    ($($t:ty => $variant:ident, $zero:expr;)+) => {$(
+        impl Member for $t {
+            fn value(self) -> Value {
+                Value::$variant(self)
+            }
+            fn or_zero(v: Value) -> Self {
+                match v {
+                    Value::$variant(x) => x,
+                    _ => $zero,
+                }
+            }
         }
-    }
-    fn u16_or_zero(self) -> u16 {
-        match self {
-            Value::U16(v) => v,
-            _ => 0,
+    )+};
+}
+
+member! {
+    f32 => F32, 0.0;
+    u16 => U16, 0;
+    u32 => U32, 0;
+}
+
+/// A view's `get` and `set`, from its table of fields: `FieldId => member` for
+/// the global fields and for each axis's. `beyond_reads_zero`: `get` of an axis
+/// beyond the vector reads as a default axis (else `None`); `set` of one is
+/// refused.
+macro_rules! view_fields {
+    (
+        $view:ident, $axis:ident, beyond_reads_zero: $beyond_zero:literal;
+        global { $($g:ident => $gm:ident,)+ }
+        axis { $($a:ident => $am:ident,)+ }
+    ) => {
+        impl $view {
+            /// The value of field `id` (of axis `axis`); `None` for a field this
+            /// view does not hold.
+            pub fn get(&self, axis: Option<usize>, id: FieldId) -> Option<Value> {
+                match axis {
+                    None => match id {
+                        $(FieldId::$g => Some(self.$gm.value()),)+
+                        _ => None,
+                    },
+                    Some(i) => {
+                        let zero = $axis::default();
+                        let a = match self.axes.get(i) {
+                            Some(a) => a,
+                            None if $beyond_zero => &zero,
+                            None => return None,
+                        };
+                        match id {
+                            $(FieldId::$a => Some(a.$am.value()),)+
+                            _ => None,
+                        }
+                    }
+                }
+            }
+
+            /// Set field `id` (of axis `axis`); false for a field this view does
+            /// not hold.
+            pub fn set(&mut self, axis: Option<usize>, id: FieldId, v: Value) -> bool {
+                match axis {
+                    None => match id {
+                        $(FieldId::$g => self.$gm = Member::or_zero(v),)+
+                        _ => return false,
+                    },
+                    Some(i) => {
+                        let Some(a) = self.axes.get_mut(i) else {
+                            return false;
+                        };
+                        match id {
+                            $(FieldId::$a => a.$am = Member::or_zero(v),)+
+                            _ => return false,
+                        }
+                    }
+                }
+                true
+            }
         }
+    };
+}
+
+view_fields! {
+    PlcInputs, AxisInputs, beyond_reads_zero: false;
+    global {
+        PlcHeartbeat => heartbeat,
+        RopeLength => rope_length_m,
     }
-    fn u32_or_zero(self) -> u32 {
-        match self {
-            Value::U32(v) => v,
-            _ => 0,
+    axis {
+        Position => position_m,
+        Target => target_m,
+        Command => command,
+        CommandSeq => command_seq,
+        Mode => mode,
+        ManualSpeed => manual_speed_mps,
+    }
+}
+
+view_fields! {
+    ControllerOutputs, AxisOutputs, beyond_reads_zero: true;
+    global {
+        Heartbeat => heartbeat,
+        Status => status,
+        Overruns => overruns,
+        CycleMaxUs => cycle_max_us,
+        Connections => connections,
+        UptimeS => uptime_s,
+    }
+    axis {
+        CommandAck => command_ack,
+        CommandResult => command_result,
+        SpeedRef => speed_ref_mps,
+        Stage => stage,
+        Fault => fault,
+        Remaining => remaining_m,
+        Sway => sway_deg,
+        FaultValue => fault_value,
+        LearnedDelayS => learned_delay_s,
+        LearnedSpeedRatio => learned_speed_ratio,
+        LearnedMoves => learned_moves,
+    }
+}
+
+/// Decode the packed words of the fields with `access` for `axes` axes, each
+/// into `set` (missing words read as 0).
+fn decode_fields(
+    words: &[u16],
+    axes: usize,
+    order: WordOrder,
+    access: Access,
+    mut set: impl FnMut(Option<usize>, FieldId, Value),
+) {
+    let mut r = WordReader {
+        words,
+        pos: 0,
+        order,
+    };
+    for_each_field(axes, |axis, spec| {
+        if spec.access == access {
+            set(axis, spec.id, r.value(spec.ty));
         }
-    }
+    });
+}
+
+/// Append the packed words of the fields with `access` for `axes` axes, each
+/// as `get` answers it (a field it does not hold as zeros).
+fn encode_fields(
+    out: &mut Vec<u16>,
+    axes: usize,
+    order: WordOrder,
+    access: Access,
+    get: impl Fn(Option<usize>, FieldId) -> Option<Value>,
+) {
+    let mut w = WordWriter { out, order };
+    for_each_field(axes, |axis, spec| {
+        if spec.access == access {
+            w.value(spec.ty, get(axis, spec.id));
+        }
+    });
 }
 
 impl PlcInputs {
@@ -111,18 +256,10 @@ impl PlcInputs {
     /// As [`decode`](Self::decode), into `self`, reusing its axis vector (the
     /// control cycle calls this so it does not allocate).
     pub fn decode_into(&mut self, words: &[u16], axes: usize, order: WordOrder) {
-        let mut r = WordReader {
-            words,
-            pos: 0,
-            order,
-        };
         self.axes.clear();
         self.axes.resize(axes, AxisInputs::default());
-        for_each_field(axes, |axis, spec| {
-            if spec.access == Access::Plc {
-                let v = r.value(spec.ty);
-                self.set(axis, spec.id, v);
-            }
+        decode_fields(words, axes, order, Access::Plc, |axis, id, v| {
+            self.set(axis, id, v);
         });
     }
 
@@ -130,66 +267,10 @@ impl PlcInputs {
     pub fn encode(&self, order: WordOrder) -> Vec<u16> {
         let axes = self.axes.len();
         let mut out = Vec::with_capacity(Self::packed_len(axes));
-        let mut w = WordWriter {
-            out: &mut out,
-            order,
-        };
-        for_each_field(axes, |axis, spec| {
-            if spec.access == Access::Plc {
-                w.value(spec.ty, self.get(axis, spec.id));
-            }
+        encode_fields(&mut out, axes, order, Access::Plc, |axis, id| {
+            self.get(axis, id)
         });
         out
-    }
-
-    /// The value of field `id` (of axis `axis`); `None` for a field this view
-    /// does not hold.
-    pub fn get(&self, axis: Option<usize>, id: FieldId) -> Option<Value> {
-        match axis {
-            None => match id {
-                FieldId::PlcHeartbeat => Some(Value::U16(self.heartbeat)),
-                FieldId::RopeLength => Some(Value::F32(self.rope_length_m)),
-                _ => None,
-            },
-            Some(i) => {
-                let a = self.axes.get(i)?;
-                match id {
-                    FieldId::Position => Some(Value::F32(a.position_m)),
-                    FieldId::Target => Some(Value::F32(a.target_m)),
-                    FieldId::Command => Some(Value::U16(a.command)),
-                    FieldId::CommandSeq => Some(Value::U16(a.command_seq)),
-                    FieldId::Mode => Some(Value::U16(a.mode)),
-                    FieldId::ManualSpeed => Some(Value::F32(a.manual_speed_mps)),
-                    _ => None,
-                }
-            }
-        }
-    }
-
-    /// Set field `id` (of axis `axis`); false for a field this view does not hold.
-    pub fn set(&mut self, axis: Option<usize>, id: FieldId, v: Value) -> bool {
-        match axis {
-            None => match id {
-                FieldId::PlcHeartbeat => self.heartbeat = v.u16_or_zero(),
-                FieldId::RopeLength => self.rope_length_m = v.f32_or_zero(),
-                _ => return false,
-            },
-            Some(i) => {
-                let Some(a) = self.axes.get_mut(i) else {
-                    return false;
-                };
-                match id {
-                    FieldId::Position => a.position_m = v.f32_or_zero(),
-                    FieldId::Target => a.target_m = v.f32_or_zero(),
-                    FieldId::Command => a.command = v.u16_or_zero(),
-                    FieldId::CommandSeq => a.command_seq = v.u16_or_zero(),
-                    FieldId::Mode => a.mode = v.u16_or_zero(),
-                    FieldId::ManualSpeed => a.manual_speed_mps = v.f32_or_zero(),
-                    _ => return false,
-                }
-            }
-        }
-        true
     }
 }
 
@@ -218,97 +299,17 @@ impl ControllerOutputs {
     /// once `out` has the capacity).
     pub fn encode_into(&self, axes: usize, order: WordOrder, out: &mut Vec<u16>) {
         out.clear();
-        let mut w = WordWriter { out, order };
-        for_each_field(axes, |axis, spec| {
-            if spec.access == Access::Controller {
-                w.value(spec.ty, self.get(axis, spec.id));
-            }
+        encode_fields(out, axes, order, Access::Controller, |axis, id| {
+            self.get(axis, id)
         });
     }
 
     pub fn decode(words: &[u16], axes: usize, order: WordOrder) -> ControllerOutputs {
-        let mut r = WordReader {
-            words,
-            pos: 0,
-            order,
-        };
         let mut out = ControllerOutputs::zeroed(axes);
-        for_each_field(axes, |axis, spec| {
-            if spec.access == Access::Controller {
-                let v = r.value(spec.ty);
-                out.set(axis, spec.id, v);
-            }
+        decode_fields(words, axes, order, Access::Controller, |axis, id, v| {
+            out.set(axis, id, v);
         });
         out
-    }
-
-    /// The value of field `id` (of axis `axis`); `None` for a field this view
-    /// does not hold (an axis beyond the vector reads as zero).
-    pub fn get(&self, axis: Option<usize>, id: FieldId) -> Option<Value> {
-        match axis {
-            None => match id {
-                FieldId::Heartbeat => Some(Value::U16(self.heartbeat)),
-                FieldId::Status => Some(Value::U16(self.status)),
-                FieldId::Overruns => Some(Value::U32(self.overruns)),
-                FieldId::CycleMaxUs => Some(Value::U32(self.cycle_max_us)),
-                FieldId::Connections => Some(Value::U16(self.connections)),
-                FieldId::UptimeS => Some(Value::U32(self.uptime_s)),
-                _ => None,
-            },
-            Some(i) => {
-                let zero = AxisOutputs::default();
-                let a = self.axes.get(i).unwrap_or(&zero);
-                match id {
-                    FieldId::CommandAck => Some(Value::U16(a.command_ack)),
-                    FieldId::CommandResult => Some(Value::U16(a.command_result)),
-                    FieldId::SpeedRef => Some(Value::F32(a.speed_ref_mps)),
-                    FieldId::Stage => Some(Value::U16(a.stage)),
-                    FieldId::Fault => Some(Value::U16(a.fault)),
-                    FieldId::Remaining => Some(Value::F32(a.remaining_m)),
-                    FieldId::Sway => Some(Value::F32(a.sway_deg)),
-                    FieldId::FaultValue => Some(Value::F32(a.fault_value)),
-                    FieldId::LearnedDelayS => Some(Value::F32(a.learned_delay_s)),
-                    FieldId::LearnedSpeedRatio => Some(Value::F32(a.learned_speed_ratio)),
-                    FieldId::LearnedMoves => Some(Value::U16(a.learned_moves)),
-                    _ => None,
-                }
-            }
-        }
-    }
-
-    /// Set field `id` (of axis `axis`); false for a field this view does not hold.
-    pub fn set(&mut self, axis: Option<usize>, id: FieldId, v: Value) -> bool {
-        match axis {
-            None => match id {
-                FieldId::Heartbeat => self.heartbeat = v.u16_or_zero(),
-                FieldId::Status => self.status = v.u16_or_zero(),
-                FieldId::Overruns => self.overruns = v.u32_or_zero(),
-                FieldId::CycleMaxUs => self.cycle_max_us = v.u32_or_zero(),
-                FieldId::Connections => self.connections = v.u16_or_zero(),
-                FieldId::UptimeS => self.uptime_s = v.u32_or_zero(),
-                _ => return false,
-            },
-            Some(i) => {
-                let Some(a) = self.axes.get_mut(i) else {
-                    return false;
-                };
-                match id {
-                    FieldId::CommandAck => a.command_ack = v.u16_or_zero(),
-                    FieldId::CommandResult => a.command_result = v.u16_or_zero(),
-                    FieldId::SpeedRef => a.speed_ref_mps = v.f32_or_zero(),
-                    FieldId::Stage => a.stage = v.u16_or_zero(),
-                    FieldId::Fault => a.fault = v.u16_or_zero(),
-                    FieldId::Remaining => a.remaining_m = v.f32_or_zero(),
-                    FieldId::Sway => a.sway_deg = v.f32_or_zero(),
-                    FieldId::FaultValue => a.fault_value = v.f32_or_zero(),
-                    FieldId::LearnedDelayS => a.learned_delay_s = v.f32_or_zero(),
-                    FieldId::LearnedSpeedRatio => a.learned_speed_ratio = v.f32_or_zero(),
-                    FieldId::LearnedMoves => a.learned_moves = v.u16_or_zero(),
-                    _ => return false,
-                }
-            }
-        }
-        true
     }
 }
 
