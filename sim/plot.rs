@@ -171,64 +171,27 @@ impl SpeedSway<'_> {
             let pts = |f: &dyn Fn(&TraceRow) -> f64| -> Vec<(f64, f64)> {
                 rows.iter().map(|r| (r.t_s, f(r))).collect()
             };
-            let next = |v: &Vec<Series>| PALETTE[v.len() % PALETTE.len()];
-            let c = next(&speed);
-            speed.push(Series {
-                label: format!("{name} speed_ref"),
-                style: c.stroke_width(2),
-                dashed: false,
-                points: pts(&|r| r.speed_ref_mps),
-            });
-            let c = next(&speed);
-            speed.push(Series {
-                label: format!("{name} true speed"),
-                style: c.stroke_width(1),
-                dashed: false,
-                points: pts(&|r| r.speed_mps),
-            });
+            // One more line `what` of this axis in a panel, in its next palette colour.
+            let add =
+                |v: &mut Vec<Series>, what: &str, width, dashed, f: &dyn Fn(&TraceRow) -> f64| {
+                    let (label, c) = (format!("{name} {what}"), PALETTE[v.len() % PALETTE.len()]);
+                    v.push(Series::new(label, c, width, dashed, pts(f)));
+                };
+            add(&mut speed, "speed_ref", 2, false, &|r| r.speed_ref_mps);
+            add(&mut speed, "true speed", 1, false, &|r| r.speed_mps);
             // Manual mode: the operator's request beside the shaped reference.
             if rows.iter().any(|x| x.request_mps != 0.0) {
-                let c = next(&speed);
-                speed.push(Series {
-                    label: format!("{name} joystick"),
-                    style: c.stroke_width(1),
-                    dashed: true,
-                    points: pts(&|r| r.request_mps),
-                });
+                add(&mut speed, "joystick", 1, true, &|r| r.request_mps);
             }
-            let c = next(&sway);
-            sway.push(Series {
-                label: format!("{name} sway"),
-                style: c.stroke_width(1),
-                dashed: false,
-                points: pts(&|r| r.sway_rad.to_degrees()),
-            });
-            let c = next(&position);
-            position.push(Series {
-                label: format!("{name} position"),
-                style: c.stroke_width(2),
-                dashed: false,
-                points: pts(&|r| r.position_m),
-            });
-            let c = next(&position);
-            position.push(Series {
-                label: format!("{name} target"),
-                style: c.stroke_width(2),
-                dashed: true,
-                points: pts(&|r| r.target_m),
-            });
+            add(&mut sway, "sway", 1, false, &|r| r.sway_rad.to_degrees());
+            add(&mut position, "position", 2, false, &|r| r.position_m);
+            add(&mut position, "target", 2, true, &|r| r.target_m);
             // What the PLC wrote, where it differs from the truth (injected laser faults).
             if rows
                 .iter()
                 .any(|r| (r.laser_m - r.position_m).abs() > 0.005)
             {
-                let c = next(&position);
-                position.push(Series {
-                    label: format!("{name} laser (written)"),
-                    style: c.stroke_width(1),
-                    dashed: false,
-                    points: pts(&|r| r.laser_m),
-                });
+                add(&mut position, "laser (written)", 1, false, &|r| r.laser_m);
             }
         }
         [

@@ -31,19 +31,15 @@ fn panel(
         let c = PALETTE[k % PALETTE.len()];
         let points = |f: &dyn Fn(&TraceRow) -> f64| rows.iter().map(|x| (x.t_s, f(x))).collect();
         if let Some(r) = reference {
-            series.push(Series {
-                label: format!("{name} reference"),
-                style: c.stroke_width(2),
-                dashed: true,
-                points: points(r),
-            });
+            series.push(Series::new(
+                format!("{name} reference"),
+                c,
+                2,
+                true,
+                points(r),
+            ));
         }
-        series.push(Series {
-            label: name.to_string(),
-            style: c.stroke_width(1),
-            dashed: false,
-            points: points(y),
-        });
+        series.push(Series::new(name.to_string(), c, 1, false, points(y)));
     }
     Panel {
         y_desc,

@@ -16,6 +16,24 @@ pub(crate) struct Series {
     pub(crate) points: Vec<(f64, f64)>,
 }
 
+impl Series {
+    /// A line in `colour`, `width` px wide, dashed or solid.
+    pub(crate) fn new(
+        label: String,
+        colour: RGBColor,
+        width: u32,
+        dashed: bool,
+        points: Vec<(f64, f64)>,
+    ) -> Self {
+        Series {
+            label,
+            style: colour.stroke_width(width),
+            dashed,
+            points,
+        }
+    }
+}
+
 /// A panel: its y axis and lines (the legend beside it, the marks across it).
 pub(crate) struct Panel {
     pub(crate) y_desc: &'static str,
