@@ -27,3 +27,15 @@ pub mod writer;
 
 pub use store::{AxisRestore, Fingerprint, StateFile, StoreError, FILE_NAME};
 pub use writer::{PersistRequest, StateWriter};
+
+/// The learned state the learning tests store: a delay and a speed ratio learned
+/// from `moves` moves, no braking table.
+#[cfg(test)]
+pub(crate) fn test_state(moves: u16) -> crane_core::planner::learn::LearnedState {
+    crane_core::planner::learn::LearnedState {
+        delay_s: Some(0.2),
+        speed_ratio: Some(0.985),
+        braking: None,
+        moves,
+    }
+}

@@ -104,23 +104,16 @@ pub fn reset(dir: &Path, axis: Option<&str>) -> Result<Reset, ResetError> {
 mod tests {
     use super::*;
     use crate::learning::store::Fingerprint;
+    use crate::learning::test_state;
     use crane_core::config::Config;
-    use crane_core::planner::learn::LearnedState;
 
     fn write_both(dir: &Path) {
         let cfg = Config::default();
-        let f = StateFile::new(cfg.axes.iter().map(|a| {
-            (
-                a.name.clone(),
-                Fingerprint::of(&a.planner),
-                LearnedState {
-                    delay_s: Some(0.2),
-                    speed_ratio: Some(0.985),
-                    braking: None,
-                    moves: 2,
-                },
-            )
-        }));
+        let f = StateFile::new(
+            cfg.axes
+                .iter()
+                .map(|a| (a.name.clone(), Fingerprint::of(&a.planner), test_state(2))),
+        );
         file::write_atomic(dir, &f.render().unwrap()).unwrap();
     }
 

@@ -1,21 +1,12 @@
 use super::*;
 use crate::learning::store::Fingerprint;
-use crane_core::planner::learn::LearnedState;
-
-fn state(moves: u16) -> LearnedState {
-    LearnedState {
-        delay_s: Some(0.2),
-        speed_ratio: Some(0.985),
-        braking: None,
-        moves,
-    }
-}
+use crate::learning::test_state;
 
 fn file_of(cfg: &Config) -> StateFile {
     StateFile::new(
         cfg.axes
             .iter()
-            .map(|a| (a.name.clone(), Fingerprint::of(&a.planner), state(3))),
+            .map(|a| (a.name.clone(), Fingerprint::of(&a.planner), test_state(3))),
     )
 }
 

@@ -135,16 +135,8 @@ fn apply(axes: &mut [WriterAxis], r: PersistRequest) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learning::test_state;
     use crane_core::config::Config;
-
-    fn state(moves: u16) -> LearnedState {
-        LearnedState {
-            delay_s: Some(0.2),
-            speed_ratio: Some(0.985),
-            braking: None,
-            moves,
-        }
-    }
 
     fn axes(cfg: &Config) -> Vec<WriterAxis> {
         cfg.axes
@@ -165,14 +157,14 @@ mod tests {
         for moves in 1..=5 {
             w.request(PersistRequest {
                 axis: 1,
-                state: state(moves),
+                state: test_state(moves),
             })
             .unwrap();
         }
         // An index the config does not have is ignored, not a panic.
         w.request(PersistRequest {
             axis: 9,
-            state: state(1),
+            state: test_state(1),
         })
         .unwrap();
         drop(w);
@@ -181,7 +173,7 @@ mod tests {
         let text = file::read(dir.path()).unwrap().unwrap();
         let f = StateFile::parse(&text).unwrap();
         assert_eq!(f.axes.len(), 1, "only the axis that learned: {text}");
-        assert_eq!(f.axes["trolley"].state, state(5));
+        assert_eq!(f.axes["trolley"].state, test_state(5));
         assert_eq!(
             f.axes["trolley"].learned_against,
             Fingerprint::of(&cfg.axes[1].planner)
@@ -197,7 +189,7 @@ mod tests {
         let (w, h) = spawn(not_a_dir, axes(&cfg)).unwrap();
         w.request(PersistRequest {
             axis: 0,
-            state: state(1),
+            state: test_state(1),
         })
         .unwrap();
         drop(w);
@@ -212,7 +204,7 @@ mod tests {
         let w = StateWriter { tx };
         let r = PersistRequest {
             axis: 0,
-            state: state(1),
+            state: test_state(1),
         };
         assert_eq!(w.request(r.clone()), Ok(()));
         assert_eq!(w.request(r.clone()), Err(RequestError::Full));
