@@ -171,6 +171,31 @@ pub fn parse_pdu(pdu: &[u8]) -> Result<Request, PduError> {
             Err(bad("wrong PDU length"))
         }
     };
+    // The write part of an FC16 or FC23: `quantity` words within the function's
+    // limit, `byte_count` bytes of them (2 x quantity) from `at`, where the PDU ends.
+    let write_words = |at: usize, quantity: u16, byte_count: u8| {
+        let (limit, outside, not_twice) = if function == 0x10 {
+            (
+                WRITE_QUANTITY,
+                "write quantity outside 1..=123",
+                "byte count is not 2 x quantity",
+            )
+        } else {
+            (
+                READ_WRITE_QUANTITY,
+                "write quantity outside 1..=121",
+                "byte count is not 2 x write quantity",
+            )
+        };
+        if !limit.contains(&quantity) {
+            return Err(bad(outside));
+        }
+        if u32::from(byte_count) != 2 * u32::from(quantity) {
+            return Err(bad(not_twice));
+        }
+        exact_len(at + usize::from(byte_count))?;
+        words(pdu, at, quantity).ok_or(bad("truncated"))
+    };
     match function {
         0x03 | 0x04 => {
             exact_len(5)?;
@@ -200,14 +225,7 @@ pub fn parse_pdu(pdu: &[u8]) -> Result<Request, PduError> {
             else {
                 return Err(bad("truncated"));
             };
-            if !WRITE_QUANTITY.contains(&quantity) {
-                return Err(bad("write quantity outside 1..=123"));
-            }
-            if u32::from(byte_count) != 2 * u32::from(quantity) {
-                return Err(bad("byte count is not 2 x quantity"));
-            }
-            exact_len(6 + usize::from(byte_count))?;
-            let words = words(pdu, 6, quantity).ok_or(bad("truncated"))?;
+            let words = write_words(6, quantity, byte_count)?;
             Ok(Request::WriteMultiple { address, words })
         }
         0x17 => {
@@ -226,14 +244,7 @@ pub fn parse_pdu(pdu: &[u8]) -> Result<Request, PduError> {
             if !READ_QUANTITY.contains(&read_quantity) {
                 return Err(bad("read quantity outside 1..=125"));
             }
-            if !READ_WRITE_QUANTITY.contains(&wq) {
-                return Err(bad("write quantity outside 1..=121"));
-            }
-            if u32::from(bc) != 2 * u32::from(wq) {
-                return Err(bad("byte count is not 2 x write quantity"));
-            }
-            exact_len(10 + usize::from(bc))?;
-            let words = words(pdu, 10, wq).ok_or(bad("truncated"))?;
+            let words = write_words(10, wq, bc)?;
             Ok(Request::ReadWrite {
                 read_address,
                 read_quantity,
@@ -262,11 +273,7 @@ pub fn encode_pdu(request: &Request) -> Vec<u8> {
         }
         Request::WriteMultiple { address, words } => {
             put(*address);
-            put(u16::try_from(words.len()).unwrap_or(u16::MAX));
-            out.push(u8::try_from(words.len() * 2).unwrap_or(u8::MAX));
-            words
-                .iter()
-                .for_each(|w| out.extend_from_slice(&w.to_be_bytes()));
+            put_write_part(&mut out, words);
         }
         Request::ReadWrite {
             read_address,
@@ -277,14 +284,19 @@ pub fn encode_pdu(request: &Request) -> Vec<u8> {
             put(*read_address);
             put(*read_quantity);
             put(*write_address);
-            put(u16::try_from(words.len()).unwrap_or(u16::MAX));
-            out.push(u8::try_from(words.len() * 2).unwrap_or(u8::MAX));
-            words
-                .iter()
-                .for_each(|w| out.extend_from_slice(&w.to_be_bytes()));
+            put_write_part(&mut out, words);
         }
     }
     out
+}
+
+/// The write part of an FC16 or FC23 request: quantity, byte count, the words.
+fn put_write_part(out: &mut Vec<u8>, words: &[u16]) {
+    out.extend_from_slice(&u16::try_from(words.len()).unwrap_or(u16::MAX).to_be_bytes());
+    out.push(u8::try_from(words.len() * 2).unwrap_or(u8::MAX));
+    words
+        .iter()
+        .for_each(|w| out.extend_from_slice(&w.to_be_bytes()));
 }
 
 /// A complete ADU (MBAP header + PDU). A PDU longer than 253 bytes is
