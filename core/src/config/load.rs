@@ -290,50 +290,61 @@ pub(super) mod tests {
         assert_eq!(c.control.heartbeat_timeout, Duration::from_millis(400));
     }
 
+    /// The error of loading with only `var` = `value` set (no file).
+    fn env_error(var: &str, value: &str) -> ConfigError {
+        load_with_env(None, env(&[(var, value)])).unwrap_err()
+    }
+
+    /// Loading with only `var` = `value` set is refused with a problem that names
+    /// the variable and says `what`.
+    #[track_caller]
+    fn env_refused(var: &str, value: &str, what: &str) {
+        let e = env_error(var, value);
+        assert!(
+            e.mentions(&format!("{var} (environment variable)"), what),
+            "{e}"
+        );
+    }
+
+    /// Loading with only `var` = `value` set fails with exactly the message
+    /// `<var> (environment variable): <rest>`.
+    #[track_caller]
+    fn env_message(var: &str, value: &str, rest: &str) {
+        let e = env_error(var, value);
+        assert_eq!(
+            e.to_string(),
+            format!("{var} (environment variable): {rest}")
+        );
+    }
+
     #[test]
     fn env_typos_are_refused_naming_the_variable() {
-        let e =
-            load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MSS", "20")])).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "CRANE_PLANNER__CONTROL__CYCLE_MSS (environment variable): unknown field `cycle_mss` (did you mean `cycle_ms`?)"
+        env_message(
+            "CRANE_PLANNER__CONTROL__CYCLE_MSS",
+            "20",
+            "unknown field `cycle_mss` (did you mean `cycle_ms`?)",
         );
-        let e = load_with_env(None, env(&[("CRANE_PLANNER_CONTROL__CYCLE_MS", "20")])).unwrap_err();
-        assert!(
-            e.mentions(
-                "CRANE_PLANNER_CONTROL__CYCLE_MS (environment variable)",
-                "ignored"
-            ),
-            "{e}"
+        env_refused("CRANE_PLANNER_CONTROL__CYCLE_MS", "20", "ignored");
+        env_message(
+            "CRANE_PLANNER__AXES__TROLLY__V_MAX",
+            "0.5",
+            "names axis `trolly`, which the configuration does not define \
+             (axes: bridge, trolley; did you mean `trolley`?)",
         );
-        let e =
-            load_with_env(None, env(&[("CRANE_PLANNER__AXES__TROLLY__V_MAX", "0.5")])).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "CRANE_PLANNER__AXES__TROLLY__V_MAX (environment variable): names axis `trolly`, \
-             which the configuration does not define (axes: bridge, trolley; did you mean `trolley`?)"
+        env_message(
+            "CRANE_PLANNER__CONTROL__CYCLE_MS",
+            "fast",
+            "invalid type: string \"fast\", expected an integer",
         );
-        let e =
-            load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MS", "fast")])).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "CRANE_PLANNER__CONTROL__CYCLE_MS (environment variable): invalid type: string \"fast\", expected an integer"
+        env_refused(
+            "CRANE_PLANNER__CONTROL__CYCLE_MS",
+            "0",
+            "must be in 1..=1000",
         );
-        let e = load_with_env(None, env(&[("CRANE_PLANNER__CONTROL__CYCLE_MS", "0")])).unwrap_err();
-        assert!(
-            e.mentions(
-                "CRANE_PLANNER__CONTROL__CYCLE_MS (environment variable)",
-                "must be in 1..=1000"
-            ),
-            "{e}"
-        );
-        let e = load_with_env(None, env(&[("CRANE_PLANNER__CONTRL__CYCLE_MS", "5")])).unwrap_err();
-        assert!(
-            e.mentions(
-                "CRANE_PLANNER__CONTRL__CYCLE_MS (environment variable)",
-                "did you mean [control]?"
-            ),
-            "{e}"
+        env_refused(
+            "CRANE_PLANNER__CONTRL__CYCLE_MS",
+            "5",
+            "did you mean [control]?",
         );
         // The same mistake in the file is named by its key.
         let (_dir, p) = config_file("[control]\ncycle_ms = 0\n");
