@@ -22,37 +22,44 @@ pub struct Granted {
     pub cpu: Option<usize>,
 }
 
+/// Ask for one setting: `$asked` (an `Option`) applied by `$set`; granted, it is
+/// logged (`$granted`, with the value as field `$field`) and returned; refused, a
+/// warning (`$refused`, with the error) and `None`.
+macro_rules! ask {
+    ($asked:expr, $field:ident, $set:expr, $granted:literal, $refused:literal) => {
+        $asked.and_then(|$field| match $set($field) {
+            Ok(()) => {
+                tracing::info!($field, $granted);
+                Some($field)
+            }
+            Err(error) => {
+                tracing::warn!($field, %error, $refused);
+                None
+            }
+        })
+    };
+}
+
 /// Apply `control.cpu` and `control.realtime_priority` to the calling thread.
 pub fn apply(cfg: &ControlConfig) -> Granted {
-    let mut got = Granted::default();
-    if let Some(cpu) = cfg.cpu {
-        match pin_to(cpu) {
-            Ok(()) => {
-                tracing::info!(cpu, "control thread pinned");
-                got.cpu = Some(cpu);
-            }
-            Err(error) => tracing::warn!(
-                cpu,
-                %error,
-                "control.cpu: could not pin the control thread; it runs on any CPU"
-            ),
-        }
+    // Pinned first, then the scheduler (the fields are evaluated in this order).
+    Granted {
+        cpu: ask!(
+            cfg.cpu,
+            cpu,
+            pin_to,
+            "control thread pinned",
+            "control.cpu: could not pin the control thread; it runs on any CPU"
+        ),
+        fifo_priority: ask!(
+            cfg.realtime_priority,
+            priority,
+            fifo,
+            "control thread runs SCHED_FIFO",
+            "control.realtime_priority: SCHED_FIFO refused (needs CAP_SYS_NICE or \
+             LimitRTPRIO); the control thread keeps the normal scheduler"
+        ),
     }
-    if let Some(priority) = cfg.realtime_priority {
-        match fifo(priority) {
-            Ok(()) => {
-                tracing::info!(priority, "control thread runs SCHED_FIFO");
-                got.fifo_priority = Some(priority);
-            }
-            Err(error) => tracing::warn!(
-                priority,
-                %error,
-                "control.realtime_priority: SCHED_FIFO refused (needs CAP_SYS_NICE or \
-                 LimitRTPRIO); the control thread keeps the normal scheduler"
-            ),
-        }
-    }
-    got
 }
 
 #[cfg(target_os = "linux")]
