@@ -210,6 +210,20 @@ impl<'a> Recorder<'a> {
             out: self.out,
         }
     }
+    /// A table with `keys` (a map's one entry, a struct's fields), each value
+    /// recorded under its key.
+    fn table<'de, V: Visitor<'de>>(
+        self,
+        keys: Vec<&'static str>,
+        v: V,
+    ) -> Result<V::Value, DeError> {
+        self.note(Kind::Table);
+        v.visit_map(Entries {
+            keys,
+            next: 0,
+            parent: self,
+        })
+    }
 }
 
 macro_rules! ints {
@@ -302,12 +316,7 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         self.deserialize_seq(v)
     }
     fn deserialize_map<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.note(Kind::Table);
-        v.visit_map(Entries {
-            keys: vec![ENTRY],
-            next: 0,
-            parent: self,
-        })
+        self.table(vec![ENTRY], v)
     }
     fn deserialize_struct<V: Visitor<'de>>(
         self,
@@ -315,12 +324,7 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         fields: &'static [&'static str],
         v: V,
     ) -> Result<V::Value, DeError> {
-        self.note(Kind::Table);
-        v.visit_map(Entries {
-            keys: fields.to_vec(),
-            next: 0,
-            parent: self,
-        })
+        self.table(fields.to_vec(), v)
     }
     fn deserialize_enum<V: Visitor<'de>>(
         self,
