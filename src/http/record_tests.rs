@@ -104,13 +104,17 @@ impl OneAxis {
         self.r
             .record_cycle(t_s, 4.0, &[c], events, |m| done.push(m));
     }
+
+    /// Record axis 0's cycle `c` at `t_s` in which a move to `target_m` is accepted.
+    fn accept(&mut self, t_s: f64, target_m: f64, c: AxisCycle) {
+        self.record(t_s, c, &[(0, AxisEvent::MoveAccepted { target_m })]);
+    }
 }
 
 #[test]
 fn a_fault_during_the_move_is_its_result_and_is_counted() {
     let mut a = OneAxis::new();
-    let accept = [(0, AxisEvent::MoveAccepted { target_m: 5.0 })];
-    a.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    a.accept(0.0, 5.0, cycle(1.0, 0.2, Stage::Accelerate, true));
     let fault = [(0, AxisEvent::Faulted(FaultCode::PositionImplausible))];
     a.record(0.01, cycle(1.1, 0.1, Stage::Faulted, true), &fault);
     let mut t = 0.02;
@@ -138,8 +142,7 @@ fn a_fault_during_the_move_is_its_result_and_is_counted() {
 #[test]
 fn a_fault_after_the_arrival_does_not_change_the_arrived_result() {
     let mut a = OneAxis::new();
-    let accept = [(0, AxisEvent::MoveAccepted { target_m: 5.0 })];
-    a.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    a.accept(0.0, 5.0, cycle(1.0, 0.2, Stage::Accelerate, true));
     a.record(0.01, cycle(4.9, 0.1, Stage::Brake, true), &[]);
     let mut t = 0.02;
     a.record(t, cycle(4.998, 0.0, Stage::Arrived, false), &[]);
@@ -164,7 +167,7 @@ fn a_fault_after_the_arrival_does_not_change_the_arrived_result() {
 
     // The fault that ends the motion (same cycle) is the move's result.
     let mut b = OneAxis::new();
-    b.record(0.0, cycle(1.0, 0.2, Stage::Accelerate, true), &accept);
+    b.accept(0.0, 5.0, cycle(1.0, 0.2, Stage::Accelerate, true));
     b.record(0.01, cycle(1.1, 0.0, Stage::Faulted, false), &lost);
     b.record(2.0, cycle(1.1, 0.0, Stage::Faulted, false), &[]);
     assert_eq!(
@@ -176,11 +179,10 @@ fn a_fault_after_the_arrival_does_not_change_the_arrived_result() {
 #[test]
 fn a_new_move_during_settling_finishes_the_previous_one() {
     let mut a = OneAxis::new();
-    let accept = [(0, AxisEvent::MoveAccepted { target_m: 2.0 })];
-    a.record(0.0, cycle(1.0, 0.1, Stage::Creep, true), &accept);
+    a.accept(0.0, 2.0, cycle(1.0, 0.1, Stage::Creep, true));
     a.record(0.5, cycle(2.0, 0.0, Stage::Arrived, false), &[]);
     assert!(a.done.is_empty());
-    a.record(0.6, cycle(2.0, 0.1, Stage::Accelerate, true), &accept);
+    a.accept(0.6, 2.0, cycle(2.0, 0.1, Stage::Accelerate, true));
     assert_eq!(a.done.len(), 1);
     assert_eq!(a.done[0].trace.len(), 2);
     assert!((a.done[0].duration_s - 0.5).abs() < 1e-9);
@@ -189,9 +191,8 @@ fn a_new_move_during_settling_finishes_the_previous_one() {
 #[test]
 fn a_trace_longer_than_the_buffer_is_truncated_not_grown() {
     let mut a = OneAxis::new();
-    let accept = [(0, AxisEvent::MoveAccepted { target_m: 2.0 })];
     let c = cycle(1.0, 0.1, Stage::Creep, true);
-    a.record(0.0, c, &accept);
+    a.accept(0.0, 2.0, c);
     for k in 1..TRACE_CAPACITY + 10 {
         a.record(k as f64 * CYCLE_S, c, &[]);
     }
