@@ -29,6 +29,14 @@ impl Rig {
         Self::at(5.0)
     }
 
+    /// A rig `seconds` into a move of the trolley from 5 m to `target_m`.
+    fn moving(target_m: f32, seconds: f64) -> Self {
+        let mut rig = Self::new();
+        rig.command(T, command::MOVE, target_m);
+        rig.run_for(seconds);
+        rig
+    }
+
     /// Every axis at `position_m`, the link up.
     fn at(position_m: f32) -> Self {
         let cfg = Config::default();
@@ -194,9 +202,7 @@ fn nan_target_is_refused() {
 
 #[test]
 fn a_move_while_moving_is_refused_and_leaves_the_move_alone() {
-    let mut rig = Rig::new();
-    rig.command(T, command::MOVE, 20.0);
-    rig.run_for(5.0);
+    let mut rig = Rig::moving(20.0, 5.0);
     let before = rig.out.axes[T];
     rig.command(T, command::MOVE, 25.0);
     let after = rig.out.axes[T];
@@ -218,9 +224,7 @@ fn unknown_command_is_fault_6() {
 
 #[test]
 fn stop_command_ramps_to_idle() {
-    let mut rig = Rig::new();
-    rig.command(T, command::MOVE, 25.0);
-    rig.run_for(6.0);
+    let mut rig = Rig::moving(25.0, 6.0);
     assert!(rig.out.axes[T].speed_ref_mps > 0.5);
     rig.command(T, command::STOP, 0.0);
     assert_eq!(rig.out.axes[T].stage, 7);
@@ -230,9 +234,7 @@ fn stop_command_ramps_to_idle() {
 }
 
 fn fault_mid_move(inject: impl FnOnce(&mut Rig), code: u16) -> Rig {
-    let mut rig = Rig::new();
-    rig.command(T, command::MOVE, 25.0);
-    rig.run_for(6.0);
+    let mut rig = Rig::moving(25.0, 6.0);
     inject(&mut rig);
     assert!(
         rig.run_until(1.0, |r| r.out.axes[T].fault != 0),
@@ -277,9 +279,7 @@ fn laser_jump_mid_move_is_fault_2() {
 
 #[test]
 fn laser_stuck_mid_move_is_fault_3() {
-    let mut rig = Rig::new();
-    rig.command(T, command::MOVE, 25.0);
-    rig.run_for(6.0);
+    let mut rig = Rig::moving(25.0, 6.0);
     rig.laser_override[T] = Some(rig.pos[T] as f32);
     assert!(rig.run_until(2.0, |r| r.out.axes[T].fault != 0));
     assert_eq!(rig.out.axes[T].fault, 3);
@@ -327,9 +327,7 @@ fn move_before_the_plc_heartbeat_is_refused_with_1() {
 
 #[test]
 fn shutdown_ramps_moving_axes_and_refuses_new_moves() {
-    let mut rig = Rig::new();
-    rig.command(T, command::MOVE, 25.0);
-    rig.run_for(6.0);
+    let mut rig = Rig::moving(25.0, 6.0);
     rig.cycle.begin_shutdown(rig.t);
     assert!(rig.run_until(20.0, |r| r.cycle.at_standstill()));
     rig.command(0, command::MOVE, 10.0);
