@@ -226,6 +226,15 @@ impl<'a> Recorder<'a> {
     }
 }
 
+/// Methods that answer as another one does: `method(its other parameters) => the other`.
+macro_rules! forward {
+    ($($m:ident($($ignored:ty),*) => $to:ident,)*) => {$(
+        fn $m<V: Visitor<'de>>(self, $(_: $ignored,)* v: V) -> Result<V::Value, DeError> {
+            self.$to(v)
+        }
+    )*};
+}
+
 macro_rules! ints {
     ($($m:ident),*) => {$(
         fn $m<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
@@ -256,9 +265,6 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         deserialize_u32,
         deserialize_u64
     );
-    fn deserialize_f32<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_f64(v)
-    }
     fn deserialize_f64<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         self.note(Kind::Float);
         v.visit_f64(0.0)
@@ -271,26 +277,10 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         self.note(Kind::Str);
         v.visit_str("")
     }
-    fn deserialize_string<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_str(v)
-    }
-    fn deserialize_bytes<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_str(v)
-    }
-    fn deserialize_byte_buf<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_str(v)
-    }
     fn deserialize_option<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         v.visit_some(self)
     }
     fn deserialize_unit<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        v.visit_unit()
-    }
-    fn deserialize_unit_struct<V: Visitor<'de>>(
-        self,
-        _: &'static str,
-        v: V,
-    ) -> Result<V::Value, DeError> {
         v.visit_unit()
     }
     fn deserialize_newtype_struct<V: Visitor<'de>>(
@@ -303,17 +293,6 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
     fn deserialize_seq<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         self.note(Kind::Seq);
         v.visit_seq(One(Some(self.child(ELEMENT))))
-    }
-    fn deserialize_tuple<V: Visitor<'de>>(self, _: usize, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_seq(v)
-    }
-    fn deserialize_tuple_struct<V: Visitor<'de>>(
-        self,
-        _: &'static str,
-        _: usize,
-        v: V,
-    ) -> Result<V::Value, DeError> {
-        self.deserialize_seq(v)
     }
     fn deserialize_map<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         self.table(vec![ENTRY], v)
@@ -337,8 +316,15 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
     fn deserialize_identifier<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         v.visit_str("")
     }
-    fn deserialize_ignored_any<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        v.visit_unit()
+    forward! {
+        deserialize_f32() => deserialize_f64,
+        deserialize_string() => deserialize_str,
+        deserialize_bytes() => deserialize_str,
+        deserialize_byte_buf() => deserialize_str,
+        deserialize_unit_struct(&'static str) => deserialize_unit,
+        deserialize_tuple(usize) => deserialize_seq,
+        deserialize_tuple_struct(&'static str, usize) => deserialize_seq,
+        deserialize_ignored_any() => deserialize_unit,
     }
 }
 
