@@ -210,6 +210,29 @@ impl<'a> Recorder<'a> {
             out: self.out,
         }
     }
+    /// A table with `keys` (a map's one entry, a struct's fields), each value
+    /// recorded under its key.
+    fn table<'de, V: Visitor<'de>>(
+        self,
+        keys: Vec<&'static str>,
+        v: V,
+    ) -> Result<V::Value, DeError> {
+        self.note(Kind::Table);
+        v.visit_map(Entries {
+            keys,
+            next: 0,
+            parent: self,
+        })
+    }
+}
+
+/// Methods that answer as another one does: `method(its other parameters) => the other`.
+macro_rules! forward {
+    ($($m:ident($($ignored:ty),*) => $to:ident,)*) => {$(
+        fn $m<V: Visitor<'de>>(self, $(_: $ignored,)* v: V) -> Result<V::Value, DeError> {
+            self.$to(v)
+        }
+    )*};
 }
 
 macro_rules! ints {
@@ -242,9 +265,6 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         deserialize_u32,
         deserialize_u64
     );
-    fn deserialize_f32<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_f64(v)
-    }
     fn deserialize_f64<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         self.note(Kind::Float);
         v.visit_f64(0.0)
@@ -257,26 +277,10 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         self.note(Kind::Str);
         v.visit_str("")
     }
-    fn deserialize_string<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_str(v)
-    }
-    fn deserialize_bytes<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_str(v)
-    }
-    fn deserialize_byte_buf<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_str(v)
-    }
     fn deserialize_option<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         v.visit_some(self)
     }
     fn deserialize_unit<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        v.visit_unit()
-    }
-    fn deserialize_unit_struct<V: Visitor<'de>>(
-        self,
-        _: &'static str,
-        v: V,
-    ) -> Result<V::Value, DeError> {
         v.visit_unit()
     }
     fn deserialize_newtype_struct<V: Visitor<'de>>(
@@ -290,24 +294,8 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         self.note(Kind::Seq);
         v.visit_seq(One(Some(self.child(ELEMENT))))
     }
-    fn deserialize_tuple<V: Visitor<'de>>(self, _: usize, v: V) -> Result<V::Value, DeError> {
-        self.deserialize_seq(v)
-    }
-    fn deserialize_tuple_struct<V: Visitor<'de>>(
-        self,
-        _: &'static str,
-        _: usize,
-        v: V,
-    ) -> Result<V::Value, DeError> {
-        self.deserialize_seq(v)
-    }
     fn deserialize_map<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        self.note(Kind::Table);
-        v.visit_map(Entries {
-            keys: vec![ENTRY],
-            next: 0,
-            parent: self,
-        })
+        self.table(vec![ENTRY], v)
     }
     fn deserialize_struct<V: Visitor<'de>>(
         self,
@@ -315,12 +303,7 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
         fields: &'static [&'static str],
         v: V,
     ) -> Result<V::Value, DeError> {
-        self.note(Kind::Table);
-        v.visit_map(Entries {
-            keys: fields.to_vec(),
-            next: 0,
-            parent: self,
-        })
+        self.table(fields.to_vec(), v)
     }
     fn deserialize_enum<V: Visitor<'de>>(
         self,
@@ -333,8 +316,15 @@ impl<'de> Deserializer<'de> for Recorder<'_> {
     fn deserialize_identifier<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
         v.visit_str("")
     }
-    fn deserialize_ignored_any<V: Visitor<'de>>(self, v: V) -> Result<V::Value, DeError> {
-        v.visit_unit()
+    forward! {
+        deserialize_f32() => deserialize_f64,
+        deserialize_string() => deserialize_str,
+        deserialize_bytes() => deserialize_str,
+        deserialize_byte_buf() => deserialize_str,
+        deserialize_unit_struct(&'static str) => deserialize_unit,
+        deserialize_tuple(usize) => deserialize_seq,
+        deserialize_tuple_struct(&'static str, usize) => deserialize_seq,
+        deserialize_ignored_any() => deserialize_unit,
     }
 }
 
