@@ -20,13 +20,16 @@ pub struct Fit {
     t_max: f64,
 }
 
-/// A solved parabola x = c0 + c1·u + c2·u², u = t − t_ref, with its covariance.
+/// A solved parabola x = c0 + c1·u + c2·u², u = t − t_ref, with its covariance
+/// ([`Self::cov`], computed when asked: the ratio from the curvature, asked several
+/// times a cycle, needs only the coefficients).
 #[derive(Debug, Clone, Copy)]
 pub struct Parabola {
     pub t_ref: f64,
     pub c: [f64; 3],
-    /// σ̂²·(XᵀX)⁻¹.
-    pub cov: [[f64; 3]; 3],
+    /// The factor of XᵀX and the residual variance σ̂², for the covariance.
+    factor: Cholesky<3>,
+    var: f64,
     /// Residual standard deviation, m.
     pub sigma_m: f64,
 }
@@ -103,7 +106,7 @@ impl Fit {
     /// (m/s², m/s², m). `None` when the samples cannot determine a parabola.
     pub fn second_derivative(&self) -> Option<(f64, f64, f64)> {
         let p = self.parabola()?;
-        Some((2.0 * p.c[2], 2.0 * p.cov[2][2].max(0.0).sqrt(), p.sigma_m))
+        Some((2.0 * p.c[2], 2.0 * p.cov()[2][2].max(0.0).sqrt(), p.sigma_m))
     }
 
     /// The least-squares parabola, `None` when the samples cannot determine one
@@ -114,21 +117,26 @@ impl Fit {
         }
         let ch = Cholesky::<3>::factor(&self.normal())?;
         let c = ch.solve(&self.sx)?;
-        let inv = ch.inverse();
         let explained: f64 = c.iter().zip(self.sx).map(|(a, b)| a * b).sum();
         let rss = (self.sxx - explained).max(0.0);
         let var = rss / (self.n - 3.0);
-        let cov = inv.map(|row| row.map(|v| v * var));
         Some(Parabola {
             t_ref: self.t_ref.unwrap_or(0.0),
             c,
-            cov,
+            factor: ch,
+            var,
             sigma_m: var.sqrt(),
         })
     }
 }
 
 impl Parabola {
+    /// σ̂²·(XᵀX)⁻¹.
+    pub fn cov(&self) -> [[f64; 3]; 3] {
+        let var = self.var;
+        self.factor.inverse().map(|row| row.map(|v| v * var))
+    }
+
     /// The vertex and its standard error, in the fit's time, s.
     pub fn vertex(&self) -> Option<(f64, f64)> {
         let [_, b, a] = self.c;
@@ -138,8 +146,8 @@ impl Parabola {
         let u_v = -b / (2.0 * a);
         // Gradient of u_v with respect to (c1, c2), then its standard error.
         let (g1, g2) = (-1.0 / (2.0 * a), b / (2.0 * a * a));
-        let var =
-            g1 * g1 * self.cov[1][1] + g2 * g2 * self.cov[2][2] + 2.0 * g1 * g2 * self.cov[1][2];
+        let cov = self.cov();
+        let var = g1 * g1 * cov[1][1] + g2 * g2 * cov[2][2] + 2.0 * g1 * g2 * cov[1][2];
         let t = self.t_ref + u_v;
         (var.is_finite() && var >= 0.0 && t.is_finite()).then(|| (t, var.sqrt()))
     }
