@@ -384,7 +384,6 @@ impl SpeedController for Planner {
         let last = self.clock.last_now_s;
         let input = Inputs::sanitize(&self.clock, &mut self.laser, now_s, laser, rope_length_m);
         let now_s = input.now_s;
-        let position_m = laser.position_m;
         self.laser.laser_sample = None;
         let remaining = match (self.motion.plan, input.laser) {
             (Some(p), Some((position_m, seen))) => {
@@ -426,6 +425,8 @@ impl SpeedController for Planner {
                 Run::Paper { .. } => self.advance(now_s, remaining),
             }
         } else if self.motion.stage == Stage::Arrived {
+            // A missing value still counts for the watch's time limit (NaN: no sample).
+            let position_m = input.laser.map_or(f64::NAN, |(x, _)| x);
             self.learn
                 .observe_arrived(drive!(self), self.rope.sway_rope_m, now_s, position_m);
         }
