@@ -7,8 +7,6 @@ use crate::planner::estimate::braking::TableCoast;
 use crate::planner::profile::sway_period_s;
 use crate::planner::{MotionProfile, PlannerParams};
 
-/// The `direct` profile uses the learned delay once this many moves taught it.
-pub const LEARNED_DELAY_MIN_MOVES: u16 = 3;
 /// The `direct` profile uses the learned braking model once this many brakes taught
 /// it; before, the configured table (averaged over the commissioning's runs). One
 /// brake measurement carries the laser noise at the brake start, the chatter and that
@@ -54,36 +52,42 @@ impl Learner {
         }
     }
 
-    /// The delay a move of `profile` plans and switches with.
-    ///
-    /// `direct` takes the learned delay only once [`LEARNED_DELAY_MIN_MOVES`] moves
-    /// taught it, never this move's stage-1 fit: a direct stop has no creep to absorb a
-    /// delay error, and over a jittery PLC link one move's fit was measured off by up
-    /// to ±30 ms (±3 cm at 1 m/s).
-    pub fn delay(&self, profile: MotionProfile, config_s: f64) -> DelayInUse {
-        match profile {
-            MotionProfile::Paper => self.drive_delay(config_s),
-            MotionProfile::Direct => match self.delay_s {
-                Some(d) if self.enabled && self.moves >= LEARNED_DELAY_MIN_MOVES => DelayInUse {
-                    delay_s: d,
-                    source: DelaySource::Learned,
-                },
-                _ => DelayInUse {
-                    delay_s: config_s,
-                    source: DelaySource::Config,
-                },
-            },
-        }
+    /// The delay a move of `profile` plans and switches with: the same answer for
+    /// both profiles, [`Self::drive_delay`]. `direct` used to wait for three lessons
+    /// and meanwhile planned with the config; on a crane whose drive lags the
+    /// reference by more than `dead_time_s` (motor lag, the PLC link) that missed by
+    /// v·Δτ, 60–120 mm on a first 8 m move, where the move's own stage-1 fit (±5 ms)
+    /// is at hand from the 1→2 transition on. The closed-loop deceleration absorbs
+    /// what a jittery link leaves in one fit.
+    pub fn delay(&self, _profile: MotionProfile, config_s: f64) -> DelayInUse {
+        self.drive_delay(config_s)
     }
 
     /// The braking distance a move of `profile` predicts from `v_mps` at ramp `a_mps2`
     /// and speed ratio `ratio`, m: the learned model once taught (learning on), else
     /// the configured table; `direct` waits for [`LEARNED_BRAKING_MIN_MEASUREMENTS`].
-    pub fn braking_m(&self, profile: MotionProfile, v_mps: f64, a_mps2: f64, ratio: f64) -> f64 {
+    ///
+    /// Until then `direct` never predicts less than the trolley's own coast:
+    /// `k·v·τ + k·v²/(2a)` with `tau_s` the delay its predictions use. A table that
+    /// says less was not measured on this drive (the paper's table, kept by a
+    /// config nobody commissioned, implies a 0.05 s coast where the drive shows
+    /// 0.2 s: 13 mm short at 0.08 m/s), and `direct` has no creep to absorb it.
+    pub fn braking_m(
+        &self,
+        profile: MotionProfile,
+        (v_mps, a_mps2, ratio): (f64, f64, f64),
+        tau_s: f64,
+    ) -> f64 {
         let taught = self.braking.map_or(0, |b| b.measurements);
         match profile {
             MotionProfile::Direct if taught < LEARNED_BRAKING_MIN_MEASUREMENTS => {
-                self.model.table_distance_with_ratio_m(v_mps, a_mps2, ratio)
+                let table = self.model.table_distance_with_ratio_m(v_mps, a_mps2, ratio);
+                let coast = ratio * v_mps * (tau_s + v_mps / (2.0 * a_mps2));
+                if coast.is_finite() {
+                    table.max(coast)
+                } else {
+                    table
+                }
             }
             _ => self.model.distance_with_ratio_m(v_mps, a_mps2, ratio),
         }

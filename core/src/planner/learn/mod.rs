@@ -63,7 +63,7 @@ mod persist;
 pub(in crate::planner) use events::Drive;
 pub use facts::{LearnedBraking, MeasuredCoast};
 pub use in_use::{
-    DelayInUse, DelaySource, LEARNED_BRAKING_MIN_MEASUREMENTS, LEARNED_DELAY_MIN_MOVES,
+    DelayInUse, DelaySource, LEARNED_BRAKING_MIN_MEASUREMENTS,
 };
 
 pub use super::estimate::BrakingFit;

@@ -121,11 +121,11 @@ impl Planner {
         }
     }
 
-    /// Braking distance from `v_mps` at `decel_mps2`, ratio `k`: the learner's for
-    /// `direct` ([`crate::planner::learn::Learner::braking_m`]).
-    fn direct_braking_m(&self, v_mps: f64, decel_mps2: f64, k: f64) -> f64 {
+    /// Braking distance from `v_mps` at `decel_mps2`, ratio `k`, delay `tau_s`: the
+    /// learner's for `direct` ([`crate::planner::learn::Learner::braking_m`]).
+    fn direct_braking_m(&self, v_mps: f64, decel_mps2: f64, (k, tau_s): (f64, f64)) -> f64 {
         self.learn
-            .braking_m(MotionProfile::Direct, v_mps, decel_mps2, k)
+            .braking_m(MotionProfile::Direct, (v_mps, decel_mps2, k), tau_s)
     }
 
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
@@ -140,7 +140,7 @@ impl Planner {
         let brake = mv.brake(self.params.v_min_mps());
         let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
-        let end = self.direct_braking_m(brake.v_mps, brake.decel_mps2, k) - k * brake.v_mps * tau;
+        let end = self.direct_braking_m(brake.v_mps, brake.decel_mps2, (k, tau)) - k * brake.v_mps * tau;
         (k * (inflight + to_brake / warp) + end, to_brake, brake)
     }
 
