@@ -13,10 +13,11 @@ const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 const PROFILE_ENV: &str = "CRANE_PLANNER__AXES__TROLLEY__PROFILE";
 
-/// Run `sim/scenarios/<name>.toml` with the trolley on `profile`: the trolley's
-/// report and the run's longest PLC cycle (crane-sim's `longest_cycle_s`), s.
-fn run(name: &str, profile: &str) -> (i32, Value, f64, String) {
-    let (code, report, text) = sim::run(BIN, name, &[], &[(PROFILE_ENV, profile)]);
+/// Run `sim/scenarios/<name>.toml` with the trolley on `profile`, crane-sim's
+/// `extra` arguments: the trolley's report and the run's longest PLC cycle
+/// (crane-sim's `longest_cycle_s`), s.
+fn run_with(name: &str, profile: &str, extra: &[&str]) -> (i32, Value, f64, String) {
+    let (code, report, text) = sim::run(BIN, name, extra, &[(PROFILE_ENV, profile)]);
     let longest = f(&report, "longest_cycle_s");
     (code, axis(&report, "trolley").clone(), longest, text)
 }
@@ -39,9 +40,14 @@ const ATTEMPTS: usize = 3;
 /// first run in which crane-sim was not starved ([`STARVED_CYCLE_S`]); when all
 /// [`ATTEMPTS`] were, the machine is too loaded to measure them and the test says so.
 fn assert_direct(name: &str, max_time_s: f64) {
+    assert_direct_with(name, max_time_s, &[]);
+}
+
+/// [`assert_direct`] with crane-sim's `extra` arguments (how the daemon is configured).
+fn assert_direct_with(name: &str, max_time_s: f64, extra: &[&str]) {
     let max_error_mm = 5.0;
     for attempt in 1..=ATTEMPTS {
-        let (code, t, longest, text) = run(name, "direct");
+        let (code, t, longest, text) = run_with(name, "direct", extra);
         // crane-sim's own expectation (5 mm) may miss; a fault or a wrong stage may not.
         assert!(code == 0 || code == 1, "{text}");
         assert_eq!(t["final_stage"], 6, "{text}");
@@ -77,6 +83,51 @@ fn direct_8m_at_rope_4m_over_modbus() {
 fn direct_short_move_over_modbus() {
     // Goal 5.5 s, 5 mm; measured 4.23–4.48 s, worst 3.0 mm over 5 runs.
     assert_direct("direct_short_0p5m", 5.5);
+}
+
+/// Commissioning by the book: the braking table measured on site, `dead_time_s` the
+/// drive's nominal 0.15 s (the crane's delay as the daemon sees it is 0.21 s: motor
+/// lag and the PLC link). The first move uses its own stage-1 delay fit; with the
+/// config's delay it overshot by 62–68 mm.
+#[test]
+fn direct_first_move_with_the_drives_nominal_delay() {
+    // Measured 1.8 mm, 0.02°, 12.81 s (goal 12.8 s: the time includes the plant's
+    // brake slide, up to 0.45 s at a crawl).
+    assert_direct_with("fast_8m_rope4", 13.3, &["--commission-keep-dead-time"]);
+}
+
+/// A drive of 0.10 s dead time + 0.15 s motor lag, `dead_time_s = 0.15`: with the
+/// config's delay the first move overshot by 119 mm.
+#[test]
+fn direct_first_move_on_a_laggy_drive() {
+    // Measured 2.2 mm, 0.04°, 12.58 s.
+    assert_direct_with("fast_8m_slow_drive", 13.4, &["--commission-keep-dead-time"]);
+}
+
+/// From the embedded config (nothing commissioned: the paper's braking table, 13 mm
+/// short of this crane's at 0.08 m/s, and `dead_time_s = 0.15`), four moves
+/// 0.5 ↔ 8.5 m, each 1 s after the last stopped: every move, the first included.
+#[test]
+fn direct_chain_from_the_embedded_config() {
+    // Measured: 0.3, 1.6, 2.4, 0.1 mm; ≤ 0.05°; 12.30–12.49 s.
+    for attempt in 1..=ATTEMPTS {
+        let (code, t, longest, text) = run_with("fast_chain", "direct", &["--no-commission"]);
+        assert!(code == 0 || code == 1, "{text}");
+        assert_eq!(t["final_fault"], 0, "{text}");
+        let moves = t["moves"].as_array().expect("moves");
+        assert_eq!(moves.len(), 4, "{text}");
+        if longest > STARVED_CYCLE_S {
+            eprintln!("chain, run {attempt}: crane-sim starved, figures not taken");
+            continue;
+        }
+        for m in moves {
+            assert!(f(m, "error_mm") <= 5.0, "{m}\n{text}");
+            assert!(f(m, "residual_sway_deg") <= 0.3, "{m}\n{text}");
+            assert!(f(m, "time_s") <= 13.3, "{m}\n{text}");
+        }
+        return;
+    }
+    eprintln!("chain: crane-sim was starved in all {ATTEMPTS} runs: figures not measured");
 }
 
 #[test]
