@@ -62,9 +62,7 @@ mod persist;
 
 pub(in crate::planner) use events::Drive;
 pub use facts::{LearnedBraking, MeasuredCoast};
-pub use in_use::{
-    DelayInUse, DelaySource, LEARNED_BRAKING_MIN_MEASUREMENTS,
-};
+pub use in_use::{DelayInUse, DelaySource, LEARNED_BRAKING_MIN_MEASUREMENTS};
 
 pub use super::estimate::BrakingFit;
 

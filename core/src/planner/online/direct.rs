@@ -140,7 +140,8 @@ impl Planner {
         let brake = mv.brake(self.params.v_min_mps());
         let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
-        let end = self.direct_braking_m(brake.v_mps, brake.decel_mps2, (k, tau)) - k * brake.v_mps * tau;
+        let end =
+            self.direct_braking_m(brake.v_mps, brake.decel_mps2, (k, tau)) - k * brake.v_mps * tau;
         (k * (inflight + to_brake / warp) + end, to_brake, brake)
     }
 
