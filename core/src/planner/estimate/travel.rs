@@ -8,8 +8,10 @@
 use super::lsq::Moments;
 use super::ratio::SpeedRatio;
 
-/// Largest delay correction taken from the fit, s.
-pub const DELAY_CORRECTION_MAX_S: f64 = 0.05;
+/// Largest delay correction taken from the fit, s (the learner bounds the delay it
+/// makes by [`super::delay::delay_bounds_s`]; a drive 0.10 s dead + 0.15 s lag
+/// configured 0.05 s is 0.2 s off).
+pub const DELAY_CORRECTION_MAX_S: f64 = 0.5;
 /// The fit is used once the seen reference integral reaches this, m: on shorter
 /// travel the chatter, the brake release and the lag transients bias it by more
 /// than the slip it measures (measured: 1 cm errors on 0.5 m moves).

@@ -4,6 +4,7 @@
 
 use super::Learner;
 use crate::planner::estimate::braking::TableCoast;
+use crate::planner::estimate::delay::delay_bounds_s;
 use crate::planner::profile::sway_period_s;
 use crate::planner::{MotionProfile, PlannerParams};
 
@@ -22,7 +23,8 @@ pub enum DelaySource {
     Config,
     /// What earlier moves taught, weighed against the config.
     Learned,
-    /// This move's own stage-1 fit, weighed against the config (nothing learned yet).
+    /// This move's own fit: `direct`'s travel fit, else (nothing learned yet) the
+    /// stage-1 fit weighed against the config.
     ThisMove,
 }
 
@@ -52,15 +54,37 @@ impl Learner {
         }
     }
 
-    /// The delay a move of `profile` plans and switches with: the same answer for
-    /// both profiles, [`Self::drive_delay`]. `direct` used to wait for three lessons
-    /// and meanwhile planned with the config; on a crane whose drive lags the
-    /// reference by more than `dead_time_s` (motor lag, the PLC link) that missed by
-    /// v·Δτ, 60–120 mm on a first 8 m move, where the move's own stage-1 fit (±5 ms)
-    /// is at hand from the 1→2 transition on. The closed-loop deceleration absorbs
-    /// what a jittery link leaves in one fit.
-    pub fn delay(&self, _profile: MotionProfile, config_s: f64) -> DelayInUse {
-        self.drive_delay(config_s)
+    /// The delay a move of `profile` plans and switches with, given `travel_s`: the
+    /// delay the `direct` move's travel fit measures (the laser travel against the
+    /// reference over the whole move so far, [`crate::planner::estimate::TravelFit`]),
+    /// `None` until it has the data.
+    ///
+    /// - `direct` with learning on: the travel fit when it is within
+    ///   [`delay_bounds_s`] of the config, else [`Self::drive_delay`]. Hundreds of
+    ///   samples over ramps and cruise read the delay as the stop prediction needs it
+    ///   (in process, ±1 ms cycle jitter, 8 m at rope 4 m: 0.3–2.0 mm, where the
+    ///   stage-1 fit alone scattered by ±17 ms and stopped within 10 mm).
+    /// - `paper`, and `direct` before its fit has the data: [`Self::drive_delay`]
+    ///   (what earlier moves taught, else this move's stage-1 fit, else the config).
+    ///   `direct` used to plan with the config until three lessons; on a drive that
+    ///   lags its reference by more than `dead_time_s` that missed by v·Δτ, 60–120 mm
+    ///   on a first 8 m move.
+    pub fn delay(
+        &self,
+        profile: MotionProfile,
+        config_s: f64,
+        travel_s: Option<f64>,
+    ) -> DelayInUse {
+        let (lo, hi) = delay_bounds_s(config_s);
+        match (profile, travel_s) {
+            (MotionProfile::Direct, Some(d)) if self.enabled && (lo..=hi).contains(&d) => {
+                DelayInUse {
+                    delay_s: d,
+                    source: DelaySource::ThisMove,
+                }
+            }
+            _ => self.drive_delay(config_s),
+        }
     }
 
     /// The braking distance a move of `profile` predicts from `v_mps` at ramp `a_mps2`

@@ -92,30 +92,33 @@ impl Planner {
         self.motion.stage = Stage::Accelerate;
     }
 
-    /// Delay the predictions use: the learner's delay for `direct`
-    /// ([`crate::planner::learn::Learner::delay`]) plus half a cycle (the reference is
-    /// held for a cycle), before the fit's correction.
-    fn direct_delay_s(&self) -> f64 {
+    /// `(speed ratio, delay)` for the predictions, from this move's travel fit
+    /// ([`TravelFit`]: the laser travel against the reference the drive has seen, over
+    /// the whole move so far) once it has the data, else (learning off) the last
+    /// move's, else the estimator's ratio (with learning on its prior is the learned
+    /// ratio). The delay is the learner's answer for `direct`
+    /// ([`crate::planner::learn::Learner::delay`], given the fit's delay) plus half a
+    /// cycle (the reference is held for a cycle).
+    fn direct_drive(&self) -> (f64, f64) {
+        let fit = self.motion.direct().and_then(|d| d.fit.solve());
+        let config_s = self.params.dead_time_s();
+        // A fit the rope change stopped (it keeps what it measured before) has too
+        // little of the move to separate the delay from the ratio: not for the delay.
+        let travel_s = fit
+            .filter(|_| !self.rope.hoisted)
+            .map(|(_, dtau)| config_s + dtau);
         let tau = self
             .learn
-            .delay(MotionProfile::Direct, self.params.dead_time_s());
-        tau.delay_s + 0.5 * self.clock.cycle_s
-    }
-
-    /// `(speed ratio, delay)` for the predictions: this move's fit once it has the data,
-    /// else (learning off) the last move's, else the estimator's (with learning on its
-    /// prior is the learned ratio); the delay is [`Planner::direct_delay_s`].
-    fn direct_drive(&self) -> (f64, f64) {
-        let tau = self.direct_delay_s();
+            .delay(MotionProfile::Direct, config_s, travel_s)
+            .delay_s
+            + 0.5 * self.clock.cycle_s;
         // With learning on, the learned ratio (the estimator's prior) beats our own.
         let prior = self
             .motion
             .direct()
             .and_then(|d| d.prior)
             .filter(|_| !self.learn.enabled);
-        match self.motion.direct().and_then(|d| d.fit.solve()).or(prior) {
-            // The delay correction is not used: on short moves it is not determined
-            // well enough (the learned delay comes from online::learn).
+        match fit.or(prior) {
             Some((k, _)) => (k, tau),
             None => (self.speed_ratio.ratio(), tau),
         }
