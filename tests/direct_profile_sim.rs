@@ -87,12 +87,12 @@ fn direct_short_move_over_modbus() {
 
 /// Commissioning by the book: the braking table measured on site, `dead_time_s` the
 /// drive's nominal 0.15 s (the crane's delay as the daemon sees it is 0.21 s: motor
-/// lag and the PLC link). The first move uses its own stage-1 delay fit; with the
-/// config's delay it overshot by 62–68 mm.
+/// lag and the PLC link). The first move uses its own delay (its travel fit, before
+/// that its stage-1 fit); with the config's delay it overshot by 62–68 mm.
 #[test]
 fn direct_first_move_with_the_drives_nominal_delay() {
-    // Measured 1.8 mm, 0.02°, 12.81 s (goal 12.8 s: the time includes the plant's
-    // brake slide, up to 0.45 s at a crawl).
+    // Measured 0.5 mm, 0.03°, 12.35 s (goal 12.8 s; the time includes the plant's
+    // brake slide, up to 0.45 s at a crawl: 12.81 s once).
     assert_direct_with("fast_8m_rope4", 13.3, &["--commission-keep-dead-time"]);
 }
 
@@ -100,7 +100,7 @@ fn direct_first_move_with_the_drives_nominal_delay() {
 /// config's delay the first move overshot by 119 mm.
 #[test]
 fn direct_first_move_on_a_laggy_drive() {
-    // Measured 2.2 mm, 0.04°, 12.58 s.
+    // Measured 3.5 mm, 0.05°, 12.58 s.
     assert_direct_with("fast_8m_slow_drive", 13.4, &["--commission-keep-dead-time"]);
 }
 
@@ -109,7 +109,7 @@ fn direct_first_move_on_a_laggy_drive() {
 /// 0.5 ↔ 8.5 m, each 1 s after the last stopped: every move, the first included.
 #[test]
 fn direct_chain_from_the_embedded_config() {
-    // Measured: 0.3, 1.6, 2.4, 0.1 mm; ≤ 0.05°; 12.30–12.49 s.
+    // Measured: 1.3, 1.4, 2.1, 0.4 mm; ≤ 0.03°; 12.42–12.46 s.
     for attempt in 1..=ATTEMPTS {
         let (code, t, longest, text) = run_with("fast_chain", "direct", &["--no-commission"]);
         assert!(code == 0 || code == 1, "{text}");
