@@ -36,6 +36,18 @@ use crate::planner::MotionProfile;
 #[path = "direct_stop.rs"]
 mod stop;
 
+/// What a direct move's predictions know of the drive ([`Planner::direct_drive`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DriveSeen {
+    /// Measured / commanded speed.
+    ratio: f64,
+    /// The delay in use plus the half-cycle reference hold, s.
+    delay_s: f64,
+    /// What a first-order lag leads a plain delay by per unit reference rate, s²
+    /// ([`TravelFit`]; 0 unknown).
+    lag_term_s2: f64,
+}
+
 impl Planner {
     /// Plan a direct move (inputs validated by the caller); `None` when the rope gives
     /// no usable period.
@@ -92,59 +104,71 @@ impl Planner {
         self.motion.stage = Stage::Accelerate;
     }
 
-    /// `(speed ratio, delay)` for the predictions, from this move's travel fit
-    /// ([`TravelFit`]: the laser travel against the reference the drive has seen, over
-    /// the whole move so far) once it has the data, else (learning off) the last
+    /// What the predictions know of the drive ([`DriveSeen`]): from this move's travel
+    /// fit ([`TravelFit`]: the laser travel against the reference the drive has seen,
+    /// over the whole move so far) once it has the data, else (learning off) the last
     /// move's, else the estimator's ratio (with learning on its prior is the learned
     /// ratio). The delay is the learner's answer for `direct`
     /// ([`crate::planner::learn::Learner::delay`], given the fit's delay) plus half a
-    /// cycle (the reference is held for a cycle).
-    fn direct_drive(&self) -> (f64, f64) {
-        let fit = self.motion.direct().and_then(|d| d.fit.solve());
+    /// cycle (the reference is held for a cycle); the lag term is the fit's when its
+    /// delay is the one in use.
+    fn direct_drive(&self) -> DriveSeen {
+        let fit = self.motion.direct().and_then(|d| d.fit.travel());
         let config_s = self.params.dead_time_s();
         // A fit the rope change stopped (it keeps what it measured before) has too
         // little of the move to separate the delay from the ratio: not for the delay.
         let travel_s = fit
             .filter(|_| !self.rope.hoisted)
-            .map(|(_, dtau)| config_s + dtau);
-        let tau = self
-            .learn
-            .delay(MotionProfile::Direct, config_s, travel_s)
-            .delay_s
-            + 0.5 * self.clock.cycle_s;
+            .map(|t| config_s + t.delay_error_s);
+        let in_use = self.learn.delay(MotionProfile::Direct, config_s, travel_s);
+        let lag_term_s2 = match (fit, travel_s) {
+            (Some(t), Some(d)) if in_use.delay_s == d => t.lag_term_s2,
+            _ => 0.0,
+        };
         // With learning on, the learned ratio (the estimator's prior) beats our own.
         let prior = self
             .motion
             .direct()
             .and_then(|d| d.prior)
             .filter(|_| !self.learn.enabled);
-        match fit.or(prior) {
-            Some((k, _)) => (k, tau),
-            None => (self.speed_ratio.ratio(), tau),
+        DriveSeen {
+            ratio: fit
+                .map(|t| t.ratio)
+                .or(prior.map(|(k, _)| k))
+                .unwrap_or_else(|| self.speed_ratio.ratio()),
+            delay_s: in_use.delay_s + 0.5 * self.clock.cycle_s,
+            lag_term_s2,
         }
     }
 
-    /// Braking distance from `v_mps` at `decel_mps2`, ratio `k`, delay `tau_s`: the
-    /// learner's for `direct` ([`crate::planner::learn::Learner::braking_m`]).
-    fn direct_braking_m(&self, v_mps: f64, decel_mps2: f64, (k, tau_s): (f64, f64)) -> f64 {
-        self.learn
-            .braking_m(MotionProfile::Direct, (v_mps, decel_mps2, k), tau_s)
+    /// Braking distance from `v_mps` at `decel_mps2` as `drive` sees it: the learner's
+    /// for `direct` ([`crate::planner::learn::Learner::braking_m`]).
+    fn direct_braking_m(&self, v_mps: f64, decel_mps2: f64, drive: DriveSeen) -> f64 {
+        self.learn.braking_m(
+            MotionProfile::Direct,
+            (v_mps, decel_mps2, drive.ratio),
+            drive.delay_s,
+        )
     }
 
-    /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`.
-    /// `(k, tau)` is this step's [`Planner::direct_drive`].
+    /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`,
+    /// with this step's [`Planner::direct_drive`]. The travel still in flight is the
+    /// reference of the last delay, less the lag's lead on a ramp (`g·A`,
+    /// [`TravelFit`]).
     fn direct_predicted_m(
         &self,
-        (k, tau): (f64, f64),
+        drive: DriveSeen,
         mv: &ShapedMove,
         s: f64,
         warp: f64,
     ) -> (f64, f64, Brake) {
+        let (k, tau) = (drive.ratio, drive.delay_s);
         let brake = mv.brake(self.params.v_min_mps());
-        let inflight = (mv.area(s) - mv.area(s - warp * tau)) / warp;
+        let seen = s - warp * tau;
+        let inflight = (mv.area(s) - mv.area(seen)) / warp - drive.lag_term_s2 * mv.accel(seen);
         let to_brake = (mv.area(brake.at_s) - mv.area(s)).max(0.0);
         let end =
-            self.direct_braking_m(brake.v_mps, brake.decel_mps2, (k, tau)) - k * brake.v_mps * tau;
+            self.direct_braking_m(brake.v_mps, brake.decel_mps2, drive) - k * brake.v_mps * tau;
         (k * (inflight + to_brake / warp) + end, to_brake, brake)
     }
 
@@ -169,7 +193,12 @@ impl Planner {
             let v_seen = d.mv.speed(seen_s);
             // Inside the chatter band the drive holds no ratio.
             if v_seen == 0.0 || v_seen >= self.params.v_min_mps() {
-                d.fit.add(p.distance_m - r, d.mv.area(seen_s), v_seen);
+                d.fit.add(
+                    p.distance_m - r,
+                    d.mv.area(seen_s),
+                    v_seen,
+                    d.mv.accel(seen_s),
+                );
             }
         }
         self.motion.run = Run::Direct(d);
@@ -200,7 +229,7 @@ impl Planner {
                 // Remaining = fixed + k·to_brake/λ (fixed: in-flight and brake); solve for λ.
                 let drive = self.direct_drive();
                 let (p, to_brake, _) = self.direct_predicted_m(drive, &d.mv, d.s, d.warp);
-                let k = drive.0;
+                let k = drive.ratio;
                 let need = (r - (p - k * to_brake / d.warp)) / k;
                 if need > 0.0 && to_brake > 0.0 {
                     let target = (to_brake / need).clamp(1.0 - d.warp_down_max(), 1.0 + WARP_MAX);
@@ -254,7 +283,11 @@ impl Planner {
         if let (Stage::Brake, false, Some(b)) = (stage, before == Stage::Brake, d.brake) {
             // Taught as if braking from a steady v_b (the table's definition): the
             // in-flight excess of the decelerating reference is taken off.
-            let (k, tau) = self.direct_drive();
+            let DriveSeen {
+                ratio: k,
+                delay_s: tau,
+                ..
+            } = self.direct_drive();
             let inflight = (d.mv.area(d.s) - d.mv.area(d.s - d.warp * tau)) / d.warp;
             let excess = k * (inflight - b.v_mps * tau);
             let t_b = now_s - (d.s - b.at_s).max(0.0) / d.warp;

@@ -57,6 +57,23 @@ impl Base {
             _ => (self.a_b * u).min(self.v_cap),
         }
     }
+    /// `d speed/du` (from the right at a corner).
+    pub(super) fn accel(&self, u: f64) -> f64 {
+        if u < 0.0 {
+            return 0.0;
+        }
+        match self.decel_at_s {
+            Some(ud) if u >= ud => {
+                if self.speed(u) > 0.0 {
+                    -self.a_b
+                } else {
+                    0.0
+                }
+            }
+            _ if self.a_b * u < self.v_cap => self.a_b,
+            _ => 0.0,
+        }
+    }
     /// `∫₀ᵘ speed`.
     pub(super) fn area(&self, u: f64) -> f64 {
         match self.decel_at_s {
@@ -98,6 +115,10 @@ impl ShapedMove {
     }
     pub(super) fn area(&self, s: f64) -> f64 {
         self.shaper.apply(s, |u| self.base.area(u))
+    }
+    /// The shaped reference's rate, m/s² (profile time).
+    pub(super) fn accel(&self, s: f64) -> f64 {
+        self.shaper.apply(s, |u| self.base.accel(u))
     }
     pub(super) fn end_s(&self) -> f64 {
         self.shaper.duration_s() + self.base.end_s()

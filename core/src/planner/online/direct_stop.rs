@@ -21,7 +21,8 @@ impl Planner {
             let period = d.period_s();
             let shift_s = (d.s / period).ceil().max(1.0) * period;
             // Travel of hold + mirror, against what is left to the target.
-            let (k, tau) = self.direct_drive();
+            let drive = self.direct_drive();
+            let (k, tau) = (drive.ratio, drive.delay_s);
             let inflight = d.mv.area(d.s) - d.mv.area(d.s - tau);
             let hold_mirror = k * (v * (shift_s - d.s) + v * d.s - d.mv.area(d.s) + inflight);
             let left = self
