@@ -63,13 +63,8 @@ impl Base {
             return 0.0;
         }
         match self.decel_at_s {
-            Some(ud) if u >= ud => {
-                if self.speed(u) > 0.0 {
-                    -self.a_b
-                } else {
-                    0.0
-                }
-            }
+            Some(ud) if u >= ud && self.speed(u) > 0.0 => -self.a_b,
+            Some(ud) if u >= ud => 0.0,
             _ if self.a_b * u < self.v_cap => self.a_b,
             _ => 0.0,
         }
