@@ -59,8 +59,10 @@ impl Learner {
     /// reference over the whole move so far, [`crate::planner::estimate::TravelFit`]),
     /// `None` until it has the data.
     ///
-    /// - `direct` with learning on: the travel fit when it is within
-    ///   [`delay_bounds_s`] of the config, else [`Self::drive_delay`]. Hundreds of
+    /// - `direct`: the travel fit when it is between 0 and the upper end of
+    ///   [`delay_bounds_s`], else [`Self::drive_delay`]; with learning off too (it
+    ///   measures the move on, as the deceleration's own laser corrections do; it
+    ///   teaches nothing). Hundreds of
     ///   samples over ramps and cruise read the delay as the stop prediction needs it
     ///   (in process, ±1 ms cycle jitter, 8 m at rope 4 m: 0.3–2.0 mm, where the
     ///   stage-1 fit alone scattered by ±17 ms and stopped within 10 mm).
@@ -75,9 +77,12 @@ impl Learner {
         config_s: f64,
         travel_s: Option<f64>,
     ) -> DelayInUse {
-        let (lo, hi) = delay_bounds_s(config_s);
+        // A drive faster than its config is plausible down to no delay at all (a
+        // simulated axis, the default 0.15 s left on a fast drive): the fit, unlike
+        // one ramp's, measures that over the whole move.
+        let (_, hi) = delay_bounds_s(config_s);
         match (profile, travel_s) {
-            (MotionProfile::Direct, Some(d)) if self.enabled && (lo..=hi).contains(&d) => {
+            (MotionProfile::Direct, Some(d)) if (0.0..=hi).contains(&d) => {
                 DelayInUse {
                     delay_s: d,
                     source: DelaySource::ThisMove,
