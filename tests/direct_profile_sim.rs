@@ -91,7 +91,7 @@ fn direct_short_move_over_modbus() {
 /// that its stage-1 fit); with the config's delay it overshot by 62–68 mm.
 #[test]
 fn direct_first_move_with_the_drives_nominal_delay() {
-    // Measured 0.5 mm, 0.03°, 12.35 s (goal 12.8 s; the time includes the plant's
+    // Measured 0.9 mm, 0.04°, 12.35 s (goal 12.8 s; the time includes the plant's
     // brake slide, up to 0.45 s at a crawl: 12.81 s once).
     assert_direct_with("fast_8m_rope4", 13.3, &["--commission-keep-dead-time"]);
 }
@@ -100,7 +100,7 @@ fn direct_first_move_with_the_drives_nominal_delay() {
 /// config's delay the first move overshot by 119 mm.
 #[test]
 fn direct_first_move_on_a_laggy_drive() {
-    // Measured 3.5 mm, 0.05°, 12.58 s.
+    // Measured 0.3 mm, 0.05°, 12.56 s.
     assert_direct_with("fast_8m_slow_drive", 13.4, &["--commission-keep-dead-time"]);
 }
 
@@ -109,7 +109,7 @@ fn direct_first_move_on_a_laggy_drive() {
 /// 0.5 ↔ 8.5 m, each 1 s after the last stopped: every move, the first included.
 #[test]
 fn direct_chain_from_the_embedded_config() {
-    // Measured: 1.3, 1.4, 2.1, 0.4 mm; ≤ 0.03°; 12.42–12.46 s.
+    // Measured: 0.4, 0.8, 1.1, 0.1 mm; ≤ 0.06°; 12.43–12.63 s.
     for attempt in 1..=ATTEMPTS {
         let (code, t, longest, text) = run_with("fast_chain", "direct", &["--no-commission"]);
         assert!(code == 0 || code == 1, "{text}");
