@@ -82,12 +82,10 @@ impl Learner {
         // one ramp's, measures that over the whole move.
         let (_, hi) = delay_bounds_s(config_s);
         match (profile, travel_s) {
-            (MotionProfile::Direct, Some(d)) if (0.0..=hi).contains(&d) => {
-                DelayInUse {
-                    delay_s: d,
-                    source: DelaySource::ThisMove,
-                }
-            }
+            (MotionProfile::Direct, Some(d)) if (0.0..=hi).contains(&d) => DelayInUse {
+                delay_s: d,
+                source: DelaySource::ThisMove,
+            },
             _ => self.drive_delay(config_s),
         }
     }
