@@ -26,7 +26,7 @@
 //! Stages: 1 accelerate, 2 cruise (only when `v_max` is reached), 3 decelerate (in a
 //! two-pulse short move the second pulse also runs in 3), 5 brake, 6 arrived.
 
-use super::direct_move::{Base, Brake, DirectMove, ShapedMove, StopKind};
+use super::direct_move::{Base, Brake, DirectMove, ShapedMove, StopKind, STOP_RAMP_BELOW_MPS};
 use super::direct_move::{WARP_FILTER_S, WARP_HOLD_S, WARP_MAX, WARP_SLEW_S};
 use super::{Planner, Run, Segment, Stage};
 use crate::planner::estimate::TravelFit;

@@ -179,7 +179,20 @@ pub(super) enum StopKind {
         v_mps: f64,
         shift_s: f64,
     },
+    /// Just after the start, below [`STOP_RAMP_BELOW_MPS`]: a straight ramp from
+    /// `v_mps` at `decel_mps2`, beginning at profile time `from_s`.
+    Ramp {
+        from_s: f64,
+        v_mps: f64,
+        decel_mps2: f64,
+    },
 }
+
+/// A stop while the reference is below this ramps straight to 0, m/s: a velocity
+/// pulse this small leaves at most `v·ω/g` of sway (0.09° at rope 1 m), where the
+/// shaped deceleration would run on for up to half a period (a PLC that starts and
+/// stops every cycle would wait seconds for each stop).
+pub(super) const STOP_RAMP_BELOW_MPS: f64 = 0.005;
 
 /// The state of a direct move.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -240,6 +253,11 @@ impl DirectMove {
                     (v_mps - self.mv.speed((self.s - shift_s).min(from_s))).max(0.0)
                 }
             }
+            StopKind::Ramp {
+                from_s,
+                v_mps,
+                decel_mps2,
+            } => (v_mps - decel_mps2 * (self.s - from_s).max(0.0)).max(0.0),
         }
     }
     pub(super) fn end_s(&self) -> f64 {
@@ -248,6 +266,11 @@ impl DirectMove {
             StopKind::Mirror {
                 from_s, shift_s, ..
             } => shift_s + from_s,
+            StopKind::Ramp {
+                from_s,
+                v_mps,
+                decel_mps2,
+            } => from_s + v_mps / decel_mps2,
         }
     }
 }

@@ -1,10 +1,11 @@
 //! Controlled stop of a direct move (command 2, every fault, shutdown), see
-//! docs/PLC.md "Motion profiles": stage 1 holds and mirrors the acceleration one whole
-//! period after it began when that stays short of the target, else (and in stage 2)
-//! the shaped deceleration from here; stages 3 and 5 run the planned deceleration on
-//! without laser corrections. Every stop ends in `Idle`.
+//! docs/PLC.md "Motion profiles": just after the start (below
+//! [`STOP_RAMP_BELOW_MPS`]) a straight ramp to 0; stage 1 holds and mirrors the
+//! acceleration one whole period after it began when that stays short of the target,
+//! else (and in stage 2) the shaped deceleration from here; stages 3 and 5 run the
+//! planned deceleration on without laser corrections. Every stop ends in `Idle`.
 
-use super::{Planner, Run, Stage, StopKind};
+use super::{Planner, Run, Stage, StopKind, STOP_RAMP_BELOW_MPS};
 
 impl Planner {
     /// Controlled stop of a direct move at `now_s` (see `online::stop`).
@@ -30,7 +31,13 @@ impl Planner {
                 .plan
                 .map_or(0.0, |p| p.direction * self.laser.last_remaining_m);
             let accelerating = self.motion.stage == Stage::Accelerate;
-            if accelerating && v >= self.params.v_min_mps() && hold_mirror <= left {
+            if accelerating && v < STOP_RAMP_BELOW_MPS {
+                d.stop = StopKind::Ramp {
+                    from_s: d.s,
+                    v_mps: v,
+                    decel_mps2: d.accel_mps2(),
+                };
+            } else if accelerating && v >= self.params.v_min_mps() && hold_mirror <= left {
                 d.stop = StopKind::Mirror {
                     from_s: d.s,
                     v_mps: v,

@@ -126,6 +126,47 @@ fn stops_are_sway_free_ramps_short_of_the_target() {
     }
 }
 
+/// A PLC that starts and stops every cycle: each stop just after a start ramps
+/// straight to 0 and ends within a few cycles, not half a period later.
+#[test]
+fn a_stop_just_after_the_start_ramps_straight_to_idle() {
+    for rope in [1.0, 4.0, 12.0] {
+        let mut p = Planner::new(direct(0.15, 1.0));
+        let (mut t, mut x, mut last_v) = (0.0, 5.0, 0.0f64);
+        for _ in 0..20 {
+            p.start_move(MoveRequest {
+                now_s: t,
+                position_m: x,
+                target_m: 13.0,
+                rope_length_m: rope,
+            })
+            .unwrap();
+            t += 0.01;
+            let o = p.step(t, x, rope);
+            x += o.speed_ref_mps * 0.01;
+            p.stop(t);
+            let mut cycles = 0;
+            while p.stage().is_moving() {
+                t += 0.01;
+                let o = p.step(t, x, rope);
+                assert!(
+                    (o.speed_ref_mps - last_v).abs() <= 0.01,
+                    "rope {rope}: stepped"
+                );
+                last_v = o.speed_ref_mps;
+                x += o.speed_ref_mps * 0.01;
+                cycles += 1;
+                assert!(
+                    cycles < 5,
+                    "rope {rope}: stop still running after {cycles} cycles"
+                );
+            }
+            assert_eq!(p.stage(), Stage::Idle, "rope {rope}");
+            assert_eq!(last_v, 0.0);
+        }
+    }
+}
+
 #[test]
 fn paper_profile_is_untouched_by_the_direct_code() {
     let mut paper = Planner::new(commissioned_params(1.0, 0.1, 0.2, 1.0));
