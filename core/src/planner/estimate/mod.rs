@@ -9,7 +9,7 @@
 //!
 //! | file | what |
 //! |---|---|
-//! | [`lsq`] | moments of a linear model and the one SPD (Cholesky) solve every fit uses, with one singularity rule |
+//! | [`lsq`] | moments of a linear model and the one SPD solve every fit uses (a 2×2 in closed form), with one singularity rule |
 //! | [`poly`] | [`Fit`]: line and parabola of position against time (speed, curvature, vertex with its standard error) |
 //! | [`sample`] | the fresh-sample rule ([`Fresh`]) and the laser value's stamp and age ([`LaserAge`]) |
 //! | [`mod@reference`] | [`Segment`], a constant-acceleration piece of the reference |

@@ -2,7 +2,7 @@
 //! (t − t_ref), a straight line (a speed) and a parabola (a ramp: its curvature is
 //! an acceleration, its vertex a delay), both solved by [`super::lsq`].
 
-use super::lsq::Cholesky;
+use super::lsq::SpdFactor;
 
 /// Least-squares sums of x against powers of (t − t_ref), with `t_ref` near the middle
 /// of the fitted span (time-centred, for conditioning).
@@ -28,7 +28,7 @@ pub struct Parabola {
     pub t_ref: f64,
     pub c: [f64; 3],
     /// The factor of XᵀX and the residual variance σ̂², for the covariance.
-    factor: Cholesky<3>,
+    factor: SpdFactor<3>,
     var: f64,
     /// Residual standard deviation, m.
     pub sigma_m: f64,
@@ -97,8 +97,8 @@ impl Fit {
 
     /// Slope of the straight-line fit.
     pub fn slope(&self) -> Option<f64> {
-        let ch = Cholesky::<2>::factor(&self.normal())?;
-        ch.solve(&[self.sx[0], self.sx[1]]).map(|c| c[1])
+        let factor = SpdFactor::<2>::factor(&self.normal())?;
+        factor.solve(&[self.sx[0], self.sx[1]]).map(|c| c[1])
     }
 
     /// The least-squares parabola's second derivative `x''` (twice its curvature
@@ -115,15 +115,15 @@ impl Fit {
         if self.n < 4.0 {
             return None;
         }
-        let ch = Cholesky::<3>::factor(&self.normal())?;
-        let c = ch.solve(&self.sx)?;
+        let factor = SpdFactor::<3>::factor(&self.normal())?;
+        let c = factor.solve(&self.sx)?;
         let explained: f64 = c.iter().zip(self.sx).map(|(a, b)| a * b).sum();
         let rss = (self.sxx - explained).max(0.0);
         let var = rss / (self.n - 3.0);
         Some(Parabola {
             t_ref: self.t_ref.unwrap_or(0.0),
             c,
-            factor: ch,
+            factor,
             var,
             sigma_m: var.sqrt(),
         })

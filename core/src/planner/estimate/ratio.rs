@@ -44,17 +44,42 @@ pub enum RatioWindow {
 }
 
 /// The estimator; reset at every move start.
+///
+/// The step reads the ratio several times a cycle, so what the reads need is solved
+/// when the fits change, not at every read: each slope when its fit takes a sample,
+/// the ramp up's curvature once the ramp up is over.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SpeedRatio {
     accel: RampFit,
     decel: RampFit,
-    cruise: Fit,
-    cruise_mps: f64,
-    creep: Fit,
-    creep_mps: f64,
+    cruise: SpeedLine,
+    creep: SpeedLine,
     /// The fresh-sample rule over the readings fed to the cruise or creep fit.
     plain: Fresh,
     prior: Option<f64>,
+    /// The ramp up's curvature ratio ([`RampFit::ratio`]) once the ramp up is over
+    /// and its fit no longer changes; `None` while it may still take samples (then
+    /// solved when read). Until the cruise's line is long enough every read falls
+    /// back to it, and its parabola is the dearest solve of the step.
+    ramp_up: Option<Option<f64>>,
+}
+
+/// A constant-speed stage's line fit (cruise or creep) and the ratio it shows.
+#[derive(Debug, Clone, Copy, Default)]
+struct SpeedLine {
+    fit: Fit,
+    /// Slope over the stage's reference speed once the fit spans
+    /// [`CRUISE_MIN_SPAN_S`], solved at every sample.
+    ratio: Option<f64>,
+}
+
+impl SpeedLine {
+    fn add(&mut self, now_s: f64, travelled_m: f64, v_mps: f64) {
+        self.fit.add(now_s, travelled_m);
+        self.ratio = (self.fit.span_s() >= CRUISE_MIN_SPAN_S && v_mps > 0.0)
+            .then(|| self.fit.slope().map(|s| s / v_mps))
+            .flatten();
+    }
 }
 
 impl SpeedRatio {
@@ -68,9 +93,11 @@ impl SpeedRatio {
     }
 
     /// True when [`Self::ratio`] is a measured value (this move's fit or a prior),
-    /// not the default 1.
+    /// not the default 1. The prior is asked first: with one there is no fit to
+    /// solve (a short move asks every cycle of its ramp up, whose fit changes with
+    /// every sample).
     pub fn measured(&self) -> bool {
-        self.fitted().or(self.prior).is_some()
+        self.prior.is_some() || self.fitted().is_some()
     }
 
     /// Replace the prior (a restored or forgotten learned state); `None` = 1.
@@ -78,9 +105,10 @@ impl SpeedRatio {
         self.prior = prior.filter(|k| Self::plausible(*k));
     }
 
-    /// True for a ratio inside the accepted range [`RATIO_RANGE`].
+    /// True for a ratio inside the accepted range [`RATIO_RANGE`] (never NaN or
+    /// infinite: the range is finite).
     pub fn plausible(k: f64) -> bool {
-        k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
+        (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
     }
 
     /// Feed one laser value: `travelled_m` along the move direction, stamped `now_s`
@@ -102,6 +130,7 @@ impl SpeedRatio {
         match window {
             RatioWindow::RampUp if seg.accel_mps2 > 0.0 => {
                 self.accel.observe(seg, now_s, v_min_mps, travelled_m);
+                self.ramp_up = None;
             }
             RatioWindow::RampDown if seg.accel_mps2 < 0.0 => {
                 self.decel.observe(seg, now_s, v_min_mps, travelled_m);
@@ -110,16 +139,17 @@ impl SpeedRatio {
             // at its first appearance only, as in the ramp fits.
             RatioWindow::Cruise | RatioWindow::Creep if !self.plain.is_fresh(travelled_m) => {}
             RatioWindow::Cruise if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
-                self.cruise.add(now_s, travelled_m);
-                self.cruise_mps = seg.v0_mps;
+                self.cruise.add(now_s, travelled_m, seg.v0_mps);
                 self.plain.take(travelled_m);
             }
             RatioWindow::Creep if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
-                self.creep.add(now_s, travelled_m);
-                self.creep_mps = seg.v0_mps;
+                self.creep.add(now_s, travelled_m, seg.v0_mps);
                 self.plain.take(travelled_m);
             }
             _ => {}
+        }
+        if window != RatioWindow::RampUp && self.ramp_up.is_none() {
+            self.ramp_up = Some(self.accel.ratio());
         }
     }
 
@@ -127,20 +157,14 @@ impl SpeedRatio {
     /// curvature), `None` without a usable fit.
     pub fn fitted(&self) -> Option<f64> {
         self.fitted_slope()
-            .or_else(|| self.accel.ratio())
+            .or_else(|| self.ramp_up.unwrap_or_else(|| self.accel.ratio()))
             .filter(|k| Self::plausible(*k))
     }
 
     /// This move's ratio from a speed slope (cruise, else creep), not from a ramp's
     /// curvature; `None` without one.
     fn fitted_slope(&self) -> Option<f64> {
-        let slope = |fit: &Fit, v: f64| {
-            (fit.span_s() >= CRUISE_MIN_SPAN_S && v > 0.0)
-                .then(|| fit.slope().map(|s| s / v))
-                .flatten()
-        };
-        let cruise = slope(&self.cruise, self.cruise_mps);
-        cruise.or_else(|| slope(&self.creep, self.creep_mps))
+        self.cruise.ratio.or(self.creep.ratio)
     }
 
     /// A ratio measured without any ramp's curvature: this move's cruise or creep
