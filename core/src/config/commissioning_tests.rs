@@ -32,57 +32,40 @@ fn one_table_problem(toml: &str, needle: &str) {
     );
 }
 
+/// Braking tables the config refuses (`table`, `v_min`), each with the one problem
+/// it names: rows counted from 1, speeds rising, distances never falling, two
+/// values a row, both finite and > 0, and v_min inside the table.
+#[rustfmt::skip]
+const REFUSED_TABLES: &[(&str, f64, &str)] = &[
+    ("[[0.1, 0.02]]", 0.1, "has 1 row, at least 2"),
+    ("[]", 0.1, "has 0 rows, at least 2"),
+    ("[[0.08, 0.017], [0.10, 0.020], [0.12, 0.015]]", 0.1, "row 3: d_b 0.015 m at 0.12 m/s is below row 2's 0.02 m"),
+    ("[[0.10, 0.020], [0.08, 0.017]]", 0.1, "row 2: v_b 0.08 m/s must be above row 1's 0.1 m/s"),
+    ("[[0.10, 0.020], [0.10, 0.021]]", 0.1, "row 2: v_b 0.1 m/s must be above row 1's"),
+    ("[[0.08, 0.017], [0.12, 0.024, 1.0]]", 0.1, "row 2 must be [v_b, d_b], got 3 values"),
+    ("[[0.08, -0.017], [0.12, 0.024]]", 0.1, "row 1: v_b and d_b must be finite and > 0"),
+    ("[[0.08, 0.017], [0.10, 0.020]]", 0.3, "covers v_b 0.08 to 0.1 m/s but not v_min = 0.3 m/s"),
+    ("[[0.12, 0.024], [0.15, 0.030]]", 0.1, "not v_min = 0.1 m/s"),
+];
+
 #[test]
-fn a_one_row_table_is_refused() {
-    one_table_problem(&trolley("[[0.1, 0.02]]", 0.1), "has 1 row, at least 2");
-    one_table_problem(&trolley("[]", 0.1), "has 0 rows, at least 2");
+fn bad_tables_are_refused_naming_the_row_and_the_rule() {
+    for &(table, v_min, needle) in REFUSED_TABLES {
+        one_table_problem(&trolley(table, v_min), needle);
+    }
 }
 
 #[test]
-fn falling_distances_are_refused_naming_the_row() {
-    one_table_problem(
-        &trolley("[[0.08, 0.017], [0.10, 0.020], [0.12, 0.015]]", 0.1),
-        "row 3: d_b 0.015 m at 0.12 m/s is below row 2's 0.02 m",
-    );
-    // Equal distances are not falling.
+fn equal_distances_and_v_min_at_either_end_are_accepted() {
     assert!(from_toml_str(&trolley("[[0.08, 0.02], [0.12, 0.02]]", 0.1)).is_ok());
-}
-
-#[test]
-fn speeds_must_rise_and_rows_are_counted_from_one() {
-    one_table_problem(
-        &trolley("[[0.10, 0.020], [0.08, 0.017]]", 0.1),
-        "row 2: v_b 0.08 m/s must be above row 1's 0.1 m/s",
-    );
-    one_table_problem(
-        &trolley("[[0.10, 0.020], [0.10, 0.021]]", 0.1),
-        "row 2: v_b 0.1 m/s must be above row 1's",
-    );
-    one_table_problem(
-        &trolley("[[0.08, 0.017], [0.12, 0.024, 1.0]]", 0.1),
-        "row 2 must be [v_b, d_b], got 3 values",
-    );
-    one_table_problem(
-        &trolley("[[0.08, -0.017], [0.12, 0.024]]", 0.1),
-        "row 1: v_b and d_b must be finite and > 0",
-    );
-}
-
-#[test]
-fn the_table_must_cover_v_min() {
-    one_table_problem(
-        &trolley("[[0.08, 0.017], [0.10, 0.020]]", 0.3),
-        "covers v_b 0.08 to 0.1 m/s but not v_min = 0.3 m/s",
-    );
-    one_table_problem(
-        &trolley("[[0.12, 0.024], [0.15, 0.030]]", 0.1),
-        "not v_min = 0.1 m/s",
-    );
-    // At either end is covered.
     for v_min in [0.08, 0.15] {
         assert!(from_toml_str(&trolley("[[0.08, 0.017], [0.15, 0.030]]", v_min)).is_ok());
     }
-    // A v_min the user did not write (a stand-in) raises no coverage problem.
+}
+
+#[test]
+fn a_v_min_the_user_did_not_write_raises_no_coverage_problem() {
+    // The stand-in v_min is not checked against the table: only its absence is named.
     let e = err(&trolley("[[0.5, 0.1], [0.6, 0.12]]", 0.1).replace("v_min = 0.1\n", ""));
     assert!(e.mentions("axes.trolley.v_min", "missing"), "{e}");
     assert_eq!(e.problems.len(), 1, "{e}");
