@@ -19,6 +19,7 @@ use super::poly::Fit;
 use super::ramp::{DelayFit, RampFit};
 use super::reference::Segment;
 use super::sample::Fresh;
+use std::cell::OnceCell;
 
 /// Cruise samples are used from this long after the cruise starts, s.
 const CRUISE_SETTLE_S: f64 = 1.0;
@@ -45,40 +46,50 @@ pub enum RatioWindow {
 
 /// The estimator; reset at every move start.
 ///
-/// The step reads the ratio several times a cycle, so what the reads need is solved
-/// when the fits change, not at every read: each slope when its fit takes a sample,
-/// the ramp up's curvature once the ramp up is over.
-#[derive(Debug, Clone, Copy, Default)]
+/// The step reads the ratio several times a cycle (three in the cruise), so each
+/// fit's ratio is solved at the first read after the fit took a sample and kept
+/// until its next one (`OnceCell`): a read that finds nothing new solves nothing,
+/// and a fit nobody reads (the direct profile's cruise) is never solved.
+#[derive(Debug, Clone, Default)]
 pub struct SpeedRatio {
     accel: RampFit,
+    /// `accel`'s curvature ratio ([`RampFit::ratio`]). Until the cruise's line is
+    /// long enough every read falls back to it, and its parabola is the dearest
+    /// solve of the step.
+    accel_ratio: OnceCell<Option<f64>>,
     decel: RampFit,
     cruise: SpeedLine,
     creep: SpeedLine,
     /// The fresh-sample rule over the readings fed to the cruise or creep fit.
     plain: Fresh,
     prior: Option<f64>,
-    /// The ramp up's curvature ratio ([`RampFit::ratio`]) once the ramp up is over
-    /// and its fit no longer changes; `None` while it may still take samples (then
-    /// solved when read). Until the cruise's line is long enough every read falls
-    /// back to it, and its parabola is the dearest solve of the step.
-    ramp_up: Option<Option<f64>>,
 }
 
 /// A constant-speed stage's line fit (cruise or creep) and the ratio it shows.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 struct SpeedLine {
     fit: Fit,
-    /// Slope over the stage's reference speed once the fit spans
-    /// [`CRUISE_MIN_SPAN_S`], solved at every sample.
-    ratio: Option<f64>,
+    /// The stage's reference speed at the last sample, m/s.
+    v_mps: f64,
+    /// [`Self::ratio`], solved at its first read after a sample.
+    ratio: OnceCell<Option<f64>>,
 }
 
 impl SpeedLine {
     fn add(&mut self, now_s: f64, travelled_m: f64, v_mps: f64) {
         self.fit.add(now_s, travelled_m);
-        self.ratio = (self.fit.span_s() >= CRUISE_MIN_SPAN_S && v_mps > 0.0)
-            .then(|| self.fit.slope().map(|s| s / v_mps))
-            .flatten();
+        self.v_mps = v_mps;
+        self.ratio = OnceCell::new();
+    }
+
+    /// Slope over the stage's reference speed once the fit spans
+    /// [`CRUISE_MIN_SPAN_S`].
+    fn ratio(&self) -> Option<f64> {
+        *self.ratio.get_or_init(|| {
+            (self.fit.span_s() >= CRUISE_MIN_SPAN_S && self.v_mps > 0.0)
+                .then(|| self.fit.slope().map(|s| s / self.v_mps))
+                .flatten()
+        })
     }
 }
 
@@ -130,7 +141,7 @@ impl SpeedRatio {
         match window {
             RatioWindow::RampUp if seg.accel_mps2 > 0.0 => {
                 self.accel.observe(seg, now_s, v_min_mps, travelled_m);
-                self.ramp_up = None;
+                self.accel_ratio = OnceCell::new();
             }
             RatioWindow::RampDown if seg.accel_mps2 < 0.0 => {
                 self.decel.observe(seg, now_s, v_min_mps, travelled_m);
@@ -148,23 +159,20 @@ impl SpeedRatio {
             }
             _ => {}
         }
-        if window != RatioWindow::RampUp && self.ramp_up.is_none() {
-            self.ramp_up = Some(self.accel.ratio());
-        }
     }
 
     /// This move's fitted ratio (cruise slope, else creep slope, else stage-1
     /// curvature), `None` without a usable fit.
     pub fn fitted(&self) -> Option<f64> {
         self.fitted_slope()
-            .or_else(|| self.ramp_up.unwrap_or_else(|| self.accel.ratio()))
+            .or_else(|| *self.accel_ratio.get_or_init(|| self.accel.ratio()))
             .filter(|k| Self::plausible(*k))
     }
 
     /// This move's ratio from a speed slope (cruise, else creep), not from a ramp's
     /// curvature; `None` without one.
     fn fitted_slope(&self) -> Option<f64> {
-        self.cruise.ratio.or(self.creep.ratio)
+        self.cruise.ratio().or_else(|| self.creep.ratio())
     }
 
     /// A ratio measured without any ramp's curvature: this move's cruise or creep

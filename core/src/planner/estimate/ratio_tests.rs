@@ -282,9 +282,10 @@ fn a_delay_fit_reports_its_quality_and_the_slope_ratio_checks_its_curvature() {
     assert!((r.slope_ratio().unwrap() - 0.98).abs() < 1e-6);
 }
 
-/// What [`SpeedRatio::fitted`] keeps (each line's ratio, the ramp up's curvature once
-/// it is over) is what its fits give at every step of a move's windows: ramp up,
-/// cruise, ramp down, creep, a second ramp up; a glitch and a missing value between.
+/// What [`SpeedRatio::fitted`] keeps (each fit's ratio, solved at its first read
+/// after a sample) is what its fits give at every step of a move's windows: ramp
+/// up, cruise, ramp down, creep, a second ramp up; a glitch and a missing value
+/// between. Read after every sample, and after every third.
 #[test]
 fn the_kept_ratios_are_what_the_fits_give_at_every_sample() {
     let line = |l: &SpeedLine, v: f64| {
@@ -292,57 +293,49 @@ fn the_kept_ratios_are_what_the_fits_give_at_every_sample() {
             .then(|| l.fit.slope().map(|s| s / v))
             .flatten()
     };
-    let mut r = SpeedRatio::default();
-    let windows = [
-        (
-            RatioWindow::RampUp,
-            Segment::ramp(0.0, 0.0, 0.25, 4.0),
-            0.97,
-        ),
-        (RatioWindow::Cruise, Segment::constant(4.0, 1.0), 0.98),
-        (
-            RatioWindow::RampDown,
-            Segment::ramp(7.0, 1.0, -0.25, 3.6),
-            0.98,
-        ),
-        (RatioWindow::Creep, Segment::constant(10.6, 0.1), 0.99),
-        (
-            RatioWindow::RampUp,
-            Segment::ramp(13.6, 0.1, 0.25, 2.0),
-            0.96,
-        ),
-        (RatioWindow::Other, Segment::constant(15.6, 0.0), 1.0),
-    ];
-    let mut x = 0.0;
-    let mut t_last = 0.0;
-    for (window, seg, k) in windows {
-        let end = if seg.accel_mps2 == 0.0 {
-            seg.t0_s + 3.0
-        } else {
-            seg.t_end_s
-        };
-        let mut i = 0;
-        while seg.t0_s + 0.01 * f64::from(i) < end {
-            let t = seg.t0_s + 0.01 * f64::from(i);
-            x += k * seg.speed_at(t - 0.2) * (t - t_last);
-            t_last = t;
-            let reading = match i {
-                57 => x + 0.2,
-                91 => f64::NAN,
-                _ => x,
+    use RatioWindow::{Creep, Cruise, Other, RampDown, RampUp};
+    for every in [1, 3] {
+        let mut r = SpeedRatio::default();
+        let windows = [
+            (RampUp, Segment::ramp(0.0, 0.0, 0.25, 4.0), 0.97),
+            (Cruise, Segment::constant(4.0, 1.0), 0.98),
+            (RampDown, Segment::ramp(7.0, 1.0, -0.25, 3.6), 0.98),
+            (Creep, Segment::constant(10.6, 0.1), 0.99),
+            (RampUp, Segment::ramp(13.6, 0.1, 0.25, 2.0), 0.96),
+            (Other, Segment::constant(15.6, 0.0), 1.0),
+        ];
+        let (mut x, mut t_last, mut n) = (0.0, 0.0, 0);
+        for (window, seg, k) in windows {
+            // A ramp to its end, a constant piece for 3 s.
+            let end = if seg.accel_mps2 == 0.0 {
+                seg.t0_s + 3.0
+            } else {
+                seg.t_end_s
             };
-            r.observe(window, t, seg, 0.1, reading);
-            let (cruise, creep) = (line(&r.cruise, 1.0), line(&r.creep, 0.1));
-            assert_eq!(
-                (r.cruise.ratio, r.creep.ratio),
-                (cruise, creep),
-                "{window:?} {t}"
-            );
-            let live = cruise.or(creep).or_else(|| r.accel.ratio());
-            let live = live.filter(|k| SpeedRatio::plausible(*k));
-            assert_eq!(r.fitted(), live, "{window:?} {t}");
-            i += 1;
+            let mut i = 0;
+            while seg.t0_s + 0.01 * f64::from(i) < end {
+                let t = seg.t0_s + 0.01 * f64::from(i);
+                x += k * seg.speed_at(t - 0.2) * (t - t_last);
+                t_last = t;
+                let reading = match i {
+                    57 => x + 0.2,
+                    91 => f64::NAN,
+                    _ => x,
+                };
+                r.observe(window, t, seg, 0.1, reading);
+                n += 1;
+                i += 1;
+                if n % every != 0 {
+                    continue;
+                }
+                let (cruise, creep) = (line(&r.cruise, 1.0), line(&r.creep, 0.1));
+                assert_eq!((r.cruise.ratio(), r.creep.ratio()), (cruise, creep), "{t}");
+                let live = cruise.or(creep).or_else(|| r.accel.ratio());
+                let live = live.filter(|k| SpeedRatio::plausible(*k));
+                assert_eq!(r.fitted(), live, "{window:?} {t}");
+                assert_eq!(r.fitted(), live, "read again: {window:?} {t}");
+            }
         }
+        assert!((r.ratio() - 0.98).abs() < 1e-3, "{}", r.ratio());
     }
-    assert!((r.ratio() - 0.98).abs() < 1e-3, "{}", r.ratio());
 }
