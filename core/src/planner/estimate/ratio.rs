@@ -19,6 +19,7 @@ use super::poly::Fit;
 use super::ramp::{DelayFit, RampFit};
 use super::reference::Segment;
 use super::sample::Fresh;
+use std::cell::OnceCell;
 
 /// Cruise samples are used from this long after the cruise starts, s.
 const CRUISE_SETTLE_S: f64 = 1.0;
@@ -44,17 +45,52 @@ pub enum RatioWindow {
 }
 
 /// The estimator; reset at every move start.
-#[derive(Debug, Clone, Copy, Default)]
+///
+/// The step reads the ratio several times a cycle (three in the cruise), so each
+/// fit's ratio is solved at the first read after the fit took a sample and kept
+/// until its next one (`OnceCell`): a read that finds nothing new solves nothing,
+/// and a fit nobody reads (the direct profile's cruise) is never solved.
+#[derive(Debug, Clone, Default)]
 pub struct SpeedRatio {
     accel: RampFit,
+    /// `accel`'s curvature ratio ([`RampFit::ratio`]). Until the cruise's line is
+    /// long enough every read falls back to it, and its parabola is the dearest
+    /// solve of the step.
+    accel_ratio: OnceCell<Option<f64>>,
     decel: RampFit,
-    cruise: Fit,
-    cruise_mps: f64,
-    creep: Fit,
-    creep_mps: f64,
+    cruise: SpeedLine,
+    creep: SpeedLine,
     /// The fresh-sample rule over the readings fed to the cruise or creep fit.
     plain: Fresh,
     prior: Option<f64>,
+}
+
+/// A constant-speed stage's line fit (cruise or creep) and the ratio it shows.
+#[derive(Debug, Clone, Default)]
+struct SpeedLine {
+    fit: Fit,
+    /// The stage's reference speed at the last sample, m/s.
+    v_mps: f64,
+    /// [`Self::ratio`], solved at its first read after a sample.
+    ratio: OnceCell<Option<f64>>,
+}
+
+impl SpeedLine {
+    fn add(&mut self, now_s: f64, travelled_m: f64, v_mps: f64) {
+        self.fit.add(now_s, travelled_m);
+        self.v_mps = v_mps;
+        self.ratio = OnceCell::new();
+    }
+
+    /// Slope over the stage's reference speed once the fit spans
+    /// [`CRUISE_MIN_SPAN_S`].
+    fn ratio(&self) -> Option<f64> {
+        *self.ratio.get_or_init(|| {
+            (self.fit.span_s() >= CRUISE_MIN_SPAN_S && self.v_mps > 0.0)
+                .then(|| self.fit.slope().map(|s| s / self.v_mps))
+                .flatten()
+        })
+    }
 }
 
 impl SpeedRatio {
@@ -68,9 +104,11 @@ impl SpeedRatio {
     }
 
     /// True when [`Self::ratio`] is a measured value (this move's fit or a prior),
-    /// not the default 1.
+    /// not the default 1. The prior is asked first: with one there is no fit to
+    /// solve (a short move asks every cycle of its ramp up, whose fit changes with
+    /// every sample).
     pub fn measured(&self) -> bool {
-        self.fitted().or(self.prior).is_some()
+        self.prior.is_some() || self.fitted().is_some()
     }
 
     /// Replace the prior (a restored or forgotten learned state); `None` = 1.
@@ -78,9 +116,10 @@ impl SpeedRatio {
         self.prior = prior.filter(|k| Self::plausible(*k));
     }
 
-    /// True for a ratio inside the accepted range [`RATIO_RANGE`].
+    /// True for a ratio inside the accepted range [`RATIO_RANGE`] (never NaN or
+    /// infinite: the range is finite).
     pub fn plausible(k: f64) -> bool {
-        k.is_finite() && (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
+        (RATIO_RANGE.0..=RATIO_RANGE.1).contains(&k)
     }
 
     /// Feed one laser value: `travelled_m` along the move direction, stamped `now_s`
@@ -102,6 +141,7 @@ impl SpeedRatio {
         match window {
             RatioWindow::RampUp if seg.accel_mps2 > 0.0 => {
                 self.accel.observe(seg, now_s, v_min_mps, travelled_m);
+                self.accel_ratio = OnceCell::new();
             }
             RatioWindow::RampDown if seg.accel_mps2 < 0.0 => {
                 self.decel.observe(seg, now_s, v_min_mps, travelled_m);
@@ -110,13 +150,11 @@ impl SpeedRatio {
             // at its first appearance only, as in the ramp fits.
             RatioWindow::Cruise | RatioWindow::Creep if !self.plain.is_fresh(travelled_m) => {}
             RatioWindow::Cruise if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
-                self.cruise.add(now_s, travelled_m);
-                self.cruise_mps = seg.v0_mps;
+                self.cruise.add(now_s, travelled_m, seg.v0_mps);
                 self.plain.take(travelled_m);
             }
             RatioWindow::Creep if now_s >= seg.t0_s + CRUISE_SETTLE_S => {
-                self.creep.add(now_s, travelled_m);
-                self.creep_mps = seg.v0_mps;
+                self.creep.add(now_s, travelled_m, seg.v0_mps);
                 self.plain.take(travelled_m);
             }
             _ => {}
@@ -127,20 +165,14 @@ impl SpeedRatio {
     /// curvature), `None` without a usable fit.
     pub fn fitted(&self) -> Option<f64> {
         self.fitted_slope()
-            .or_else(|| self.accel.ratio())
+            .or_else(|| *self.accel_ratio.get_or_init(|| self.accel.ratio()))
             .filter(|k| Self::plausible(*k))
     }
 
     /// This move's ratio from a speed slope (cruise, else creep), not from a ramp's
     /// curvature; `None` without one.
     fn fitted_slope(&self) -> Option<f64> {
-        let slope = |fit: &Fit, v: f64| {
-            (fit.span_s() >= CRUISE_MIN_SPAN_S && v > 0.0)
-                .then(|| fit.slope().map(|s| s / v))
-                .flatten()
-        };
-        let cruise = slope(&self.cruise, self.cruise_mps);
-        cruise.or_else(|| slope(&self.creep, self.creep_mps))
+        self.cruise.ratio().or_else(|| self.creep.ratio())
     }
 
     /// A ratio measured without any ramp's curvature: this move's cruise or creep
