@@ -23,9 +23,10 @@ pub enum DelaySource {
     Config,
     /// What earlier moves taught, weighed against the config.
     Learned,
-    /// This move's own fit: `direct`'s travel fit, else (nothing learned yet) the
-    /// stage-1 fit weighed against the config.
+    /// This move's own stage-1 fit, weighed against the config (nothing learned yet).
     ThisMove,
+    /// The `direct` move's own travel fit ([`crate::planner::estimate::TravelFit`]).
+    TravelFit,
 }
 
 /// A drive delay in use and why, s (without the half-cycle reference hold, which
@@ -84,7 +85,7 @@ impl Learner {
         match (profile, travel_s) {
             (MotionProfile::Direct, Some(d)) if (0.0..=hi).contains(&d) => DelayInUse {
                 delay_s: d,
-                source: DelaySource::ThisMove,
+                source: DelaySource::TravelFit,
             },
             _ => self.drive_delay(config_s),
         }

@@ -30,6 +30,7 @@ use super::direct_move::{Base, Brake, DirectMove, ShapedMove, StopKind, STOP_RAM
 use super::direct_move::{WARP_FILTER_S, WARP_HOLD_S, WARP_MAX, WARP_SLEW_S};
 use super::{Planner, Run, Segment, Stage};
 use crate::planner::estimate::TravelFit;
+use crate::planner::learn::DelaySource;
 use crate::planner::shaper::{Shaper, ShaperKind};
 use crate::planner::MotionProfile;
 
@@ -121,8 +122,8 @@ impl Planner {
             .filter(|_| !self.rope.hoisted)
             .map(|t| config_s + t.delay_error_s);
         let in_use = self.learn.delay(MotionProfile::Direct, config_s, travel_s);
-        let lag_term_s2 = match (fit, travel_s) {
-            (Some(t), Some(d)) if in_use.delay_s == d => t.lag_term_s2,
+        let lag_term_s2 = match fit {
+            Some(t) if in_use.source == DelaySource::TravelFit => t.lag_term_s2,
             _ => 0.0,
         };
         // With learning on, the learned ratio (the estimator's prior) beats our own.
