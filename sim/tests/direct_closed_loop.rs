@@ -152,3 +152,31 @@ fn direct_through_a_plc_link_stops_within_5mm() {
     }
     eprintln!("worst {worst:.4} m");
 }
+
+/// Rope 1 m, where the planner's rate `v_max/T` is the drive's own ramp limit: the
+/// chatter at the start loses speed the drive can never catch up while accelerating,
+/// and the ZV shaping delivers the sway that made to the target. The cruise dip
+/// cancels what the laser shows at cruise; what is left is the stop's passage
+/// through the chatter band. Measured here: worst 0.34°, 1 of 12 moves above 0.3°;
+/// without the dip 0.39°, 6 of 12.
+#[test]
+fn direct_cancels_the_sway_the_drive_added_at_rope_1m() {
+    let pp = plant_params(0.15, 0.05, 0.015, 77);
+    let params = commission(&pp);
+    let (mut worst, mut over) = (0.0f64, 0);
+    for (to, seed) in [4.0, 8.0]
+        .into_iter()
+        .flat_map(|to| (1..=6u64).map(move |s| (to, s)))
+    {
+        let mut planner = Planner::new(params.clone());
+        let r = one_move(&mut planner, &pp, 1.0, 1.0 + to, 1.0, seed);
+        assert!(r.arrived, "{to} m seed {seed}");
+        worst = worst.max(r.residual_sway_deg);
+        over += usize::from(r.residual_sway_deg > 0.3);
+    }
+    eprintln!("worst residual {worst:.3}°, {over} of 12 above 0.3°");
+    assert!(
+        worst <= 0.35 && over <= 1,
+        "worst {worst:.3}°, {over} above 0.3°"
+    );
+}

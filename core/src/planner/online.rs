@@ -28,6 +28,7 @@ macro_rules! drive {
 
 mod brake;
 mod direct;
+mod direct_dip;
 mod direct_move;
 mod inputs;
 mod learning;
@@ -385,6 +386,7 @@ impl SpeedController for Planner {
         let input = Inputs::sanitize(&self.clock, &mut self.laser, now_s, laser, rope_length_m);
         let now_s = input.now_s;
         self.laser.laser_sample = None;
+        self.laser.landed_sample = None;
         let remaining = match (self.motion.plan, input.laser) {
             (Some(p), Some((position_m, seen))) => {
                 self.laser.position_lost_since_s = None;
@@ -398,6 +400,7 @@ impl SpeedController for Planner {
                     Run::Paper { .. } => seen.stamp_s,
                 };
                 self.laser.laser_sample = Some((stamp_s, travelled));
+                self.laser.landed_sample = Some((seen.stamp_s, travelled));
                 Some(p.direction * self.laser.last_remaining_m - self.stale_travel_m(seen.age_s))
             }
             _ => None,
@@ -410,7 +413,13 @@ impl SpeedController for Planner {
         if self.motion.stage.is_moving() {
             if let (Some(p), Some((stamp_s, travelled))) = (plan, self.laser.laser_sample) {
                 let v_min = p.v_min_mps;
-                let window = ratio_window(self.motion.stage);
+                // A cruise with a dip in it is no steady speed for the ratio.
+                let window = match (self.motion.run, ratio_window(self.motion.stage)) {
+                    (Run::Direct(d), RatioWindow::Cruise) if d.mv.dip.is_some() => {
+                        RatioWindow::Other
+                    }
+                    (_, w) => w,
+                };
                 self.speed_ratio
                     .observe(window, stamp_s, self.motion.seg, v_min, travelled);
             }

@@ -9,6 +9,7 @@
 //!
 //! | file | what |
 //! |---|---|
+//! | [`laser_sway`] | [`LaserSway`]: the sway the measured trolley motion gave the load (laser only) |
 //! | [`lsq`] | moments of a linear model and the one SPD solve every fit uses (a 2×2 in closed form), with one singularity rule |
 //! | [`poly`] | [`Fit`]: line and parabola of position against time (speed, curvature, vertex with its standard error) |
 //! | [`sample`] | the fresh-sample rule ([`Fresh`]) and the laser value's stamp and age ([`LaserAge`]) |
@@ -27,6 +28,7 @@
 pub mod braking;
 pub mod creep_slope;
 pub mod delay;
+pub mod laser_sway;
 pub mod lsq;
 pub mod poly;
 pub mod ramp;
@@ -43,6 +45,7 @@ pub mod vertex;
 pub use braking::{BrakeMeasurement, BrakingFit, TableCoast};
 pub use creep_slope::CreepSlope;
 pub use delay::DelayFits;
+pub use laser_sway::{LaserSway, SwayState};
 pub use poly::Fit;
 pub use ramp::{DelayFit, RampFit};
 pub use ramp_ratio::RampRatio;

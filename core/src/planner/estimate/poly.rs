@@ -101,6 +101,14 @@ impl Fit {
         factor.solve(&[self.sx[0], self.sx[1]]).map(|c| c[1])
     }
 
+    /// The straight-line fit's position and slope at `t`: (m, m/s).
+    pub fn line_at(&self, t: f64) -> Option<(f64, f64)> {
+        let factor = SpdFactor::<2>::factor(&self.normal())?;
+        let c = factor.solve(&[self.sx[0], self.sx[1]])?;
+        let u = t - self.t_ref?;
+        Some((self.x_ref? + c[0] + c[1] * u, c[1]))
+    }
+
     /// The least-squares parabola's second derivative `x''` (twice its curvature
     /// coefficient), with its standard error and the residual standard deviation:
     /// (m/s², m/s², m). `None` when the samples cannot determine a parabola.
@@ -179,6 +187,9 @@ mod tests {
             line.add(t, 5.0 + 0.98 * t);
         }
         assert!((line.slope().unwrap() - 0.98).abs() < 1e-9);
+        let (x, v) = line.line_at(12.0).unwrap();
+        assert!((x - (5.0 + 0.98 * 12.0)).abs() < 1e-9 && (v - 0.98).abs() < 1e-9);
+        assert_eq!(Fit::default().line_at(1.0), None);
     }
 
     #[test]

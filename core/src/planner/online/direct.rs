@@ -26,16 +26,28 @@
 //! Stages: 1 accelerate, 2 cruise (only when `v_max` is reached), 3 decelerate (in a
 //! two-pulse short move the second pulse also runs in 3), 5 brake, 6 arrived.
 
+use super::direct_dip::{plan_dip, DipInputs};
 use super::direct_move::{Base, Brake, DirectMove, ShapedMove, StopKind, STOP_RAMP_BELOW_MPS};
 use super::direct_move::{WARP_FILTER_S, WARP_HOLD_S, WARP_MAX, WARP_SLEW_S};
 use super::{Planner, Run, Segment, Stage};
-use crate::planner::estimate::TravelFit;
+use crate::planner::estimate::{Fit, Fresh, LaserSway, TravelFit};
 use crate::planner::learn::DelaySource;
 use crate::planner::shaper::{Shaper, ShaperKind};
 use crate::planner::MotionProfile;
+use num_complex::Complex64;
 
 #[path = "direct_stop.rs"]
 mod stop;
+
+/// Cruise-line samples before the cruise dip is decided (0.3 s at 10 ms).
+const DIP_AFTER_SAMPLES: f64 = 30.0;
+/// The cruise line starts this long after the drive has seen the end of the
+/// acceleration (the lag and a chatter catch-up settle), s.
+const DIP_SETTLE_S: f64 = 0.2;
+/// A sway below this is left alone, rad (0.05°: the laser's own noise is ≈ 0.02°).
+const DIP_MIN_SWAY_RAD: f64 = 0.05 * std::f64::consts::PI / 180.0;
+/// The dip ends at least this long before the deceleration is predicted to start, s.
+const DIP_MARGIN_S: f64 = 0.1;
 
 /// What a direct move's predictions know of the drive ([`Planner::direct_drive`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,6 +87,7 @@ impl Planner {
                 decel_at_s: None,
             },
             a_lim_mps2: a_lim,
+            dip: None,
         };
         (a_lim.is_finite() && a_lim > 0.0).then_some(DirectMove {
             mv,
@@ -89,6 +102,15 @@ impl Planner {
             fit: TravelFit::default(),
             prior: self.motion.direct().and_then(|d| d.fit.solve().or(d.prior)),
             phase_rate: 1.0,
+            laser_sway: LaserSway::at_rest(
+                rope_length_m,
+                std::f64::consts::TAU / period_s,
+                now_s,
+                0.0,
+            ),
+            sway_fresh: Fresh::default(),
+            cruise_line: Fit::default(),
+            dip_decided: false,
         })
     }
 
@@ -140,6 +162,54 @@ impl Planner {
             delay_s: in_use.delay_s + 0.5 * self.clock.cycle_s,
             lag_term_s2,
         }
+    }
+
+    /// Feed the laser sway and, at cruise once the drive has settled, the cruise
+    /// line with a fresh travel sample `(landed, travelled)`.
+    fn direct_watch_sway(&self, d: &mut DirectMove, (stamp_s, travelled_m): (f64, f64)) {
+        if !d.sway_fresh.is_fresh(travelled_m) {
+            return;
+        }
+        d.sway_fresh.take(travelled_m);
+        if let Some(obs) = d.laser_sway.as_mut() {
+            obs.add(stamp_s, travelled_m);
+        }
+        let settled_s = d.mv.accel_end_s() + self.params.dead_time_s() + DIP_SETTLE_S;
+        if d.brake.is_none() && d.mv.dip.is_none() && d.s >= settled_s {
+            d.cruise_line.add(stamp_s, travelled_m);
+        }
+    }
+
+    /// The cruise dip that cancels the sway the laser shows ([`super::direct_dip`]),
+    /// to end [`DIP_MARGIN_S`] before the deceleration is predicted to start
+    /// (`excess`: predicted − remaining for "decelerate now", < 0 at cruise).
+    fn direct_dip(
+        &self,
+        d: &DirectMove,
+        now_s: f64,
+        drive: DriveSeen,
+        excess_m: f64,
+    ) -> Option<super::direct_dip::Dip> {
+        let obs = d.laser_sway?;
+        let (x, v) = d.cruise_line.line_at(obs.last_s())?;
+        let st = obs.state(x, v);
+        let w = obs.omega_radps();
+        if st.amplitude_rad(w) < DIP_MIN_SWAY_RAD || excess_m >= 0.0 {
+            return None;
+        }
+        let v_cap = d.mv.base.v_cap;
+        let k = drive.ratio;
+        plan_dip(DipInputs {
+            phasor_rad: Complex64::new(st.theta_rad, st.rate_radps / w),
+            omega_radps: w,
+            rope_length_m: self.rope.sway_rope_m,
+            ratio: k,
+            v_cruise_mps: v_cap,
+            rate_mps2: d.mv.a_lim_mps2,
+            s_now: d.s,
+            lead_s: drive.delay_s + (now_s - obs.last_s()),
+            until_s: d.s + (-excess_m) / (k * v_cap) - DIP_MARGIN_S,
+        })
     }
 
     /// Braking distance from `v_mps` at `decel_mps2` as `drive` sees it: the learner's
@@ -202,13 +272,23 @@ impl Planner {
                 );
             }
         }
+        match self.laser.landed_sample {
+            Some(sample) if fit_on && remaining.is_some() => self.direct_watch_sway(&mut d, sample),
+            _ if !fit_on => d.laser_sway = None,
+            _ => {}
+        }
         self.motion.run = Run::Direct(d);
         let laser = remaining.filter(|_| !d.stopping);
         if d.brake.is_none() && d.stop == StopKind::Planned {
             if let Some(r) = laser {
+                let drive = self.direct_drive();
                 let hyp = d.mv.with_decel_at(d.s);
-                let (p, _, _) = self.direct_predicted_m(self.direct_drive(), &hyp, d.s, 1.0);
+                let (p, _, _) = self.direct_predicted_m(drive, &hyp, d.s, 1.0);
                 let excess = p - r;
+                if !d.dip_decided && d.cruise_line.samples() >= DIP_AFTER_SAMPLES {
+                    d.dip_decided = true;
+                    d.mv.dip = self.direct_dip(&d, now_s, drive, excess);
+                }
                 if excess >= 0.0 {
                     // The crossing, interpolated between this step and the last (the
                     // prediction grows while accelerating, the remaining falls).

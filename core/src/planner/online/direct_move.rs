@@ -3,7 +3,8 @@
 //! (profile clock, warp, brake point, the within-move travel fit). Pure; the planner's
 //! steps that drive it (`online::direct`) decide when it advances and warps.
 
-use crate::planner::estimate::TravelFit;
+use super::direct_dip::Dip;
+use crate::planner::estimate::{Fit, Fresh, LaserSway, TravelFit};
 use crate::planner::shaper::Shaper;
 
 #[path = "direct_rope.rs"]
@@ -94,6 +95,8 @@ pub(super) struct ShapedMove {
     pub(super) base: Base,
     /// Largest acceleration of the shaped reference, m/s².
     pub(super) a_lim_mps2: f64,
+    /// A cruise dip that cancels a measured sway ([`super::direct_dip`]).
+    pub(super) dip: Option<Dip>,
 }
 
 /// Where the final descent (stage 5) starts.
@@ -106,14 +109,17 @@ pub(super) struct Brake {
 
 impl ShapedMove {
     pub(super) fn speed(&self, s: f64) -> f64 {
-        self.shaper.apply(s, |u| self.base.speed(u))
+        let dip = self.dip.map_or(0.0, |d| d.speed(s));
+        (self.shaper.apply(s, |u| self.base.speed(u)) - dip).max(0.0)
     }
     pub(super) fn area(&self, s: f64) -> f64 {
-        self.shaper.apply(s, |u| self.base.area(u))
+        let dip = self.dip.map_or(0.0, |d| d.area(s));
+        self.shaper.apply(s, |u| self.base.area(u)) - dip
     }
     /// The shaped reference's rate, m/s² (profile time).
     pub(super) fn accel(&self, s: f64) -> f64 {
-        self.shaper.apply(s, |u| self.base.accel(u))
+        let dip = self.dip.map_or(0.0, |d| d.accel(s));
+        self.shaper.apply(s, |u| self.base.accel(u)) - dip
     }
     pub(super) fn end_s(&self) -> f64 {
         self.shaper.duration_s() + self.base.end_s()
@@ -214,6 +220,14 @@ pub(super) struct DirectMove {
     pub(super) prior: Option<(f64, f64)>,
     /// Profile seconds per real second from the live rope (hoisting; 1 on a fixed rope).
     pub(super) phase_rate: f64,
+    /// The sway the laser shows (travel along the move from rest at the start; `None`
+    /// once the rope moved), its own fresh-sample rule, and the cruise's line of
+    /// travel against time (the trolley's smoothed position and speed for it).
+    pub(super) laser_sway: Option<LaserSway>,
+    pub(super) sway_fresh: Fresh,
+    pub(super) cruise_line: Fit,
+    /// The cruise dip was decided (planned or found not to fit): once per move.
+    pub(super) dip_decided: bool,
 }
 
 impl DirectMove {

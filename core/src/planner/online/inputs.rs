@@ -36,6 +36,10 @@ pub(super) struct LaserInput {
     /// This cycle's laser value as a time sample: (its stamp, travelled along the
     /// move), s and m; `None` without a finite value or a plan.
     pub laser_sample: Option<(f64, f64)>,
+    /// The same value stamped when it landed, whichever the profile (the laser
+    /// sway needs the true timing: a cycle that reads a value up to a link period
+    /// late would be noise of `v·age` to it).
+    pub landed_sample: Option<(f64, f64)>,
 }
 
 impl Clock {
