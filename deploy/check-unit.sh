@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Check deploy/crane-planner.service with systemd's own tools:
+# Check deploy/crane-planner.service and the per-crane template deploy/crane-planner@.service
+# (as the instance crane-planner@bay3-1.service) with systemd's own tools:
 #   1. `systemd-analyze verify` on a copy whose ExecStart points at the built binary
 #      (verify refuses a unit whose executable does not exist, and /usr/bin/crane-planner
 #      is only there once the .deb is installed);
@@ -15,6 +16,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 UNIT=deploy/crane-planner.service
+TEMPLATE=deploy/crane-planner@.service
+INSTANCE=crane-planner@bay3-1.service
 MAX_EXPOSURE=1.5
 MAX_EXPOSURE_REALTIME=1.5
 DROPIN=deploy/realtime.conf
@@ -40,20 +43,27 @@ bin="$(cd "$(dirname "$bin")" && pwd)/$(basename "$bin")"
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
-# Same file name: verify derives the unit name (and its type) from it.
-sed "s#/usr/bin/crane-planner#${bin}#g" "$UNIT" >"$work/crane-planner.service"
 
-echo "== systemd-analyze verify ($UNIT, ExecStart -> $bin)"
+# verify SOURCE NAME: `systemd-analyze verify` on SOURCE copied as NAME (verify derives
+# the unit name, its type and a template's %i from the file name), ExecStart -> $bin.
+verify() {
+mkdir -p "$work/verify"
+sed "s#/usr/bin/crane-planner#${bin}#g" "$1" >"$work/verify/$2"
+echo "== systemd-analyze verify ($1 as $2, ExecStart -> $bin)"
 verify_rc=0
-verify_out="$(systemd-analyze verify "$work/crane-planner.service" 2>&1)" || verify_rc=$?
+verify_out="$(systemd-analyze verify "$work/verify/$2" 2>&1)" || verify_rc=$?
 [ -n "$verify_out" ] && printf '%s\n' "$verify_out"
 # verify exits 0 on some warnings (unknown keys, bad values are only "ignoring"):
 # any line about our unit is a failure too.
-if [ "$verify_rc" -ne 0 ] || grep -q 'crane-planner\.service' <<<"$verify_out"; then
-  echo "check-unit: FAIL: systemd-analyze verify reported problems" >&2
+if [ "$verify_rc" -ne 0 ] || grep -qE 'crane-planner(@[^ ]*)?\.service' <<<"$verify_out"; then
+  echo "check-unit: FAIL: systemd-analyze verify reported problems ($2)" >&2
   exit 1
 fi
 echo "verify: ok"
+}
+
+verify "$UNIT" crane-planner.service
+verify "$TEMPLATE" "$INSTANCE"
 
 # security UNIT_FILE LABEL LIMIT: the exposure figure of UNIT_FILE, failing above LIMIT.
 security() {
@@ -80,6 +90,9 @@ fi
 }
 
 security "$UNIT" "as shipped" "$MAX_EXPOSURE"
+mkdir -p "$work/instance"
+cp "$TEMPLATE" "$work/instance/$INSTANCE"
+security "$work/instance/$INSTANCE" "$TEMPLATE as $INSTANCE" "$MAX_EXPOSURE"
 # The drop-in appended as a second [Service] section: the same as systemd merging it.
 mkdir -p "$work/rt"
 cat "$UNIT" "$DROPIN" >"$work/rt/crane-planner.service"
