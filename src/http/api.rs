@@ -19,6 +19,8 @@ pub struct AxisInfo {
 
 #[derive(Serialize)]
 struct Status<'a> {
+    /// `http.crane`, `null` when not set.
+    crane: Option<&'a str>,
     uptime_s: f64,
     /// Unix time of the daemon's start, s.
     started_unix_s: f64,
@@ -89,6 +91,7 @@ pub fn stage_name(stage: u16) -> &'static str {
 /// `/api/status`.
 pub fn status_json(
     axes: &[AxisInfo],
+    crane: Option<&str>,
     live: &LiveSnapshot,
     cycle_s: f64,
     started_unix_s: f64,
@@ -96,6 +99,7 @@ pub fn status_json(
 ) -> String {
     let c = &live.controller;
     let status = Status {
+        crane,
         uptime_s: c.uptime_s,
         started_unix_s,
         cycles: c.cycles,

@@ -5,6 +5,7 @@
 //! one scrape comes from the same control cycle. Counter names get `_total`
 //! and unit suffixes from the library (`crane_moves` → `crane_moves_total`).
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::atomic::AtomicU64;
 
@@ -38,6 +39,10 @@ type FloatGauge = Gauge<f64, AtomicU64>;
 /// Everything `/metrics` reports.
 pub struct MetricsInput<'a> {
     pub axis_names: &'a [String],
+    /// `http.crane`: added as the `crane` label to every series.
+    pub crane: Option<&'a str>,
+    /// Per axis, the configured `dead_time_s`.
+    pub configured_delay_s: &'a [f64],
     pub live: &'a LiveSnapshot,
     pub stats: &'a ServerStats,
     pub http_requests: u64,
@@ -45,7 +50,13 @@ pub struct MetricsInput<'a> {
 
 /// The exposition text.
 pub fn render(input: &MetricsInput<'_>) -> String {
-    let mut reg = Registry::default();
+    let mut reg = match input.crane {
+        Some(name) => Registry::with_labels(std::iter::once((
+            Cow::Borrowed("crane"),
+            Cow::Owned(name.to_string()),
+        ))),
+        None => Registry::default(),
+    };
     let live = input.live;
     let axis = |i: usize| -> Labels {
         vec![("axis", input.axis_names.get(i).cloned().unwrap_or_default())]
@@ -64,6 +75,7 @@ pub fn render(input: &MetricsInput<'_>) -> String {
     let fault = Family::<Labels, Gauge>::default();
     let speed_ratio = Family::<Labels, FloatGauge>::default();
     let delay = Family::<Labels, FloatGauge>::default();
+    let configured_delay = Family::<Labels, FloatGauge>::default();
     let learned_moves = Family::<Labels, Gauge>::default();
     for (i, a) in live.axes.iter().enumerate() {
         let l = axis(i);
@@ -91,6 +103,9 @@ pub fn render(input: &MetricsInput<'_>) -> String {
             .get_or_create(&l)
             .set(a.values.learned.speed_ratio);
         delay.get_or_create(&l).set(a.values.learned.delay_s);
+        if let Some(&d) = input.configured_delay_s.get(i) {
+            configured_delay.get_or_create(&l).set(d);
+        }
         learned_moves
             .get_or_create(&l)
             .set(i64::from(a.values.learned.moves));
@@ -159,6 +174,12 @@ pub fn render(input: &MetricsInput<'_>) -> String {
         "Drive delay the planner compensates",
         Unit::Seconds,
         delay,
+    );
+    reg.register_with_unit(
+        "crane_configured_delay",
+        "Drive delay the config gives (dead_time_s), the learned delay's start",
+        Unit::Seconds,
+        configured_delay,
     );
     reg.register(
         "crane_learned_moves",

@@ -59,6 +59,10 @@ const UPLOT_CSS: &str = include_str!("assets/uPlot.min.css");
 pub struct ConsoleState {
     axes: Vec<AxisInfo>,
     names: Vec<String>,
+    /// `http.crane`: the `crane` label of every metric, and the page's heading.
+    crane: Option<String>,
+    /// Per axis, the configured `dead_time_s` (`crane_configured_delay_seconds`).
+    configured_delay_s: Vec<f64>,
     cycle_s: f64,
     started_unix_s: f64,
     live: Arc<LiveCell>,
@@ -167,6 +171,8 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
             })
             .collect(),
         names: cfg.axes.iter().map(|a| a.name.clone()).collect(),
+        crane: cfg.http.crane.clone(),
+        configured_delay_s: cfg.axes.iter().map(|a| a.planner.dead_time_s()).collect(),
         cycle_s: cfg.control.cycle.as_secs_f64(),
         started_unix_s,
         live: live.clone(),
@@ -293,6 +299,8 @@ async fn metrics_text(State(s): Shared) -> Response {
     let text = s.cached(&s.metrics_cache, |live| {
         metrics::render(&metrics::MetricsInput {
             axis_names: &s.names,
+            crane: s.crane.as_deref(),
+            configured_delay_s: &s.configured_delay_s,
             live,
             stats: &s.stats,
             http_requests: s.requests.load(Ordering::Relaxed),
@@ -305,7 +313,14 @@ async fn status(State(s): Shared) -> Response {
     s.hit();
     let text = s.cached(&s.status_cache, |live| {
         let connections = s.stats.snapshot().connections;
-        api::status_json(&s.axes, live, s.cycle_s, s.started_unix_s, connections)
+        api::status_json(
+            &s.axes,
+            s.crane.as_deref(),
+            live,
+            s.cycle_s,
+            s.started_unix_s,
+            connections,
+        )
     });
     body(
         "application/json",

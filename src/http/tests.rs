@@ -285,3 +285,45 @@ async fn live_history_is_sampled_once_per_new_snapshot() {
     assert_eq!(v["axes"][1]["speed_ref_mps"][1], 0.25);
     assert!(v["axes"][1]["sway_deg"][0].is_null(), "NaN → null: {body}");
 }
+
+#[tokio::test]
+async fn metrics_carry_the_crane_label_and_the_configured_delay() {
+    let plain = state();
+    let (_, _, text) = call(&plain, "GET", "/metrics").await;
+    assert!(
+        !text.contains("crane=\""),
+        "no http.crane, no label:\n{text}"
+    );
+    assert!(
+        text.contains("crane_configured_delay_seconds{axis=\"trolley\"} 0.15"),
+        "{text}"
+    );
+
+    let mut cfg = Config::default();
+    cfg.http.crane = Some("bay-3 crane 2".into());
+    let (console, _publisher) = console(&cfg, Arc::new(ServerStats::default()));
+    let s = console.state();
+    s.live.try_publish(&plain.live.read());
+    let (_, _, text) = call(&s, "GET", "/metrics").await;
+    for want in [
+        "crane_moves_total{crane=\"bay-3 crane 2\",axis=\"trolley\"} 1",
+        "crane_plc_alive{crane=\"bay-3 crane 2\"} 1",
+        "crane_cycle_lateness_seconds_count{crane=\"bay-3 crane 2\"}",
+        "crane_configured_delay_seconds{crane=\"bay-3 crane 2\",axis=\"bridge\"} 0.15",
+    ] {
+        assert!(text.contains(want), "missing {want:?} in\n{text}");
+    }
+    // Every sample line carries it.
+    for line in text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.is_empty())
+    {
+        assert!(line.contains("crane=\"bay-3 crane 2\""), "{line}");
+    }
+    let (_, _, status) = call(&s, "GET", "/api/status").await;
+    let v: serde_json::Value = serde_json::from_str(&status).unwrap();
+    assert_eq!(v["crane"], "bay-3 crane 2");
+    let (_, _, status) = call(&plain, "GET", "/api/status").await;
+    let v: serde_json::Value = serde_json::from_str(&status).unwrap();
+    assert!(v["crane"].is_null(), "{status}");
+}

@@ -107,6 +107,44 @@ pub struct RegistersConfig {
 pub struct HttpConfig {
     /// Where the console listens; `None` = disabled (`http.listen = ""`).
     pub listen: Option<SocketAddr>,
+    /// `http.crane`: the crane's name on the page and as the `crane` label of
+    /// every metric ([`crane_name`]); `None` = not set.
+    pub crane: Option<String>,
+}
+
+/// Longest `http.crane` (a Prometheus label value and a page heading).
+pub const CRANE_NAME_MAX_LEN: usize = 64;
+
+/// Why a crane name (`http.crane`) is refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CraneNameError {
+    #[error("must not be empty (leave the key out for no name)")]
+    Empty,
+    #[error("must not start or end with white space, got {0:?}")]
+    Untrimmed(String),
+    #[error("must be at most {max} characters, got {len}", max = CRANE_NAME_MAX_LEN)]
+    TooLong { len: usize },
+    #[error("must not contain control characters, got {0:?}")]
+    Control(String),
+}
+
+/// Check a crane name: 1–64 characters, no control characters, no white
+/// space at either end (`"bay-3 crane 2"`).
+pub fn crane_name(name: &str) -> Result<String, CraneNameError> {
+    if name.is_empty() {
+        return Err(CraneNameError::Empty);
+    }
+    if name.trim() != name {
+        return Err(CraneNameError::Untrimmed(name.to_string()));
+    }
+    let len = name.chars().count();
+    if len > CRANE_NAME_MAX_LEN {
+        return Err(CraneNameError::TooLong { len });
+    }
+    if name.chars().any(char::is_control) {
+        return Err(CraneNameError::Control(name.to_string()));
+    }
+    Ok(name.to_string())
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -96,12 +96,17 @@ pub struct RawHttp {
     /// `IP:port`, or `""` to disable the console.
     #[serde(default = "default_http_listen")]
     pub listen: String,
+    /// The crane's name on the console page and as the `crane` label of every
+    /// metric; absent = none.
+    #[serde(default)]
+    pub crane: Option<String>,
 }
 
 impl Default for RawHttp {
     fn default() -> Self {
         Self {
             listen: default_http_listen(),
+            crane: None,
         }
     }
 }

@@ -408,6 +408,30 @@ fn http_console_rules() {
     refuses("[http]\nlisen = \"\"", "http", "unknown field `lisen`");
 }
 
+#[test]
+fn http_crane_names_the_crane() {
+    assert_eq!(Config::default().http.crane, None);
+    let named = from_toml_str("[http]\ncrane = \"bay-3 crane 2\"").unwrap();
+    assert_eq!(named.http.crane.as_deref(), Some("bay-3 crane 2"));
+    refuses("[http]\ncrane = \"\"", "http.crane", "must not be empty");
+    refuses("[http]\ncrane = \" bay 3\"", "http.crane", "white space");
+    refuses(
+        "[http]\ncrane = \"a\\tb\"",
+        "http.crane",
+        "control characters",
+    );
+    let long = "x".repeat(CRANE_NAME_MAX_LEN + 1);
+    refuses(
+        &format!("[http]\ncrane = \"{long}\""),
+        "http.crane",
+        "at most 64",
+    );
+    assert!(
+        crane_name(&"é".repeat(CRANE_NAME_MAX_LEN)).is_ok(),
+        "characters, not bytes"
+    );
+}
+
 /// Issue 13's case: a PLC engineer writes only the speeds of a new axis. One
 /// run names the relation between the two present keys and every missing one.
 #[test]

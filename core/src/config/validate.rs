@@ -84,6 +84,14 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             }
         },
     };
+    let crane = match raw.http.crane.as_deref().map(crane_name) {
+        None => None,
+        Some(Ok(name)) => Some(name),
+        Some(Err(e)) => {
+            p.push("http.crane", e.to_string());
+            None
+        }
+    };
     if s.clients.is_empty() {
         p.push("server.clients", "must not be empty (nobody could connect)");
     }
@@ -281,6 +289,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             },
             http: HttpConfig {
                 listen: http_listen,
+                crane,
             },
             learning,
             axes,
