@@ -58,6 +58,12 @@ need "reliability" "usr/share/doc/crane-planner/RELIABILITY\.md"
 need "S7 SCL source" "usr/share/doc/crane-planner/s7/CranePlannerLink\.scl"
 need "results figure" "usr/share/doc/crane-planner/img/profiles_8m\.png"
 need "real-time drop-in" "usr/share/doc/crane-planner/realtime\.conf"
+need "per-crane template unit" "(usr/)?lib/systemd/system/crane-planner@\.service"
+need "operations guide (runbooks)" "usr/share/doc/crane-planner/OPERATIONS\.md"
+need "Prometheus rules" "usr/share/doc/crane-planner/prometheus/crane-planner\.rules\.yml"
+need "Prometheus rule tests" "usr/share/doc/crane-planner/prometheus/crane-planner\.rules\.test\.yml"
+need "fleet dashboard" "usr/share/doc/crane-planner/grafana/crane-fleet\.json"
+need "crane dashboard" "usr/share/doc/crane-planner/grafana/crane\.json"
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
@@ -76,6 +82,11 @@ fi
 mkdir -p "$work/root"
 dpkg-deb -x "$deb" "$work/root"
 "$work/root/usr/bin/crane-planner" check-config "$work/root/etc/crane-planner/config.toml"
+# The packaged rules load, and their unit tests pass, where promtool exists.
+if command -v promtool >/dev/null 2>&1; then
+  promtool check rules "$work/root/usr/share/doc/crane-planner/prometheus/crane-planner.rules.yml"
+  (cd "$work/root/usr/share/doc/crane-planner/prometheus" && promtool test rules crane-planner.rules.test.yml)
+fi
 
 [ "$fail" = 0 ] || { echo "build-deb: FAIL" >&2; exit 1; }
 echo "build-deb: ok: $deb"
