@@ -62,6 +62,7 @@ need "per-crane template unit" "(usr/)?lib/systemd/system/crane-planner@\.servic
 need "operations guide (runbooks)" "usr/share/doc/crane-planner/OPERATIONS\.md"
 need "Prometheus rules" "usr/share/doc/crane-planner/prometheus/crane-planner\.rules\.yml"
 need "Prometheus rule tests" "usr/share/doc/crane-planner/prometheus/crane-planner\.rules\.test\.yml"
+need "Prometheus rule tests (hour-long)" "usr/share/doc/crane-planner/prometheus/crane-planner\.rules\.slow\.test\.yml"
 need "fleet dashboard" "usr/share/doc/crane-planner/grafana/crane-fleet\.json"
 need "crane dashboard" "usr/share/doc/crane-planner/grafana/crane\.json"
 
@@ -85,7 +86,7 @@ dpkg-deb -x "$deb" "$work/root"
 # The packaged rules load, and their unit tests pass, where promtool exists.
 if command -v promtool >/dev/null 2>&1; then
   promtool check rules "$work/root/usr/share/doc/crane-planner/prometheus/crane-planner.rules.yml"
-  (cd "$work/root/usr/share/doc/crane-planner/prometheus" && promtool test rules crane-planner.rules.test.yml)
+  (cd "$work/root/usr/share/doc/crane-planner/prometheus" && promtool test rules crane-planner.rules.test.yml crane-planner.rules.slow.test.yml)
 fi
 
 [ "$fail" = 0 ] || { echo "build-deb: FAIL" >&2; exit 1; }

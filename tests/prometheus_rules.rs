@@ -21,8 +21,13 @@ fn rules_file() -> PathBuf {
     root().join("deploy/prometheus/crane-planner.rules.yml")
 }
 
-fn tests_file() -> PathBuf {
-    root().join("deploy/prometheus/crane-planner.rules.test.yml")
+/// The unit tests: the short alerts evaluated every 5 s, the hour-long ones every minute.
+fn tests_files() -> [PathBuf; 2] {
+    [
+        "crane-planner.rules.test.yml",
+        "crane-planner.rules.slow.test.yml",
+    ]
+    .map(|f| root().join("deploy/prometheus").join(f))
 }
 
 /// promtool on PATH (or `$PROMTOOL`); `None`: skip, or fail under CI.
@@ -74,11 +79,11 @@ fn promtool_checks_the_rules() {
 #[test]
 fn promtool_unit_tests_pass() {
     let Some(exe) = promtool() else { return };
-    let text = run(
-        &exe,
-        &["test".as_ref(), "rules".as_ref(), tests_file().as_os_str()],
-    );
-    assert!(text.contains("SUCCESS"), "{text}");
+    let files = tests_files();
+    let mut args: Vec<&std::ffi::OsStr> = vec!["test".as_ref(), "rules".as_ref()];
+    args.extend(files.iter().map(|f| f.as_os_str()));
+    let text = run(&exe, &args);
+    assert_eq!(text.matches("SUCCESS").count(), files.len(), "{text}");
 }
 
 /// The rules file's alerts: (name, its block of lines).
@@ -128,7 +133,10 @@ fn test_cases(text: &str) -> Vec<String> {
 #[test]
 fn every_alert_is_documented_and_tested() {
     let rules = std::fs::read_to_string(rules_file()).unwrap();
-    let tests = std::fs::read_to_string(tests_file()).unwrap();
+    let tests: String = tests_files()
+        .iter()
+        .map(|f| std::fs::read_to_string(f).unwrap())
+        .collect();
     let ops = std::fs::read_to_string(root().join("docs/OPERATIONS.md")).unwrap();
     let alerts = alerts(&rules);
     let cases = test_cases(&tests);

@@ -9,8 +9,8 @@
 #
 # The thresholds are the contract's figures (docs/OPERATIONS.md says where each one
 # comes from); a crane with other tolerances edits the number in the expression.
-# Tested by deploy/prometheus/crane-planner.rules.test.yml (`promtool test rules`,
-# run by tests/prometheus_rules.rs).
+# Tested by deploy/prometheus/crane-planner.rules.test.yml and
+# crane-planner.rules.slow.test.yml (`promtool test rules`, run by tests/prometheus_rules.rs).
 groups:
   - name: crane-planner.recording
     rules:
