@@ -11,7 +11,9 @@
 //!    once crane-sim has stopped (its heartbeat with it) and firing within its
 //!    `for` + the daemon's heartbeat timeout + one scrape + one evaluation
 //!    (+ slack for a loaded machine), not before its `for`;
-//! 4. it resolves when a PLC beats again (crane-sim reconnects and resets).
+//! 4. it resolves when a PLC beats again (crane-sim reconnects and resets);
+//! 5. every query of the Grafana dashboards (deploy/grafana/) parses and runs
+//!    on this Prometheus, `$crane` set to the daemon, and most return data.
 //!
 //! ~35 s. Needs `prometheus` (.ci/run installs it): fails when `CI` is set
 //! and skips (with a note) otherwise.
@@ -405,6 +407,44 @@ fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
         "CranePlcHeartbeatLost resolved {:.1} s after crane-sim reconnected; test {:.1} s",
         resolved_after.as_secs_f64(),
         t_test.elapsed().as_secs_f64()
+    );
+
+    // 5. The dashboards' queries, as Grafana would send them for this crane.
+    let (mut queries, mut empty) = (0, Vec::new());
+    for file in ["crane-fleet.json", "crane.json"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("deploy/grafana")
+            .join(file);
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let mut stack: Vec<&Value> = v["panels"].as_array().unwrap().iter().collect();
+        while let Some(p) = stack.pop() {
+            stack.extend(p["panels"].as_array().into_iter().flatten());
+            for t in p["targets"].as_array().into_iter().flatten() {
+                let expr = t["expr"]
+                    .as_str()
+                    .unwrap()
+                    .replace("$__rate_interval", "1m")
+                    .replace("$crane", &d.http.to_string());
+                let data = api(prom_addr, &format!("/api/v1/query?query={}", encode(&expr)));
+                queries += 1;
+                if data["result"].as_array().is_none_or(|r| r.is_empty()) {
+                    empty.push(format!("{file}: {:?}: {expr}", p["title"]));
+                }
+            }
+        }
+    }
+    eprintln!(
+        "dashboard queries: {queries} run, {} without data: {empty:?}",
+        empty.len()
+    );
+    assert!(queries >= 30, "{queries} dashboard queries");
+    // Empty only where this run had nothing to count: no Modbus exception was
+    // answered (the family has no series before its first).
+    assert!(
+        empty
+            .iter()
+            .all(|e| e.contains("crane_modbus_exceptions_total")),
+        "dashboard queries without data: {empty:#?}"
     );
     let _ = back.0.kill();
     let _ = back.0.wait();
