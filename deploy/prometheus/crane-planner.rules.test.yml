@@ -60,7 +60,7 @@ tests:
         exp_alerts:
           - exp_labels: {severity: critical, job: crane-planner, instance: "ipc1:9020", crane: "bay-3 crane 2"}
             exp_annotations:
-              description: 'The daemon on ipc1:9020 has seen plc.heartbeat unchanged for longer than control.heartbeat_timeout_ms (or never changing since it started). It refuses moves and has latched fault 1 on every axis that was commanded; the crane cannot be positioned until the PLC writes its heartbeat again and resets the fault (command 3).'
+              description: 'The daemon on ipc1:9020 has seen plc.heartbeat unchanged for longer than control.heartbeat_timeout_ms (or never changing since it started). It stops every moving axis and refuses every move (fault 1); the crane cannot be positioned until the PLC writes its heartbeat again and resets the fault (command 3).'
               runbook_url: 'file:///usr/share/doc/crane-planner/OPERATIONS.md#craneplcheartbeatlost'
               summary: 'ipc1:9020: the PLC heartbeat is not alive'
       - {eval_time: 145s, alertname: CranePlcHeartbeatLost, exp_alerts: []}

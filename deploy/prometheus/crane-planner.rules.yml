@@ -67,9 +67,9 @@ groups:
           description: >-
             The daemon on {{ $labels.instance }} has seen plc.heartbeat unchanged for
             longer than control.heartbeat_timeout_ms (or never changing since it
-            started). It refuses moves and has latched fault 1 on every axis that was
-            commanded; the crane cannot be positioned until the PLC writes its
-            heartbeat again and resets the fault (command 3).
+            started). It stops every moving axis and refuses every move (fault 1);
+            the crane cannot be positioned until the PLC writes its heartbeat again
+            and resets the fault (command 3).
           runbook_url: "file:///usr/share/doc/crane-planner/OPERATIONS.md#craneplcheartbeatlost"
 
       - alert: CraneCycleOverruns
