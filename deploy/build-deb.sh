@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Build the Debian package with cargo-deb and check what went into it:
-# the binaries, the systemd unit, the config as a conffile, the docs.
+# the binaries (stripped, at most MAX_BIN_MB), their debug symbols in the separate
+# crane-planner-dbgsym .ddeb (by build id), the systemd units, the config as a
+# conffile, the docs, the Prometheus rules and Grafana dashboards.
 # Usage: deploy/build-deb.sh [--install-cargo-deb] [extra cargo-deb args...]
 #   --install-cargo-deb   run `cargo install cargo-deb --locked` when it is missing
 # Prints the path of the .deb and its `dpkg-deb -c` listing; exits non-zero when a
@@ -79,9 +81,41 @@ if grep -q "deb-systemd-helper" "$work/postinst" 2>/dev/null; then
 else
   echo "MISSING: systemd handling in postinst" >&2; fail=1
 fi
-# The packaged binary must accept the packaged config.
+# Stripped binaries, their symbols in the -dbgsym package under their build id.
+MAX_BIN_MB=8
+ddeb="$(printf '%s\n' "$out" | grep -E 'dbgsym.*\.ddeb$' | tail -n 1)"
+if [ -z "$ddeb" ]; then
+  ddeb="$(ls "$(dirname "$deb")"/crane-planner-dbgsym_*.ddeb 2>/dev/null | tail -n 1 || true)"
+fi
+if [ -f "$ddeb" ]; then
+  echo "== $ddeb"
+  dbg_listing="$(dpkg-deb -c "$ddeb")"
+  printf '%s\n' "$dbg_listing"
+else
+  echo "MISSING: the -dbgsym package (.ddeb) beside $deb" >&2; fail=1; dbg_listing=""
+fi
 mkdir -p "$work/root"
 dpkg-deb -x "$deb" "$work/root"
+for b in crane-planner crane-sim; do
+  f="$work/root/usr/bin/$b"
+  bytes="$(stat -c %s "$f")"
+  mb="$(awk -v b="$bytes" 'BEGIN { printf "%.1f", b / 1048576 }')"
+  if readelf -S "$f" | grep -qE '\.(debug_info|debug_line|symtab)'; then
+    echo "NOT STRIPPED: usr/bin/$b ($mb MB) still has debug sections or a symbol table" >&2; fail=1
+  elif awk -v b="$bytes" -v m="$MAX_BIN_MB" 'BEGIN { exit !(b > m * 1048576) }'; then
+    echo "TOO BIG: usr/bin/$b $mb MB > $MAX_BIN_MB MB" >&2; fail=1
+  else
+    echo "ok: usr/bin/$b stripped, $mb MB"
+  fi
+  id="$(readelf -n "$f" | sed -n 's/.*Build ID: *\([0-9a-f]*\).*/\1/p')"
+  if [ -n "$id" ] && grep -qE "[[:space:]]\./usr/lib/debug/\.build-id/${id:0:2}/${id:2}\.debug\$" <<<"$dbg_listing"; then
+    echo "ok: symbols of usr/bin/$b in the dbgsym package (build id $id)"
+  else
+    echo "MISSING: symbols of usr/bin/$b (build id ${id:-none}) in the dbgsym package" >&2; fail=1
+  fi
+done
+
+# The packaged binary must accept the packaged config.
 "$work/root/usr/bin/crane-planner" check-config "$work/root/etc/crane-planner/config.toml"
 # The packaged rules load, and their unit tests pass, where promtool exists.
 if command -v promtool >/dev/null 2>&1; then
