@@ -4,7 +4,7 @@
 #   1. `systemd-analyze verify` on a copy whose ExecStart points at the built binary
 #      (verify refuses a unit whose executable does not exist, and /usr/bin/crane-planner
 #      is only there once the .deb is installed);
-#   2. `systemd-analyze security --offline=true`, printing the exposure figure and
+#   2. `systemd-analyze security --offline=true` (both units), printing the exposure figure and
 #      failing above MAX_EXPOSURE (1.5) for the unit as shipped, and above
 #      MAX_EXPOSURE_REALTIME (1.5) with the real-time drop-in deploy/realtime.conf
 #      applied: it allows exactly what SCHED_FIFO and pinning need (two @resources
@@ -97,4 +97,7 @@ security "$work/instance/$INSTANCE" "$TEMPLATE as $INSTANCE" "$MAX_EXPOSURE"
 mkdir -p "$work/rt"
 cat "$UNIT" "$DROPIN" >"$work/rt/crane-planner.service"
 security "$work/rt/crane-planner.service" "with $DROPIN" "$MAX_EXPOSURE_REALTIME"
+mkdir -p "$work/rt-instance"
+cat "$TEMPLATE" "$DROPIN" >"$work/rt-instance/$INSTANCE"
+security "$work/rt-instance/$INSTANCE" "$INSTANCE with $DROPIN" "$MAX_EXPOSURE_REALTIME"
 echo "check-unit: ok"
