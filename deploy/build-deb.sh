@@ -30,7 +30,12 @@ echo "== cargo build --release -p crane-sim"
 cargo build --release --locked -p crane-sim
 
 echo "== cargo deb ($(cargo deb --version))"
-out="$(cargo deb "$@" | tee /dev/stderr)"
+# Shown as it runs and kept for the paths it prints. (Not `tee /dev/stderr`: reopening
+# /dev/stderr truncates a log file that stderr is redirected to, e.g. CI's.)
+deb_out="$(mktemp)"
+cargo deb "$@" | tee "$deb_out"
+out="$(cat "$deb_out")"
+rm -f "$deb_out"
 deb="$(printf '%s\n' "$out" | grep -E '\.deb$' | tail -n 1)"
 [ -f "$deb" ] || { echo "build-deb: cargo deb printed no .deb path" >&2; exit 1; }
 

@@ -11,7 +11,7 @@
 #      syscalls, +0.2; RestrictRealtime=no, +0.1) and takes 0.1 back with an IP
 #      address allow list (loopback, link-local, private ranges).
 # Skips with exit 0 where systemd-analyze is missing (bare CI containers, macOS).
-# Usage: deploy/check-unit.sh [path/to/crane-planner]   (default: target/{release,debug})
+# Usage: deploy/check-unit.sh [path/to/crane-planner]   (default: ${CARGO_TARGET_DIR:-target}/{release,debug})
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,14 +29,14 @@ fi
 
 bin="${1:-${CRANE_PLANNER_BIN:-}}"
 if [ -z "$bin" ]; then
-  for candidate in target/release/crane-planner target/debug/crane-planner; do
+  for candidate in "${CARGO_TARGET_DIR:-target}"/{release,debug}/crane-planner; do
     if [ -x "$candidate" ]; then bin="$candidate"; break; fi
   done
 fi
 if [ -z "$bin" ]; then
   echo "check-unit: no built binary found, building target/debug/crane-planner"
   cargo build --quiet --bin crane-planner
-  bin=target/debug/crane-planner
+  bin="${CARGO_TARGET_DIR:-target}/debug/crane-planner"
 fi
 bin="$(cd "$(dirname "$bin")" && pwd)/$(basename "$bin")"
 [ -x "$bin" ] || { echo "check-unit: $bin is not executable" >&2; exit 1; }
