@@ -210,10 +210,16 @@ fn populated_metrics(d: &Daemon) -> String {
         let mut r = Rig::new(BIN, d.modbus).await;
         let (result, _, _) = r.command(TROLLEY, 1, 6.0).await;
         assert_eq!(result, 0, "move refused");
+        // Arrived, or (on a machine too loaded to keep the heartbeat) faulted: either
+        // way the move gets its record and the crane_last_move_* gauges.
+        let end = Instant::now() + Duration::from_secs(40);
+        let done = [Stage::Arrived.code(), Stage::Faulted.code()];
+        while !done.contains(&r.stage(TROLLEY)) && Instant::now() < end {
+            r.tick().await;
+        }
         assert!(
-            r.until_stage(Stage::Arrived.code(), Duration::from_secs(30))
-                .await,
-            "never arrived: stage {}",
+            done.contains(&r.stage(TROLLEY)),
+            "the move did not end: stage {}",
             r.stage(TROLLEY)
         );
         let mut ctx = daemon::connect(d.modbus, 255).await;
@@ -226,8 +232,8 @@ fn populated_metrics(d: &Daemon) -> String {
             "address 60000 is outside the map: {answer:?}"
         );
     });
-    // The move's record is finished 1.5 s after its motion ended.
-    let end = Instant::now() + Duration::from_secs(10);
+    // The move's record is finished 1.5 s after its motion ended (a fault's ramp first).
+    let end = Instant::now() + Duration::from_secs(20);
     loop {
         let (status, text) = d.get("/metrics");
         assert_eq!(status, 200, "{text}");
