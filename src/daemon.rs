@@ -32,6 +32,8 @@ pub enum DaemonError {
         addr: SocketAddr,
         error: std::io::Error,
     },
+    #[error(transparent)]
+    Tls(#[from] crate::server::tls::TlsError),
     #[error("signal handler: {0}")]
     Signal(std::io::Error),
     #[error("modbus server: {0}")]
@@ -48,17 +50,54 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     // "address in use". Held until `run` returns (the OS drops it at exit).
     let _state_lock =
         crate::learning::startup::lock_state_dir(&cfg).map_err(DaemonError::StateDirInUse)?;
-    let addr = cfg.server.listen;
-    let listener = TcpListener::bind(addr)
-        .await
-        .map_err(|error| DaemonError::Bind { addr, error })?;
-    let local = listener.local_addr().unwrap_or(addr);
+    // The TLS files before any port: a bad file is a clear error at start.
+    let tls_server = match &cfg.server.tls {
+        Some(t) => Some(Arc::new(server::TlsServer::new(t.clone())?)),
+        None => None,
+    };
+    let listener = match cfg.server.listen {
+        Some(addr) => Some(
+            TcpListener::bind(addr)
+                .await
+                .map_err(|error| DaemonError::Bind { addr, error })?,
+        ),
+        None => None,
+    };
+    let tls_listener = match (&cfg.server.tls, &tls_server) {
+        (Some(t), Some(tls)) => {
+            let addr = t.listen;
+            let listener = TcpListener::bind(addr)
+                .await
+                .map_err(|error| DaemonError::Bind { addr, error })?;
+            Some(server::TlsListener {
+                listener,
+                tls: Arc::clone(tls),
+            })
+        }
+        _ => None,
+    };
+    let plain_local = listener
+        .as_ref()
+        .and_then(|l| l.local_addr().ok())
+        .or(cfg.server.listen);
+    let tls_local = tls_listener
+        .as_ref()
+        .and_then(|l| l.listener.local_addr().ok());
+    // "listening on" names the plain listener, or the TLS one without it.
+    let Some(local) = plain_local.or(tls_local) else {
+        return Err(DaemonError::Server(std::io::Error::other(
+            "neither server.listen nor server.tls.listen is set",
+        )));
+    };
     // Handlers before "listening on": a supervisor (or test) that signals as
     // soon as it reads that line must not hit the default action (exit).
     let mut sigterm = signal(SignalKind::terminate()).map_err(DaemonError::Signal)?;
     let mut sigint = signal(SignalKind::interrupt()).map_err(DaemonError::Signal)?;
     let mut sighup = signal(SignalKind::hangup()).map_err(DaemonError::Signal)?;
     tracing::info!(%local, axes = cfg.axes.len(), cycle_ms = cfg.control.cycle.as_millis() as u64, "listening on {local}");
+    if let Some(tls) = tls_local {
+        tracing::info!(%tls, "Modbus/TCP Security (TLS) on {tls}");
+    }
 
     let image = SharedImage::new(RegisterMap::from_config(&cfg));
     let stats = Arc::new(ServerStats::default());
@@ -118,6 +157,7 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
     let bank: Arc<dyn crane_core::registers::RegisterBank> = image.clone();
     let server = spawn_modbus_thread(
         listener,
+        tls_listener,
         cfg.server.clone(),
         bank,
         stats.clone(),
@@ -158,11 +198,7 @@ pub async fn run(cfg: Config) -> Result<LoopSummary, DaemonError> {
                 request_stop(&shutdown, "Modbus server ended");
                 served_early = Some(served);
             }
-            _ = sighup.recv() => tracing::warn!(
-                "SIGHUP: configuration reload is not supported while running; \
-                 restart the service to apply a changed config (check it first with \
-                 `crane-planner check-config`)"
-            ),
+            _ = sighup.recv() => on_sighup(tls_server.as_deref()),
             summary = &mut done_rx => break summary.map_err(|_| DaemonError::Control("control thread ended unexpectedly".into()))?,
         }
     };
@@ -233,13 +269,22 @@ struct ModbusThread {
 /// wake-ups per request) and no other timer on it (the console's sampler and
 /// the signals stay on the main runtime).
 fn spawn_modbus_thread(
-    listener: TcpListener,
+    listener: Option<TcpListener>,
+    tls: Option<server::TlsListener>,
     cfg: crane_core::config::ServerConfig,
     bank: Arc<dyn crane_core::registers::RegisterBank>,
     stats: Arc<ServerStats>,
     shutdown: impl std::future::Future<Output = ()> + Send + Sync + 'static,
 ) -> Result<ModbusThread, DaemonError> {
-    let listener = listener.into_std().map_err(DaemonError::Server)?;
+    // Moved to the Modbus thread's runtime as std listeners.
+    let listener = listener
+        .map(TcpListener::into_std)
+        .transpose()
+        .map_err(DaemonError::Server)?;
+    let tls = tls
+        .map(|t| t.listener.into_std().map(|l| (l, t.tls)))
+        .transpose()
+        .map_err(DaemonError::Server)?;
     let (done_tx, done) = tokio::sync::oneshot::channel();
     let thread = std::thread::Builder::new()
         .name("modbus".into())
@@ -249,8 +294,15 @@ fn spawn_modbus_thread(
                 .build()
                 .and_then(|rt| {
                     rt.block_on(async {
-                        let listener = TcpListener::from_std(listener)?;
-                        server::serve(listener, cfg, bank, stats, shutdown).await
+                        let listener = listener.map(TcpListener::from_std).transpose()?;
+                        let tls = match tls {
+                            Some((l, tls)) => Some(server::TlsListener {
+                                listener: TcpListener::from_std(l)?,
+                                tls,
+                            }),
+                            None => None,
+                        };
+                        server::serve_all(listener, tls, cfg, bank, stats, shutdown).await
                     })
                 });
             let _ = done_tx.send(served);
@@ -283,6 +335,29 @@ async fn bind_console(
             None
         }
     }
+}
+
+/// SIGHUP: re-read the TLS files (new connections use them; established
+/// ones keep theirs; on an error the old set stays). The rest of the config
+/// is not reloaded while running.
+fn on_sighup(tls: Option<&server::TlsServer>) {
+    match tls {
+        Some(tls) => match tls.reload() {
+            Ok(()) => tracing::info!(
+                "SIGHUP: TLS certificate, key and client CA re-read; new connections use them"
+            ),
+            Err(e) => tracing::error!(
+                error = %e,
+                "SIGHUP: TLS files not reloaded, the previous certificate, key and CA stay in use"
+            ),
+        },
+        None => {}
+    }
+    tracing::warn!(
+        "SIGHUP: the rest of the configuration is not reloaded while running; \
+         restart the service to apply a changed config (check it first with \
+         `crane-planner check-config`)"
+    );
 }
 
 fn request_stop(flag: &AtomicBool, why: &str) {

@@ -29,9 +29,14 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
         /// Override `server.listen`: IP:port, or a host name and port
-        /// (`localhost:5020`, resolved once at start).
+        /// (`localhost:5020`, resolved once at start); "" turns plain
+        /// Modbus/TCP off (with `[server.tls]`).
+        #[arg(long, value_name = "HOST:PORT", value_parser = parse_plain_listen)]
+        listen: Option<HttpListen>,
+        /// Override `server.tls.listen` (Modbus/TCP Security; the rest of
+        /// `[server.tls]` comes from the config).
         #[arg(long, value_name = "HOST:PORT", value_parser = parse_listen)]
-        listen: Option<Resolved>,
+        tls_listen: Option<Resolved>,
         /// Override `http.listen` (the read-only console); "" disables it.
         #[arg(long, value_name = "HOST:PORT", value_parser = parse_http_listen)]
         http: Option<HttpListen>,
@@ -181,6 +186,15 @@ fn parse_http_listen(s: &str) -> Result<HttpListen, String> {
     }
 }
 
+fn parse_plain_listen(s: &str) -> Result<HttpListen, String> {
+    match s.trim() {
+        "" => Ok(HttpListen(None)),
+        t => parse_listen(t)
+            .map(|r| HttpListen(Some(r)))
+            .map_err(|e| format!("{e}, or \"\" to turn plain Modbus/TCP off")),
+    }
+}
+
 /// `--state-dir`: a directory, or "" for in memory only.
 #[derive(Clone)]
 struct StateDir(Option<PathBuf>);
@@ -213,6 +227,12 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::CheckConfig { file } => {
             let cfg = load(Some(&file))?;
+            // What the daemon checks at start beyond the config: the key
+            // belongs to the certificate, the certificates parse.
+            if let Some(tls) = &cfg.server.tls {
+                crane_planner::server::tls::server_config(tls)
+                    .with_context(|| format!("{}: [server.tls]", file.display()))?;
+            }
             let map = RegisterMap::from_config(&cfg);
             print!("{}", check_config_report(&file, &cfg, &map));
             Ok(ExitCode::SUCCESS)
@@ -257,25 +277,40 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run {
             config,
             listen,
+            tls_listen,
             http,
             state_dir,
         } => {
             let mut cfg = load(config.as_deref())?;
             let mut notes = Vec::new();
-            if let Some(r) = listen {
-                cfg.server.listen = r.addr;
-                notes.extend(r.note.map(|n| format!("--listen {n}")));
+            if let Some(HttpListen(r)) = listen {
+                cfg.server.listen = r.as_ref().map(|r| r.addr);
+                notes.extend(r.and_then(|r| r.note).map(|n| format!("--listen {n}")));
             }
+            if let Some(r) = tls_listen {
+                let tls = cfg.server.tls.as_mut().ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "--tls-listen: the config has no [server.tls] (cert, key, client_ca)"
+                    )
+                })?;
+                tls.listen = r.addr;
+                notes.extend(r.note.map(|n| format!("--tls-listen {n}")));
+            }
+            anyhow::ensure!(
+                cfg.server.listen.is_some() || cfg.server.tls.is_some(),
+                "--listen \"\": plain Modbus/TCP off and no [server.tls]: nothing would serve the PLC"
+            );
             if let Some(HttpListen(r)) = http {
                 cfg.http.listen = r.as_ref().map(|r| r.addr);
                 notes.extend(r.and_then(|r| r.note).map(|n| format!("--http {n}")));
             }
             // Port 0 is "any free port": two of them never collide.
-            anyhow::ensure!(
-                cfg.server.listen.port() == 0 || cfg.http.listen != Some(cfg.server.listen),
-                "--listen and --http: both {}; the console needs a port of its own",
-                cfg.server.listen
-            );
+            if let Some(plain) = cfg.server.listen {
+                anyhow::ensure!(
+                    plain.port() == 0 || cfg.http.listen != Some(plain),
+                    "--listen and --http: both {plain}; the console needs a port of its own"
+                );
+            }
             match state_dir {
                 Some(StateDir(Some(dir))) => {
                     cfg.learning.state_dir = Some(dir);
@@ -354,10 +389,16 @@ fn count(n: usize, singular: &str, plural: &str) -> String {
 fn check_config_report(file: &std::path::Path, cfg: &Config, map: &RegisterMap) -> String {
     let span = map.span();
     let mut out = format!(
-        "{}: valid ({}, listen {}, console {}, {} in registers {}..={})\n",
+        "{}: valid ({}, listen {}{}, console {}, {} in registers {}..={})\n",
         file.display(),
         count(cfg.axes.len(), "axis", "axes"),
-        cfg.server.listen,
+        cfg.server
+            .listen
+            .map_or_else(|| "off".to_string(), |a| a.to_string()),
+        cfg.server
+            .tls
+            .as_ref()
+            .map_or_else(String::new, |t| format!(", TLS {}", t.listen)),
         cfg.http
             .listen
             .map_or_else(|| "disabled".to_string(), |a| a.to_string()),

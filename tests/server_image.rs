@@ -23,7 +23,7 @@ async fn start(
     let config = load_with_env(None, HashMap::new()).expect("embedded default is valid");
     let image = SharedImage::new(RegisterMap::from_config(&config));
     let mut cfg = config.server.clone();
-    cfg.listen = "127.0.0.1:0".parse().unwrap();
+    cfg.listen = Some("127.0.0.1:0".parse().unwrap());
     cfg.writers = vec!["127.0.0.1/32".parse().unwrap()];
     let (addr, _stats, stop, _task) = spawn_server(cfg, image.clone()).await;
     let ctx = attach_slave(connect_from(src, addr).await, unit);

@@ -251,6 +251,28 @@ pub fn render(input: &MetricsInput<'_>) -> String {
         "Modbus frames the guard did not forward",
         counter(s.frames_rejected),
     );
+    let denied = Family::<Labels, Counter>::default();
+    for (role, function, n) in input.stats.denied.all() {
+        denied
+            .get_or_create(&vec![("role", role), ("function", function.to_string())])
+            .inc_by(n);
+    }
+    reg.register(
+        "crane_modbus_denied",
+        "Modbus requests answered exception 01 because the connection's role (TLS certificate; \"plain\" = plain Modbus/TCP) or address (server.writers) does not allow them",
+        denied,
+    );
+    let get = |a: &AtomicU64| a.load(std::sync::atomic::Ordering::Relaxed);
+    reg.register(
+        "crane_modbus_tls_handshakes_failed",
+        "Modbus/TCP Security handshakes that failed (certificate refused, protocol, timeout)",
+        counter(get(&input.stats.tls_handshakes_failed)),
+    );
+    reg.register(
+        "crane_modbus_tls_handshake_timeouts",
+        "Modbus/TCP Security handshakes not finished within server.tls.handshake_timeout_ms",
+        counter(get(&input.stats.tls_handshake_timeouts)),
+    );
     reg.register(
         "crane_http_requests",
         "Console HTTP requests served",

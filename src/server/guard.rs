@@ -14,13 +14,13 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::net::TcpStream;
 use tokio::time::{timeout, Instant};
 
 use super::frame::{
     exception_adu, parse_header, parse_pdu, HeaderError, MbapHeader, EXCEPTION_GATEWAY_TARGET,
-    MAX_ADU_LEN, MBAP_HEADER_LEN,
+    EXCEPTION_ILLEGAL_FUNCTION, MAX_ADU_LEN, MBAP_HEADER_LEN,
 };
 use super::registry::Connection;
 use super::service::{BankService, PduBuf};
@@ -69,12 +69,34 @@ impl From<std::io::Error> for Close {
     }
 }
 
-pub(crate) struct Guard {
-    pub(crate) stream: TcpStream,
+/// The byte stream a guard serves: plain TCP or TLS over TCP.
+pub(crate) trait ModbusStream: AsyncRead + AsyncWrite + Unpin + Send + 'static {
+    /// Write what fits without waiting (`WouldBlock`: nothing). Plain TCP
+    /// writes straight to the socket; TLS says `WouldBlock` and takes the
+    /// `write_all` + `flush` path.
+    fn try_write_now(&self, buf: &[u8]) -> std::io::Result<usize>;
+}
+
+impl ModbusStream for TcpStream {
+    fn try_write_now(&self, buf: &[u8]) -> std::io::Result<usize> {
+        self.try_write(buf)
+    }
+}
+
+impl ModbusStream for tokio_rustls::server::TlsStream<TcpStream> {
+    fn try_write_now(&self, _: &[u8]) -> std::io::Result<usize> {
+        Err(std::io::ErrorKind::WouldBlock.into())
+    }
+}
+
+pub(crate) struct Guard<S> {
+    pub(crate) stream: S,
     pub(crate) service: BankService,
     pub(crate) peer: SocketAddr,
     pub(crate) conn: Connection,
     pub(crate) shared: Arc<Shared>,
+    /// The certificate's role on the TLS listener (`None`: plain Modbus/TCP).
+    pub(crate) role: Option<super::tls::Role>,
 }
 
 /// Bytes received and not yet answered: `buf[start..end]`.
@@ -139,7 +161,7 @@ impl Inbox {
     }
 }
 
-impl Guard {
+impl<S: ModbusStream> Guard<S> {
     pub(crate) async fn run(mut self) {
         let reason = self.serve_frames().await;
         match reason {
@@ -263,6 +285,14 @@ impl Guard {
             out.extend_from_slice(&exception_adu(header, function, EXCEPTION_GATEWAY_TARGET));
         } else {
             match parse_pdu(pdu) {
+                Ok(request) if !self.service.allows(&request) => {
+                    self.deny(function);
+                    out.extend_from_slice(&exception_adu(
+                        header,
+                        function,
+                        EXCEPTION_ILLEGAL_FUNCTION,
+                    ));
+                }
                 Ok(request) => {
                     let mut body: PduBuf = [0; MAX_PDU_LEN];
                     match self.service.answer(&request, arrived, &mut body) {
@@ -297,13 +327,18 @@ impl Guard {
         if out.is_empty() {
             return Ok(());
         }
-        let written = match self.stream.try_write(out) {
+        let written = match self.stream.try_write_now(out) {
             Ok(n) => n,
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => 0,
             Err(e) => return Err(e.into()),
         };
         if let Some(rest) = out.get(written..).filter(|r| !r.is_empty()) {
-            match timeout(WRITE_TIMEOUT, self.stream.write_all(rest)).await {
+            let stream = &mut self.stream;
+            let write = async move {
+                stream.write_all(rest).await?;
+                stream.flush().await
+            };
+            match timeout(WRITE_TIMEOUT, write).await {
                 Err(_) => return Err(Close::Io(std::io::ErrorKind::TimedOut)),
                 Ok(Err(e)) => return Err(e.into()),
                 Ok(Ok(())) => {}
@@ -315,6 +350,16 @@ impl Guard {
             std::sync::atomic::Ordering::Relaxed,
         );
         Ok(())
+    }
+
+    /// A request the connection's role (or address) does not allow: counted
+    /// by role and function, logged (rate-limited); answered 01 by the caller.
+    fn deny(&self, function: u8) {
+        let role = self.role.as_ref().map_or("plain", super::tls::Role::label);
+        self.shared.stats.denied.record(role, function);
+        if let Some(suppressed) = self.shared.deny_log.allow() {
+            tracing::warn!(peer = %self.peer, role, function, suppressed, "request denied: the role (or server.writers) does not allow it; answered exception 01");
+        }
     }
 
     fn reject(&self, what: &dyn std::fmt::Display) {

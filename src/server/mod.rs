@@ -75,6 +75,7 @@ pub mod service;
 pub mod stats;
 mod sweep_signal;
 mod sweeper;
+pub mod tls;
 
 use std::future::Future;
 use std::io;
@@ -85,8 +86,9 @@ use std::time::Duration;
 use tokio::net::{TcpListener, TcpStream};
 
 pub use access::{Access, AccessPolicy};
-pub use service::BankService;
+pub use service::{BankService, Permission};
 pub use stats::{ServerStats, StatsSnapshot};
+pub use tls::TlsServer;
 
 use crane_core::config::ServerConfig;
 use crane_core::registers::RegisterBank;
@@ -115,21 +117,133 @@ pub(crate) struct Shared {
     displace_log: RateLimit,
     reader_log: RateLimit,
     accept_log: RateLimit,
+    pub(crate) deny_log: RateLimit,
+    handshake_log: RateLimit,
+    /// TLS handshakes in flight: at most `max_connections` ...
+    handshakes: Arc<tokio::sync::Semaphore>,
+    /// ... plus `reserved_for_writers` (at least 1) for peers in `writers`,
+    /// so a flood of unfinished handshakes from elsewhere cannot keep the
+    /// PLC's out.
+    writer_handshakes: Arc<tokio::sync::Semaphore>,
 }
 
 impl Shared {
-    /// A new TCP connection: decide access, displace a connection if full,
-    /// set the socket options and start its [`guard`] task (or drop it).
-    fn on_connected(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) {
+    /// The address check of `server.clients`; `None` (logged, counted) if
+    /// refused.
+    fn access_of(&self, peer: SocketAddr) -> Option<Access> {
         let access = self.policy.access(peer.ip());
         if access == Access::Refused {
             bump(&self.stats.connections_refused);
             if let Some(suppressed) = self.refuse_log.allow() {
                 tracing::warn!(%peer, suppressed, "connection refused: peer not in server.clients");
             }
-            return;
+            return None;
         }
-        let writer = access == Access::ReadWrite;
+        Some(access)
+    }
+
+    /// A new plain TCP connection: decide access, displace a connection if
+    /// full, set the socket options and start its [`guard`] task (or drop it).
+    fn on_connected(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) {
+        let Some(access) = self.access_of(peer) else {
+            return;
+        };
+        configure_socket(&stream, peer);
+        let permission = if access == Access::ReadWrite {
+            Permission::ReadWrite
+        } else {
+            Permission::ReadOnly
+        };
+        self.admit(stream, peer, permission, None);
+    }
+
+    /// A new TCP connection on the TLS listener: the address check, then the
+    /// handshake on a task of its own (bounded in time and in number), then
+    /// admission as a writer or reader by the certificate's role.
+    fn on_tls_connected(
+        self: &Arc<Self>,
+        stream: TcpStream,
+        peer: SocketAddr,
+        tls: &Arc<TlsServer>,
+    ) {
+        let Some(access) = self.access_of(peer) else {
+            return;
+        };
+        let permit = Arc::clone(&self.handshakes)
+            .try_acquire_owned()
+            .or_else(|_| {
+                if access == Access::ReadWrite {
+                    Arc::clone(&self.writer_handshakes).try_acquire_owned()
+                } else {
+                    Err(tokio::sync::TryAcquireError::NoPermits)
+                }
+            });
+        let Ok(permit) = permit else {
+            bump(&self.stats.connections_refused);
+            if let Some(suppressed) = self.refuse_log.allow() {
+                tracing::warn!(%peer, suppressed, "connection refused: too many TLS handshakes in flight (server.max_connections)");
+            }
+            return;
+        };
+        configure_socket(&stream, peer);
+        let shared = Arc::clone(self);
+        let tls = Arc::clone(tls);
+        let acceptor = tls.acceptor();
+        tokio::spawn(async move {
+            let limit = tls.handshake_timeout();
+            let handshake = tokio::time::timeout(limit, acceptor.accept(stream)).await;
+            drop(permit);
+            let stream = match handshake {
+                Ok(Ok(s)) => s,
+                Ok(Err(e)) => {
+                    bump(&shared.stats.tls_handshakes_failed);
+                    if let Some(suppressed) = shared.handshake_log.allow() {
+                        tracing::warn!(%peer, error = %e, suppressed, "TLS handshake failed: connection closed");
+                    }
+                    return;
+                }
+                Err(_) => {
+                    bump(&shared.stats.tls_handshakes_failed);
+                    bump(&shared.stats.tls_handshake_timeouts);
+                    if let Some(suppressed) = shared.handshake_log.allow() {
+                        tracing::warn!(%peer, timeout_ms = limit.as_millis() as u64, suppressed, "TLS handshake not finished within server.tls.handshake_timeout_ms: connection closed");
+                    }
+                    return;
+                }
+            };
+            let role = tls.classify(
+                stream
+                    .get_ref()
+                    .1
+                    .peer_certificates()
+                    .and_then(<[_]>::first),
+            );
+            let permission = match (&role, access) {
+                (tls::Role::Writer(_), Access::ReadWrite) => Permission::ReadWrite,
+                (tls::Role::Writer(_) | tls::Role::Reader(_) | tls::Role::NoRole, _) => {
+                    Permission::ReadOnly
+                }
+                (tls::Role::Unknown(_), _) => Permission::Nothing,
+            };
+            let version = stream
+                .get_ref()
+                .1
+                .protocol_version()
+                .map(|v| format!("{v:?}"));
+            tracing::debug!(%peer, ?role, ?version, "TLS handshake done");
+            shared.admit(stream, peer, permission, Some(role));
+        });
+    }
+
+    /// Register a connection (displacing one if full) and start its guard.
+    fn admit<S: guard::ModbusStream>(
+        self: &Arc<Self>,
+        stream: S,
+        peer: SocketAddr,
+        permission: Permission,
+        role: Option<tls::Role>,
+    ) {
+        let writer = permission == Permission::ReadWrite;
         let Some((conn, displaced)) = self.registry.admit(peer, writer, self.limits) else {
             bump(&self.stats.connections_refused);
             if let Some(suppressed) = self.refuse_log.allow() {
@@ -137,7 +251,6 @@ impl Shared {
             }
             return;
         };
-        configure_socket(&stream, peer);
         if let Some(old) = displaced {
             bump(&self.stats.connections_displaced);
             if let Some(suppressed) = self.displace_log.allow() {
@@ -147,17 +260,19 @@ impl Shared {
         bump(&self.stats.connections_accepted);
         // Every writer's connection is logged; readers' at most once per 10 s
         // (a reader flood must not become a log flood).
+        let role_label = role.as_ref().map(|r| r.label().to_string());
         if writer {
-            tracing::info!(%peer, writer, "connection accepted");
+            tracing::info!(%peer, writer, role = role_label, "connection accepted");
         } else if let Some(suppressed) = self.reader_log.allow() {
-            tracing::info!(%peer, writer, suppressed, "connection accepted");
+            tracing::info!(%peer, writer, role = role_label, suppressed, "connection accepted");
         }
         let guard = guard::Guard {
             stream,
-            service: BankService::new(Arc::clone(&self.bank), writer),
+            service: BankService::with_permission(Arc::clone(&self.bank), permission),
             peer,
             conn,
             shared: Arc::clone(self),
+            role,
         };
         tokio::spawn(guard.run());
     }
@@ -216,8 +331,27 @@ pub async fn serve(
     stats: Arc<ServerStats>,
     shutdown: impl Future<Output = ()> + Send + Sync + 'static,
 ) -> io::Result<()> {
+    serve_all(Some(listener), None, cfg, bank, stats, shutdown).await
+}
+
+/// The listener of Modbus/TCP Security and its TLS state.
+pub struct TlsListener {
+    pub listener: TcpListener,
+    pub tls: Arc<TlsServer>,
+}
+
+/// [`serve`] on the plain listener, the TLS one, or both: one table of
+/// connections, so `max_connections`, the writers' reserve and displacement
+/// span both (a reader on either never displaces the PLC on either).
+pub async fn serve_all(
+    plain: Option<TcpListener>,
+    tls: Option<TlsListener>,
+    cfg: ServerConfig,
+    bank: Arc<dyn RegisterBank>,
+    stats: Arc<ServerStats>,
+    shutdown: impl Future<Output = ()> + Send + Sync + 'static,
+) -> io::Result<()> {
     let nofile = raise_fd_limit();
-    let local = listener.local_addr()?;
     let shared = Arc::new(Shared {
         policy: AccessPolicy::new(cfg.clients, cfg.writers),
         limits: registry::Limits {
@@ -234,33 +368,69 @@ pub async fn serve(
         displace_log: RateLimit::new(LOG_INTERVAL),
         reader_log: RateLimit::new(LOG_INTERVAL),
         accept_log: RateLimit::new(LOG_INTERVAL),
+        deny_log: RateLimit::new(LOG_INTERVAL),
+        handshake_log: RateLimit::new(LOG_INTERVAL),
+        handshakes: Arc::new(tokio::sync::Semaphore::new(cfg.max_connections.max(1))),
+        writer_handshakes: Arc::new(tokio::sync::Semaphore::new(cfg.reserved_for_writers.max(1))),
     });
     sweeper::spawn(&shared.registry)?;
-    tracing::info!(%local, ?nofile, "Modbus/TCP server listening");
-    let accept_loop = async {
-        loop {
-            match listener.accept().await {
-                Ok((stream, peer)) => shared.on_connected(stream, peer),
-                Err(e) => {
-                    bump(&shared.stats.accept_errors);
-                    if let Some(suppressed) = shared.accept_log.allow() {
-                        tracing::error!(error = %e, suppressed, "accept failed: open connections closed, listener restarts");
-                    }
-                    // As tokio-modbus's server did (its `serve` cancelled every
-                    // connection task when accept failed): close them all,
-                    // which also frees their descriptors after EMFILE.
-                    shared.registry.close_all();
-                    tokio::time::sleep(ACCEPT_BACKOFF).await;
-                }
+    if let Some(l) = &plain {
+        tracing::info!(local = %l.local_addr()?, ?nofile, "Modbus/TCP server listening");
+    }
+    if let Some(t) = &tls {
+        tracing::info!(local = %t.listener.local_addr()?, ?nofile, "Modbus/TCP Security (TLS) server listening");
+    }
+    let plain_loop = async {
+        match &plain {
+            Some(l) => {
+                accept_loop(&shared, l, |stream, peer| shared.on_connected(stream, peer)).await
             }
+            None => std::future::pending().await,
+        }
+    };
+    let tls_loop = async {
+        match &tls {
+            Some(t) => {
+                accept_loop(&shared, &t.listener, |stream, peer| {
+                    shared.on_tls_connected(stream, peer, &t.tls);
+                })
+                .await;
+            }
+            None => std::future::pending().await,
         }
     };
     tokio::select! {
-        () = accept_loop => {}
+        () = plain_loop => {}
+        () = tls_loop => {}
         () = shutdown => tracing::info!("Modbus/TCP server shutting down"),
     }
     shared.registry.close_all();
     shared.registry.wait_empty(SHUTDOWN_GRACE).await;
     shared.registry.stop_sweeper();
     Ok(())
+}
+
+/// Accept on `listener` for ever; an `accept()` error is survived (see the
+/// module docs).
+async fn accept_loop(
+    shared: &Arc<Shared>,
+    listener: &TcpListener,
+    on_connected: impl Fn(TcpStream, SocketAddr),
+) {
+    loop {
+        match listener.accept().await {
+            Ok((stream, peer)) => on_connected(stream, peer),
+            Err(e) => {
+                bump(&shared.stats.accept_errors);
+                if let Some(suppressed) = shared.accept_log.allow() {
+                    tracing::error!(error = %e, suppressed, "accept failed: open connections closed, listener restarts");
+                }
+                // As tokio-modbus's server did (its `serve` cancelled every
+                // connection task when accept failed): close them all,
+                // which also frees their descriptors after EMFILE.
+                shared.registry.close_all();
+                tokio::time::sleep(ACCEPT_BACKOFF).await;
+            }
+        }
+    }
 }

@@ -16,17 +16,27 @@ use super::frame::Request;
 use crane_core::registers::protocol::{MAX_PDU_LEN, MAX_READ_QUANTITY};
 use crane_core::registers::{RegisterBank, RequestError};
 
+/// What a connection may do: decided once, from its address
+/// (`server.writers`) and, on the TLS listener, its certificate's role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Permission {
+    ReadWrite,
+    ReadOnly,
+    /// A TLS role in neither `writer_roles` nor `reader_roles`.
+    Nothing,
+}
+
 /// One per connection: the bank plus what this peer may do.
 #[derive(Clone)]
 pub struct BankService {
     bank: Arc<dyn RegisterBank>,
-    may_write: bool,
+    permission: Permission,
 }
 
 impl std::fmt::Debug for BankService {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BankService")
-            .field("may_write", &self.may_write)
+            .field("permission", &self.permission)
             .finish_non_exhaustive()
     }
 }
@@ -37,7 +47,27 @@ pub type PduBuf = [u8; MAX_PDU_LEN];
 impl BankService {
     #[must_use]
     pub fn new(bank: Arc<dyn RegisterBank>, may_write: bool) -> Self {
-        Self { bank, may_write }
+        let permission = if may_write {
+            Permission::ReadWrite
+        } else {
+            Permission::ReadOnly
+        };
+        Self::with_permission(bank, permission)
+    }
+
+    #[must_use]
+    pub fn with_permission(bank: Arc<dyn RegisterBank>, permission: Permission) -> Self {
+        Self { bank, permission }
+    }
+
+    /// Whether this connection may send `request` at all (else exception 01).
+    #[must_use]
+    pub fn allows(&self, request: &Request) -> bool {
+        match self.permission {
+            Permission::ReadWrite => true,
+            Permission::ReadOnly => !request.is_write(),
+            Permission::Nothing => false,
+        }
     }
 
     /// Answer `request`, whose frame was complete at `arrived`: the response PDU
@@ -51,7 +81,7 @@ impl BankService {
         arrived: Instant,
         pdu: &mut PduBuf,
     ) -> Result<usize, RequestError> {
-        if request.is_write() && !self.may_write {
+        if !self.allows(request) {
             return Err(RequestError::IllegalFunction);
         }
         let function = request.function_code();

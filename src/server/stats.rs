@@ -29,6 +29,41 @@ pub struct ServerStats {
     pub accept_errors: AtomicU64,
     /// Responses by function code and exception code (for the console).
     pub responses: ResponseCounters,
+    /// Requests answered 01 because the role or address does not allow them.
+    pub denied: DeniedCounters,
+    /// TLS handshakes that failed (refused certificate, protocol, timeout).
+    pub tls_handshakes_failed: AtomicU64,
+    /// Of those, handshakes not finished within `handshake_timeout_ms`.
+    pub tls_handshake_timeouts: AtomicU64,
+}
+
+/// Denied requests by role label and function code
+/// (`crane_modbus_denied_total{role,function}`). A short lock per denial; the
+/// role labels are the configured roles plus `none`, `other` and `plain`, so
+/// the table stays small.
+#[derive(Debug, Default)]
+pub struct DeniedCounters(Mutex<Vec<(String, u8, u64)>>);
+
+impl DeniedCounters {
+    pub fn record(&self, role: &str, function: u8) {
+        let mut v = self
+            .0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(e) = v.iter_mut().find(|e| e.0 == role && e.1 == function) {
+            e.2 = e.2.wrapping_add(1);
+        } else {
+            v.push((role.to_string(), function, 1));
+        }
+    }
+
+    /// `(role, function code, requests denied)`.
+    pub fn all(&self) -> Vec<(String, u8, u64)> {
+        self.0
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone()
+    }
 }
 
 /// Modbus exception codes counted one by one; larger codes share the last slot.

@@ -56,13 +56,14 @@ impl MemBank {
 /// one reserved for writers; units 0, 1, 255; 60 s idle timeout.
 pub fn config() -> ServerConfig {
     ServerConfig {
-        listen: "127.0.0.1:0".parse().unwrap(),
+        listen: Some("127.0.0.1:0".parse().unwrap()),
         clients: vec!["127.0.0.0/8".parse().unwrap()],
         writers: vec!["127.0.0.1/32".parse().unwrap()],
         max_connections: 8,
         idle_timeout: Duration::from_secs(60),
         unit_ids: vec![0, 1, 255],
         reserved_for_writers: 1,
+        tls: None,
     }
 }
 
@@ -130,7 +131,9 @@ pub async fn spawn_server(
     oneshot::Sender<()>,
     JoinHandle<std::io::Result<()>>,
 ) {
-    let listener = tokio::net::TcpListener::bind(cfg.listen).await.unwrap();
+    let listener = tokio::net::TcpListener::bind(cfg.listen.expect("a plain listener"))
+        .await
+        .unwrap();
     let addr = listener.local_addr().unwrap();
     let stats = Arc::new(ServerStats::default());
     let (tx, rx) = oneshot::channel::<()>();

@@ -25,6 +25,8 @@ const ENV_LIST_KEYS: &[&str] = &[
     "server.clients",
     "server.writers",
     "server.unit_ids",
+    "server.tls.writer_roles",
+    "server.tls.reader_roles",
     "hoist.rope_length_limits",
 ];
 
@@ -278,7 +280,7 @@ pub(super) mod tests {
         assert_eq!((b.position_min_m, b.position_max_m), (-5.0, 50.5));
         assert_eq!(c.server.writers.len(), 2);
         assert_eq!(c.server.unit_ids, vec![255]);
-        assert_eq!(c.server.listen.port(), 1502);
+        assert_eq!(c.server.listen.map(|a| a.port()), Some(1502));
         assert_eq!(c.registers.word_order, WordOrder::LowFirst);
     }
 

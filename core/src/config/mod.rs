@@ -21,6 +21,7 @@ mod error;
 mod fault_decel;
 mod load;
 pub mod raw;
+mod tls;
 mod types;
 mod validate;
 
@@ -59,7 +60,8 @@ pub struct Config {
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServerConfig {
-    pub listen: SocketAddr,
+    /// Plain Modbus/TCP; `None` = off (`server.listen = ""`, TLS only).
+    pub listen: Option<SocketAddr>,
     /// Who may connect.
     pub clients: Vec<ipnet::IpNet>,
     /// Who may write; defaults to `clients`.
@@ -71,6 +73,32 @@ pub struct ServerConfig {
     /// Slots of `max_connections` that readers (peers not in `writers`) may
     /// not take; always below `max_connections`.
     pub reserved_for_writers: usize,
+    /// Modbus/TCP Security (`[server.tls]`); `None` = off.
+    pub tls: Option<TlsConfig>,
+}
+
+/// `[server.tls]`: Modbus/TCP Security, TLS 1.2/1.3 with client certificates
+/// and the role of the certificate's extension (OID 1.3.6.1.4.1.50316.802.1).
+/// The files were readable PEM of the right kind when the config was loaded;
+/// the daemon parses them (and re-reads them on SIGHUP).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TlsConfig {
+    pub listen: SocketAddr,
+    /// The server's certificate chain (PEM, leaf first).
+    pub cert: std::path::PathBuf,
+    /// The server's private key (PEM: PKCS#8, PKCS#1 or SEC1).
+    pub key: std::path::PathBuf,
+    /// The CA(s) client certificates must chain to (PEM).
+    pub client_ca: std::path::PathBuf,
+    /// Roles that may write (the PLC).
+    pub writer_roles: Vec<String>,
+    /// Roles that may only read.
+    pub reader_roles: Vec<String>,
+    /// A client certificate without a valid role is refused at the
+    /// handshake; `false`: it is a reader.
+    pub require_role: bool,
+    /// A TCP connection that has not finished the handshake by then is closed.
+    pub handshake_timeout: Duration,
 }
 
 #[derive(Debug, Clone, PartialEq)]

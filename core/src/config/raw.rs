@@ -44,6 +44,57 @@ pub struct RawServer {
     /// Slots readers may not take; absent = 1 (0 when max_connections = 1).
     #[serde(default)]
     pub reserved_for_writers: Option<i64>,
+    /// Modbus/TCP Security (`[server.tls]`); absent = off.
+    #[serde(default)]
+    pub tls: RawTls,
+}
+
+/// `[server.tls]`: Modbus/TCP Security (TLS, client certificates, roles).
+/// Every key has a default so an absent table is "off" (`listen = ""`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTls {
+    #[serde(default)]
+    pub listen: String,
+    #[serde(default)]
+    pub cert: String,
+    #[serde(default)]
+    pub key: String,
+    #[serde(default)]
+    pub client_ca: String,
+    #[serde(default = "default_writer_roles", deserialize_with = "one_or_many")]
+    pub writer_roles: Vec<String>,
+    #[serde(default = "default_reader_roles", deserialize_with = "one_or_many")]
+    pub reader_roles: Vec<String>,
+    #[serde(default = "default_true")]
+    pub require_role: bool,
+    #[serde(default = "default_handshake_timeout_ms")]
+    pub handshake_timeout_ms: i64,
+}
+
+impl Default for RawTls {
+    fn default() -> Self {
+        Self {
+            listen: String::new(),
+            cert: String::new(),
+            key: String::new(),
+            client_ca: String::new(),
+            writer_roles: default_writer_roles(),
+            reader_roles: default_reader_roles(),
+            require_role: true,
+            handshake_timeout_ms: default_handshake_timeout_ms(),
+        }
+    }
+}
+
+fn default_writer_roles() -> Vec<String> {
+    vec!["plc".into()]
+}
+fn default_reader_roles() -> Vec<String> {
+    vec!["monitor".into()]
+}
+fn default_handshake_timeout_ms() -> i64 {
+    2000
 }
 
 #[derive(Debug, Clone, Deserialize)]

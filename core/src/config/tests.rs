@@ -41,7 +41,7 @@ fn refuses(toml: &str, key: &str, needle: &str) {
 #[test]
 fn embedded_default_is_valid_and_carries_the_papers_numbers() {
     let c = Config::default();
-    assert_eq!(c.server.listen, "127.0.0.1:5020".parse().unwrap());
+    assert_eq!(c.server.listen, Some("127.0.0.1:5020".parse().unwrap()));
     assert_eq!(c.server.clients.len(), 2);
     assert_eq!(c.server.writers, c.server.clients);
     assert_eq!(c.server.max_connections, 8);
@@ -83,7 +83,7 @@ fn file_values_override_the_default() {
         "[server]\nlisten = \"0.0.0.0:502\"\nwriters = [\"10.0.0.5\"]\n[control]\ncycle_ms = 20\n",
     )
     .unwrap();
-    assert_eq!(c.server.listen.port(), 502);
+    assert_eq!(c.server.listen.map(|a| a.port()), Some(502));
     assert_eq!(c.server.writers, vec!["10.0.0.5/32".parse().unwrap()]);
     assert_eq!(c.control.cycle, Duration::from_millis(20));
     assert_eq!(c.axes.len(), 2, "axes kept when the file has none");

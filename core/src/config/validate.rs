@@ -53,21 +53,28 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
 
     // [server]
     let s = &raw.server;
-    let listen = match s.listen.trim().parse::<SocketAddr>() {
-        Ok(a) => Some(a),
-        Err(_) => {
-            p.push(
-                "server.listen",
-                format!("must be IP:port (e.g. 0.0.0.0:502), got {:?}", s.listen),
-            );
-            None
-        }
+    // Some(None): plain Modbus off ("", TLS only); None: a problem.
+    let listen = match s.listen.trim() {
+        "" => Some(None),
+        text => match text.parse::<SocketAddr>() {
+            Ok(a) => Some(Some(a)),
+            Err(_) => {
+                p.push(
+                    "server.listen",
+                    format!(
+                        "must be IP:port (e.g. 0.0.0.0:502), or \"\" to turn plain Modbus off (with [server.tls]), got {:?}",
+                        s.listen
+                    ),
+                );
+                None
+            }
+        },
     };
     // [http]
     let http_listen = match raw.http.listen.trim() {
         "" => None,
         text => match text.parse::<SocketAddr>() {
-            Ok(a) if Some(a) == listen => {
+            Ok(a) if listen == Some(Some(a)) => {
                 p.push("http.listen", format!("{a} is server.listen already"));
                 None
             }
@@ -119,6 +126,13 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         (Some(r), _) => p.int::<usize>("server.reserved_for_writers", r, 0..=1023),
     };
     let idle_s: Option<u64> = p.int("server.idle_timeout_s", s.idle_timeout_s, 1..=86_400);
+    let tls = super::tls::validate_tls(&mut p, &s.tls, listen.flatten(), http_listen);
+    if listen == Some(None) && tls == Some(None) {
+        p.push(
+            "server.listen",
+            "is \"\" (plain Modbus off) and [server.tls] has no listen: nothing would serve the PLC",
+        );
+    }
     let mut unit_ids = Vec::new();
     if s.unit_ids.is_empty() {
         p.push("server.unit_ids", "must not be empty");
@@ -237,7 +251,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         rope,
         word_order,
         base_address,
-        (reserved_for_writers, realtime_priority, cpu),
+        (reserved_for_writers, realtime_priority, cpu, tls),
     ) {
         (
             Some(listen),
@@ -249,7 +263,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             Some((rmin, rmax)),
             Some(word_order),
             Some(base_address),
-            (Some(reserved_for_writers), Some(realtime_priority), Some(cpu)),
+            (Some(reserved_for_writers), Some(realtime_priority), Some(cpu), Some(tls)),
         ) if p.0.is_empty() => Ok(Config {
             server: ServerConfig {
                 listen,
@@ -259,6 +273,7 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
                 idle_timeout: Duration::from_secs(idle),
                 unit_ids,
                 reserved_for_writers,
+                tls,
             },
             control: ControlConfig {
                 cycle: Duration::from_millis(cy),
