@@ -67,6 +67,18 @@ pub struct LinkArgs {
     /// Modbus unit id (an S7 MB_CLIENT sends 255).
     #[arg(long, default_value_t = 255)]
     pub unit_id: u8,
+    /// Modbus/TCP Security: this PLC's certificate (PEM, with the role
+    /// extension); with --tls-key and --tls-ca, the link is TLS to the
+    /// daemon's `server.tls.listen` (give that port to --connect).
+    #[arg(long, value_name = "FILE.pem", requires_all = ["tls_key", "tls_ca"])]
+    pub tls_cert: Option<PathBuf>,
+    /// This PLC's private key (PEM).
+    #[arg(long, value_name = "FILE.key", requires_all = ["tls_cert", "tls_ca"])]
+    pub tls_key: Option<PathBuf>,
+    /// The CA the daemon's certificate must chain to (PEM); the daemon's
+    /// certificate must name the --connect IP address (subjectAltName).
+    #[arg(long, value_name = "FILE.pem", requires_all = ["tls_cert", "tls_key"])]
+    pub tls_ca: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -53,11 +53,13 @@ mod executor;
 mod link;
 mod summary;
 mod sway;
+mod tls;
 mod watchdog;
 
 use axis::AxisSim;
 use executor::Script;
 use link::Link;
+pub use tls::TlsClient;
 use watchdog::DaemonWatch;
 
 /// How long the PLC waits for `command_ack` before giving up on a command.
@@ -72,6 +74,8 @@ pub struct RunOptions {
     /// PLC-side watchdog on `controller.heartbeat`.
     pub daemon_timeout: Duration,
     pub unit_id: u8,
+    /// Modbus/TCP Security: connect with TLS and this client certificate.
+    pub tls: Option<TlsClient>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -162,7 +166,7 @@ impl<'a> Sim<'a> {
                 rows: Vec::new(),
             },
             layout,
-            link: Link::new(opts.connect, opts.unit_id, now),
+            link: Link::new(opts.connect, opts.unit_id, opts.tls.clone(), now),
             watch: DaemonWatch::new(opts.daemon_timeout, now),
             script: Script::new(scenario.steps.len()),
             opts,

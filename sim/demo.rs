@@ -124,7 +124,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         daemon.addr(),
         log.display()
     );
-    let opts = crate::run_options(daemon.addr(), &args.link);
+    let opts = crate::run_options(daemon.addr(), &args.link)?;
     let mut progress = Progress::new(true);
     let (mut report, trace, back) =
         crate::run_scenario(layout, &scenario, opts, Some(daemon), &mut progress)?;

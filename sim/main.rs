@@ -131,13 +131,18 @@ pub fn load_layout(config: Option<&Path>) -> anyhow::Result<Layout> {
     Ok(Layout::from_map(&map)?)
 }
 
-pub fn run_options(connect: SocketAddr, link: &LinkArgs) -> RunOptions {
-    RunOptions {
+pub fn run_options(connect: SocketAddr, link: &LinkArgs) -> anyhow::Result<RunOptions> {
+    let tls = match (&link.tls_cert, &link.tls_key, &link.tls_ca) {
+        (Some(cert), Some(key), Some(ca)) => Some(client::TlsClient::from_files(cert, key, ca)?),
+        _ => None,
+    };
+    Ok(RunOptions {
         connect,
         cycle: Duration::from_millis(link.cycle_ms),
         daemon_timeout: Duration::from_millis(link.daemon_timeout_ms),
         unit_id: link.unit_id,
-    }
+        tls,
+    })
 }
 
 /// Run a scenario on a current-thread runtime (one PLC task; restarts use the
@@ -270,7 +275,7 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let mut progress = Progress::new(!args.quiet);
-    let opts = run_options(connect, &args.link);
+    let opts = run_options(connect, &args.link)?;
     let (mut report, trace, back) =
         run_scenario(layout, &scenario, opts, daemon.take(), &mut progress)?;
     if let Some(mut d) = back {

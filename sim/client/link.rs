@@ -31,6 +31,7 @@ pub(super) enum ExchangeError {
 pub(super) struct Link {
     addr: SocketAddr,
     unit_id: u8,
+    tls: Option<super::TlsClient>,
     ctx: Option<Context>,
     next_attempt: Instant,
     backoff: Duration,
@@ -46,10 +47,16 @@ pub(super) struct Link {
 }
 
 impl Link {
-    pub(super) fn new(addr: SocketAddr, unit_id: u8, now: Instant) -> Self {
+    pub(super) fn new(
+        addr: SocketAddr,
+        unit_id: u8,
+        tls: Option<super::TlsClient>,
+        now: Instant,
+    ) -> Self {
         Self {
             addr,
             unit_id,
+            tls,
             ctx: None,
             next_attempt: now,
             backoff: BACKOFF_MIN,
@@ -104,11 +111,27 @@ impl Link {
             return false;
         }
         self.down_until = None;
-        let attempt = timeout(
-            CONNECT_TIMEOUT,
-            tokio_modbus::client::tcp::connect_slave(self.addr, Slave(self.unit_id)),
-        )
-        .await;
+        let (addr, slave) = (self.addr, Slave(self.unit_id));
+        let attempt = match &self.tls {
+            None => {
+                timeout(
+                    CONNECT_TIMEOUT,
+                    tokio_modbus::client::tcp::connect_slave(addr, slave),
+                )
+                .await
+            }
+            // TCP, the TLS handshake, then Modbus over the TLS stream.
+            Some(tls) => {
+                let tls = tls.clone();
+                timeout(CONNECT_TIMEOUT, async move {
+                    let tcp = tokio::net::TcpStream::connect(addr).await?;
+                    tcp.set_nodelay(true)?;
+                    let stream = tls.connect(tcp, addr).await?;
+                    Ok(tokio_modbus::client::tcp::attach_slave(stream, slave))
+                })
+                .await
+            }
+        };
         match attempt {
             Ok(Ok(ctx)) => {
                 self.ctx = Some(ctx);

@@ -12,6 +12,8 @@
 //! - [`sim`]: the real `crane-sim` binary running scenarios, its JSON report;
 //! - [`console`]: the daemon with its HTTP console, a minimal HTTP client;
 //! - [`server`]: the Modbus server alone on an in-memory bank, raw frames;
+//! - [`tls`]: Modbus/TCP Security: certificates made with rcgen (the role
+//!   extension), `[server.tls]`, a rustls client;
 //! - [`closed_loop`], [`envelope`]: in-process moves on the simulated plant
 //!   with a planner commissioned on it (no daemon, no Modbus);
 //! - [`fuzz`]: the fuzz harness bodies, run by the cargo-fuzz targets and
@@ -44,6 +46,8 @@ pub mod rig;
 pub mod server;
 #[cfg(feature = "harness")]
 pub mod sim;
+#[cfg(feature = "harness")]
+pub mod tls;
 
 #[cfg(feature = "harness")]
 pub use sim::Bin;
