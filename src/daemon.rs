@@ -341,8 +341,8 @@ async fn bind_console(
 /// ones keep theirs; on an error the old set stays). The rest of the config
 /// is not reloaded while running.
 fn on_sighup(tls: Option<&server::TlsServer>) {
-    match tls {
-        Some(tls) => match tls.reload() {
+    if let Some(tls) = tls {
+        match tls.reload() {
             Ok(()) => tracing::info!(
                 "SIGHUP: TLS certificate, key and client CA re-read; new connections use them"
             ),
@@ -350,8 +350,7 @@ fn on_sighup(tls: Option<&server::TlsServer>) {
                 error = %e,
                 "SIGHUP: TLS files not reloaded, the previous certificate, key and CA stay in use"
             ),
-        },
-        None => {}
+        }
     }
     tracing::warn!(
         "SIGHUP: the rest of the configuration is not reloaded while running; \
