@@ -151,3 +151,90 @@ fn roles(p: &mut Problems, key: &str, list: &[String]) -> Option<Vec<String>> {
     }
     Some(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::config::from_toml_str;
+
+    const CERT: &str = "-----BEGIN CERTIFICATE-----\nMIIB\n-----END CERTIFICATE-----\n";
+    const KEY: &str = "-----BEGIN PRIVATE KEY-----\nMIIB\n-----END PRIVATE KEY-----\n";
+
+    fn files() -> (tempfile::TempDir, String) {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, text) in [("s.pem", CERT), ("s.key", KEY), ("ca.pem", CERT)] {
+            std::fs::write(dir.path().join(name), text).unwrap();
+        }
+        let p = |n: &str| dir.path().join(n).display().to_string();
+        let toml = format!(
+            "[server.tls]\nlisten = \"0.0.0.0:802\"\ncert = {:?}\nkey = {:?}\nclient_ca = {:?}\n",
+            p("s.pem"),
+            p("s.key"),
+            p("ca.pem")
+        );
+        (dir, toml)
+    }
+
+    #[test]
+    fn off_by_default_and_the_defaults_of_the_contract() {
+        assert_eq!(from_toml_str("").unwrap().server.tls, None);
+        let (_dir, toml) = files();
+        let tls = from_toml_str(&toml).unwrap().server.tls.unwrap();
+        assert_eq!(tls.listen, "0.0.0.0:802".parse().unwrap());
+        assert_eq!(tls.writer_roles, ["plc"]);
+        assert_eq!(tls.reader_roles, ["monitor"]);
+        assert!(tls.require_role);
+        assert_eq!(tls.handshake_timeout.as_millis(), 2000);
+    }
+
+    #[test]
+    fn plain_off_with_tls_on_and_nothing_at_all() {
+        let (_dir, toml) = files();
+        let c = from_toml_str(&format!("[server]\nlisten = \"\"\n{toml}")).unwrap();
+        assert_eq!(c.server.listen, None);
+        let e = from_toml_str("[server]\nlisten = \"\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nothing would serve the PLC"), "{e}");
+    }
+
+    #[test]
+    fn every_bad_value_is_named() {
+        let e = from_toml_str(
+            "[server.tls]\nlisten = \"802\"\ncert = \"/nonexistent/c.pem\"\nwriter_roles = []\nreader_roles = [\" x\"]\nhandshake_timeout_ms = 0\n",
+        )
+        .unwrap_err()
+        .to_string();
+        for key in [
+            "server.tls.listen",
+            "server.tls.cert",
+            "server.tls.key",
+            "server.tls.client_ca",
+            "server.tls.writer_roles",
+            "server.tls.reader_roles",
+            "server.tls.handshake_timeout_ms",
+        ] {
+            assert!(e.contains(key), "{key} not named:\n{e}");
+        }
+        assert!(e.contains("cannot read"), "{e}");
+        let (dir, toml) = files();
+        // A certificate where the key should be, and the reverse.
+        let swapped = toml
+            .replace("s.key", "TMP")
+            .replace("s.pem", "s.key")
+            .replace("TMP", "s.pem");
+        let e = from_toml_str(&swapped).unwrap_err().to_string();
+        assert!(
+            e.contains("no PEM certificate") && e.contains("no PEM private key"),
+            "{e}"
+        );
+        let e = from_toml_str(&format!("{toml}reader_roles = [\"plc\"]\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("writer_roles too"), "{e}");
+        let e = from_toml_str(&format!("{toml}colour = 1\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("colour"), "{e}");
+        drop(dir);
+    }
+}
