@@ -764,6 +764,13 @@ fn crane_sim_drives_a_whole_move_over_tls() {
     let d = Daemon::start(BIN, &["--config", cfg.to_str().unwrap(), "--listen", ""]);
     let plc = fx.client("plc", Some("plc"));
     let addr = d.addr.to_string();
+    // Rotation during the move (the same files re-read): the PLC's
+    // established session is not disturbed.
+    let pid = d.child.id().to_string();
+    let hup = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_secs(4));
+        Command::new("kill").args(["-HUP", &pid]).status().unwrap()
+    });
     let out = Command::new(BIN.sim())
         .args(["run", "--quiet", "--json", "--connect", &addr, "--config"])
         .arg(&cfg)
@@ -781,10 +788,20 @@ fn crane_sim_drives_a_whole_move_over_tls() {
     let r: serde_json::Value =
         serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}\n{text}"));
     let trolley = crane_testkit::sim::axis(&r, "trolley");
+    eprintln!(
+        "over TLS: trolley final_error_mm = {}",
+        crane_testkit::sim::f(trolley, "final_error_mm")
+    );
     assert!(
         crane_testkit::sim::f(trolley, "final_error_mm") <= 5.0,
         "{text}"
     );
     assert!(out.status.success(), "{text}");
-    drop(d);
+    assert!(hup.join().unwrap().success());
+    wait_log(&d, "TLS certificate, key and client CA re-read");
+    assert_eq!(
+        crane_testkit::sim::u(&r, "connects"),
+        1,
+        "the PLC's TLS connection was never re-made: {text}"
+    );
 }

@@ -238,7 +238,7 @@ pub fn render(input: &MetricsInput<'_>) -> String {
     );
     reg.register(
         "crane_modbus_connections_refused",
-        "Modbus/TCP connections refused (peer not in server.clients)",
+        "Modbus/TCP connections refused (peer not in server.clients, server full of writers, or too many TLS handshakes in flight)",
         counter(s.connections_refused),
     );
     reg.register(
