@@ -353,6 +353,43 @@ fn no_certificate_another_ca_expired_no_role_and_tls_1_1_are_refused() {
 }
 
 #[test]
+fn server_writers_still_applies_a_writer_role_from_another_address_is_a_reader() {
+    // The PLC is 127.0.0.2; 127.0.0.1 may connect but not write.
+    let fx = Fixture::new(
+        "[server]\nclients = [\"127.0.0.0/8\"]\nwriters = [\"127.0.0.2/32\"]\n",
+        "",
+    );
+    let (_d, addr) = fx.start(&[]);
+    let plc = fx.client("plc", Some("plc"));
+    daemon::rt().block_on(async {
+        let tcp = crane_testkit::server::connect_from([127, 0, 0, 1], addr).await;
+        let mut elsewhere = tls::over(tcp, addr, fx.client_config(Some(&plc)))
+            .await
+            .unwrap();
+        tls::request(&mut elsewhere, 1, UNIT, &read_pdu(0, 1))
+            .await
+            .unwrap();
+        assert_eq!(
+            tls::request(&mut elsewhere, 2, UNIT, &fc16(0, 5))
+                .await
+                .unwrap(),
+            [0x90, 0x01],
+            "the PLC's certificate from another address may not write"
+        );
+        let tcp = crane_testkit::server::connect_from([127, 0, 0, 2], addr).await;
+        let mut at_home = tls::over(tcp, addr, fx.client_config(Some(&plc)))
+            .await
+            .unwrap();
+        assert_eq!(
+            tls::request(&mut at_home, 1, UNIT, &fc16(0, 5))
+                .await
+                .unwrap()[0],
+            0x10
+        );
+    });
+}
+
+#[test]
 fn without_require_role_a_certificate_without_role_is_a_reader() {
     let fx = Fixture::new("", "require_role = false");
     let (_d, addr) = fx.start(&[]);

@@ -200,6 +200,16 @@ pub async fn connect(
     config: Arc<rustls::ClientConfig>,
 ) -> std::io::Result<TlsStream<TcpStream>> {
     let tcp = TcpStream::connect(addr).await?;
+    over(tcp, addr, config).await
+}
+
+/// TLS over an open `tcp` connection to `addr` (e.g. one from another
+/// loopback source address, [`crate::server::connect_from`]).
+pub async fn over(
+    tcp: TcpStream,
+    addr: SocketAddr,
+    config: Arc<rustls::ClientConfig>,
+) -> std::io::Result<TlsStream<TcpStream>> {
     tcp.set_nodelay(true)?;
     tokio_rustls::TlsConnector::from(config)
         .connect(ServerName::IpAddress(addr.ip().into()), tcp)
