@@ -485,6 +485,88 @@ fn a_reader_flood_over_tls_never_displaces_the_writer() {
 }
 
 #[test]
+fn a_handshake_flood_never_costs_the_writer_its_link() {
+    // Readers that reconnect (a full handshake each time) and clients that
+    // open TCP and never speak, for 3 s, while the PLC writes its heartbeat
+    // every 10 ms on one connection: every one of its requests is answered,
+    // well inside the daemon's 500 ms heartbeat timeout.
+    let fx = Fixture::new(
+        "[server]\nmax_connections = 4\nreserved_for_writers = 1\n",
+        "handshake_timeout_ms = 300",
+    );
+    let (d, addr) = fx.start(&[]);
+    let plc = fx.client("plc", Some("plc"));
+    let monitor = fx.client("monitor", Some("monitor"));
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (lat, handshakes) = rt.block_on(async {
+        let end = Instant::now() + Duration::from_secs(3);
+        let mut flood = Vec::new();
+        for _ in 0..4 {
+            let cfg = fx.client_config(Some(&monitor));
+            flood.push(tokio::spawn(async move {
+                let mut n = 0u32;
+                while Instant::now() < end {
+                    if let Ok(mut s) = tls::connect(addr, cfg.clone()).await {
+                        if tls::request(&mut s, 1, UNIT, &read_pdu(0, 1)).await.is_ok() {
+                            n += 1;
+                        }
+                    }
+                }
+                n
+            }));
+        }
+        for _ in 0..2 {
+            flood.push(tokio::spawn(async move {
+                while Instant::now() < end {
+                    let _silent = tokio::net::TcpStream::connect(addr).await;
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                }
+                0
+            }));
+        }
+        let mut w = tls::connect(addr, fx.client_config(Some(&plc)))
+            .await
+            .unwrap();
+        let mut lat = Vec::new();
+        let mut hb = 0u16;
+        while Instant::now() < end {
+            hb = hb.wrapping_add(1);
+            let t = Instant::now();
+            let reply = tls::request(&mut w, hb, UNIT, &fc16(0, hb))
+                .await
+                .expect("the PLC's link was cut");
+            lat.push(t.elapsed());
+            assert_eq!(reply[0], 0x10, "{reply:02x?}");
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        let mut handshakes = 0;
+        for f in flood {
+            handshakes += f.await.unwrap();
+        }
+        (lat, handshakes)
+    });
+    let mut sorted = lat.clone();
+    sorted.sort();
+    let p99 = sorted[sorted.len() * 99 / 100];
+    let max = *sorted.last().unwrap();
+    eprintln!(
+        "PLC requests {}, p50 {:?}, p99 {p99:?}, max {max:?}; reader handshakes completed {handshakes}",
+        sorted.len(),
+        sorted[sorted.len() / 2]
+    );
+    assert!(handshakes > 20, "the flood did not run: {handshakes}");
+    assert!(
+        max < Duration::from_millis(250),
+        "a PLC request took {max:?}"
+    );
+    drop(d);
+}
+
+#[test]
 fn sighup_rotates_the_certificates_and_a_broken_file_keeps_the_old_set() {
     let fx = Fixture::new("", "");
     let (d, addr) = fx.start(&[]);
