@@ -559,8 +559,9 @@ fn a_handshake_flood_never_costs_the_writer_its_link() {
         sorted[sorted.len() / 2]
     );
     assert!(handshakes > 20, "the flood did not run: {handshakes}");
+    // Under the daemon's heartbeat timeout (500 ms), with room for a loaded CI.
     assert!(
-        max < Duration::from_millis(250),
+        max < Duration::from_millis(400),
         "a PLC request took {max:?}"
     );
     drop(d);
