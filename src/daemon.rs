@@ -2,7 +2,9 @@
 //! control thread, the console, signals and systemd together. Only moves data.
 //!
 //! Threads: `control` (the cycle), `modbus` (the Modbus server on a
-//! current-thread runtime of its own), `modbus-timeouts` (its sweeper), the
+//! current-thread runtime of its own), `modbus-timeouts` (its sweeper),
+//! `modbus-tls` (with `[server.tls]`: the TLS listener and its handshakes;
+//! finished sessions are served on `modbus`), the
 //! learned-state writer, and the main runtime's (`daemon`: console, signals).
 //!
 //! The console (`[http] listen`) is optional for the crane: a console address

@@ -487,11 +487,12 @@ fn a_reader_flood_over_tls_never_displaces_the_writer() {
 #[test]
 fn a_handshake_flood_never_costs_the_writer_its_link() {
     // Readers that reconnect (a full handshake each time) and clients that
-    // open TCP and never speak, for 3 s, while the PLC writes its heartbeat
+    // open TCP and never speak (more than there are handshake slots), for
+    // 3 s, while the PLC (127.0.0.2, the one address in `writers`) writes its heartbeat
     // every 10 ms on one connection: every one of its requests is answered,
     // well inside the daemon's 500 ms heartbeat timeout.
     let fx = Fixture::new(
-        "[server]\nmax_connections = 4\nreserved_for_writers = 1\n",
+        "[server]\nmax_connections = 4\nreserved_for_writers = 1\nclients = [\"127.0.0.0/8\"]\nwriters = [\"127.0.0.2/32\"]\n",
         "handshake_timeout_ms = 300",
     );
     let (d, addr) = fx.start(&[]);
@@ -528,7 +529,9 @@ fn a_handshake_flood_never_costs_the_writer_its_link() {
                 0
             }));
         }
-        let mut w = tls::connect(addr, fx.client_config(Some(&plc)))
+        // The PLC (in server.writers) has a handshake slot of its own.
+        let tcp = crane_testkit::server::connect_from([127, 0, 0, 2], addr).await;
+        let mut w = tls::over(tcp, addr, fx.client_config(Some(&plc)))
             .await
             .unwrap();
         let mut lat = Vec::new();

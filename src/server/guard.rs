@@ -83,7 +83,7 @@ impl ModbusStream for TcpStream {
     }
 }
 
-impl ModbusStream for tokio_rustls::server::TlsStream<TcpStream> {
+impl ModbusStream for super::tls::TlsConn {
     fn try_write_now(&self, _: &[u8]) -> std::io::Result<usize> {
         Err(std::io::ErrorKind::WouldBlock.into())
     }

@@ -64,6 +64,14 @@
 //!   rebooted PLC always gets back in past its own half-open predecessor;
 //!   TCP keepalive also reaps such half-open sockets. A reader flood
 //!   therefore costs the PLC neither its link nor a heartbeat.
+//! - **Modbus/TCP Security** ([`tls`], `[server.tls]`): the TLS listener
+//!   accepts and handshakes on a thread of its own (`modbus-tls`), bounded
+//!   by `handshake_timeout` and by `max_connections` handshakes in flight
+//!   plus `reserved_for_writers` (at least 1) for peers in `writers`; a
+//!   finished session moves to the Modbus thread and is admitted by the
+//!   rules above with its role deciding reader or writer (and `writers` on
+//!   top). Public-key work on a reconnecting reader's handshake never runs
+//!   between the PLC's requests on the Modbus thread.
 //! - **No panic is reachable** from network input: the parser is pure and
 //!   fuzzed; the release profile keeps unwinding, but nothing relies on it.
 
@@ -157,14 +165,16 @@ impl Shared {
         self.admit(stream, peer, permission, None);
     }
 
-    /// A new TCP connection on the TLS listener: the address check, then the
-    /// handshake on a task of its own (bounded in time and in number), then
-    /// admission as a writer or reader by the certificate's role.
+    /// A new TCP connection on the TLS listener (on the `modbus-tls`
+    /// thread): the address check, then the handshake on a task of its own
+    /// (bounded in time and in number), then the session goes to the Modbus
+    /// thread (`handed`) to be admitted as a writer or reader by its role.
     fn on_tls_connected(
         self: &Arc<Self>,
         stream: TcpStream,
         peer: SocketAddr,
         tls: &Arc<TlsServer>,
+        handed: &tokio::sync::mpsc::UnboundedSender<tls::Handshaken>,
     ) {
         let Some(access) = self.access_of(peer) else {
             return;
@@ -188,12 +198,14 @@ impl Shared {
         configure_socket(&stream, peer);
         let shared = Arc::clone(self);
         let tls = Arc::clone(tls);
+        let handed = handed.clone();
         let acceptor = tls.acceptor();
         tokio::spawn(async move {
             let limit = tls.handshake_timeout();
-            let handshake = tokio::time::timeout(limit, acceptor.accept(stream)).await;
+            let handshake =
+                tokio::time::timeout(limit, acceptor.accept(tls::Relocatable::new(stream))).await;
             drop(permit);
-            let stream = match handshake {
+            let mut session = match handshake {
                 Ok(Ok(s)) => s,
                 Ok(Err(e)) => {
                     bump(&shared.stats.tls_handshakes_failed);
@@ -212,7 +224,7 @@ impl Shared {
                 }
             };
             let role = tls.classify(
-                stream
+                session
                     .get_ref()
                     .1
                     .peer_certificates()
@@ -225,14 +237,45 @@ impl Shared {
                 }
                 (tls::Role::Unknown(_), _) => Permission::Nothing,
             };
-            let version = stream
+            let version = session
                 .get_ref()
                 .1
                 .protocol_version()
                 .map(|v| format!("{v:?}"));
             tracing::debug!(%peer, ?role, ?version, "TLS handshake done");
-            shared.admit(stream, peer, permission, Some(role));
+            match session.get_mut().0.take() {
+                Ok(tcp) => {
+                    let _ = handed.send(tls::Handshaken {
+                        session,
+                        tcp,
+                        peer,
+                        permission,
+                        role,
+                    });
+                }
+                Err(e) => {
+                    tracing::warn!(%peer, error = %e, "TLS session could not be handed over: closed")
+                }
+            }
         });
+    }
+
+    /// A finished TLS session, on the Modbus thread: its socket registered
+    /// here, then admitted like any connection.
+    fn on_handshaken(self: &Arc<Self>, h: tls::Handshaken) {
+        let tls::Handshaken {
+            mut session,
+            tcp,
+            peer,
+            permission,
+            role,
+        } = h;
+        match session.get_mut().0.put(tcp) {
+            Ok(()) => self.admit(session, peer, permission, Some(role)),
+            Err(e) => {
+                tracing::warn!(%peer, error = %e, "TLS session could not be registered: closed")
+            }
+        }
     }
 
     /// Register a connection (displacing one if full) and start its guard.
@@ -388,25 +431,63 @@ pub async fn serve_all(
             None => std::future::pending().await,
         }
     };
-    let tls_loop = async {
-        match &tls {
-            Some(t) => {
-                accept_loop(&shared, &t.listener, |stream, peer| {
-                    shared.on_tls_connected(stream, peer, &t.tls);
-                })
-                .await;
-            }
-            None => std::future::pending().await,
+    // The TLS listener and its handshakes on a thread of their own; finished
+    // sessions come back here.
+    let (handed_tx, mut handed_rx) = tokio::sync::mpsc::unbounded_channel::<tls::Handshaken>();
+    let (stop_tls_tx, stop_tls_rx) = tokio::sync::oneshot::channel::<()>();
+    if let Some(t) = tls {
+        spawn_tls_thread(t, Arc::clone(&shared), handed_tx, stop_tls_rx)?;
+    }
+    let handed_loop = async {
+        while let Some(h) = handed_rx.recv().await {
+            shared.on_handshaken(h);
         }
+        std::future::pending::<()>().await;
     };
     tokio::select! {
         () = plain_loop => {}
-        () = tls_loop => {}
+        () = handed_loop => {}
         () = shutdown => tracing::info!("Modbus/TCP server shutting down"),
     }
+    let _ = stop_tls_tx.send(());
     shared.registry.close_all();
     shared.registry.wait_empty(SHUTDOWN_GRACE).await;
     shared.registry.stop_sweeper();
+    Ok(())
+}
+
+/// The `modbus-tls` thread: the TLS listener's accept loop and every
+/// handshake, on a current-thread runtime of its own, until `stop`.
+fn spawn_tls_thread(
+    t: TlsListener,
+    shared: Arc<Shared>,
+    handed: tokio::sync::mpsc::UnboundedSender<tls::Handshaken>,
+    stop: tokio::sync::oneshot::Receiver<()>,
+) -> io::Result<()> {
+    let listener = t.listener.into_std()?;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    std::thread::Builder::new()
+        .name("modbus-tls".into())
+        .spawn(move || {
+            rt.block_on(async move {
+                let listener = match TcpListener::from_std(listener) {
+                    Ok(l) => l,
+                    Err(e) => {
+                        tracing::error!(error = %e, "TLS listener lost: Modbus/TCP Security not served");
+                        return;
+                    }
+                };
+                let accept = accept_loop(&shared, &listener, |stream, peer| {
+                    shared.on_tls_connected(stream, peer, &t.tls, &handed);
+                });
+                tokio::select! {
+                    () = accept => {}
+                    _ = stop => {}
+                }
+            });
+        })?;
     Ok(())
 }
 

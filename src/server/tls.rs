@@ -18,8 +18,13 @@
 //! by the number of handshakes in flight ([`super::Shared`]).
 
 use std::path::Path;
+use std::pin::Pin;
 use std::sync::{Arc, PoisonError, RwLock};
+use std::task::{Context, Poll};
 use std::time::Duration;
+
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::net::TcpStream;
 
 use rustls::client::danger::HandshakeSignatureValid;
 use rustls::pki_types::pem::PemObject;
@@ -34,6 +39,92 @@ use crane_core::config::TlsConfig;
 
 /// The Modbus/TCP Security role extension: 1.3.6.1.4.1.50316.802.1.
 pub const ROLE_OID: &str = "1.3.6.1.4.1.50316.802.1";
+
+/// The TCP stream under a TLS session. Handshakes run on a thread of their
+/// own (`modbus-tls`), so their public-key work never delays the PLC's
+/// requests on the Modbus thread; a finished session moves there: its
+/// socket is taken out ([`Relocatable::take`]), deregistered, and put back
+/// registered with the Modbus runtime's reactor ([`Relocatable::put`]).
+#[derive(Debug)]
+pub(crate) struct Relocatable(Option<TcpStream>);
+
+impl Relocatable {
+    pub(crate) fn new(tcp: TcpStream) -> Self {
+        Self(Some(tcp))
+    }
+
+    /// The socket, out of the runtime it was registered with.
+    pub(crate) fn take(&mut self) -> std::io::Result<std::net::TcpStream> {
+        self.0
+            .take()
+            .ok_or_else(|| std::io::ErrorKind::NotConnected.into())
+            .and_then(TcpStream::into_std)
+    }
+
+    /// Register `tcp` with the current runtime (call on the Modbus thread).
+    pub(crate) fn put(&mut self, tcp: std::net::TcpStream) -> std::io::Result<()> {
+        self.0 = Some(TcpStream::from_std(tcp)?);
+        Ok(())
+    }
+
+    fn inner(&mut self) -> std::io::Result<Pin<&mut TcpStream>> {
+        self.0
+            .as_mut()
+            .map(Pin::new)
+            .ok_or_else(|| std::io::ErrorKind::NotConnected.into())
+    }
+}
+
+impl AsyncRead for Relocatable {
+    fn poll_read(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &mut ReadBuf<'_>,
+    ) -> Poll<std::io::Result<()>> {
+        match self.get_mut().inner() {
+            Ok(s) => s.poll_read(cx, buf),
+            Err(e) => Poll::Ready(Err(e)),
+        }
+    }
+}
+
+impl AsyncWrite for Relocatable {
+    fn poll_write(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &[u8],
+    ) -> Poll<std::io::Result<usize>> {
+        match self.get_mut().inner() {
+            Ok(s) => s.poll_write(cx, buf),
+            Err(e) => Poll::Ready(Err(e)),
+        }
+    }
+    fn poll_flush(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        match self.get_mut().inner() {
+            Ok(s) => s.poll_flush(cx),
+            Err(e) => Poll::Ready(Err(e)),
+        }
+    }
+    fn poll_shutdown(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        match self.get_mut().inner() {
+            Ok(s) => s.poll_shutdown(cx),
+            Err(e) => Poll::Ready(Err(e)),
+        }
+    }
+}
+
+/// A TLS session the Modbus thread serves.
+pub(crate) type TlsConn = tokio_rustls::server::TlsStream<Relocatable>;
+
+/// A finished handshake on its way to the Modbus thread: the session, its
+/// socket (out of the handshake thread's reactor), and what it may do.
+pub(crate) struct Handshaken {
+    pub(crate) session: TlsConn,
+    pub(crate) tcp: std::net::TcpStream,
+    pub(crate) peer: std::net::SocketAddr,
+    pub(crate) permission: super::Permission,
+    pub(crate) role: Role,
+}
 
 /// Why the TLS files could not be made into an acceptor.
 #[derive(Debug, thiserror::Error)]
