@@ -126,7 +126,7 @@ impl StateDir {
 
     fn how(&self) -> String {
         if self.tmpfs {
-            format!("disk full: {TMPFS_SIZE}B tmpfs filled with a filler file")
+            format!("disk full: a tmpfs of size={TMPFS_SIZE} filled by a filler file")
         } else {
             "read-only: chmod 0555 on the state directory (no tmpfs could be mounted)".into()
         }
@@ -614,16 +614,17 @@ fn schedule(end_s: f64) -> Vec<(f64, Inject)> {
             (base + 26.0, Inject::DiskRestore),
             (base + 43.0 + (r % 3) as f64 * 2.0, Inject::KillLong),
         ];
+        let last = end_s - QUIET_END_S;
+        // A break only with its restore: the last moves write the learned state.
+        let restored = ev
+            .iter()
+            .any(|(t, i)| *i == Inject::DiskRestore && *t < last);
         let mut any = false;
         for (t, i) in ev {
-            if t < end_s - QUIET_END_S {
+            if t < last && (restored || i != Inject::DiskBreak) {
                 v.push((t, i));
                 any = true;
             }
-        }
-        // A break is always restored.
-        if v.last().is_some_and(|(_, i)| *i == Inject::DiskBreak) {
-            v.pop();
         }
         if !any {
             break;
