@@ -61,8 +61,10 @@ const ROUND_S: f64 = 60.0;
 /// undisturbed and write the learned state on a writable disk.
 const QUIET_END_S: f64 = 35.0;
 /// RSS "start": after the first round (every connection open, every
-/// injection done once).
+/// injection done once) and once the console's move history is full (it keeps
+/// the last `MOVES_KEPT` moves, each with its trace: ≈ 30 kB a move until then).
 const WARM_S: f64 = 60.0;
+const MOVES_KEPT: f64 = crane_planner::http::MOVES_KEPT as f64;
 const STOP_FOR: Duration = Duration::from_millis(300);
 const LONG_DOWN: Duration = Duration::from_millis(1500);
 const TMPFS_SIZE: &str = "1m";
@@ -876,6 +878,15 @@ fn faults_total(metrics: &str) -> BTreeMap<String, u64> {
         .collect()
 }
 
+/// The sum of every series of `name`.
+fn sum_of(metrics: &str, name: &str) -> f64 {
+    metrics
+        .lines()
+        .filter(|l| l.starts_with(name) && l[name.len()..].starts_with([' ', '{']))
+        .filter_map(|l| l.rsplit_once(' ')?.1.parse::<f64>().ok())
+        .sum()
+}
+
 fn metric(metrics: &str, name: &str) -> Option<f64> {
     metrics
         .lines()
@@ -1040,6 +1051,7 @@ fn fault_soak() {
 
             let mut sim_out = None;
             let mut metrics_warm = None;
+            let mut fallback_warm = None;
             let mut next_rss = 0.0;
             let mut disk_failed = 0u32;
             let mut sim_end_s = 0.0;
@@ -1048,11 +1060,19 @@ fn fault_soak() {
             while sim_out.is_none() {
                 let now_s = since(Instant::now());
                 if now_s >= next_rss {
-                    rss.push((now_s, rss_kb(pid)));
+                    let kb = rss_kb(pid);
+                    rss.push((now_s, kb));
                     next_rss += 10.0;
-                }
-                if metrics_warm.is_none() && now_s >= WARM_S {
-                    metrics_warm = Some((rss_kb(pid), d.metrics()));
+                    if now_s >= WARM_S {
+                        let m = d.metrics();
+                        let finished = sum_of(&m, "crane_moves_total");
+                        if fallback_warm.is_none() {
+                            fallback_warm = Some((kb, m.clone(), now_s, finished));
+                        }
+                        if metrics_warm.is_none() && finished >= MOVES_KEPT + 2.0 {
+                            metrics_warm = Some((kb, m, now_s, finished));
+                        }
+                    }
                 }
                 // Kills: when did the PLC get through again?
                 if let Some(up) = proxy.last_up() {
@@ -1120,10 +1140,11 @@ fn fault_soak() {
             }
             let _ = fuzzer.await;
             drop(proxy);
+            let history_full = metrics_warm.is_some();
             (
                 sim_out.unwrap(),
                 tallies,
-                metrics_warm,
+                (metrics_warm.or(fallback_warm), history_full),
                 metrics_end,
                 disk_failed,
                 t0,
@@ -1248,7 +1269,10 @@ fn fault_soak() {
     drop(state);
 
     // ---- the report
-    let (rss_warm, m_warm) = metrics_warm.unwrap_or((-1, String::new()));
+    let ((rss_warm, m_warm, warm_s, warm_moves), history_full) = match metrics_warm {
+        (Some(w), full) => (w, full),
+        (None, _) => ((-1, String::new(), 0.0, 0.0), false),
+    };
     let (rss_end, m_end) = metrics_end;
     let arrived = moves.iter().filter(|m| m.outcome == "arrived").count();
     let unexpected_moves: Vec<&MoveOutcome> = moves.iter().filter(|m| !m.expected).collect();
@@ -1373,7 +1397,9 @@ fn fault_soak() {
          restarted daemon moves {moves2:?} delay {delay2:?}; decreases while running {decreases:?}"
     );
     println!(
-        "RSS: {rss_spawn} kB at spawn, {rss_warm} kB at {WARM_S} s (start), {rss_end} kB at the end: growth {} kB",
+        "RSS: {rss_spawn} kB at spawn, {rss_warm} kB at {warm_s:.0} s (start: {warm_moves} moves finished, \
+         console history {}), {rss_end} kB at the end: growth {} kB",
+        if history_full { "full" } else { "NOT yet full: the growth includes its filling" },
         rss_end - rss_warm
     );
     println!(
