@@ -1463,9 +1463,13 @@ fn fault_soak() {
             moves2[i], live_moves[i],
             "{a}: the restarted daemon lost moves"
         );
-        assert_eq!(
-            delay2[i], live_delay[i],
-            "{a}: the restarted daemon's delay"
+        // `learned_delay_s` is the delay in use, derived from the state: a
+        // restarted daemon shows it to a few µs (7.5 µs in the 20 min check).
+        assert!(
+            (delay2[i] - live_delay[i]).abs() <= 1e-4,
+            "{a}: the restarted daemon's delay {} against {}",
+            delay2[i],
+            live_delay[i]
         );
     }
     assert!(status.success(), "daemon exit {status:?}");
