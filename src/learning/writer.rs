@@ -6,10 +6,13 @@
 //! coalesced (the latest per axis wins) and one file is written for all of
 //! them. A full channel drops the request with a warning: the next lesson
 //! carries the whole state again. A failed write is logged (at most once a
-//! minute while it keeps failing) and retried with the next request.
+//! minute while it keeps failing) and retried every [`RETRY_EVERY`] until it
+//! succeeds, and once more when the writer ends (shutdown): lessons learned
+//! while the disk was full reach the file as soon as it has room, not only
+//! after the next lesson (a daemon stopped before that lost them).
 
 use std::path::PathBuf;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -21,6 +24,8 @@ use crane_core::planner::learn::LearnedState;
 /// queue means the disk has been stuck for a long time.
 pub const QUEUE_LEN: usize = 16;
 const FAILURE_LOG_EVERY: Duration = Duration::from_secs(60);
+/// How often a failed write is tried again while no new request comes.
+pub const RETRY_EVERY: Duration = Duration::from_secs(2);
 
 /// One axis's new state, to persist.
 #[derive(Debug, Clone, PartialEq)]
@@ -86,44 +91,77 @@ pub struct WriterSummary {
 fn run(dir: PathBuf, mut axes: Vec<WriterAxis>, rx: Receiver<PersistRequest>) -> WriterSummary {
     let mut summary = WriterSummary::default();
     let mut last_failure_log: Option<Instant> = None;
-    while let Ok(first) = rx.recv() {
-        apply(&mut axes, first);
-        while let Ok(more) = rx.try_recv() {
-            apply(&mut axes, more);
-        }
-        let file = StateFile::new(axes.iter().filter_map(|a| {
-            a.state
-                .clone()
-                .map(|s| (a.name.clone(), a.learned_against.clone(), s))
-        }));
-        let result = file
-            .render()
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
-            .and_then(|text| file::write_atomic(&dir, &text));
-        match result {
-            Ok(()) => {
-                if summary.failures > 0 && last_failure_log.is_some() {
-                    tracing::info!(path = %file::state_path(&dir).display(), "learned state written again");
-                    last_failure_log = None;
-                }
-                summary.writes += 1;
-                tracing::debug!(path = %file::state_path(&dir).display(), "learned state written");
+    // The last write failed: what is in memory is not in the file yet.
+    let mut unsaved = false;
+    loop {
+        let next = if unsaved {
+            match rx.recv_timeout(RETRY_EVERY) {
+                Ok(r) => Some(r),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => break,
             }
-            Err(e) => {
-                summary.failures += 1;
-                if last_failure_log.is_none_or(|t| t.elapsed() >= FAILURE_LOG_EVERY) {
-                    tracing::warn!(
-                        path = %file::state_path(&dir).display(),
-                        error = %e,
-                        failures = summary.failures,
-                        "cannot write the learned state (kept in memory; retried after the next move)"
-                    );
-                    last_failure_log = Some(Instant::now());
-                }
+        } else {
+            match rx.recv() {
+                Ok(r) => Some(r),
+                Err(_) => break,
+            }
+        };
+        if let Some(first) = next {
+            apply(&mut axes, first);
+            while let Ok(more) = rx.try_recv() {
+                apply(&mut axes, more);
             }
         }
+        unsaved = !write(&dir, &axes, &mut summary, &mut last_failure_log);
+    }
+    if unsaved {
+        // Shutdown: the last chance for what the disk refused.
+        write(&dir, &axes, &mut summary, &mut last_failure_log);
     }
     summary
+}
+
+/// Write every axis's state to the file; `false` when it failed (counted and
+/// logged at most once a [`FAILURE_LOG_EVERY`]).
+fn write(
+    dir: &std::path::Path,
+    axes: &[WriterAxis],
+    summary: &mut WriterSummary,
+    last_failure_log: &mut Option<Instant>,
+) -> bool {
+    let file = StateFile::new(axes.iter().filter_map(|a| {
+        a.state
+            .clone()
+            .map(|s| (a.name.clone(), a.learned_against.clone(), s))
+    }));
+    let result = file
+        .render()
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+        .and_then(|text| file::write_atomic(dir, &text));
+    match result {
+        Ok(()) => {
+            if summary.failures > 0 && last_failure_log.is_some() {
+                tracing::info!(path = %file::state_path(dir).display(), "learned state written again");
+                *last_failure_log = None;
+            }
+            summary.writes += 1;
+            tracing::debug!(path = %file::state_path(dir).display(), "learned state written");
+            true
+        }
+        Err(e) => {
+            summary.failures += 1;
+            if last_failure_log.is_none_or(|t| t.elapsed() >= FAILURE_LOG_EVERY) {
+                tracing::warn!(
+                    path = %file::state_path(dir).display(),
+                    error = %e,
+                    failures = summary.failures,
+                    "cannot write the learned state (kept in memory; retried every 2 s and at shutdown)"
+                );
+                *last_failure_log = Some(Instant::now());
+            }
+            false
+        }
+    }
 }
 
 fn apply(axes: &mut [WriterAxis], r: PersistRequest) {
@@ -196,6 +234,65 @@ mod tests {
         let summary = h.join().unwrap();
         assert_eq!(summary.writes, 0);
         assert!(summary.failures >= 1);
+    }
+
+    /// A disk that refuses a write and later has room again: the state reaches
+    /// the file without another lesson, by the writer's own retry.
+    #[test]
+    fn a_refused_write_is_retried_until_the_disk_takes_it() {
+        let cfg = Config::default();
+        let dir = tempfile::tempdir().unwrap();
+        let state_dir = dir.path().join("state");
+        // A file where the directory should be: every write fails.
+        std::fs::write(&state_dir, "x").unwrap();
+        let (w, h) = spawn(state_dir.clone(), axes(&cfg)).unwrap();
+        w.request(PersistRequest {
+            axis: 1,
+            state: test_state(3),
+        })
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(file::read(&state_dir).is_err(), "nothing written yet");
+        std::fs::remove_file(&state_dir).unwrap();
+        let deadline = Instant::now() + RETRY_EVERY * 3;
+        let text = loop {
+            if let Ok(Some(text)) = file::read(&state_dir) {
+                break text;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "not retried within {:?}",
+                RETRY_EVERY * 3
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        let f = StateFile::parse(&text).unwrap();
+        assert_eq!(f.axes["trolley"].state, test_state(3));
+        drop(w);
+        let summary = h.join().unwrap();
+        assert!(summary.failures >= 1 && summary.writes == 1, "{summary:?}");
+    }
+
+    /// Stopped while the last write had failed: one more try at shutdown.
+    #[test]
+    fn a_refused_write_is_tried_once_more_at_shutdown() {
+        let cfg = Config::default();
+        let dir = tempfile::tempdir().unwrap();
+        let state_dir = dir.path().join("state");
+        std::fs::write(&state_dir, "x").unwrap();
+        let (w, h) = spawn(state_dir.clone(), axes(&cfg)).unwrap();
+        w.request(PersistRequest {
+            axis: 0,
+            state: test_state(2),
+        })
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        std::fs::remove_file(&state_dir).unwrap();
+        drop(w);
+        let summary = h.join().unwrap();
+        assert_eq!(summary.writes, 1, "{summary:?}");
+        let f = StateFile::parse(&file::read(&state_dir).unwrap().unwrap()).unwrap();
+        assert_eq!(f.axes["bridge"].state, test_state(2));
     }
 
     #[test]
