@@ -72,10 +72,7 @@ fn count_colour(img: &image::RgbaImage, rgb: [u8; 3], tol: i32) -> usize {
 #[test]
 fn headless_chromium_renders_both_axes_and_a_chart() {
     let Some(exe) = chromium() else {
-        if std::env::var_os("CI").is_some() {
-            panic!("CI: chromium is required for the console browser test (.ci/run installs it)");
-        }
-        eprintln!("skipped: no chromium on PATH (apt-get install chromium)");
+        crane_testkit::tool::missing("chromium (apt-get install chromium)");
         return;
     };
     let dir = tempfile::tempdir().unwrap();

@@ -752,18 +752,7 @@ fn tls_only_daemon_with_plain_modbus_off() {
 /// `name` if it runs (`args` exits 0); `None` with a note when absent, a
 /// panic under `CI`.
 fn tool(name: &str, args: &[&str]) -> Option<String> {
-    let ok = Command::new(name)
-        .args(args)
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(name.to_string());
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI: {name} is required for this test (.ci/run installs it)");
-    }
-    eprintln!("note: {name} not available; skipped (.ci/run installs it)");
-    None
+    crane_testkit::tool::external(name, args, name).map(|_| name.to_string())
 }
 
 const PYMODBUS_CLIENT: &str = r#"

@@ -41,22 +41,12 @@ const INTERVAL: Duration = Duration::from_secs(1);
 const SLACK: Duration = Duration::from_secs(3);
 
 fn prometheus() -> Option<PathBuf> {
-    let exe =
-        std::env::var_os("PROMETHEUS").map_or_else(|| PathBuf::from("prometheus"), PathBuf::from);
-    let found = Command::new(&exe)
-        .arg("--version")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if found {
-        return Some(exe);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI: prometheus is required for the in-the-loop test (.ci/run installs it)");
-    }
-    eprintln!("skipped: no prometheus on PATH (apt-get install prometheus)");
-    None
+    crane_testkit::tool::external_from_env(
+        "PROMETHEUS",
+        "prometheus",
+        &["--version"],
+        "prometheus (apt-get install prometheus)",
+    )
 }
 
 /// A free loopback port (bound, read, released).

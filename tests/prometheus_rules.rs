@@ -9,7 +9,7 @@
 //! a note) otherwise; the structural checks always run.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use crane_core::control::FaultCode;
 
@@ -32,23 +32,12 @@ fn tests_files() -> [PathBuf; 2] {
 
 /// promtool on PATH (or `$PROMTOOL`); `None`: skip, or fail under CI.
 fn promtool() -> Option<PathBuf> {
-    let exe = std::env::var_os("PROMTOOL").map_or_else(|| PathBuf::from("promtool"), PathBuf::from);
-    let found = Command::new(&exe)
-        .arg("--version")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if found {
-        return Some(exe);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "CI: promtool is required for the rule tests (.ci/run installs Debian's prometheus)"
-        );
-    }
-    eprintln!("skipped: no promtool on PATH (apt-get install prometheus)");
-    None
+    crane_testkit::tool::external_from_env(
+        "PROMTOOL",
+        "promtool",
+        &["--version"],
+        "promtool (apt-get install prometheus)",
+    )
 }
 
 fn run(exe: &Path, args: &[&std::ffi::OsStr]) -> String {

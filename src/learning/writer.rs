@@ -238,22 +238,31 @@ mod tests {
 
     /// A disk that refuses a write and later has room again: the state reaches
     /// the file without another lesson, by the writer's own retry.
-    #[test]
-    fn a_refused_write_is_retried_until_the_disk_takes_it() {
-        let cfg = Config::default();
-        let dir = tempfile::tempdir().unwrap();
+    /// A writer whose state directory is a file (every write fails), after it
+    /// refused one request for `axis`; the directory's room given back.
+    fn refused_then_room(
+        dir: &tempfile::TempDir,
+        axis: usize,
+        moves: u16,
+    ) -> (StateWriter, JoinHandle<WriterSummary>, PathBuf) {
         let state_dir = dir.path().join("state");
-        // A file where the directory should be: every write fails.
         std::fs::write(&state_dir, "x").unwrap();
-        let (w, h) = spawn(state_dir.clone(), axes(&cfg)).unwrap();
+        let (w, h) = spawn(state_dir.clone(), axes(&Config::default())).unwrap();
         w.request(PersistRequest {
-            axis: 1,
-            state: test_state(3),
+            axis,
+            state: test_state(moves),
         })
         .unwrap();
         std::thread::sleep(Duration::from_millis(300));
         assert!(file::read(&state_dir).is_err(), "nothing written yet");
         std::fs::remove_file(&state_dir).unwrap();
+        (w, h, state_dir)
+    }
+
+    #[test]
+    fn a_refused_write_is_retried_until_the_disk_takes_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h, state_dir) = refused_then_room(&dir, 1, 3);
         let deadline = Instant::now() + RETRY_EVERY * 3;
         let text = loop {
             if let Ok(Some(text)) = file::read(&state_dir) {
@@ -276,18 +285,8 @@ mod tests {
     /// Stopped while the last write had failed: one more try at shutdown.
     #[test]
     fn a_refused_write_is_tried_once_more_at_shutdown() {
-        let cfg = Config::default();
         let dir = tempfile::tempdir().unwrap();
-        let state_dir = dir.path().join("state");
-        std::fs::write(&state_dir, "x").unwrap();
-        let (w, h) = spawn(state_dir.clone(), axes(&cfg)).unwrap();
-        w.request(PersistRequest {
-            axis: 0,
-            state: test_state(2),
-        })
-        .unwrap();
-        std::thread::sleep(Duration::from_millis(300));
-        std::fs::remove_file(&state_dir).unwrap();
+        let (w, h, state_dir) = refused_then_room(&dir, 0, 2);
         drop(w);
         let summary = h.join().unwrap();
         assert_eq!(summary.writes, 1, "{summary:?}");

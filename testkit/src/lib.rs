@@ -14,6 +14,8 @@
 //! - [`server`]: the Modbus server alone on an in-memory bank, raw frames;
 //! - [`tls`]: Modbus/TCP Security: certificates made with rcgen (the role
 //!   extension), `[server.tls]`, a rustls client;
+//! - [`tool`]: external programs a test needs (skipped without them, failed
+//!   under `CI`);
 //! - [`closed_loop`], [`envelope`]: in-process moves on the simulated plant
 //!   with a planner commissioned on it (no daemon, no Modbus);
 //! - [`fuzz`]: the fuzz harness bodies, run by the cargo-fuzz targets and
@@ -48,6 +50,8 @@ pub mod server;
 pub mod sim;
 #[cfg(feature = "harness")]
 pub mod tls;
+#[cfg(feature = "harness")]
+pub mod tool;
 
 #[cfg(feature = "harness")]
 pub use sim::Bin;
