@@ -12,7 +12,7 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use crane_testkit::daemon::{self, Daemon};
-use crane_testkit::tls::{self, Ca, ClientOpts};
+use crane_testkit::tls::{self, Ca};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 
@@ -75,14 +75,7 @@ fn setup() -> Setup {
     let ca = Ca::new("bench CA");
     let ca_path = ca.write(dir.path(), "ca.pem");
     let server = ca.server(dir.path(), "server");
-    let plc = ca.client(
-        dir.path(),
-        "plc",
-        ClientOpts {
-            role: Some("plc"),
-            ..ClientOpts::default()
-        },
-    );
+    let plc = ca.client_with_role(dir.path(), "plc", Some("plc"));
     let config = daemon::config_file(
         &dir,
         &format!(

@@ -178,20 +178,20 @@ fn parse_listen(s: &str) -> Result<Resolved, String> {
 struct HttpListen(Option<Resolved>);
 
 fn parse_http_listen(s: &str) -> Result<HttpListen, String> {
-    match s.trim() {
-        "" => Ok(HttpListen(None)),
-        t => parse_listen(t)
-            .map(|r| HttpListen(Some(r)))
-            .map_err(|e| format!("{e}, or \"\" to disable the console")),
-    }
+    parse_optional_listen(s, "disable the console")
 }
 
 fn parse_plain_listen(s: &str) -> Result<HttpListen, String> {
+    parse_optional_listen(s, "turn plain Modbus/TCP off")
+}
+
+/// An address, or "" for none; a bad one names what "" would do (`off`).
+fn parse_optional_listen(s: &str, off: &str) -> Result<HttpListen, String> {
     match s.trim() {
         "" => Ok(HttpListen(None)),
         t => parse_listen(t)
             .map(|r| HttpListen(Some(r)))
-            .map_err(|e| format!("{e}, or \"\" to turn plain Modbus/TCP off")),
+            .map_err(|e| format!("{e}, or \"\" to {off}")),
     }
 }
 

@@ -3,8 +3,7 @@
 //! `crane-sim` over Modbus/TCP in real time (~20 s), then `/metrics` parsed
 //! with a Prometheus text-format parser, `/api/moves` and the move's CSV.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crane_testkit::console::{commissioned_config, request, Daemon};
@@ -178,27 +177,13 @@ fn an_8m_move_shows_in_metrics_moves_and_its_trace() {
 fn a_console_port_in_use_does_not_stop_the_crane_control() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap();
-    let mut child = Command::new(BIN)
-        .args([
-            "run",
-            "--listen",
-            "127.0.0.1:0",
-            "--http",
-            &port.to_string(),
-        ])
-        .env("RUST_LOG", "info")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    let stderr = child.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
+    let (mut child, rx) = crane_testkit::log::spawn(Command::new(BIN).args([
+        "run",
+        "--listen",
+        "127.0.0.1:0",
+        "--http",
+        &port.to_string(),
+    ]));
     let (mut disabled, mut ready) = (false, false);
     let t0 = Instant::now();
     let mut seen = Vec::new();

@@ -1,8 +1,9 @@
 //! The S7-1200/1500 example addresses the default register map (`crane-planner
 //! map`): the SCL source docs/s7/CranePlannerLink.scl (imported into TIA
 //! Portal) makes three MB_CLIENT requests that cover the blocks they claim, and
-//! every offset it uses lands on the field it names; the S7 section of
-//! docs/PLC.md declares the global DB's arrays to match and links the source.
+//! every offset it uses lands on the field it names; docs/S7.md (which the S7
+//! section of docs/PLC.md links) declares the global DB's arrays to match and
+//! links the source.
 //! A map change that moves a field, or an edit of the SCL, fails here.
 
 use std::collections::HashMap;
@@ -36,16 +37,20 @@ fn read(rel: &str) -> String {
 /// The SCL source of the example.
 const SCL: &str = "docs/s7/CranePlannerLink.scl";
 
-/// The S7 section of docs/PLC.md.
-fn s7_section() -> String {
-    let doc = read("docs/PLC.md");
-    let start = doc
+/// The example's reference, docs/S7.md (its MB_CLIENT parameters and the
+/// global DB), and the S7 section of docs/PLC.md that points to it.
+fn s7_docs() -> String {
+    let plc = read("docs/PLC.md");
+    let start = plc
         .find("## Siemens S7-1200/1500 example")
-        .expect("S7 section");
-    let len = doc[start..]
-        .find("\n## Commissioning")
-        .expect("next section");
-    doc[start..start + len].to_string()
+        .expect("S7 section of docs/PLC.md");
+    let section = &plc[start..];
+    let section = &section[..section.find("\n## Commissioning").expect("next section")];
+    assert!(
+        section.contains("[S7.md](S7.md)"),
+        "the S7 section of docs/PLC.md does not link docs/S7.md"
+    );
+    read("docs/S7.md")
 }
 
 #[test]
@@ -60,10 +65,10 @@ fn s7_function_block_addresses_the_default_map() {
         let (a, n) = map[name];
         a + n - 1
     };
-    let doc = s7_section();
+    let doc = s7_docs();
     let scl = read(SCL);
     let has = |s: &str| assert!(scl.contains(s), "{SCL} lacks `{s}`");
-    let doc_has = |s: &str| assert!(doc.contains(s), "the S7 section of docs/PLC.md lacks `{s}`");
+    let doc_has = |s: &str| assert!(doc.contains(s), "docs/S7.md lacks `{s}`");
     doc_has(&format!("({})", SCL.trim_start_matches("docs/")));
 
     // The three requests: PLC block, controller block, manual block.

@@ -26,21 +26,18 @@ const DASHBOARDS: [&str; 2] = ["crane-fleet.json", "crane.json"];
 /// What Prometheus adds to every scrape, and its alert series.
 const PROMETHEUS_OWN: [&str; 3] = ["up", "scrape_duration_seconds", "ALERTS"];
 
-const KEYWORDS: [&str; 13] = [
+/// PromQL's grouping and matching keywords: a label list follows them.
+const GROUPING: [&str; 6] = [
     "by",
     "without",
     "on",
     "ignoring",
     "group_left",
     "group_right",
-    "bool",
-    "and",
-    "or",
-    "unless",
-    "offset",
-    "inf",
-    "nan",
 ];
+
+/// PromQL's other keywords (never a metric name).
+const KEYWORDS: [&str; 7] = ["bool", "and", "or", "unless", "offset", "inf", "nan"];
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -148,16 +145,7 @@ fn metric_names(expr: &str) -> Vec<String> {
                             .is_some_and(|r| r.trim_start().starts_with('('))
                     });
                 let lower = word.to_lowercase();
-                if [
-                    "by",
-                    "without",
-                    "on",
-                    "ignoring",
-                    "group_left",
-                    "group_right",
-                ]
-                .contains(&lower.as_str())
-                {
+                if GROUPING.contains(&lower.as_str()) {
                     label_list = call;
                 } else if !call && !KEYWORDS.contains(&lower.as_str()) && !word.starts_with('$') {
                     names.push(word);

@@ -18,13 +18,13 @@
 //! ~35 s. Needs `prometheus` (.ci/run installs it): fails when `CI` is set
 //! and skips (with a note) otherwise.
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::io::Read;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crane_testkit::console::{commissioned_config, Daemon};
+use crane_testkit::console::{commissioned_config, get_http_1_0, Daemon};
 use serde_json::Value;
 
 /// This build's daemon (and crane-sim beside it).
@@ -41,12 +41,7 @@ const INTERVAL: Duration = Duration::from_secs(1);
 const SLACK: Duration = Duration::from_secs(3);
 
 fn prometheus() -> Option<PathBuf> {
-    crane_testkit::tool::external_from_env(
-        "PROMETHEUS",
-        "prometheus",
-        &["--version"],
-        "prometheus (apt-get install prometheus)",
-    )
+    crane_testkit::tool::prometheus_package("PROMETHEUS", "prometheus")
 }
 
 /// A free loopback port (bound, read, released).
@@ -65,23 +60,6 @@ impl Drop for Reaped {
     }
 }
 
-/// `GET path` as HTTP/1.0 (so Go answers without chunking): (status, body).
-fn get(addr: SocketAddr, path: &str) -> std::io::Result<(u16, String)> {
-    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2))?;
-    s.set_read_timeout(Some(Duration::from_secs(10)))?;
-    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n")?;
-    let mut raw = Vec::new();
-    s.read_to_end(&mut raw)?;
-    let text = String::from_utf8_lossy(&raw).into_owned();
-    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
-    let status = head
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    Ok((status, body.to_string()))
-}
-
 fn encode(q: &str) -> String {
     q.bytes()
         .map(|b| match b {
@@ -95,7 +73,7 @@ fn encode(q: &str) -> String {
 
 /// A Prometheus API answer's `data`.
 fn api(prom: SocketAddr, path: &str) -> Value {
-    let (status, body) = get(prom, path).unwrap_or_else(|e| panic!("GET {path}: {e}"));
+    let (status, body) = get_http_1_0(prom, path).unwrap_or_else(|e| panic!("GET {path}: {e}"));
     assert_eq!(status, 200, "GET {path}: {body}");
     let v: Value = serde_json::from_str(&body).unwrap_or_else(|e| panic!("{path}: {e}: {body}"));
     assert_eq!(v["status"], "success", "{body}");
@@ -148,15 +126,29 @@ fn crane_sim(modbus: SocketAddr, config: &Path, path: &Path) -> Command {
     cmd
 }
 
-const MOVES: &str = r#"
-name = "prometheus_loop_moves"
-description = "Two trolley moves for tests/prometheus_loop.rs, then the PLC stops."
-seed = 25
-rope_length_m = 4.0
+/// A crane-sim scenario of the trolley at rope 4 m, from `initial_m`: its
+/// header, then `steps` (`[[steps]]` tables).
+fn trolley_scenario(
+    name: &str,
+    description: &str,
+    seed: u64,
+    initial_m: f64,
+    steps: &str,
+) -> String {
+    format!(
+        "name = \"{name}\"\ndescription = \"{description}\"\nseed = {seed}\nrope_length_m = 4.0\n\n\
+         [axes.trolley]\ninitial_position_m = {initial_m:?}\n{steps}"
+    )
+}
 
-[axes.trolley]
-initial_position_m = 1.0
-
+/// Two trolley moves, then the PLC stops.
+fn moves() -> String {
+    trolley_scenario(
+        "prometheus_loop_moves",
+        "Two trolley moves for tests/prometheus_loop.rs, then the PLC stops.",
+        25,
+        1.0,
+        r#"
 [[steps]]
 kind = "move"
 axis = "trolley"
@@ -166,17 +158,18 @@ target_m = 2.0
 kind = "move"
 axis = "trolley"
 target_m = 1.5
-"#;
+"#,
+    )
+}
 
-const BACK: &str = r#"
-name = "prometheus_loop_back"
-description = "The PLC back for tests/prometheus_loop.rs: both faults reset, heartbeat for 8 s."
-seed = 26
-rope_length_m = 4.0
-
-[axes.trolley]
-initial_position_m = 1.5
-
+/// The PLC back: both faults reset, heartbeat for 8 s.
+fn back() -> String {
+    trolley_scenario(
+        "prometheus_loop_back",
+        "The PLC back for tests/prometheus_loop.rs: both faults reset, heartbeat for 8 s.",
+        26,
+        1.5,
+        r#"
 [[steps]]
 kind = "reset"
 axis = "trolley"
@@ -188,7 +181,9 @@ axis = "bridge"
 [[steps]]
 kind = "wait"
 wait_s = 8.0
-"#;
+"#,
+    )
+}
 
 #[test]
 fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
@@ -237,7 +232,7 @@ fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
     );
     let log = || std::fs::read_to_string(&prom_log).unwrap_or_default();
     wait_for("prometheus ready", Duration::from_secs(20), || {
-        get(prom_addr, "/-/ready")
+        get_http_1_0(prom_addr, "/-/ready")
             .ok()
             .filter(|(s, _)| *s == 200)
             .map(|_| ())
@@ -305,7 +300,7 @@ fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
         log()
     );
     let moves_path = dir.path().join("moves.toml");
-    std::fs::write(&moves_path, MOVES).unwrap();
+    std::fs::write(&moves_path, moves()).unwrap();
     let mut sim = Reaped(
         crane_sim(d.modbus, &config, &moves_path)
             .spawn()
@@ -378,7 +373,7 @@ fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
 
     // 4. A PLC again: resolved within a scrape and an evaluation (+ slack).
     let back_path = dir.path().join("back.toml");
-    std::fs::write(&back_path, BACK).unwrap();
+    std::fs::write(&back_path, back()).unwrap();
     let mut back = Reaped(
         crane_sim(d.modbus, &config, &back_path)
             .spawn()

@@ -32,12 +32,7 @@ fn tests_files() -> [PathBuf; 2] {
 
 /// promtool on PATH (or `$PROMTOOL`); `None`: skip, or fail under CI.
 fn promtool() -> Option<PathBuf> {
-    crane_testkit::tool::external_from_env(
-        "PROMTOOL",
-        "promtool",
-        &["--version"],
-        "promtool (apt-get install prometheus)",
-    )
+    crane_testkit::tool::prometheus_package("PROMTOOL", "promtool")
 }
 
 fn run(exe: &Path, args: &[&std::ffi::OsStr]) -> String {

@@ -197,32 +197,20 @@ fn commissioned_config_drives_a_daemon_the_operator_started() {
         .expect("check");
     assert!(check.status.success(), "{}", describe(&check));
 
-    let mut daemon = Command::new(BIN)
-        .args(["run", "--listen", "127.0.0.1:0", "--config"])
-        .arg(&cfg)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("daemon");
-    let stderr = daemon.stderr.take().expect("stderr");
-    let (tx, rx) = std::sync::mpsc::channel();
-    // Keep draining the daemon's stderr: a closed pipe would stall its logging.
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if let Some(rest) = line.split("listening on ").nth(1) {
-                let _ = tx.send(rest.split_whitespace().next().map(str::to_string));
-            }
+    // The log is drained to its end: a full pipe would stall the daemon's logging.
+    let (mut daemon, log) = crane_testkit::log::spawn(
+        Command::new(BIN)
+            .args(["run", "--listen", "127.0.0.1:0", "--config"])
+            .arg(&cfg),
+    );
+    let addr = loop {
+        let line = log
+            .recv_timeout(std::time::Duration::from_secs(15))
+            .expect("listening on line");
+        if let Some(a) = crane_testkit::log::addr_after(&line, "listening on ", &[' ']) {
+            break a.to_string();
         }
-    });
-    let addr = rx
-        .recv_timeout(std::time::Duration::from_secs(15))
-        .ok()
-        .flatten()
-        .expect("listening on line");
+    };
     let out = Command::new(BIN.sim())
         .args(["run", "--quiet", "--json", "--connect", &addr, "--config"])
         .arg(&cfg)

@@ -7,11 +7,9 @@
 //! a third daemon pointed at a state directory already held is refused.
 //! (systemd itself is not run here: `deploy/check-unit.sh` verifies the unit.)
 
-use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
+use std::process::{Child, Command};
 use std::time::Duration;
 
 use crane_testkit::console::request;
@@ -73,24 +71,11 @@ fn start(root: &Path, instance: &str) -> Result<Instance, String> {
         .join(setting("StateDirectory").replace("%i", instance));
     // systemd creates the state directory before ExecStart.
     std::fs::create_dir_all(&state_dir).unwrap();
-    let mut child = Command::new(BIN)
-        .args(&args)
-        .env("STATE_DIRECTORY", &state_dir)
-        .env("RUST_LOG", "info")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start crane-planner");
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
+    let (mut child, rx) = crane_testkit::log::spawn(
+        Command::new(BIN)
+            .args(&args)
+            .env("STATE_DIRECTORY", &state_dir),
+    );
     let (mut modbus, mut http, mut log) = (None, None, Vec::new());
     while modbus.is_none() || http.is_none() {
         let Ok(line) = rx.recv_timeout(Duration::from_secs(20)) else {

@@ -178,22 +178,23 @@ async fn moves_list_and_csv() {
 #[tokio::test]
 async fn metrics_have_the_contract_names() {
     let s = state();
-    let (_, _, text) = call(&s, "GET", "/metrics").await;
-    for want in [
-        "crane_moves_total{axis=\"trolley\"} 1",
-        "crane_faults_total{axis=\"trolley\",code=\"3\"} 2",
-        "crane_last_move_error_meters{axis=\"trolley\"} 0.0012",
-        "crane_last_move_duration_seconds{axis=\"trolley\"} 16.2",
-        "crane_last_move_residual_sway_degrees{axis=\"trolley\"} 0.15",
-        "# TYPE crane_cycle_lateness_seconds histogram",
-        "crane_cycle_overruns_total 0",
-        "crane_cycles_total 42",
-        "crane_modbus_connections 0",
-        "# TYPE crane_learned_delay_seconds gauge",
-        "# TYPE crane_learned_moves gauge",
-    ] {
-        assert!(text.contains(want), "missing {want:?} in\n{text}");
-    }
+    let text = metrics_with(
+        &s,
+        &[
+            "crane_moves_total{axis=\"trolley\"} 1",
+            "crane_faults_total{axis=\"trolley\",code=\"3\"} 2",
+            "crane_last_move_error_meters{axis=\"trolley\"} 0.0012",
+            "crane_last_move_duration_seconds{axis=\"trolley\"} 16.2",
+            "crane_last_move_residual_sway_degrees{axis=\"trolley\"} 0.15",
+            "# TYPE crane_cycle_lateness_seconds histogram",
+            "crane_cycle_overruns_total 0",
+            "crane_cycles_total 42",
+            "crane_modbus_connections 0",
+            "# TYPE crane_learned_delay_seconds gauge",
+            "# TYPE crane_learned_moves gauge",
+        ],
+    )
+    .await;
     // No last move on the bridge yet: no gauge rather than a made-up 0.
     assert!(!text.contains("crane_last_move_error_meters{axis=\"bridge\"}"));
     for line in text.lines().filter(|l| l.starts_with("# HELP")) {
@@ -304,15 +305,16 @@ async fn metrics_carry_the_crane_label_and_the_configured_delay() {
     let (console, _publisher) = console(&cfg, Arc::new(ServerStats::default()));
     let s = console.state();
     s.live.try_publish(&plain.live.read());
-    let (_, _, text) = call(&s, "GET", "/metrics").await;
-    for want in [
-        "crane_moves_total{crane=\"bay-3 crane 2\",axis=\"trolley\"} 1",
-        "crane_plc_alive{crane=\"bay-3 crane 2\"} 1",
-        "crane_cycle_lateness_seconds_count{crane=\"bay-3 crane 2\"}",
-        "crane_configured_delay_seconds{crane=\"bay-3 crane 2\",axis=\"bridge\"} 0.15",
-    ] {
-        assert!(text.contains(want), "missing {want:?} in\n{text}");
-    }
+    let text = metrics_with(
+        &s,
+        &[
+            "crane_moves_total{crane=\"bay-3 crane 2\",axis=\"trolley\"} 1",
+            "crane_plc_alive{crane=\"bay-3 crane 2\"} 1",
+            "crane_cycle_lateness_seconds_count{crane=\"bay-3 crane 2\"}",
+            "crane_configured_delay_seconds{crane=\"bay-3 crane 2\",axis=\"bridge\"} 0.15",
+        ],
+    )
+    .await;
     // Every sample line carries it.
     for line in text
         .lines()
@@ -326,4 +328,13 @@ async fn metrics_carry_the_crane_label_and_the_configured_delay() {
     let (_, _, status) = call(&plain, "GET", "/api/status").await;
     let v: serde_json::Value = serde_json::from_str(&status).unwrap();
     assert!(v["crane"].is_null(), "{status}");
+}
+
+/// `/metrics` of `s`, checked to hold every one of `wants`.
+async fn metrics_with(s: &Arc<ConsoleState>, wants: &[&str]) -> String {
+    let (_, _, text) = call(s, "GET", "/metrics").await;
+    for want in wants {
+        assert!(text.contains(want), "missing {want:?} in\n{text}");
+    }
+    text
 }

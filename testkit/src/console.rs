@@ -2,31 +2,35 @@
 //! Modbus and console ports read from its log, crane-sim runs, and a minimal
 //! HTTP/1.1 client (one request per connection) that can send any method.
 
-use std::collections::VecDeque;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use crate::log::addr_after;
 use crate::sim::scenario;
 use crate::Bin;
 
 /// `crane-sim commission` for a scenario: the daemon config for its plant.
 pub fn commissioned_config(bin: Bin, dir: &Path, name: &str) -> PathBuf {
     let out = dir.join("crane.toml");
+    commission(bin, &scenario(name), &out);
+    out
+}
+
+/// `crane-sim commission --scenario <scenario> --out <out>`: writes the daemon
+/// config for the scenario file's plant to `out`.
+pub fn commission(bin: Bin, scenario: &Path, out: &Path) {
     let status = Command::new(bin.sim())
         .args(["commission", "--scenario"])
-        .arg(scenario(name))
+        .arg(scenario)
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .stdout(Stdio::null())
         .status()
         .expect("run crane-sim commission");
     assert!(status.success(), "crane-sim commission failed");
-    out
 }
 
 /// The daemon with its console, as a child process; stopped (SIGTERM, then
@@ -37,7 +41,7 @@ pub struct Daemon {
     pub modbus: SocketAddr,
     /// Where its console listens (from its log).
     pub http: SocketAddr,
-    log: Arc<Mutex<VecDeque<String>>>,
+    log: crate::log::Kept,
 }
 
 impl Daemon {
@@ -48,40 +52,17 @@ impl Daemon {
         if let Some(c) = config {
             cmd.arg("--config").arg(c);
         }
-        let mut child = cmd
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start crane-planner");
-        let stderr = child.stderr.take().expect("stderr");
-        let log = Arc::new(Mutex::new(VecDeque::new()));
-        let (tx, rx) = mpsc::channel();
-        {
-            let log = log.clone();
-            std::thread::spawn(move || {
-                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                    let _ = tx.send(line.clone());
-                    if let Ok(mut l) = log.lock() {
-                        if l.len() >= 200 {
-                            l.pop_front();
-                        }
-                        l.push_back(line);
-                    }
-                }
-            });
-        }
+        let (child, log, rx) = crate::log::spawn_kept(&mut cmd, Some(200));
         let (mut modbus, mut http) = (None, None);
         while modbus.is_none() || http.is_none() {
             let line = rx
                 .recv_timeout(Duration::from_secs(20))
                 .expect("daemon did not log its addresses");
             if modbus.is_none() {
-                modbus = after(&line, "listening on ", &[' ']);
+                modbus = addr_after(&line, "listening on ", &[' ']);
             }
             if http.is_none() {
-                http = after(&line, "console at http://", &['/']);
+                http = addr_after(&line, "console at http://", &['/']);
             }
         }
         Daemon {
@@ -122,12 +103,6 @@ impl Drop for Daemon {
     }
 }
 
-fn after(line: &str, marker: &str, end: &[char]) -> Option<SocketAddr> {
-    let rest = line.split(marker).nth(1)?;
-    let token: String = rest.chars().take_while(|c| !end.contains(c)).collect();
-    token.trim().parse().ok()
-}
-
 /// One HTTP/1.1 request on its own connection: (status, body).
 pub fn request(addr: SocketAddr, method: &str, path: &str) -> (u16, String) {
     try_request(addr, method, path).unwrap_or_else(|e| panic!("{method} {path}: {e}"))
@@ -135,12 +110,26 @@ pub fn request(addr: SocketAddr, method: &str, path: &str) -> (u16, String) {
 
 /// [`request`], with a failed connection or a reply without a status line as an error.
 pub fn try_request(addr: SocketAddr, method: &str, path: &str) -> std::io::Result<(u16, String)> {
+    // The console answers with Content-Length (never chunked) for these bodies.
+    exchange(
+        addr,
+        &format!(
+            "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: 0\r\n\r\n"
+        ),
+    )
+}
+
+/// `GET path` as HTTP/1.0, so that a server written in Go (Prometheus)
+/// answers without chunking: (status, body).
+pub fn get_http_1_0(addr: SocketAddr, path: &str) -> std::io::Result<(u16, String)> {
+    exchange(addr, &format!("GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n"))
+}
+
+/// Send `request` on a new connection, read to its close: (status, body).
+fn exchange(addr: SocketAddr, request: &str) -> std::io::Result<(u16, String)> {
     let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(5))?;
     s.set_read_timeout(Some(Duration::from_secs(10)))?;
-    write!(
-        s,
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: 0\r\n\r\n"
-    )?;
+    s.write_all(request.as_bytes())?;
     let mut raw = Vec::new();
     s.read_to_end(&mut raw)?;
     let text = String::from_utf8_lossy(&raw).into_owned();
@@ -150,6 +139,5 @@ pub fn try_request(addr: SocketAddr, method: &str, path: &str) -> std::io::Resul
         .nth(1)
         .and_then(|c| c.parse().ok())
         .ok_or_else(|| std::io::Error::other(format!("no status line in {head:?}")))?;
-    // The console answers with Content-Length (never chunked) for these bodies.
     Ok((status, body.to_string()))
 }

@@ -16,6 +16,7 @@
 //!   extension), `[server.tls]`, a rustls client;
 //! - [`tool`]: external programs a test needs (skipped without them, failed
 //!   under `CI`);
+//! - [`log`]: a child's stderr read line by line on a thread of its own;
 //! - [`closed_loop`], [`envelope`]: in-process moves on the simulated plant
 //!   with a planner commissioned on it (no daemon, no Modbus);
 //! - [`fuzz`]: the fuzz harness bodies, run by the cargo-fuzz targets and
@@ -31,27 +32,30 @@
 //! Helpers panic with a message on anything unexpected: a failed harness step
 //! is a failed test.
 
-#[cfg(feature = "harness")]
-pub mod closed_loop;
-#[cfg(feature = "harness")]
-pub mod console;
-#[cfg(feature = "harness")]
-pub mod daemon;
-#[cfg(feature = "harness")]
-pub mod envelope;
 pub mod fuzz;
-#[cfg(feature = "harness")]
-pub mod plc;
-#[cfg(feature = "harness")]
-pub mod rig;
-#[cfg(feature = "harness")]
-pub mod server;
-#[cfg(feature = "harness")]
-pub mod sim;
-#[cfg(feature = "harness")]
-pub mod tls;
-#[cfg(feature = "harness")]
-pub mod tool;
+
+/// The modules behind the `harness` feature (all but [`fuzz`]).
+macro_rules! harness_modules {
+    ($($name:ident),* $(,)?) => {
+        $(
+            #[cfg(feature = "harness")]
+            pub mod $name;
+        )*
+    };
+}
+harness_modules!(
+    closed_loop,
+    console,
+    daemon,
+    envelope,
+    log,
+    plc,
+    rig,
+    server,
+    sim,
+    tls,
+    tool
+);
 
 #[cfg(feature = "harness")]
 pub use sim::Bin;

@@ -110,6 +110,19 @@ impl Ca {
         self.issue(params, dir, name)
     }
 
+    /// A valid client certificate with `role` in the role extension (none:
+    /// no extension).
+    pub fn client_with_role(&self, dir: &Path, name: &str, role: Option<&str>) -> Issued {
+        self.client(
+            dir,
+            name,
+            ClientOpts {
+                role,
+                ..ClientOpts::default()
+            },
+        )
+    }
+
     fn issue(&self, params: CertificateParams, dir: &Path, name: &str) -> Issued {
         let key = KeyPair::generate().unwrap();
         let cert = params.signed_by(&key, &self.issuer).unwrap();

@@ -38,3 +38,15 @@ pub fn missing(what: &str) {
     }
     eprintln!("skipped: {what} not available");
 }
+
+/// A program of Debian's `prometheus` package (`prometheus`, `promtool`): the
+/// one named by the environment variable `var` when set, else `name` on PATH;
+/// probed with `--version`.
+pub fn prometheus_package(var: &str, name: &str) -> Option<PathBuf> {
+    external_from_env(
+        var,
+        name,
+        &["--version"],
+        &format!("{name} (apt-get install prometheus)"),
+    )
+}

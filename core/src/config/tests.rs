@@ -29,6 +29,8 @@ fn axis_with(name: &str, key: &str, value: &str) -> String {
     format!("[axes.{name}]\n{body}{key} = {value}\n")
 }
 
+mod reporting;
+
 #[track_caller]
 fn refuses(toml: &str, key: &str, needle: &str) {
     let e = err(toml);
@@ -36,6 +38,14 @@ fn refuses(toml: &str, key: &str, needle: &str) {
         e.mentions(key, needle),
         "expected `{key}: ..{needle}..` in:\n{e}"
     );
+}
+
+/// [`refuses`] for each `(toml, key, needle)`.
+#[track_caller]
+fn refuses_all(cases: &[(&str, &str, &str)]) {
+    for &(toml, key, needle) in cases {
+        refuses(toml, key, needle);
+    }
 }
 
 #[test]
@@ -115,22 +125,6 @@ fn unknown_keys_are_refused_at_every_level() {
         "[registers]\nword_ordr = \"low_first\"",
         "registers",
         "unknown field `word_ordr`",
-    );
-}
-
-#[test]
-fn typos_in_several_sections_are_all_reported() {
-    let e = err(&format!(
-        "[server]\nlistn = \"1.2.3.4:5\"\n[control]\ncycle_ms = \"x\"\n{}",
-        axes_with("v_maxx = 1.0\nposition_noise_m = \"far\"")
-            .replace("[axes.bridge]\n", "[axes.bridge]\nv_mx = 2\n")
-    ));
-    assert!(e.mentions("server", "unknown field `listn`"), "{e}");
-    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
-    assert!(e.mentions("axes.bridge", "unknown field `v_mx`"), "{e}");
-    assert!(
-        e.problems.iter().any(|p| p.key.starts_with("axes.trolley")),
-        "{e}"
     );
 }
 
@@ -249,23 +243,25 @@ fn position_and_rope_limits() {
 
 #[test]
 fn control_rules() {
-    refuses("[control]\ncycle_ms = 0", "control.cycle_ms", "1..=1000");
-    refuses("[control]\ncycle_ms = 1001", "control.cycle_ms", "1..=1000");
-    refuses(
-        "[control]\ncycle_ms = 10.5",
-        "control.cycle_ms",
-        "must be an integer, got 10.5",
-    );
-    refuses(
-        "[control]\nheartbeat_timeout_ms = 10",
-        "control.heartbeat_timeout_ms",
-        "above control.cycle_ms (10)",
-    );
-    refuses(
-        "[control]\nshutdown_timeout_ms = -1",
-        "control.shutdown_timeout_ms",
-        "must be in",
-    );
+    refuses_all(&[
+        ("[control]\ncycle_ms = 0", "control.cycle_ms", "1..=1000"),
+        ("[control]\ncycle_ms = 1001", "control.cycle_ms", "1..=1000"),
+        (
+            "[control]\ncycle_ms = 10.5",
+            "control.cycle_ms",
+            "must be an integer, got 10.5",
+        ),
+        (
+            "[control]\nheartbeat_timeout_ms = 10",
+            "control.heartbeat_timeout_ms",
+            "above control.cycle_ms (10)",
+        ),
+        (
+            "[control]\nshutdown_timeout_ms = -1",
+            "control.shutdown_timeout_ms",
+            "must be in",
+        ),
+    ]);
 }
 
 #[test]
@@ -379,19 +375,6 @@ fn register_rules() {
 }
 
 #[test]
-fn all_problems_are_reported_one_line_each() {
-    let e = err(&format!(
-        "[control]\ncycle_ms = 0\n[log]\nlevel = \"\"\n{}",
-        axis_with("trolley", "dead_time_s", "3.0").replace("v_min = 0.1", "v_min = 1.5")
-    ));
-    assert!(e.problems.len() >= 4, "{e}");
-    assert_eq!(e.to_string().lines().count(), e.problems.len());
-    for line in e.to_string().lines() {
-        assert!(line.contains(": "), "{line}");
-    }
-}
-
-#[test]
 fn http_console_rules() {
     let d = Config::default();
     assert_eq!(d.http.listen, Some("127.0.0.1:9020".parse().unwrap()));
@@ -413,19 +396,17 @@ fn http_crane_names_the_crane() {
     assert_eq!(Config::default().http.crane, None);
     let named = from_toml_str("[http]\ncrane = \"bay-3 crane 2\"").unwrap();
     assert_eq!(named.http.crane.as_deref(), Some("bay-3 crane 2"));
-    refuses("[http]\ncrane = \"\"", "http.crane", "must not be empty");
-    refuses("[http]\ncrane = \" bay 3\"", "http.crane", "white space");
-    refuses(
-        "[http]\ncrane = \"a\\tb\"",
-        "http.crane",
-        "control characters",
-    );
-    let long = "x".repeat(CRANE_NAME_MAX_LEN + 1);
-    refuses(
-        &format!("[http]\ncrane = \"{long}\""),
-        "http.crane",
-        "at most 64",
-    );
+    let long = format!("[http]\ncrane = \"{}\"", "x".repeat(CRANE_NAME_MAX_LEN + 1));
+    refuses_all(&[
+        ("[http]\ncrane = \"\"", "http.crane", "must not be empty"),
+        ("[http]\ncrane = \" bay 3\"", "http.crane", "white space"),
+        (
+            "[http]\ncrane = \"a\\tb\"",
+            "http.crane",
+            "control characters",
+        ),
+        (&long, "http.crane", "at most 64"),
+    ]);
     assert!(
         crane_name(&"é".repeat(CRANE_NAME_MAX_LEN)).is_ok(),
         "characters, not bytes"
@@ -434,80 +415,6 @@ fn http_crane_names_the_crane() {
 
 /// Issue 13's case: a PLC engineer writes only the speeds of a new axis. One
 /// run names the relation between the two present keys and every missing one.
-#[test]
-fn a_partial_axis_reports_its_relation_and_every_missing_key_at_once() {
-    let e = err("[axes.trolley]\nv_max = 0.5\nv_min = 0.8\n");
-    let lines: Vec<String> = e.to_string().lines().map(String::from).collect();
-    assert!(
-        e.mentions("axes.trolley.v_min", "must be below v_max (0.5), got 0.8"),
-        "{e}"
-    );
-    for key in [
-        "dead_time_s",
-        "braking_table",
-        "braking_table_rope_length",
-        "position_limits",
-    ] {
-        assert!(
-            e.mentions(&format!("axes.trolley.{key}"), "required key missing"),
-            "{key}:\n{e}"
-        );
-    }
-    assert_eq!(lines.len(), 5, "{e}");
-}
-
-/// Five problems of five kinds (unknown key, type, range, missing key,
-/// overlapping addresses): five lines, one each, in a stable order.
-#[test]
-fn five_different_problems_give_five_lines() {
-    let toml = format!(
-        "[server]\nlisten = \"127.0.0.1:502\"\nmax_conections = 4\n\
-         [control]\ncycle_ms = \"fast\"\n\
-         [hoist]\nrope_length_limits = [30.0, 0.5]\n\
-         [registers.addresses]\n\"trolley.position\" = 100\n\"trolley.target\" = 101\n\
-         [axes.bridge]\n{AXIS}\n[axes.trolley]\n{}",
-        AXIS.replace("dead_time_s = 0.15\n", "")
-    );
-    let e = err(&toml);
-    assert!(
-        e.mentions("server", "unknown field `max_conections`"),
-        "{e}"
-    );
-    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
-    assert!(e.mentions("hoist.rope_length_limits", "below max"), "{e}");
-    assert!(
-        e.mentions("axes.trolley.dead_time_s", "required key missing"),
-        "{e}"
-    );
-    assert!(
-        e.mentions("registers.addresses.\"trolley.target\"", "overlaps"),
-        "{e}"
-    );
-    assert_eq!(e.to_string().lines().count(), 5, "{e}");
-    assert_eq!(err(&toml), e, "same order every run");
-}
-
-/// A stand-in (the default's value put in for a missing or mistyped key so the
-/// rest can be checked) never produces a problem of its own.
-#[test]
-fn stand_ins_raise_no_problems_of_their_own() {
-    // cycle_ms mistyped: its stand-in (10) must not make the frozen timeout
-    // of 5 ms look wrong; v_max missing: its stand-in (1.0) must not be
-    // compared with v_min.
-    let e = err(&format!(
-        "[control]\ncycle_ms = \"x\"\nheartbeat_timeout_ms = 5\n{}",
-        axis_with("trolley", "v_min", "2.0")
-            .replace("v_max = 1.0\n", "")
-            .replace("[[0.08, 0.017], [0.15, 0.03]]", "[[1.5, 0.5], [2.5, 0.9]]")
-    ));
-    assert!(e.mentions("control.cycle_ms", "must be an integer"), "{e}");
-    assert!(
-        e.mentions("axes.trolley.v_max", "required key missing"),
-        "{e}"
-    );
-    assert_eq!(e.problems.len(), 2, "{e}");
-}
-
 #[test]
 fn reserved_for_writers_and_realtime_rules() {
     let c = Config::default();
