@@ -111,10 +111,12 @@ fn wait_for<T>(what: &str, within: Duration, mut f: impl FnMut() -> Option<T>) -
     }
 }
 
-/// `crane-sim run --connect` on the scenario `path`.
-fn crane_sim(modbus: SocketAddr, config: &Path, path: &Path) -> Command {
-    let mut cmd = Command::new(BIN.sim());
-    cmd.args(["run", "--quiet", "--json", "--connect"])
+/// `crane-sim run --connect` on `scenario` (TOML), written to `path` first;
+/// killed on drop.
+fn crane_sim(modbus: SocketAddr, config: &Path, path: &Path, scenario: &str) -> Reaped {
+    std::fs::write(path, scenario).unwrap();
+    let child = Command::new(BIN.sim())
+        .args(["run", "--quiet", "--json", "--connect"])
         .arg(modbus.to_string())
         .arg("--config")
         .arg(config)
@@ -122,8 +124,10 @@ fn crane_sim(modbus: SocketAddr, config: &Path, path: &Path) -> Command {
         .arg(path)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    cmd
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("crane-sim");
+    Reaped(child)
 }
 
 /// A crane-sim scenario of the trolley at rope 4 m, from `initial_m`: its
@@ -142,7 +146,7 @@ fn trolley_scenario(
 }
 
 /// Two trolley moves, then the PLC stops.
-fn moves() -> String {
+fn moves_scenario() -> String {
     trolley_scenario(
         "prometheus_loop_moves",
         "Two trolley moves for tests/prometheus_loop.rs, then the PLC stops.",
@@ -163,7 +167,7 @@ target_m = 1.5
 }
 
 /// The PLC back: both faults reset, heartbeat for 8 s.
-fn back() -> String {
+fn back_scenario() -> String {
     trolley_scenario(
         "prometheus_loop_back",
         "The PLC back for tests/prometheus_loop.rs: both faults reset, heartbeat for 8 s.",
@@ -299,12 +303,11 @@ fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
         "{}",
         log()
     );
-    let moves_path = dir.path().join("moves.toml");
-    std::fs::write(&moves_path, moves()).unwrap();
-    let mut sim = Reaped(
-        crane_sim(d.modbus, &config, &moves_path)
-            .spawn()
-            .expect("crane-sim"),
+    let mut sim = crane_sim(
+        d.modbus,
+        &config,
+        &dir.path().join("moves.toml"),
+        &moves_scenario(),
     );
     // While crane-sim's PLC beats, the heartbeat alert is (or becomes) inactive.
     wait_for(
@@ -372,12 +375,11 @@ fn prometheus_counts_the_moves_and_alerts_on_the_lost_heartbeat() {
     );
 
     // 4. A PLC again: resolved within a scrape and an evaluation (+ slack).
-    let back_path = dir.path().join("back.toml");
-    std::fs::write(&back_path, back()).unwrap();
-    let mut back = Reaped(
-        crane_sim(d.modbus, &config, &back_path)
-            .spawn()
-            .expect("crane-sim"),
+    let mut back = crane_sim(
+        d.modbus,
+        &config,
+        &dir.path().join("back.toml"),
+        &back_scenario(),
     );
     let ((), resolved_after) = wait_for("heartbeat alert resolved", Duration::from_secs(6), || {
         alert_state(prom_addr, "CranePlcHeartbeatLost")

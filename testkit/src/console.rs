@@ -122,7 +122,10 @@ pub fn try_request(addr: SocketAddr, method: &str, path: &str) -> std::io::Resul
 /// `GET path` as HTTP/1.0, so that a server written in Go (Prometheus)
 /// answers without chunking: (status, body).
 pub fn get_http_1_0(addr: SocketAddr, path: &str) -> std::io::Result<(u16, String)> {
-    exchange(addr, &format!("GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n"))
+    exchange(
+        addr,
+        &format!("GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n"),
+    )
 }
 
 /// Send `request` on a new connection, read to its close: (status, body).

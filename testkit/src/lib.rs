@@ -34,28 +34,28 @@
 
 pub mod fuzz;
 
-/// The modules behind the `harness` feature (all but [`fuzz`]).
-macro_rules! harness_modules {
-    ($($name:ident),* $(,)?) => {
-        $(
-            #[cfg(feature = "harness")]
-            pub mod $name;
-        )*
-    };
-}
-harness_modules!(
-    closed_loop,
-    console,
-    daemon,
-    envelope,
-    log,
-    plc,
-    rig,
-    server,
-    sim,
-    tls,
-    tool
-);
+#[cfg(feature = "harness")]
+pub mod closed_loop;
+#[cfg(feature = "harness")]
+pub mod console;
+#[cfg(feature = "harness")]
+pub mod daemon;
+#[cfg(feature = "harness")]
+pub mod envelope;
+#[cfg(feature = "harness")]
+pub mod log;
+#[cfg(feature = "harness")]
+pub mod plc;
+#[cfg(feature = "harness")]
+pub mod rig;
+#[cfg(feature = "harness")]
+pub mod server;
+#[cfg(feature = "harness")]
+pub mod sim;
+#[cfg(feature = "harness")]
+pub mod tls;
+#[cfg(feature = "harness")]
+pub mod tool;
 
 #[cfg(feature = "harness")]
 pub use sim::Bin;
