@@ -22,6 +22,13 @@
 //! connection); the proxy connects to the daemon from 127.0.0.2, the only
 //! address in `server.writers`, so the readers and the fuzz frames (from
 //! 127.0.0.1) can never write.
+//!
+//! Here: the constants and the run itself. Beside it, one concept a module:
+//! the move script and config (`scenario`), the state directory and its disk
+//! (`state_dir`), the daemon process (`daemon`), the PLC's link (`proxy`), the
+//! readers (`readers`), the fuzz replay (`fuzz`), the injection schedule
+//! (`inject`), crane-sim's report judged against it (`outcome`) and the
+//! daemon's figures (`metrics`).
 
 mod daemon;
 mod fuzz;
