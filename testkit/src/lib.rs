@@ -16,6 +16,7 @@
 //!   extension), `[server.tls]`, a rustls client;
 //! - [`tool`]: external programs a test needs (skipped without them, failed
 //!   under `CI`);
+//! - [`log`]: a child's stderr read line by line on a thread of its own;
 //! - [`closed_loop`], [`envelope`]: in-process moves on the simulated plant
 //!   with a planner commissioned on it (no daemon, no Modbus);
 //! - [`fuzz`]: the fuzz harness bodies, run by the cargo-fuzz targets and
@@ -31,6 +32,8 @@
 //! Helpers panic with a message on anything unexpected: a failed harness step
 //! is a failed test.
 
+pub mod fuzz;
+
 #[cfg(feature = "harness")]
 pub mod closed_loop;
 #[cfg(feature = "harness")]
@@ -39,7 +42,8 @@ pub mod console;
 pub mod daemon;
 #[cfg(feature = "harness")]
 pub mod envelope;
-pub mod fuzz;
+#[cfg(feature = "harness")]
+pub mod log;
 #[cfg(feature = "harness")]
 pub mod plc;
 #[cfg(feature = "harness")]
