@@ -30,6 +30,7 @@ mod brake;
 mod direct;
 mod direct_dip;
 mod direct_move;
+mod direct_trim;
 mod inputs;
 mod learning;
 mod motion;

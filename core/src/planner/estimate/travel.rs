@@ -26,6 +26,12 @@ pub const LAG_TERM_MAX_S2: f64 = 0.125;
 /// than the slip it measures (measured: 1 cm errors on 0.5 m moves).
 pub const MIN_TRAVEL_M: f64 = 1.0;
 const MIN_SAMPLES: f64 = 30.0;
+/// A short move's fit ([`TravelFit::short_travel`]) needs this much seen reference
+/// integral, m.
+pub const SHORT_MIN_TRAVEL_M: f64 = 0.03;
+/// Largest standard error of a short move's delay ([`TravelFit::short_travel`]), s:
+/// 10 ms is 1.5 mm of stop on a 0.5 m move at rope 4 m.
+pub const SHORT_DELAY_SE_MAX_S: f64 = 0.01;
 
 /// Least `1 − R²` of the reference against its integral for the fit to separate the
 /// delay error from the ratio (a move of one shape, e.g. only a cruise, cannot).
@@ -47,6 +53,8 @@ pub struct Travel {
 pub struct TravelFit {
     /// φ = (R, V, A), x.
     moments: Moments<3>,
+    /// Σx², for the residual of [`Self::short_travel`].
+    xx: f64,
     r_max: f64,
 }
 
@@ -60,12 +68,54 @@ impl TravelFit {
             return;
         }
         self.moments.add([r_m, v_mps, a_mps2], x_m);
+        self.xx += x_m * x_m;
         self.r_max = self.r_max.max(r_m);
     }
 
     /// `(k, δτ)` when the data determine them, `δτ` clamped to ±[`DELAY_CORRECTION_MAX_S`].
     pub fn solve(&self) -> Option<(f64, f64)> {
         self.travel().map(|t| (t.ratio, t.delay_error_s))
+    }
+
+    /// The fit of a move too short for [`Self::travel`]'s [`MIN_TRAVEL_M`]: the same
+    /// three parameters from [`SHORT_MIN_TRAVEL_M`] of travel on, when the delay's
+    /// standard error (from the residual, propagated through `δτ = −m/k`) is at most
+    /// [`SHORT_DELAY_SE_MAX_S`]. On the ramp up from rest it is the ramp's
+    /// parabola-vertex fit; a short move's whole first pulse (up and down) separates
+    /// the ratio from the delay. [`Self::travel`] once that has its data.
+    pub fn short_travel(&self) -> Option<Travel> {
+        if self.r_max >= MIN_TRAVEL_M {
+            return self.travel();
+        }
+        let m = &self.moments;
+        if m.n < MIN_SAMPLES || self.r_max < SHORT_MIN_TRAVEL_M {
+            return None;
+        }
+        let ch = m.factor()?;
+        let [k, m_s, n_s] = ch.solve(&m.rhs)?;
+        let rss = self.xx - (k * m.rhs[0] + m_s * m.rhs[1] + n_s * m.rhs[2]);
+        let var = (rss / (m.n - 3.0)).max(0.0);
+        let c = ch.inverse();
+        let (dk, dm) = (m_s / (k * k), -1.0 / k);
+        let var_delay = var * (dk * dk * c[0][0] + dm * dm * c[1][1] + 2.0 * dk * dm * c[0][1]);
+        (var_delay.sqrt() <= SHORT_DELAY_SE_MAX_S)
+            .then(|| Self::answer(k, m_s, n_s))
+            .flatten()
+    }
+
+    /// `Travel` from the fitted `(k, m, n)` (module docs); `None` when implausible.
+    fn answer(k: f64, m_s: f64, n_s: f64) -> Option<Travel> {
+        // m_s = −k·δτ, n_s = k·(g + δτ²/2): `R(t − τ − δτ)` linearised in δτ
+        // leaves its second-order term on `A` too, which a prediction that shifts
+        // `R` by the whole delay must not count twice.
+        let raw = -m_s / k;
+        let dtau = raw.clamp(-DELAY_CORRECTION_MAX_S, DELAY_CORRECTION_MAX_S);
+        let g = (n_s / k - 0.5 * raw * raw).clamp(0.0, LAG_TERM_MAX_S2);
+        (SpeedRatio::plausible(k) && dtau.is_finite() && g.is_finite()).then_some(Travel {
+            ratio: k,
+            delay_error_s: dtau,
+            lag_term_s2: g,
+        })
     }
 
     /// The whole answer: with the lag term when the data separate it (ramps that
@@ -75,19 +125,7 @@ impl TravelFit {
         if m.n < MIN_SAMPLES || self.r_max < MIN_TRAVEL_M {
             return None;
         }
-        let answer = |k: f64, m_s: f64, n_s: f64| {
-            // m_s = −k·δτ, n_s = k·(g + δτ²/2): `R(t − τ − δτ)` linearised in δτ
-            // leaves its second-order term on `A` too, which a prediction that shifts
-            // `R` by the whole delay must not count twice.
-            let raw = -m_s / k;
-            let dtau = raw.clamp(-DELAY_CORRECTION_MAX_S, DELAY_CORRECTION_MAX_S);
-            let g = (n_s / k - 0.5 * raw * raw).clamp(0.0, LAG_TERM_MAX_S2);
-            (SpeedRatio::plausible(k) && dtau.is_finite() && g.is_finite()).then_some(Travel {
-                ratio: k,
-                delay_error_s: dtau,
-                lag_term_s2: g,
-            })
-        };
+        let answer = Self::answer;
         let three = m
             .factor()
             .filter(|ch| ch.min_relative_pivot() > MIN_SEPARATION)
@@ -140,6 +178,65 @@ mod tests {
         assert!((k - 0.98).abs() < 1e-3, "{k}");
         assert!((dtau - 0.03).abs() < 2e-3, "{dtau}");
         assert_eq!(TravelFit::default().solve(), None);
+    }
+
+    #[test]
+    fn a_short_move_reads_its_delay_from_one_pulse_once_the_fit_is_sure() {
+        // A 0.25 m triangular pulse (0.25 m/s² up for 1 s, down for 1 s), the drive
+        // 0.05 s later than configured and 1.5 % slow, laser noise ±0.5 mm (a fixed
+        // sequence); samples one delay late, as the planner feeds them.
+        let (dtau, k) = (0.05, 0.985);
+        let v = |t: f64| {
+            if t <= 0.0 {
+                0.0
+            } else if t < 1.0 {
+                0.25 * t
+            } else {
+                (0.5 - 0.25 * t).max(0.0)
+            }
+        };
+        let a = |t: f64| {
+            if (0.0..1.0).contains(&t) {
+                0.25
+            } else if (1.0..2.0).contains(&t) {
+                -0.25
+            } else {
+                0.0
+            }
+        };
+        let r = |t: f64| {
+            let t = t.clamp(0.0, 2.0);
+            if t < 1.0 {
+                0.125 * t * t
+            } else {
+                0.25 - 0.125 * (2.0 - t) * (2.0 - t)
+            }
+        };
+        let mut f = TravelFit::default();
+        let mut first_sure = None;
+        for i in 0..200 {
+            let t = i as f64 * 0.01;
+            let noise = 0.0005 * ((i * 7919 % 13) as f64 / 6.0 - 1.0);
+            f.add(k * r(t - dtau) + noise, r(t), v(t), a(t));
+            if first_sure.is_none() && f.short_travel().is_some() {
+                first_sure = Some(r(t));
+            }
+        }
+        // Not from the first few centimetres; the whole pulse gives it within 10 ms.
+        assert!(
+            first_sure.is_some_and(|r| r >= SHORT_MIN_TRAVEL_M),
+            "{first_sure:?}"
+        );
+        let got = f.short_travel().unwrap();
+        assert!((got.delay_error_s - dtau).abs() < 0.01, "{got:?}");
+        assert!((got.ratio - k).abs() < 0.02, "{got:?}");
+        // Ten samples: nothing.
+        let mut few = TravelFit::default();
+        for i in 0..10 {
+            let t = 0.5 + i as f64 * 0.01;
+            few.add(k * r(t - dtau), r(t), v(t), a(t));
+        }
+        assert_eq!(few.short_travel(), None);
     }
 
     #[test]

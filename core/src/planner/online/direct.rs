@@ -20,6 +20,10 @@
 //!   the planned shape; the residual it can add is bounded by
 //!   `(ω·ε/(1−ε)/g)·∫|V'(s)|·(s − s₀) ds`, i.e. `π·ε/(1−ε)·v_c/g` for a one-period
 //!   ramp from `v_c` (0.18° at ε = 1 %, v_c = 1 m/s, any rope length);
+//! - **a short move's trim** ([`super::direct_trim`]): a move too short to cruise
+//!   decides its deceleration before its travel fit can read the delay; once the fit
+//!   can (about 13 cm in), the second pulse's own deceleration moves to close the gap,
+//!   within a sway bound, while the warp waits;
 //! - **brake** (stage 5): the last descent below `v_min` (above the chatter band),
 //!   taken from the braking table, at the warp reached.
 //!
@@ -88,6 +92,7 @@ impl Planner {
             },
             a_lim_mps2: a_lim,
             dip: None,
+            trim_s: 0.0,
         };
         (a_lim.is_finite() && a_lim > 0.0).then_some(DirectMove {
             mv,
@@ -136,7 +141,7 @@ impl Planner {
     /// cycle (the reference is held for a cycle); the lag term is the fit's when its
     /// delay is the one in use.
     fn direct_drive(&self) -> DriveSeen {
-        let fit = self.motion.direct().and_then(|d| d.fit.travel());
+        let fit = self.motion.direct().and_then(DirectMove::travel);
         let config_s = self.params.dead_time_s();
         // A fit the rope change stopped (it keeps what it measured before) has too
         // little of the move to separate the delay from the ratio: not for the delay.
@@ -243,6 +248,17 @@ impl Planner {
         (k * (inflight + to_brake / warp) + end, to_brake, brake)
     }
 
+    /// A short move's trim ([`super::direct_trim`]) for the laser remaining `r`, once its own fit
+    /// measures the drive; `None` outside the trim's window (the warp runs then).
+    fn direct_trim(&self, d: &DirectMove, r: f64) -> Option<f64> {
+        if d.stop != StopKind::Planned || d.stopping || d.travel().is_none() {
+            return None;
+        }
+        let drive = self.direct_drive();
+        let (p, _, _) = self.direct_predicted_m(drive, &d.mv, d.s, d.warp);
+        d.trim_for(p - r, drive.ratio)
+    }
+
     /// Advance a direct move to `now_s` with the laser remaining (along the move).
     pub(super) fn direct_advance(&mut self, now_s: f64, remaining: Option<f64>) {
         let Run::Direct(mut d) = self.motion.run else {
@@ -306,7 +322,10 @@ impl Planner {
                 d.last_excess_m = None;
             }
         } else if let (Some(r), Some(b)) = (laser, d.brake) {
-            if b.at_s - d.s > WARP_HOLD_S {
+            if let Some(trim) = self.direct_trim(&d, r) {
+                d.mv.trim_s = trim;
+                d.brake = Some(d.mv.brake(self.params.v_min_mps()));
+            } else if b.at_s - d.s > WARP_HOLD_S {
                 // Remaining = fixed + k·to_brake/λ (fixed: in-flight and brake); solve for λ.
                 let drive = self.direct_drive();
                 let (p, to_brake, _) = self.direct_predicted_m(drive, &d.mv, d.s, d.warp);

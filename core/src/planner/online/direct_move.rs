@@ -97,6 +97,9 @@ pub(super) struct ShapedMove {
     pub(super) a_lim_mps2: f64,
     /// A cruise dip that cancels a measured sway ([`super::direct_dip`]).
     pub(super) dip: Option<Dip>,
+    /// A short move's trim ([`super::direct_trim`]): the last impulse's copy of the
+    /// base starts its deceleration this much later than `base.decel_at_s`, s.
+    pub(super) trim_s: f64,
 }
 
 /// Where the final descent (stage 5) starts.
@@ -108,21 +111,50 @@ pub(super) struct Brake {
 }
 
 impl ShapedMove {
+    /// The base the last impulse shapes: `base` with the trim on its decelerate start.
+    pub(super) fn last_base(&self) -> Base {
+        let mut b = self.base;
+        if self.trim_s != 0.0 {
+            b.decel_at_s = b.decel_at_s.map(|ud| (ud + self.trim_s).max(0.0));
+        }
+        b
+    }
+    /// `Σ A_i · f(base_i, s − t_i)`: the shaper over `base`, the last impulse over
+    /// [`Self::last_base`].
+    fn shaped(&self, s: f64, f: impl Fn(&Base, f64) -> f64) -> f64 {
+        if self.trim_s == 0.0 {
+            return self.shaper.apply(s, |u| f(&self.base, u));
+        }
+        let last = self.last_base();
+        let last_delay_s = self.shaper.duration_s();
+        self.shaper
+            .impulses()
+            .map(|(a, d)| {
+                let b = if d == last_delay_s { &last } else { &self.base };
+                a * f(b, s - d)
+            })
+            .sum()
+    }
     pub(super) fn speed(&self, s: f64) -> f64 {
         let dip = self.dip.map_or(0.0, |d| d.speed(s));
-        (self.shaper.apply(s, |u| self.base.speed(u)) - dip).max(0.0)
+        (self.shaped(s, Base::speed) - dip).max(0.0)
     }
     pub(super) fn area(&self, s: f64) -> f64 {
         let dip = self.dip.map_or(0.0, |d| d.area(s));
-        self.shaper.apply(s, |u| self.base.area(u)) - dip
+        self.shaped(s, Base::area) - dip
     }
     /// The shaped reference's rate, m/s² (profile time).
     pub(super) fn accel(&self, s: f64) -> f64 {
         let dip = self.dip.map_or(0.0, |d| d.accel(s));
-        self.shaper.apply(s, |u| self.base.accel(u)) - dip
+        self.shaped(s, Base::accel) - dip
     }
     pub(super) fn end_s(&self) -> f64 {
-        self.shaper.duration_s() + self.base.end_s()
+        let last = self.shaper.duration_s() + self.last_base().end_s();
+        if self.trim_s < 0.0 {
+            last.max(self.shaper.second_last_delay_s() + self.base.end_s())
+        } else {
+            last
+        }
     }
     /// End of the shaped acceleration when the base reaches `v_cap`.
     pub(super) fn accel_end_s(&self) -> f64 {
@@ -136,7 +168,7 @@ impl ShapedMove {
     /// The final descent below `v_min` (needs the decel start set). From the last
     /// impulse's deceleration on the shaped speed only falls.
     pub(super) fn brake(&self, v_min_mps: f64) -> Brake {
-        let ud = self.base.decel_at_s.unwrap_or(0.0);
+        let ud = self.last_base().decel_at_s.unwrap_or(0.0);
         let desc = self.shaper.duration_s() + ud;
         let decel = self.shaper.last_amplitude() * self.base.a_b;
         let v_desc = self.speed(desc);
@@ -231,6 +263,15 @@ pub(super) struct DirectMove {
 }
 
 impl DirectMove {
+    /// This move's travel fit of the drive: a short move's
+    /// ([`TravelFit::short_travel`]) when it is trimmed ([`super::direct_trim`]).
+    pub(super) fn travel(&self) -> Option<crate::planner::estimate::travel::Travel> {
+        if self.trims() {
+            self.fit.short_travel()
+        } else {
+            self.fit.travel()
+        }
+    }
     pub(super) fn max_accel_mps2(&self) -> f64 {
         self.mv.a_lim_mps2 * (1.0 + WARP_MAX)
     }
