@@ -20,11 +20,16 @@ const CYCLE_S: f64 = 0.01;
 
 /// Start the benches' move: from the plant's laser position to 8 m.
 fn start_8m(planner: &mut Planner, plant: &Plant, rope_m: f64) {
+    start_to(planner, plant, rope_m, 8.0);
+}
+
+/// Start a move from the plant's laser position to `target_m`.
+fn start_to(planner: &mut Planner, plant: &Plant, rope_m: f64, target_m: f64) {
     planner
         .start_move(MoveRequest {
             now_s: plant.time_s(),
             position_m: plant.laser_position_m(),
-            target_m: 8.0,
+            target_m,
             rope_length_m: rope_m,
         })
         .expect("start");
@@ -36,10 +41,21 @@ fn start_8m(planner: &mut Planner, plant: &Plant, rope_m: f64) {
 /// right after the reference reached 0 (the standstill watch of the braking
 /// measurement running).
 fn until_stage(planner: &mut Planner, plant: &mut Plant, stage: Stage) -> f64 {
+    let from_s = if stage == Stage::Accelerate { 3.0 } else { 0.0 };
+    until_stage_of(planner, plant, stage, 8.0, from_s)
+}
+
+/// [`until_stage`] for a move to `target_m`, in `stage` no earlier than `from_s`.
+fn until_stage_of(
+    planner: &mut Planner,
+    plant: &mut Plant,
+    stage: Stage,
+    target_m: f64,
+    from_s: f64,
+) -> f64 {
     let rope = 4.0;
-    start_8m(planner, plant, rope);
-    let reached =
-        |p: &Planner, t: f64| p.stage() == stage && (stage != Stage::Accelerate || t >= 3.0);
+    start_to(planner, plant, rope, target_m);
+    let reached = |p: &Planner, t: f64| p.stage() == stage && t >= from_s;
     while !reached(planner, plant.time_s()) && plant.time_s() < 60.0 {
         let out = planner.step(plant.time_s(), plant.laser_position_m(), rope);
         plant.step(CYCLE_S, out.speed_ref_mps);
@@ -57,6 +73,11 @@ fn bench_step(c: &mut Criterion, name: &str, params: &PlannerParams, stage: Stag
     planner.set_learning_enabled(learning);
     let mut plant = Plant::new(PlantParams::default()).expect("plant");
     let t = until_stage(&mut planner, &mut plant, stage);
+    bench_from(c, name, planner, &plant, t);
+}
+
+/// ns per planner step of `planner` at `t`, the plant as it is then.
+fn bench_from(c: &mut Criterion, name: &str, planner: Planner, plant: &Plant, t: f64) {
     let x = plant.laser_position_m();
     let v = plant.trolley_speed_mps();
     c.bench_function(name, |b| {
@@ -204,6 +225,14 @@ fn benches(c: &mut Criterion) {
     ] {
         bench_step(c, name, p, stage, learning);
     }
+    // A 0.5 m direct move 1.8 s in: its second pulse is being trimmed (the short
+    // travel fit and one more stop prediction every cycle).
+    let mut planner = Planner::new(direct.clone());
+    let mut plant = Plant::new(nominal.clone()).expect("plant");
+    let target_m = plant.laser_position_m() + 0.5;
+    let t = until_stage_of(&mut planner, &mut plant, Stage::Decelerate, target_m, 1.8);
+    bench_from(c, "planner_step_direct_short_trim", planner, &plant, t);
+
     for (name, stalls_s) in [
         ("planner_step_stage_1_end", &[][..]),
         ("planner_step_stage_1_end_one_stall", &[2.6][..]),

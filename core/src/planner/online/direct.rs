@@ -34,6 +34,7 @@ use super::direct_dip::{plan_dip, DipInputs};
 use super::direct_move::{Base, Brake, DirectMove, ShapedMove, StopKind, STOP_RAMP_BELOW_MPS};
 use super::direct_move::{WARP_FILTER_S, WARP_HOLD_S, WARP_MAX, WARP_SLEW_S};
 use super::{Planner, Run, Segment, Stage};
+use crate::planner::estimate::travel::Travel;
 use crate::planner::estimate::{Fit, Fresh, LaserSway, TravelFit};
 use crate::planner::learn::DelaySource;
 use crate::planner::shaper::{Shaper, ShaperKind};
@@ -141,7 +142,11 @@ impl Planner {
     /// cycle (the reference is held for a cycle); the lag term is the fit's when its
     /// delay is the one in use.
     fn direct_drive(&self) -> DriveSeen {
-        let fit = self.motion.direct().and_then(DirectMove::travel);
+        self.direct_drive_with(self.motion.direct().and_then(DirectMove::travel))
+    }
+
+    /// [`Self::direct_drive`] given the move's fit (solved once by the caller).
+    fn direct_drive_with(&self, fit: Option<Travel>) -> DriveSeen {
         let config_s = self.params.dead_time_s();
         // A fit the rope change stopped (it keeps what it measured before) has too
         // little of the move to separate the delay from the ratio: not for the delay.
@@ -251,10 +256,10 @@ impl Planner {
     /// A short move's trim ([`super::direct_trim`]) for the laser remaining `r`, once its own fit
     /// measures the drive; `None` outside the trim's window (the warp runs then).
     fn direct_trim(&self, d: &DirectMove, r: f64) -> Option<f64> {
-        if d.stop != StopKind::Planned || d.stopping || d.travel().is_none() {
+        if d.stop != StopKind::Planned || d.stopping || !d.trims() {
             return None;
         }
-        let drive = self.direct_drive();
+        let drive = self.direct_drive_with(Some(d.travel()?));
         let (p, _, _) = self.direct_predicted_m(drive, &d.mv, d.s, d.warp);
         d.trim_for(p - r, drive.ratio)
     }
