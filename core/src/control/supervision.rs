@@ -19,6 +19,8 @@ pub const MIN_SAMPLE_SLACK_S: f64 = 0.1;
 /// A real axis can overshoot its own `v_max` a little (slip, drive overshoot);
 /// anything faster than this factor is a jump.
 pub const SPEED_FACTOR: f64 = 1.5;
+/// `check` calls further apart than this are a stall of the daemon's cycle, s.
+pub const STALL_MIN_S: f64 = 0.05;
 
 #[derive(Debug, Clone)]
 pub struct PositionSupervisor {
@@ -39,6 +41,13 @@ pub struct PositionSupervisor {
     last_change: Option<(f64, f64)>,
     /// Time of the previous `check` call.
     last_check_s: Option<f64>,
+    /// After a stall of the daemon's own cycle (`check` calls further apart than
+    /// [`STALL_MIN_S`]): the check before it, and until when the values seen are
+    /// measured from there. A PLC write that was in flight when the daemon stopped
+    /// lands after it resumes, stale by the stall, and the next write is fresh: the
+    /// two look a stall's travel apart within one cycle (seen in the soak: fault 2 on
+    /// both axes after a 300 ms SIGSTOP on a loaded machine).
+    stall: Option<(f64, f64)>,
     /// Since when the reference has been above the moving threshold.
     commanded_since_s: Option<f64>,
 }
@@ -62,6 +71,7 @@ impl PositionSupervisor {
             moving_threshold_mps: 0.5 * v_min_mps,
             last_change: None,
             last_check_s: None,
+            stall: None,
             commanded_since_s: None,
         }
     }
@@ -92,8 +102,20 @@ impl PositionSupervisor {
         speed_ref_mps: f64,
         active: bool,
     ) -> Result<(), Fault> {
-        let window_start_s = self.last_check_s.unwrap_or(now_s);
+        let mut window_start_s = self.last_check_s.unwrap_or(now_s);
         self.last_check_s = Some(now_s);
+        // For as long again as the stall lasted, values are measured from before it.
+        let gap_s = now_s - window_start_s;
+        if gap_s > STALL_MIN_S {
+            self.stall = Some((window_start_s, now_s + gap_s));
+        }
+        match self.stall {
+            Some((before_s, until_s)) if now_s <= until_s => {
+                window_start_s = window_start_s.min(before_s);
+            }
+            Some(_) => self.stall = None,
+            None => {}
+        }
         if !active {
             self.commanded_since_s = None;
             self.last_change = position_m
@@ -192,6 +214,27 @@ mod tests {
         assert_eq!(s.check(0.13, 5.13, 1.0, true), Ok(()));
         // A real jump is still one.
         assert!(s.check(0.14, 5.43, 1.0, true).is_err());
+    }
+
+    #[test]
+    fn a_write_in_flight_across_a_stall_then_a_fresh_one_is_not_a_jump() {
+        let mut s = sup();
+        for i in 0..=10 {
+            let t = f64::from(i) * 0.01;
+            s.check(t, 5.0 + t, 1.0, true).unwrap();
+        }
+        // The daemon stops for 300 ms at 0.10 s; the PLC's write of 5.11 was in
+        // flight. Its first cycle back still sees 5.10, the next the stale 5.11,
+        // the next the PLC's fresh 5.43.
+        s.check(0.40, 5.10, 1.0, true).unwrap();
+        s.check(0.41, 5.11, 1.0, true).unwrap();
+        assert_eq!(s.check(0.42, 5.43, 1.0, true), Ok(()));
+        // As long again after the stall, a real jump is a fault again.
+        for i in 43..=80 {
+            let t = f64::from(i) * 0.01;
+            s.check(t, 5.0 + t, 1.0, true).unwrap();
+        }
+        assert!(s.check(0.81, 6.3, 1.0, true).is_err());
     }
 
     #[test]
