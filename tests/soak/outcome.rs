@@ -7,7 +7,7 @@ use std::time::Instant;
 use serde_json::Value;
 
 use crate::inject::{Done, Inject};
-use crate::{AXES, HEARTBEAT_EFFECT_S};
+use crate::{AXES, HEARTBEAT_EFFECT_S, SLOT_S};
 
 /// One commanded move as crane-sim's report and the injections explain it.
 #[derive(Debug, Clone)]
@@ -218,6 +218,18 @@ pub fn classify_moves(
                         m.why = d
                             .map(|d| format!("heartbeat not alive after {}", describe(d)))
                             .unwrap_or("heartbeat not alive, no injection".into());
+                    } else if code == 6 {
+                        // docs/PLC.md (fault 6): a move while faulted is refused with 6,
+                        // e.g. when a long kill's fault 1 latched between the slot's
+                        // reset and its move.
+                        let f = faults
+                            .iter()
+                            .rev()
+                            .find(|f| f.1 == ai && f.0 <= t + 0.05 && f.0 >= t - SLOT_S);
+                        m.expected = f.is_some_and(|f| f.3);
+                        m.why = f
+                            .map(|f| format!("faulted: fault {} latched ({})", f.2, f.4))
+                            .unwrap_or("refused with 6, no fault latched".into());
                     } else if code == 7 {
                         let d = link_injection(done, t);
                         m.expected = d.is_some();
