@@ -19,6 +19,8 @@
 //! - [`control`]: per-axis command handshake, supervision, heartbeat watchdog,
 //!   faults and the control cycle. The thread that runs it every
 //!   `control.cycle_ms` is the daemon's (`crane_planner::control`).
+//! - [`zones`]: destinations and protected zones: geometry, the sway offset
+//!   bound and the sequencing of a move around the zones.
 //! - `test_support` (tests only: `cfg(test)` or the `test-support` feature the
 //!   workspace's dev-dependencies turn on): fixtures the tests share.
 //!
@@ -39,3 +41,4 @@ pub mod planner;
 pub mod registers;
 #[cfg(any(test, feature = "test-support"))]
 pub mod test_support;
+pub mod zones;
