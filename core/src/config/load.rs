@@ -80,6 +80,7 @@ fn build(file: Option<(&str, &str)>, env: HashMap<String, String>) -> Result<Con
                     axes.extend(a.keys().cloned());
                 }
                 type_problems = types::problems(&table, &types::schema::<RawConfig>());
+                type_problems.extend(super::sites::file_type_problems(&table));
             }
             Err(e) => return Err(ConfigError::single(name, toml_error(text, &e))),
         }

@@ -21,6 +21,7 @@ mod error;
 mod fault_decel;
 mod load;
 pub mod raw;
+mod sites;
 mod tls;
 mod types;
 mod validate;
@@ -56,6 +57,11 @@ pub struct Config {
     /// Axes ordered by name (the default has `bridge` then `trolley`); the
     /// register layout and the control cycle's per-axis vectors use this order.
     pub axes: Vec<AxisConfig>,
+    /// `[[destinations]]` in file order (ids unique, inside the limits, outside
+    /// every zone on the axes they define).
+    pub destinations: Vec<crate::zones::Destination>,
+    /// `[[zones]]` in file order (each constrains an axis and meets its limits).
+    pub zones: Vec<crate::zones::Zone>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -236,6 +242,11 @@ impl Config {
     /// The axis with this name.
     pub fn axis(&self, name: &str) -> Option<&AxisConfig> {
         self.axes.iter().find(|a| a.name == name)
+    }
+
+    /// The destination with this id (what the PLC writes to `<axis>.destination`).
+    pub fn destination(&self, id: u16) -> Option<&crate::zones::Destination> {
+        self.destinations.iter().find(|d| d.id == id)
     }
 }
 

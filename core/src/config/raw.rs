@@ -25,6 +25,100 @@ pub struct RawConfig {
     /// follow this order.
     #[serde(default)]
     pub axes: BTreeMap<String, RawAxis>,
+    /// `[[destinations]]`: each a table of `id`, `name` and one coordinate per
+    /// axis it defines (keyed by the axis name, so not a fixed struct).
+    #[serde(default)]
+    pub destinations: Vec<BTreeMap<String, RawValue>>,
+    /// `[[zones]]`: each `name`, optional `id`, `clearance_m` and a
+    /// `[min, max]` per axis it constrains.
+    #[serde(default)]
+    pub zones: Vec<BTreeMap<String, RawValue>>,
+}
+
+/// A value of a `[[destinations]]` / `[[zones]]` table, whose keys include
+/// the axis names: kept as written and checked in validation, where every
+/// key is either known or a problem. Numbers may arrive as text (the loader
+/// turns fractional floats into their exact text, see `collect`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RawValue {
+    Int(i64),
+    Float(f64),
+    Text(String),
+    Bool(bool),
+    /// A list of numbers (`[min, max]`); numbers as text as above.
+    List(Vec<RawNumber>),
+}
+
+/// A number in a [`RawValue::List`], as written (or as its text).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RawNumber {
+    Number(f64),
+    Text(String),
+}
+
+impl<'de> Deserialize<'de> for RawValue {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = RawValue;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number, a string, true/false or a list of numbers")
+            }
+            fn visit_bool<E>(self, v: bool) -> Result<RawValue, E> {
+                Ok(RawValue::Bool(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<RawValue, E> {
+                Ok(RawValue::Int(v))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<RawValue, E> {
+                i64::try_from(v)
+                    .map(RawValue::Int)
+                    .map_err(|_| E::custom(format!("{v} is too large")))
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<RawValue, E> {
+                Ok(RawValue::Float(v))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<RawValue, E> {
+                Ok(RawValue::Text(v.to_string()))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<RawValue, A::Error> {
+                let mut out = Vec::new();
+                while let Some(x) = seq.next_element()? {
+                    out.push(x);
+                }
+                Ok(RawValue::List(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for RawNumber {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = RawNumber;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<RawNumber, E> {
+                Ok(RawNumber::Number(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<RawNumber, E> {
+                Ok(RawNumber::Number(v as f64))
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<RawNumber, E> {
+                Ok(RawNumber::Number(v))
+            }
+            fn visit_str<E>(self, v: &str) -> Result<RawNumber, E> {
+                Ok(RawNumber::Text(v.to_string()))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -212,6 +212,21 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
         }
     }
 
+    // [[destinations]], [[zones]]
+    let axis_limits: Vec<super::sites::AxisLimits> = raw
+        .axes
+        .iter()
+        .map(|(name, a)| super::sites::AxisLimits {
+            name: name.clone(),
+            limits_m: match a.position_limits.as_slice() {
+                &[lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => Some((lo, hi)),
+                _ => None,
+            },
+        })
+        .collect();
+    let (destinations, zones) =
+        super::sites::validate_sites(&mut p, &raw.destinations, &raw.zones, &axis_limits);
+
     // [registers]
     let r = &raw.registers;
     let word_order = match r.word_order.as_str() {
@@ -308,6 +323,8 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
             },
             learning,
             axes,
+            destinations,
+            zones,
         }),
         _ => Err(ConfigError { problems: p.0 }),
     }
