@@ -308,6 +308,7 @@ mod tests {
                         command_seq: 3 + i as u16,
                         mode: 1,
                         manual_speed_mps: -0.5 * i as f32,
+                        destination: 40 + i as u16,
                         position_stamp_s: None,
                     })
                     .collect(),

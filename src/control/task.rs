@@ -389,6 +389,18 @@ fn log_event(axis: &str, e: &Event) {
                 "command rejected"
             )
         }
+        Event::Refused {
+            seq,
+            command,
+            result,
+        } => tracing::warn!(
+            axis,
+            seq,
+            command,
+            result = result.code(),
+            ?result,
+            "command refused"
+        ),
         Event::Faulted(f) => tracing::error!(
             axis,
             code = f.code.code(),

@@ -126,7 +126,7 @@ impl Publisher {
         for (i, e) in events {
             match e {
                 Event::Accepted {
-                    command: command::MOVE,
+                    command: command::MOVE | command::DESTINATION,
                     target_m,
                     ..
                 } => self.events.push((

@@ -82,6 +82,10 @@ code_enum! {
         Reset = 3 => "reset fault", "clears a latched fault at standstill once its cause is gone; refused with the fault code otherwise; without a fault accepted and does nothing";
         /// Forget what was learned about this axis (at standstill only).
         Forget = 4 => "forget what was learned", "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving";
+        /// Move to the configured destination `<axis>.destination` (`[[destinations]]`);
+        /// the same id with a `command_seq` change on several axes in one write moves
+        /// them together, sequenced around the protected zones.
+        Destination = 6 => "move to destination", "as command 1 with the coordinate of destination `destination` as the target; the same id on several axes in one write moves them together; sequenced around `[[zones]]` (docs/ZONES.md); refused with 10 for an unknown id or one without a coordinate for this axis, 9 when no path keeps the load clear";
         /// Guided commissioning (docs/PLC.md, "Commissioning"): the daemon runs the
         /// direction check, the delay runs and the brake runs on this axis. 5 and 6 are
         /// reserved (sway damping, destinations).
@@ -102,6 +106,7 @@ pub mod command {
     pub const RESET: u16 = Command::Reset.code();
     pub const FORGET: u16 = Command::Forget.code();
     pub const COMMISSION: u16 = Command::Commission.code();
+    pub const DESTINATION: u16 = Command::Destination.code();
 }
 
 code_enum! {
@@ -209,6 +214,12 @@ pub enum CommandResult {
     /// 7: the `command_seq` found after a (re)start was not executed. Not a
     /// fault code; never latched.
     NotRunAfterRestart,
+    /// 9: no order of the axes keeps the load out of every protected zone
+    /// (or the target is inside one); nothing moved. Not latched.
+    NoClearPath,
+    /// 10: command 6 with an unknown destination id, or one without a
+    /// coordinate for this axis; nothing moved. Not latched.
+    UnknownDestination,
 }
 
 impl CommandResult {
@@ -216,6 +227,10 @@ impl CommandResult {
     pub const ACCEPTED: u16 = 0;
     /// Register value of [`CommandResult::NotRunAfterRestart`].
     pub const NOT_RUN_AFTER_RESTART: u16 = 7;
+    /// Register value of [`CommandResult::NoClearPath`].
+    pub const NO_CLEAR_PATH: u16 = 9;
+    /// Register value of [`CommandResult::UnknownDestination`].
+    pub const UNKNOWN_DESTINATION: u16 = 10;
 
     /// Register value.
     pub const fn code(self) -> u16 {
@@ -223,6 +238,8 @@ impl CommandResult {
             CommandResult::Accepted => Self::ACCEPTED,
             CommandResult::Refused(f) => f.code(),
             CommandResult::NotRunAfterRestart => Self::NOT_RUN_AFTER_RESTART,
+            CommandResult::NoClearPath => Self::NO_CLEAR_PATH,
+            CommandResult::UnknownDestination => Self::UNKNOWN_DESTINATION,
         }
     }
     /// The result of a register value; `None` for unknown numbers.
@@ -230,6 +247,8 @@ impl CommandResult {
         match code {
             Self::ACCEPTED => Some(CommandResult::Accepted),
             Self::NOT_RUN_AFTER_RESTART => Some(CommandResult::NotRunAfterRestart),
+            Self::NO_CLEAR_PATH => Some(CommandResult::NoClearPath),
+            Self::UNKNOWN_DESTINATION => Some(CommandResult::UnknownDestination),
             c => FaultCode::from_code(c).map(CommandResult::Refused),
         }
     }
@@ -260,6 +279,9 @@ code_enum! {
         Manual = 9 => "manual", ("manual mode (`mode` = 1): `speed_ref` follows `manual_speed`, shaped sway-free, within `v_max` and the soft limits; 0 when the joystick rests (a stop after command 2 or a fault shows 7 or 8)", "forward `speed_ref` every cycle; write `manual_speed` from the joystick");
         /// Guided commissioning (command 7) runs. 10 is reserved (sway damping).
         Commissioning = 11 => "commissioning", ("guided commissioning (command 7): the daemon's test runs, ramped at a0, inside `position_limits`; progress on the console (`/api/commission/<axis>`)", "forward `speed_ref` every cycle; keep the heartbeat and the laser going; command 2 aborts");
+        /// An accepted move (1 or 6) held until another axis has taken the load
+        /// past a protected zone (docs/ZONES.md).
+        Waiting = 12 => "waiting", ("accepted move held until the other axis has taken the load past a protected zone; `speed_ref` = 0; then it starts by itself (stage 1)", "keep the drive ready; command 2 cancels it");
     }
     /// Name as in the register map, the console and crane-sim.
     name -> &'static str;
@@ -279,6 +301,7 @@ impl Stage {
                 | Stage::Brake
                 | Stage::Stopping
                 | Stage::Commissioning
+                | Stage::Waiting
         )
     }
 }
@@ -349,12 +372,17 @@ mod tests {
             let r = CommandResult::Refused(f);
             assert_eq!(CommandResult::from_code(r.code()), Some(r));
         }
-        for r in [CommandResult::Accepted, CommandResult::NotRunAfterRestart] {
+        for r in [
+            CommandResult::Accepted,
+            CommandResult::NotRunAfterRestart,
+            CommandResult::NoClearPath,
+            CommandResult::UnknownDestination,
+        ] {
             assert_eq!(CommandResult::from_code(r.code()), Some(r));
             assert!(FaultCode::from_code(r.code()).is_none());
         }
         for (i, s) in Stage::ALL.into_iter().enumerate() {
-            // 0–9 in order, then 11 (10 is reserved).
+            // 0–9 in order, then 11, 12 (10 is reserved).
             assert_eq!(usize::from(s.code()), if i < 10 { i } else { i + 1 });
             assert_eq!(Stage::from_code(s.code()), Some(s));
         }

@@ -39,6 +39,16 @@ fn command_results() -> String {
         "| {} | not run: the `command_seq` found after a daemon (re)start, or changed in the cycle the PLC link came up; re-issue it with a new seq |",
         CommandResult::NotRunAfterRestart.code()
     );
+    let _ = writeln!(
+        s,
+        "| {} | refused: no path keeps the load out of every protected zone (or the target is inside one); nothing moved, not latched |",
+        CommandResult::NoClearPath.code()
+    );
+    let _ = writeln!(
+        s,
+        "| {} | refused: command 6 with an unknown `destination` id, or one without a coordinate for this axis; nothing moved, not latched |",
+        CommandResult::UnknownDestination.code()
+    );
     s
 }
 

@@ -88,6 +88,7 @@ pub enum FieldId {
     LearnedMoves,
     Mode,
     ManualSpeed,
+    Destination,
 }
 
 /// A field's description: plain text, or text built from the contract codes
@@ -229,7 +230,21 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::ManualSpeed, "manual_speed", F32, Plc, "m/s", Text("the operator's speed request (joystick) in manual mode; signed: + towards larger positions")),
         ],
     },
+    // Destinations (issue 24), appended after every other field.
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::Destination, "destination", U16, Plc, "", Codes(destination_doc)),
+        ],
+    },
 ];
+
+fn destination_doc() -> String {
+    format!(
+        "[[destinations]] id taken with command {} (0 none; the map lists the ids)",
+        Command::Destination.code()
+    )
+}
 
 /// `entry` of each of `items`, joined by `sep`: a code listing in a field's doc.
 fn joined<T: Copy>(items: &[T], sep: &str, entry: impl Fn(T) -> String) -> String {
@@ -342,9 +357,9 @@ mod tests {
 
     #[test]
     fn the_default_blocks_have_the_documented_sizes() {
-        // 0–14 PLC block, 15–57 controller block and 58–63 manual PLC block for two
-        // axes (docs/PLC.md).
-        assert_eq!(words(2, Access::Plc), 15 + 6);
+        // 0–14 PLC block, 15–57 controller block, 58–63 manual PLC block and
+        // 64–65 destination block for two axes (docs/PLC.md).
+        assert_eq!(words(2, Access::Plc), 15 + 6 + 2);
         assert_eq!(words(2, Access::Controller), 43);
     }
 }

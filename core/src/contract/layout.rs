@@ -236,7 +236,7 @@ mod tests {
         assert_eq!(default["controller.heartbeat"], 15);
         for (field, to) in [
             ("trolley.position", 100),
-            ("plc.heartbeat", 64),
+            ("plc.heartbeat", 66),
             ("bridge.speed_ref", 1000),
         ] {
             let moved = by_name(&layout(&axes(), 0, &explicit(&[(field, to)])).unwrap());
@@ -306,7 +306,8 @@ mod tests {
     }
 
     /// docs/PLC.md, "Manual mode": `base_address = 6` and the four manual
-    /// fields at 0–5 make every PLC-written register one block, 0–20.
+    /// fields at 0–5 make every PLC-written register but the destinations one
+    /// block, 0–20 (the destinations stay a block of their own at the end).
     #[test]
     fn the_documented_manual_block_placement_gives_one_plc_block() {
         let ex = explicit(&[
@@ -318,7 +319,7 @@ mod tests {
         let fields = layout(&axes(), 6, &ex).unwrap();
         let mut plc: Vec<u32> = fields
             .iter()
-            .filter(|f| f.access == Access::Plc)
+            .filter(|f| f.access == Access::Plc && !f.name.ends_with(".destination"))
             .flat_map(|f| f.range())
             .collect();
         plc.sort_unstable();

@@ -47,10 +47,12 @@ use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedCont
 
 mod commission;
 mod guard;
+mod hold;
 mod manual;
 pub use crate::contract::Mode;
 pub use commission::{CommissionState, CommissionStatus};
 use guard::StoppingParams;
+use hold::Refusal;
 
 /// A laser unchanged this long while the reference asks for motion is taken
 /// as stuck for learning (the move will not teach), well before fault 3.
@@ -76,6 +78,11 @@ pub struct AxisIn {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (signed; used in manual mode).
     pub manual_speed_mps: f64,
+    /// `<axis>.destination`: the id command 6 takes.
+    pub destination: u16,
+    /// What the router decided for a command 1 or 6 taken this cycle
+    /// ([`super::route`]); not a register.
+    pub route: super::route::Route,
 }
 
 /// What all axes share this cycle.
@@ -127,6 +134,13 @@ pub enum Event {
         command: u16,
         code: FaultCode,
     },
+    /// Refused with a result that is no fault (9 no clear path, 10 unknown
+    /// destination): nothing moved, nothing latched.
+    Refused {
+        seq: u16,
+        command: u16,
+        result: CommandResult,
+    },
     Faulted(Fault),
     Arrived {
         error_m: f64,
@@ -174,6 +188,11 @@ pub struct AxisController {
     stopping: StoppingParams,
     /// Guided commissioning (command 7).
     commission: commission::CommissionSlot,
+    /// An accepted move held for a protected zone (stage 12): its target, m.
+    held_target_m: Option<f64>,
+    /// `<axis>.target` as it was when the move was accepted (command 6 moves
+    /// to the destination, not to this register; a change still disturbs).
+    target_register_m: f64,
 }
 
 impl AxisController {
@@ -233,6 +252,8 @@ impl AxisController {
                 a_max_mps2: p.a_max_mps2(),
             },
             commission: commission::CommissionSlot::new(cfg),
+            held_target_m: None,
+            target_register_m: f64::NAN,
         }
     }
 
@@ -255,6 +276,7 @@ impl AxisController {
             || self.manual_moving()
             || self.commission.is_active()
             || self.fault_ramp.is_some()
+            || self.held_target_m.is_some()
     }
 
     /// What the planner has learned (to persist).
@@ -269,6 +291,7 @@ impl AxisController {
 
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
+        self.held_target_m = None;
         self.planner.stop(now_s);
         self.abort_commission(crate::commission::Failure::Stopped);
         if let Some(j) = self.joystick.as_mut() {
@@ -327,7 +350,8 @@ impl AxisController {
         if self.is_moving() {
             // The PLC changed its mind (target register no longer what was
             // accepted), or the laser stopped changing: not a move to learn from.
-            let target_changed = self.target_m.is_some_and(|t| t != input.target_m);
+            let target_changed = self.target_m.is_some()
+                && self.target_register_m.to_bits() != input.target_m.to_bits();
             if target_changed || self.supervisor.frozen_s(now_s) > STUCK_LASER_DISTURBS_S {
                 self.planner.mark_disturbed();
             }
@@ -351,6 +375,10 @@ impl AxisController {
         if let Some(c) = self.commission_step(shared, events) {
             out.speed_ref_mps = c.speed_ref_mps;
             out.stage = c.stage;
+        }
+        if self.held_target_m.is_some() {
+            out.speed_ref_mps = 0.0;
+            out.stage = Stage::Waiting;
         }
         if self.fault.is_none() && self.is_moving() {
             out.speed_ref_mps = self.supervise_motion(now_s, input, out.speed_ref_mps, events);
@@ -404,6 +432,7 @@ impl AxisController {
     fn latch(&mut self, now_s: f64, fault: Fault, events: &mut Vec<Event>) {
         if self.fault.is_none() {
             self.fault = Some(fault);
+            self.held_target_m = None;
             self.planner.mark_disturbed();
             self.planner.stop(now_s);
             if let Some(j) = self.joystick.as_mut() {
@@ -439,7 +468,12 @@ impl AxisController {
                 events.push(Event::Accepted {
                     seq,
                     command: input.command,
-                    target_m: input.target_m,
+                    target_m: match input.command {
+                        command::MOVE | command::DESTINATION => {
+                            self.target_m.unwrap_or(input.target_m)
+                        }
+                        _ => input.target_m,
+                    },
                 });
                 if input.command == command::FORGET {
                     events.push(Event::Forgotten {
@@ -447,7 +481,17 @@ impl AxisController {
                     });
                 }
             }
-            Err(code) => {
+            Err(Refusal::Result(result)) => {
+                // Nothing moved and nothing latches (9, 10): the PLC picks
+                // another destination or clears the way.
+                self.result = result.code();
+                events.push(Event::Refused {
+                    seq,
+                    command: input.command,
+                    result,
+                });
+            }
+            Err(Refusal::Fault(code)) => {
                 if self.is_moving() {
                     // E.g. a new move while this one runs: the PLC wanted
                     // something else, so this move does not teach.
@@ -478,7 +522,7 @@ impl AxisController {
     }
 
     /// Execute the command if allowed; `Err` leaves the axis as it was.
-    fn decide(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
+    fn decide(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), Refusal> {
         let now_s = shared.now_s;
         match input.command {
             command::NONE => Ok(()),
@@ -486,37 +530,36 @@ impl AxisController {
                 self.stop(now_s);
                 Ok(())
             }
-            command::RESET => self.reset(shared, input),
+            command::RESET => Ok(self.reset(shared, input)?),
             command::FORGET => {
                 if self.is_moving() {
-                    return Err(FaultCode::NotAllowed);
+                    return Err(FaultCode::NotAllowed.into());
                 }
                 self.planner
                     .forget_learned()
                     .map_err(|_| FaultCode::NotAllowed)?;
                 Ok(())
             }
-            command::MOVE => {
-                self.may_start_motion(shared, input)?;
-                let t = input.target_m;
-                if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
-                    return Err(FaultCode::TargetOutOfLimits);
-                }
-                self.planner
-                    .start_move(MoveRequest {
-                        now_s,
-                        position_m: input.position_m,
-                        target_m: t,
-                        rope_length_m: shared.rope_length_m,
-                    })
-                    .map_err(|_| FaultCode::NotAllowed)?;
-                self.target_m = Some(t);
-                let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
-                Ok(())
-            }
-            command::COMMISSION => self.start_commission(shared, input),
-            _ => Err(FaultCode::NotAllowed),
+            command::MOVE | command::DESTINATION => self.start_routed(shared, input),
+            command::COMMISSION => Ok(self.start_commission(shared, input)?),
+            _ => Err(FaultCode::NotAllowed.into()),
         }
+    }
+
+    /// A move to `t` now (commands 1 and 6, and a held move released).
+    fn start_move_now(&mut self, shared: &Shared, input: &AxisIn, t: f64) -> Result<(), FaultCode> {
+        let now_s = shared.now_s;
+        self.planner
+            .start_move(MoveRequest {
+                now_s,
+                position_m: input.position_m,
+                target_m: t,
+                rope_length_m: shared.rope_length_m,
+            })
+            .map_err(|_| FaultCode::NotAllowed)?;
+        self.target_m = Some(t);
+        let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
+        Ok(())
     }
 
     /// What a move and a guided commissioning (command 7) both need to start:

@@ -1,6 +1,7 @@
 //! One control cycle over every axis: snapshot in, all outputs out. Pure.
 
 use super::axis::{AxisController, AxisIn, AxisOut, Event, Shared};
+use super::route::{Route, Router};
 use super::watchdog::{HeartbeatWatchdog, PlcLink};
 use crate::config::Config;
 use crate::planner::learn::{LearnError, LearnedState};
@@ -53,6 +54,10 @@ pub struct ControlCycle {
     link: PlcLink,
     /// Reused per cycle so the loop does not allocate for events.
     scratch: Vec<Event>,
+    /// Destinations and protected zones across the axes.
+    router: Router,
+    /// This cycle's per-axis inputs, reused (no allocation once grown).
+    inputs: Vec<AxisIn>,
 }
 
 impl ControlCycle {
@@ -82,6 +87,8 @@ impl ControlCycle {
             link: PlcLink::NotYetSeen,
             // Room for every event one axis can raise in a cycle: never grows.
             scratch: Vec::with_capacity(8),
+            router: Router::new(cfg),
+            inputs: Vec::with_capacity(cfg.axes.len()),
         }
     }
 
@@ -160,7 +167,8 @@ impl ControlCycle {
         self.heartbeat = self.heartbeat.wrapping_add(1);
         let mut axes_out = std::mem::take(&mut out.axes);
         axes_out.clear();
-        for (i, axis) in self.axes.iter_mut().enumerate() {
+        self.inputs.clear();
+        for i in 0..self.axes.len() {
             let input = inputs.axes.get(i).map_or(
                 AxisIn {
                     position_m: f64::NAN,
@@ -170,6 +178,8 @@ impl ControlCycle {
                     command_seq: 0,
                     mode: 0,
                     manual_speed_mps: 0.0,
+                    destination: 0,
+                    route: Route::AsWritten,
                 },
                 |a| AxisIn {
                     position_m: f64::from(a.position_m),
@@ -179,8 +189,15 @@ impl ControlCycle {
                     command_seq: a.command_seq,
                     mode: a.mode,
                     manual_speed_mps: f64::from(a.manual_speed_mps),
+                    destination: a.destination,
+                    route: Route::AsWritten,
                 },
             );
+            self.inputs.push(input);
+        }
+        self.router.route(&shared, &mut self.axes, &mut self.inputs);
+        for (i, axis) in self.axes.iter_mut().enumerate() {
+            let input = self.inputs[i];
             let out = axis.step(&shared, &input, &mut self.scratch);
             events.extend(self.scratch.drain(..).map(|e| (i, e)));
             axes_out.push(to_registers(&out));

@@ -9,6 +9,7 @@ pub mod axis;
 pub mod cycle;
 pub mod fault;
 pub mod motion;
+pub mod route;
 pub mod stopping;
 pub mod supervision;
 pub mod watchdog;

@@ -63,10 +63,13 @@ fn default_layout_golden() {
         ("bridge.manual_speed", 59),
         ("trolley.mode", 61),
         ("trolley.manual_speed", 62),
+        // Appended with destinations (a third PLC block): nothing above moved.
+        ("bridge.destination", 64),
+        ("trolley.destination", 65),
     ];
     let want: Vec<(String, u16)> = want.iter().map(|&(n, a)| (n.to_string(), a)).collect();
     assert_eq!(got, want);
-    assert_eq!(map.span(), 0..64);
+    assert_eq!(map.span(), 0..66);
     assert_eq!(map.word_order(), WordOrder::HighFirst);
     assert_eq!(map.axes(), ["bridge", "trolley"]);
 }
@@ -214,8 +217,8 @@ fn quantity_limits_answer_illegal_data_value() {
 #[test]
 fn addresses_outside_the_map_answer_illegal_data_address() {
     let img = default_image();
-    assert_eq!(img.read(64, 1), Err(RequestError::IllegalDataAddress));
-    assert_eq!(img.read(63, 2), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(66, 1), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(65, 2), Err(RequestError::IllegalDataAddress));
     assert_eq!(img.read(0, 125), Err(RequestError::IllegalDataAddress));
     assert_eq!(
         img.read(65535, 2),
@@ -275,7 +278,7 @@ fn write_read_writes_then_reads() {
     assert_eq!(img.snapshot_inputs().axes[1].command_seq, 42);
     // A bad read part refuses the whole request: the write is not applied.
     assert_eq!(
-        img.write_read(0, &[9], 64, 1),
+        img.write_read(0, &[9], 66, 1),
         Err(RequestError::IllegalDataAddress)
     );
     assert_eq!(img.read(0, 1).unwrap(), vec![0]);

@@ -32,6 +32,8 @@ pub struct AxisInputs {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (raw: NaN/inf possible).
     pub manual_speed_mps: f32,
+    /// `<axis>.destination`: the `[[destinations]]` id command 6 takes (0 none).
+    pub destination: u16,
     /// Not a register: when `position_m` arrived, s on the control cycle's clock
     /// (the shell converts the image's arrival instant; `None`: unknown, the cycle
     /// then takes its own time). Decoding leaves it `None`.
@@ -174,6 +176,7 @@ view_fields! {
         CommandSeq => command_seq,
         Mode => mode,
         ManualSpeed => manual_speed_mps,
+        Destination => destination,
     }
 }
 
@@ -393,6 +396,7 @@ mod tests {
                     command_seq: 9,
                     mode: 1,
                     manual_speed_mps: -0.75,
+                    destination: 12,
                     position_stamp_s: None,
                 };
                 3

@@ -112,9 +112,9 @@ proptest! {
         let n = steps.len();
         let mut was = [at(0, 0.0), at(1, 0.0)];
         for (k, (da, db)) in steps.into_iter().enumerate() {
-            for i in 0..2 {
-                if !started[i] {
-                    started[i] = match p.starts[i] {
+            for (i, s) in started.iter_mut().enumerate() {
+                if !*s {
+                    *s = match p.starts[i] {
                         Start::Now => true,
                         Start::After(g) => {
                             let leader = at(g.leader, progress[g.leader]);

@@ -1,0 +1,91 @@
+//! Commands 1 and 6 as the router decided them ([`crate::control::route`]):
+//! go now, be held (stage 12) until another axis has taken the load past a
+//! protected zone, or be refused with a result that is no fault (9, 10).
+//! A held move counts as moving: a new move is refused with 6, command 2
+//! drops it (stage 0 at once: nothing was moving), a fault drops it.
+
+use super::{AxisController, AxisIn, Shared};
+use crate::contract::{command, CommandResult};
+use crate::control::fault::FaultCode;
+use crate::control::route::Route;
+use crate::planner::SpeedController;
+
+/// Why a command was not executed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Refusal {
+    /// A fault code (latched at standstill, as every refused move).
+    Fault(FaultCode),
+    /// A result only (9, 10): nothing latches.
+    Result(CommandResult),
+}
+
+impl From<FaultCode> for Refusal {
+    fn from(c: FaultCode) -> Self {
+        Refusal::Fault(c)
+    }
+}
+
+impl AxisController {
+    /// True if this cycle's `command_seq` will be taken as a command (not a
+    /// baseline after start-up or a link coming up, not unchanged).
+    pub fn takes_command(&self, shared: &Shared, input: &AxisIn) -> bool {
+        let seq = input.command_seq;
+        let resync = shared.plc_link_up && self.last_seq != Some(seq);
+        !resync && self.last_seq.is_some_and(|last| last != seq)
+    }
+
+    /// Where a positioning move under way (running or held) ends, m.
+    pub fn path_end_m(&self) -> Option<f64> {
+        let positioning = self.planner.stage().is_moving() || self.held_target_m.is_some();
+        positioning
+            .then_some(self.held_target_m.or(self.target_m))
+            .flatten()
+    }
+
+    /// True while an accepted move waits for its gate (stage 12).
+    pub fn is_held(&self) -> bool {
+        self.held_target_m.is_some()
+    }
+
+    /// Start the held move now (its gate is passed). A start the planner
+    /// refuses latches 6 like any refused move at standstill.
+    pub fn release_held(&mut self, shared: &Shared, input: &AxisIn) {
+        let Some(t) = self.held_target_m.take() else {
+            return;
+        };
+        if let Err(code) = self.start_move_now(shared, input, t) {
+            self.fault = Some(crate::control::fault::Fault { code, value: t });
+        }
+    }
+
+    /// Drop the held move: the leader stopped with the way still blocked.
+    pub fn drop_held(&mut self) {
+        self.held_target_m = None;
+        self.target_m = None;
+    }
+
+    /// Commands 1 and 6: refused, held or started as routed.
+    pub(super) fn start_routed(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), Refusal> {
+        let (t, hold) = match input.route {
+            Route::Refuse(r) => return Err(Refusal::Result(r)),
+            Route::Go { target_m } => (target_m, false),
+            Route::Hold { target_m } => (target_m, true),
+            Route::AsWritten if input.command == command::MOVE => (input.target_m, false),
+            // Command 6 is always routed; refused like an unknown id if not.
+            Route::AsWritten => {
+                return Err(Refusal::Result(CommandResult::UnknownDestination));
+            }
+        };
+        self.may_start_motion(shared, input)?;
+        if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
+            return Err(FaultCode::TargetOutOfLimits.into());
+        }
+        self.target_register_m = input.target_m;
+        if hold {
+            self.held_target_m = Some(t);
+            self.target_m = Some(t);
+            return Ok(());
+        }
+        Ok(self.start_move_now(shared, input, t)?)
+    }
+}
