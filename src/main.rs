@@ -272,6 +272,16 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
                 Format::Csv => print!("{}", map.to_csv()),
                 Format::Markdown => print!("{}", map.to_markdown()),
             }
+            // The ids the PLC writes to `<axis>.destination`, and the zones.
+            let sites =
+                crane_core::zones::listing::markdown(map.axes(), &cfg.destinations, &cfg.zones);
+            if !sites.is_empty() {
+                match format {
+                    Format::Markdown => print!("\n{sites}"),
+                    // The CSV stays one table of fields; the lists go to stderr.
+                    Format::Csv => eprint!("{sites}"),
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Run {
@@ -406,6 +416,13 @@ fn check_config_report(file: &std::path::Path, cfg: &Config, map: &RegisterMap) 
         span.start,
         span.end.saturating_sub(1)
     );
+    if !(cfg.destinations.is_empty() && cfg.zones.is_empty()) {
+        out += &format!(
+            "{} and {} (crane-planner map lists them)\n",
+            count(cfg.destinations.len(), "destination", "destinations"),
+            count(cfg.zones.len(), "protected zone", "protected zones")
+        );
+    }
     let base = cfg.registers.base_address;
     if base != 0 {
         out += &format!(

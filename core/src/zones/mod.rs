@@ -15,6 +15,7 @@
 //! plans out of it, the PLC's safety (limit switches, a safety PLC) still
 //! guards the real crane (docs/ZONES.md).
 
+pub mod listing;
 mod sequence;
 
 pub use sequence::{plan, AxisPath, Gate, NoClearPath, Plan, Start};
