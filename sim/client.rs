@@ -55,6 +55,7 @@ mod summary;
 mod sway;
 mod tls;
 mod watchdog;
+mod zones;
 
 use axis::AxisSim;
 use executor::Script;
@@ -76,6 +77,8 @@ pub struct RunOptions {
     pub unit_id: u8,
     /// Modbus/TCP Security: connect with TLS and this client certificate.
     pub tls: Option<TlsClient>,
+    /// The daemon's protected zones: the load is checked against them every cycle.
+    pub zones: Vec<crane_core::zones::Zone>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -125,6 +128,8 @@ pub struct Sim<'a> {
     /// The scenario started (the daemon answered and took the baseline).
     started: bool,
     last_exception: Option<String>,
+    /// The load against the protected zones.
+    zone_watch: zones::ZoneWatch,
 }
 
 /// Where the run is after a cycle.
@@ -155,6 +160,7 @@ impl<'a> Sim<'a> {
             axes.push(AxisSim::new(&layout, name, plant, initial)?);
         }
         let now = Instant::now();
+        let opts_zones = opts.zones.clone();
         Ok(Self {
             heartbeat: layout.slot("plc.heartbeat")?,
             rope: layout.slot("hoist.rope_length")?,
@@ -184,6 +190,7 @@ impl<'a> Sim<'a> {
             synced: false,
             started: false,
             last_exception: None,
+            zone_watch: zones::ZoneWatch::new(opts_zones),
         })
     }
 
@@ -260,6 +267,10 @@ impl<'a> Sim<'a> {
         // 1. The crane moves with what the drives held since the last cycle.
         for a in &mut self.axes {
             a.step(dt.as_secs_f64());
+        }
+        if let Some(t) = t_s {
+            let loads: Vec<f64> = self.axes.iter().map(|a| a.load_position_m()).collect();
+            self.zone_watch.observe(t, &loads);
         }
         // 2. Scenario.
         if let Some(t) = t_s {

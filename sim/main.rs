@@ -142,6 +142,7 @@ pub fn run_options(connect: SocketAddr, link: &LinkArgs) -> anyhow::Result<RunOp
         daemon_timeout: Duration::from_millis(link.daemon_timeout_ms),
         unit_id: link.unit_id,
         tls,
+        zones: Vec::new(),
     })
 }
 
@@ -227,7 +228,30 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
         .as_ref()
         .map(|t| t.0.clone())
         .or(args.config.clone());
+    // The scenario's zones and destinations go into the daemon's config.
+    let with_sites = match scenario.sites_toml() {
+        s if s.is_empty() => None,
+        sites => {
+            let base = match &daemon_config {
+                Some(p) => std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?,
+                None => String::new(),
+            };
+            let path = std::env::temp_dir().join(format!(
+                "crane-sim-{}-{}-sites.toml",
+                scenario.name,
+                std::process::id()
+            ));
+            std::fs::write(&path, format!("{base}\n{sites}"))
+                .with_context(|| format!("writing {}", path.display()))?;
+            Some(TempFile(path))
+        }
+    };
+    let daemon_config = with_sites.as_ref().map(|t| t.0.clone()).or(daemon_config);
     let layout = load_layout(daemon_config.as_deref())?;
+    let zones = crane_core::config::load(daemon_config.as_deref())
+        .map(|c| c.zones)
+        .unwrap_or_default();
     // The spawned daemon keeps what it learns in --state-dir, or in a
     // temporary directory for this run (so restart_daemon finds it again).
     let temp_state = match (&args.spawn_daemon, &args.state_dir) {
@@ -275,7 +299,8 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let mut progress = Progress::new(!args.quiet);
-    let opts = run_options(connect, &args.link)?;
+    let mut opts = run_options(connect, &args.link)?;
+    opts.zones = zones;
     let (mut report, trace, back) =
         run_scenario(layout, &scenario, opts, daemon.take(), &mut progress)?;
     if let Some(mut d) = back {

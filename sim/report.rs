@@ -121,6 +121,21 @@ pub struct Report {
     pub started: bool,
     /// The file with the whole log of the daemon crane-sim started, if any.
     pub daemon_log: Option<String>,
+    /// The load against the daemon's protected zones (`None`: it has none).
+    pub zones: Option<ZoneReport>,
+}
+
+/// How close the simulated load (trolley + l·sin θ per axis) came to the
+/// protected zones grown by their clearance, over every PLC cycle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ZoneReport {
+    /// Smallest distance from the load to any grown zone, m (0 when inside).
+    pub closest_m: f64,
+    /// Which zone and when, at the load's closest approach.
+    pub closest_zone: String,
+    pub closest_t_s: f64,
+    /// The first cycle the load was inside one, as a failure line.
+    pub entered: Option<String>,
 }
 
 impl Report {
@@ -325,6 +340,18 @@ impl fmt::Display for Report {
         if let Some(log) = &self.daemon_log {
             writeln!(f, "daemon log: {log}")?;
         }
+        if let Some(z) = &self.zones {
+            writeln!(
+                f,
+                "zones: the load came within {:.3} m of {} (grown by its clearance) at {:.2} s{}",
+                z.closest_m,
+                z.closest_zone,
+                z.closest_t_s,
+                z.entered
+                    .as_deref()
+                    .map_or(String::new(), |e| format!("; {e}"))
+            )?;
+        }
         writeln!(
             f,
             "{:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>7} {:>6} {:>6} {:>8}",
@@ -457,6 +484,7 @@ mod tests {
             passed: false,
             started: true,
             daemon_log: None,
+            zones: None,
         }
     }
 

@@ -41,6 +41,14 @@ pub struct Scenario {
     /// Hard limit on the whole run, s (a failed expectation when hit).
     #[serde(default = "default_timeout_s")]
     pub timeout_s: f64,
+    /// `[[zones]]` as in the daemon's config: appended to the config the
+    /// daemon gets, and the simulated load (trolley + l·sin θ) is checked
+    /// against them every PLC cycle (entering one fails the run).
+    #[serde(default)]
+    pub zones: Vec<toml::Table>,
+    /// `[[destinations]]` as in the daemon's config, appended with the zones.
+    #[serde(default)]
+    pub destinations: Vec<toml::Table>,
 }
 
 fn default_seed() -> u64 {
@@ -151,6 +159,18 @@ pub enum Step {
         #[serde(default)]
         expect_result: Option<u16>,
     },
+    /// Command 6 to destination `id` on every axis of `axes` at once: the
+    /// sim writes `<axis>.destination` first, then the commands in one
+    /// cycle; with `wait` (default) the next step starts when all are at rest.
+    Destination {
+        axes: Vec<String>,
+        id: u16,
+        #[serde(default = "default_true")]
+        wait: bool,
+        /// Fail the run unless every axis answers this result.
+        #[serde(default)]
+        expect_result: Option<u16>,
+    },
 }
 
 impl Step {
@@ -170,7 +190,8 @@ impl Step {
             | Step::Forget { .. }
             | Step::Wait { .. }
             | Step::Manual { .. }
-            | Step::Commission { .. } => None,
+            | Step::Commission { .. }
+            | Step::Destination { .. } => None,
         }
     }
 
@@ -288,6 +309,25 @@ impl Scenario {
             ScenarioError::Invalid(m) => ScenarioError::Invalid(format!("{}: {m}", path.display())),
             other => other,
         })
+    }
+
+    /// The scenario's `[[zones]]` and `[[destinations]]` as TOML to append to
+    /// a daemon config ("" when it has none).
+    pub fn sites_toml(&self) -> String {
+        if self.zones.is_empty() && self.destinations.is_empty() {
+            return String::new();
+        }
+        let mut t = toml::Table::new();
+        let list = |v: &[toml::Table]| {
+            toml::Value::Array(v.iter().cloned().map(toml::Value::Table).collect())
+        };
+        if !self.destinations.is_empty() {
+            t.insert("destinations".into(), list(&self.destinations));
+        }
+        if !self.zones.is_empty() {
+            t.insert("zones".into(), list(&self.zones));
+        }
+        toml::to_string(&t).unwrap_or_default()
     }
 
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {

@@ -37,6 +37,8 @@ struct AxisSlots {
     /// Manual mode's registers (absent in the map of an older daemon).
     mode: Option<Slot>,
     manual_speed: Option<Slot>,
+    /// `<axis>.destination` (absent in the map of an older daemon).
+    destination: Option<Slot>,
 }
 
 impl AxisSlots {
@@ -59,6 +61,7 @@ impl AxisSlots {
             learned_moves: s("learned_moves")?,
             mode: s("mode").ok(),
             manual_speed: s("manual_speed").ok(),
+            destination: s("destination").ok(),
         })
     }
 }
@@ -85,6 +88,8 @@ pub(super) struct AxisSim {
     result: u16,
     learned: Learned,
     // The PLC's command words.
+    /// `<axis>.destination`.
+    destination: u16,
     target_m: f64,
     command: u16,
     seq: u16,
@@ -148,6 +153,7 @@ impl AxisSim {
             ack: 0,
             result: 0,
             learned: Learned::default(),
+            destination: 0,
             target_m: initial_position_m,
             command: 0,
             seq: 0,
@@ -290,6 +296,10 @@ impl AxisSim {
             command::COMMISSION => {
                 format!("{}: guided commissioning (seq {})", self.name, self.seq)
             }
+            command::DESTINATION => format!(
+                "{}: move to destination {} (seq {})",
+                self.name, self.destination, self.seq
+            ),
             c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
     }
@@ -321,6 +331,22 @@ impl AxisSim {
             write.set_u16(m, self.mode);
             write.set_f32(v, self.request_mps as f32);
         }
+        if let Some(d) = self.slots.destination {
+            write.set_u16(d, self.destination);
+        }
+    }
+
+    /// Set `<axis>.destination` (written from the next cycle on); false when
+    /// the daemon's map has no such register.
+    pub(super) fn set_destination(&mut self, id: u16) -> bool {
+        self.destination = id;
+        self.slots.destination.is_some()
+    }
+
+    /// Where the load hangs along this axis: the true trolley position plus
+    /// the rope's horizontal offset `l·sin θ`, m.
+    pub(super) fn load_position_m(&self) -> f64 {
+        self.plant.true_position_m() + self.plant.rope_length_m() * self.plant.sway_rad().sin()
     }
 
     /// The link is gone: no reference from the daemon until it is back.
@@ -388,7 +414,13 @@ impl AxisSim {
             let result = self.result;
             if let Some(rec) = self.commands.get_mut(p.record) {
                 rec.result = Some(result);
-                if result == CommandResult::ACCEPTED && rec.command == command::MOVE {
+                if result == CommandResult::ACCEPTED && rec.command == command::DESTINATION {
+                    // The destination's coordinate, as the daemon reports it.
+                    rec.target_m = self.last_laser_m + self.remaining_m;
+                }
+                if result == CommandResult::ACCEPTED
+                    && matches!(rec.command, command::MOVE | command::DESTINATION)
+                {
                     self.move_target_m = Some(rec.target_m);
                     self.move_started_s = Some(p.issued_t_s);
                     self.move_time_s = None;

@@ -31,8 +31,29 @@ enum Exec {
         step: usize,
         until_s: f64,
     },
+    /// A destination step: `<axis>.destination` written at `written_s`; the
+    /// commands follow once it has surely arrived.
+    ArmDestination {
+        step: usize,
+        axes: Vec<usize>,
+        written_s: f64,
+        wait: bool,
+        expect_result: Option<u16>,
+    },
+    /// Commands on several axes at once: until every ack (and, with `wait`
+    /// and one accepted, until all are at rest).
+    AwaitAll {
+        step: usize,
+        axes: Vec<usize>,
+        wait: bool,
+    },
     Done,
 }
+
+/// Wait this long between writing `<axis>.destination` and the command: the
+/// destination registers are a later FC16 than the command words, and the
+/// daemon must not take the command with the old id.
+const DESTINATION_LEAD_S: f64 = 0.05;
 
 /// The scenario's progress: the sequential position and which steps fired.
 pub(super) struct Script {
@@ -175,7 +196,8 @@ impl Sim<'_> {
                 | Step::Forget { .. }
                 | Step::Wait { .. }
                 | Step::Manual { .. }
-                | Step::Commission { .. } => {}
+                | Step::Commission { .. }
+                | Step::Destination { .. } => {}
             }
         }
     }
@@ -261,6 +283,42 @@ impl Sim<'_> {
                     }
                     Exec::Next(step + 1)
                 }
+                Exec::ArmDestination {
+                    step,
+                    axes,
+                    written_s,
+                    wait,
+                    expect_result,
+                } => {
+                    if t_s < written_s + DESTINATION_LEAD_S {
+                        return Exec::ArmDestination {
+                            step,
+                            axes,
+                            written_s,
+                            wait,
+                            expect_result,
+                        };
+                    }
+                    for &ai in &axes {
+                        self.issue(ai, command::DESTINATION, None, expect_result, t_s);
+                    }
+                    Exec::AwaitAll { step, axes, wait }
+                }
+                Exec::AwaitAll { step, axes, wait } => {
+                    let all = |f: &dyn Fn(&super::axis::AxisSim) -> bool| {
+                        axes.iter().all(|&i| self.axes.get(i).is_none_or(f))
+                    };
+                    if !all(&|a| !a.awaiting_ack()) {
+                        return Exec::AwaitAll { step, axes, wait };
+                    }
+                    let accepted = axes
+                        .iter()
+                        .any(|&i| self.axes.get(i).is_some_and(|a| a.last_accepted()));
+                    if wait && accepted && !all(&|a| a.at_rest()) {
+                        return Exec::AwaitAll { step, axes, wait };
+                    }
+                    Exec::Next(step + 1)
+                }
             }
         }
     }
@@ -291,6 +349,33 @@ impl Sim<'_> {
                     step: i,
                     until_s: t_s + wait_s,
                 }
+            }
+            Step::Destination {
+                axes,
+                id,
+                wait,
+                expect_result,
+            } => {
+                let mut found = Vec::new();
+                for name in &axes {
+                    let ok = self
+                        .axis_index(name)
+                        .filter(|&ai| self.axes.get_mut(ai).is_some_and(|a| a.set_destination(id)));
+                    match ok {
+                        Some(ai) => found.push(ai),
+                        None => self.failures.push(format!(
+                            "{name}: no such axis, or the daemon's map has no {name}.destination"
+                        )),
+                    }
+                }
+                self.event(t_s, format!("{}: destination {id}", axes.join(", ")));
+                return Exec::ArmDestination {
+                    step: i,
+                    axes: found,
+                    written_s: t_s,
+                    wait,
+                    expect_result,
+                };
             }
             Step::Manual {
                 axis,

@@ -19,6 +19,7 @@ impl Sim<'_> {
             events: std::mem::take(&mut self.events),
             failures: std::mem::take(&mut self.failures),
             passed: false,
+            zones: None,
             started: self.started,
             daemon_log: self
                 .daemon
@@ -26,6 +27,10 @@ impl Sim<'_> {
                 .and_then(|d| d.log_file())
                 .map(|p| p.display().to_string()),
         };
+        r.zones = self.zone_watch.report();
+        if let Some(entered) = r.zones.as_ref().and_then(|z| z.entered.clone()) {
+            r.failures.push(entered);
+        }
         if self.started {
             r.check(self.scenario, &self.trace);
         }

@@ -117,6 +117,7 @@ impl Router {
     /// cycle; release or drop the held moves. Called before the axes step.
     pub fn route(&mut self, shared: &Shared, axes: &mut [AxisController], inputs: &mut [AxisIn]) {
         self.release(shared, axes, inputs);
+        self.manual_limits(shared.rope_length_m, axes, inputs);
         let rope_m = shared.rope_length_m;
         let mut group: Vec<(usize, f64)> = Vec::new();
         for (i, (axis, input)) in axes.iter().zip(inputs.iter_mut()).enumerate() {
@@ -198,6 +199,55 @@ impl Router {
                     inputs[i].route = Route::Refuse(CommandResult::NoClearPath);
                 }
             }
+        }
+    }
+
+    /// Manual mode's soft limits at the zones' edges: for every zone that
+    /// constrains axis `i` while every other axis it constrains is in its span
+    /// (where it is or, moving, may still go: the joystick's predicted stop,
+    /// the rest of a positioning move), the joystick stops before the edge
+    /// grown by clearance and the sway bound on the side it is on. Moving away
+    /// is never limited. Allocates nothing (every control cycle).
+    fn manual_limits(&self, rope_m: f64, axes: &mut [AxisController], inputs: &[AxisIn]) {
+        if self.zones.is_empty() {
+            return;
+        }
+        let extent = |axes: &[AxisController], j: usize| -> (f64, f64) {
+            let p = inputs.get(j).map_or(f64::NAN, |x| x.position_m);
+            let end = axes
+                .get(j)
+                .and_then(|a| a.manual_stop_m(p).or(a.path_end_m()))
+                .unwrap_or(p);
+            (p.min(end), p.max(end))
+        };
+        for i in 0..axes.len() {
+            if axes[i].mode() != crate::contract::Mode::Manual {
+                continue;
+            }
+            let p = inputs.get(i).map_or(f64::NAN, |x| x.position_m);
+            let margin = self.margin_m(rope_m, std::iter::once(i));
+            let mut limits: Option<(f64, f64)> = None;
+            for z in &self.zones {
+                let Some((lo, hi)) = z.grown_range(i, margin) else {
+                    continue;
+                };
+                let others_in_span = (0..axes.len()).filter(|&j| j != i).all(|j| {
+                    z.grown_range(j, margin).is_none_or(|(a, b)| {
+                        let (x0, x1) = extent(axes, j);
+                        x0 < b && x1 > a
+                    })
+                });
+                if !others_in_span || !p.is_finite() {
+                    continue;
+                }
+                let l = limits.get_or_insert((f64::NEG_INFINITY, f64::INFINITY));
+                if p <= lo {
+                    l.1 = l.1.min(lo);
+                } else if p >= hi {
+                    l.0 = l.0.max(hi);
+                }
+            }
+            axes[i].set_zone_limits(limits);
         }
     }
 

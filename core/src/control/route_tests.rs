@@ -158,14 +158,18 @@ fn a_diagonal_across_the_press_holds_the_trolley_until_the_bridge_passed() {
     assert!((14.2..15.0).contains(&at), "released at {at}");
 }
 
-/// Run `n` cycles with both lasers following their references.
+/// Run `n` cycles (at least one) with both lasers following the references
+/// of the cycle before.
 fn follow(r: &mut Rig, n: usize) -> crate::registers::ControllerOutputs {
     let mut out = r.step();
-    for _ in 0..n {
+    for _ in 1..n.max(1) {
         for i in 0..2 {
             r.inputs.axes[i].position_m += out.axes[i].speed_ref_mps * 0.01;
         }
         out = r.step();
+    }
+    for i in 0..2 {
+        r.inputs.axes[i].position_m += out.axes[i].speed_ref_mps * 0.01;
     }
     out
 }
@@ -200,10 +204,50 @@ fn a_stop_drops_the_held_move_and_a_leader_at_rest_short_of_the_gate_releases_or
     assert_eq!(out.axes[1].stage, Stage::Waiting.code());
     r.command(&[0], command::STOP, 0, 0.0);
     for _ in 0..2000 {
-        let out = follow(&mut r, 0);
+        let out = follow(&mut r, 1);
         assert_eq!(out.axes[1].speed_ref_mps, 0.0);
     }
     let out = r.step();
     assert_eq!(out.axes[1].stage, Stage::Idle.code());
     assert_eq!(r.inputs.axes[1].position_m, 1.0);
+}
+
+#[test]
+fn the_joystick_stops_before_a_zone_edge_while_the_other_axis_is_in_its_span() {
+    let cfg = from_toml_str(ZONED).unwrap();
+    // Bridge at 12 m (inside the press's bridge span), trolley at 1 m in
+    // manual mode, pushed towards the press at 1 m/s.
+    let mut r = Rig::new(&cfg, 12.0, 1.0);
+    r.inputs.axes[1].mode = crate::contract::Mode::Manual.code();
+    follow(&mut r, 30);
+    r.inputs.axes[1].manual_speed_mps = 1.0;
+    let mut max_m = 0.0f32;
+    let out = (0..1500).fold(None, |_, _| {
+        let out = follow(&mut r, 1);
+        max_m = max_m.max(r.inputs.axes[1].position_m);
+        Some(out)
+    });
+    let out = out.unwrap();
+    assert_eq!(out.axes[1].speed_ref_mps, 0.0, "stopped");
+    assert!(
+        max_m <= 2.8,
+        "the trolley reached {max_m} m, the edge is 2.8 m"
+    );
+    assert!(max_m > 2.0, "stopped far too early: {max_m} m");
+    // Away at once.
+    r.inputs.axes[1].manual_speed_mps = -1.0;
+    follow(&mut r, 10);
+    let out = follow(&mut r, 1);
+    assert!(out.axes[1].speed_ref_mps < 0.0, "{:?}", out.axes[1]);
+    // With the bridge out of the span the same push is not limited by the press.
+    let mut r = Rig::new(&cfg, 5.0, 1.0);
+    r.inputs.axes[1].mode = crate::contract::Mode::Manual.code();
+    follow(&mut r, 30);
+    r.inputs.axes[1].manual_speed_mps = 1.0;
+    follow(&mut r, 1200);
+    assert!(
+        r.inputs.axes[1].position_m > 6.5,
+        "{}",
+        r.inputs.axes[1].position_m
+    );
 }

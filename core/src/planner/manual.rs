@@ -189,6 +189,16 @@ impl Joystick {
         now_s - self.last_active_s <= self.shaper.shaper().duration_s() + 1e-9
     }
 
+    /// Set the soft limits the joystick stops before, m (`position_limits`
+    /// narrowed to a protected zone's edge while another axis is in the
+    /// zone's span, `crate::control::route`); ignored unless finite and
+    /// ordered (min ≤ max).
+    pub fn set_limits_m(&mut self, limits_m: (f64, f64)) {
+        if limits_m.0.is_finite() && limits_m.1.is_finite() && limits_m.0 <= limits_m.1 {
+            self.p.limits_m = limits_m;
+        }
+    }
+
     /// Where the trolley would stop if the request went to 0 now, m: `position` + what
     /// the shaper still delivers from inputs already taken + the rate limiter's ramp
     /// to 0 (`r·|r|/2a`) + the drive delay's `v·τ`.

@@ -42,6 +42,27 @@ impl AxisController {
             .flatten()
     }
 
+    /// In manual mode, the joystick's soft limits: `position_limits` narrowed
+    /// to `zone_limits_m` (a protected zone's edges), or restored with `None`.
+    pub fn set_zone_limits(&mut self, zone_limits_m: Option<(f64, f64)>) {
+        let (lo, hi) = self.limits_m;
+        let limits = zone_limits_m.map_or((lo, hi), |(a, b)| (a.max(lo), b.min(hi)));
+        if let Some(j) = self.joystick.as_mut() {
+            j.set_limits_m(limits);
+        }
+    }
+
+    /// Where a manual-mode axis would stop if the joystick were released now, m.
+    pub fn manual_stop_m(&self, position_m: f64) -> Option<f64> {
+        (self.mode == crate::contract::Mode::Manual)
+            .then(|| {
+                self.joystick
+                    .as_ref()
+                    .map(|j| j.predicted_stop_m(position_m))
+            })
+            .flatten()
+    }
+
     /// True while an accepted move waits for its gate (stage 12).
     pub fn is_held(&self) -> bool {
         self.held_target_m.is_some()
