@@ -342,3 +342,62 @@ fn hoisting_while_travelling_keeps_5_mm_and_half_a_degree() {
         assert_eq!(code, 0, "{name}\n{text}");
     }
 }
+
+/// Destinations and protected zones (issue 24) on the untuned crane, both axes
+/// `direct`, config by the book (`--no-commission`): bridge 5 → 19 m and
+/// trolley 1 → 8 m by destination id across the press; the simulated load
+/// (trolley + l·sin θ) never enters it (checked by crane-sim every PLC cycle),
+/// both axes within 5 mm and 0.3°, in at most 1.3 × the bridge's unobstructed
+/// move.
+#[test]
+fn a_destination_across_the_press_is_sequenced_clear_of_it_in_time() {
+    let env = [
+        ("CRANE_PLANNER__AXES__BRIDGE__PROFILE", "direct"),
+        ("CRANE_PLANNER__AXES__TROLLEY__PROFILE", "direct"),
+    ];
+    let book = ["--no-commission"];
+    let (code, r, text) = sim::run(BIN, "zone_press", &book, &env);
+    assert_eq!(code, 0, "{text}");
+    assert!(r["zones"]["entered"].is_null(), "{text}");
+    for name in ["bridge", "trolley"] {
+        let a = axis(&r, name);
+        assert!(f(a, "final_error_mm") <= 5.0, "{name}\n{text}");
+        assert!(f(a, "residual_sway_deg") <= 0.3, "{name}\n{text}");
+    }
+    let sequenced_s =
+        f(axis(&r, "trolley"), "move_time_s").max(f(axis(&r, "bridge"), "move_time_s"));
+    let (code, free, text_free) = sim::run(BIN, "zone_press_unobstructed", &book, &env);
+    assert_eq!(code, 0, "{text_free}");
+    let free_s = f(axis(&free, "bridge"), "move_time_s");
+    assert!(
+        sequenced_s <= 1.3 * free_s,
+        "sequenced {sequenced_s:.2} s vs unobstructed {free_s:.2} s\n{text}"
+    );
+}
+
+/// A destination inside the press and a move with no clear path: 9; an
+/// unknown id: 10; nothing moves. Manual mode with the bridge in the press's
+/// span: the joystick stops the trolley before the clearance edge, sway-free.
+#[test]
+fn refused_moves_never_move_and_the_joystick_stops_before_the_press() {
+    let (code, r, text) = sim::run(BIN, "zone_press_refused", &["--no-commission"], &[]);
+    assert_eq!(code, 0, "{text}");
+    for name in ["bridge", "trolley"] {
+        let a = axis(&r, name);
+        assert_eq!(
+            f(a, "min_position_m"),
+            f(a, "max_position_m"),
+            "{name} moved\n{text}"
+        );
+    }
+    let (code, r, text) = sim::run(BIN, "zone_press_manual", &["--no-commission"], &[]);
+    assert_eq!(code, 0, "{text}");
+    let t = axis(&r, "trolley");
+    assert!(f(t, "max_position_m") <= 2.8, "{text}");
+    assert!(
+        f(t, "max_position_m") > 2.0,
+        "stopped far too early\n{text}"
+    );
+    assert!(f(t, "residual_sway_deg") <= 0.3, "{text}");
+    assert!(r["zones"]["entered"].is_null(), "{text}");
+}

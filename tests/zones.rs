@@ -171,3 +171,46 @@ fn a_target_in_the_press_a_blocked_path_and_an_unknown_id_are_refused_and_nothin
         assert_eq!(result, CommandResult::ACCEPTED);
     });
 }
+
+#[test]
+fn the_joystick_stops_before_the_press_with_the_bridge_in_its_span_and_backs_off_at_once() {
+    with_zones(async |r: &mut Rig| {
+        r.pos = [12.0, 1.0];
+        r.ticks(5).await;
+        let a = r.map.addr("trolley.manual_speed");
+        let mode = r.map.addr("trolley.mode");
+        r.write_f32("trolley.manual_speed", 0.0).await;
+        r.ctx.write_single_register(mode, 1).await.unwrap().unwrap();
+        assert!(
+            r.until_stage(Stage::Manual.code(), Duration::from_secs(2))
+                .await
+        );
+        assert_eq!(r.map.addr("trolley.manual_speed"), a);
+        r.write_f32("trolley.manual_speed", 1.0).await;
+        let mut max_m = 0.0f32;
+        let mut still = 0;
+        let t0 = Instant::now();
+        while Instant::now() - t0 < Duration::from_secs(20) && still < 100 {
+            r.tick().await;
+            max_m = max_m.max(r.pos[TROLLEY]);
+            still = if r.refs[TROLLEY] == 0.0 && r.pos[TROLLEY] > 1.5 {
+                still + 1
+            } else {
+                0
+            };
+        }
+        assert_eq!(still, 100, "the trolley never stopped");
+        assert!(
+            max_m <= 2.8,
+            "the trolley reached {max_m} m: the clearance edge is 2.8 m"
+        );
+        eprintln!("joystick at 1 m/s towards the press: stopped at {max_m:.3} m (edge 2.8 m)");
+        // Backing off is followed at once.
+        r.write_f32("trolley.manual_speed", -1.0).await;
+        r.ticks(20).await;
+        assert!(
+            r.refs[TROLLEY] < 0.0,
+            "not following the joystick away from the press"
+        );
+    });
+}

@@ -15,6 +15,18 @@ pub struct AxisInfo {
     pub position_min_m: f64,
     pub position_max_m: f64,
     pub v_max_mps: f64,
+    /// `[[destinations]]` with a coordinate on this axis: (coordinate m, name).
+    pub destinations: Vec<(f64, String)>,
+}
+
+impl AxisInfo {
+    /// The name of the destination at `target_m` on this axis (within 0.5 mm).
+    fn destination_at(&self, target_m: f64) -> Option<&str> {
+        self.destinations
+            .iter()
+            .find(|(x, _)| (x - target_m).abs() <= 5e-4)
+            .map(|(_, n)| n.as_str())
+    }
 }
 
 #[derive(Serialize)]
@@ -47,6 +59,8 @@ struct AxisStatus<'a> {
     stage_name: &'static str,
     position_m: Option<f64>,
     target_m: Option<f64>,
+    /// The `[[destinations]]` name of `target_m` on this axis, if any.
+    destination: Option<&'a str>,
     remaining_m: Option<f64>,
     speed_ref_mps: Option<f64>,
     sway_deg: Option<f64>,
@@ -133,6 +147,7 @@ pub fn status_json(
                     stage_name: stage_name(v.stage),
                     position_m: num(v.position_m),
                     target_m: num(a.target_m),
+                    destination: num(a.target_m).and_then(|t| info.destination_at(t)),
                     remaining_m: num(v.remaining_m),
                     speed_ref_mps: num(v.speed_ref_mps),
                     sway_deg: num(v.sway_deg),

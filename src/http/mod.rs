@@ -168,6 +168,15 @@ pub fn console(cfg: &Config, stats: Arc<ServerStats>) -> (Console, Publisher) {
                 position_min_m: a.position_min_m,
                 position_max_m: a.position_max_m,
                 v_max_mps: a.planner.v_max_mps(),
+                destinations: {
+                    let i = cfg.axes.iter().position(|x| x.name == a.name).unwrap_or(0);
+                    cfg.destinations
+                        .iter()
+                        .filter_map(|d| {
+                            Some((d.coordinates_m.get(i).copied().flatten()?, d.name.clone()))
+                        })
+                        .collect()
+                },
             })
             .collect(),
         names: cfg.axes.iter().map(|a| a.name.clone()).collect(),
