@@ -19,24 +19,7 @@ const BIN: crane_testkit::Bin = crane_testkit::bin!();
 
 /// The issue's zone (bridge 10–14 m × trolley 3–6 m, clearance 0.2 m) and
 /// destinations around it.
-const ZONED: &str = r#"
-[[destinations]]
-id = 1
-name = "far corner"
-bridge = 19.0
-trolley = 8.0
-
-[[destinations]]
-id = 2
-name = "press bridge line"
-bridge = 12.0
-
-[[zones]]
-name = "press"
-bridge = [10.0, 14.0]
-trolley = [3.0, 6.0]
-clearance_m = 0.2
-"#;
+use crane_core::test_support::PRESS_TOML as ZONED;
 
 /// Whether the load at `at` (bridge, trolley) is inside the zone grown by its clearance.
 fn in_press(at: [f32; 2]) -> bool {

@@ -213,3 +213,31 @@ pub trait SimulatedTime {
         false
     }
 }
+
+/// Issue 24's press as config TOML: zone "press" (bridge 10–14 m × trolley
+/// 3–6 m, clearance 0.2 m); destination 1 "far corner" (19, 8) across it,
+/// 2 "press bridge line" (bridge 12 only: inside with the trolley in its
+/// span), 3 "bay 3" (trolley 2 only).
+pub const PRESS_TOML: &str = r#"
+[[destinations]]
+id = 1
+name = "far corner"
+bridge = 19.0
+trolley = 8.0
+
+[[destinations]]
+id = 2
+name = "press bridge line"
+bridge = 12.0
+
+[[destinations]]
+id = 3
+name = "bay 3"
+trolley = 2.0
+
+[[zones]]
+name = "press"
+bridge = [10.0, 14.0]
+trolley = [3.0, 6.0]
+clearance_m = 0.2
+"#;

@@ -119,25 +119,8 @@ fn destination(
     let id = id(p, key, t.get("id"), true);
     let name = name(p, key, t.get("name"));
     let mut coordinates_m = vec![None; axes.len()];
-    for (k, v) in t
-        .iter()
-        .filter(|(k, _)| !matches!(k.as_str(), "id" | "name"))
-    {
-        let Some(i) = axes.iter().position(|a| a.name == *k) else {
-            p.push(
-                format!("{key}.{k}"),
-                format!("is neither id, name nor an axis (axes: {axis_list})"),
-            );
-            continue;
-        };
-        let k = format!("{key}.{k}");
-        let x = match v {
-            RawValue::Int(n) => Some(*n as f64),
-            RawValue::Float(f) => Some(*f),
-            RawValue::Text(s) => s.trim().parse::<f64>().ok(),
-            _ => None,
-        };
-        match x {
+    for (i, k, v) in axis_keys(p, key, t, &["id", "name"], axes, axis_list) {
+        match number(v) {
             Some(x) if x.is_finite() => {
                 if let Some((lo, hi)) = axes[i].limits_m {
                     if !(lo..=hi).contains(&x) {
@@ -199,18 +182,7 @@ fn zone(
         }
     };
     let mut ranges_m = vec![None; axes.len()];
-    for (k, v) in t
-        .iter()
-        .filter(|(k, _)| !matches!(k.as_str(), "id" | "name" | "clearance_m"))
-    {
-        let Some(i) = axes.iter().position(|a| a.name == *k) else {
-            p.push(
-                format!("{key}.{k}"),
-                format!("is neither id, name, clearance_m nor an axis (axes: {axis_list})"),
-            );
-            continue;
-        };
-        let k = format!("{key}.{k}");
+    for (i, k, v) in axis_keys(p, key, t, &["id", "name", "clearance_m"], axes, axis_list) {
         let pair = match v {
             RawValue::List(l) => l.iter().map(list_number).collect::<Option<Vec<f64>>>(),
             _ => None,
@@ -250,6 +222,32 @@ fn zone(
         }),
         _ => None,
     }
+}
+
+/// The entries of `t` that are not `known`: each an axis (its index, its
+/// dotted key, its value), or a problem naming what the key could be.
+fn axis_keys<'t>(
+    p: &mut Problems,
+    key: &str,
+    t: &'t RawTable,
+    known: &[&str],
+    axes: &[AxisLimits],
+    axis_list: &str,
+) -> Vec<(usize, String, &'t RawValue)> {
+    let mut out = Vec::new();
+    for (k, v) in t.iter().filter(|(k, _)| !known.contains(&k.as_str())) {
+        match axes.iter().position(|a| a.name == *k) {
+            Some(i) => out.push((i, format!("{key}.{k}"), v)),
+            None => p.push(
+                format!("{key}.{k}"),
+                format!(
+                    "is neither {} nor an axis (axes: {axis_list})",
+                    known.join(", ")
+                ),
+            ),
+        }
+    }
+    out
 }
 
 /// `id`: 1..=65535; `Some(None)` when optional and absent, `None` on a problem.

@@ -166,7 +166,14 @@ impl Router {
                 let from_m = input.position_m;
                 let (to_m, commanded) = match group.iter().find(|(g, _)| *g == i) {
                     Some(&(_, t)) => (t, true),
-                    None => (axis.path_end_m().unwrap_or(from_m), false),
+                    // Fixed: the rest of a move under way, where a joystick
+                    // would stop, or where it stands.
+                    None => (
+                        axis.path_end_m()
+                            .or(axis.manual_stop_m(from_m))
+                            .unwrap_or(from_m),
+                        false,
+                    ),
                 };
                 AxisPath {
                     from_m,
@@ -286,7 +293,10 @@ impl Router {
                     .iter()
                     .zip(inputs)
                     .map(|(a, x)| {
-                        let end = a.path_end_m().unwrap_or(x.position_m);
+                        let end = a
+                            .path_end_m()
+                            .or(a.manual_stop_m(x.position_m))
+                            .unwrap_or(x.position_m);
                         (x.position_m.min(end), x.position_m.max(end))
                     })
                     .collect();

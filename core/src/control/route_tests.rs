@@ -5,29 +5,7 @@ use crate::contract::{command, CommandResult, Stage};
 use crate::control::cycle::{ControlCycle, Diagnostics};
 use crate::registers::{AxisInputs, PlcInputs};
 
-const ZONED: &str = r#"
-[[destinations]]
-id = 1
-name = "far corner"
-bridge = 19.0
-trolley = 8.0
-
-[[destinations]]
-id = 2
-name = "in the press"
-bridge = 12.0
-
-[[destinations]]
-id = 3
-name = "bay 3"
-trolley = 2.0
-
-[[zones]]
-name = "press"
-bridge = [10.0, 14.0]
-trolley = [3.0, 6.0]
-clearance_m = 0.2
-"#;
+use crate::test_support::PRESS_TOML as ZONED;
 
 struct Rig {
     cycle: ControlCycle,
