@@ -300,6 +300,7 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     let mut progress = Progress::new(!args.quiet);
     let mut opts = run_options(connect, &args.link)?;
+    let zones_plot = zones.clone();
     opts.zones = zones;
     let (mut report, trace, back) =
         run_scenario(layout, &scenario, opts, daemon.take(), &mut progress)?;
@@ -313,7 +314,9 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     if let Some(dir) = &args.plot {
-        let files = plot::write_plots(&trace, dir, &format!("crane-sim: {}", scenario.name))?;
+        let title = format!("crane-sim: {}", scenario.name);
+        let mut files = plot::write_plots(&trace, dir, &title)?;
+        files.extend(plot::write_path_plot(&trace, &zones_plot, dir, &title)?);
         if !args.quiet {
             for f in files {
                 eprintln!("wrote {}", f.display());

@@ -20,8 +20,10 @@ use crate::trace::{Trace, TraceRow};
 
 mod marks;
 pub(crate) mod panel;
+mod path;
 use marks::{marks, segments};
 use panel::{draw_panel, draw_strip, Panel, Series};
+pub use path::write_path_plot;
 
 pub(crate) const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1200, 1000);

@@ -104,7 +104,16 @@ fn unknown_commands_are_refused_with_6_and_never_move() {
         let (result, stage, fault) = r.command(TROLLEY, 4, 10.0).await;
         assert_eq!((result, stage, fault), (0, 0, 0), "command 4 at standstill");
         r.assert_still(10, "command 4").await;
-        for cmd in [5u16, 6, 0x00FF, 0x8000, 65535] {
+        // 6 is "move to destination" (issue 24): with no destinations
+        // configured every id is unknown, result 10, nothing latched or moved.
+        let (result, stage, fault) = r.command(TROLLEY, 6, 10.0).await;
+        assert_eq!(
+            (result, stage, fault),
+            (10, 0, 0),
+            "command 6 without destinations"
+        );
+        r.assert_still(10, "command 6").await;
+        for cmd in [5u16, 0x00FF, 0x8000, 65535] {
             let what = format!("command {cmd}");
             let (result, stage, fault) = r.command(TROLLEY, cmd, 10.0).await;
             assert_eq!((result, stage, fault), (6, 8, 6), "{what}");
