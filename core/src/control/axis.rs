@@ -82,7 +82,7 @@ pub struct AxisIn {
     pub destination: u16,
     /// What the router decided for a command 1 or 6 taken this cycle
     /// ([`super::route`]); not a register.
-    pub route: super::route::Route,
+    pub route: super::routed::Route,
 }
 
 /// What all axes share this cycle.

@@ -1,7 +1,8 @@
 //! One control cycle over every axis: snapshot in, all outputs out. Pure.
 
 use super::axis::{AxisController, AxisIn, AxisOut, Event, Shared};
-use super::route::{Route, Router};
+use super::route::Router;
+use super::routed::Route;
 use super::watchdog::{HeartbeatWatchdog, PlcLink};
 use crate::config::Config;
 use crate::planner::learn::{LearnError, LearnedState};

@@ -10,6 +10,7 @@ pub mod cycle;
 pub mod fault;
 pub mod motion;
 pub mod route;
+pub mod routed;
 pub mod stopping;
 pub mod supervision;
 pub mod watchdog;

@@ -22,25 +22,11 @@
 //! largest acceleration of the axes involved and the rope length of the moment.
 
 use super::axis::{AxisController, AxisIn, Shared};
+pub use super::routed::Route;
 use crate::config::Config;
 use crate::contract::{command, CommandResult};
 use crate::planner::sway_period_s;
 use crate::zones::{self, sway_offset_bound_m, AxisPath, Destination, Gate, Start, Zone};
-
-/// What the router decided for an axis's command this cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub enum Route {
-    /// Nothing to decide (no command 1/6 taken, or no zones and command 1):
-    /// the command as written.
-    #[default]
-    AsWritten,
-    /// Move to `target_m` now.
-    Go { target_m: f64 },
-    /// Accept a move to `target_m` and hold it until released (stage 12).
-    Hold { target_m: f64 },
-    /// Refuse with this result (9 or 10); nothing moves.
-    Refuse(CommandResult),
-}
 
 /// What the router needs of one axis's config.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -7,7 +7,7 @@
 use super::{AxisController, AxisIn, Shared};
 use crate::contract::{command, CommandResult};
 use crate::control::fault::FaultCode;
-use crate::control::route::Route;
+use crate::control::routed::Route;
 use crate::planner::SpeedController;
 
 /// Why a command was not executed.
