@@ -546,45 +546,6 @@ impl AxisController {
         }
     }
 
-    /// A move to `t` now (commands 1 and 6, and a held move released).
-    fn start_move_now(&mut self, shared: &Shared, input: &AxisIn, t: f64) -> Result<(), FaultCode> {
-        let now_s = shared.now_s;
-        self.planner
-            .start_move(MoveRequest {
-                now_s,
-                position_m: input.position_m,
-                target_m: t,
-                rope_length_m: shared.rope_length_m,
-            })
-            .map_err(|_| FaultCode::NotAllowed)?;
-        self.target_m = Some(t);
-        let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
-        Ok(())
-    }
-
-    /// What a move and a guided commissioning (command 7) both need to start:
-    /// at standstill in positioning mode without a fault, moves accepted, the
-    /// PLC link alive, the rope length and the position good.
-    fn may_start_motion(&self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
-        if self.fault.is_some()
-            || self.is_moving()
-            || !shared.accept_moves
-            || self.mode != Mode::Positioning
-        {
-            return Err(FaultCode::NotAllowed);
-        }
-        if !shared.plc_alive {
-            return Err(FaultCode::HeartbeatLost);
-        }
-        if !shared.rope_ok {
-            return Err(FaultCode::RopeLength);
-        }
-        if !self.supervisor.in_range(input.position_m) {
-            return Err(FaultCode::PositionStale);
-        }
-        Ok(())
-    }
-
     fn reset(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
         let Some(fault) = self.fault else {
             return Ok(());

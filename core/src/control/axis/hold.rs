@@ -2,9 +2,10 @@
 //! go now, be held (stage 12) until another axis has taken the load past a
 //! protected zone, or be refused with a result that is no fault (9, 10).
 //! A held move counts as moving: a new move is refused with 6, command 2
-//! drops it (stage 0 at once: nothing was moving), a fault drops it.
+//! drops it (stage 0 at once: nothing was moving), a fault drops it. Also
+//! what every start needs (`may_start_motion`, `start_move_now`).
 
-use super::{AxisController, AxisIn, Shared};
+use super::{AxisController, AxisIn, Mode, MoveRequest, Shared};
 use crate::contract::{command, CommandResult};
 use crate::control::fault::FaultCode;
 use crate::control::routed::Route;
@@ -108,5 +109,53 @@ impl AxisController {
             return Ok(());
         }
         Ok(self.start_move_now(shared, input, t)?)
+    }
+
+    /// A move to `t` now (commands 1 and 6, and a held move released).
+    pub(super) fn start_move_now(
+        &mut self,
+        shared: &Shared,
+        input: &AxisIn,
+        t: f64,
+    ) -> Result<(), FaultCode> {
+        let now_s = shared.now_s;
+        self.planner
+            .start_move(MoveRequest {
+                now_s,
+                position_m: input.position_m,
+                target_m: t,
+                rope_length_m: shared.rope_length_m,
+            })
+            .map_err(|_| FaultCode::NotAllowed)?;
+        self.target_m = Some(t);
+        let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
+        Ok(())
+    }
+
+    /// What a move and a guided commissioning (command 7) both need to start:
+    /// at standstill in positioning mode without a fault, moves accepted, the
+    /// PLC link alive, the rope length and the position good.
+    pub(super) fn may_start_motion(
+        &self,
+        shared: &Shared,
+        input: &AxisIn,
+    ) -> Result<(), FaultCode> {
+        if self.fault.is_some()
+            || self.is_moving()
+            || !shared.accept_moves
+            || self.mode != Mode::Positioning
+        {
+            return Err(FaultCode::NotAllowed);
+        }
+        if !shared.plc_alive {
+            return Err(FaultCode::HeartbeatLost);
+        }
+        if !shared.rope_ok {
+            return Err(FaultCode::RopeLength);
+        }
+        if !self.supervisor.in_range(input.position_m) {
+            return Err(FaultCode::PositionStale);
+        }
+        Ok(())
     }
 }
