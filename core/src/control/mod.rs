@@ -9,6 +9,8 @@ pub mod axis;
 pub mod cycle;
 pub mod fault;
 pub mod motion;
+pub mod route;
+pub mod routed;
 pub mod stopping;
 pub mod supervision;
 pub mod watchdog;
