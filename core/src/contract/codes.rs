@@ -125,7 +125,7 @@ code_enum! {
         PositionImplausible = 2 => FaultInfo {
             name: "position implausible",
             meaning: "position implausible",
-            raised_when: "while moving, the position jumps more than 1.5·v_max·(Δt + max(2 control cycles, 0.1 s)) + `position_noise_m`, Δt measured from the cycle before the previous value was first seen (the slack absorbs the jitter of the laser value's age: MB_CLIENT requests take several PLC cycles; decimetre-to-metre jumps still trip it)",
+            raised_when: "while moving, the position jumps more than 1.5·v_max·(Δt + max(2 control cycles, 0.1 s)) + `position_noise_m`, Δt measured from the cycle before the previous value was first seen (the slack absorbs the jitter of the laser value's age: MB_CLIENT requests take several PLC cycles; decimetre-to-metre jumps still trip it); after a stall of the daemon's own cycle (cycles more than 50 ms apart) Δt is measured from before the stall for as long again, so a write that was in flight during the stall and lands after it does not look like a jump",
             crane_does: "ramp to 0, hold",
             to_clear: "position plausible again (in range), command 3",
         };
