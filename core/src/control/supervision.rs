@@ -48,6 +48,9 @@ pub struct PositionSupervisor {
     /// two look a stall's travel apart within one cycle (seen in the soak: fault 2 on
     /// both axes after a 300 ms SIGSTOP on a loaded machine).
     stall: Option<(f64, f64)>,
+    /// Whether the previous `check` was of a commanded axis (a gap after
+    /// standstill is no stall).
+    last_active: bool,
     /// Since when the reference has been above the moving threshold.
     commanded_since_s: Option<f64>,
 }
@@ -72,6 +75,7 @@ impl PositionSupervisor {
             last_change: None,
             last_check_s: None,
             stall: None,
+            last_active: false,
             commanded_since_s: None,
         }
     }
@@ -102,20 +106,23 @@ impl PositionSupervisor {
         speed_ref_mps: f64,
         active: bool,
     ) -> Result<(), Fault> {
-        let mut window_start_s = self.last_check_s.unwrap_or(now_s);
+        let window_start_s = self.last_check_s.unwrap_or(now_s);
         self.last_check_s = Some(now_s);
-        // For as long again as the stall lasted, values are measured from before it.
+        let was_active = std::mem::replace(&mut self.last_active, active);
+        // Two checks of a commanded axis further apart than a stall: for as long
+        // again, a jump is measured from before it.
         let gap_s = now_s - window_start_s;
-        if gap_s > STALL_MIN_S {
+        if active && was_active && gap_s > STALL_MIN_S {
             self.stall = Some((window_start_s, now_s + gap_s));
         }
-        match self.stall {
-            Some((before_s, until_s)) if now_s <= until_s => {
-                window_start_s = window_start_s.min(before_s);
+        let stall_from_s = match self.stall {
+            Some((before_s, until_s)) if active && now_s <= until_s => Some(before_s),
+            Some(_) => {
+                self.stall = None;
+                None
             }
-            Some(_) => self.stall = None,
-            None => {}
-        }
+            None => None,
+        };
         if !active {
             self.commanded_since_s = None;
             self.last_change = position_m
@@ -137,7 +144,8 @@ impl PositionSupervisor {
         match self.last_change {
             None => self.last_change = Some((window_start_s, position_m)),
             Some((t_prev, p_prev)) if position_m != p_prev => {
-                let dt_s = (now_s - t_prev).max(0.0);
+                let from_s = stall_from_s.map_or(t_prev, |b| t_prev.min(b));
+                let dt_s = (now_s - from_s).max(0.0);
                 let limit_m = self.v_plausible_mps * (dt_s + self.sample_slack_s) + self.noise_m;
                 if (position_m - p_prev).abs() > limit_m {
                     return Err(Fault {
@@ -235,6 +243,20 @@ mod tests {
             s.check(t, 5.0 + t, 1.0, true).unwrap();
         }
         assert!(s.check(0.81, 6.3, 1.0, true).is_err());
+    }
+
+    #[test]
+    fn a_gap_at_standstill_is_no_stall() {
+        let mut s = sup();
+        s.check(0.0, 5.0, 1.0, true).unwrap();
+        s.check(0.5, 5.0, 0.0, false).unwrap();
+        // Commanded again 2 s later, the PLC writing every other cycle: a value
+        // seen twice is not frozen since before the gap (fault 3).
+        for i in 0..300 {
+            let t = 2.5 + f64::from(i) * 0.01;
+            let p = 5.0 + 0.5 * 0.02 * f64::from(i / 2);
+            assert_eq!(s.check(t, p, 1.0, true), Ok(()), "{t}");
+        }
     }
 
     #[test]
