@@ -308,6 +308,8 @@ mod tests {
                         command_seq: 3 + i as u16,
                         mode: 1,
                         manual_speed_mps: -0.5 * i as f32,
+                        sway_sensor_m: 0.01 * i as f32,
+                        sway_sensor_seq: 7 + i as u16,
                         position_stamp_s: None,
                     })
                     .collect(),

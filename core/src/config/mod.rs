@@ -21,6 +21,7 @@ mod error;
 mod fault_decel;
 mod load;
 pub mod raw;
+mod sway_sensor;
 mod tls;
 mod types;
 mod validate;
@@ -220,7 +221,11 @@ pub struct AxisConfig {
     /// planner's own ramp at the rope length of the moment
     /// ([`crate::control::stopping::fault_decel_mps2`]).
     pub fault_decel_mps2: Option<f64>,
+    /// The sway sensor and the start refusal ([`SwayConfig`]).
+    pub sway: SwayConfig,
 }
+
+pub use sway_sensor::{SwayConfig, MAX_START_SWAY_MAX_DEG, SWAY_SENSOR_LATENCY_MAX_S};
 
 impl Default for Config {
     /// The embedded default configuration (`default.toml`).

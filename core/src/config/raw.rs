@@ -201,6 +201,28 @@ pub struct RawAxis {
     /// own ramp at the rope length of the moment).
     #[serde(default)]
     pub fault_decel_mps2: Option<f64>,
+    /// The PLC writes a sway sensor's samples (`<axis>.sway_sensor`, `_seq`).
+    #[serde(default)]
+    pub sway_sensor: bool,
+    /// Age of a sensor sample when the PLC writes it, s.
+    #[serde(default = "default_sway_sensor_latency_s")]
+    pub sway_sensor_latency_s: f64,
+    /// The sample counter unchanged this long: the sensor is lost, ms.
+    #[serde(default = "default_sway_sensor_timeout_ms")]
+    pub sway_sensor_timeout_ms: i64,
+    /// A move is refused (8) above this sway, degrees.
+    #[serde(default = "default_max_start_sway_deg")]
+    pub max_start_sway_deg: f64,
+}
+
+fn default_sway_sensor_latency_s() -> f64 {
+    0.06
+}
+fn default_sway_sensor_timeout_ms() -> i64 {
+    200
+}
+fn default_max_start_sway_deg() -> f64 {
+    5.0
 }
 
 fn default_true() -> bool {

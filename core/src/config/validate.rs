@@ -416,8 +416,9 @@ fn validate_axis(
     if let Some(d) = a.fault_decel_mps2 {
         super::fault_decel::validate(p, &k("fault_decel_mps2"), d, &settings, shortest_rope_m);
     }
-    match (table, limits, frozen, profile) {
-        (Some(table), Some((lo, hi)), Some(f), Some(_)) if p.0.len() == before => {
+    let sway = super::sway_sensor::validate(p, &k, a, cycle_ms);
+    match (table, limits, frozen, profile, sway) {
+        (Some(table), Some((lo, hi)), Some(f), Some(_), Some(sway)) if p.0.len() == before => {
             match PlannerParams::new(settings, table) {
                 Ok(planner) => Some(AxisConfig {
                     name: name.to_string(),
@@ -427,6 +428,7 @@ fn validate_axis(
                     position_noise_m: a.position_noise_m,
                     position_frozen_timeout: Duration::from_millis(f),
                     fault_decel_mps2: a.fault_decel_mps2,
+                    sway,
                 }),
                 // Not reached: every rule `new` checks was reported above.
                 Err(e) => {

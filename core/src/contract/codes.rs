@@ -82,9 +82,12 @@ code_enum! {
         Reset = 3 => "reset fault", "clears a latched fault at standstill once its cause is gone; refused with the fault code otherwise; without a fault accepted and does nothing";
         /// Forget what was learned about this axis (at standstill only).
         Forget = 4 => "forget what was learned", "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving";
+        /// Sway damping at standstill: the trolley moves under the load until the
+        /// sway rests, then returns sway-free to where it was (needs the sway sensor).
+        DampSway = 5 => "damp sway", "at standstill in positioning mode with a valid sway sensor (`sway_source` = 1): move under the load until its sway rests (stage 10), then return sway-free to the position held before (stage 6); refused with 6 otherwise; command 2 or a fault ends it sway-free";
         /// Guided commissioning (docs/PLC.md, "Commissioning"): the daemon runs the
-        /// direction check, the delay runs and the brake runs on this axis. 5 and 6 are
-        /// reserved (sway damping, destinations).
+        /// direction check, the delay runs and the brake runs on this axis. 6 is
+        /// reserved (destinations).
         Commission = 7 => "guided commissioning", "at standstill in positioning mode, no fault, heartbeat alive: run the direction check, delay runs and brake runs inside `position_limits` (stage 11) and write the measured config snippet; refused like a move (1, 3, 5, 6), or 12 when the axis has no room; command 2 or any fault aborts it with a ramp to 0";
     }
     /// Short name as in the register map.
@@ -102,6 +105,7 @@ pub mod command {
     pub const RESET: u16 = Command::Reset.code();
     pub const FORGET: u16 = Command::Forget.code();
     pub const COMMISSION: u16 = Command::Commission.code();
+    pub const DAMP_SWAY: u16 = Command::DampSway.code();
 }
 
 code_enum! {
@@ -156,9 +160,18 @@ code_enum! {
             crane_does: "nothing changes (a moving axis keeps moving)",
             to_clear: "command 3 at standstill",
         };
+        /// The load swings more than `max_start_sway_deg` when a move is commanded:
+        /// not started (an automatic start is refused, as Siemens' E62 does).
+        SwayTooLarge = 8 => FaultInfo {
+            name: "sway too large to start",
+            meaning: "sway above `max_start_sway_deg`: the move was not started",
+            raised_when: "command 1 while the sway amplitude (`sway` as fused or modelled: the swing's phase-plane radius) is above `max_start_sway_deg`; fault_value = that amplitude in degrees",
+            crane_does: "nothing moves (refused; latched at standstill)",
+            to_clear: "command 3 (always accepted: only damping removes the cause), then command 5 or wait for the sway to fall",
+        };
         /// The laser moves against the speed reference (a drive or laser wired with
         /// the wrong sign) or faster than the reference allows (setpoint scaling,
-        /// a runaway drive). 7–10 are command results, not faults.
+        /// a runaway drive). 7 is a command result, not a fault; 9 and 10 are reserved.
         MotionAgainstReference = 11 => FaultInfo {
             name: "motion against reference",
             meaning: "the axis moves against its speed reference or faster than it allows",
@@ -167,8 +180,8 @@ code_enum! {
             to_clear: "at standstill, command 3; fix the drive's or the laser's sign (or the setpoint scaling) first",
         };
         /// Guided commissioning failed (`fault_value` = the reason,
-        /// [`crate::commission::Failure`]). 7–11 are taken (7 a result, 8–10 reserved,
-        /// 11 direction).
+        /// [`crate::commission::Failure`]). 7–11 are taken (7 a result, 8 the sway refusal,
+        /// 9–10 reserved, 11 direction).
         CommissioningFailed = 12 => FaultInfo {
             name: "commissioning failed",
             meaning: "guided commissioning failed",
@@ -258,7 +271,9 @@ code_enum! {
         Faulted = 8 => "faulted", ("a fault latched: the reference ramps to 0 (never a step) and holds 0", "forward `speed_ref` until it is 0; read `fault` and `fault_value`; fix the cause; send command 3 at standstill");
         /// Manual mode: following `<axis>.manual_speed` (moving or at rest).
         Manual = 9 => "manual", ("manual mode (`mode` = 1): `speed_ref` follows `manual_speed`, shaped sway-free, within `v_max` and the soft limits; 0 when the joystick rests (a stop after command 2 or a fault shows 7 or 8)", "forward `speed_ref` every cycle; write `manual_speed` from the joystick");
-        /// Guided commissioning (command 7) runs. 10 is reserved (sway damping).
+        /// Sway damping at standstill (command 5) runs.
+        Damping = 10 => "damping", ("sway damping (command 5): the trolley moves under the load until its sway rests, then returns sway-free to where it was; then stage 6", "forward `speed_ref` every cycle; keep the sway sensor and the laser going; command 2 ends it");
+        /// Guided commissioning (command 7) runs.
         Commissioning = 11 => "commissioning", ("guided commissioning (command 7): the daemon's test runs, ramped at a0, inside `position_limits`; progress on the console (`/api/commission/<axis>`)", "forward `speed_ref` every cycle; keep the heartbeat and the laser going; command 2 aborts");
     }
     /// Name as in the register map, the console and crane-sim.
@@ -278,6 +293,7 @@ impl Stage {
                 | Stage::Creep
                 | Stage::Brake
                 | Stage::Stopping
+                | Stage::Damping
                 | Stage::Commissioning
         )
     }
@@ -292,6 +308,23 @@ code_enum! {
         Positioning = 0 => "positioning";
         /// Assisted anti-sway manual mode: follows `manual_speed`.
         Manual = 1 => "manual (assisted anti-sway)";
+    }
+    /// Short name as in the register map.
+    name -> &'static str;
+}
+
+code_enum! {
+    /// `<axis>.sway_source`: where `<axis>.sway` comes from.
+    #[derive(Default)]
+    pub enum SwaySource {
+        /// No sway sensor configured: the planner's model alone.
+        #[default]
+        Model = 0 => "model only";
+        /// The sensor's samples correct the model (an observer).
+        Fused = 1 => "sensor fused";
+        /// The sensor is configured but lost (no new sample within
+        /// `sway_sensor_timeout_ms`, NaN, or implausible jumps): the model goes on.
+        Lost = 2 => "sensor lost (model only)";
     }
     /// Short name as in the register map.
     name -> &'static str;
@@ -354,18 +387,23 @@ mod tests {
             assert!(FaultCode::from_code(r.code()).is_none());
         }
         for (i, s) in Stage::ALL.into_iter().enumerate() {
-            // 0–9 in order, then 11 (10 is reserved).
-            assert_eq!(usize::from(s.code()), if i < 10 { i } else { i + 1 });
+            // 0–11 in order.
+            assert_eq!(usize::from(s.code()), i);
             assert_eq!(Stage::from_code(s.code()), Some(s));
         }
         for (i, b) in StatusBit::ALL.into_iter().enumerate() {
             assert_eq!(usize::from(b.bit()), i);
         }
-        assert_eq!(Command::from_code(5), None);
+        assert_eq!(Command::from_code(5), Some(Command::DampSway));
+        assert_eq!(Command::from_code(6), None);
         assert_eq!(FaultCode::from_code(0), None);
-        assert_eq!(CommandResult::from_code(8), None);
+        assert_eq!(
+            CommandResult::from_code(8),
+            Some(CommandResult::Refused(FaultCode::SwayTooLarge))
+        );
+        assert_eq!(CommandResult::from_code(9), None);
         assert_eq!(Stage::from_code(9), Some(Stage::Manual));
-        assert_eq!(Stage::from_code(10), None);
+        assert_eq!(Stage::from_code(10), Some(Stage::Damping));
         assert_eq!(Stage::from_code(11), Some(Stage::Commissioning));
         assert_eq!(Command::from_code(7), Some(Command::Commission));
         assert_eq!(

@@ -10,7 +10,7 @@
 //! views' unit test fails until every field has them), then regenerate the
 //! docs (`UPDATE_DOCS=1 cargo test --test docs_register_table`).
 
-use super::codes::{Command, CommandResult, FaultCode, Mode, Stage, StatusBit};
+use super::codes::{Command, CommandResult, FaultCode, Mode, Stage, StatusBit, SwaySource};
 
 /// Wire type of a field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -88,6 +88,9 @@ pub enum FieldId {
     LearnedMoves,
     Mode,
     ManualSpeed,
+    SwaySensor,
+    SwaySensorSeq,
+    SwaySource,
 }
 
 /// A field's description: plain text, or text built from the contract codes
@@ -229,7 +232,28 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::ManualSpeed, "manual_speed", F32, Plc, "m/s", Text("the operator's speed request (joystick) in manual mode; signed: + towards larger positions")),
         ],
     },
+    // Sway sensor (issue 22), appended after every other field: a PLC block, then
+    // a controller block.
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::SwaySensor, "sway_sensor", F32, Plc, "m", Text("sway sensor: the load's horizontal offset from the point below the trolley along the axis (+ towards larger positions); NaN = no valid reading")),
+            f(FieldId::SwaySensorSeq, "sway_sensor_seq", U16, Plc, "", Text("changes with every new sway sensor sample")),
+        ],
+    },
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::SwaySource, "sway_source", U16, Controller, "", Codes(sway_source_doc)),
+        ],
+    },
 ];
+
+fn sway_source_doc() -> String {
+    joined(&SwaySource::ALL, " / ", |s| {
+        format!("{} {}", s.code(), s.name())
+    })
+}
 
 /// `entry` of each of `items`, joined by `sep`: a code listing in a field's doc.
 fn joined<T: Copy>(items: &[T], sep: &str, entry: impl Fn(T) -> String) -> String {
@@ -342,9 +366,9 @@ mod tests {
 
     #[test]
     fn the_default_blocks_have_the_documented_sizes() {
-        // 0–14 PLC block, 15–57 controller block and 58–63 manual PLC block for two
-        // axes (docs/PLC.md).
-        assert_eq!(words(2, Access::Plc), 15 + 6);
-        assert_eq!(words(2, Access::Controller), 43);
+        // 0–14 PLC block, 15–57 controller block, 58–63 manual PLC block, 64–69
+        // sway sensor PLC block and 70–71 sway source for two axes (docs/PLC.md).
+        assert_eq!(words(2, Access::Plc), 15 + 6 + 6);
+        assert_eq!(words(2, Access::Controller), 43 + 2);
     }
 }

@@ -236,7 +236,7 @@ mod tests {
         assert_eq!(default["controller.heartbeat"], 15);
         for (field, to) in [
             ("trolley.position", 100),
-            ("plc.heartbeat", 64),
+            ("plc.heartbeat", 72),
             ("bridge.speed_ref", 1000),
         ] {
             let moved = by_name(&layout(&axes(), 0, &explicit(&[(field, to)])).unwrap());
@@ -316,9 +316,10 @@ mod tests {
             ("trolley.manual_speed", 4),
         ]);
         let fields = layout(&axes(), 6, &ex).unwrap();
+        // The sway sensor's registers (appended later) are placed on their own.
         let mut plc: Vec<u32> = fields
             .iter()
-            .filter(|f| f.access == Access::Plc)
+            .filter(|f| f.access == Access::Plc && !f.name.contains(".sway_sensor"))
             .flat_map(|f| f.range())
             .collect();
         plc.sort_unstable();

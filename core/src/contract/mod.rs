@@ -12,6 +12,7 @@ pub mod layout;
 
 pub use codes::{
     command, status, Command, CommandResult, FaultCode, FaultInfo, Mode, Stage, StatusBit,
+    SwaySource,
 };
 pub use fields::{
     for_each_field, Access, Block, Doc, FieldId, FieldSpec, FieldType, Scope, BLOCKS,

@@ -40,12 +40,16 @@ use super::motion::MotionCheck;
 use super::stopping::FaultRamp;
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
-use crate::contract::CommandResult;
+use crate::contract::{CommandResult, SwaySource};
+use crate::planner::estimate::SwayObserver;
+use crate::planner::estimate::SwaySource as Seen;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
+use crate::planner::sway::StartSway;
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
 mod commission;
+mod damping;
 mod guard;
 mod manual;
 pub use crate::contract::Mode;
@@ -76,6 +80,9 @@ pub struct AxisIn {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (signed; used in manual mode).
     pub manual_speed_mps: f64,
+    /// `<axis>.sway_sensor`, m (NaN: no valid reading) and its sample counter.
+    pub sway_sensor_m: f64,
+    pub sway_sensor_seq: u16,
 }
 
 /// What all axes share this cycle.
@@ -112,6 +119,8 @@ pub struct AxisOut {
     /// Measured / commanded speed in use.
     pub learned_speed_ratio: f64,
     pub learned_moves: u16,
+    /// Where `sway_deg` comes from.
+    pub sway_source: SwaySource,
 }
 
 /// A change worth one log line (the shell logs these; nothing per cycle).
@@ -174,6 +183,14 @@ pub struct AxisController {
     stopping: StoppingParams,
     /// Guided commissioning (command 7).
     commission: commission::CommissionSlot,
+    /// The sway estimate: the model, fused with the sway sensor when there is one.
+    sway: SwayObserver,
+    /// A move is refused (8) above this sway amplitude, rad.
+    max_start_sway_rad: f64,
+    /// Sway damping (command 5) while it runs.
+    damping: Option<damping::Damping>,
+    /// The control cycle, s.
+    cycle_s: f64,
 }
 
 impl AxisController {
@@ -233,7 +250,16 @@ impl AxisController {
                 a_max_mps2: p.a_max_mps2(),
             },
             commission: commission::CommissionSlot::new(cfg),
+            sway: SwayObserver::new(cfg.sway.sensor, initial_rope_length_m),
+            max_start_sway_rad: cfg.sway.max_start_sway_rad,
+            damping: None,
+            cycle_s,
         }
+    }
+
+    /// The sway estimate (model, or fused with the sensor).
+    pub fn sway(&self) -> &SwayObserver {
+        &self.sway
     }
 
     pub fn name(&self) -> &str {
@@ -255,6 +281,7 @@ impl AxisController {
             || self.manual_moving()
             || self.commission.is_active()
             || self.fault_ramp.is_some()
+            || self.damping_active()
     }
 
     /// What the planner has learned (to persist).
@@ -269,6 +296,7 @@ impl AxisController {
 
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
+        self.stop_damping(now_s, false);
         self.planner.stop(now_s);
         self.abort_commission(crate::commission::Failure::Stopped);
         if let Some(j) = self.joystick.as_mut() {
@@ -352,6 +380,12 @@ impl AxisController {
             out.speed_ref_mps = c.speed_ref_mps;
             out.stage = c.stage;
         }
+        if let Some((speed, stage)) = self.damping_step(shared, input, out.stage) {
+            if let Some(v) = speed {
+                out.speed_ref_mps = v;
+            }
+            out.stage = stage;
+        }
         if self.fault.is_none() && self.is_moving() {
             out.speed_ref_mps = self.supervise_motion(now_s, input, out.speed_ref_mps, events);
         } else if !self.is_moving() {
@@ -376,6 +410,16 @@ impl AxisController {
         }
         self.last_stage = out.stage;
         self.last_ref_mps = out.speed_ref_mps;
+        let (delay_s, ratio) = self.drive_seen();
+        self.sway.step(
+            now_s,
+            finite_or_zero(out.speed_ref_mps),
+            self.last_good_rope_m,
+            delay_s,
+            ratio,
+        );
+        self.sway
+            .sensor(now_s, input.sway_sensor_m, input.sway_sensor_seq);
 
         let remaining_m = if self.mode == Mode::Manual || self.commission.is_active() {
             0.0
@@ -393,11 +437,16 @@ impl AxisController {
             },
             fault: self.fault.map_or(0, |f| f.code.code()),
             remaining_m: finite_or_zero(remaining_m),
-            sway_deg: finite_or_zero(out.sway_rad.to_degrees()),
+            sway_deg: finite_or_zero(self.sway.swing().theta_rad.to_degrees()),
             fault_value: finite_or_zero(self.fault.map_or(0.0, |f| f.value)),
             learned_delay_s: finite_or_zero(self.planner.delay_in_use_s()),
             learned_speed_ratio: finite_or_zero(self.planner.speed_ratio_in_use()),
             learned_moves: self.planner.learned_moves(),
+            sway_source: match self.sway.source() {
+                Seen::Model => SwaySource::Model,
+                Seen::Fused => SwaySource::Fused,
+                Seen::Lost => SwaySource::Lost,
+            },
         }
     }
 
@@ -405,6 +454,7 @@ impl AxisController {
         if self.fault.is_none() {
             self.fault = Some(fault);
             self.planner.mark_disturbed();
+            self.stop_damping(now_s, true);
             self.planner.stop(now_s);
             if let Some(j) = self.joystick.as_mut() {
                 j.release();
@@ -465,6 +515,8 @@ impl AxisController {
                     input.target_m
                 } else if code == FaultCode::RopeLength {
                     shared.rope_length_m
+                } else if code == FaultCode::SwayTooLarge {
+                    self.sway_amplitude_rad().to_degrees()
                 } else if code == FaultCode::CommissioningFailed {
                     f64::from(crate::commission::Failure::NoRoom.code())
                 } else {
@@ -502,19 +554,36 @@ impl AxisController {
                 if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
                     return Err(FaultCode::TargetOutOfLimits);
                 }
-                self.planner
-                    .start_move(MoveRequest {
-                        now_s,
-                        position_m: input.position_m,
-                        target_m: t,
-                        rope_length_m: shared.rope_length_m,
-                    })
-                    .map_err(|_| FaultCode::NotAllowed)?;
+                if self.sway_amplitude_rad() > self.max_start_sway_rad {
+                    return Err(FaultCode::SwayTooLarge);
+                }
+                let swing = self.sway.swing();
+                let (lead_s, ratio) = self.drive_seen();
+                self.planner.set_start_sway(Some(StartSway {
+                    theta_rad: swing.theta_rad,
+                    rate_radps: swing.rate_radps,
+                    lead_s,
+                    ratio,
+                }));
+                let started = self.planner.start_move(MoveRequest {
+                    now_s,
+                    position_m: input.position_m,
+                    target_m: t,
+                    rope_length_m: shared.rope_length_m,
+                });
+                if started.is_err() {
+                    self.planner.set_start_sway(None);
+                    return Err(FaultCode::NotAllowed);
+                }
                 self.target_m = Some(t);
                 let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
                 Ok(())
             }
             command::COMMISSION => self.start_commission(shared, input),
+            command::DAMP_SWAY => {
+                self.may_start_motion(shared, input)?;
+                self.start_damping(now_s, input)
+            }
             _ => Err(FaultCode::NotAllowed),
         }
     }
@@ -555,8 +624,11 @@ impl AxisController {
             FaultCode::PositionImplausible
             | FaultCode::PositionStale
             | FaultCode::MotionAgainstReference => !self.supervisor.in_range(input.position_m),
+            // Only damping (command 5, refused while faulted) removes a sway: the
+            // refusal's latch must not block it.
             FaultCode::TargetOutOfLimits
             | FaultCode::NotAllowed
+            | FaultCode::SwayTooLarge
             | FaultCode::CommissioningFailed => false,
         };
         if cause_present {
@@ -565,6 +637,13 @@ impl AxisController {
         self.fault = None;
         self.target_m = None;
         Ok(())
+    }
+}
+
+impl AxisController {
+    /// The swing's amplitude the estimate shows now, rad.
+    fn sway_amplitude_rad(&self) -> f64 {
+        self.sway.swing().amplitude_rad(self.sway.omega_radps())
     }
 }
 

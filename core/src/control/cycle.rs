@@ -170,6 +170,8 @@ impl ControlCycle {
                     command_seq: 0,
                     mode: 0,
                     manual_speed_mps: 0.0,
+                    sway_sensor_m: f64::NAN,
+                    sway_sensor_seq: 0,
                 },
                 |a| AxisIn {
                     position_m: f64::from(a.position_m),
@@ -179,6 +181,8 @@ impl ControlCycle {
                     command_seq: a.command_seq,
                     mode: a.mode,
                     manual_speed_mps: f64::from(a.manual_speed_mps),
+                    sway_sensor_m: f64::from(a.sway_sensor_m),
+                    sway_sensor_seq: a.sway_sensor_seq,
                 },
             );
             let out = axis.step(&shared, &input, &mut self.scratch);
@@ -220,5 +224,6 @@ fn to_registers(out: &AxisOut) -> AxisOutputs {
         learned_delay_s: out.learned_delay_s as f32,
         learned_speed_ratio: out.learned_speed_ratio as f32,
         learned_moves: out.learned_moves,
+        sway_source: out.sway_source.code(),
     }
 }

@@ -33,6 +33,7 @@
 
 pub mod baseline;
 pub mod braking;
+pub mod damping;
 pub mod estimate;
 pub mod learn;
 pub mod manual;

@@ -30,6 +30,7 @@ mod brake;
 mod direct;
 mod direct_dip;
 mod direct_move;
+mod direct_start;
 mod inputs;
 mod learning;
 mod motion;
@@ -95,6 +96,8 @@ pub struct Planner {
     laser: LaserInput,
     rope: RopeState,
     sway: SwayModel,
+    /// The swing the next move starts from ([`Planner::set_start_sway`]).
+    start_sway: Option<crate::planner::sway::StartSway>,
 }
 
 impl Planner {
@@ -112,6 +115,7 @@ impl Planner {
             laser: LaserInput::default(),
             rope: RopeState::at(rope),
             sway: SwayModel::default(),
+            start_sway: None,
         }
     }
     pub fn params(&self) -> &PlannerParams {
@@ -362,6 +366,8 @@ impl SpeedController for Planner {
             self.motion.stage = Stage::Accelerate;
             self.motion.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
         }
+        // Only the move it was handed over for starts from it.
+        self.start_sway = None;
         Ok(())
     }
 

@@ -58,6 +58,22 @@ impl SwayModel {
     }
 }
 
+/// The swing the load has when a move is commanded, as the axis's sway estimate
+/// ([`crate::planner::estimate::SwayObserver`]) knows it, for the move to cancel
+/// while it accelerates (`online::direct_start`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartSway {
+    /// Sway angle and rate at the command's `now_s`, rad, rad/s (load ahead of the
+    /// trolley in + positive).
+    pub theta_rad: f64,
+    pub rate_radps: f64,
+    /// How long after the reference the trolley answers it (effective delay plus the
+    /// half-cycle hold), s.
+    pub lead_s: f64,
+    /// Trolley speed / reference speed.
+    pub ratio: f64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

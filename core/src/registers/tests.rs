@@ -63,10 +63,18 @@ fn default_layout_golden() {
         ("bridge.manual_speed", 59),
         ("trolley.mode", 61),
         ("trolley.manual_speed", 62),
+        // Appended with the sway sensor (a PLC block, then the source): nothing above
+        // moved.
+        ("bridge.sway_sensor", 64),
+        ("bridge.sway_sensor_seq", 66),
+        ("trolley.sway_sensor", 67),
+        ("trolley.sway_sensor_seq", 69),
+        ("bridge.sway_source", 70),
+        ("trolley.sway_source", 71),
     ];
     let want: Vec<(String, u16)> = want.iter().map(|&(n, a)| (n.to_string(), a)).collect();
     assert_eq!(got, want);
-    assert_eq!(map.span(), 0..64);
+    assert_eq!(map.span(), 0..72);
     assert_eq!(map.word_order(), WordOrder::HighFirst);
     assert_eq!(map.axes(), ["bridge", "trolley"]);
 }
@@ -214,8 +222,8 @@ fn quantity_limits_answer_illegal_data_value() {
 #[test]
 fn addresses_outside_the_map_answer_illegal_data_address() {
     let img = default_image();
-    assert_eq!(img.read(64, 1), Err(RequestError::IllegalDataAddress));
-    assert_eq!(img.read(63, 2), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(72, 1), Err(RequestError::IllegalDataAddress));
+    assert_eq!(img.read(71, 2), Err(RequestError::IllegalDataAddress));
     assert_eq!(img.read(0, 125), Err(RequestError::IllegalDataAddress));
     assert_eq!(
         img.read(65535, 2),
@@ -275,7 +283,7 @@ fn write_read_writes_then_reads() {
     assert_eq!(img.snapshot_inputs().axes[1].command_seq, 42);
     // A bad read part refuses the whole request: the write is not applied.
     assert_eq!(
-        img.write_read(0, &[9], 64, 1),
+        img.write_read(0, &[9], 72, 1),
         Err(RequestError::IllegalDataAddress)
     );
     assert_eq!(img.read(0, 1).unwrap(), vec![0]);

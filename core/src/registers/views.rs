@@ -32,6 +32,10 @@ pub struct AxisInputs {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (raw: NaN/inf possible).
     pub manual_speed_mps: f32,
+    /// `<axis>.sway_sensor`, m (raw: NaN = no valid reading).
+    pub sway_sensor_m: f32,
+    /// `<axis>.sway_sensor_seq`: changes with every new sensor sample.
+    pub sway_sensor_seq: u16,
     /// Not a register: when `position_m` arrived, s on the control cycle's clock
     /// (the shell converts the image's arrival instant; `None`: unknown, the cycle
     /// then takes its own time). Decoding leaves it `None`.
@@ -72,6 +76,8 @@ pub struct AxisOutputs {
     pub learned_speed_ratio: f32,
     /// Moves learned from since the last reset (`<axis>.learned_moves`).
     pub learned_moves: u16,
+    /// [`crate::contract::SwaySource`] code (`<axis>.sway_source`).
+    pub sway_source: u16,
 }
 
 /// A register type a view member holds: to a [`Value`] and back (a value of
@@ -174,6 +180,8 @@ view_fields! {
         CommandSeq => command_seq,
         Mode => mode,
         ManualSpeed => manual_speed_mps,
+        SwaySensor => sway_sensor_m,
+        SwaySensorSeq => sway_sensor_seq,
     }
 }
 
@@ -199,6 +207,7 @@ view_fields! {
         LearnedDelayS => learned_delay_s,
         LearnedSpeedRatio => learned_speed_ratio,
         LearnedMoves => learned_moves,
+        SwaySource => sway_source,
     }
 }
 
@@ -393,6 +402,8 @@ mod tests {
                     command_seq: 9,
                     mode: 1,
                     manual_speed_mps: -0.75,
+                    sway_sensor_m: 0.03,
+                    sway_sensor_seq: 41,
                     position_stamp_s: None,
                 };
                 3
@@ -407,8 +418,10 @@ mod tests {
             out.axes[0].learned_delay_s = 0.2;
             out.axes[1].learned_speed_ratio = 0.985;
             out.axes[1].learned_moves = 3;
+            out.axes[1].sway_source = 2;
             let d = ControllerOutputs::decode(&out.encode(2, o), 2, o);
             assert_eq!(d.axes[0].learned_delay_s, 0.2);
+            assert_eq!(d.axes[1].sway_source, 2);
             assert_eq!(d.axes[1].learned_speed_ratio, 0.985);
             assert_eq!(d.axes[1].learned_moves, 3);
             assert_eq!(d.overruns, 0x1_0002);

@@ -67,6 +67,26 @@ impl LaserSway {
         })
     }
 
+    /// A trolley at rest at `x_m`, time `t_s`, under a load swinging at `theta_rad`,
+    /// `rate_radps` (a move that starts from a swinging load); `None` as
+    /// [`Self::at_rest`] or for a non-finite swing.
+    pub fn swinging(
+        rope_length_m: f64,
+        omega_radps: f64,
+        t_s: f64,
+        x_m: f64,
+        theta_rad: f64,
+        rate_radps: f64,
+    ) -> Option<Self> {
+        let mut s = Self::at_rest(rope_length_m, omega_radps, t_s, x_m)?;
+        if !(theta_rad.is_finite() && rate_radps.is_finite()) {
+            return None;
+        }
+        s.y_m = x_m + rope_length_m * theta_rad;
+        s.y_rate_mps = rope_length_m * rate_radps;
+        Some(s)
+    }
+
     pub fn omega_radps(&self) -> f64 {
         self.omega_radps
     }

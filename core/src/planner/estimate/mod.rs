@@ -22,6 +22,7 @@
 //! | [`braking`] | [`BrakingFit`]: the learned braking-distance model |
 //! | [`delay`] | [`DelayFits`]: delay fits fused into the delay in use |
 //! | [`settle`] | [`StandstillDetector`]: standstill after the brake |
+//! | [`sway_observer`] | [`SwayObserver`]: the pendulum model corrected by a late sway-sensor sample |
 //! | [`vertex`] | commissioning's cruise-then-ramp delay test (the daemon's and crane-sim's) |
 //! | [`roots`] | [`roots::bisect`] over a monotonic model |
 
@@ -39,6 +40,7 @@ pub mod roots;
 pub mod sample;
 pub mod segment;
 pub mod settle;
+pub mod sway_observer;
 pub mod travel;
 pub mod vertex;
 
@@ -54,6 +56,7 @@ pub use reference::Segment;
 pub use sample::{Fresh, LaserAge, SeenLaser};
 pub use segment::SegmentFit;
 pub use settle::{Settle, StandstillDetector};
+pub use sway_observer::{SensorParams, SwayObserver, SwaySource, Swing};
 pub use travel::TravelFit;
 
 #[cfg(test)]

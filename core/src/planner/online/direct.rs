@@ -36,6 +36,8 @@ use crate::planner::shaper::{Shaper, ShaperKind};
 use crate::planner::MotionProfile;
 use num_complex::Complex64;
 
+#[path = "direct_start_move.rs"]
+mod start_move;
 #[path = "direct_stop.rs"]
 mod stop;
 
@@ -88,6 +90,7 @@ impl Planner {
             },
             a_lim_mps2: a_lim,
             dip: None,
+            start: None,
         };
         (a_lim.is_finite() && a_lim > 0.0).then_some(DirectMove {
             mv,
@@ -117,8 +120,9 @@ impl Planner {
     /// Begin a direct move at `now_s` (the caller set plan/stage bookkeeping).
     pub(super) fn start_direct(&mut self, now_s: f64, d: DirectMove) {
         let ramp = d.mv.base.t_up_s() - d.mv.shaper.duration_s();
+        let d = self.split_for_start_sway(now_s, d, ramp.abs() < 1e-9);
         // A one-period linear ramp: the speed-ratio fit may use its curvature.
-        self.motion.seg = if ramp.abs() < 1e-9 {
+        self.motion.seg = if ramp.abs() < 1e-9 && d.mv.start.is_none() {
             Segment::ramp(now_s, 0.0, d.mv.a_lim_mps2, d.period_s())
         } else {
             Segment::constant(now_s, 0.0)

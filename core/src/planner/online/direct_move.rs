@@ -97,6 +97,9 @@ pub(super) struct ShapedMove {
     pub(super) a_lim_mps2: f64,
     /// A cruise dip that cancels a measured sway ([`super::direct_dip`]).
     pub(super) dip: Option<Dip>,
+    /// The split of the acceleration that cancels the swing at the start
+    /// ([`super::direct_start`]).
+    pub(super) start: Option<Dip>,
 }
 
 /// Where the final descent (stage 5) starts.
@@ -109,24 +112,26 @@ pub(super) struct Brake {
 
 impl ShapedMove {
     pub(super) fn speed(&self, s: f64) -> f64 {
-        let dip = self.dip.map_or(0.0, |d| d.speed(s));
+        let dip = self.dip.map_or(0.0, |d| d.speed(s)) + self.start.map_or(0.0, |d| d.speed(s));
         (self.shaper.apply(s, |u| self.base.speed(u)) - dip).max(0.0)
     }
     pub(super) fn area(&self, s: f64) -> f64 {
-        let dip = self.dip.map_or(0.0, |d| d.area(s));
+        let dip = self.dip.map_or(0.0, |d| d.area(s)) + self.start.map_or(0.0, |d| d.area(s));
         self.shaper.apply(s, |u| self.base.area(u)) - dip
     }
     /// The shaped reference's rate, m/s² (profile time).
     pub(super) fn accel(&self, s: f64) -> f64 {
-        let dip = self.dip.map_or(0.0, |d| d.accel(s));
+        let dip = self.dip.map_or(0.0, |d| d.accel(s)) + self.start.map_or(0.0, |d| d.accel(s));
         self.shaper.apply(s, |u| self.base.accel(u)) - dip
     }
     pub(super) fn end_s(&self) -> f64 {
         self.shaper.duration_s() + self.base.end_s()
     }
-    /// End of the shaped acceleration when the base reaches `v_cap`.
+    /// End of the shaped acceleration when the base reaches `v_cap` (and the start's
+    /// split is over).
     pub(super) fn accel_end_s(&self) -> f64 {
-        self.shaper.duration_s() + self.base.t_up_s()
+        let shaped = self.shaper.duration_s() + self.base.t_up_s();
+        self.start.map_or(shaped, |d| shaped.max(d.end_s()))
     }
     pub(super) fn with_decel_at(&self, s: f64) -> Self {
         let mut m = *self;
