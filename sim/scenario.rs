@@ -151,6 +151,37 @@ pub enum Step {
         #[serde(default)]
         expect_result: Option<u16>,
     },
+    /// Command 5 (damp the sway at standstill), sequential: the next step starts when
+    /// the axis is at rest again (or at once when refused). Recorded as a move whose
+    /// target is where the axis was.
+    Damp {
+        axis: String,
+        #[serde(default)]
+        expect_result: Option<u16>,
+    },
+    /// The sway sensor's sample counter stops (the value holds) from `at_s` for
+    /// `duration_s` (default to the end).
+    SwaySensorFreeze {
+        axis: String,
+        at_s: f64,
+        #[serde(default)]
+        duration_s: Option<f64>,
+    },
+    /// The sway sensor reads NaN from `at_s` for `duration_s` (default to the end).
+    SwaySensorNan {
+        axis: String,
+        at_s: f64,
+        #[serde(default)]
+        duration_s: Option<f64>,
+    },
+    /// A gust pushes the load with `accel_mps2` (+ towards larger positions) from
+    /// `at_s` for `duration_s`.
+    Gust {
+        axis: String,
+        at_s: f64,
+        duration_s: f64,
+        accel_mps2: f64,
+    },
 }
 
 impl Step {
@@ -164,12 +195,16 @@ impl Step {
             | Step::LaserNan { at_s, .. }
             | Step::DropConnection { at_s, .. }
             | Step::Hoist { at_s, .. }
+            | Step::SwaySensorFreeze { at_s, .. }
+            | Step::SwaySensorNan { at_s, .. }
+            | Step::Gust { at_s, .. }
             | Step::RestartDaemon { at_s } => Some(*at_s),
             Step::Move { .. }
             | Step::Reset { .. }
             | Step::Forget { .. }
             | Step::Wait { .. }
             | Step::Manual { .. }
+            | Step::Damp { .. }
             | Step::Commission { .. } => None,
         }
     }
@@ -184,6 +219,10 @@ impl Step {
             | Step::LaserStuck { axis, .. }
             | Step::LaserNan { axis, .. }
             | Step::Manual { axis, .. }
+            | Step::Damp { axis, .. }
+            | Step::SwaySensorFreeze { axis, .. }
+            | Step::SwaySensorNan { axis, .. }
+            | Step::Gust { axis, .. }
             | Step::Commission { axis, .. } => Some(axis),
             _ => None,
         }

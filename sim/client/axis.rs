@@ -37,6 +37,10 @@ struct AxisSlots {
     /// Manual mode's registers (absent in the map of an older daemon).
     mode: Option<Slot>,
     manual_speed: Option<Slot>,
+    /// The sway sensor's registers (absent in the map of an older daemon).
+    sway_sensor: Option<Slot>,
+    sway_sensor_seq: Option<Slot>,
+    sway_source: Option<Slot>,
 }
 
 impl AxisSlots {
@@ -59,6 +63,9 @@ impl AxisSlots {
             learned_moves: s("learned_moves")?,
             mode: s("mode").ok(),
             manual_speed: s("manual_speed").ok(),
+            sway_sensor: s("sway_sensor").ok(),
+            sway_sensor_seq: s("sway_sensor_seq").ok(),
+            sway_source: s("sway_source").ok(),
         })
     }
 }
@@ -81,6 +88,8 @@ pub(super) struct AxisSim {
     fault: u16,
     remaining_m: f64,
     sway_deg: f64,
+    /// `<axis>.sway_source` as last read.
+    sway_source: u16,
     ack: u16,
     result: u16,
     learned: Learned,
@@ -145,6 +154,7 @@ impl AxisSim {
             fault: 0,
             remaining_m: 0.0,
             sway_deg: 0.0,
+            sway_source: 0,
             ack: 0,
             result: 0,
             learned: Learned::default(),
@@ -290,6 +300,7 @@ impl AxisSim {
             command::COMMISSION => {
                 format!("{}: guided commissioning (seq {})", self.name, self.seq)
             }
+            command::DAMP_SWAY => format!("{}: damp sway (seq {})", self.name, self.seq),
             c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
     }
@@ -321,6 +332,32 @@ impl AxisSim {
             write.set_u16(m, self.mode);
             write.set_f32(v, self.request_mps as f32);
         }
+        // The PLC forwards the camera's value and counter as it has them.
+        if let (Some(v), Some(q), Some((value, seq))) = (
+            self.slots.sway_sensor,
+            self.slots.sway_sensor_seq,
+            self.plant.sway_sensor(),
+        ) {
+            write.set_f32(v, value as f32);
+            write.set_u16(q, seq);
+        }
+    }
+
+    /// Fault injection: the sway sensor's counter stops for `duration_s`.
+    pub(super) fn freeze_sway_sensor(&mut self, duration_s: f64) {
+        let until = self.plant.time_s() + duration_s;
+        self.plant.freeze_sway_sensor_until(until);
+    }
+
+    /// Fault injection: the sway sensor reads NaN for `duration_s`.
+    pub(super) fn sway_sensor_nan(&mut self, duration_s: f64) {
+        let until = self.plant.time_s() + duration_s;
+        self.plant.sway_sensor_nan_until(until);
+    }
+
+    /// A gust on the load for `duration_s`.
+    pub(super) fn gust(&mut self, accel_mps2: f64, duration_s: f64) {
+        self.plant.gust(accel_mps2, duration_s);
     }
 
     /// The link is gone: no reference from the daemon until it is back.
@@ -369,6 +406,13 @@ impl AxisSim {
         self.fault = fault;
         self.remaining_m = f64::from(r.f32(self.slots.remaining));
         self.sway_deg = f64::from(r.f32(self.slots.sway));
+        if let Some(src) = self.slots.sway_source {
+            let src = r.u16(src);
+            if src != self.sway_source {
+                events.push(format!("{}: sway_source {src}", self.name));
+            }
+            self.sway_source = src;
+        }
         self.ack = r.u16(self.slots.command_ack);
         self.result = r.u16(self.slots.command_result);
         self.learned = Learned {
@@ -388,8 +432,14 @@ impl AxisSim {
             let result = self.result;
             if let Some(rec) = self.commands.get_mut(p.record) {
                 rec.result = Some(result);
-                if result == CommandResult::ACCEPTED && rec.command == command::MOVE {
-                    self.move_target_m = Some(rec.target_m);
+                let damp = rec.command == command::DAMP_SWAY;
+                if result == CommandResult::ACCEPTED && (rec.command == command::MOVE || damp) {
+                    // Damping returns to where it found the axis: that is its target.
+                    self.move_target_m = Some(if damp {
+                        self.plant.true_position_m()
+                    } else {
+                        rec.target_m
+                    });
                     self.move_started_s = Some(p.issued_t_s);
                     self.move_time_s = None;
                     self.learned_at_start = self.learned;

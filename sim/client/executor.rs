@@ -170,11 +170,44 @@ impl Sim<'_> {
                         }));
                     }
                 }
+                Step::SwaySensorFreeze {
+                    axis, duration_s, ..
+                } => {
+                    let d = duration_s.unwrap_or(f64::INFINITY);
+                    if let Some(a) = self.axis_index(&axis).and_then(|i| self.axes.get_mut(i)) {
+                        a.freeze_sway_sensor(d);
+                    }
+                    self.event(t_s, format!("fault: {axis} sway sensor stops (seq frozen)"));
+                }
+                Step::SwaySensorNan {
+                    axis, duration_s, ..
+                } => {
+                    let d = duration_s.unwrap_or(f64::INFINITY);
+                    if let Some(a) = self.axis_index(&axis).and_then(|i| self.axes.get_mut(i)) {
+                        a.sway_sensor_nan(d);
+                    }
+                    self.event(t_s, format!("fault: {axis} sway sensor reads NaN"));
+                }
+                Step::Gust {
+                    axis,
+                    duration_s,
+                    accel_mps2,
+                    ..
+                } => {
+                    if let Some(a) = self.axis_index(&axis).and_then(|i| self.axes.get_mut(i)) {
+                        a.gust(accel_mps2, duration_s);
+                    }
+                    self.event(
+                        t_s,
+                        format!("gust on the {axis} load: {accel_mps2} m/s² for {duration_s} s"),
+                    );
+                }
                 Step::Move { .. }
                 | Step::Reset { .. }
                 | Step::Forget { .. }
                 | Step::Wait { .. }
                 | Step::Manual { .. }
+                | Step::Damp { .. }
                 | Step::Commission { .. } => {}
             }
         }
@@ -286,6 +319,10 @@ impl Sim<'_> {
                 axis,
                 expect_result,
             } => (axis, command::COMMISSION, None, expect_result, true),
+            Step::Damp {
+                axis,
+                expect_result,
+            } => (axis, command::DAMP_SWAY, None, expect_result, true),
             Step::Wait { wait_s } => {
                 return Exec::Sleep {
                     step: i,

@@ -17,6 +17,7 @@ mod drive;
 mod laser;
 pub mod params;
 pub mod pendulum;
+mod sway_sensor;
 
 pub use params::PlantParams;
 
@@ -25,6 +26,7 @@ use rand_chacha::ChaCha8Rng;
 
 use drive::{ramp_at, Drive, DriveMode};
 use laser::Laser;
+use sway_sensor::SwaySensor;
 
 /// Why a plant could not be built or changed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -61,6 +63,11 @@ pub struct Plant {
     /// Last trolley acceleration and sway acceleration (force diagnostic).
     last_accel_mps2: f64,
     last_sway_accel_radps2: f64,
+    /// The sway sensor, when the parameters give it a period.
+    sway_sensor: Option<SwaySensor>,
+    /// A gust on the load: horizontal acceleration (m/s², + towards larger positions)
+    /// until a time.
+    gust: Option<(f64, f64)>,
 }
 
 impl Plant {
@@ -90,6 +97,14 @@ impl Plant {
             laser,
             last_accel_mps2: 0.0,
             last_sway_accel_radps2: 0.0,
+            sway_sensor: (params.sway_sensor_period_s > 0.0).then(|| {
+                SwaySensor::new(
+                    params.sway_sensor_period_s,
+                    params.sway_sensor_latency_s,
+                    params.sway_sensor_noise_m,
+                )
+            }),
+            gust: None,
             p: params,
         })
     }
@@ -131,6 +146,13 @@ impl Plant {
             }
             self.substep(h);
             self.end_hoist_if_done();
+            if let Some(sensor) = self.sway_sensor.as_mut() {
+                let offset_m = self.rope_length_m * self.s.theta_rad.sin();
+                sensor.advance(self.time_s, offset_m, &mut self.rng);
+            }
+            if self.gust.is_some_and(|(_, until)| self.time_s >= until) {
+                self.gust = None;
+            }
             if self.laser.next_sample_s() - self.time_s <= 1e-9 {
                 self.laser.sample(self.s.x_m, &mut self.rng);
             }
@@ -219,13 +241,16 @@ impl Plant {
         let l0 = self.rope_length_m;
         let ldot = self.rope_speed_mps();
         let zeta = self.p.pendulum_damping_ratio;
+        // A gust accelerating the load is, to the pendulum, the trolley accelerating
+        // the other way.
+        let gust = self.gust.map_or(0.0, |(g, _)| g);
         let deriv = |s: f64, st: &State| -> (State, f64) {
             let (v, a) = kin(s, st);
             let l = l0 + ldot * s;
             let th_acc = pendulum::angular_accel_hoisting_radps2(
                 st.theta_rad,
                 st.rate_radps,
-                a,
+                a - gust,
                 l,
                 ldot,
                 zeta,
@@ -344,6 +369,30 @@ impl Plant {
     /// Rope speed, m/s (+ paying out, lengthening; 0 when not hoisting).
     pub fn rope_speed_mps(&self) -> f64 {
         self.hoist.map_or(0.0, |(_, v)| v)
+    }
+    /// What the PLC reads from the sway sensor: the load's offset from below the
+    /// trolley (m, NaN = no valid reading) and the sample counter; `None` without one.
+    pub fn sway_sensor(&self) -> Option<(f64, u16)> {
+        self.sway_sensor.as_ref().map(SwaySensor::reading)
+    }
+    /// Fault injection: the sway sensor's counter stops (the value holds) until `t_s`.
+    pub fn freeze_sway_sensor_until(&mut self, t_s: f64) {
+        if let Some(s) = self.sway_sensor.as_mut() {
+            s.freeze_until(t_s);
+        }
+    }
+    /// Fault injection: the sway sensor reads NaN until `t_s`.
+    pub fn sway_sensor_nan_until(&mut self, t_s: f64) {
+        if let Some(s) = self.sway_sensor.as_mut() {
+            s.nan_until(t_s);
+        }
+    }
+    /// A gust: the load is pushed with `accel_mps2` (+ towards larger positions) for
+    /// `duration_s` from now.
+    pub fn gust(&mut self, accel_mps2: f64, duration_s: f64) {
+        if accel_mps2.is_finite() && duration_s.is_finite() && duration_s > 0.0 {
+            self.gust = Some((accel_mps2, self.time_s + duration_s));
+        }
     }
     /// Residual sway amplitude sqrt(θ² + (θ'/ω)²), rad: the swing the load keeps once
     /// the trolley is still.

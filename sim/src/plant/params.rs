@@ -63,6 +63,12 @@ pub struct PlantParams {
     /// +1, or −1 for a drive wired with the wrong sign (it runs against the
     /// reference): the commissioning mistake the daemon's fault 11 catches.
     pub drive_sign: f64,
+    /// Sway sensor sampling period, s; 0 = no sensor.
+    pub sway_sensor_period_s: f64,
+    /// Age of a sway sensor sample when the PLC gets it, s.
+    pub sway_sensor_latency_s: f64,
+    /// Sway sensor noise, uniform in ±this, m.
+    pub sway_sensor_noise_m: f64,
 }
 
 impl Default for PlantParams {
@@ -91,6 +97,9 @@ impl Default for PlantParams {
             initial_sway_rad: 0.0,
             pendulum_damping_ratio: 0.0,
             drive_sign: 1.0,
+            sway_sensor_period_s: 0.0,
+            sway_sensor_latency_s: 0.06,
+            sway_sensor_noise_m: 0.001,
         }
     }
 }
@@ -148,11 +157,29 @@ impl PlantParams {
             ("initial_position_m", self.initial_position_m),
             ("initial_sway_rad", self.initial_sway_rad),
             ("pendulum_damping_ratio", self.pendulum_damping_ratio),
+            ("sway_sensor_period_s", self.sway_sensor_period_s),
+            ("sway_sensor_latency_s", self.sway_sensor_latency_s),
+            ("sway_sensor_noise_m", self.sway_sensor_noise_m),
         ];
         for (name, v) in finite {
             check(v.is_finite(), name, "must be finite")?;
         }
         check(self.rope_length_m > 0.0, "rope_length_m", "must be > 0")?;
+        check(
+            self.sway_sensor_period_s == 0.0 || (0.005..=1.0).contains(&self.sway_sensor_period_s),
+            "sway_sensor_period_s",
+            "must be 0 (no sensor) or in [0.005, 1] s",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.sway_sensor_latency_s),
+            "sway_sensor_latency_s",
+            "must be in [0, 1] s",
+        )?;
+        check(
+            (0.0..=0.1).contains(&self.sway_sensor_noise_m),
+            "sway_sensor_noise_m",
+            "must be in [0, 0.1] m",
+        )?;
         check(
             self.drive_sign == 1.0 || self.drive_sign == -1.0,
             "drive_sign",

@@ -363,3 +363,71 @@ fn hoisting_changes_the_rope_continuously_and_follows_the_adiabatic_sway_law() {
     assert!(plant.hoist_to(3.0, 0.0).is_err());
     assert!(plant.hoist_to(f64::NAN, 1.0).is_err());
 }
+
+#[test]
+fn sway_sensor_samples_late_with_bounded_noise_and_can_stop() {
+    let l = 4.0;
+    let mut plant = Plant::new(PlantParams {
+        initial_sway_rad: 0.03,
+        sway_sensor_period_s: 0.05,
+        sway_sensor_latency_s: 0.06,
+        sway_sensor_noise_m: 0.001,
+        ..PlantParams::ideal(l)
+    })
+    .expect("plant");
+    assert_eq!(
+        plant.sway_sensor().map(|(v, s)| (v.is_nan(), s)),
+        Some((true, 0))
+    );
+    // Truth history to check the latency against: (t, l·sin θ).
+    let mut truth = vec![(0.0, l * plant.sway_rad().sin())];
+    let mut last_seq = 0;
+    let mut samples = 0;
+    for _ in 0..2000 {
+        plant.step(1e-3, 0.0);
+        truth.push((plant.time_s(), l * plant.sway_rad().sin()));
+        let (v, seq) = plant.sway_sensor().unwrap();
+        if seq != last_seq {
+            last_seq = seq;
+            samples += 1;
+            // The value taken 60 ms ago (±1 ms of the substep), within ±1 mm.
+            let t_m = plant.time_s() - 0.06;
+            let near = truth
+                .iter()
+                .filter(|(t, _)| (t - t_m).abs() <= 1.5e-3)
+                .any(|(_, x)| (v - x).abs() <= 0.001 + 1e-4);
+            assert!(near, "sample {v} at {}", plant.time_s());
+        }
+    }
+    // 2 s at 50 ms, the first handed over at 60 ms.
+    assert!((39..=40).contains(&samples), "{samples}");
+    plant.freeze_sway_sensor_until(plant.time_s() + 0.5);
+    let frozen = plant.sway_sensor();
+    run_const(&mut plant, 0.0, 0.4, 1e-3);
+    assert_eq!(plant.sway_sensor(), frozen, "counter and value hold");
+    run_const(&mut plant, 0.0, 0.2, 1e-3);
+    assert_ne!(plant.sway_sensor().map(|x| x.1), frozen.map(|x| x.1));
+    plant.sway_sensor_nan_until(plant.time_s() + 1.0);
+    run_const(&mut plant, 0.0, 0.2, 1e-3);
+    assert!(plant.sway_sensor().is_some_and(|(v, _)| v.is_nan()));
+    // Without a period there is no sensor.
+    let none = Plant::new(PlantParams::ideal(l)).expect("plant");
+    assert_eq!(none.sway_sensor(), None);
+}
+
+#[test]
+fn a_gust_swings_a_load_at_rest() {
+    let l = 4.0;
+    let mut plant = Plant::new(PlantParams::ideal(l)).expect("plant");
+    let half = 0.5 * std::f64::consts::TAU * (l / G_MPS2).sqrt();
+    plant.gust(0.171, half);
+    run_const(&mut plant, 0.0, half + 0.5, 1e-3);
+    // Half a period of constant push: 2a/g.
+    let want = 2.0 * 0.171 / G_MPS2;
+    assert!(
+        (plant.residual_sway_rad() - want).abs() < 0.02 * want,
+        "{}",
+        plant.residual_sway_rad()
+    );
+    assert_eq!(plant.true_position_m(), 0.0, "the trolley stays");
+}
