@@ -84,7 +84,7 @@ code_enum! {
         Forget = 4 => "forget what was learned", "at standstill: forget what was learned about this axis (back to the config); refused with 6 while moving";
         /// Sway damping at standstill: the trolley moves under the load until the
         /// sway rests, then returns sway-free to where it was (needs the sway sensor).
-        DampSway = 5 => "damp sway", "at standstill in positioning mode with a valid sway sensor (`sway_source` = 1): move under the load until its sway rests (stage 10), then return sway-free to the position held before (stage 6); refused with 6 otherwise; command 2 or a fault ends it sway-free";
+        DampSway = 5 => "damp sway", "at standstill in positioning mode with a trusted sway sensor (`sway_source` = 1): move under the load until its sway rests (stage 10), then return sway-free to the position held before (stage 6); refused like a move (1, 3, 5, 6), or 6 without the sensor or without room in `position_limits`; command 2 lets a running pulse end and skips the return";
         /// Guided commissioning (docs/PLC.md, "Commissioning"): the daemon runs the
         /// direction check, the delay runs and the brake runs on this axis. 6 is
         /// reserved (destinations).

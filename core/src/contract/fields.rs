@@ -211,7 +211,7 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::Stage, "stage", U16, Controller, "", Codes(stage_doc)),
             f(FieldId::Fault, "fault", U16, Controller, "", Codes(fault_doc)),
             f(FieldId::Remaining, "remaining", F32, Controller, "m", Text("target - position")),
-            f(FieldId::Sway, "sway", F32, Controller, "deg", Text("the planner's model estimate of the load sway")),
+            f(FieldId::Sway, "sway", F32, Controller, "deg", Text("the load sway estimate: the planner's model or fused with the sway sensor (see sway_source)")),
             f(FieldId::FaultValue, "fault_value", F32, Controller, "", Text("the value that caused the latched fault (for diagnosis)")),
         ],
     },
