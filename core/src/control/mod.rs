@@ -21,4 +21,6 @@ mod commission_tests;
 #[cfg(test)]
 mod manual_tests;
 #[cfg(test)]
+mod sway_tests;
+#[cfg(test)]
 mod tests;

@@ -113,22 +113,17 @@ mod tests {
     /// The swing amplitude after `pulse` from (θ, θ̇) on a linear pendulum whose
     /// trolley follows the reference `lead_s` late at `ratio`.
     fn residual(x: &PulseInputs, p: &Pulse) -> f64 {
-        let w = x.omega_radps;
-        let (mut th, mut thr) = (x.theta_rad, x.rate_radps);
+        let l = G_MPS2 / (x.omega_radps * x.omega_radps);
+        let mut m = crate::planner::sway::SwayModel::swinging(x.theta_rad, x.rate_radps);
         let h = 1e-4;
         let end = p.start_in_s + p.duration_s() + x.lead_s + 0.1;
         let mut t = 0.0;
         while t < end {
             let v = |t: f64| x.ratio * p.speed_at(t - x.lead_s - p.start_in_s);
-            let a = (v(t + h) - v(t)) / h;
-            let centre = -a / G_MPS2;
-            let (sn, cs) = (w * h).sin_cos();
-            let phi = th - centre;
-            th = centre + phi * cs + thr / w * sn;
-            thr = -phi * w * sn + thr * cs;
+            m.step((v(t + h) - v(t)) / h, h, l);
             t += h;
         }
-        th.hypot(thr / w)
+        m.amplitude_rad(l)
     }
 
     fn inputs(rope_m: f64, amp_deg: f64, phase: f64) -> PulseInputs {

@@ -13,6 +13,14 @@ pub struct SwayModel {
 }
 
 impl SwayModel {
+    /// A load swinging at `theta_rad`, `rate_radps` (tests: a pendulum to check a
+    /// cancellation on).
+    pub fn swinging(theta_rad: f64, rate_radps: f64) -> Self {
+        Self {
+            theta_rad,
+            rate_radps,
+        }
+    }
     pub fn theta_rad(&self) -> f64 {
         self.theta_rad
     }

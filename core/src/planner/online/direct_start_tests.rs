@@ -16,7 +16,7 @@ fn run(p: &StartPlan, x: &StartInputs, theta0: f64, rate0: f64) -> (f64, f64, f6
     let w = x.omega_radps;
     let l = G_MPS2 / (w * w);
     let period = TAU / w;
-    let (mut th, mut thr) = (theta0, rate0);
+    let mut m = crate::planner::sway::SwayModel::swinging(theta0, rate0);
     let h = 1e-4;
     let end = p.delay_s + p.dip.end_s().max(period) + x.lead_s + 0.5;
     let (mut vmax, mut amax): (f64, f64) = (0.0, 0.0);
@@ -26,17 +26,10 @@ fn run(p: &StartPlan, x: &StartInputs, theta0: f64, rate0: f64) -> (f64, f64, f6
         let r1 = reference(p, x.a_lim_mps2, period, t + h - x.lead_s);
         vmax = vmax.max(r1);
         amax = amax.max(((r1 - r0) / h).abs());
-        let a = x.ratio * (r1 - r0) / h;
-        // Closed form over the step (constant a).
-        let centre = -a / G_MPS2;
-        let (sn, cs) = (w * h).sin_cos();
-        let phi = th - centre;
-        th = centre + phi * cs + thr / w * sn;
-        thr = -phi * w * sn + thr * cs;
+        m.step(x.ratio * (r1 - r0) / h, h, l);
         t += h;
     }
-    let _ = l;
-    (th.hypot(thr / w), vmax, amax)
+    (m.amplitude_rad(l), vmax, amax)
 }
 
 #[test]
