@@ -1,8 +1,8 @@
 //! End to end over loopback, in real time: the real daemon (trolley `profile = "direct"`,
 //! `sway_sensor = true`, set through the environment the spawned daemon inherits)
 //! driven by the real `crane-sim` on the untuned crane of the direct issue (0.15 s dead
-//! + 0.05 s lag, 1.5 % slip, chatter below 0.08 m/s, brake slide ≤ 1.5 mm, laser noise
-//! 0.5 mm) with a sway sensor sampling every 50 ms, 60 ms late, ±1 mm.
+//! time and 0.05 s lag, 1.5 % slip, chatter below 0.08 m/s, brake slide ≤ 1.5 mm, laser
+//! noise 0.5 mm) with a sway sensor sampling every 50 ms, 60 ms late, ±1 mm.
 
 use serde_json::Value;
 
