@@ -184,6 +184,12 @@ impl SpeedSway<'_> {
                 add(&mut speed, "joystick", 1, true, &|r| r.request_mps);
             }
             add(&mut sway, "sway", 1, false, &|r| r.sway_rad.to_degrees());
+            // With a sway sensor: its samples and the daemon's fused estimate beside the
+            // truth.
+            if rows.iter().any(|r| r.sway_sensor_deg.is_finite()) {
+                add(&mut sway, "sensor", 1, true, &|r| r.sway_sensor_deg);
+                add(&mut sway, "estimate", 2, true, &|r| r.sway_estimate_deg);
+            }
             add(&mut position, "position", 2, false, &|r| r.position_m);
             add(&mut position, "target", 2, true, &|r| r.target_m);
             // What the PLC wrote, where it differs from the truth (injected laser faults).
@@ -286,6 +292,8 @@ mod tests {
                     rope_length_m: 4.0,
                     fault,
                     target_m: if t < 0.05 { f64::NAN } else { 9.0 },
+                    sway_estimate_deg: 0.0,
+                    sway_sensor_deg: f64::NAN,
                 }
             })
             .collect();

@@ -481,6 +481,8 @@ mod tests {
                     rope_length_m: 4.0,
                     fault: 0,
                     target_m: 8.0,
+                    sway_estimate_deg: 0.0,
+                    sway_sensor_deg: f64::NAN,
                 })
                 .collect(),
         };

@@ -34,6 +34,11 @@ pub struct TraceRow {
     pub fault: u16,
     /// The target of the last accepted move (NaN before the first), m.
     pub target_m: f64,
+    /// The daemon's `<axis>.sway` as read (its estimate: model or fused), degrees.
+    pub sway_estimate_deg: f64,
+    /// The sway sensor's sample as written, as an angle (`asin(offset/l)`), degrees;
+    /// NaN without a sensor or without a valid reading.
+    pub sway_sensor_deg: f64,
 }
 
 /// All rows of a run.
@@ -45,18 +50,19 @@ pub struct Trace {
 
 impl Trace {
     /// `t,axis,speed_ref,speed,position,laser,sway,stage` (+ `drive_ref`, `request`,
-    /// `rope_length`, `fault`, `target`; new columns are appended):
+    /// `rope_length`, `fault`, `target`, `sway_estimate`, `sway_sensor`; new columns
+    /// are appended):
     /// SI units except sway in degrees, to compare with the paper's figures.
     pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
         writeln!(
             w,
-            "t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage,drive_ref_mps,request_mps,rope_length_m,fault,target_m"
+            "t_s,axis,speed_ref_mps,speed_mps,position_m,laser_m,sway_deg,stage,drive_ref_mps,request_mps,rope_length_m,fault,target_m,sway_estimate_deg,sway_sensor_deg"
         )?;
         for r in &self.rows {
             let axis = self.axes.get(r.axis).map(String::as_str).unwrap_or("?");
             writeln!(
                 w,
-                "{:.4},{},{:.5},{:.5},{:.5},{:.5},{:.4},{},{:.5},{:.5},{:.4},{},{:.5}",
+                "{:.4},{},{:.5},{:.5},{:.5},{:.5},{:.4},{},{:.5},{:.5},{:.4},{},{:.5},{:.4},{:.4}",
                 r.t_s,
                 axis,
                 r.speed_ref_mps,
@@ -69,7 +75,9 @@ impl Trace {
                 r.request_mps,
                 r.rope_length_m,
                 r.fault,
-                r.target_m
+                r.target_m,
+                r.sway_estimate_deg,
+                r.sway_sensor_deg
             )?;
         }
         Ok(())
@@ -118,6 +126,8 @@ mod tests {
             rope_length_m: 4.0,
             fault: 0,
             target_m: 5.0,
+            sway_estimate_deg: 0.5,
+            sway_sensor_deg: f64::NAN,
         };
         let t = Trace {
             axes: vec!["bridge".into(), "trolley".into()],

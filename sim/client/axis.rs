@@ -570,6 +570,13 @@ impl AxisSim {
             rope_length_m: self.plant.rope_length_m(),
             fault: self.fault,
             target_m: self.move_target_m.unwrap_or(f64::NAN),
+            sway_estimate_deg: self.sway_deg,
+            sway_sensor_deg: self.plant.sway_sensor().map_or(f64::NAN, |(x, _)| {
+                (x / self.plant.rope_length_m())
+                    .clamp(-1.0, 1.0)
+                    .asin()
+                    .to_degrees()
+            }),
         }
     }
 

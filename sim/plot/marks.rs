@@ -96,6 +96,8 @@ mod tests {
             rope_length_m: 4.0,
             fault,
             target_m: f64::NAN,
+            sway_estimate_deg: 0.0,
+            sway_sensor_deg: f64::NAN,
         }
     }
 

@@ -365,6 +365,9 @@ impl AxisController {
             position_m: self.last_good_position_m,
             stamp_s: self.last_good_stamp_s,
         };
+        // With a trusted sensor the move's cruise dip takes the fused sway.
+        let measured = (self.sway.source() == Seen::Fused).then(|| self.start_sway());
+        self.planner.set_measured_sway(measured);
         let mut out = self
             .planner
             .step_sampled(now_s, laser, self.last_good_rope_m);
@@ -557,14 +560,7 @@ impl AxisController {
                 if self.sway_amplitude_rad() > self.max_start_sway_rad {
                     return Err(FaultCode::SwayTooLarge);
                 }
-                let swing = self.sway.swing();
-                let (lead_s, ratio) = self.drive_seen();
-                self.planner.set_start_sway(Some(StartSway {
-                    theta_rad: swing.theta_rad,
-                    rate_radps: swing.rate_radps,
-                    lead_s,
-                    ratio,
-                }));
+                self.planner.set_start_sway(Some(self.start_sway()));
                 let started = self.planner.start_move(MoveRequest {
                     now_s,
                     position_m: input.position_m,
@@ -641,6 +637,18 @@ impl AxisController {
 }
 
 impl AxisController {
+    /// The estimate now as the planner takes it.
+    fn start_sway(&self) -> StartSway {
+        let swing = self.sway.swing();
+        let (lead_s, ratio) = self.drive_seen();
+        StartSway {
+            theta_rad: swing.theta_rad,
+            rate_radps: swing.rate_radps,
+            lead_s,
+            ratio,
+        }
+    }
+
     /// The swing's amplitude the estimate shows now, rad.
     fn sway_amplitude_rad(&self) -> f64 {
         self.sway.swing().amplitude_rad(self.sway.omega_radps())

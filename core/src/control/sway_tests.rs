@@ -28,6 +28,8 @@ struct Crane {
     seq: u16,
     sensor_on: bool,
     cycles: usize,
+    /// A push on the load, m/s², until a time (s of rig time).
+    gust: Option<(f64, f64)>,
 }
 
 impl Crane {
@@ -41,6 +43,7 @@ impl Crane {
             seq: 0,
             sensor_on: true,
             cycles: 0,
+            gust: None,
         };
         c.axis.control.inputs.rope_length_m = ROPE_M as f32;
         c
@@ -86,7 +89,12 @@ impl SimulatedTime for Crane {
                 .checked_sub(k + 1)
                 .map_or(0.0, |i| self.refs[i])
         };
-        let accel = (v(lag) - v(lag + 1)) / dt;
+        let t = self.cycles as f64 * dt;
+        let gust = self
+            .gust
+            .filter(|&(_, until)| t < until)
+            .map_or(0.0, |(g, _)| g);
+        let accel = (v(lag) - v(lag + 1)) / dt - gust;
         let n = 20;
         let h = dt / f64::from(n);
         for _ in 0..n {
@@ -192,4 +200,22 @@ fn a_move_from_a_measured_swing_leaves_none_on_an_ideal_drive() {
     assert!(c.run_until(30.0, |c| c.axis.o().stage == Stage::Arrived.code()));
     assert!(c.amplitude_deg() < 0.15, "{}°", c.amplitude_deg());
     assert!((c.axis.x_m - 12.0).abs() < 0.005, "{}", c.axis.x_m);
+}
+
+#[test]
+fn a_gust_while_accelerating_is_taken_out_by_the_cruise_dip() {
+    let mut c = Crane::new(&with_sensor(), 2.0, 0.0);
+    c.run_for(1.5);
+    c.axis.control.inputs.axes[T].target_m = 12.0;
+    c.command(command::MOVE);
+    c.run_for(1.0);
+    c.gust = Some((0.1, c.cycles as f64 * Crane::DT_S + 1.0));
+    c.run_for(1.5);
+    assert!(
+        c.amplitude_deg() > 0.5,
+        "the gust swung it: {}°",
+        c.amplitude_deg()
+    );
+    assert!(c.run_until(30.0, |c| c.axis.o().stage == Stage::Arrived.code()));
+    assert!(c.amplitude_deg() < 0.15, "{}°", c.amplitude_deg());
 }

@@ -98,6 +98,8 @@ pub struct Planner {
     sway: SwayModel,
     /// The swing the next move starts from ([`Planner::set_start_sway`]).
     start_sway: Option<crate::planner::sway::StartSway>,
+    /// The sensor's fused sway this cycle ([`Planner::set_measured_sway`]).
+    measured_sway: Option<crate::planner::sway::StartSway>,
 }
 
 impl Planner {
@@ -116,6 +118,7 @@ impl Planner {
             rope: RopeState::at(rope),
             sway: SwayModel::default(),
             start_sway: None,
+            measured_sway: None,
         }
     }
     pub fn params(&self) -> &PlannerParams {

@@ -195,9 +195,16 @@ impl Planner {
         excess_m: f64,
     ) -> Option<super::direct_dip::Dip> {
         let obs = d.laser_sway?;
-        let (x, v) = d.cruise_line.line_at(obs.last_s())?;
-        let st = obs.state(x, v);
         let w = obs.omega_radps();
+        // A sway sensor's fused estimate (now, along the move) sees what the laser
+        // cannot: a gust, a swing the move started from.
+        let (st, lead_s) = match self.measured_sway_along(now_s) {
+            Some(st) => (st, drive.delay_s),
+            None => {
+                let (x, v) = d.cruise_line.line_at(obs.last_s())?;
+                (obs.state(x, v), drive.delay_s + (now_s - obs.last_s()))
+            }
+        };
         if st.amplitude_rad(w) < DIP_MIN_SWAY_RAD || excess_m >= 0.0 {
             return None;
         }
@@ -211,7 +218,7 @@ impl Planner {
             v_cruise_mps: v_cap,
             rate_mps2: d.mv.a_lim_mps2,
             s_now: d.s,
-            lead_s: drive.delay_s + (now_s - obs.last_s()),
+            lead_s,
             until_s: d.s + (-excess_m) / (k * v_cap) - DIP_MARGIN_S,
         })
     }
@@ -289,7 +296,9 @@ impl Planner {
                 let hyp = d.mv.with_decel_at(d.s);
                 let (p, _, _) = self.direct_predicted_m(drive, &hyp, d.s, 1.0);
                 let excess = p - r;
-                if !d.dip_decided && d.cruise_line.samples() >= DIP_AFTER_SAMPLES {
+                // A measured sway needs no cruise line: decided as the cruise begins.
+                let measured = self.measured_sway.is_some() && d.s >= d.mv.accel_end_s();
+                if !d.dip_decided && (measured || d.cruise_line.samples() >= DIP_AFTER_SAMPLES) {
                     d.dip_decided = true;
                     d.mv.dip = self.direct_dip(&d, now_s, drive, excess);
                 }

@@ -4,7 +4,7 @@
 
 use super::super::direct_start::{plan_start, StartInputs};
 use super::{DirectMove, Planner};
-use crate::planner::estimate::LaserSway;
+use crate::planner::estimate::{LaserSway, SwayState};
 use crate::planner::sway::StartSway;
 use num_complex::Complex64;
 
@@ -20,6 +20,23 @@ impl Planner {
         self.start_sway = sway.filter(|s| {
             s.theta_rad.is_finite() && s.rate_radps.is_finite() && s.lead_s.is_finite()
         });
+    }
+
+    /// The sway a sensor measures, fused, as the axis hands it over each cycle (`None`:
+    /// no trusted sensor): the cruise dip takes it instead of the laser's estimate.
+    pub fn set_measured_sway(&mut self, sway: Option<StartSway>) {
+        self.measured_sway = sway.filter(|s| s.theta_rad.is_finite() && s.rate_radps.is_finite());
+    }
+
+    /// [`Self::set_measured_sway`]'s sway along the move at `now_s`.
+    pub(super) fn measured_sway_along(&self, now_s: f64) -> Option<SwayState> {
+        let s = self.measured_sway?;
+        let dir = self.motion.plan?.direction;
+        Some(SwayState {
+            at_s: now_s,
+            theta_rad: dir * s.theta_rad,
+            rate_radps: dir * s.rate_radps,
+        })
     }
 
     /// `d` with the split that cancels the swing handed over, when the move's
