@@ -142,6 +142,19 @@ fn after_the_refusal_command_5_damps_the_swing() {
 }
 
 #[test]
+fn a_gust_while_accelerating_is_taken_out_with_the_sensor() {
+    let Some((code, _, t, text)) = run("sway_gust_16m", &[DIRECT, SENSOR]) else {
+        return;
+    };
+    assert_eq!(code, 0, "{text}");
+    let m = nth_move(&t, 1);
+    assert!(
+        f(m, "residual_sway_deg") <= 0.3 && f(m, "error_mm") <= 5.0,
+        "{text}"
+    );
+}
+
+#[test]
 fn without_a_sensor_a_move_chained_after_another_ends_sway_free() {
     let Some((code, _, t, text)) = run("sway_chain_no_sensor", &[DIRECT]) else {
         return;

@@ -365,8 +365,9 @@ impl AxisController {
             position_m: self.last_good_position_m,
             stamp_s: self.last_good_stamp_s,
         };
-        // With a trusted sensor the move's cruise dip takes the fused sway.
-        let measured = (self.sway.source() == Seen::Fused).then(|| self.start_sway());
+        // With a trusted sensor the move's cruise dip takes the fused sway: as it will
+        // be once the references already sent have reached the trolley.
+        let measured = (self.sway.source() == Seen::Fused).then(|| self.sway_in_flight(now_s));
         self.planner.set_measured_sway(measured);
         let mut out = self
             .planner
@@ -645,6 +646,23 @@ impl AxisController {
             theta_rad: swing.theta_rad,
             rate_radps: swing.rate_radps,
             lead_s,
+            ratio,
+        }
+    }
+
+    /// The estimate `delay` after its last step (every reference sent so far has acted
+    /// then), with the lead of the next reference from there: what the cruise dip takes.
+    fn sway_in_flight(&self, now_s: f64) -> StartSway {
+        let (delay_s, ratio) = self.drive_seen();
+        let t_obs = self.sway.now_s().unwrap_or(now_s);
+        let swing = self
+            .sway
+            .state_at(t_obs + delay_s)
+            .unwrap_or_else(|| self.sway.swing());
+        StartSway {
+            theta_rad: swing.theta_rad,
+            rate_radps: swing.rate_radps,
+            lead_s: (now_s - t_obs).max(0.0),
             ratio,
         }
     }

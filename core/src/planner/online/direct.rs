@@ -199,7 +199,7 @@ impl Planner {
         // A sway sensor's fused estimate (now, along the move) sees what the laser
         // cannot: a gust, a swing the move started from.
         let (st, lead_s) = match self.measured_sway_along(now_s) {
-            Some(st) => (st, drive.delay_s),
+            Some(m) => m,
             None => {
                 let (x, v) = d.cruise_line.line_at(obs.last_s())?;
                 (obs.state(x, v), drive.delay_s + (now_s - obs.last_s()))

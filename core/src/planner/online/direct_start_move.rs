@@ -23,20 +23,24 @@ impl Planner {
     }
 
     /// The sway a sensor measures, fused, as the axis hands it over each cycle (`None`:
-    /// no trusted sensor): the cruise dip takes it instead of the laser's estimate.
+    /// no trusted sensor): the state once the references already sent have acted, and
+    /// (`lead_s`) how long after it the reference sent now reaches the trolley. The
+    /// cruise dip takes it instead of the laser's estimate.
     pub fn set_measured_sway(&mut self, sway: Option<StartSway>) {
         self.measured_sway = sway.filter(|s| s.theta_rad.is_finite() && s.rate_radps.is_finite());
     }
 
-    /// [`Self::set_measured_sway`]'s sway along the move at `now_s`.
-    pub(super) fn measured_sway_along(&self, now_s: f64) -> Option<SwayState> {
+    /// [`Self::set_measured_sway`]'s sway along the move, and how long after it the
+    /// reference sent at `now_s` reaches the trolley, s.
+    pub(super) fn measured_sway_along(&self, now_s: f64) -> Option<(SwayState, f64)> {
         let s = self.measured_sway?;
         let dir = self.motion.plan?.direction;
-        Some(SwayState {
+        let st = SwayState {
             at_s: now_s,
             theta_rad: dir * s.theta_rad,
             rate_radps: dir * s.rate_radps,
-        })
+        };
+        Some((st, s.lead_s))
     }
 
     /// `d` with the split that cancels the swing handed over, when the move's
