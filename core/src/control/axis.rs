@@ -561,7 +561,7 @@ impl AxisController {
                 if self.sway_amplitude_rad() > self.max_start_sway_rad {
                     return Err(FaultCode::SwayTooLarge);
                 }
-                self.planner.set_start_sway(Some(self.start_sway()));
+                self.planner.set_start_sway(Some(self.start_sway(now_s)));
                 let started = self.planner.start_move(MoveRequest {
                     now_s,
                     position_m: input.position_m,
@@ -638,14 +638,16 @@ impl AxisController {
 }
 
 impl AxisController {
-    /// The estimate now as the planner takes it.
-    fn start_sway(&self) -> StartSway {
+    /// The estimate (of its last step) as a move starting at `now_s` takes it: the
+    /// reference sent now reaches the trolley the delay plus the estimate's age later.
+    pub(super) fn start_sway(&self, now_s: f64) -> StartSway {
         let swing = self.sway.swing();
-        let (lead_s, ratio) = self.drive_seen();
+        let (delay_s, ratio) = self.drive_seen();
+        let age_s = self.sway.now_s().map_or(0.0, |t| (now_s - t).max(0.0));
         StartSway {
             theta_rad: swing.theta_rad,
             rate_radps: swing.rate_radps,
-            lead_s,
+            lead_s: delay_s + age_s,
             ratio,
         }
     }

@@ -77,15 +77,14 @@ impl AxisController {
     }
 
     /// The pulse for the swing the estimate shows now; `None` when none fits.
-    fn next_pulse(&self, position_m: f64) -> Option<Pulse> {
-        let swing = self.sway.swing();
-        let (lead_s, ratio) = self.drive_seen();
+    fn next_pulse(&self, now_s: f64, position_m: f64) -> Option<Pulse> {
+        let s = self.start_sway(now_s);
         plan_pulse(PulseInputs {
-            theta_rad: swing.theta_rad,
-            rate_radps: swing.rate_radps,
+            theta_rad: s.theta_rad,
+            rate_radps: s.rate_radps,
             omega_radps: self.sway.omega_radps(),
-            lead_s,
-            ratio,
+            lead_s: s.lead_s,
+            ratio: s.ratio,
             accel_mps2: self.damping_accel_mps2(),
             position_m,
             limits_m: self.limits_m,
@@ -105,7 +104,7 @@ impl AxisController {
             return Err(FaultCode::NotAllowed);
         }
         let pulse = self
-            .next_pulse(input.position_m)
+            .next_pulse(now_s, input.position_m)
             .ok_or(FaultCode::NotAllowed)?;
         self.damping = Some(Damping {
             origin_m: input.position_m,
@@ -186,7 +185,7 @@ impl AxisController {
         let resting = self.sway.swing().amplitude_rad(w) <= DAMPED_RAD;
         let trusted = self.sway.source() == SwaySource::Fused;
         if !resting && trusted && d.pulses < MAX_PULSES {
-            if let Some(pulse) = self.next_pulse(input.position_m) {
+            if let Some(pulse) = self.next_pulse(now_s, input.position_m) {
                 d.pulses += 1;
                 return Phase::Pulse {
                     t0_s: now_s + pulse.start_in_s,
