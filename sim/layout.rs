@@ -238,12 +238,13 @@ mod tests {
 
     #[test]
     fn default_layout_writes_the_plc_blocks_in_two_requests() {
-        // 0–14 and manual mode's 58–63 (appended after every other field).
+        // 0–14, and manual mode's 58–63 with the sway sensor's 64–69 after it (each
+        // appended after every other field): one block.
         let cfg = crane_core::config::Config::default();
         let layout = Layout::from_map(&RegisterMap::from_config(&cfg)).expect("layout");
         assert_eq!(
             layout.write_blocks,
-            [Block { start: 0, len: 15 }, Block { start: 58, len: 6 }]
+            [Block { start: 0, len: 15 }, Block { start: 58, len: 12 }]
         );
         assert!(!layout.read_blocks.is_empty());
         assert_eq!(layout.axes().len(), 2);

@@ -105,12 +105,12 @@ groups:
         for: 30s
         labels:
           severity: >-
-            {{ $c := printf "%.0f" $value }}{{ if or (eq $c "4") (eq $c "6") (eq $c "12") }}warning{{ else }}critical{{ end }}
+            {{ $c := printf "%.0f" $value }}{{ if or (eq $c "4") (eq $c "6") (eq $c "8") (eq $c "12") }}warning{{ else }}critical{{ end }}
           code: '{{ printf "%.0f" $value }}'
         annotations:
           summary: >-
             {{ $labels.instance }} {{ $labels.axis }}: fault {{ printf "%.0f" $value }} latched
-            ({{ $c := printf "%.0f" $value }}{{ if eq $c "1" }}PLC heartbeat lost{{ else if eq $c "2" }}position implausible{{ else if eq $c "3" }}position stale or out of range{{ else if eq $c "4" }}target outside the axis limits{{ else if eq $c "5" }}rope length missing or out of range{{ else if eq $c "6" }}command not allowed in this state{{ else if eq $c "11" }}the axis moves against its speed reference or faster than it allows{{ else if eq $c "12" }}guided commissioning failed{{ else }}unknown code{{ end }})
+            ({{ $c := printf "%.0f" $value }}{{ if eq $c "1" }}PLC heartbeat lost{{ else if eq $c "2" }}position implausible{{ else if eq $c "3" }}position stale or out of range{{ else if eq $c "4" }}target outside the axis limits{{ else if eq $c "5" }}rope length missing or out of range{{ else if eq $c "6" }}command not allowed in this state{{ else if eq $c "8" }}sway above max_start_sway_deg: the move was not started{{ else if eq $c "11" }}the axis moves against its speed reference or faster than it allows{{ else if eq $c "12" }}guided commissioning failed{{ else }}unknown code{{ end }})
           description: >-
             Axis {{ $labels.axis }} on {{ $labels.instance }} has held fault
             {{ printf "%.0f" $value }} for 30 s: it takes no move until the PLC clears

@@ -5,6 +5,9 @@ use crane_core::contract::{command, CommandResult, Stage};
 use crane_sim::plant::Plant;
 
 use super::sway::{added_sway_rad, sway_state};
+
+#[path = "axis_sensor.rs"]
+mod sensor;
 use super::{SimError, ACK_TIMEOUT_S};
 use crate::layout::{Image, Layout, Slot};
 use crate::progress::AxisLine;
@@ -332,32 +335,7 @@ impl AxisSim {
             write.set_u16(m, self.mode);
             write.set_f32(v, self.request_mps as f32);
         }
-        // The PLC forwards the camera's value and counter as it has them.
-        if let (Some(v), Some(q), Some((value, seq))) = (
-            self.slots.sway_sensor,
-            self.slots.sway_sensor_seq,
-            self.plant.sway_sensor(),
-        ) {
-            write.set_f32(v, value as f32);
-            write.set_u16(q, seq);
-        }
-    }
-
-    /// Fault injection: the sway sensor's counter stops for `duration_s`.
-    pub(super) fn freeze_sway_sensor(&mut self, duration_s: f64) {
-        let until = self.plant.time_s() + duration_s;
-        self.plant.freeze_sway_sensor_until(until);
-    }
-
-    /// Fault injection: the sway sensor reads NaN for `duration_s`.
-    pub(super) fn sway_sensor_nan(&mut self, duration_s: f64) {
-        let until = self.plant.time_s() + duration_s;
-        self.plant.sway_sensor_nan_until(until);
-    }
-
-    /// A gust on the load for `duration_s`.
-    pub(super) fn gust(&mut self, accel_mps2: f64, duration_s: f64) {
-        self.plant.gust(accel_mps2, duration_s);
+        self.write_sway_sensor(write);
     }
 
     /// The link is gone: no reference from the daemon until it is back.
@@ -406,13 +384,7 @@ impl AxisSim {
         self.fault = fault;
         self.remaining_m = f64::from(r.f32(self.slots.remaining));
         self.sway_deg = f64::from(r.f32(self.slots.sway));
-        if let Some(src) = self.slots.sway_source {
-            let src = r.u16(src);
-            if src != self.sway_source {
-                events.push(format!("{}: sway_source {src}", self.name));
-            }
-            self.sway_source = src;
-        }
+        self.read_sway_source(r, events);
         self.ack = r.u16(self.slots.command_ack);
         self.result = r.u16(self.slots.command_result);
         self.learned = Learned {
@@ -571,12 +543,7 @@ impl AxisSim {
             fault: self.fault,
             target_m: self.move_target_m.unwrap_or(f64::NAN),
             sway_estimate_deg: self.sway_deg,
-            sway_sensor_deg: self.plant.sway_sensor().map_or(f64::NAN, |(x, _)| {
-                (x / self.plant.rope_length_m())
-                    .clamp(-1.0, 1.0)
-                    .asin()
-                    .to_degrees()
-            }),
+            sway_sensor_deg: self.sway_sensor_deg(),
         }
     }
 

@@ -41,17 +41,15 @@ use super::stopping::FaultRamp;
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
 use crate::contract::{CommandResult, SwaySource};
-use crate::planner::estimate::SwayObserver;
-use crate::planner::estimate::SwaySource as Seen;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
-use crate::planner::sway::StartSway;
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
 mod commission;
 mod damping;
 mod guard;
 mod manual;
+mod sway;
 pub use crate::contract::Mode;
 pub use commission::{CommissionState, CommissionStatus};
 use guard::StoppingParams;
@@ -183,14 +181,8 @@ pub struct AxisController {
     stopping: StoppingParams,
     /// Guided commissioning (command 7).
     commission: commission::CommissionSlot,
-    /// The sway estimate: the model, fused with the sway sensor when there is one.
-    sway: SwayObserver,
-    /// A move is refused (8) above this sway amplitude, rad.
-    max_start_sway_rad: f64,
-    /// Sway damping (command 5) while it runs.
-    damping: Option<damping::Damping>,
-    /// The control cycle, s.
-    cycle_s: f64,
+    /// The sway estimate, the start refusal and damping (command 5).
+    sway: sway::AxisSway,
 }
 
 impl AxisController {
@@ -250,16 +242,8 @@ impl AxisController {
                 a_max_mps2: p.a_max_mps2(),
             },
             commission: commission::CommissionSlot::new(cfg),
-            sway: SwayObserver::new(cfg.sway.sensor, initial_rope_length_m),
-            max_start_sway_rad: cfg.sway.max_start_sway_rad,
-            damping: None,
-            cycle_s,
+            sway: sway::AxisSway::new(cfg, initial_rope_length_m, cycle_s),
         }
-    }
-
-    /// The sway estimate (model, or fused with the sensor).
-    pub fn sway(&self) -> &SwayObserver {
-        &self.sway
     }
 
     pub fn name(&self) -> &str {
@@ -365,10 +349,7 @@ impl AxisController {
             position_m: self.last_good_position_m,
             stamp_s: self.last_good_stamp_s,
         };
-        // With a trusted sensor the move's cruise dip takes the fused sway: as it will
-        // be once the references already sent have reached the trolley.
-        let measured = (self.sway.source() == Seen::Fused).then(|| self.sway_in_flight(now_s));
-        self.planner.set_measured_sway(measured);
+        self.hand_over_measured_sway(now_s);
         let mut out = self
             .planner
             .step_sampled(now_s, laser, self.last_good_rope_m);
@@ -384,12 +365,7 @@ impl AxisController {
             out.speed_ref_mps = c.speed_ref_mps;
             out.stage = c.stage;
         }
-        if let Some((speed, stage)) = self.damping_step(shared, input, out.stage) {
-            if let Some(v) = speed {
-                out.speed_ref_mps = v;
-            }
-            out.stage = stage;
-        }
+        self.apply_damping(shared, input, &mut out);
         if self.fault.is_none() && self.is_moving() {
             out.speed_ref_mps = self.supervise_motion(now_s, input, out.speed_ref_mps, events);
         } else if !self.is_moving() {
@@ -414,16 +390,7 @@ impl AxisController {
         }
         self.last_stage = out.stage;
         self.last_ref_mps = out.speed_ref_mps;
-        let (delay_s, ratio) = self.drive_seen();
-        self.sway.step(
-            now_s,
-            finite_or_zero(out.speed_ref_mps),
-            self.last_good_rope_m,
-            delay_s,
-            ratio,
-        );
-        self.sway
-            .sensor(now_s, input.sway_sensor_m, input.sway_sensor_seq);
+        self.observe_sway(now_s, out.speed_ref_mps, input);
 
         let remaining_m = if self.mode == Mode::Manual || self.commission.is_active() {
             0.0
@@ -441,16 +408,12 @@ impl AxisController {
             },
             fault: self.fault.map_or(0, |f| f.code.code()),
             remaining_m: finite_or_zero(remaining_m),
-            sway_deg: finite_or_zero(self.sway.swing().theta_rad.to_degrees()),
+            sway_deg: finite_or_zero(self.sway.est.swing().theta_rad.to_degrees()),
             fault_value: finite_or_zero(self.fault.map_or(0.0, |f| f.value)),
             learned_delay_s: finite_or_zero(self.planner.delay_in_use_s()),
             learned_speed_ratio: finite_or_zero(self.planner.speed_ratio_in_use()),
             learned_moves: self.planner.learned_moves(),
-            sway_source: match self.sway.source() {
-                Seen::Model => SwaySource::Model,
-                Seen::Fused => SwaySource::Fused,
-                Seen::Lost => SwaySource::Lost,
-            },
+            sway_source: self.sway_source(),
         }
     }
 
@@ -558,29 +521,21 @@ impl AxisController {
                 if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
                     return Err(FaultCode::TargetOutOfLimits);
                 }
-                if self.sway_amplitude_rad() > self.max_start_sway_rad {
-                    return Err(FaultCode::SwayTooLarge);
-                }
-                self.planner.set_start_sway(Some(self.start_sway(now_s)));
-                let started = self.planner.start_move(MoveRequest {
-                    now_s,
-                    position_m: input.position_m,
-                    target_m: t,
-                    rope_length_m: shared.rope_length_m,
-                });
-                if started.is_err() {
-                    self.planner.set_start_sway(None);
-                    return Err(FaultCode::NotAllowed);
-                }
+                self.hand_over_start_sway(now_s)?;
+                self.planner
+                    .start_move(MoveRequest {
+                        now_s,
+                        position_m: input.position_m,
+                        target_m: t,
+                        rope_length_m: shared.rope_length_m,
+                    })
+                    .map_err(|_| FaultCode::NotAllowed)?;
                 self.target_m = Some(t);
                 let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
                 Ok(())
             }
             command::COMMISSION => self.start_commission(shared, input),
-            command::DAMP_SWAY => {
-                self.may_start_motion(shared, input)?;
-                self.start_damping(now_s, input)
-            }
+            command::DAMP_SWAY => self.damp_command(shared, input),
             _ => Err(FaultCode::NotAllowed),
         }
     }
@@ -621,8 +576,7 @@ impl AxisController {
             FaultCode::PositionImplausible
             | FaultCode::PositionStale
             | FaultCode::MotionAgainstReference => !self.supervisor.in_range(input.position_m),
-            // Only damping (command 5, refused while faulted) removes a sway: the
-            // refusal's latch must not block it.
+            // Only command 5 (refused while faulted) removes a sway: no cause to wait for.
             FaultCode::TargetOutOfLimits
             | FaultCode::NotAllowed
             | FaultCode::SwayTooLarge
@@ -637,45 +591,7 @@ impl AxisController {
     }
 }
 
-impl AxisController {
-    /// The estimate (of its last step) as a move starting at `now_s` takes it: the
-    /// reference sent now reaches the trolley the delay plus the estimate's age later.
-    pub(super) fn start_sway(&self, now_s: f64) -> StartSway {
-        let swing = self.sway.swing();
-        let (delay_s, ratio) = self.drive_seen();
-        let age_s = self.sway.now_s().map_or(0.0, |t| (now_s - t).max(0.0));
-        StartSway {
-            theta_rad: swing.theta_rad,
-            rate_radps: swing.rate_radps,
-            lead_s: delay_s + age_s,
-            ratio,
-        }
-    }
-
-    /// The estimate `delay` after its last step (every reference sent so far has acted
-    /// then), with the lead of the next reference from there: what the cruise dip takes.
-    fn sway_in_flight(&self, now_s: f64) -> StartSway {
-        let (delay_s, ratio) = self.drive_seen();
-        let t_obs = self.sway.now_s().unwrap_or(now_s);
-        let swing = self
-            .sway
-            .state_at(t_obs + delay_s)
-            .unwrap_or_else(|| self.sway.swing());
-        StartSway {
-            theta_rad: swing.theta_rad,
-            rate_radps: swing.rate_radps,
-            lead_s: (now_s - t_obs).max(0.0),
-            ratio,
-        }
-    }
-
-    /// The swing's amplitude the estimate shows now, rad.
-    fn sway_amplitude_rad(&self) -> f64 {
-        self.sway.swing().amplitude_rad(self.sway.omega_radps())
-    }
-}
-
-fn finite_or_zero(v: f64) -> f64 {
+pub(super) fn finite_or_zero(v: f64) -> f64 {
     if v.is_finite() {
         v
     } else {

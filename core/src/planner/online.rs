@@ -311,6 +311,8 @@ impl SpeedController for Planner {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
         // Invalid parameters, refused here with `NotAllowed` until `PlannerParams::new`
         // validated every rule, can no longer reach a planner: that refusal is unreachable.
+        // Handed over for this move only: a refused move drops it too.
+        let start_sway = self.start_sway.take();
         if !matches!(self.motion.stage, Stage::Idle | Stage::Arrived) {
             return Err(PlanError::NotAllowed);
         }
@@ -364,12 +366,12 @@ impl SpeedController for Planner {
             self.motion.stage = Stage::Arrived;
             self.motion.seg = Segment::constant(now_s, 0.0);
         } else if let Some(d) = direct {
+            self.start_sway = start_sway;
             self.start_direct(now_s, d);
         } else {
             self.motion.stage = Stage::Accelerate;
             self.motion.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
         }
-        // Only the move it was handed over for starts from it.
         self.start_sway = None;
         Ok(())
     }

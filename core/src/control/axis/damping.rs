@@ -14,7 +14,7 @@ use super::{AxisController, AxisIn, Shared};
 use crate::control::fault::FaultCode;
 use crate::planner::damping::{plan_pulse, Pulse, PulseInputs};
 use crate::planner::estimate::SwaySource;
-use crate::planner::{MoveRequest, SpeedController, Stage};
+use crate::planner::{MoveRequest, SpeedController, Stage, StepOutput};
 
 /// Pulses at most per command 5.
 pub const MAX_PULSES: u32 = 3;
@@ -73,7 +73,7 @@ impl Damping {
 
 impl AxisController {
     pub(super) fn damping_active(&self) -> bool {
-        self.damping.is_some()
+        self.sway.damping.is_some()
     }
 
     /// The pulse for the swing the estimate shows now; `None` when none fits.
@@ -82,7 +82,7 @@ impl AxisController {
         plan_pulse(PulseInputs {
             theta_rad: s.theta_rad,
             rate_radps: s.rate_radps,
-            omega_radps: self.sway.omega_radps(),
+            omega_radps: self.sway.est.omega_radps(),
             lead_s: s.lead_s,
             ratio: s.ratio,
             accel_mps2: self.damping_accel_mps2(),
@@ -94,19 +94,19 @@ impl AxisController {
     /// The pulse's rate: the shaped ramp of the live rope (v_max/T, or a_max).
     fn damping_accel_mps2(&self) -> f64 {
         let p = self.planner.params();
-        let own = p.v_max_mps() / crate::planner::sway_period_s(self.sway.rope_m());
+        let own = p.v_max_mps() / crate::planner::sway_period_s(self.sway.est.rope_m());
         p.a_max_mps2().map_or(own, |a| a.min(own))
     }
 
     /// Command 5 (after `may_start_motion`): plan the first pulse.
     pub(super) fn start_damping(&mut self, now_s: f64, input: &AxisIn) -> Result<(), FaultCode> {
-        if self.sway.source() != SwaySource::Fused {
+        if self.sway.est.source() != SwaySource::Fused {
             return Err(FaultCode::NotAllowed);
         }
         let pulse = self
             .next_pulse(now_s, input.position_m)
             .ok_or(FaultCode::NotAllowed)?;
-        self.damping = Some(Damping {
+        self.sway.damping = Some(Damping {
             origin_m: input.position_m,
             phase: Phase::Pulse {
                 t0_s: now_s + pulse.start_in_s,
@@ -121,7 +121,9 @@ impl AxisController {
 
     /// Command 2, a shutdown or a fault (`fault`) while damping.
     pub(super) fn stop_damping(&mut self, now_s: f64, fault: bool) {
-        let Some(mut d) = self.damping else { return };
+        let Some(mut d) = self.sway.damping else {
+            return;
+        };
         d.ending = true;
         match d.phase {
             Phase::Pulse { t0_s, pulse } if fault && now_s - t0_s < pulse.half_s => {
@@ -138,26 +140,46 @@ impl AxisController {
             }
             _ => {}
         }
-        self.damping = Some(d);
+        self.sway.damping = Some(d);
+    }
+
+    /// This cycle's damping over the planner's output `out`.
+    pub(super) fn apply_damping(&mut self, shared: &Shared, input: &AxisIn, out: &mut StepOutput) {
+        if let Some((speed, stage)) = self.damping_step(shared, input, out.stage) {
+            if let Some(v) = speed {
+                out.speed_ref_mps = v;
+            }
+            out.stage = stage;
+        }
+    }
+
+    /// Command 5: taken as a move is, then the first pulse planned.
+    pub(super) fn damp_command(
+        &mut self,
+        shared: &Shared,
+        input: &AxisIn,
+    ) -> Result<(), FaultCode> {
+        self.may_start_motion(shared, input)?;
+        self.start_damping(shared.now_s, input)
     }
 
     /// This cycle's damping: the reference (`None`: the planner's, the move back) and
     /// the stage to publish; `None` when not damping (the planner's output stands).
     /// `planner_stage`: the planner's stage this cycle.
-    pub(super) fn damping_step(
+    fn damping_step(
         &mut self,
         shared: &Shared,
         input: &AxisIn,
         planner_stage: Stage,
     ) -> Option<(Option<f64>, Stage)> {
         let now_s = shared.now_s;
-        let mut d = self.damping?;
+        let mut d = self.sway.damping?;
         if d.phase == Phase::Return {
             if planner_stage.is_moving() && !d.ending {
                 return Some((None, Stage::Damping));
             }
             if !planner_stage.is_moving() {
-                self.damping = None;
+                self.sway.damping = None;
             }
             return None;
         }
@@ -168,22 +190,22 @@ impl AxisController {
                     until_s: now_s + self.drive_seen().0 + SETTLE_S,
                 },
                 Phase::Settle { .. } if d.ending => {
-                    self.damping = None;
+                    self.sway.damping = None;
                     return Some((Some(0.0), Stage::Idle));
                 }
                 Phase::Settle { .. } => self.after_settle(now_s, input, &mut d),
                 Phase::Return => Phase::Return,
             };
         }
-        self.damping = Some(d);
+        self.sway.damping = Some(d);
         Some((Some(v), Stage::Damping))
     }
 
     /// The next pulse while the swing is not at rest, else the move back.
     fn after_settle(&mut self, now_s: f64, input: &AxisIn, d: &mut Damping) -> Phase {
-        let w = self.sway.omega_radps();
-        let resting = self.sway.swing().amplitude_rad(w) <= DAMPED_RAD;
-        let trusted = self.sway.source() == SwaySource::Fused;
+        let w = self.sway.est.omega_radps();
+        let resting = self.sway.est.swing().amplitude_rad(w) <= DAMPED_RAD;
+        let trusted = self.sway.est.source() == SwaySource::Fused;
         if !resting && trusted && d.pulses < MAX_PULSES {
             if let Some(pulse) = self.next_pulse(now_s, input.position_m) {
                 d.pulses += 1;
@@ -207,14 +229,5 @@ impl AxisController {
                 Phase::Settle { until_s: now_s }
             }
         }
-    }
-
-    /// What the reference is to the trolley: delay (with the half-cycle hold), s, and
-    /// the speed ratio.
-    pub(super) fn drive_seen(&self) -> (f64, f64) {
-        (
-            self.planner.delay_in_use_s() + 0.5 * self.cycle_s,
-            self.planner.speed_ratio_in_use(),
-        )
     }
 }

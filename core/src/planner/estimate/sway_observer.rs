@@ -339,6 +339,12 @@ impl SwayObserver {
         if !now_s.is_finite() {
             return;
         }
+        if self.track.last_seq.is_none() {
+            // The counter found at start-up is a baseline: its value may be stale.
+            self.track.last_seq = Some(seq);
+            self.track.last_new_s = now_s;
+            return;
+        }
         let new = self.track.last_seq != Some(seq);
         if !new {
             if now_s - self.track.last_new_s > p.timeout_s {
