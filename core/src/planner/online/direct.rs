@@ -296,9 +296,7 @@ impl Planner {
                 let hyp = d.mv.with_decel_at(d.s);
                 let (p, _, _) = self.direct_predicted_m(drive, &hyp, d.s, 1.0);
                 let excess = p - r;
-                // A measured sway needs no cruise line: decided as the cruise begins.
-                let measured = self.measured_sway.is_some() && d.s >= d.mv.accel_end_s();
-                if !d.dip_decided && (measured || d.cruise_line.samples() >= DIP_AFTER_SAMPLES) {
+                if !d.dip_decided && d.cruise_line.samples() >= DIP_AFTER_SAMPLES {
                     d.dip_decided = true;
                     d.mv.dip = self.direct_dip(&d, now_s, drive, excess);
                 }
