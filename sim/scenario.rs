@@ -41,6 +41,14 @@ pub struct Scenario {
     /// Hard limit on the whole run, s (a failed expectation when hit).
     #[serde(default = "default_timeout_s")]
     pub timeout_s: f64,
+    /// `[[zones]]` as in the daemon's config: appended to the config the
+    /// daemon gets, and the simulated load (trolley + l·sin θ) is checked
+    /// against them every PLC cycle (entering one fails the run).
+    #[serde(default)]
+    pub zones: Vec<toml::Table>,
+    /// `[[destinations]]` as in the daemon's config, appended with the zones.
+    #[serde(default)]
+    pub destinations: Vec<toml::Table>,
 }
 
 fn default_seed() -> u64 {
@@ -151,31 +159,40 @@ pub enum Step {
         #[serde(default)]
         expect_result: Option<u16>,
     },
-    /// Command 5 (damp the sway at standstill), sequential: the next step starts when
-    /// the axis is at rest again (or at once when refused). Recorded as a move whose
-    /// target is where the axis was.
+    /// Command 6 to destination `id` on every axis of `axes` at once: the
+    /// sim writes `<axis>.destination` first, then the commands in one
+    /// cycle; with `wait` (default) the next step starts when all are at rest.
+    Destination {
+        axes: Vec<String>,
+        id: u16,
+        #[serde(default = "default_true")]
+        wait: bool,
+        /// Fail the run unless every axis answers this result.
+        #[serde(default)]
+        expect_result: Option<u16>,
+    },
+    /// Command 5 (damp the sway at standstill), sequential, as `commission`; recorded as
+    /// a move to where the axis was.
     Damp {
         axis: String,
         #[serde(default)]
         expect_result: Option<u16>,
     },
-    /// The sway sensor's sample counter stops (the value holds) from `at_s` for
-    /// `duration_s` (default to the end).
+    /// The sway sensor's counter stops (value held) from `at_s` for `duration_s`.
     SwaySensorFreeze {
         axis: String,
         at_s: f64,
         #[serde(default)]
         duration_s: Option<f64>,
     },
-    /// The sway sensor reads NaN from `at_s` for `duration_s` (default to the end).
+    /// The sway sensor reads NaN from `at_s` for `duration_s` (default: to the end).
     SwaySensorNan {
         axis: String,
         at_s: f64,
         #[serde(default)]
         duration_s: Option<f64>,
     },
-    /// A gust pushes the load with `accel_mps2` (+ towards larger positions) from
-    /// `at_s` for `duration_s`.
+    /// A gust pushes the load with `accel_mps2` (+ = larger positions) from `at_s`.
     Gust {
         axis: String,
         at_s: f64,
@@ -204,8 +221,9 @@ impl Step {
             | Step::Forget { .. }
             | Step::Wait { .. }
             | Step::Manual { .. }
+            | Step::Commission { .. }
             | Step::Damp { .. }
-            | Step::Commission { .. } => None,
+            | Step::Destination { .. } => None,
         }
     }
 
@@ -327,6 +345,25 @@ impl Scenario {
             ScenarioError::Invalid(m) => ScenarioError::Invalid(format!("{}: {m}", path.display())),
             other => other,
         })
+    }
+
+    /// The scenario's `[[zones]]` and `[[destinations]]` as TOML to append to
+    /// a daemon config ("" when it has none).
+    pub fn sites_toml(&self) -> String {
+        if self.zones.is_empty() && self.destinations.is_empty() {
+            return String::new();
+        }
+        let mut t = toml::Table::new();
+        let list = |v: &[toml::Table]| {
+            toml::Value::Array(v.iter().cloned().map(toml::Value::Table).collect())
+        };
+        if !self.destinations.is_empty() {
+            t.insert("destinations".into(), list(&self.destinations));
+        }
+        if !self.zones.is_empty() {
+            t.insert("zones".into(), list(&self.zones));
+        }
+        toml::to_string(&t).unwrap_or_default()
     }
 
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {

@@ -178,20 +178,20 @@ fn parse_listen(s: &str) -> Result<Resolved, String> {
 struct HttpListen(Option<Resolved>);
 
 fn parse_http_listen(s: &str) -> Result<HttpListen, String> {
-    match s.trim() {
-        "" => Ok(HttpListen(None)),
-        t => parse_listen(t)
-            .map(|r| HttpListen(Some(r)))
-            .map_err(|e| format!("{e}, or \"\" to disable the console")),
-    }
+    parse_optional_listen(s, "disable the console")
 }
 
 fn parse_plain_listen(s: &str) -> Result<HttpListen, String> {
+    parse_optional_listen(s, "turn plain Modbus/TCP off")
+}
+
+/// An address, or "" for none; a bad one names what "" would do (`off`).
+fn parse_optional_listen(s: &str, off: &str) -> Result<HttpListen, String> {
     match s.trim() {
         "" => Ok(HttpListen(None)),
         t => parse_listen(t)
             .map(|r| HttpListen(Some(r)))
-            .map_err(|e| format!("{e}, or \"\" to turn plain Modbus/TCP off")),
+            .map_err(|e| format!("{e}, or \"\" to {off}")),
     }
 }
 
@@ -271,6 +271,16 @@ fn real_main(cli: Cli) -> anyhow::Result<ExitCode> {
             match format {
                 Format::Csv => print!("{}", map.to_csv()),
                 Format::Markdown => print!("{}", map.to_markdown()),
+            }
+            // The ids the PLC writes to `<axis>.destination`, and the zones.
+            let sites =
+                crane_core::zones::listing::markdown(map.axes(), &cfg.destinations, &cfg.zones);
+            if !sites.is_empty() {
+                match format {
+                    Format::Markdown => print!("\n{sites}"),
+                    // The CSV stays one table of fields; the lists go to stderr.
+                    Format::Csv => eprint!("{sites}"),
+                }
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -406,6 +416,13 @@ fn check_config_report(file: &std::path::Path, cfg: &Config, map: &RegisterMap) 
         span.start,
         span.end.saturating_sub(1)
     );
+    if !(cfg.destinations.is_empty() && cfg.zones.is_empty()) {
+        out += &format!(
+            "{} and {} (crane-planner map lists them)\n",
+            count(cfg.destinations.len(), "destination", "destinations"),
+            count(cfg.zones.len(), "protected zone", "protected zones")
+        );
+    }
     let base = cfg.registers.base_address;
     if base != 0 {
         out += &format!(

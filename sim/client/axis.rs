@@ -40,6 +40,8 @@ struct AxisSlots {
     /// Manual mode's registers (absent in the map of an older daemon).
     mode: Option<Slot>,
     manual_speed: Option<Slot>,
+    /// `<axis>.destination` (absent in the map of an older daemon).
+    destination: Option<Slot>,
     /// The sway sensor's registers (absent in the map of an older daemon).
     sway_sensor: Option<Slot>,
     sway_sensor_seq: Option<Slot>,
@@ -66,6 +68,7 @@ impl AxisSlots {
             learned_moves: s("learned_moves")?,
             mode: s("mode").ok(),
             manual_speed: s("manual_speed").ok(),
+            destination: s("destination").ok(),
             sway_sensor: s("sway_sensor").ok(),
             sway_sensor_seq: s("sway_sensor_seq").ok(),
             sway_source: s("sway_source").ok(),
@@ -91,12 +94,13 @@ pub(super) struct AxisSim {
     fault: u16,
     remaining_m: f64,
     sway_deg: f64,
-    /// `<axis>.sway_source` as last read.
     sway_source: u16,
     ack: u16,
     result: u16,
     learned: Learned,
     // The PLC's command words.
+    /// `<axis>.destination`.
+    destination: u16,
     target_m: f64,
     command: u16,
     seq: u16,
@@ -161,6 +165,7 @@ impl AxisSim {
             ack: 0,
             result: 0,
             learned: Learned::default(),
+            destination: 0,
             target_m: initial_position_m,
             command: 0,
             seq: 0,
@@ -243,21 +248,6 @@ impl AxisSim {
         self.last_laser_m
     }
 
-    /// Fault injection: the laser reads `jump_m` further from now on.
-    pub(super) fn laser_jump(&mut self, jump_m: f64) {
-        self.laser_offset_m += jump_m;
-    }
-
-    /// Fault injection: the laser keeps its current reading.
-    pub(super) fn laser_stick(&mut self) {
-        self.laser_stuck_m = Some(self.plant.laser_position_m() + self.laser_offset_m);
-    }
-
-    /// Fault injection: the laser sends NaN until `until_s`.
-    pub(super) fn laser_nan_until(&mut self, until_s: f64) {
-        self.laser_nan_until_s = Some(until_s);
-    }
-
     /// Take the daemon's acks as the command words' baseline (a PLC coming
     /// up, so that its first write does not look like a new command).
     pub(super) fn adopt_acks(&mut self, read: &Image) {
@@ -303,6 +293,10 @@ impl AxisSim {
             command::COMMISSION => {
                 format!("{}: guided commissioning (seq {})", self.name, self.seq)
             }
+            command::DESTINATION => format!(
+                "{}: move to destination {} (seq {})",
+                self.name, self.destination, self.seq
+            ),
             command::DAMP_SWAY => format!("{}: damp sway (seq {})", self.name, self.seq),
             c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
@@ -335,7 +329,23 @@ impl AxisSim {
             write.set_u16(m, self.mode);
             write.set_f32(v, self.request_mps as f32);
         }
+        if let Some(d) = self.slots.destination {
+            write.set_u16(d, self.destination);
+        }
         self.write_sway_sensor(write);
+    }
+
+    /// Set `<axis>.destination` (written from the next cycle on); false when
+    /// the daemon's map has no such register.
+    pub(super) fn set_destination(&mut self, id: u16) -> bool {
+        self.destination = id;
+        self.slots.destination.is_some()
+    }
+
+    /// Where the load hangs along this axis: the true trolley position plus
+    /// the rope's horizontal offset `l·sin θ`, m.
+    pub(super) fn load_position_m(&self) -> f64 {
+        self.plant.true_position_m() + self.plant.rope_length_m() * self.plant.sway_rad().sin()
     }
 
     /// The link is gone: no reference from the daemon until it is back.
@@ -402,16 +412,15 @@ impl AxisSim {
         };
         if self.ack == p.seq {
             let result = self.result;
+            let here_m = self.plant.true_position_m();
             if let Some(rec) = self.commands.get_mut(p.record) {
                 rec.result = Some(result);
-                let damp = rec.command == command::DAMP_SWAY;
-                if result == CommandResult::ACCEPTED && (rec.command == command::MOVE || damp) {
-                    // Damping returns to where it found the axis: that is its target.
-                    self.move_target_m = Some(if damp {
-                        self.plant.true_position_m()
-                    } else {
-                        rec.target_m
-                    });
+                if result == CommandResult::ACCEPTED && rec.command == command::DESTINATION {
+                    // The destination's coordinate, as the daemon reports it.
+                    rec.target_m = self.last_laser_m + self.remaining_m;
+                }
+                if result == CommandResult::ACCEPTED && sensor::starts_a_move(rec.command) {
+                    self.move_target_m = Some(sensor::move_target_of(rec, here_m));
                     self.move_started_s = Some(p.issued_t_s);
                     self.move_time_s = None;
                     self.learned_at_start = self.learned;

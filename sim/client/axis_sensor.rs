@@ -1,10 +1,43 @@
-//! The sway sensor on the simulated PLC's side: it forwards the camera's value and
-//! counter, reads `sway_source`, and injects the sensor's faults and gusts.
+//! The sensors on the simulated PLC's side and their injected faults: the laser's
+//! (jump, stuck, NaN), the sway sensor's (it forwards the camera's value and counter,
+//! reads `sway_source`; a frozen counter, NaN) and gusts on the load.
 
 use super::AxisSim;
 use crate::layout::Image;
+use crate::report::CommandRecord;
+use crane_core::contract::command;
+
+/// Commands whose acceptance starts a recorded move (damping returns to where it
+/// found the axis: recorded as a move there).
+pub(super) fn starts_a_move(c: u16) -> bool {
+    matches!(c, command::MOVE | command::DESTINATION | command::DAMP_SWAY)
+}
+
+/// The recorded move's target for an accepted command `rec` (`here_m`: the trolley).
+pub(super) fn move_target_of(rec: &CommandRecord, here_m: f64) -> f64 {
+    if rec.command == command::DAMP_SWAY {
+        here_m
+    } else {
+        rec.target_m
+    }
+}
 
 impl AxisSim {
+    /// Fault injection: the laser reads `jump_m` further from now on.
+    pub(in crate::client) fn laser_jump(&mut self, jump_m: f64) {
+        self.laser_offset_m += jump_m;
+    }
+
+    /// Fault injection: the laser keeps its current reading.
+    pub(in crate::client) fn laser_stick(&mut self) {
+        self.laser_stuck_m = Some(self.plant.laser_position_m() + self.laser_offset_m);
+    }
+
+    /// Fault injection: the laser sends NaN until `until_s`.
+    pub(in crate::client) fn laser_nan_until(&mut self, until_s: f64) {
+        self.laser_nan_until_s = Some(until_s);
+    }
+
     /// Write the camera's value and counter as the PLC has them (when both the map and
     /// the plant have a sensor).
     pub(super) fn write_sway_sensor(&self, write: &mut Image) {

@@ -85,9 +85,12 @@ code_enum! {
         /// Sway damping at standstill: the trolley moves under the load until the
         /// sway rests, then returns sway-free to where it was (needs the sway sensor).
         DampSway = 5 => "damp sway", "at standstill in positioning mode with a trusted sway sensor (`sway_source` = 1): move under the load until its sway rests (stage 10), then return sway-free to the position held before (stage 6); refused like a move (1, 3, 5, 6), or 6 without the sensor or without room in `position_limits`; command 2 lets a running pulse end and skips the return";
+        /// Move to the configured destination `<axis>.destination` (`[[destinations]]`);
+        /// the same id with a `command_seq` change on several axes in one write moves
+        /// them together, sequenced around the protected zones.
+        Destination = 6 => "move to destination", "as command 1 with the coordinate of destination `destination` as the target; the same id on several axes in one write moves them together; sequenced around `[[zones]]` (docs/ZONES.md); refused with 10 for an unknown id or one without a coordinate for this axis, 9 when no path keeps the load clear";
         /// Guided commissioning (docs/PLC.md, "Commissioning"): the daemon runs the
-        /// direction check, the delay runs and the brake runs on this axis. 6 is
-        /// reserved (destinations).
+        /// direction check, the delay runs and the brake runs on this axis.
         Commission = 7 => "guided commissioning", "at standstill in positioning mode, no fault, heartbeat alive: run the direction check, delay runs and brake runs inside `position_limits` (stage 11) and write the measured config snippet; refused like a move (1, 3, 5, 6), or 12 when the axis has no room; command 2 or any fault aborts it with a ramp to 0";
     }
     /// Short name as in the register map.
@@ -106,6 +109,7 @@ pub mod command {
     pub const FORGET: u16 = Command::Forget.code();
     pub const COMMISSION: u16 = Command::Commission.code();
     pub const DAMP_SWAY: u16 = Command::DampSway.code();
+    pub const DESTINATION: u16 = Command::Destination.code();
 }
 
 code_enum! {
@@ -124,7 +128,7 @@ code_enum! {
         PositionImplausible = 2 => FaultInfo {
             name: "position implausible",
             meaning: "position implausible",
-            raised_when: "while moving, the position jumps more than 1.5·v_max·(Δt + max(2 control cycles, 0.1 s)) + `position_noise_m`, Δt measured from the cycle before the previous value was first seen (the slack absorbs the jitter of the laser value's age: MB_CLIENT requests take several PLC cycles; decimetre-to-metre jumps still trip it)",
+            raised_when: "while moving, the position jumps more than 1.5·v_max·(Δt + max(2 control cycles, 0.1 s)) + `position_noise_m`, Δt measured from the cycle before the previous value was first seen (the slack absorbs the jitter of the laser value's age: MB_CLIENT requests take several PLC cycles; decimetre-to-metre jumps still trip it); after a stall of the daemon's own cycle (cycles more than 50 ms apart) Δt is measured from before the stall for as long again, so a write that was in flight during the stall and lands after it does not look like a jump",
             crane_does: "ramp to 0, hold",
             to_clear: "position plausible again (in range), command 3",
         };
@@ -222,6 +226,12 @@ pub enum CommandResult {
     /// 7: the `command_seq` found after a (re)start was not executed. Not a
     /// fault code; never latched.
     NotRunAfterRestart,
+    /// 9: no order of the axes keeps the load out of every protected zone
+    /// (or the target is inside one); nothing moved. Not latched.
+    NoClearPath,
+    /// 10: command 6 with an unknown destination id, or one without a
+    /// coordinate for this axis; nothing moved. Not latched.
+    UnknownDestination,
 }
 
 impl CommandResult {
@@ -229,6 +239,10 @@ impl CommandResult {
     pub const ACCEPTED: u16 = 0;
     /// Register value of [`CommandResult::NotRunAfterRestart`].
     pub const NOT_RUN_AFTER_RESTART: u16 = 7;
+    /// Register value of [`CommandResult::NoClearPath`].
+    pub const NO_CLEAR_PATH: u16 = 9;
+    /// Register value of [`CommandResult::UnknownDestination`].
+    pub const UNKNOWN_DESTINATION: u16 = 10;
 
     /// Register value.
     pub const fn code(self) -> u16 {
@@ -236,6 +250,8 @@ impl CommandResult {
             CommandResult::Accepted => Self::ACCEPTED,
             CommandResult::Refused(f) => f.code(),
             CommandResult::NotRunAfterRestart => Self::NOT_RUN_AFTER_RESTART,
+            CommandResult::NoClearPath => Self::NO_CLEAR_PATH,
+            CommandResult::UnknownDestination => Self::UNKNOWN_DESTINATION,
         }
     }
     /// The result of a register value; `None` for unknown numbers.
@@ -243,6 +259,8 @@ impl CommandResult {
         match code {
             Self::ACCEPTED => Some(CommandResult::Accepted),
             Self::NOT_RUN_AFTER_RESTART => Some(CommandResult::NotRunAfterRestart),
+            Self::NO_CLEAR_PATH => Some(CommandResult::NoClearPath),
+            Self::UNKNOWN_DESTINATION => Some(CommandResult::UnknownDestination),
             c => FaultCode::from_code(c).map(CommandResult::Refused),
         }
     }
@@ -275,6 +293,9 @@ code_enum! {
         Damping = 10 => "damping", ("sway damping (command 5): the trolley moves under the load until its sway rests, then returns sway-free to where it was; then stage 6", "forward `speed_ref` every cycle; keep the sway sensor and the laser going; command 2 ends it");
         /// Guided commissioning (command 7) runs.
         Commissioning = 11 => "commissioning", ("guided commissioning (command 7): the daemon's test runs, ramped at a0, inside `position_limits`; progress on the console (`/api/commission/<axis>`)", "forward `speed_ref` every cycle; keep the heartbeat and the laser going; command 2 aborts");
+        /// An accepted move (1 or 6) held until another axis has taken the load
+        /// past a protected zone (docs/ZONES.md).
+        Waiting = 12 => "waiting", ("accepted move held until the other axis has taken the load past a protected zone; `speed_ref` = 0; then it starts by itself (stage 1)", "keep the drive ready; command 2 cancels it");
     }
     /// Name as in the register map, the console and crane-sim.
     name -> &'static str;
@@ -295,6 +316,7 @@ impl Stage {
                 | Stage::Stopping
                 | Stage::Damping
                 | Stage::Commissioning
+                | Stage::Waiting
         )
     }
 }
@@ -382,12 +404,17 @@ mod tests {
             let r = CommandResult::Refused(f);
             assert_eq!(CommandResult::from_code(r.code()), Some(r));
         }
-        for r in [CommandResult::Accepted, CommandResult::NotRunAfterRestart] {
+        for r in [
+            CommandResult::Accepted,
+            CommandResult::NotRunAfterRestart,
+            CommandResult::NoClearPath,
+            CommandResult::UnknownDestination,
+        ] {
             assert_eq!(CommandResult::from_code(r.code()), Some(r));
             assert!(FaultCode::from_code(r.code()).is_none());
         }
         for (i, s) in Stage::ALL.into_iter().enumerate() {
-            // 0–11 in order.
+            // 0–12 in order.
             assert_eq!(usize::from(s.code()), i);
             assert_eq!(Stage::from_code(s.code()), Some(s));
         }
@@ -395,13 +422,16 @@ mod tests {
             assert_eq!(usize::from(b.bit()), i);
         }
         assert_eq!(Command::from_code(5), Some(Command::DampSway));
-        assert_eq!(Command::from_code(6), None);
+        assert_eq!(Command::from_code(6), Some(Command::Destination));
         assert_eq!(FaultCode::from_code(0), None);
         assert_eq!(
             CommandResult::from_code(8),
             Some(CommandResult::Refused(FaultCode::SwayTooLarge))
         );
-        assert_eq!(CommandResult::from_code(9), None);
+        assert_eq!(
+            CommandResult::from_code(9),
+            Some(CommandResult::NoClearPath)
+        );
         assert_eq!(Stage::from_code(9), Some(Stage::Manual));
         assert_eq!(Stage::from_code(10), Some(Stage::Damping));
         assert_eq!(Stage::from_code(11), Some(Stage::Commissioning));

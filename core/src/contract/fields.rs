@@ -88,6 +88,7 @@ pub enum FieldId {
     LearnedMoves,
     Mode,
     ManualSpeed,
+    Destination,
     SwaySensor,
     SwaySensorSeq,
     SwaySource,
@@ -232,6 +233,13 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::ManualSpeed, "manual_speed", F32, Plc, "m/s", Text("the operator's speed request (joystick) in manual mode; signed: + towards larger positions")),
         ],
     },
+    // Destinations (issue 24), appended after every other field.
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::Destination, "destination", U16, Plc, "", Codes(destination_doc)),
+        ],
+    },
     // Sway sensor (issue 22), appended after every other field: a PLC block, then
     // a controller block.
     Block {
@@ -248,6 +256,13 @@ pub const BLOCKS: &[Block] = &[
         ],
     },
 ];
+
+fn destination_doc() -> String {
+    format!(
+        "[[destinations]] id taken with command {} (0 none; the map lists the ids)",
+        Command::Destination.code()
+    )
+}
 
 fn sway_source_doc() -> String {
     joined(&SwaySource::ALL, " / ", |s| {
@@ -366,9 +381,10 @@ mod tests {
 
     #[test]
     fn the_default_blocks_have_the_documented_sizes() {
-        // 0–14 PLC block, 15–57 controller block, 58–63 manual PLC block, 64–69
-        // sway sensor PLC block and 70–71 sway source for two axes (docs/PLC.md).
-        assert_eq!(words(2, Access::Plc), 15 + 6 + 6);
+        // 0–14 PLC block, 15–57 controller block, 58–63 manual PLC block, 64–65
+        // destination block, 66–71 sway sensor PLC block and 72–73 sway source for
+        // two axes (docs/PLC.md).
+        assert_eq!(words(2, Access::Plc), 15 + 6 + 2 + 6);
         assert_eq!(words(2, Access::Controller), 43 + 2);
     }
 }

@@ -40,7 +40,7 @@ use super::motion::MotionCheck;
 use super::stopping::FaultRamp;
 use super::supervision::PositionSupervisor;
 use crate::config::AxisConfig;
-use crate::contract::{CommandResult, SwaySource};
+use crate::contract::CommandResult;
 use crate::planner::learn::{LearnError, LearnedState, Lesson};
 use crate::planner::manual::{Joystick, ManualParams};
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
@@ -48,11 +48,13 @@ use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedCont
 mod commission;
 mod damping;
 mod guard;
+mod hold;
 mod manual;
 mod sway;
 pub use crate::contract::Mode;
 pub use commission::{CommissionState, CommissionStatus};
 use guard::StoppingParams;
+use hold::Refusal;
 
 /// A laser unchanged this long while the reference asks for motion is taken
 /// as stuck for learning (the move will not teach), well before fault 3.
@@ -78,6 +80,11 @@ pub struct AxisIn {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (signed; used in manual mode).
     pub manual_speed_mps: f64,
+    /// `<axis>.destination`: the id command 6 takes.
+    pub destination: u16,
+    /// What the router decided for a command 1 or 6 taken this cycle
+    /// ([`super::route`]); not a register.
+    pub route: super::routed::Route,
     /// `<axis>.sway_sensor`, m (NaN: no valid reading) and its sample counter.
     pub sway_sensor_m: f64,
     pub sway_sensor_seq: u16,
@@ -117,8 +124,6 @@ pub struct AxisOut {
     /// Measured / commanded speed in use.
     pub learned_speed_ratio: f64,
     pub learned_moves: u16,
-    /// Where `sway_deg` comes from.
-    pub sway_source: SwaySource,
 }
 
 /// A change worth one log line (the shell logs these; nothing per cycle).
@@ -133,6 +138,13 @@ pub enum Event {
         seq: u16,
         command: u16,
         code: FaultCode,
+    },
+    /// Refused with a result that is no fault (9 no clear path, 10 unknown
+    /// destination): nothing moved, nothing latched.
+    Refused {
+        seq: u16,
+        command: u16,
+        result: CommandResult,
     },
     Faulted(Fault),
     Arrived {
@@ -181,6 +193,11 @@ pub struct AxisController {
     stopping: StoppingParams,
     /// Guided commissioning (command 7).
     commission: commission::CommissionSlot,
+    /// An accepted move held for a protected zone (stage 12): its target, m.
+    held_target_m: Option<f64>,
+    /// `<axis>.target` as it was when the move was accepted (command 6 moves
+    /// to the destination, not to this register; a change still disturbs).
+    target_register_m: f64,
     /// The sway estimate, the start refusal and damping (command 5).
     sway: sway::AxisSway,
 }
@@ -242,6 +259,8 @@ impl AxisController {
                 a_max_mps2: p.a_max_mps2(),
             },
             commission: commission::CommissionSlot::new(cfg),
+            held_target_m: None,
+            target_register_m: f64::NAN,
             sway: sway::AxisSway::new(cfg, initial_rope_length_m, cycle_s),
         }
     }
@@ -265,6 +284,7 @@ impl AxisController {
             || self.manual_moving()
             || self.commission.is_active()
             || self.fault_ramp.is_some()
+            || self.held_target_m.is_some()
             || self.damping_active()
     }
 
@@ -280,6 +300,7 @@ impl AxisController {
 
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
+        self.held_target_m = None;
         self.stop_damping(now_s, false);
         self.planner.stop(now_s);
         self.abort_commission(crate::commission::Failure::Stopped);
@@ -339,7 +360,8 @@ impl AxisController {
         if self.is_moving() {
             // The PLC changed its mind (target register no longer what was
             // accepted), or the laser stopped changing: not a move to learn from.
-            let target_changed = self.target_m.is_some_and(|t| t != input.target_m);
+            let target_changed = self.target_m.is_some()
+                && self.target_register_m.to_bits() != input.target_m.to_bits();
             if target_changed || self.supervisor.frozen_s(now_s) > STUCK_LASER_DISTURBS_S {
                 self.planner.mark_disturbed();
             }
@@ -364,6 +386,10 @@ impl AxisController {
         if let Some(c) = self.commission_step(shared, events) {
             out.speed_ref_mps = c.speed_ref_mps;
             out.stage = c.stage;
+        }
+        if self.held_target_m.is_some() {
+            out.speed_ref_mps = 0.0;
+            out.stage = Stage::Waiting;
         }
         self.apply_damping(shared, input, &mut out);
         if self.fault.is_none() && self.is_moving() {
@@ -413,13 +439,13 @@ impl AxisController {
             learned_delay_s: finite_or_zero(self.planner.delay_in_use_s()),
             learned_speed_ratio: finite_or_zero(self.planner.speed_ratio_in_use()),
             learned_moves: self.planner.learned_moves(),
-            sway_source: self.sway_source(),
         }
     }
 
     fn latch(&mut self, now_s: f64, fault: Fault, events: &mut Vec<Event>) {
         if self.fault.is_none() {
             self.fault = Some(fault);
+            self.held_target_m = None;
             self.planner.mark_disturbed();
             self.stop_damping(now_s, true);
             self.planner.stop(now_s);
@@ -456,7 +482,12 @@ impl AxisController {
                 events.push(Event::Accepted {
                     seq,
                     command: input.command,
-                    target_m: input.target_m,
+                    target_m: match input.command {
+                        command::MOVE | command::DESTINATION => {
+                            self.target_m.unwrap_or(input.target_m)
+                        }
+                        _ => input.target_m,
+                    },
                 });
                 if input.command == command::FORGET {
                     events.push(Event::Forgotten {
@@ -464,7 +495,17 @@ impl AxisController {
                     });
                 }
             }
-            Err(code) => {
+            Err(Refusal::Result(result)) => {
+                // Nothing moved and nothing latches (9, 10): the PLC picks
+                // another destination or clears the way.
+                self.result = result.code();
+                events.push(Event::Refused {
+                    seq,
+                    command: input.command,
+                    result,
+                });
+            }
+            Err(Refusal::Fault(code)) => {
                 if self.is_moving() {
                     // E.g. a new move while this one runs: the PLC wanted
                     // something else, so this move does not teach.
@@ -497,7 +538,7 @@ impl AxisController {
     }
 
     /// Execute the command if allowed; `Err` leaves the axis as it was.
-    fn decide(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
+    fn decide(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), Refusal> {
         let now_s = shared.now_s;
         match input.command {
             command::NONE => Ok(()),
@@ -505,62 +546,21 @@ impl AxisController {
                 self.stop(now_s);
                 Ok(())
             }
-            command::RESET => self.reset(shared, input),
+            command::RESET => Ok(self.reset(shared, input)?),
             command::FORGET => {
                 if self.is_moving() {
-                    return Err(FaultCode::NotAllowed);
+                    return Err(FaultCode::NotAllowed.into());
                 }
                 self.planner
                     .forget_learned()
                     .map_err(|_| FaultCode::NotAllowed)?;
                 Ok(())
             }
-            command::MOVE => {
-                self.may_start_motion(shared, input)?;
-                let t = input.target_m;
-                if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
-                    return Err(FaultCode::TargetOutOfLimits);
-                }
-                self.hand_over_start_sway(now_s)?;
-                self.planner
-                    .start_move(MoveRequest {
-                        now_s,
-                        position_m: input.position_m,
-                        target_m: t,
-                        rope_length_m: shared.rope_length_m,
-                    })
-                    .map_err(|_| FaultCode::NotAllowed)?;
-                self.target_m = Some(t);
-                let _ = self.supervisor.check(now_s, input.position_m, 0.0, false);
-                Ok(())
-            }
-            command::COMMISSION => self.start_commission(shared, input),
-            command::DAMP_SWAY => self.damp_command(shared, input),
-            _ => Err(FaultCode::NotAllowed),
+            command::MOVE | command::DESTINATION => self.start_routed(shared, input),
+            command::COMMISSION => Ok(self.start_commission(shared, input)?),
+            command::DAMP_SWAY => Ok(self.damp_command(shared, input)?),
+            _ => Err(FaultCode::NotAllowed.into()),
         }
-    }
-
-    /// What a move and a guided commissioning (command 7) both need to start:
-    /// at standstill in positioning mode without a fault, moves accepted, the
-    /// PLC link alive, the rope length and the position good.
-    fn may_start_motion(&self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
-        if self.fault.is_some()
-            || self.is_moving()
-            || !shared.accept_moves
-            || self.mode != Mode::Positioning
-        {
-            return Err(FaultCode::NotAllowed);
-        }
-        if !shared.plc_alive {
-            return Err(FaultCode::HeartbeatLost);
-        }
-        if !shared.rope_ok {
-            return Err(FaultCode::RopeLength);
-        }
-        if !self.supervisor.in_range(input.position_m) {
-            return Err(FaultCode::PositionStale);
-        }
-        Ok(())
     }
 
     fn reset(&mut self, shared: &Shared, input: &AxisIn) -> Result<(), FaultCode> {
@@ -576,7 +576,6 @@ impl AxisController {
             FaultCode::PositionImplausible
             | FaultCode::PositionStale
             | FaultCode::MotionAgainstReference => !self.supervisor.in_range(input.position_m),
-            // Only command 5 (refused while faulted) removes a sway: no cause to wait for.
             FaultCode::TargetOutOfLimits
             | FaultCode::NotAllowed
             | FaultCode::SwayTooLarge

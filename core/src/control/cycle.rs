@@ -1,6 +1,8 @@
 //! One control cycle over every axis: snapshot in, all outputs out. Pure.
 
 use super::axis::{AxisController, AxisIn, AxisOut, Event, Shared};
+use super::route::Router;
+use super::routed::Route;
 use super::watchdog::{HeartbeatWatchdog, PlcLink};
 use crate::config::Config;
 use crate::planner::learn::{LearnError, LearnedState};
@@ -53,6 +55,10 @@ pub struct ControlCycle {
     link: PlcLink,
     /// Reused per cycle so the loop does not allocate for events.
     scratch: Vec<Event>,
+    /// Destinations and protected zones across the axes.
+    router: Router,
+    /// This cycle's per-axis inputs, reused (no allocation once grown).
+    inputs: Vec<AxisIn>,
 }
 
 impl ControlCycle {
@@ -82,6 +88,8 @@ impl ControlCycle {
             link: PlcLink::NotYetSeen,
             // Room for every event one axis can raise in a cycle: never grows.
             scratch: Vec::with_capacity(8),
+            router: Router::new(cfg),
+            inputs: Vec::with_capacity(cfg.axes.len()),
         }
     }
 
@@ -160,7 +168,8 @@ impl ControlCycle {
         self.heartbeat = self.heartbeat.wrapping_add(1);
         let mut axes_out = std::mem::take(&mut out.axes);
         axes_out.clear();
-        for (i, axis) in self.axes.iter_mut().enumerate() {
+        self.inputs.clear();
+        for i in 0..self.axes.len() {
             let input = inputs.axes.get(i).map_or(
                 AxisIn {
                     position_m: f64::NAN,
@@ -170,6 +179,8 @@ impl ControlCycle {
                     command_seq: 0,
                     mode: 0,
                     manual_speed_mps: 0.0,
+                    destination: 0,
+                    route: Route::AsWritten,
                     sway_sensor_m: f64::NAN,
                     sway_sensor_seq: 0,
                 },
@@ -181,13 +192,22 @@ impl ControlCycle {
                     command_seq: a.command_seq,
                     mode: a.mode,
                     manual_speed_mps: f64::from(a.manual_speed_mps),
+                    destination: a.destination,
+                    route: Route::AsWritten,
                     sway_sensor_m: f64::from(a.sway_sensor_m),
                     sway_sensor_seq: a.sway_sensor_seq,
                 },
             );
+            self.inputs.push(input);
+        }
+        self.router.route(&shared, &mut self.axes, &mut self.inputs);
+        for (i, axis) in self.axes.iter_mut().enumerate() {
+            let input = self.inputs[i];
             let out = axis.step(&shared, &input, &mut self.scratch);
             events.extend(self.scratch.drain(..).map(|e| (i, e)));
-            axes_out.push(to_registers(&out));
+            let mut regs = to_registers(&out);
+            regs.sway_source = axis.sway_source().code();
+            axes_out.push(regs);
         }
         let mut status_bits = status::RUNNING;
         if self.link == PlcLink::Alive {
@@ -224,6 +244,6 @@ fn to_registers(out: &AxisOut) -> AxisOutputs {
         learned_delay_s: out.learned_delay_s as f32,
         learned_speed_ratio: out.learned_speed_ratio as f32,
         learned_moves: out.learned_moves,
-        sway_source: out.sway_source.code(),
+        sway_source: 0,
     }
 }

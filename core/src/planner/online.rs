@@ -31,6 +31,7 @@ mod direct;
 mod direct_dip;
 mod direct_move;
 mod direct_start;
+mod direct_trim;
 mod inputs;
 mod learning;
 mod motion;

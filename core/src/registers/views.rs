@@ -32,6 +32,8 @@ pub struct AxisInputs {
     pub mode: u16,
     /// `<axis>.manual_speed`, m/s (raw: NaN/inf possible).
     pub manual_speed_mps: f32,
+    /// `<axis>.destination`: the `[[destinations]]` id command 6 takes (0 none).
+    pub destination: u16,
     /// `<axis>.sway_sensor`, m (raw: NaN = no valid reading).
     pub sway_sensor_m: f32,
     /// `<axis>.sway_sensor_seq`: changes with every new sensor sample.
@@ -180,6 +182,7 @@ view_fields! {
         CommandSeq => command_seq,
         Mode => mode,
         ManualSpeed => manual_speed_mps,
+        Destination => destination,
         SwaySensor => sway_sensor_m,
         SwaySensorSeq => sway_sensor_seq,
     }
@@ -402,6 +405,7 @@ mod tests {
                     command_seq: 9,
                     mode: 1,
                     manual_speed_mps: -0.75,
+                    destination: 12,
                     sway_sensor_m: 0.03,
                     sway_sensor_seq: 41,
                     position_stamp_s: None,

@@ -51,8 +51,8 @@ impl AxisController {
         est.sensor(now_s, input.sway_sensor_m, input.sway_sensor_seq);
     }
 
-    /// `<axis>.sway_source`.
-    pub(super) fn sway_source(&self) -> SwaySource {
+    /// `<axis>.sway_source` (what `sway` is: model, fused, sensor lost).
+    pub fn sway_source(&self) -> SwaySource {
         match self.sway.est.source() {
             Seen::Model => SwaySource::Model,
             Seen::Fused => SwaySource::Fused,
@@ -60,15 +60,18 @@ impl AxisController {
         }
     }
 
-    /// Command 1: refused (8) above `max_start_sway_deg`, else the swing handed to the
-    /// planner for the move to cancel.
-    pub(super) fn hand_over_start_sway(&mut self, now_s: f64) -> Result<(), FaultCode> {
+    /// Commands 1 and 6 are refused (8) above `max_start_sway_deg`.
+    pub(super) fn check_start_sway(&self) -> Result<(), FaultCode> {
         if self.sway_amplitude_rad() > self.sway.max_start_rad {
             return Err(FaultCode::SwayTooLarge);
         }
+        Ok(())
+    }
+
+    /// A move starting now: the swing handed to the planner for it to cancel.
+    pub(super) fn hand_over_start_sway(&mut self, now_s: f64) {
         let s = self.start_sway(now_s);
         self.planner.set_start_sway(Some(s));
-        Ok(())
     }
 
     /// Every cycle before the planner's: with a trusted sensor the move's cruise dip
