@@ -238,13 +238,13 @@ mod tests {
 
     #[test]
     fn default_layout_writes_the_plc_blocks_in_two_requests() {
-        // 0–14, and manual mode's 58–63 with the destinations' 64–65 (appended
-        // after every other field).
+        // 0–14, and manual mode's 58–63 with the destinations' 64–65 and the sway
+        // sensor's 66–71 (each appended after every other field): one block.
         let cfg = crane_core::config::Config::default();
         let layout = Layout::from_map(&RegisterMap::from_config(&cfg)).expect("layout");
         assert_eq!(
             layout.write_blocks,
-            [Block { start: 0, len: 15 }, Block { start: 58, len: 8 }]
+            [Block { start: 0, len: 15 }, Block { start: 58, len: 14 }]
         );
         assert!(!layout.read_blocks.is_empty());
         assert_eq!(layout.axes().len(), 2);
@@ -310,6 +310,8 @@ mod tests {
                         mode: 1,
                         manual_speed_mps: -0.5 * i as f32,
                         destination: 40 + i as u16,
+                        sway_sensor_m: 0.01 * i as f32,
+                        sway_sensor_seq: 7 + i as u16,
                         position_stamp_s: None,
                     })
                     .collect(),

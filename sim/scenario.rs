@@ -171,6 +171,34 @@ pub enum Step {
         #[serde(default)]
         expect_result: Option<u16>,
     },
+    /// Command 5 (damp the sway at standstill), sequential, as `commission`; recorded as
+    /// a move to where the axis was.
+    Damp {
+        axis: String,
+        #[serde(default)]
+        expect_result: Option<u16>,
+    },
+    /// The sway sensor's counter stops (value held) from `at_s` for `duration_s`.
+    SwaySensorFreeze {
+        axis: String,
+        at_s: f64,
+        #[serde(default)]
+        duration_s: Option<f64>,
+    },
+    /// The sway sensor reads NaN from `at_s` for `duration_s` (default: to the end).
+    SwaySensorNan {
+        axis: String,
+        at_s: f64,
+        #[serde(default)]
+        duration_s: Option<f64>,
+    },
+    /// A gust pushes the load with `accel_mps2` (+ = larger positions) from `at_s`.
+    Gust {
+        axis: String,
+        at_s: f64,
+        duration_s: f64,
+        accel_mps2: f64,
+    },
 }
 
 impl Step {
@@ -184,6 +212,9 @@ impl Step {
             | Step::LaserNan { at_s, .. }
             | Step::DropConnection { at_s, .. }
             | Step::Hoist { at_s, .. }
+            | Step::SwaySensorFreeze { at_s, .. }
+            | Step::SwaySensorNan { at_s, .. }
+            | Step::Gust { at_s, .. }
             | Step::RestartDaemon { at_s } => Some(*at_s),
             Step::Move { .. }
             | Step::Reset { .. }
@@ -191,6 +222,7 @@ impl Step {
             | Step::Wait { .. }
             | Step::Manual { .. }
             | Step::Commission { .. }
+            | Step::Damp { .. }
             | Step::Destination { .. } => None,
         }
     }
@@ -205,6 +237,10 @@ impl Step {
             | Step::LaserStuck { axis, .. }
             | Step::LaserNan { axis, .. }
             | Step::Manual { axis, .. }
+            | Step::Damp { axis, .. }
+            | Step::SwaySensorFreeze { axis, .. }
+            | Step::SwaySensorNan { axis, .. }
+            | Step::Gust { axis, .. }
             | Step::Commission { axis, .. } => Some(axis),
             _ => None,
         }

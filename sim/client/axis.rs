@@ -5,6 +5,9 @@ use crane_core::contract::{command, CommandResult, Stage};
 use crane_sim::plant::Plant;
 
 use super::sway::{added_sway_rad, sway_state};
+
+#[path = "axis_sensor.rs"]
+mod sensor;
 use super::{SimError, ACK_TIMEOUT_S};
 use crate::layout::{Image, Layout, Slot};
 use crate::progress::AxisLine;
@@ -39,6 +42,10 @@ struct AxisSlots {
     manual_speed: Option<Slot>,
     /// `<axis>.destination` (absent in the map of an older daemon).
     destination: Option<Slot>,
+    /// The sway sensor's registers (absent in the map of an older daemon).
+    sway_sensor: Option<Slot>,
+    sway_sensor_seq: Option<Slot>,
+    sway_source: Option<Slot>,
 }
 
 impl AxisSlots {
@@ -62,6 +69,9 @@ impl AxisSlots {
             mode: s("mode").ok(),
             manual_speed: s("manual_speed").ok(),
             destination: s("destination").ok(),
+            sway_sensor: s("sway_sensor").ok(),
+            sway_sensor_seq: s("sway_sensor_seq").ok(),
+            sway_source: s("sway_source").ok(),
         })
     }
 }
@@ -84,6 +94,7 @@ pub(super) struct AxisSim {
     fault: u16,
     remaining_m: f64,
     sway_deg: f64,
+    sway_source: u16,
     ack: u16,
     result: u16,
     learned: Learned,
@@ -150,6 +161,7 @@ impl AxisSim {
             fault: 0,
             remaining_m: 0.0,
             sway_deg: 0.0,
+            sway_source: 0,
             ack: 0,
             result: 0,
             learned: Learned::default(),
@@ -236,21 +248,6 @@ impl AxisSim {
         self.last_laser_m
     }
 
-    /// Fault injection: the laser reads `jump_m` further from now on.
-    pub(super) fn laser_jump(&mut self, jump_m: f64) {
-        self.laser_offset_m += jump_m;
-    }
-
-    /// Fault injection: the laser keeps its current reading.
-    pub(super) fn laser_stick(&mut self) {
-        self.laser_stuck_m = Some(self.plant.laser_position_m() + self.laser_offset_m);
-    }
-
-    /// Fault injection: the laser sends NaN until `until_s`.
-    pub(super) fn laser_nan_until(&mut self, until_s: f64) {
-        self.laser_nan_until_s = Some(until_s);
-    }
-
     /// Take the daemon's acks as the command words' baseline (a PLC coming
     /// up, so that its first write does not look like a new command).
     pub(super) fn adopt_acks(&mut self, read: &Image) {
@@ -300,6 +297,7 @@ impl AxisSim {
                 "{}: move to destination {} (seq {})",
                 self.name, self.destination, self.seq
             ),
+            command::DAMP_SWAY => format!("{}: damp sway (seq {})", self.name, self.seq),
             c => format!("{}: command {c} (seq {})", self.name, self.seq),
         }
     }
@@ -334,6 +332,7 @@ impl AxisSim {
         if let Some(d) = self.slots.destination {
             write.set_u16(d, self.destination);
         }
+        self.write_sway_sensor(write);
     }
 
     /// Set `<axis>.destination` (written from the next cycle on); false when
@@ -395,6 +394,7 @@ impl AxisSim {
         self.fault = fault;
         self.remaining_m = f64::from(r.f32(self.slots.remaining));
         self.sway_deg = f64::from(r.f32(self.slots.sway));
+        self.read_sway_source(r, events);
         self.ack = r.u16(self.slots.command_ack);
         self.result = r.u16(self.slots.command_result);
         self.learned = Learned {
@@ -412,16 +412,15 @@ impl AxisSim {
         };
         if self.ack == p.seq {
             let result = self.result;
+            let here_m = self.plant.true_position_m();
             if let Some(rec) = self.commands.get_mut(p.record) {
                 rec.result = Some(result);
                 if result == CommandResult::ACCEPTED && rec.command == command::DESTINATION {
                     // The destination's coordinate, as the daemon reports it.
                     rec.target_m = self.last_laser_m + self.remaining_m;
                 }
-                if result == CommandResult::ACCEPTED
-                    && matches!(rec.command, command::MOVE | command::DESTINATION)
-                {
-                    self.move_target_m = Some(rec.target_m);
+                if result == CommandResult::ACCEPTED && sensor::starts_a_move(rec.command) {
+                    self.move_target_m = Some(sensor::move_target_of(rec, here_m));
                     self.move_started_s = Some(p.issued_t_s);
                     self.move_time_s = None;
                     self.learned_at_start = self.learned;
@@ -552,6 +551,8 @@ impl AxisSim {
             rope_length_m: self.plant.rope_length_m(),
             fault: self.fault,
             target_m: self.move_target_m.unwrap_or(f64::NAN),
+            sway_estimate_deg: self.sway_deg,
+            sway_sensor_deg: self.sway_sensor_deg(),
         }
     }
 

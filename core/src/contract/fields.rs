@@ -10,7 +10,7 @@
 //! views' unit test fails until every field has them), then regenerate the
 //! docs (`UPDATE_DOCS=1 cargo test --test docs_register_table`).
 
-use super::codes::{Command, CommandResult, FaultCode, Mode, Stage, StatusBit};
+use super::codes::{Command, CommandResult, FaultCode, Mode, Stage, StatusBit, SwaySource};
 
 /// Wire type of a field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -89,6 +89,9 @@ pub enum FieldId {
     Mode,
     ManualSpeed,
     Destination,
+    SwaySensor,
+    SwaySensorSeq,
+    SwaySource,
 }
 
 /// A field's description: plain text, or text built from the contract codes
@@ -209,7 +212,7 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::Stage, "stage", U16, Controller, "", Codes(stage_doc)),
             f(FieldId::Fault, "fault", U16, Controller, "", Codes(fault_doc)),
             f(FieldId::Remaining, "remaining", F32, Controller, "m", Text("target - position")),
-            f(FieldId::Sway, "sway", F32, Controller, "deg", Text("the planner's model estimate of the load sway")),
+            f(FieldId::Sway, "sway", F32, Controller, "deg", Text("the load sway estimate: the planner's model or fused with the sway sensor (see sway_source)")),
             f(FieldId::FaultValue, "fault_value", F32, Controller, "", Text("the value that caused the latched fault (for diagnosis)")),
         ],
     },
@@ -237,6 +240,21 @@ pub const BLOCKS: &[Block] = &[
             f(FieldId::Destination, "destination", U16, Plc, "", Codes(destination_doc)),
         ],
     },
+    // Sway sensor (issue 22), appended after every other field: a PLC block, then
+    // a controller block.
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::SwaySensor, "sway_sensor", F32, Plc, "m", Text("sway sensor: the load's horizontal offset from the point below the trolley along the axis (+ towards larger positions); NaN = no valid reading")),
+            f(FieldId::SwaySensorSeq, "sway_sensor_seq", U16, Plc, "", Text("changes with every new sway sensor sample")),
+        ],
+    },
+    Block {
+        scope: Scope::PerAxis,
+        fields: &[
+            f(FieldId::SwaySource, "sway_source", U16, Controller, "", Codes(sway_source_doc)),
+        ],
+    },
 ];
 
 fn destination_doc() -> String {
@@ -244,6 +262,12 @@ fn destination_doc() -> String {
         "[[destinations]] id taken with command {} (0 none; the map lists the ids)",
         Command::Destination.code()
     )
+}
+
+fn sway_source_doc() -> String {
+    joined(&SwaySource::ALL, " / ", |s| {
+        format!("{} {}", s.code(), s.name())
+    })
 }
 
 /// `entry` of each of `items`, joined by `sep`: a code listing in a field's doc.
@@ -357,9 +381,10 @@ mod tests {
 
     #[test]
     fn the_default_blocks_have_the_documented_sizes() {
-        // 0–14 PLC block, 15–57 controller block, 58–63 manual PLC block and
-        // 64–65 destination block for two axes (docs/PLC.md).
-        assert_eq!(words(2, Access::Plc), 15 + 6 + 2);
-        assert_eq!(words(2, Access::Controller), 43);
+        // 0–14 PLC block, 15–57 controller block, 58–63 manual PLC block, 64–65
+        // destination block, 66–71 sway sensor PLC block and 72–73 sway source for
+        // two axes (docs/PLC.md).
+        assert_eq!(words(2, Access::Plc), 15 + 6 + 2 + 6);
+        assert_eq!(words(2, Access::Controller), 43 + 2);
     }
 }

@@ -236,7 +236,7 @@ mod tests {
         assert_eq!(default["controller.heartbeat"], 15);
         for (field, to) in [
             ("trolley.position", 100),
-            ("plc.heartbeat", 66),
+            ("plc.heartbeat", 74),
             ("bridge.speed_ref", 1000),
         ] {
             let moved = by_name(&layout(&axes(), 0, &explicit(&[(field, to)])).unwrap());
@@ -317,9 +317,14 @@ mod tests {
             ("trolley.manual_speed", 4),
         ]);
         let fields = layout(&axes(), 6, &ex).unwrap();
+        // The sway sensor's registers (appended later) are placed on their own.
         let mut plc: Vec<u32> = fields
             .iter()
-            .filter(|f| f.access == Access::Plc && !f.name.ends_with(".destination"))
+            .filter(|f| {
+                f.access == Access::Plc
+                    && !f.name.ends_with(".destination")
+                    && !f.name.contains(".sway_sensor")
+            })
             .flat_map(|f| f.range())
             .collect();
         plc.sort_unstable();

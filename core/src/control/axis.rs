@@ -46,9 +46,11 @@ use crate::planner::manual::{Joystick, ManualParams};
 use crate::planner::{sway_period_s, LaserSample, MoveRequest, Planner, SpeedController, Stage};
 
 mod commission;
+mod damping;
 mod guard;
 mod hold;
 mod manual;
+mod sway;
 pub use crate::contract::Mode;
 pub use commission::{CommissionState, CommissionStatus};
 use guard::StoppingParams;
@@ -83,6 +85,9 @@ pub struct AxisIn {
     /// What the router decided for a command 1 or 6 taken this cycle
     /// ([`super::route`]); not a register.
     pub route: super::routed::Route,
+    /// `<axis>.sway_sensor`, m (NaN: no valid reading) and its sample counter.
+    pub sway_sensor_m: f64,
+    pub sway_sensor_seq: u16,
 }
 
 /// What all axes share this cycle.
@@ -193,6 +198,8 @@ pub struct AxisController {
     /// `<axis>.target` as it was when the move was accepted (command 6 moves
     /// to the destination, not to this register; a change still disturbs).
     target_register_m: f64,
+    /// The sway estimate, the start refusal and damping (command 5).
+    sway: sway::AxisSway,
 }
 
 impl AxisController {
@@ -254,6 +261,7 @@ impl AxisController {
             commission: commission::CommissionSlot::new(cfg),
             held_target_m: None,
             target_register_m: f64::NAN,
+            sway: sway::AxisSway::new(cfg, initial_rope_length_m, cycle_s),
         }
     }
 
@@ -277,6 +285,7 @@ impl AxisController {
             || self.commission.is_active()
             || self.fault_ramp.is_some()
             || self.held_target_m.is_some()
+            || self.damping_active()
     }
 
     /// What the planner has learned (to persist).
@@ -292,6 +301,7 @@ impl AxisController {
     /// Begin a controlled stop without a fault (shutdown).
     pub fn stop(&mut self, now_s: f64) {
         self.held_target_m = None;
+        self.stop_damping(now_s, false);
         self.planner.stop(now_s);
         self.abort_commission(crate::commission::Failure::Stopped);
         if let Some(j) = self.joystick.as_mut() {
@@ -361,6 +371,7 @@ impl AxisController {
             position_m: self.last_good_position_m,
             stamp_s: self.last_good_stamp_s,
         };
+        self.hand_over_measured_sway(now_s);
         let mut out = self
             .planner
             .step_sampled(now_s, laser, self.last_good_rope_m);
@@ -380,6 +391,7 @@ impl AxisController {
             out.speed_ref_mps = 0.0;
             out.stage = Stage::Waiting;
         }
+        self.apply_damping(shared, input, &mut out);
         if self.fault.is_none() && self.is_moving() {
             out.speed_ref_mps = self.supervise_motion(now_s, input, out.speed_ref_mps, events);
         } else if !self.is_moving() {
@@ -404,6 +416,7 @@ impl AxisController {
         }
         self.last_stage = out.stage;
         self.last_ref_mps = out.speed_ref_mps;
+        self.observe_sway(now_s, out.speed_ref_mps, input);
 
         let remaining_m = if self.mode == Mode::Manual || self.commission.is_active() {
             0.0
@@ -421,7 +434,7 @@ impl AxisController {
             },
             fault: self.fault.map_or(0, |f| f.code.code()),
             remaining_m: finite_or_zero(remaining_m),
-            sway_deg: finite_or_zero(out.sway_rad.to_degrees()),
+            sway_deg: finite_or_zero(self.sway.est.swing().theta_rad.to_degrees()),
             fault_value: finite_or_zero(self.fault.map_or(0.0, |f| f.value)),
             learned_delay_s: finite_or_zero(self.planner.delay_in_use_s()),
             learned_speed_ratio: finite_or_zero(self.planner.speed_ratio_in_use()),
@@ -434,6 +447,7 @@ impl AxisController {
             self.fault = Some(fault);
             self.held_target_m = None;
             self.planner.mark_disturbed();
+            self.stop_damping(now_s, true);
             self.planner.stop(now_s);
             if let Some(j) = self.joystick.as_mut() {
                 j.release();
@@ -509,6 +523,8 @@ impl AxisController {
                     input.target_m
                 } else if code == FaultCode::RopeLength {
                     shared.rope_length_m
+                } else if code == FaultCode::SwayTooLarge {
+                    self.sway_amplitude_rad().to_degrees()
                 } else if code == FaultCode::CommissioningFailed {
                     f64::from(crate::commission::Failure::NoRoom.code())
                 } else {
@@ -542,6 +558,7 @@ impl AxisController {
             }
             command::MOVE | command::DESTINATION => self.start_routed(shared, input),
             command::COMMISSION => Ok(self.start_commission(shared, input)?),
+            command::DAMP_SWAY => Ok(self.damp_command(shared, input)?),
             _ => Err(FaultCode::NotAllowed.into()),
         }
     }
@@ -561,6 +578,7 @@ impl AxisController {
             | FaultCode::MotionAgainstReference => !self.supervisor.in_range(input.position_m),
             FaultCode::TargetOutOfLimits
             | FaultCode::NotAllowed
+            | FaultCode::SwayTooLarge
             | FaultCode::CommissioningFailed => false,
         };
         if cause_present {
@@ -572,7 +590,7 @@ impl AxisController {
     }
 }
 
-fn finite_or_zero(v: f64) -> f64 {
+pub(super) fn finite_or_zero(v: f64) -> f64 {
     if v.is_finite() {
         v
     } else {

@@ -181,6 +181,8 @@ impl ControlCycle {
                     manual_speed_mps: 0.0,
                     destination: 0,
                     route: Route::AsWritten,
+                    sway_sensor_m: f64::NAN,
+                    sway_sensor_seq: 0,
                 },
                 |a| AxisIn {
                     position_m: f64::from(a.position_m),
@@ -192,6 +194,8 @@ impl ControlCycle {
                     manual_speed_mps: f64::from(a.manual_speed_mps),
                     destination: a.destination,
                     route: Route::AsWritten,
+                    sway_sensor_m: f64::from(a.sway_sensor_m),
+                    sway_sensor_seq: a.sway_sensor_seq,
                 },
             );
             self.inputs.push(input);
@@ -201,7 +205,9 @@ impl ControlCycle {
             let input = self.inputs[i];
             let out = axis.step(&shared, &input, &mut self.scratch);
             events.extend(self.scratch.drain(..).map(|e| (i, e)));
-            axes_out.push(to_registers(&out));
+            let mut regs = to_registers(&out);
+            regs.sway_source = axis.sway_source().code();
+            axes_out.push(regs);
         }
         let mut status_bits = status::RUNNING;
         if self.link == PlcLink::Alive {
@@ -238,5 +244,6 @@ fn to_registers(out: &AxisOut) -> AxisOutputs {
         learned_delay_s: out.learned_delay_s as f32,
         learned_speed_ratio: out.learned_speed_ratio as f32,
         learned_moves: out.learned_moves,
+        sway_source: 0,
     }
 }

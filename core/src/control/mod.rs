@@ -23,4 +23,6 @@ mod commission_tests;
 #[cfg(test)]
 mod manual_tests;
 #[cfg(test)]
+mod sway_tests;
+#[cfg(test)]
 mod tests;

@@ -30,6 +30,7 @@ mod brake;
 mod direct;
 mod direct_dip;
 mod direct_move;
+mod direct_start;
 mod direct_trim;
 mod inputs;
 mod learning;
@@ -96,6 +97,10 @@ pub struct Planner {
     laser: LaserInput,
     rope: RopeState,
     sway: SwayModel,
+    /// The swing the next move starts from ([`Planner::set_start_sway`]).
+    start_sway: Option<crate::planner::sway::StartSway>,
+    /// The sensor's fused sway this cycle ([`Planner::set_measured_sway`]).
+    measured_sway: Option<crate::planner::sway::StartSway>,
 }
 
 impl Planner {
@@ -113,6 +118,8 @@ impl Planner {
             laser: LaserInput::default(),
             rope: RopeState::at(rope),
             sway: SwayModel::default(),
+            start_sway: None,
+            measured_sway: None,
         }
     }
     pub fn params(&self) -> &PlannerParams {
@@ -305,6 +312,8 @@ impl SpeedController for Planner {
     fn start_move(&mut self, request: MoveRequest) -> Result<(), PlanError> {
         // Invalid parameters, refused here with `NotAllowed` until `PlannerParams::new`
         // validated every rule, can no longer reach a planner: that refusal is unreachable.
+        // Handed over for this move only: a refused move drops it too.
+        let start_sway = self.start_sway.take();
         if !matches!(self.motion.stage, Stage::Idle | Stage::Arrived) {
             return Err(PlanError::NotAllowed);
         }
@@ -358,11 +367,13 @@ impl SpeedController for Planner {
             self.motion.stage = Stage::Arrived;
             self.motion.seg = Segment::constant(now_s, 0.0);
         } else if let Some(d) = direct {
+            self.start_sway = start_sway;
             self.start_direct(now_s, d);
         } else {
             self.motion.stage = Stage::Accelerate;
             self.motion.seg = Segment::ramp(now_s, 0.0, plan.accel_mps2, plan.t1_s);
         }
+        self.start_sway = None;
         Ok(())
     }
 

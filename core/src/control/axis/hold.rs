@@ -102,6 +102,7 @@ impl AxisController {
         if !(t.is_finite() && t >= self.limits_m.0 && t <= self.limits_m.1) {
             return Err(FaultCode::TargetOutOfLimits.into());
         }
+        self.check_start_sway()?;
         self.target_register_m = input.target_m;
         if hold {
             self.held_target_m = Some(t);
@@ -119,6 +120,7 @@ impl AxisController {
         t: f64,
     ) -> Result<(), FaultCode> {
         let now_s = shared.now_s;
+        self.hand_over_start_sway(now_s);
         self.planner
             .start_move(MoveRequest {
                 now_s,

@@ -41,6 +41,8 @@ use crate::planner::shaper::{Shaper, ShaperKind};
 use crate::planner::MotionProfile;
 use num_complex::Complex64;
 
+#[path = "direct_start_move.rs"]
+mod start_move;
 #[path = "direct_stop.rs"]
 mod stop;
 
@@ -94,6 +96,7 @@ impl Planner {
             a_lim_mps2: a_lim,
             dip: None,
             trim_s: 0.0,
+            start: None,
         };
         (a_lim.is_finite() && a_lim > 0.0).then_some(DirectMove {
             mv,
@@ -123,8 +126,9 @@ impl Planner {
     /// Begin a direct move at `now_s` (the caller set plan/stage bookkeeping).
     pub(super) fn start_direct(&mut self, now_s: f64, d: DirectMove) {
         let ramp = d.mv.base.t_up_s() - d.mv.shaper.duration_s();
+        let d = self.split_for_start_sway(now_s, d, ramp.abs() < 1e-9);
         // A one-period linear ramp: the speed-ratio fit may use its curvature.
-        self.motion.seg = if ramp.abs() < 1e-9 {
+        self.motion.seg = if ramp.abs() < 1e-9 && d.mv.start.is_none() {
             Segment::ramp(now_s, 0.0, d.mv.a_lim_mps2, d.period_s())
         } else {
             Segment::constant(now_s, 0.0)
@@ -201,9 +205,16 @@ impl Planner {
         excess_m: f64,
     ) -> Option<super::direct_dip::Dip> {
         let obs = d.laser_sway?;
-        let (x, v) = d.cruise_line.line_at(obs.last_s())?;
-        let st = obs.state(x, v);
         let w = obs.omega_radps();
+        // A sway sensor's fused estimate (now, along the move) sees what the laser
+        // cannot: a gust, a swing the move started from.
+        let (st, lead_s) = match self.measured_sway_along(now_s) {
+            Some(m) => m,
+            None => {
+                let (x, v) = d.cruise_line.line_at(obs.last_s())?;
+                (obs.state(x, v), drive.delay_s + (now_s - obs.last_s()))
+            }
+        };
         if st.amplitude_rad(w) < DIP_MIN_SWAY_RAD || excess_m >= 0.0 {
             return None;
         }
@@ -217,7 +228,7 @@ impl Planner {
             v_cruise_mps: v_cap,
             rate_mps2: d.mv.a_lim_mps2,
             s_now: d.s,
-            lead_s: drive.delay_s + (now_s - obs.last_s()),
+            lead_s,
             until_s: d.s + (-excess_m) / (k * v_cap) - DIP_MARGIN_S,
         })
     }

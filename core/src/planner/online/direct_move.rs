@@ -100,6 +100,9 @@ pub(super) struct ShapedMove {
     /// A short move's trim ([`super::direct_trim`]): the last impulse's copy of the
     /// base starts its deceleration this much later than `base.decel_at_s`, s.
     pub(super) trim_s: f64,
+    /// The split of the acceleration that cancels the swing at the start
+    /// ([`super::direct_start`]).
+    pub(super) start: Option<Dip>,
 }
 
 /// Where the final descent (stage 5) starts.
@@ -136,16 +139,16 @@ impl ShapedMove {
             .sum()
     }
     pub(super) fn speed(&self, s: f64) -> f64 {
-        let dip = self.dip.map_or(0.0, |d| d.speed(s));
+        let dip = self.dip.map_or(0.0, |d| d.speed(s)) + self.start.map_or(0.0, |d| d.speed(s));
         (self.shaped(s, Base::speed) - dip).max(0.0)
     }
     pub(super) fn area(&self, s: f64) -> f64 {
-        let dip = self.dip.map_or(0.0, |d| d.area(s));
+        let dip = self.dip.map_or(0.0, |d| d.area(s)) + self.start.map_or(0.0, |d| d.area(s));
         self.shaped(s, Base::area) - dip
     }
     /// The shaped reference's rate, m/s² (profile time).
     pub(super) fn accel(&self, s: f64) -> f64 {
-        let dip = self.dip.map_or(0.0, |d| d.accel(s));
+        let dip = self.dip.map_or(0.0, |d| d.accel(s)) + self.start.map_or(0.0, |d| d.accel(s));
         self.shaped(s, Base::accel) - dip
     }
     pub(super) fn end_s(&self) -> f64 {
@@ -156,9 +159,11 @@ impl ShapedMove {
             last
         }
     }
-    /// End of the shaped acceleration when the base reaches `v_cap`.
+    /// End of the shaped acceleration when the base reaches `v_cap` (and the start's
+    /// split is over).
     pub(super) fn accel_end_s(&self) -> f64 {
-        self.shaper.duration_s() + self.base.t_up_s()
+        let shaped = self.shaper.duration_s() + self.base.t_up_s();
+        self.start.map_or(shaped, |d| shaped.max(d.end_s()))
     }
     pub(super) fn with_decel_at(&self, s: f64) -> Self {
         let mut m = *self;

@@ -103,6 +103,7 @@ mod tests {
             a_lim_mps2: 0.25,
             dip: None,
             trim_s,
+            start: None,
         }
     }
 
