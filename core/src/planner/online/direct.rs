@@ -35,7 +35,7 @@ use super::direct_move::{Base, Brake, DirectMove, ShapedMove, StopKind, STOP_RAM
 use super::direct_move::{WARP_FILTER_S, WARP_HOLD_S, WARP_MAX, WARP_SLEW_S};
 use super::{Planner, Run, Segment, Stage};
 use crate::planner::estimate::travel::Travel;
-use crate::planner::estimate::{Fit, Fresh, LaserSway, TravelFit};
+use crate::planner::estimate::LaserSway;
 use crate::planner::learn::DelaySource;
 use crate::planner::shaper::{Shaper, ShaperKind};
 use crate::planner::MotionProfile;
@@ -64,7 +64,7 @@ struct DriveSeen {
     /// The delay in use plus the half-cycle reference hold, s.
     delay_s: f64,
     /// What a first-order lag leads a plain delay by per unit reference rate, s²
-    /// ([`TravelFit`]; 0 unknown).
+    /// ([`TravelFit`](crate::planner::estimate::TravelFit); 0 unknown).
     lag_term_s2: f64,
 }
 
@@ -98,28 +98,12 @@ impl Planner {
             trim_s: 0.0,
             start: None,
         };
-        (a_lim.is_finite() && a_lim > 0.0).then_some(DirectMove {
-            mv,
-            last_t_s: now_s,
-            s: 0.0,
-            warp: 1.0,
-            warp_target: 1.0,
-            brake: None,
-            stopping: false,
-            stop: StopKind::Planned,
-            last_excess_m: None,
-            fit: TravelFit::default(),
-            prior: self.motion.direct().and_then(|d| d.fit.solve().or(d.prior)),
-            phase_rate: 1.0,
-            laser_sway: LaserSway::at_rest(
-                rope_length_m,
-                std::f64::consts::TAU / period_s,
-                now_s,
-                0.0,
-            ),
-            sway_fresh: Fresh::default(),
-            cruise_line: Fit::default(),
-            dip_decided: false,
+        (a_lim.is_finite() && a_lim > 0.0).then(|| {
+            let mut d = DirectMove::at_start(mv, now_s);
+            d.prior = self.motion.direct().and_then(|d| d.fit.solve().or(d.prior));
+            d.laser_sway =
+                LaserSway::at_rest(rope_length_m, std::f64::consts::TAU / period_s, now_s, 0.0);
+            d
         })
     }
 
@@ -138,7 +122,7 @@ impl Planner {
     }
 
     /// What the predictions know of the drive ([`DriveSeen`]): from this move's travel
-    /// fit ([`TravelFit`]: the laser travel against the reference the drive has seen,
+    /// fit ([`TravelFit`](crate::planner::estimate::TravelFit): the laser travel against the reference the drive has seen,
     /// over the whole move so far) once it has the data, else (learning off) the last
     /// move's, else the estimator's ratio (with learning on its prior is the learned
     /// ratio). The delay is the learner's answer for `direct`
@@ -246,7 +230,7 @@ impl Planner {
     /// Predicted travel from now to standstill for `mv` at profile time `s`, warp `warp`,
     /// with this step's [`Planner::direct_drive`]. The travel still in flight is the
     /// reference of the last delay, less the lag's lead on a ramp (`g·A`,
-    /// [`TravelFit`]).
+    /// [`TravelFit`](crate::planner::estimate::TravelFit)).
     fn direct_predicted_m(
         &self,
         drive: DriveSeen,

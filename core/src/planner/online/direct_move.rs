@@ -268,6 +268,29 @@ pub(super) struct DirectMove {
 }
 
 impl DirectMove {
+    /// `mv` about to start at `now_s`: profile time 0, no warp, no fit, no prior, no
+    /// laser sway yet (the caller sets what it knows).
+    pub(super) fn at_start(mv: ShapedMove, now_s: f64) -> Self {
+        Self {
+            mv,
+            last_t_s: now_s,
+            s: 0.0,
+            warp: 1.0,
+            warp_target: 1.0,
+            brake: None,
+            stopping: false,
+            stop: StopKind::Planned,
+            last_excess_m: None,
+            fit: TravelFit::default(),
+            prior: None,
+            phase_rate: 1.0,
+            laser_sway: None,
+            sway_fresh: Fresh::default(),
+            cruise_line: Fit::default(),
+            dip_decided: false,
+        }
+    }
+
     /// This move's travel fit of the drive: a short move's
     /// ([`TravelFit::short_travel`]) when it is trimmed ([`super::direct_trim`]).
     pub(super) fn travel(&self) -> Option<crate::planner::estimate::travel::Travel> {

@@ -87,9 +87,8 @@ impl DirectMove {
 
 #[cfg(test)]
 mod tests {
-    use super::super::direct_move::{Base, ShapedMove, StopKind};
+    use super::super::direct_move::{Base, ShapedMove};
     use super::*;
-    use crate::planner::estimate::{Fit, Fresh, TravelFit};
     use crate::planner::shaper::{Shaper, ShaperKind};
 
     fn short_move(trim_s: f64) -> ShapedMove {
@@ -154,24 +153,7 @@ mod tests {
 
     #[test]
     fn the_trim_is_bounded_by_the_sway_budget_and_frozen_once_the_last_pulse_decelerates() {
-        let mut d = DirectMove {
-            mv: short_move(0.0),
-            last_t_s: 0.0,
-            s: 0.0,
-            warp: 1.0,
-            warp_target: 1.0,
-            brake: None,
-            stopping: false,
-            stop: StopKind::Planned,
-            last_excess_m: None,
-            fit: TravelFit::default(),
-            prior: None,
-            phase_rate: 1.0,
-            laser_sway: None,
-            sway_fresh: Fresh::default(),
-            cruise_line: Fit::default(),
-            dip_decided: false,
-        };
+        let mut d = DirectMove::at_start(short_move(0.0), 0.0);
         d.s = 1.5;
         // 10 cm too long: far beyond the budget, so the bound applies.
         let trim = d.trim_for(0.10, 1.0).unwrap();
