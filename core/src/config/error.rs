@@ -80,6 +80,27 @@ impl Problems {
         }
         T::try_from(v).ok()
     }
+    /// A timeout in ms: an integer in `range` ([`Self::int`]) that must also be
+    /// above `control.cycle_ms` (when that is valid), else a problem. The value is
+    /// returned in range either way, as `int` does.
+    pub(super) fn timeout_ms(
+        &mut self,
+        key: &str,
+        v: i64,
+        range: std::ops::RangeInclusive<i64>,
+        cycle_ms: Option<u64>,
+    ) -> Option<u64> {
+        let t: Option<u64> = self.int(key, v, range);
+        if let (Some(t), Some(cy)) = (t, cycle_ms) {
+            if t <= cy {
+                self.push(
+                    key,
+                    format!("must be above control.cycle_ms ({cy}), got {t}"),
+                );
+            }
+        }
+        t
+    }
     /// `[min, max]`, finite, min < max (and min > 0 if `positive`).
     pub(super) fn limits(&mut self, key: &str, v: &[f64], positive: bool) -> Option<(f64, f64)> {
         let &[lo, hi] = v else {

@@ -34,19 +34,12 @@ pub(super) fn validate(
             format!("must be finite and in [0, {SWAY_SENSOR_LATENCY_MAX_S}] s, got {lat:?}"),
         );
     }
-    let timeout: Option<u64> = p.int(
+    let timeout = p.timeout_ms(
         &k("sway_sensor_timeout_ms"),
         a.sway_sensor_timeout_ms,
         1..=10_000,
+        cycle_ms,
     );
-    if let (Some(t), Some(cy)) = (timeout, cycle_ms) {
-        if t <= cy {
-            p.push(
-                k("sway_sensor_timeout_ms"),
-                format!("must be above control.cycle_ms ({cy}), got {t}"),
-            );
-        }
-    }
     let m = a.max_start_sway_deg;
     if !(m.is_finite() && m > 0.0 && m <= MAX_START_SWAY_MAX_DEG) {
         p.push(

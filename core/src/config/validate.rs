@@ -158,19 +158,12 @@ pub fn validate(raw: RawConfig) -> Result<Config, ConfigError> {
     // [control]
     let c = &raw.control;
     let cycle_ms: Option<u64> = p.int("control.cycle_ms", c.cycle_ms, 1..=1000);
-    let hb_ms: Option<u64> = p.int(
+    let hb_ms = p.timeout_ms(
         "control.heartbeat_timeout_ms",
         c.heartbeat_timeout_ms,
         1..=600_000,
+        cycle_ms,
     );
-    if let (Some(cy), Some(hb)) = (cycle_ms, hb_ms) {
-        if hb <= cy {
-            p.push(
-                "control.heartbeat_timeout_ms",
-                format!("must be above control.cycle_ms ({cy}), got {hb}"),
-            );
-        }
-    }
     let shutdown_ms: Option<u64> = p.int(
         "control.shutdown_timeout_ms",
         c.shutdown_timeout_ms,
@@ -391,19 +384,12 @@ fn validate_axis(
             format!("must be finite and >= 0, got {:?}", a.position_noise_m),
         );
     }
-    let frozen: Option<u64> = p.int(
+    let frozen = p.timeout_ms(
         &k("position_frozen_timeout_ms"),
         a.position_frozen_timeout_ms,
         1..=600_000,
+        cycle_ms,
     );
-    if let (Some(f), Some(cy)) = (frozen, cycle_ms) {
-        if f <= cy {
-            p.push(
-                k("position_frozen_timeout_ms"),
-                format!("must be above control.cycle_ms ({cy}), got {f}"),
-            );
-        }
-    }
     let profile = match a.profile.as_deref().map(str::trim) {
         None | Some("paper") => Some(MotionProfile::Paper),
         Some("direct") => Some(MotionProfile::Direct),
