@@ -8,21 +8,22 @@ use crane_testkit::tls::{self, Issued};
 
 use crate::fixture::{tool, Fixture, BIN};
 
-const PYMODBUS_CLIENT: &str = r#"
+/// What both scripts share: a pymodbus TLS client for the test's CA (with a
+/// certificate when one is given) and requests to unit 255.
+const PYMODBUS_TLS: &str = r#"
 import json, ssl, sys
 import pymodbus
 from pymodbus.client import ModbusTlsClient
 
-host, port, ca, cert, key, hb = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5], int(sys.argv[6])
-ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
-ctx.load_verify_locations(ca)
-# pymodbus's sync TLS client wraps the socket without server_hostname; the
-# chain is still verified (CERT_REQUIRED) against the test's CA.
-ctx.check_hostname = False
-if cert:
-    ctx.load_cert_chain(cert, key)
-client = ModbusTlsClient(host, port=port, sslctx=ctx, timeout=2, retries=0)
-out = {"version": pymodbus.__version__, "connected": bool(client.connect())}
+def tls_client(host, port, ca, cert, key):
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    ctx.load_verify_locations(ca)
+    # pymodbus's sync TLS client wraps the socket without server_hostname; the
+    # chain is still verified (CERT_REQUIRED) against the test's CA.
+    ctx.check_hostname = False
+    if cert:
+        ctx.load_cert_chain(cert, key)
+    return ModbusTlsClient(host, port=port, sslctx=ctx, timeout=2, retries=0)
 
 def unit(call, *args, **kw):
     # pymodbus 3.10 renamed `slave` to `device_id`
@@ -30,6 +31,12 @@ def unit(call, *args, **kw):
         return call(*args, device_id=255, **kw)
     except TypeError:
         return call(*args, slave=255, **kw)
+"#;
+
+const PYMODBUS_CLIENT: &str = r#"
+host, port, ca, cert, key, hb = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5], int(sys.argv[6])
+client = tls_client(host, port, ca, cert, key)
+out = {"version": pymodbus.__version__, "connected": bool(client.connect())}
 
 def outcome(rr):
     if rr.isError():
@@ -57,7 +64,7 @@ fn pymodbus_tls_client_writer_writes_reader_gets_01_and_no_certificate_is_refuse
     let hb = map.addr("plc.heartbeat").to_string();
     let (_d, addr) = fx.start(&[]);
     let script = fx.dir.path().join("client.py");
-    std::fs::write(&script, PYMODBUS_CLIENT).unwrap();
+    std::fs::write(&script, [PYMODBUS_TLS, PYMODBUS_CLIENT].concat()).unwrap();
     let run = |c: Option<&Issued>| -> serde_json::Value {
         let (cert, key) = c.map_or((String::new(), String::new()), |c| {
             (c.cert.display().to_string(), c.key.display().to_string())
@@ -109,24 +116,13 @@ fn pymodbus_tls_client_writer_writes_reader_gets_01_and_no_certificate_is_refuse
 /// trolley on `trolley.speed_ref`, and writes the heartbeat, the rope length and
 /// both lasers; then it commands one move and reports where the trolley stopped.
 const PYMODBUS_PLC: &str = r#"
-import collections, json, ssl, struct, sys, time
-from pymodbus.client import ModbusTlsClient
+import collections, struct, time
 
 host, port, ca, cert, key = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5]
 addr = json.loads(sys.argv[6])
 start_m, target_m = float(sys.argv[7]), float(sys.argv[8])
-ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
-ctx.load_verify_locations(ca)
-ctx.check_hostname = False
-ctx.load_cert_chain(cert, key)
-client = ModbusTlsClient(host, port=port, sslctx=ctx, timeout=2, retries=0)
+client = tls_client(host, port, ca, cert, key)
 assert client.connect(), "TLS connect"
-
-def unit(call, *args, **kw):
-    try:
-        return call(*args, device_id=255, **kw)
-    except TypeError:
-        return call(*args, slave=255, **kw)
 
 def ok(rr):
     assert not rr.isError(), rr
@@ -224,7 +220,7 @@ fn a_pymodbus_plc_moves_the_crane_over_tls_and_it_stops_within_5_mm() {
     );
     let at = tls::tls_addr(&_d);
     let script = fx.dir.path().join("plc.py");
-    std::fs::write(&script, PYMODBUS_PLC).unwrap();
+    std::fs::write(&script, [PYMODBUS_TLS, PYMODBUS_PLC].concat()).unwrap();
     let plc = fx.plc();
     let out = Command::new(&python)
         .arg(&script)
